@@ -1,0 +1,78 @@
+"""``gustguard`` command line: fly (headless hover), serve (dashboard), vehicle (MAVLink), survey."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from sim.wind import WIND_MODELS
+
+from app.control.observers import OBSERVERS
+
+
+def _add_wind_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--wind-speed", type=float, default=6.1, metavar="M_S", help="mean wind speed, m/s (default 6.1 = 22 km/h)")
+    p.add_argument("--gust", type=float, default=5.6, metavar="M_S", help="gust amplitude, m/s (default 5.6 = 20 km/h)")
+    p.add_argument("--wind-from", type=float, default=0.0, metavar="DEG", help="bearing the wind comes from, degrees")
+    p.add_argument("--turbulence", default="sines", choices=WIND_MODELS, help="wind model")
+
+
+def _add_fly(sub) -> None:
+    p = sub.add_parser("fly", help="headless hover flight(s) in wind; metrics as a table or JSON")
+    p.add_argument("--duration", type=float, default=60.0, metavar="S", help="simulated seconds (default 60)")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
+    _add_wind_options(p)
+    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="disturbance observer")
+    p.add_argument("--h", type=float, default=30.0, help="observer high gain h, 1/s (default 30)")
+    p.add_argument("--c", type=float, default=1.0, help="DHGO gain c in f(h) = c·h² (default 1.0)")
+    p.add_argument("--compensation", default="both", choices=("on", "off", "both"))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.set_defaults(func=_run_fly)
+
+
+def _run_fly(args) -> int:
+    from app.headless import FlyConfig, fly
+
+    config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, wind_speed_m_s=args.wind_speed,
+                       gust_m_s=args.gust, wind_from_deg=args.wind_from, turbulence=args.turbulence,
+                       observer=args.observer, h=args.h, c=args.c, compensation=args.compensation, seed=args.seed)
+    result = fly(config)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"hover {config.duration_s:g} s at {config.rate_hz:g} Hz, wind {config.wind_speed_m_s:g} m/s "
+          f"from {config.wind_from_deg:g}°, gust {config.gust_m_s:g} m/s ({config.turbulence}), "
+          f"observer {config.observer} h={config.h:g} c={config.c:g}, seed {config.seed}")
+    header = f"{'compensation':>12} {'att RMS °':>10} {'pos RMS m':>10} {'pos max m':>10} {'true pos RMS m':>15} " \
+             f"{'NRMSE r/p/y':>18} {'wall s':>7}"
+    print(header)
+    for r in result["runs"]:
+        e = r["estimate_nrmse"]
+        print(f"{'on' if r['compensation'] else 'off (PID)':>12} {r['attitude_rms_deg']:10.2f} {r['position_rms_m']:10.2f} "
+              f"{r['position_max_m']:10.2f} {r['true_position_rms_m']:15.2f} "
+              f"{e['roll']:6.3f}/{e['pitch']:.3f}/{e['yaw']:.3f} {r['wall_seconds']:7.2f}")
+        for alert in r["alerts"]:
+            print(f"  alert: {alert}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gustguard", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_fly(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:  # invalid options: one line on stderr, non-zero exit
+        print(f"gustguard {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""Attitude control, paper eq. 26–27 with the sign made consistent.
+
+Per axis: r = K_p (η_ref − η), e_c = r − η̇ and
+- compensation on:  u = K_d e_c − δ̂      (η̈ = u + δ, so cancelling δ needs −δ̂; the paper prints +δ̂)
+- compensation off: u = K_d e_c + K_i ∫e_c dt   (the classic PID baseline, same K_p, K_d)
+Switching is bumpless: off→on hands the integrator's value over to a term that decays
+while −δ̂ takes over; on→off starts the integrator at −δ̂.
+"""
+from __future__ import annotations
+
+import math
+
+from app.control.observers import wrap_pi
+from app.control.params import Gains
+
+BUMPLESS_TAU_S = 0.3
+INTEGRATOR_LIMIT_RAD_S2 = 60.0
+
+
+class AttitudeController:
+    def __init__(self, gains: Gains, compensation: bool = True) -> None:
+        self.compensation = compensation
+        self.set_gains(gains)
+        self.reset()
+
+    def set_gains(self, g: Gains) -> None:
+        self.kp = (g["att_kp"], g["att_kp"], g["yaw_kp"])
+        self.kd = (g["rate_kd"], g["rate_kd"], g["yaw_kd"])
+        self.ki = (g["rate_ki"], g["rate_ki"], g["yaw_ki"])
+
+    def reset(self) -> None:
+        self.integral = [0.0, 0.0, 0.0]
+        self.transfer = [0.0, 0.0, 0.0]
+        self.u = (0.0, 0.0, 0.0)
+        self.error_rad = (0.0, 0.0, 0.0)
+
+    def set_compensation(self, enabled: bool, estimate) -> None:
+        """Switch between compensation and the PID baseline without a bump in u."""
+        if enabled == self.compensation:
+            return
+        if enabled:
+            self.transfer = [self.integral[i] + estimate[i] for i in range(3)]
+            self.integral = [0.0, 0.0, 0.0]
+        else:
+            self.integral = [-estimate[i] + self.transfer[i] for i in range(3)]
+            self.transfer = [0.0, 0.0, 0.0]
+        self.compensation = enabled
+
+    def update(self, eta, eta_dot, eta_ref, estimate, dt_s: float):
+        """The virtual input u = commanded η̈ (rad/s²) for the three axes."""
+        e0 = eta_ref[0] - eta[0]
+        e1 = eta_ref[1] - eta[1]
+        e2 = wrap_pi(eta_ref[2] - eta[2])
+        self.error_rad = (e0, e1, e2)
+        kp, kd = self.kp, self.kd
+        ec = (kp[0] * e0 - eta_dot[0], kp[1] * e1 - eta_dot[1], kp[2] * e2 - eta_dot[2])
+        if self.compensation:
+            decay = math.exp(-dt_s / BUMPLESS_TAU_S)
+            tr = self.transfer
+            tr[0] *= decay
+            tr[1] *= decay
+            tr[2] *= decay
+            u = (kd[0] * ec[0] - estimate[0] + tr[0],
+                 kd[1] * ec[1] - estimate[1] + tr[1],
+                 kd[2] * ec[2] - estimate[2] + tr[2])
+        else:
+            it, ki, lim = self.integral, self.ki, INTEGRATOR_LIMIT_RAD_S2
+            for i in range(3):
+                it[i] = min(lim, max(-lim, it[i] + ki[i] * ec[i] * dt_s))
+            u = (kd[0] * ec[0] + it[0], kd[1] * ec[1] + it[1], kd[2] * ec[2] + it[2])
+        self.u = u
+        return u

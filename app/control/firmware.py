@@ -1,0 +1,184 @@
+"""The flight controller ("firmware"): observer + attitude + position control + mixer.
+
+One ``update(measurement, dt)`` per control tick returns four motor thrust commands.
+The same object runs in-process against the simulator and on board the simulated
+MAVLink vehicle. Gains change only through ``set_gains`` (between ticks).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from app.control.attitude import AttitudeController
+from app.control.mixer import Mixer
+from app.control.nominal import GRAVITY_M_S2, NominalModel
+from app.control.observers import make_observer
+from app.control.params import Gains, default_gains
+from app.control.position import PositionController
+
+# an estimate beyond this is no physical disturbance of a 1.5 kg quad: the observer diverged
+ESTIMATE_LIMIT_RAD_S2 = 400.0
+ATTITUDE_LIMIT_RAD = math.radians(80.0)
+RATE_LIMIT_RAD_S = 35.0
+POSITION_LIMIT_M = 1.0e5
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """What the vehicle is asked to do: hold/track a position, or fly an attitude."""
+
+    mode: str = "position"  # "position" | "attitude"
+    position_ned_m: tuple[float, float, float] = (0.0, 0.0, -10.0)
+    velocity_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_rad: float = 0.0
+    attitude_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)  # roll, pitch, yaw (mode "attitude")
+    thrust_fraction: float = 0.5  # of the nominal hover thrust ×2 (0.5 = hover) in mode "attitude"
+
+
+def euler_rates(roll: float, pitch: float, p: float, q: float, r: float) -> tuple[float, float, float]:
+    """η̇ = W⁻¹ω (ZYX)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    cp = math.cos(pitch)
+    tp = math.tan(pitch)
+    return (p + sr * tp * q + cr * tp * r, cr * q - sr * r, (sr * q + cr * r) / cp)
+
+
+def body_to_euler_accel(roll: float, pitch: float, a0: float, a1: float, a2: float) -> tuple[float, float, float]:
+    """W⁻¹·a (maps a body angular acceleration J⁻¹τ into Euler-angle space)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    cp, tp = math.cos(pitch), math.tan(pitch)
+    return (a0 + sr * tp * a1 + cr * tp * a2, cr * a1 - sr * a2, (sr * a1 + cr * a2) / cp)
+
+
+class FlightController:
+    def __init__(self, model: NominalModel | None = None, gains: Gains | None = None,
+                 observer: str = "dhgo") -> None:
+        self.model = model or NominalModel()
+        self.gains = gains or default_gains()
+        self.observer_kind = observer
+        g = self.gains
+        self.observers = [make_observer(observer, g["obs_h"], g["obs_c"], g["obs_eps"], wrap=(i == 2))
+                          for i in range(3)]
+        self.attitude = AttitudeController(g, compensation=bool(g["comp_en"]))
+        self.position = PositionController(g, self.model.mass_kg)
+        self.mixer = Mixer(self.model)
+        self.setpoint = Setpoint()
+        self.alerts: list[str] = []  # appended on faults; the owner drains it
+        self.reset()
+
+    # -- configuration (between ticks) ------------------------------------
+    def set_gains(self, gains: Gains) -> None:
+        self.gains = gains
+        for obs in self.observers:
+            obs.set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
+        self.attitude.set_gains(gains)
+        self.position.set_gains(gains)
+        self.attitude.set_compensation(bool(gains["comp_en"]), self.estimate)
+
+    @property
+    def compensation(self) -> bool:
+        return self.attitude.compensation
+
+    def reset(self) -> None:
+        self.attitude.reset()
+        self.position.reset()
+        for obs in self.observers:
+            obs.reset(0.0, 0.0)
+        self.estimate = (0.0, 0.0, 0.0)
+        self.eta = (0.0, 0.0, 0.0)
+        self.eta_dot = (0.0, 0.0, 0.0)
+        self.eta_ref = (0.0, 0.0, 0.0)
+        self.thrust_n = self.model.mass_kg * GRAVITY_M_S2
+        hover = self.thrust_n / 4.0
+        self.motor_cmd_n = (hover, hover, hover, hover)
+        self.torque_lag_n_m = [0.0, 0.0, 0.0]  # applied torque as the nominal motor lag predicts it
+        self._observer_fresh = True
+        self._last_good = None
+
+    def _reset_observers(self, eta, eta_dot) -> None:
+        for i, obs in enumerate(self.observers):
+            obs.reset(eta[i], eta_dot[i])
+        self.estimate = (0.0, 0.0, 0.0)
+
+    # -- one tick ----------------------------------------------------------
+    def update(self, m, dt_s: float):
+        """Four motor thrust commands (N) from one Measurement."""
+        if not self._plausible(m):
+            return self._fault_tick("sensor value non-finite or out of range", dt_s)
+        self._last_good = m
+        eta = (m.roll_rad, m.pitch_rad, m.yaw_rad)
+        eta_dot = euler_rates(m.roll_rad, m.pitch_rad, m.rate_p_rad_s, m.rate_q_rad_s, m.rate_r_rad_s)
+        self.eta, self.eta_dot = eta, eta_dot
+        jx, jy, jz = self.model.inertia_kg_m2
+        if self._observer_fresh:
+            self._reset_observers(eta, eta_dot)
+            self._observer_fresh = False
+        else:
+            tl = self.torque_lag_n_m
+            u_obs = body_to_euler_accel(eta[0], eta[1], tl[0] / jx, tl[1] / jy, tl[2] / jz)
+            est = tuple(self.observers[i].update(eta[i], eta_dot[i], u_obs[i], dt_s) for i in range(3))
+            if not all(math.isfinite(x) and abs(x) < ESTIMATE_LIMIT_RAD_S2 for x in est):
+                self._observer_diverged(eta, eta_dot)
+            else:
+                self.estimate = est
+        sp = self.setpoint
+        if sp.mode == "attitude":
+            thrust = sp.thrust_fraction * 2.0 * self.model.mass_kg * GRAVITY_M_S2
+            self.eta_ref = sp.attitude_rad
+        else:
+            thrust, rr, pr, yr = self.position.update(
+                (m.pos_n_m, m.pos_e_m, m.pos_d_m), (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s),
+                sp.position_ned_m, sp.velocity_ned_m_s, sp.yaw_rad, eta, dt_s)
+            self.eta_ref = (rr, pr, yr)
+        u = self.attitude.update(eta, eta_dot, self.eta_ref, self.estimate, dt_s)
+        return self._apply(eta, u, thrust, dt_s)
+
+    def _apply(self, eta, u, thrust: float, dt_s: float):
+        # τ_b = J_nom W(η) u   (Coriolis is lumped into δ, as in the paper's eq. 5)
+        sr, cr = math.sin(eta[0]), math.cos(eta[0])
+        sp, cp = math.sin(eta[1]), math.cos(eta[1])
+        jx, jy, jz = self.model.inertia_kg_m2
+        tx = jx * (u[0] - sp * u[2])
+        ty = jy * (cr * u[1] + sr * cp * u[2])
+        tz = jz * (-sr * u[1] + cr * cp * u[2])
+        cmd, achieved = self.mixer.mix(thrust, tx, ty, tz)
+        alpha = 1.0 - math.exp(-dt_s / self.model.motor_tau_s)
+        tl = self.torque_lag_n_m
+        tl[0] += alpha * (achieved[1] - tl[0])
+        tl[1] += alpha * (achieved[2] - tl[1])
+        tl[2] += alpha * (achieved[3] - tl[2])
+        self.thrust_n = achieved[0]
+        self.motor_cmd_n = cmd
+        return cmd
+
+    # -- faults ------------------------------------------------------------
+    def _plausible(self, m) -> bool:
+        if not math.isfinite(sum(m)):  # any NaN or inf makes the sum non-finite
+            return False
+        return (abs(m.roll_rad) < ATTITUDE_LIMIT_RAD and abs(m.pitch_rad) < ATTITUDE_LIMIT_RAD
+                and abs(m.rate_p_rad_s) < RATE_LIMIT_RAD_S and abs(m.rate_q_rad_s) < RATE_LIMIT_RAD_S
+                and abs(m.rate_r_rad_s) < RATE_LIMIT_RAD_S and abs(m.pos_n_m) < POSITION_LIMIT_M
+                and abs(m.pos_e_m) < POSITION_LIMIT_M and abs(m.pos_d_m) < POSITION_LIMIT_M)
+
+    def _fall_back(self, reason: str) -> None:
+        if self.attitude.compensation:
+            self.attitude.set_compensation(False, self.estimate)
+            self.gains = {**self.gains, "comp_en": 0.0}
+            reason += "; compensation off (PID baseline)"
+        self.alerts.append(reason)
+
+    def _observer_diverged(self, eta, eta_dot) -> None:
+        self._fall_back(f"observer diverged (|δ̂| ≥ {ESTIMATE_LIMIT_RAD_S2:g} rad/s² or non-finite); estimator reset")
+        self._reset_observers(eta, eta_dot)
+
+    def _fault_tick(self, reason: str, dt_s: float):
+        """A bad measurement: baseline control on the last good one, estimator reset."""
+        if not self.alerts or not self.alerts[-1].startswith(reason):
+            self._fall_back(reason)
+        self._observer_fresh = True
+        if self._last_good is None:
+            return self.motor_cmd_n
+        last = self._last_good
+        eta = (last.roll_rad, last.pitch_rad, last.yaw_rad)
+        u = self.attitude.update(eta, self.eta_dot, self.eta_ref, (0.0, 0.0, 0.0), dt_s)
+        return self._apply(eta, u, self.thrust_n, dt_s)

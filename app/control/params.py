@@ -1,0 +1,108 @@
+"""The one parameter spec: every tunable gain and limit, declared once.
+
+The HTTP API validates against it, the viser sliders are built from it, the MAVLink
+parameter protocol exposes it (``mavlink_id``, ≤ 16 chars) and the CLI checks its
+options with it. Nothing else holds a second copy of a range or a default.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str  # key in the API / gains mapping
+    mavlink_id: str  # MAVLink parameter id
+    default: float
+    min: float
+    max: float
+    unit: str
+    description: str
+    integer: bool = False  # only whole numbers (e.g. a 0/1 switch)
+    step: float = 0.01  # slider resolution
+
+    def check(self, value: object) -> float:
+        """The value as a float, or ValueError with the reason it is refused."""
+        if isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, (int, float)):
+            raise ValueError(f"{self.name}: expected a number, got {type(value).__name__}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise ValueError(f"{self.name}: must be finite, got {v}")
+        if self.integer and v != round(v):
+            raise ValueError(f"{self.name}: must be a whole number, got {v}")
+        if not self.min <= v <= self.max:
+            raise ValueError(f"{self.name}: {v:g} outside [{self.min:g}, {self.max:g}] {self.unit}".rstrip())
+        return v
+
+
+# The DHGO loop s³ + 2h s² + h² s + 2h f with f = c·h² is stable only for c up to about
+# 1.5 (measured: c = 1.5 holds, c = 2 diverges at h = 30); anything beyond is refused.
+OBS_C_MAX = 1.5
+
+PARAM_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("comp_en", "GG_COMP_EN", 1, 0, 1, "", "Disturbance compensation on (1) or PID baseline (0)",
+              integer=True, step=1),
+    ParamSpec("obs_h", "GG_OBS_H", 30.0, 1.0, 60.0, "1/s",
+              "Observer high gain h (DHGO correction (2h, h²); ESO bandwidth)", step=0.5),
+    ParamSpec("obs_c", "GG_OBS_C", 1.0, 0.05, OBS_C_MAX, "",
+              "DHGO discontinuous gain: f(h) = c·h² (stable up to c ≈ 1.5)", step=0.05),
+    ParamSpec("obs_eps", "GG_OBS_EPS", 0.002, 0.0001, 0.05, "rad",
+              "Boundary-layer width ε of the saturated DHGO (sat(e/ε) for sign)", step=0.0001),
+    ParamSpec("att_kp", "GG_ATT_KP", 6.0, 0.5, 15.0, "1/s", "Roll/pitch angle gain K_p (angle error → rate)", step=0.1),
+    ParamSpec("rate_kd", "GG_RATE_KD", 20.0, 2.0, 45.0, "1/s", "Roll/pitch rate gain K_d (rate error → η̈)", step=0.5),
+    ParamSpec("rate_ki", "GG_RATE_KI", 30.0, 0.0, 500.0, "1/s²", "Roll/pitch rate integral K_i (PID baseline only)",
+              step=0.5),
+    ParamSpec("yaw_kp", "GG_YAW_KP", 3.0, 0.2, 10.0, "1/s", "Yaw angle gain", step=0.1),
+    ParamSpec("yaw_kd", "GG_YAW_KD", 8.0, 1.0, 30.0, "1/s", "Yaw rate gain", step=0.5),
+    ParamSpec("yaw_ki", "GG_YAW_KI", 5.0, 0.0, 50.0, "1/s²", "Yaw rate integral (PID baseline only)", step=0.5),
+    ParamSpec("pos_kp", "GG_POS_KP", 1.0, 0.05, 4.0, "1/s²", "Position gain (error → acceleration)", step=0.05),
+    ParamSpec("pos_kd", "GG_POS_KD", 1.8, 0.1, 6.0, "1/s", "Velocity gain", step=0.05),
+    ParamSpec("pos_ki", "GG_POS_KI", 0.2, 0.0, 2.0, "1/s³", "Position integral", step=0.01),
+    ParamSpec("tilt_max", "GG_TILT_MAX", 30.0, 5.0, 45.0, "deg", "Largest roll/pitch reference", step=1.0),
+)
+
+SPEC_BY_NAME: Mapping[str, ParamSpec] = MappingProxyType({p.name: p for p in PARAM_SPECS})
+SPEC_BY_MAVLINK_ID: Mapping[str, ParamSpec] = MappingProxyType({p.mavlink_id: p for p in PARAM_SPECS})
+
+Gains = Mapping[str, float]
+
+
+class ParamError(ValueError):
+    """A rejected parameter update; ``reasons`` lists every problem found."""
+
+    def __init__(self, reasons: list[str]) -> None:
+        super().__init__("; ".join(reasons))
+        self.reasons = reasons
+
+
+def default_gains() -> Gains:
+    return MappingProxyType({p.name: float(p.default) for p in PARAM_SPECS})
+
+
+def updated_gains(current: Gains, changes: Mapping[str, object]) -> Gains:
+    """A new gains mapping with ``changes`` applied, all-or-nothing.
+
+    Unknown names and out-of-range values raise ParamError listing every reason;
+    ``current`` is never modified.
+    """
+    reasons: list[str] = []
+    accepted: dict[str, float] = {}
+    for name, value in changes.items():
+        spec = SPEC_BY_NAME.get(name)
+        if spec is None:
+            reasons.append(f"{name}: unknown parameter (known: {', '.join(SPEC_BY_NAME)})")
+            continue
+        try:
+            accepted[name] = spec.check(value)
+        except ValueError as exc:
+            reasons.append(str(exc))
+    if reasons:
+        raise ParamError(reasons)
+    merged = dict(current)
+    merged.update(accepted)
+    return MappingProxyType(merged)

@@ -1,0 +1,37 @@
+"""Flight metrics, as the project defines them (README "Metrics").
+
+- attitude_rms_deg: RMS over time of the roll/pitch tracking error norm,
+  sqrt(mean((φ_ref − φ)² + (θ_ref − θ)²)), true attitude against the controller's reference.
+- position_rms_m / position_max_m: horizontal distance of the *navigation solution* from the
+  hover point (what the autopilot logs and holds; the paper's Fig. 7–9 are GPS plots).
+- true_position_rms_m / true_position_max_m: the same for the true position (includes the
+  navigation error, which no controller can remove).
+- estimate_nrmse[axis]: RMS(δ̂ − δ_true) / std(δ_true): 0 is perfect, 1 is no better than
+  a constant at the mean.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+AXES = ("roll", "pitch", "yaw")
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
+
+
+def attitude_rms_deg(err_roll_rad: np.ndarray, err_pitch_rad: np.ndarray) -> float:
+    return math.degrees(float(np.sqrt(np.mean(err_roll_rad ** 2 + err_pitch_rad ** 2))))
+
+
+def horizontal_error(n_m: np.ndarray, e_m: np.ndarray, sp_n: float, sp_e: float) -> np.ndarray:
+    return np.hypot(n_m - sp_n, e_m - sp_e)
+
+
+def nrmse(estimate: np.ndarray, truth: np.ndarray) -> float:
+    spread = float(np.std(truth))
+    if spread == 0.0:
+        return float("nan")
+    return rms(estimate - truth) / spread
