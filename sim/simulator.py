@@ -115,8 +115,8 @@ class Simulator:
     @property
     def truth(self) -> Truth:
         """The true state at the start of the last step and what acted during it."""
-        s, v = self._truth_state, self.truth_vector
-        m = self.motor_thrust_n
+        s, v = self._truth_state.tolist(), self.truth_vector.tolist()
+        m = self.motor_thrust_n.tolist()
         return Truth(self._truth_t_s, (s[0], s[1], s[2]), (s[3], s[4], s[5]), (s[6], s[7], s[8], s[9]),
                      (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]), (s[10], s[11], s[12]),
                      (v[9], v[10], v[11]), (m[0], m[1], m[2], m[3]), self._truth_wind)

@@ -1,0 +1,248 @@
+"""The real-time loop on the built-in simulator: measure → observe → control → physics at a
+fixed rate in its own thread, publishing an immutable Snapshot.
+
+Commands from the API or the 3D view are queued and applied by the loop between ticks
+(the only place gains change); the caller waits until they are applied, so the answer it
+returns is the state the loop really has. Nothing here blocks on network, browser or disk.
+"""
+from __future__ import annotations
+
+import collections
+import dataclasses
+
+import queue
+import threading
+import time
+from typing import Callable, Mapping
+
+from sim.simulator import SimConfig
+from sim.wind import WindConfig
+
+from app.control.firmware import FlightController, Setpoint
+from app.control.params import Gains, default_gains, updated_gains
+from app.snapshot import Snapshot, WindInfo
+from app.source import WindSettings
+from app.vehicles.sim_vehicle import SimVehicle
+
+MAX_CATCH_UP_S = 0.1  # further behind than this, the loop slips time instead of racing
+COMMAND_TIMEOUT_S = 2.0
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopConfig:
+    rate_hz: float = 1000.0
+    publish_hz: float = 100.0
+    observer: str = "dhgo"
+    hover_altitude_m: float = 10.0
+    wind: WindConfig = dataclasses.field(default_factory=WindConfig)
+    seed: int = 0
+
+
+class SimFlightLoop:
+    """A FlightSource running the in-process simulator in real time."""
+
+    source = "sim"
+
+    def __init__(self, config: LoopConfig | None = None, gains: Gains | None = None) -> None:
+        self.config = config or LoopConfig()
+        self._gains = gains or default_gains()
+        self._wind = self.config.wind
+        self.vehicle = self._build_vehicle()
+        self._commands: queue.Queue = queue.Queue()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._paused = False
+        self._alerts: collections.deque[str] = collections.deque(maxlen=20)
+        self._tick_times = collections.deque(maxlen=int(self.config.rate_hz * 2))
+        self.lateness_s: collections.deque[float] = collections.deque(maxlen=20000)  # per tick, for benchmarks
+        self.ticks = 0
+        self.overruns = 0
+        self._listeners: list[Callable[[Snapshot], None]] = []
+        self._snapshot = self._make_snapshot(0.0)
+
+    # -- construction -------------------------------------------------------
+    def _build_vehicle(self) -> SimVehicle:
+        alt = self.config.hover_altitude_m
+        sim_config = SimConfig(wind=self._wind, rate_hz=self.config.rate_hz, start_position_ned_m=(0.0, 0.0, -alt),
+                               seed=self.config.seed)
+        fc = FlightController(gains=self._gains, observer=self.config.observer)
+        fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -alt))
+        return SimVehicle(sim_config, fc)
+
+    # -- FlightSource -------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="gustguard-loop", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def snapshot(self) -> Snapshot:
+        return self._snapshot
+
+    def add_listener(self, callback: Callable[[Snapshot], None]) -> None:
+        """Called from the loop thread at publish rate; it must return quickly (e.g. a recorder queue put)."""
+        self._listeners.append(callback)
+
+    def set_gains(self, changes: Mapping[str, object]) -> Gains:
+        new = updated_gains(self._gains, changes)  # ParamError before anything changes
+        self._call(lambda: self._apply_gains(new))
+        return self._gains
+
+    def set_compensation(self, enabled: bool) -> bool:
+        self.set_gains({"comp_en": 1.0 if enabled else 0.0})
+        return bool(self._gains["comp_en"])
+
+    def set_wind(self, wind: WindSettings) -> None:
+        config = WindConfig(model=wind.model, speed_m_s=wind.speed_m_s, gust_m_s=wind.gust_m_s,
+                            from_deg=wind.from_deg, seed=self._wind.seed)  # ValueError on bad values
+
+        def apply() -> None:
+            self._wind = config
+            self.vehicle.sim.set_wind(config)
+        self._call(apply)
+
+    def reset(self) -> None:
+        def apply() -> None:
+            self.vehicle = self._build_vehicle()
+            self._alerts.clear()
+        self._call(apply)
+
+    def set_paused(self, paused: bool) -> None:
+        def apply() -> None:
+            self._paused = bool(paused)
+        self._call(apply)
+
+    @property
+    def gains(self) -> Gains:
+        return self._gains
+
+    # -- inside the loop thread ----------------------------------------------
+    def _apply_gains(self, new: Gains) -> None:
+        self.vehicle.fc.set_gains(new)
+        self._gains = new
+
+    def _call(self, fn: Callable[[], None]) -> None:
+        """Run fn in the loop thread between ticks and wait for it (directly if the loop is not running)."""
+        if self._thread is None or not self._thread.is_alive():
+            fn()
+            self._snapshot = self._make_snapshot(self._snapshot.loop_hz)
+            return
+        done = threading.Event()
+        box: list[BaseException] = []
+
+        def run() -> None:
+            try:
+                fn()
+            except BaseException as exc:  # handed back to the caller
+                box.append(exc)
+            finally:
+                done.set()
+        self._commands.put(run)
+        if not done.wait(COMMAND_TIMEOUT_S):
+            raise TimeoutError("the flight loop did not apply the command in time")
+        if box:
+            raise box[0]
+
+    def _drain_commands(self) -> None:
+        while True:
+            try:
+                fn = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            fn()
+
+    def _run(self) -> None:
+        rate = self.config.rate_hz
+        dt = 1.0 / rate
+        publish_every = max(1, int(round(rate / self.config.publish_hz)))
+        t0 = time.perf_counter()
+        k = 0  # ticks scheduled since t0
+        while not self._stop.is_set():
+            self._drain_commands()
+            now = time.perf_counter()
+            due = int((now - t0) * rate) - k
+            if due > MAX_CATCH_UP_S * rate:  # far behind (paused debugger, starved CPU): slip
+                self.overruns += due
+                k += due
+                due = 0
+            for _ in range(due):
+                if not self._paused:
+                    try:
+                        self.vehicle.tick()
+                    except Exception as exc:  # the loop never dies: report, rebuild, go on
+                        self._alerts.append(f"simulation error: {exc!r}; vehicle reset")
+                        self.vehicle = self._build_vehicle()
+                    self._collect_alerts()
+                k += 1
+                self.ticks += 1
+                late = time.perf_counter() - (t0 + k * dt)
+                self.lateness_s.append(late)
+                self._tick_times.append(time.perf_counter())
+                if k % publish_every == 0:
+                    self._publish()
+            sleep = t0 + (k + 1) * dt - time.perf_counter()
+            if sleep > 0:
+                time.sleep(min(sleep, 0.002))
+
+    def _collect_alerts(self) -> None:
+        fc = self.vehicle.fc
+        if fc.alerts:
+            self._alerts.extend(fc.alerts)
+            fc.alerts.clear()
+            self._gains = fc.gains  # a fault may have turned compensation off
+
+    def _measured_rate_hz(self) -> float:
+        tt = self._tick_times
+        if len(tt) < 2:
+            return 0.0
+        span = tt[-1] - tt[0]
+        return (len(tt) - 1) / span if span > 0 else 0.0
+
+    def _publish(self) -> None:
+        snap = self._make_snapshot(self._measured_rate_hz())
+        self._snapshot = snap
+        for cb in self._listeners:
+            try:
+                cb(snap)
+            except Exception:  # a consumer must never take the loop down
+                pass
+
+    def _make_snapshot(self, loop_hz: float) -> Snapshot:
+        v = self.vehicle
+        fc, sim, m = v.fc, v.sim, v.measurement
+        tr = sim.truth
+        w = self._wind
+        return Snapshot(
+            t_s=sim.t_s,
+            source=self.source,
+            loop_hz=loop_hz,
+            paused=self._paused,
+            compensation=fc.compensation,
+            gains=dict(self._gains),
+            attitude_rad=(m.roll_rad, m.pitch_rad, m.yaw_rad),
+            attitude_ref_rad=tuple(fc.eta_ref),
+            q_wxyz=tuple(float(x) for x in sim.state[6:10]),
+            position_ned_m=(m.pos_n_m, m.pos_e_m, m.pos_d_m),
+            setpoint_ned_m=fc.setpoint.position_ned_m,
+            true_position_ned_m=tuple(float(x) for x in sim.state[0:3]),
+            velocity_ned_m_s=(m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s),
+            disturbance=v.true_disturbance() if sim.t_s > 0 else (0.0, 0.0, 0.0),
+            estimate=tuple(fc.estimate),
+            estimate_origin="onboard",
+            wind=WindInfo(model=w.model, speed_m_s=w.speed_m_s, gust_m_s=w.gust_m_s, from_deg=w.from_deg,
+                          true_ned_m_s=tuple(sim.wind_ned_m_s)),
+            motor_thrust_n=tuple(float(x) for x in sim.motor_thrust_n),
+            armed=True,
+            mode="POSITION",
+            alerts=tuple(self._alerts),
+            link=None,
+        )
+
+
