@@ -10,6 +10,14 @@ from sim.wind import WIND_MODELS
 from app.control.observers import OBSERVERS
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """Bad options: one line on stderr with the reason (``--help`` still shows the usage)."""
+
+    def error(self, message: str):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
 def _add_wind_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wind-speed", type=float, default=6.1, metavar="M_S", help="mean wind speed, m/s (default 6.1 = 22 km/h)")
     p.add_argument("--gust", type=float, default=5.6, metavar="M_S", help="gust amplitude, m/s (default 5.6 = 20 km/h)")
@@ -58,8 +66,8 @@ def _run_fly(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="gustguard", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = OneLineParser(prog="gustguard", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     _add_fly(sub)
     return parser
 

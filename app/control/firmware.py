@@ -52,7 +52,13 @@ def body_to_euler_accel(roll: float, pitch: float, a0: float, a1: float, a2: flo
 
 class FlightController:
     def __init__(self, model: NominalModel | None = None, gains: Gains | None = None,
-                 observer: str = "dhgo") -> None:
+                 observer: str = "dhgo", observer_input: str = "lagged") -> None:
+        """``observer_input``: "lagged" feeds the observer the command through the nominal motor
+        lag (what the motors really apply, DESIGN); "raw" feeds the raw command, which with a
+        15–30 ms motor lag destabilises the compensated loop at high h (kept for that test)."""
+        if observer_input not in ("lagged", "raw"):
+            raise ValueError(f"observer_input must be 'lagged' or 'raw', got {observer_input!r}")
+        self.observer_input = observer_input
         self.model = model or NominalModel()
         self.gains = gains or default_gains()
         self.observer_kind = observer
@@ -142,7 +148,7 @@ class FlightController:
         ty = jy * (cr * u[1] + sr * cp * u[2])
         tz = jz * (-sr * u[1] + cr * cp * u[2])
         cmd, achieved = self.mixer.mix(thrust, tx, ty, tz)
-        alpha = 1.0 - math.exp(-dt_s / self.model.motor_tau_s)
+        alpha = 1.0 if self.observer_input == "raw" else 1.0 - math.exp(-dt_s / self.model.motor_tau_s)
         tl = self.torque_lag_n_m
         tl[0] += alpha * (achieved[1] - tl[0])
         tl[1] += alpha * (achieved[2] - tl[1])
