@@ -1,0 +1,153 @@
+"""HTTP routes: validate, call the FlightSource, return what it confirmed."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi.concurrency import run_in_threadpool
+
+from app import wind_spec
+from app.api.schemas import (CompensationIn, CompensationOut, GainsPatch, Health, LoopStats, ParamOut, PauseIn,
+                             PauseOut, State, WindIn)
+from app.api.state_json import state_dict
+from app.control.params import PARAM_SPECS, updated_gains
+from app.source import FlightSource, NotSupported, WindSettings
+
+router = APIRouter(prefix="/api")
+
+
+def _source(request: Request) -> FlightSource:
+    return request.app.state.source
+
+
+@router.get("/health", response_model=Health, summary="Liveness, source and measured loop rate")
+def health(request: Request) -> dict:
+    snap = _source(request).snapshot()
+    return {"status": "ok", "source": snap.source, "loop_hz": snap.loop_hz,
+            "viser_port": getattr(request.app.state, "viser_port", None)}
+
+
+@router.get("/state", response_model=State, summary="The latest flight state (deg, m, rad/s²)")
+def state(request: Request) -> dict:
+    return state_dict(_source(request).snapshot())
+
+
+@router.get("/params", response_model=list[ParamOut], summary="The parameter spec (ranges, defaults, units)")
+def params() -> list[dict]:
+    return [dataclasses.asdict(p) for p in PARAM_SPECS]
+
+
+@router.get("/gains", response_model=dict[str, float], summary="Current gains")
+def get_gains(request: Request) -> dict:
+    return dict(_source(request).snapshot().gains)
+
+
+def _body_error(msg: str, kind: str) -> HTTPException:
+    return HTTPException(status_code=422, detail=[{"loc": ["body"], "msg": msg, "type": kind}])
+
+
+@router.put("/gains", response_model=dict[str, float],
+            summary="Change some gains (all-or-nothing; unknown or out-of-range → 422 and nothing changes)",
+            openapi_extra={"requestBody": {"required": True, "content": {
+                "application/json": {"schema": GainsPatch.model_json_schema()}}}})
+async def put_gains(request: Request) -> dict:
+    raw = await request.body()
+    try:
+        changes: Any = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise _body_error(f"malformed JSON: {exc}", "json_invalid")
+    if not isinstance(changes, dict):
+        raise _body_error(f"expected a JSON object of gain: value, got {type(changes).__name__}", "dict_type")
+    source = _source(request)
+    updated_gains(source.snapshot().gains, changes)  # the spec decides, whatever the source: ParamError → 422
+    gains = await run_in_threadpool(source.set_gains, changes)  # ParamError → 422 (errors.py)
+    await run_in_threadpool(fresh_snapshot, source)  # a GET /api/state after this answer shows the change
+    return dict(gains)
+
+
+@router.put("/compensation", response_model=CompensationOut, summary="Disturbance compensation on/off")
+def put_compensation(body: CompensationIn, request: Request) -> dict:
+    source = _source(request)
+    enabled = bool(source.set_compensation(body.enabled))
+    fresh_snapshot(source)  # a GET /api/state after this answer shows the change
+    return {"enabled": enabled}
+
+
+@router.get("/wind", summary="Wind settings and, in the simulator, the true wind now; accepted models and limits")
+def get_wind(request: Request) -> dict:
+    return {**_source(request).snapshot().wind.to_api(), "models": list(wind_spec.MODELS),
+            "speed_max_m_s": wind_spec.WIND_SPEED_MAX_M_S, "gust_max_m_s": wind_spec.GUST_MAX_M_S}
+
+
+@router.put("/wind", summary="Simulator wind (409 for a real vehicle)")
+def put_wind(body: WindIn, request: Request) -> dict:
+    source = _source(request)
+    if source.source != "sim":
+        raise NotSupported(f"the wind of a {source.source} vehicle cannot be set")
+    try:
+        source.set_wind(WindSettings(speed_m_s=body.speed_m_s, gust_m_s=body.gust_m_s, from_deg=body.from_deg,
+                                     model=body.model))
+    except ValueError as exc:
+        raise _body_error(str(exc), "value_error")
+    return fresh_snapshot(source).wind.to_api()
+
+
+@router.post("/reset", summary="Restart the flight (simulator: back to the hold point)")
+def reset(request: Request) -> dict:
+    source = _source(request)
+    source.reset()
+    return {"status": "reset", "t": fresh_snapshot(source).t_s}
+
+
+@router.post("/pause", response_model=PauseOut, summary="Pause or resume the simulation")
+def pause(body: PauseIn, request: Request) -> dict:
+    source = _source(request)
+    source.set_paused(body.paused)
+    return {"paused": fresh_snapshot(source).paused}
+
+
+@router.get("/debug/loop", response_model=LoopStats, summary="Loop timing: rate, ticks, overruns, lateness percentiles")
+def debug_loop(request: Request, last: int = Query(5000, ge=10, le=1_000_000, description="ticks to use")) -> dict:
+    source = _source(request)
+    lateness = getattr(source, "lateness_s", None)
+    if lateness is None:
+        raise NotSupported(f"a {source.source} source has no loop timing")
+    samples = _copy_tail(lateness, last)
+    return {"source": source.source, "loop_hz": source.snapshot().loop_hz, "ticks": int(getattr(source, "ticks", 0)),
+            "overruns": int(getattr(source, "overruns", 0)), "samples": len(samples),
+            "lateness_ms": percentiles_ms(samples)}
+
+
+def fresh_snapshot(source: FlightSource, timeout_s: float = 0.5):
+    """The first snapshot published after now: it reflects every command the source has confirmed."""
+    before = source.snapshot()
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        snap = source.snapshot()
+        if snap is not before:
+            return snap
+        time.sleep(0.002)
+    return source.snapshot()
+
+
+def _copy_tail(values, n: int) -> list[float]:
+    for _ in range(5):  # the loop thread appends meanwhile; a copy can race with it
+        try:
+            data = list(values)
+            return data[-n:]
+        except RuntimeError:
+            continue
+    return []
+
+
+def percentiles_ms(samples_s: list[float]) -> dict[str, float]:
+    if not samples_s:
+        return {}
+    s = sorted(samples_s)
+
+    def q(p: float) -> float:
+        return s[min(len(s) - 1, int(p * len(s)))] * 1000.0
+    return {"p50": q(0.50), "p90": q(0.90), "p99": q(0.99), "p999": q(0.999), "max": s[-1] * 1000.0}

@@ -1,0 +1,95 @@
+"""Request and response bodies of the API (pydantic). Gain limits come from app.control.params."""
+from __future__ import annotations
+
+from typing import Any, Literal, Optional
+
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, create_model
+
+from app import wind_spec
+from app.control.params import PARAM_SPECS
+
+WindModel = Literal[wind_spec.MODELS]  # type: ignore[valid-type]
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    source: str = Field(description='"sim" or "mavlink"')
+    loop_hz: float = Field(description="measured loop rate, Hz")
+    viser_port: Optional[int] = Field(None, description="port of the 3D view (viser), on the same host")
+
+
+class CompensationIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    enabled: StrictBool
+
+
+class CompensationOut(BaseModel):
+    enabled: bool = Field(description="the state the source confirmed")
+
+
+class PauseIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    paused: StrictBool
+
+
+class PauseOut(BaseModel):
+    paused: bool
+
+
+class WindIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    speed_m_s: float = Field(ge=0.0, le=wind_spec.WIND_SPEED_MAX_M_S, allow_inf_nan=False,
+                             description="mean wind speed, m/s")
+    gust_m_s: float = Field(ge=0.0, le=wind_spec.GUST_MAX_M_S, allow_inf_nan=False,
+                            description="gust amplitude, m/s (ignored by dryden and constant)")
+    from_deg: float = Field(ge=wind_spec.FROM_DEG_MIN, le=wind_spec.FROM_DEG_MAX, allow_inf_nan=False,
+                            description="bearing the wind comes FROM, degrees (0 = north, 90 = east)")
+    model: WindModel = Field(description="wind model")
+
+
+class ParamOut(BaseModel):
+    name: str
+    mavlink_id: str
+    default: float
+    min: float
+    max: float
+    unit: str
+    description: str
+    integer: bool
+    step: float
+
+
+class LoopStats(BaseModel):
+    source: str
+    loop_hz: float = Field(description="measured rate over the last ~2 s, Hz")
+    ticks: int
+    overruns: int = Field(description="ticks dropped because the loop fell more than 0.1 s behind")
+    samples: int = Field(description="ticks the lateness figures are computed from")
+    lateness_ms: dict[str, float] = Field(description="tick lateness behind schedule: p50, p90, p99, p999, max (ms)")
+
+
+class State(BaseModel):
+    """The flight state (see Snapshot.to_api): angles in degrees, disturbances in rad/s², SI otherwise."""
+    model_config = ConfigDict(extra="allow")
+    t: float
+    source: str
+    attitude_deg: dict[str, Optional[float]]
+    position_m: dict[str, Optional[float]]
+    disturbance: Optional[dict[str, Optional[float]]]
+    estimate: Optional[dict[str, Optional[float]]]
+    compensation: bool
+    gains: dict[str, Optional[float]]
+    wind: dict[str, Any]
+
+
+def _gains_patch_model() -> type[BaseModel]:
+    """A schema for the OpenAPI page only: every gain optional, with its range from the spec."""
+    fields: dict[str, Any] = {}
+    for p in PARAM_SPECS:
+        kind = int if p.integer else float
+        fields[p.name] = (Optional[kind], Field(None, ge=p.min, le=p.max,
+                                                 description=f"{p.description} [{p.unit or '-'}], default {p.default:g}"))
+    return create_model("GainsPatch", __config__=ConfigDict(extra="forbid"), **fields)
+
+
+GainsPatch = _gains_patch_model()

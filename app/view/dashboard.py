@@ -1,0 +1,110 @@
+"""The viser server of the dashboard: scene + panel + charts, driven by one updater thread that
+reads the source's latest snapshot at its own rates (never blocking the flight loop)."""
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import viser
+
+from app.source import FlightSource
+from app.view.charts import SAMPLE_HZ, LiveCharts
+from app.view.panel import ControlPanel
+from app.view.scene import TRAIL_HZ, QuadScene
+
+log = logging.getLogger(__name__)
+
+POSE_HZ = 40.0  # quad pose (the updater's wake rate; the others are divisors of it)
+ARROWS_HZ = 10.0  # arrows, setpoint
+CHART_PUSH_HZ = 10.0  # uPlot data to the browsers (sampled at SAMPLE_HZ)
+PANEL_HZ = 5.0  # controls and labels copied from the source
+
+
+class ViserPortBusy(RuntimeError):
+    pass
+
+
+class DashboardView:
+    def __init__(self, source: FlightSource, host: str = "127.0.0.1", port: int = 8080) -> None:
+        self.source = source
+        self.host = host
+        self.requested_port = port
+        self.server: viser.ViserServer | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.updates = 0  # updater iterations, for tests/benchmarks
+
+    @property
+    def port(self) -> int:
+        if self.server is None:
+            raise RuntimeError("the 3D view is not running")
+        return self.server.get_port()
+
+    def start(self) -> None:
+        server = viser.ViserServer(host=self.host, port=self.requested_port, label="gustguard", verbose=False)
+        if self.requested_port != 0 and server.get_port() != self.requested_port:
+            got = server.get_port()
+            server.stop()  # viser silently moves to the next free port; an operator's bookmark would not
+            raise ViserPortBusy(f"viser port {self.requested_port} is busy (viser offered {got}); "
+                                f"choose another with --viser-port")
+        self.server = server
+        server.gui.configure_theme(dark_mode=True, show_share_button=False, brand_color=(255, 160, 0),
+                                   control_width="large")
+        server.initial_camera.position = (-1.5, -2.3, 11.0)  # ENU: south-west of the hold point, above
+        server.initial_camera.look_at = (0.7, -0.45, 10.0)  # right of the quad: the panel covers the right side
+        self.scene = QuadScene(server)
+        self.panel = ControlPanel(server, self.source)
+        with server.gui.add_folder("Charts (last 10 s)", order=1):
+            self.charts = LiveCharts(server.gui)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="gustguard-view", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    def _run(self) -> None:
+        period = 1.0 / POSE_HZ
+        sample_every = max(1, round(POSE_HZ / SAMPLE_HZ))
+        arrows_every = max(1, round(POSE_HZ / ARROWS_HZ))
+        trail_every = max(1, round(POSE_HZ / TRAIL_HZ))
+        push_every = max(1, round(POSE_HZ / CHART_PUSH_HZ))
+        panel_every = max(1, round(POSE_HZ / PANEL_HZ))
+        last_t = None
+        k = 0
+        next_wake = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                snap = self.source.snapshot()
+                if last_t is not None and snap.t_s < last_t - 1e-6:
+                    self.scene.clear_trail()
+                last_t = snap.t_s
+                self.scene.update_pose(snap)
+                if k % sample_every == 0:
+                    self.charts.sample(snap)
+                if k % arrows_every == 0:
+                    self.scene.update_arrows(snap)
+                if k % trail_every == 3 % trail_every:
+                    self.scene.update_trail(snap)
+                if k % push_every == 1 % push_every:
+                    self.charts.push(snap.t_s)
+                if k % panel_every == 2 % panel_every:
+                    self.panel.sync(snap)
+                    self.scene.update_labels(snap)
+                self.updates += 1
+            except Exception:  # the view must never die silently, nor take the server down
+                log.exception("3D view update failed")
+            k += 1
+            next_wake += period
+            delay = next_wake - time.monotonic()
+            if delay < -period:  # fell behind (CPU starved): do not race to catch up
+                next_wake = time.monotonic()
+                delay = 0.0
+            self._stop.wait(max(delay, 0.0))

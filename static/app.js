@@ -1,0 +1,311 @@
+// gustguard operator page: live state over WS /api/stream, commands over the HTTP API.
+// Plain JS, no build step. Units at the display edge: degrees, metres, km/h, "from" bearings.
+"use strict";
+
+const KMH_PER_M_S = 3.6;
+const RENDER_INTERVAL_MS = 100; // the DOM is redrawn at most 10 times a second
+const $ = (id) => document.getElementById(id);
+
+const page = {
+  state: null,        // latest /api/state object
+  dirty: false,       // a new state arrived since the last render
+  params: [],         // /api/params
+  editedGains: new Set(),
+  stream: null,
+  streamFrames: 0,
+};
+window.__gustguard = page; // for tests and for curious operators
+
+// ---------- formatting ----------
+function fmt(v, digits = 1, signed = true) {
+  if (v === null || v === undefined || !Number.isFinite(v)) return "—";
+  const s = v.toFixed(digits);
+  return signed && v >= 0 ? "+" + s : s;
+}
+function bearing(north, east) { // compass bearing of a direction, 0..360
+  return ((Math.atan2(east, north) * 180 / Math.PI) + 360) % 360;
+}
+function fmtBearing(deg) {
+  if (deg === null || deg === undefined || !Number.isFinite(deg)) return "—";
+  return String(Math.round(deg) % 360).padStart(3, "0") + "°";
+}
+function fmtTime(t) {
+  if (!Number.isFinite(t)) return "—";
+  const m = Math.floor(t / 60), s = t - 60 * m;
+  return `${String(m).padStart(2, "0")}:${s.toFixed(1).padStart(4, "0")}`;
+}
+function wrapDeg(d) { return ((d + 180) % 360 + 360) % 360 - 180; }
+function setText(id, text, cls) {
+  const el = $(id);
+  if (el.textContent !== text) el.textContent = text;
+  if (cls !== undefined) el.className = cls;
+}
+
+// ---------- HTTP ----------
+async function api(method, path, body) {
+  const res = await fetch(path, {
+    method,
+    headers: body === undefined ? {} : { "Content-Type": "application/json" },
+    body: body === undefined ? undefined : JSON.stringify(body),
+  });
+  const text = await res.text();
+  let data = null;
+  try { data = text ? JSON.parse(text) : null; } catch (_) { data = text; }
+  if (!res.ok) {
+    const detail = data && data.detail;
+    const reason = Array.isArray(detail) ? detail.map((d) => d.msg).join("; ") : (detail || res.statusText);
+    throw new Error(`${res.status}: ${reason}`);
+  }
+  return data;
+}
+function say(id, text, ok) {
+  const el = $(id);
+  el.textContent = text;
+  el.className = "msg " + (ok ? "good" : "bad");
+}
+
+// ---------- live stream ----------
+function connectStream() {
+  const proto = location.protocol === "https:" ? "wss:" : "ws:";
+  const ws = new WebSocket(`${proto}//${location.host}/api/stream`);
+  page.stream = ws;
+  ws.onopen = () => setText("st-stream", "live", "good");
+  ws.onmessage = (ev) => {
+    page.state = JSON.parse(ev.data);
+    page.streamFrames += 1;
+    page.dirty = true;
+  };
+  ws.onclose = () => {
+    setText("st-stream", "LOST — retrying", "bad");
+    setTimeout(connectStream, 1000);
+  };
+  ws.onerror = () => ws.close();
+}
+
+// ---------- rendering ----------
+function render() {
+  const s = page.state;
+  if (!s || !page.dirty) return;
+  page.dirty = false;
+
+  setText("st-source", s.source === "sim" ? "SIMULATOR" : String(s.source).toUpperCase());
+  setText("st-link", linkText(s.link), linkClass(s.link));
+  setText("st-time", fmtTime(s.t));
+  setText("st-loop", Number.isFinite(s.loop_hz) ? `${Math.round(s.loop_hz)} Hz` : "—",
+    s.source === "sim" && s.loop_hz < 900 ? "bad" : "");
+  $("st-paused").hidden = !s.paused;
+  const alert = s.alerts && s.alerts.length ? s.alerts[s.alerts.length - 1] : "";
+  $("st-alert").hidden = !alert;
+  setText("st-alert", alert);
+
+  const sw = $("comp-switch");
+  const on = !!s.compensation;
+  if (sw.getAttribute("aria-checked") !== String(on)) sw.setAttribute("aria-checked", String(on));
+  setText("comp-switch", on ? "ON — compensating" : "OFF — PID baseline", "switch " + (on ? "on" : "off"));
+  setText("btn-pause", s.paused ? "Resume" : "Pause");
+
+  for (const axis of ["roll", "pitch", "yaw"]) {
+    const a = s.attitude_deg ? s.attitude_deg[axis] : null;
+    const r = s.attitude_ref_deg ? s.attitude_ref_deg[axis] : null;
+    setText(`att-${axis}`, fmt(a));
+    setText(`ref-${axis}`, fmt(r));
+    const err = Number.isFinite(a) && Number.isFinite(r) ? wrapDeg(a - r) : null;
+    setText(`err-${axis}`, fmt(err), err !== null && Math.abs(err) > 5 ? "bad" : "");
+    setText(`dist-${axis}`, fmt(s.disturbance ? s.disturbance[axis] : null, 2));
+    setText(`est-${axis}`, fmt(s.estimate ? s.estimate[axis] : null, 2));
+  }
+
+  const pe = s.position_error_m || {};
+  setText("pos-h", fmt(pe.horizontal, 2, false), pe.horizontal > 2 ? "bad" : "");
+  setText("pos-n", fmt(pe.n, 2));
+  setText("pos-e", fmt(pe.e, 2));
+  setText("pos-alt", s.position_m ? fmt(-s.position_m.d, 1, false) + " m" : "—");
+  setText("pos-alt-sp", s.setpoint_m ? fmt(-s.setpoint_m.d, 1, false) + " m" : "—");
+
+  const w = s.wind || {};
+  setText("wind-now", Number.isFinite(w.current_speed_m_s) ? (w.current_speed_m_s * KMH_PER_M_S).toFixed(0) : "—");
+  setText("wind-now-from", fmtBearing(w.current_from_deg));
+  setText("wind-set", Number.isFinite(w.speed_m_s) ? `${(w.speed_m_s * KMH_PER_M_S).toFixed(0)} km/h` : "—");
+  setText("wind-set-from", fmtBearing(w.from_deg));
+  setText("wind-gust", Number.isFinite(w.gust_m_s) ? `${(w.gust_m_s * KMH_PER_M_S).toFixed(0)} km/h` : "—");
+  setText("wind-model", w.model || "—");
+  setText("wind-est", observerText(s));
+
+  for (const p of page.params) {
+    const input = $(`gain-${p.name}`);
+    if (!input || page.editedGains.has(p.name) || document.activeElement === input) continue;
+    const v = s.gains ? s.gains[p.name] : undefined;
+    if (v !== undefined && input.value !== String(v)) input.value = String(v);
+  }
+  syncWindForm(s);
+}
+
+function observerText(s) {
+  // A roll/pitch disturbance (δφ, δθ) pushes the quad toward body (−δθ, δφ): see app/view/scene.py.
+  const e = s.estimate, yaw = s.attitude_deg ? s.attitude_deg.yaw : null;
+  if (!e || !Number.isFinite(e.roll) || !Number.isFinite(e.pitch) || !Number.isFinite(yaw)) return "—";
+  const fx = -e.pitch, fy = e.roll, y = yaw * Math.PI / 180;
+  const n = fx * Math.cos(y) - fy * Math.sin(y), east = fx * Math.sin(y) + fy * Math.cos(y);
+  const mag = Math.hypot(n, east);
+  if (mag < 0.05) return "δ̂ ≈ 0";
+  return `δ̂ ${mag.toFixed(1)} rad/s², as if from ${fmtBearing((bearing(n, east) + 180) % 360)}`;
+}
+
+function linkText(link) {
+  if (!link) return "in-process";
+  const state = link.state || link.status || ("connected" in link ? (link.connected ? "connected" : "lost") : "unknown");
+  const parts = [String(state).toUpperCase()];
+  if (Number.isFinite(link.heartbeat_age_s)) parts.push(`HB ${link.heartbeat_age_s.toFixed(1)} s`);
+  if (Number.isFinite(link.packet_loss_pct)) parts.push(`loss ${link.packet_loss_pct.toFixed(0)}%`);
+  return parts.join(" · ");
+}
+function linkClass(link) {
+  if (!link) return "good";
+  const t = linkText(link).toLowerCase();
+  return /lost|down|disconnected|unknown|stale/.test(t) ? "bad" : "good";
+}
+
+// ---------- gain fields from /api/params ----------
+function buildGainFields(params) {
+  page.params = params.filter((p) => p.name !== "comp_en"); // the switch above is comp_en
+  const box = $("gain-fields");
+  box.replaceChildren();
+  for (const p of page.params) {
+    const label = document.createElement("label");
+    label.title = `${p.description} — range ${p.min}…${p.max} ${p.unit}, default ${p.default}`;
+    const name = document.createElement("span");
+    name.className = "gname";
+    name.textContent = p.name;
+    const input = document.createElement("input");
+    input.type = "number";
+    input.id = `gain-${p.name}`;
+    input.name = p.name;
+    input.min = String(p.min);
+    input.max = String(p.max);
+    input.step = p.integer ? "1" : "any";
+    input.required = true;
+    input.addEventListener("input", () => { page.editedGains.add(p.name); input.classList.add("edited"); });
+    const unit = document.createElement("span");
+    unit.className = "unit";
+    unit.textContent = p.unit || "";
+    label.append(name, input, unit);
+    box.append(label);
+  }
+}
+
+async function applyGains(ev) {
+  ev.preventDefault();
+  const changes = {};
+  for (const name of page.editedGains) {
+    const v = Number($(`gain-${name}`).value);
+    changes[name] = v;
+  }
+  if (!Object.keys(changes).length) { say("gains-msg", "no gain was edited", false); return; }
+  try {
+    await api("PUT", "/api/gains", changes);
+    clearGainEdits();
+    say("gains-msg", `applied: ${Object.entries(changes).map(([k, v]) => `${k} = ${v}`).join(", ")}`, true);
+  } catch (err) {
+    say("gains-msg", `refused, nothing changed — ${err.message}`, false);
+  }
+}
+function clearGainEdits() {
+  for (const name of page.editedGains) $(`gain-${name}`).classList.remove("edited");
+  page.editedGains.clear();
+  page.dirty = true;
+}
+
+// ---------- wind form (simulator only) ----------
+let windFormEdited = false;
+function syncWindForm(s) {
+  const form = $("wind-form");
+  form.hidden = s.source !== "sim";
+  if (form.hidden || windFormEdited || form.contains(document.activeElement)) return;
+  const w = s.wind || {};
+  form.speed_kmh.value = Number.isFinite(w.speed_m_s) ? (w.speed_m_s * KMH_PER_M_S).toFixed(0) : "";
+  form.gust_kmh.value = Number.isFinite(w.gust_m_s) ? (w.gust_m_s * KMH_PER_M_S).toFixed(0) : "";
+  form.from_deg.value = Number.isFinite(w.from_deg) ? String(Math.round(w.from_deg) % 360) : "";
+  if (w.model) form.model.value = w.model;
+}
+async function applyWind(ev) {
+  ev.preventDefault();
+  const f = $("wind-form");
+  const body = {
+    speed_m_s: Math.round(Number(f.speed_kmh.value) / KMH_PER_M_S * 1000) / 1000,
+    gust_m_s: Math.round(Number(f.gust_kmh.value) / KMH_PER_M_S * 1000) / 1000,
+    from_deg: Number(f.from_deg.value),
+    model: f.model.value,
+  };
+  try {
+    await api("PUT", "/api/wind", body);
+    windFormEdited = false;
+    say("wind-msg", "wind set", true);
+  } catch (err) {
+    say("wind-msg", `refused — ${err.message}`, false);
+  }
+}
+
+// ---------- commands ----------
+async function toggleCompensation() {
+  const sw = $("comp-switch");
+  const want = sw.getAttribute("aria-checked") !== "true";
+  sw.disabled = true;
+  try {
+    const res = await api("PUT", "/api/compensation", { enabled: want });
+    sw.setAttribute("aria-checked", String(res.enabled));
+    say("comp-msg", `compensation ${res.enabled ? "ON" : "OFF"}`, true);
+  } catch (err) {
+    say("comp-msg", `refused — ${err.message}`, false);
+  } finally {
+    sw.disabled = false;
+  }
+}
+
+async function init() {
+  $("comp-switch").addEventListener("click", toggleCompensation);
+  $("btn-pause").addEventListener("click", () =>
+    api("POST", "/api/pause", { paused: !(page.state && page.state.paused) })
+      .catch((err) => say("comp-msg", err.message, false)));
+  $("btn-reset").addEventListener("click", () => {
+    if (!confirm("Reset the flight? The vehicle goes back to the hold point.")) return;
+    api("POST", "/api/reset").then(() => say("comp-msg", "flight reset", true))
+      .catch((err) => say("comp-msg", err.message, false));
+  });
+  $("gains-form").addEventListener("submit", applyGains);
+  $("gains-revert").addEventListener("click", () => { clearGainEdits(); say("gains-msg", "edits discarded", true); });
+  const wf = $("wind-form");
+  wf.addEventListener("input", () => { windFormEdited = true; });
+  wf.addEventListener("submit", applyWind);
+
+  const params = await api("GET", "/api/params");
+  buildGainFields(params);
+  const health = await api("GET", "/api/health");
+  const showView = new URLSearchParams(location.search).get("view") !== "0";
+  if (showView && health.viser_port) {
+    const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
+    $("viser").src = `${location.protocol}//${host}:${health.viser_port}/?hideViserLogo`;
+  } else {
+    $("viser").hidden = true;
+    $("view-off").hidden = false;
+  }
+  connectStream();
+  setInterval(render, RENDER_INTERVAL_MS);
+}
+
+function fillWindModels() {
+  // The models and limits the API accepts (GET /api/wind), so the page holds no copy of them.
+  return api("GET", "/api/wind").then((w) => {
+    const f = $("wind-form");
+    for (const m of w.models) {
+      const o = document.createElement("option");
+      o.value = m; o.textContent = m; f.model.append(o);
+    }
+    f.speed_kmh.max = String(Math.floor(w.speed_max_m_s * KMH_PER_M_S));
+    f.gust_kmh.max = String(Math.floor(w.gust_max_m_s * KMH_PER_M_S));
+  }).catch(() => {});
+}
+
+document.addEventListener("DOMContentLoaded", () => {
+  init().catch((err) => { setText("st-stream", `error: ${err.message}`, "bad"); });
+  fillWindModels();
+});

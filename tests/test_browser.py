@@ -1,0 +1,191 @@
+"""The operator page and the viser view in headless Debian Chromium (Python playwright with
+``executable_path``; no browser download). Software WebGL on a small box is slow: generous timeouts.
+
+Screenshots go to test-artifacts/; one page screenshot is copied to docs/dashboard.png for the README.
+"""
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from app.control.params import PARAM_SPECS
+from dashboard_proc import REPO, ServerProcess
+
+CHROMIUM = Path("/usr/bin/chromium")
+pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
+                                                               "(apt-get install -y chromium)")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+ARTIFACTS = REPO / "test-artifacts"
+SCENE_READY = "() => window.__viserSceneTree && '/quad/body' in window.__viserSceneTree.getState()"
+FRAME_COUNT = "() => window.__viserTestpoints.rendererInfo.render.frame"
+
+
+@pytest.fixture(scope="module")
+def server():
+    srv = ServerProcess().start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def dashboard(server, browser):
+    """The operator page, with the viser view embedded, loaded once for the module."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    page = browser.new_page(viewport={"width": 1500, "height": 950})
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.goto(server.base + "/", timeout=60_000)
+    page.wait_for_function("() => window.__gustguard && window.__gustguard.streamFrames > 3", timeout=60_000)
+    page.errors = errors
+    yield page
+    page.close()
+
+
+def api_state(server) -> dict:
+    return httpx.get(server.base + "/api/state", timeout=10).json()
+
+
+def viser_frame(page, server):
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        for frame in page.frames:
+            if f":{server.viser_port}/" in frame.url:
+                return frame
+        time.sleep(0.2)
+    raise AssertionError(f"no viser iframe among {[f.url for f in page.frames]}")
+
+
+def test_page_shows_live_numbers(dashboard, server):
+    page = dashboard
+    assert page.locator("#st-source").inner_text() == "SIMULATOR"
+    assert page.locator("#st-stream").inner_text() == "live"
+    first = {sel: page.locator(sel).inner_text() for sel in ("#st-time", "#att-roll", "#pos-n")}
+    page.wait_for_function("([t0, r0]) => document.querySelector('#st-time').textContent !== t0 && "
+                           "document.querySelector('#att-roll').textContent !== r0",
+                           arg=[first["#st-time"], first["#att-roll"]], timeout=30_000)
+    assert page.locator("#st-loop").inner_text().endswith("Hz")
+    wind = page.locator("#wind-set").inner_text()
+    assert wind == "22 km/h", wind  # 6.1 m/s, shown in km/h
+    assert page.locator("#wind-set-from").inner_text() == "000°"
+    float(page.locator("#att-pitch").inner_text())  # a number, degrees
+    float(page.locator("#pos-h").inner_text())  # a number, metres
+    # gain fields are built from /api/params (all but comp_en, which is the switch)
+    assert page.locator("#gain-fields input").count() == len(PARAM_SPECS) - 1
+    assert page.locator("#gain-obs_h").get_attribute("max") == "60"
+    src = page.locator("#viser").get_attribute("src")
+    assert src.startswith(f"http://127.0.0.1:{server.viser_port}/"), src
+    assert not page.errors, page.errors
+
+
+def test_viser_view_loads_and_draws(dashboard, server):
+    frame = viser_frame(dashboard, server)
+    frame.wait_for_function(SCENE_READY, timeout=90_000)
+    nodes = frame.evaluate("() => Object.keys(window.__viserSceneTree.getState())")
+    for name in ("/quad", "/quad/body", "/quad/rotor0", "/quad/axes", "/trail", "/ground", "/wind_true",
+                 "/disturbance_estimate"):
+        assert name in nodes, (name, nodes)
+    f0 = frame.evaluate(FRAME_COUNT)
+    frame.wait_for_function(f"() => window.__viserTestpoints.rendererInfo.render.frame > {f0 + 2}", timeout=60_000)
+    # the quad is posed from the simulation: hovering 10 m up in viser's Z-up world
+    z = frame.evaluate("() => window.__viserMutable.nodeRefFromName['/quad'].position.z")
+    assert 8.0 < z < 12.0, z
+    for close in frame.locator(".mantine-Notification-closeButton").all():  # the "software WebGL" toast
+        close.dispatch_event("click")
+    time.sleep(2.0)  # let a few more frames land so the screenshot shows the scene
+    try:  # the status bar's loop rate dips while this same box software-renders the first frames
+        dashboard.wait_for_function("() => parseFloat(document.querySelector('#st-loop').textContent) >= 950",
+                                    timeout=20_000)
+    except Exception:
+        pass  # a screenshot of a busy box is still a screenshot
+    shot = ARTIFACTS / "dashboard.png"
+    dashboard.screenshot(path=str(shot))
+    docs = REPO / "docs"
+    docs.mkdir(exist_ok=True)
+    shutil.copyfile(shot, docs / "dashboard.png")
+
+
+def test_page_switch_flips_compensation_in_the_api(dashboard, server):
+    page = dashboard
+    switch = page.locator("#comp-switch")
+    assert api_state(server)["compensation"] is True
+    page.wait_for_function("() => document.querySelector('#comp-switch').getAttribute('aria-checked') === 'true'",
+                           timeout=30_000)
+    try:
+        switch.click(timeout=90_000)  # a real click (slow while software WebGL keeps the page busy)
+        _wait(lambda: api_state(server)["compensation"] is False, 30)
+        page.wait_for_function("() => document.querySelector('#comp-switch').textContent.startsWith('OFF')",
+                               timeout=30_000)
+        switch.click(timeout=90_000)
+        _wait(lambda: api_state(server)["compensation"] is True, 30)
+    finally:
+        httpx.put(server.base + "/api/compensation", json={"enabled": True}, timeout=10)
+
+
+def test_page_refuses_a_bad_gain_with_the_reason(dashboard, server):
+    page = dashboard
+    before = api_state(server)["gains"]
+    field = page.locator("#gain-obs_c")
+    field.fill("2")  # c > 1.5: the observer would diverge
+    page.locator("#gains-form button[type=submit]").dispatch_event("click")
+    page.wait_for_function("() => document.querySelector('#gains-msg').textContent.includes('refused')",
+                           timeout=30_000)
+    assert "obs_c" in page.locator("#gains-msg").inner_text()
+    assert api_state(server)["gains"] == before
+    page.locator("#gains-revert").dispatch_event("click")
+
+
+def test_viser_panel_and_api_stay_in_sync(server, browser, dashboard):
+    """Panel → source → API, and API → source → panel (without the callback echoing back)."""
+    dashboard.goto("about:blank")  # one software-WebGL client at a time: the box has 2 cores
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    try:
+        page.goto(server.viser_url, timeout=60_000)
+        page.wait_for_function(SCENE_READY, timeout=90_000)
+        # panel → API: the viser "Pause" button pauses the simulation
+        page.get_by_role("button", name="Pause").dispatch_event("click")
+        _wait(lambda: api_state(server)["paused"] is True, 30)
+        # API → panel: the button turns into "Resume", then back
+        page.get_by_role("button", name="Resume").wait_for(timeout=30_000)
+        httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10)
+        page.get_by_role("button", name="Pause").wait_for(timeout=30_000)
+        # API → panel: a gain set over HTTP moves its slider; the echo does not change it again
+        page.get_by_text("Gains", exact=True).dispatch_event("click")  # the folder starts collapsed
+        slider_id = page.locator("label", has_text="obs_h [1/s]").get_attribute("for", timeout=30_000)
+        thumb = page.locator(f"[id='{slider_id}'] [role=slider]")
+        assert httpx.put(server.base + "/api/gains", json={"obs_h": 22.5}, timeout=10).status_code == 200
+        page.wait_for_function("(id) => document.querySelector(`[id='${id}'] [role=slider]`)"
+                               ".getAttribute('aria-valuenow') === '22.5'", arg=slider_id, timeout=30_000)
+        # panel → API: keyboard on the slider thumb (one step = 0.5)
+        thumb.focus()
+        thumb.press("ArrowRight")
+        _wait(lambda: api_state(server)["gains"]["obs_h"] == 23.0, 30)
+        time.sleep(1.0)
+        assert api_state(server)["gains"]["obs_h"] == 23.0  # no echo or fight afterwards
+        page.screenshot(path=str(ARTIFACTS / "viser_panel.png"))
+    finally:
+        httpx.put(server.base + "/api/gains", json={"obs_h": 30.0}, timeout=10)
+        httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10)
+        page.close()
+
+
+def _wait(predicate, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.1)
+    raise AssertionError("condition not met in time")

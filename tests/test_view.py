@@ -1,0 +1,64 @@
+"""The 3D view's frame conversion (NED/FRD → viser Z-up) and the observer-arrow direction."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from app.flight import LoopConfig, SimFlightLoop
+from app.view.frames import attitude_to_viser, body_to_ned, ned_to_viser
+from app.view.scene import disturbance_push_frd
+from app.view.units import from_bearing_deg
+from sim.wind import WindConfig
+
+
+def quat_from_euler_zyx(roll, pitch, yaw):
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def rotate(q, v):
+    w, x, y, z = q
+    u = np.array([x, y, z])
+    v = np.asarray(v, float)
+    return v + 2 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def test_ned_maps_to_east_north_up():
+    assert np.allclose(ned_to_viser((1.0, 0.0, 0.0)), (0.0, 1.0, 0.0))  # north → +y
+    assert np.allclose(ned_to_viser((0.0, 1.0, 0.0)), (1.0, 0.0, 0.0))  # east → +x
+    assert np.allclose(ned_to_viser((0.0, 0.0, -10.0)), (0.0, 0.0, 10.0))  # 10 m up → z = 10
+    pts = np.array([[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]])
+    assert ned_to_viser(pts).shape == (1, 2, 3)
+
+
+@pytest.mark.parametrize("euler_deg", [(0, 0, 0), (10, -20, 30), (-35, 5, 170), (0, 0, -90)])
+def test_attitude_and_vectors_use_the_same_conversion(euler_deg):
+    q = quat_from_euler_zyx(*np.radians(euler_deg))
+    qv = attitude_to_viser(q)
+    assert math.isclose(sum(c * c for c in qv), 1.0, rel_tol=1e-12)
+    for axis in np.eye(3):  # a body axis drawn by viser = the same axis rotated to NED, then converted
+        assert np.allclose(rotate(qv, axis), ned_to_viser(body_to_ned(q, axis)), atol=1e-12)
+
+
+def test_level_nose_north_points_the_front_rotor_north():
+    qv = attitude_to_viser((1.0, 0.0, 0.0, 0.0))
+    assert np.allclose(rotate(qv, (1, 0, 0)), (0, 1, 0))  # FRD front → viser north
+    assert np.allclose(rotate(qv, (0, 0, 1)), (0, 0, -1))  # FRD down → viser down
+
+
+def test_observer_arrow_points_where_the_wind_blows():
+    """Steady 6 m/s wind from the east: the observer's push arrow points west (as if from ~090°)."""
+    loop = SimFlightLoop(LoopConfig(wind=WindConfig(model="constant", speed_m_s=6.0, gust_m_s=0.0, from_deg=90.0)))
+    bearings = []
+    for k in range(6000):
+        loop.vehicle.tick()
+        if k > 3000 and k % 100 == 0:
+            snap = loop._make_snapshot(0.0)
+            push = body_to_ned(snap.q_wxyz, disturbance_push_frd(snap.estimate[0], snap.estimate[1]))
+            bearings.append(from_bearing_deg(push[0], push[1]))
+    assert all(abs(b - 90.0) < 15.0 for b in bearings), bearings
