@@ -1,0 +1,778 @@
+"""The dashboard on a real MAVLink link: ``MavlinkSource`` is the FlightSource for
+``gustguard serve --source mavlink --mavlink CONNECTION``.
+
+One I/O thread (``MavlinkIO``) owns the connection: it parses telemetry, keeps the link
+state and publishes an immutable ``Snapshot`` after every batch of messages. Callers only
+read that snapshot (never blocking) or queue requests. ``set_gains``/``set_compensation``
+send PARAM_SET and return only what the vehicle *confirmed* with PARAM_VALUE.
+
+Link state (``snapshot().link["state"]``):
+- ``lost``: no vehicle heartbeat for ``lost_after_s`` (3 s = three missed 1 Hz heartbeats),
+  or none yet (``ever_connected`` False). The source keeps listening: reconnection is automatic.
+- ``reconnecting``: heartbeats again, synchronising (parameters being read back).
+- ``connected``: heartbeats within ``lost_after_s`` and synchronised.
+
+Against a vehicle that runs gustguard on board (``GG_*`` parameters, ``DEBUG_VECT GG_DHAT``)
+the estimate is the on-board one (``estimate_origin="onboard"``) and ``GG_DTRUE`` is the
+disturbance. Against stock PX4/ArduPilot a ground-side DHGO runs on the telemetry stream
+(``estimate_origin="ground"``), with the applied input modelled from SERVO_OUTPUT_RAW
+(motor PWM → thrust → torque, PX4/ArduPilot quad-X order) or, without actuator outputs,
+from ATTITUDE_TARGET through a nominal attitude loop.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import struct
+import threading
+import time
+from types import MappingProxyType
+from typing import Mapping, Optional
+
+from app.control.firmware import body_to_euler_accel, euler_rates
+from app.control.nominal import NominalModel
+from app.control.observers import make_observer, wrap_pi
+from app.control.params import (PARAM_SPECS, SPEC_BY_MAVLINK_ID, SPEC_BY_NAME, Gains, ParamError, default_gains,
+                                updated_gains)
+from app.snapshot import Snapshot, WindInfo
+from app.source import NotSupported, SourceUnavailable, WindSettings
+from app.vehicles import px4_modes as px4
+from app.vehicles.mavlink_common import MavlinkIO, mavlink, mavutil
+
+LOST_AFTER_S = 3.0
+SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
+PARAM_TIMEOUT_S = 2.0
+PARAM_RETRY_S = 0.6
+COMMAND_TIMEOUT_S = 3.0
+ONBOARD_FRESH_S = 1.0
+SNAPSHOT_IDLE_S = 0.1
+EARTH_RADIUS_M = 6378137.0
+GROUND_OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")
+ESTIMATE_LIMIT_RAD_S2 = 400.0
+PWM_MIN, PWM_MAX = 1000.0, 2000.0
+
+# telemetry the dashboard asks for on (re)connect: message id -> interval µs
+REQUESTED_INTERVALS_US = {30: 20000, 31: 20000, 83: 20000, 36: 20000, 32: 33333, 33: 100000, 24: 200000,
+                          1: 1000000, 2: 1000000, 147: 1000000, 245: 1000000}
+
+_SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO", 7: "DEBUG"}
+_AUTOPILOTS = {mavlink.MAV_AUTOPILOT_PX4: "PX4", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot",
+               mavlink.MAV_AUTOPILOT_GENERIC: "generic"}
+
+
+def _f32(x: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", float(x)))[0]
+
+
+def _tidy(x: float) -> float:
+    """A float32 parameter as the decimal it was set to (0.0020000000949949026 -> 0.002)."""
+    short = float(f"{x:.7g}")
+    return short if _f32(short) == _f32(x) else float(x)
+
+
+def quat_to_euler(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+class GroundEstimator:
+    """A DHGO per axis on the telemetry stream (attitude + rates at the ATTITUDE rate).
+
+    The applied input u = W⁻¹ J_nom⁻¹ τ is modelled from the motor outputs (through the
+    nominal motor lag, as on board) when the vehicle sends them, else from ATTITUDE_TARGET
+    through the nominal attitude loop u = K_d (K_p (η_ref − η) − η̇); with neither, u = 0 and
+    δ̂ is the whole angular acceleration. A nominal 450-quad model: on another airframe
+    δ̂ also carries that model error.
+    """
+
+    def __init__(self, gains: Gains | None = None, observer: str = "dhgo", model: NominalModel | None = None) -> None:
+        self.model = model or NominalModel()
+        self.kind = observer
+        self.gains = gains or default_gains()
+        g = self.gains
+        self.observers = [make_observer(observer, g["obs_h"], g["obs_c"], g["obs_eps"], wrap=(i == 2)) for i in range(3)]
+        self.input_model = "none"
+        self.reset()
+
+    def set_gains(self, gains: Gains) -> None:
+        self.gains = gains
+        for obs in self.observers:
+            obs.set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
+
+    def reset(self) -> None:
+        self.last_t_s: Optional[float] = None
+        self.torque_lag = [0.0, 0.0, 0.0]
+        self.estimate: Optional[tuple[float, float, float]] = None
+        self.resets = 0
+
+    def _torque(self, thrust_n) -> tuple[float, float, float]:
+        a = self.model.arm_m / math.sqrt(2.0)
+        k = self.model.yaw_per_thrust_m
+        t0, t1, t2, t3 = thrust_n
+        return a * (-t0 + t1 + t2 - t3), a * (t0 - t1 + t2 - t3), k * (t0 + t1 - t2 - t3)
+
+    def update(self, t_s: float, eta, body_rates, motor_thrust_n=None, eta_ref=None):
+        """One ATTITUDE sample; returns δ̂ (rad/s², Euler axes) or None while (re)starting."""
+        roll, pitch, yaw = eta
+        eta_dot = euler_rates(roll, pitch, *body_rates)
+        if self.last_t_s is None or not 0.0 < t_s - self.last_t_s <= 0.5 or abs(pitch) > math.radians(80):
+            for i, obs in enumerate(self.observers):
+                obs.reset(eta[i], eta_dot[i])
+            self.last_t_s = t_s
+            self.estimate = None
+            return None
+        dt = t_s - self.last_t_s
+        self.last_t_s = t_s
+        jx, jy, jz = self.model.inertia_kg_m2
+        if motor_thrust_n is not None:
+            self.input_model = "actuator_outputs"
+            tau = self._torque(motor_thrust_n)
+            alpha = 1.0 - math.exp(-dt / self.model.motor_tau_s)
+            tl = self.torque_lag
+            for i in range(3):
+                tl[i] += alpha * (tau[i] - tl[i])
+            u = body_to_euler_accel(roll, pitch, tl[0] / jx, tl[1] / jy, tl[2] / jz)
+        elif eta_ref is not None:
+            self.input_model = "attitude_target"
+            g = self.gains
+            kp = (g["att_kp"], g["att_kp"], g["yaw_kp"])
+            kd = (g["rate_kd"], g["rate_kd"], g["yaw_kd"])
+            err = (eta_ref[0] - roll, eta_ref[1] - pitch, wrap_pi(eta_ref[2] - yaw))
+            u = tuple(kd[i] * (kp[i] * err[i] - eta_dot[i]) for i in range(3))
+        else:
+            self.input_model = "none"
+            u = (0.0, 0.0, 0.0)
+        est = tuple(self.observers[i].update(eta[i], eta_dot[i], u[i], dt) for i in range(3))
+        if not all(math.isfinite(x) and abs(x) < ESTIMATE_LIMIT_RAD_S2 for x in est):
+            self.resets += 1
+            for i, obs in enumerate(self.observers):
+                obs.reset(eta[i], eta_dot[i])
+            self.estimate = None
+            return None
+        self.estimate = est
+        return est
+
+
+class _Waiter:
+    def __init__(self) -> None:
+        self.value = None
+        self.done = False
+
+
+class MavlinkSource:
+    """FlightSource over a pymavlink connection (default ``udpin:127.0.0.1:14550``)."""
+
+    source = "mavlink"
+
+    def __init__(self, connection: str = "udpin:127.0.0.1:14550", *, lost_after_s: float = LOST_AFTER_S,
+                 param_timeout_s: float = PARAM_TIMEOUT_S, observer: str = "dhgo", request_rates: bool = True,
+                 system_id: int = 255, component_id: int = mavlink.MAV_COMP_ID_MISSIONPLANNER) -> None:
+        self.connection = connection
+        self.lost_after_s = float(lost_after_s)
+        self.param_timeout_s = float(param_timeout_s)
+        self.request_rates = request_rates
+        self.io = MavlinkIO(connection, system_id, component_id, on_messages=self._on_messages, on_tick=self._on_tick,
+                            on_status=self._on_io_status, name="gustguard-mavlink-io", udp_timeout_s=5.0)
+        self._cond = threading.Condition()
+        self._param_waiters: dict[str, list[_Waiter]] = collections.defaultdict(list)
+        self._command_waiters: dict[int, list[_Waiter]] = collections.defaultdict(list)
+        self._ground = GroundEstimator(observer=observer)
+        self._alerts: collections.deque[str] = collections.deque(maxlen=20)
+        self._started = False
+        self._reset_ground = False  # set by reset(), done by the I/O thread
+        self._pending_ground_gains: Optional[Gains] = None  # set by set_gains() on a stock vehicle
+        self._init_state()
+        self._snapshot = self._make_snapshot(time.monotonic())
+
+    # -- state (written by the I/O thread only, except where locked) ----------------------------
+    def _init_state(self) -> None:
+        self.state = "lost"
+        self.ever_connected = False
+        self.target: Optional[tuple[int, int]] = None
+        self.hb: Optional[object] = None
+        self.hb_last: Optional[float] = None
+        self.first_hb_this_link: Optional[float] = None
+        self.lost_count = 0
+        self.reconnect_count = 0
+        self.lost_at: Optional[float] = None
+        self.connected_at: Optional[float] = None
+        self.params: dict[str, float] = {}
+        self.gustguard_onboard: Optional[bool] = None
+        self._param_reads_sent = 0.0
+        self._last_gcs_hb = 0.0
+        self._last_snapshot = 0.0
+        self._seq: dict[tuple[int, int], int] = {}
+        self._loss_window: collections.deque = collections.deque()  # (t, received, lost) per batch
+        self._rate_window: collections.deque = collections.deque()  # (t, messages, attitude)
+        self.packets_received = 0
+        self.packets_lost = 0
+        self.msg: dict[str, object] = {}  # latest message of each type from the vehicle
+        self.msg_time: dict[str, float] = {}
+        self.dhat = None
+        self.dhat_time = -1e9
+        self.dtrue = None
+        self.dtrue_time = -1e9
+        self.epoch_unix_s: Optional[float] = None
+        self.last_boot_ms: Optional[int] = None
+        self.home_latlon: Optional[tuple[float, float, float]] = None
+        self._chunks: dict[int, list[str]] = {}
+
+    # -- FlightSource ---------------------------------------------------------------------------
+    def start(self) -> None:
+        if not self._started:
+            self._started = True
+            self.io.start()
+
+    def stop(self) -> None:
+        if self._started:
+            self._started = False
+            self.io.close()
+        with self._cond:
+            self._cond.notify_all()
+
+    def snapshot(self) -> Snapshot:
+        return self._snapshot
+
+    def set_gains(self, changes: Mapping[str, object]) -> Gains:
+        """Apply gain changes on the vehicle; the gains it confirmed (ParamError if it refused one)."""
+        if self.gustguard_onboard is False:
+            return self._set_ground_gains(changes)
+        current = self._confirmed_gains(fill_defaults=True)
+        new = updated_gains(current, changes)  # ParamError before anything is sent
+        if self.state == "lost" or self.target is None:
+            raise SourceUnavailable(f"vehicle not connected ({self.connection}): link {self.state}")
+        if self.gustguard_onboard is None:
+            raise SourceUnavailable("vehicle still synchronising: its parameters are not known yet")
+        wanted = {SPEC_BY_NAME[name].mavlink_id: _f32(new[name]) for name in changes}
+        confirmed = self._param_set_and_wait(wanted)
+        refused = [f"{pid}: vehicle kept {confirmed[pid]:g} (asked {wanted[pid]:g})" + self._reason_for(pid)
+                   for pid in wanted if _f32(confirmed[pid]) != wanted[pid]]
+        if refused:
+            raise ParamError(refused)
+        return self._confirmed_gains(fill_defaults=False)
+
+    def set_compensation(self, enabled: bool) -> bool:
+        if self.gustguard_onboard is False:
+            raise NotSupported("the vehicle does not run gustguard on board (no GG_COMP_EN): nothing to switch")
+        gains = self.set_gains({"comp_en": 1.0 if enabled else 0.0})
+        return bool(gains.get("comp_en", 0.0))
+
+    def set_wind(self, wind: WindSettings) -> None:
+        raise NotSupported("the wind of a real MAVLink vehicle cannot be set")
+
+    def reset(self) -> None:
+        """Restart the ground-side estimator and clear the alerts (the vehicle is not touched)."""
+        self._reset_ground = True
+        self._alerts.clear()
+
+    def set_paused(self, paused: bool) -> None:
+        raise NotSupported("a MAVLink vehicle cannot be paused")
+
+    # -- extras for ground stations and tests -----------------------------------------------------
+    def wait_connected(self, timeout_s: float = 10.0) -> bool:
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            if self.state == "connected":
+                return True
+            time.sleep(0.02)
+        return self.state == "connected"
+
+    def command_long(self, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: float = COMMAND_TIMEOUT_S) -> int:
+        """Send COMMAND_LONG (retried) and return the MAV_RESULT of its COMMAND_ACK."""
+        if self.target is None or self.state == "lost":
+            raise SourceUnavailable(f"vehicle not connected ({self.connection})")
+        p = list(params) + [0.0] * (7 - len(params))
+        w = _Waiter()
+        with self._cond:
+            self._command_waiters[command].append(w)
+        try:
+            t_end = time.monotonic() + timeout_s
+            confirmation = 0
+            while True:
+                sys_, comp = self.target
+                self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, command, confirmation, *p))
+                with self._cond:
+                    self._cond.wait_for(lambda: w.done, timeout=min(1.0, max(0.0, t_end - time.monotonic())))
+                    if w.done:
+                        return int(w.value)
+                if time.monotonic() >= t_end or not self._started:
+                    raise SourceUnavailable(f"no COMMAND_ACK for command {command} within {timeout_s:g} s")
+                confirmation = min(255, confirmation + 1)
+        finally:
+            with self._cond:
+                if w in self._command_waiters[command]:
+                    self._command_waiters[command].remove(w)
+
+    def arm(self, force: bool = False) -> bool:
+        return self.command_long(400, (1, 21196 if force else 0)) == 0
+
+    def disarm(self, force: bool = False) -> bool:
+        return self.command_long(400, (0, 21196 if force else 0)) == 0
+
+    def takeoff(self) -> bool:
+        """Take off to the vehicle's default takeoff altitude."""
+        return self.command_long(22, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)) == 0
+
+    def land(self) -> bool:
+        return self.command_long(21, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)) == 0
+
+    def set_mode_px4(self, name: str) -> bool:
+        mode = px4.BY_NAME.get(name.upper())
+        if mode is None:
+            raise ValueError(f"unknown PX4 mode {name!r} (known: {', '.join(sorted(px4.BY_NAME))})")
+        return self.command_long(176, (1, mode.main, mode.sub)) == 0
+
+    # -- parameters -----------------------------------------------------------------------------------
+    def _confirmed_gains(self, fill_defaults: bool) -> Gains:
+        with self._cond:
+            params = dict(self.params)
+        out = dict(default_gains()) if fill_defaults else {}
+        for pid, value in params.items():
+            spec = SPEC_BY_MAVLINK_ID.get(pid)
+            if spec is not None:
+                out[spec.name] = _tidy(value)
+        return MappingProxyType(out)
+
+    def _set_ground_gains(self, changes: Mapping[str, object]) -> Gains:
+        other = [name for name in changes if name not in GROUND_OBSERVER_GAINS]
+        if other:
+            raise NotSupported(f"the vehicle does not run gustguard on board: {', '.join(other)} cannot be set; "
+                               f"only the ground-side observer's {', '.join(GROUND_OBSERVER_GAINS)}")
+        new = updated_gains(self._ground.gains, changes)
+        self._pending_ground_gains = new
+        t_end = time.monotonic() + 1.0  # applied by the I/O thread between samples
+        while self._pending_ground_gains is not None and self._started and time.monotonic() < t_end:
+            time.sleep(0.005)
+        if self._pending_ground_gains is not None:  # I/O thread not running: apply here
+            self._ground.set_gains(self._pending_ground_gains)
+            self._pending_ground_gains = None
+        return MappingProxyType({k: self._ground.gains[k] for k in GROUND_OBSERVER_GAINS})
+
+    def _param_set_and_wait(self, wanted: dict[str, float]) -> dict[str, float]:
+        waiters = {pid: _Waiter() for pid in wanted}
+        with self._cond:
+            for pid, w in waiters.items():
+                self._param_waiters[pid].append(w)
+        try:
+            t_end = time.monotonic() + self.param_timeout_s
+            while True:
+                sys_, comp = self.target or (1, 1)
+                for pid, w in waiters.items():
+                    if not w.done:
+                        self.io.send(mavlink.MAVLink_param_set_message(sys_, comp, pid.encode(), wanted[pid],
+                                                                      mavlink.MAV_PARAM_TYPE_REAL32))
+                with self._cond:
+                    self._cond.wait_for(lambda: all(w.done for w in waiters.values()),
+                                        timeout=min(PARAM_RETRY_S, max(0.0, t_end - time.monotonic())))
+                    if all(w.done for w in waiters.values()):
+                        return {pid: w.value for pid, w in waiters.items()}
+                if time.monotonic() >= t_end or not self._started:
+                    missing = [pid for pid, w in waiters.items() if not w.done]
+                    raise SourceUnavailable(f"vehicle did not confirm {', '.join(missing)} within "
+                                            f"{self.param_timeout_s:g} s (link {self.state})")
+        finally:
+            with self._cond:
+                for pid, w in waiters.items():
+                    if w in self._param_waiters[pid]:
+                        self._param_waiters[pid].remove(w)
+
+    def _reason_for(self, pid: str) -> str:
+        for text in reversed(self._alerts):
+            if pid in text:
+                return f" — {text}"
+        return ""
+
+    # -- the I/O thread ------------------------------------------------------------------------------
+    def _on_io_status(self, text: str) -> None:
+        self._alert(text)
+
+    def _alert(self, text: str) -> None:
+        self._alerts.append(text)
+
+    def _on_messages(self, batch: list, now: float) -> None:
+        received = lost = att = 0
+        for msg in batch:
+            try:
+                r, l_, a = self._handle(msg, now)
+            except Exception as exc:  # a malformed message must never take the link down
+                self._alert(f"ignored malformed {msg.get_type()}: {exc!r}")
+                continue
+            received += r
+            lost += l_
+            att += a
+        if received:
+            self._loss_window.append((now, received, lost))
+            self._rate_window.append((now, received, att))
+        self._publish(now)
+
+    def _on_tick(self, now: float) -> None:
+        if self._reset_ground:
+            self._reset_ground = False
+            self._ground.reset()
+        if self._pending_ground_gains is not None:
+            self._ground.set_gains(self._pending_ground_gains)
+            self._publish(now)
+            self._pending_ground_gains = None  # the caller waits for this, after the snapshot shows it
+        if now - self._last_gcs_hb >= 1.0:
+            self._last_gcs_hb = now
+            self.io.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                           mavlink.MAV_STATE_ACTIVE, 3))
+        if self.state in ("connected", "reconnecting") and self.hb_last is not None \
+                and now - self.hb_last > self.lost_after_s:
+            self.state = "lost"
+            self.lost_count += 1
+            self.lost_at = now
+            self._alert(f"link lost: no heartbeat from vehicle {self.target[0]}:{self.target[1]} "
+                        f"for {self.lost_after_s:g} s")
+            self._ground.reset()
+            with self._cond:
+                self._cond.notify_all()
+        if self.state == "reconnecting":
+            self._sync(now)
+        if now - self._last_snapshot >= SNAPSHOT_IDLE_S:
+            self._publish(now)
+
+    def _sync(self, now: float) -> None:
+        """Read the GG_ parameters back; decide whether gustguard runs on board."""
+        if self.gustguard_onboard is None:
+            if now - self._param_reads_sent >= 0.5:
+                self._param_reads_sent = now
+                sys_, comp = self.target
+                missing = [p.mavlink_id for p in PARAM_SPECS if p.mavlink_id not in self.params]
+                for pid in missing:
+                    self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, pid.encode(), -1))
+            if now - self.first_hb_this_link > SYNC_TIMEOUT_S:
+                self.gustguard_onboard = False
+        if self.gustguard_onboard is not None:
+            if self.gustguard_onboard and len(self.params) < len(PARAM_SPECS) \
+                    and now - self.first_hb_this_link < 3.0 * SYNC_TIMEOUT_S:
+                if now - self._param_reads_sent >= 0.5:  # keep asking for the rest, briefly
+                    self._param_reads_sent = now
+                    sys_, comp = self.target
+                    for p in PARAM_SPECS:
+                        if p.mavlink_id not in self.params:
+                            self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, p.mavlink_id.encode(), -1))
+                return
+            self.state = "connected"
+            self.connected_at = now
+            if self.ever_connected:
+                self.reconnect_count += 1
+                down = now - self.lost_at if self.lost_at is not None else float("nan")
+                self._alert(f"link reconnected to vehicle {self.target[0]}:{self.target[1]} after {down:.1f} s")
+            else:
+                self._alert(f"connected to vehicle {self.target[0]}:{self.target[1]} "
+                            f"({'gustguard on board' if self.gustguard_onboard else 'stock autopilot: ground-side estimate'})")
+            self.ever_connected = True
+
+    def _vehicle_heartbeat(self, msg, now: float) -> None:
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self.state == "lost" or self.target is None:
+            if self.target != src and self.target is not None:
+                self._alert(f"a different vehicle {src[0]}:{src[1]} replaces {self.target[0]}:{self.target[1]}")
+            self.target = src
+            self.state = "reconnecting"
+            self.first_hb_this_link = now
+            self._param_reads_sent = 0.0
+            with self._cond:
+                self.params = {}
+            self.gustguard_onboard = None
+            self._seq.clear()
+            self._ground.reset()
+            self.last_boot_ms = None
+            if self.request_rates:
+                for msg_id, interval in REQUESTED_INTERVALS_US.items():
+                    self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], 511, 0, msg_id, interval,
+                                                                      0, 0, 0, 0, 0))
+                self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], 512, 0, 242, 0, 0, 0, 0, 0, 0))
+            self._sync(now)
+        self.hb = msg
+        self.hb_last = now
+
+    def _handle(self, msg, now: float) -> tuple[int, int, int]:
+        t = msg.get_type()
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if t == "HEARTBEAT":
+            if msg.type != mavlink.MAV_TYPE_GCS and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
+                    and (self.target is None or src == self.target or self.state == "lost"):
+                self._vehicle_heartbeat(msg, now)
+        if self.target is None or src[0] != self.target[0]:
+            return 0, 0, 0
+        # packet loss from the sequence numbers of this vehicle's components
+        lost = 0
+        seq = msg.get_seq()
+        last = self._seq.get(src)
+        if last is not None:
+            gap = (seq - last - 1) & 0xFF
+            if gap < 128:  # larger: reordered or duplicated, not lost
+                lost = gap
+        self._seq[src] = seq
+        self.packets_received += 1
+        self.packets_lost += lost
+        if src != self.target:
+            return 1, lost, 0
+        self.msg[t] = msg
+        self.msg_time[t] = now
+        att = 0
+        if t == "ATTITUDE":
+            att = 1
+            boot_ms = msg.time_boot_ms
+            if self.last_boot_ms is not None and boot_ms + 5000 < self.last_boot_ms:
+                self._alert("vehicle rebooted (its clock went back)")
+                self._ground.reset()
+            self.last_boot_ms = boot_ms
+            self._ground_update(msg, now)
+        elif t == "DEBUG_VECT":
+            name = msg.name if isinstance(msg.name, str) else msg.name.decode("ascii", "replace")
+            name = name.split("\x00", 1)[0]
+            if name == "GG_DHAT":
+                self.dhat, self.dhat_time = (msg.x, msg.y, msg.z), now
+            elif name == "GG_DTRUE":
+                self.dtrue, self.dtrue_time = (msg.x, msg.y, msg.z), now
+        elif t == "PARAM_VALUE":
+            self._param_value(msg)
+        elif t == "COMMAND_ACK":
+            with self._cond:
+                for w in self._command_waiters.get(msg.command, ()):
+                    w.value, w.done = msg.result, True
+                self._cond.notify_all()
+        elif t == "STATUSTEXT":
+            self._statustext(msg)
+        elif t == "SYSTEM_TIME":
+            if msg.time_unix_usec > 0:
+                self.epoch_unix_s = msg.time_unix_usec * 1e-6 - msg.time_boot_ms * 1e-3
+        elif t == "HOME_POSITION":
+            self.home_latlon = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        return 1, lost, att
+
+    def _param_value(self, msg) -> None:
+        pid = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode("ascii", "replace")
+        pid = pid.split("\x00", 1)[0]
+        spec = SPEC_BY_MAVLINK_ID.get(pid)
+        if spec is None:
+            return
+        value = float(msg.param_value)
+        ap = getattr(self.hb, "autopilot", None)
+        if ap == mavlink.MAV_AUTOPILOT_PX4 and msg.param_type in (mavlink.MAV_PARAM_TYPE_INT32,
+                                                                  mavlink.MAV_PARAM_TYPE_UINT32):
+            value = float(struct.unpack("<i", struct.pack("<f", value))[0])  # PX4 bytewise int encoding
+        with self._cond:
+            self.params[pid] = value
+            for w in self._param_waiters.get(pid, ()):
+                w.value, w.done = value, True
+            self._cond.notify_all()
+        if self.gustguard_onboard is None:
+            self.gustguard_onboard = True
+        if spec.name in GROUND_OBSERVER_GAINS:
+            self._ground.set_gains({**self._ground.gains, spec.name: value})
+
+    def _statustext(self, msg) -> None:
+        text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "replace")
+        text = text.split("\x00", 1)[0]
+        chunk_id = getattr(msg, "id", 0) or 0
+        if chunk_id:
+            parts = self._chunks.setdefault(chunk_id, [])
+            parts.append(text)
+            if len(text) >= 50 and len(parts) < 20:
+                return
+            text = "".join(self._chunks.pop(chunk_id))
+        self._alert(f"vehicle {_SEVERITY.get(msg.severity, msg.severity)}: {text}")
+
+    def _ground_update(self, att, now: float) -> None:
+        eta = (att.roll, att.pitch, att.yaw)
+        rates = (att.rollspeed, att.pitchspeed, att.yawspeed)
+        if not all(math.isfinite(x) for x in eta + rates):
+            self._ground.reset()
+            return
+        if self.hb is not None and not self.hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            self._ground.reset()  # on the ground, disarmed: nothing to estimate
+            return
+        thrust = self._motor_thrust(now)
+        ref = self._attitude_ref(now)
+        self._ground.update(att.time_boot_ms * 1e-3, eta, rates, thrust, ref)
+
+    def _motor_thrust(self, now: float):
+        m = self.msg.get("SERVO_OUTPUT_RAW")
+        if m is None or now - self.msg_time["SERVO_OUTPUT_RAW"] > 0.5:
+            return None
+        t_max = self._ground.model.motor_thrust_max_n
+        pwm = (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw)
+        if min(pwm) <= 0:
+            return None
+        return tuple(0.0 if p < 950 else t_max * min(1.0, max(0.0, (p - PWM_MIN) / (PWM_MAX - PWM_MIN))) for p in pwm)
+
+    def _attitude_ref(self, now: float):
+        m = self.msg.get("ATTITUDE_TARGET")
+        if m is None or now - self.msg_time["ATTITUDE_TARGET"] > 0.5 or m.type_mask & 128:
+            return None
+        q = tuple(m.q)
+        if not all(math.isfinite(x) for x in q) or abs(sum(x * x for x in q) - 1.0) > 0.2:
+            return None
+        return quat_to_euler(*q)
+
+    # -- snapshot ----------------------------------------------------------------------------------
+    def _publish(self, now: float) -> None:
+        try:
+            self._snapshot = self._make_snapshot(now)
+        except Exception as exc:  # never let a bad field stop publishing
+            self._alert(f"snapshot error: {exc!r}")
+        self._last_snapshot = now
+
+    def _window_rates(self, now: float):
+        for w in (self._loss_window, self._rate_window):
+            while w and now - w[0][0] > 10.0:
+                w.popleft()
+        rec = sum(x[1] for x in self._loss_window)
+        lost = sum(x[2] for x in self._loss_window)
+        loss_pct = 100.0 * lost / (rec + lost) if rec + lost > 0 else 0.0
+        recent = [x for x in self._rate_window if now - x[0] <= 2.0]
+        span = 2.0
+        if recent and self.connected_at is not None:
+            span = max(0.2, min(2.0, now - max(self.connected_at, self.first_hb_this_link or now) + 0.001))
+        msgs_s = sum(x[1] for x in recent) / span
+        att_hz = sum(x[2] for x in recent) / span
+        return loss_pct, msgs_s, att_hz
+
+    def _make_snapshot(self, now: float) -> Snapshot:
+        msg, fresh = self.msg, self.msg_time
+        hb = self.hb
+        att = msg.get("ATTITUDE")
+        eta = (att.roll, att.pitch, att.yaw) if att is not None else (0.0, 0.0, 0.0)
+        aq = msg.get("ATTITUDE_QUATERNION")
+        if aq is not None and now - fresh["ATTITUDE_QUATERNION"] < 0.5:
+            q = (aq.q1, aq.q2, aq.q3, aq.q4)
+        else:
+            q = euler_to_quat(*eta)
+        ref = self._attitude_ref(now) or eta
+        pos, vel = self._position()
+        pt = msg.get("POSITION_TARGET_LOCAL_NED")
+        setpoint = (pt.x, pt.y, pt.z) if pt is not None and now - fresh["POSITION_TARGET_LOCAL_NED"] < 2.0 else pos
+        onboard = self.dhat is not None and now - self.dhat_time < ONBOARD_FRESH_S
+        estimate = self.dhat if onboard else self._ground.estimate
+        disturbance = self.dtrue if self.dtrue is not None and now - self.dtrue_time < ONBOARD_FRESH_S else None
+        thrust = self._motor_thrust(now)
+        armed = bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) if hb is not None else False
+        if hb is None:
+            mode = "UNKNOWN"
+        elif hb.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+            mode = px4.decode_custom_mode(hb.custom_mode).name
+        else:
+            mode = mavutil.mode_string_v10(hb)
+        if self.gustguard_onboard:
+            gains = dict(self._confirmed_gains(fill_defaults=False))
+            compensation = bool(gains.get("comp_en", 0.0))
+        else:
+            gains = {k: self._ground.gains[k] for k in GROUND_OBSERVER_GAINS}
+            compensation = False
+        loss_pct, msgs_s, att_hz = self._window_rates(now)
+        link = {
+            "state": self.state,
+            "connection": self.connection,
+            "ever_connected": self.ever_connected,
+            "heartbeat_age_s": None if self.hb_last is None else now - self.hb_last,
+            "packet_loss_pct": loss_pct,
+            "packets_received": self.packets_received,
+            "packets_lost": self.packets_lost,
+            "telemetry_msgs_per_s": msgs_s,
+            "attitude_hz": att_hz,
+            "system_id": None if self.target is None else self.target[0],
+            "component_id": None if self.target is None else self.target[1],
+            "autopilot": None if hb is None else _AUTOPILOTS.get(hb.autopilot, str(hb.autopilot)),
+            "vehicle_type": None if hb is None else ("quadrotor" if hb.type == mavlink.MAV_TYPE_QUADROTOR
+                                                     else str(hb.type)),
+            "system_status": None if hb is None else hb.system_status,
+            "gustguard_onboard": self.gustguard_onboard,
+            "estimate_input": "onboard" if onboard else self._ground.input_model,
+            "ground_estimate": self._ground.estimate,
+            "lost_count": self.lost_count,
+            "reconnect_count": self.reconnect_count,
+            "vehicle_epoch_unix_s": self.epoch_unix_s,
+            "battery": self._battery(now),
+            "gps": self._gps(now),
+            "landed_state": self._landed_state(now),
+            "rx_bad": self.io.rx_bad,
+        }
+        return Snapshot(
+            t_s=(att.time_boot_ms * 1e-3) if att is not None else 0.0,
+            source=self.source,
+            loop_hz=att_hz,
+            paused=False,
+            compensation=compensation,
+            gains=gains,
+            attitude_rad=eta,
+            attitude_ref_rad=tuple(ref),
+            q_wxyz=tuple(q),
+            position_ned_m=pos,
+            setpoint_ned_m=tuple(setpoint),
+            true_position_ned_m=None,
+            velocity_ned_m_s=vel,
+            disturbance=disturbance,
+            estimate=None if estimate is None else tuple(estimate),
+            estimate_origin="onboard" if onboard else "ground",
+            wind=WindInfo(),
+            motor_thrust_n=() if thrust is None else thrust,
+            armed=armed,
+            mode=mode,
+            alerts=tuple(self._alerts),
+            link=MappingProxyType(link),
+        )
+
+    def _position(self):
+        lp = self.msg.get("LOCAL_POSITION_NED")
+        if lp is not None:
+            return (lp.x, lp.y, lp.z), (lp.vx, lp.vy, lp.vz)
+        gp = self.msg.get("GLOBAL_POSITION_INT")
+        if gp is None:
+            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        lat, lon = gp.lat * 1e-7, gp.lon * 1e-7
+        if self.home_latlon is None:
+            self.home_latlon = (lat, lon, gp.alt * 1e-3 - gp.relative_alt * 1e-3)
+        h_lat, h_lon, _ = self.home_latlon
+        n = math.radians(lat - h_lat) * EARTH_RADIUS_M
+        e = math.radians(lon - h_lon) * EARTH_RADIUS_M * math.cos(math.radians(h_lat))
+        return (n, e, -gp.relative_alt * 1e-3), (gp.vx * 0.01, gp.vy * 0.01, gp.vz * 0.01)
+
+    def _battery(self, now: float):
+        b = self.msg.get("BATTERY_STATUS")
+        s = self.msg.get("SYS_STATUS")
+        if b is None and s is None:
+            return None
+        out = {}
+        if s is not None:
+            out["voltage_v"] = s.voltage_battery * 1e-3 if s.voltage_battery != 65535 else None
+            out["current_a"] = s.current_battery * 1e-2 if s.current_battery >= 0 else None
+            out["remaining_pct"] = s.battery_remaining if s.battery_remaining >= 0 else None
+        if b is not None:
+            out["remaining_pct"] = b.battery_remaining if b.battery_remaining >= 0 else out.get("remaining_pct")
+            out["consumed_mah"] = b.current_consumed if b.current_consumed >= 0 else None
+            out["time_remaining_s"] = getattr(b, "time_remaining", 0) or None
+        return out
+
+    def _gps(self, now: float):
+        g = self.msg.get("GPS_RAW_INT")
+        gp = self.msg.get("GLOBAL_POSITION_INT")
+        if g is None and gp is None:
+            return None
+        out = {}
+        if g is not None:
+            out.update(fix_type=g.fix_type, satellites=g.satellites_visible if g.satellites_visible != 255 else None,
+                       eph_m=g.eph * 0.01 if g.eph != 65535 else None, h_acc_m=(getattr(g, "h_acc", 0) or 0) * 1e-3 or None)
+        if gp is not None:
+            out.update(lat_deg=gp.lat * 1e-7, lon_deg=gp.lon * 1e-7, alt_amsl_m=gp.alt * 1e-3,
+                       relative_alt_m=gp.relative_alt * 1e-3)
+        return out
+
+    def _landed_state(self, now: float):
+        e = self.msg.get("EXTENDED_SYS_STATE")
+        if e is None:
+            return None
+        return {0: "undefined", 1: "on_ground", 2: "in_air", 3: "takeoff", 4: "landing"}.get(e.landed_state, str(e.landed_state))

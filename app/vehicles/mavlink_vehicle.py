@@ -1,0 +1,1242 @@
+"""``gustguard vehicle``: a simulated Pixhawk that runs the paper's algorithm on board.
+
+The plant is ``sim/`` (plus a flat ground, ``ground.py``), the firmware is
+``app/control.firmware.FlightController``, and the vehicle speaks standard MAVLink 2 as
+system 1 / component 1, a PX4-flavoured quadrotor, so that off-the-shelf ground software
+(pymavlink, MAVProxy, MAVSDK) and the gustguard dashboard can fly and watch it.
+
+Threads: the *flight thread* runs measure → firmware → physics at the physics rate in
+real time, handles incoming messages between ticks and queues telemetry; one *I/O
+thread* (``MavlinkIO``) owns the connection, parses incoming traffic into a queue and
+writes what the flight thread queued. The network can never stall the physics: the
+flight thread never touches the socket and never waits on a queue.
+
+Startup state: disarmed, landed at home (NED origin = ground level at the paper's GNSS
+reference point), in POSCTL. ARM + MAV_CMD_NAV_TAKEOFF (or mode AUTO.TAKEOFF) climbs to
+the takeoff altitude (default 10 m) and holds there (AUTO.LOITER). ``--start hover``
+boots armed and hovering at that altitude instead (like the dashboard's built-in sim).
+
+What it sends and answers: ``STREAMS`` (rates), ``_handle`` and ``_handle_command``.
+SYS_STATUS.errors_comm counts malformed or dropped incoming messages, errors_count1 physics
+ticks skipped (overruns), errors_count2 messages whose handling failed.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import math
+import sys
+import threading
+import time
+from typing import Optional
+
+from sim.simulator import SimConfig, true_disturbance
+from sim.wind import WindConfig
+
+from app.control.firmware import FlightController, Setpoint
+from app.control.params import PARAM_SPECS, SPEC_BY_MAVLINK_ID, ParamError, default_gains, updated_gains
+from app.vehicles import px4_modes as px4
+from app.vehicles.ground import GroundContact
+from app.vehicles.mavlink_common import MavlinkIO, check_connection_string, mavlink
+from app.vehicles.sim_vehicle import SimVehicle
+
+# the paper's fixed GNSS reference (LEICA GR10 on the Tamazula river basin, Sinaloa)
+HOME_LAT_DEG = 24.0 + 47.0 / 60.0 + 42.30742 / 3600.0
+HOME_LON_DEG = -(107.0 + 24.0 / 60.0 + 45.34764 / 3600.0)
+HOME_ALT_AMSL_M = 55.0  # the paper gives no height; about the river plain near Culiacán
+EARTH_RADIUS_M = 6378137.0
+
+MAX_CATCH_UP_S = 0.1
+INBOUND_MAX = 2000  # queued incoming messages beyond this are dropped (a flood)
+INBOUND_BUDGET_S = 0.0005  # time spent on incoming messages between two physics steps at most
+PARAMS_PER_10MS = 5
+VERSION = (0, 1, 0)  # reported in AUTOPILOT_VERSION
+
+# MAVLink ids used below
+HEARTBEAT, SYS_STATUS, SYSTEM_TIME, GPS_RAW_INT = 0, 1, 2, 24
+ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, GLOBAL_POSITION_INT = 30, 31, 32, 33
+SERVO_OUTPUT_RAW, VFR_HUD, ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED = 36, 74, 83, 85
+BATTERY_STATUS, AUTOPILOT_VERSION, HOME_POSITION, MESSAGE_INTERVAL = 147, 148, 242, 244
+EXTENDED_SYS_STATE, DEBUG_VECT, ACTUATOR_OUTPUT_STATUS = 245, 250, 375
+
+# streamed messages: id -> default rate (Hz; 0 = off until requested). DEBUG_VECT (GG_DHAT and
+# GG_DTRUE) follows ATTITUDE's rate unless it is set on its own. HEARTBEAT is fixed at 1 Hz.
+STREAMS: dict[int, float] = {
+    SYS_STATUS: 1.0, SYSTEM_TIME: 1.0, GPS_RAW_INT: 5.0,
+    ATTITUDE: 50.0, ATTITUDE_QUATERNION: 50.0, LOCAL_POSITION_NED: 30.0, GLOBAL_POSITION_INT: 10.0,
+    SERVO_OUTPUT_RAW: 50.0, VFR_HUD: 4.0, ATTITUDE_TARGET: 50.0, POSITION_TARGET_LOCAL_NED: 10.0,
+    BATTERY_STATUS: 1.0, HOME_POSITION: 0.2, EXTENDED_SYS_STATE: 1.0, DEBUG_VECT: 50.0,
+    ACTUATOR_OUTPUT_STATUS: 0.0,
+}
+# the order inside one tick: actuator outputs and targets before the attitude they produced
+_STREAM_ORDER = (SERVO_OUTPUT_RAW, ACTUATOR_OUTPUT_STATUS, ATTITUDE_TARGET, ATTITUDE, ATTITUDE_QUATERNION,
+                 DEBUG_VECT, LOCAL_POSITION_NED, POSITION_TARGET_LOCAL_NED, GLOBAL_POSITION_INT, GPS_RAW_INT,
+                 VFR_HUD, SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE, SYSTEM_TIME, HOME_POSITION)
+
+SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
+RESULT_ACCEPTED, RESULT_TEMP_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4
+FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPilot convention)
+
+PWM_DISARMED, PWM_MIN, PWM_MAX = 900, 1000, 2000
+IDLE_THRUST_FRACTION = 0.05  # armed on the ground, motors spin at idle
+TAKEOFF_CLIMB_M_S = 1.5
+LAND_DESCENT_M_S = 0.7
+RTL_SPEED_M_S = 3.0
+RTL_MIN_ALT_M = 10.0
+OFFBOARD_LOSS_S = 1.0  # PX4 COM_OF_LOSS_T
+AUTO_DISARM_PREFLIGHT_S = 10.0  # PX4 COM_DISARM_PRFLT
+AUTO_DISARM_LAND_S = 2.0  # PX4 COM_DISARM_LAND
+POSITION_SETPOINT_LIMIT_M = 5000.0
+ALTITUDE_LIMIT_M = 500.0
+
+# battery: a 4S 5000 mAh LiPo; current from the motor thrust (P ∝ T^1.5)
+BATTERY_CELLS = 4
+BATTERY_CAPACITY_MAH = 5000.0
+BATTERY_R_OHM = 0.03
+BASE_CURRENT_A = 0.5
+MOTOR_CURRENT_K = 0.496  # A per N^1.5 per motor: ~14 A total in hover
+BATTERY_LOW, BATTERY_CRITICAL = 0.20, 0.10
+
+SENSORS_BITS = (1 | 2 | 4 | 8 | 32 | 1024 | 2048 | 4096 | 8192 | 16384 | 32768 | (1 << 21) | (1 << 25))
+PREARM_BIT = 1 << 28
+GEOFENCE_BIT = 1 << 20
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleConfig:
+    connection: str = "udpout:127.0.0.1:14550"
+    rate_hz: float = 1000.0
+    wind: WindConfig = dataclasses.field(default_factory=WindConfig)
+    seed: int = 0
+    observer: str = "dhgo"
+    stock: bool = False  # behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline
+    start: str = "ground"  # "ground" (disarmed at home) | "hover" (armed, holding at takeoff altitude)
+    takeoff_altitude_m: float = 10.0
+    gcs_timeout_s: float = 5.0
+    system_id: int = 1
+    component_id: int = 1
+    home_lat_deg: float = HOME_LAT_DEG
+    home_lon_deg: float = HOME_LON_DEG
+    home_alt_amsl_m: float = HOME_ALT_AMSL_M
+
+    def __post_init__(self) -> None:
+        check_connection_string(self.connection)
+        if not (math.isfinite(self.rate_hz) and 500 <= self.rate_hz <= 10000):
+            raise ValueError(f"rate must be within 500..10000 Hz, got {self.rate_hz:g}")
+        if self.start not in ("ground", "hover"):
+            raise ValueError(f"start must be ground or hover, got {self.start!r}")
+        if not (math.isfinite(self.takeoff_altitude_m) and 1.0 <= self.takeoff_altitude_m <= ALTITUDE_LIMIT_M):
+            raise ValueError(f"takeoff altitude must be within 1..{ALTITUDE_LIMIT_M:g} m, got {self.takeoff_altitude_m:g}")
+        if not (math.isfinite(self.gcs_timeout_s) and 1.0 <= self.gcs_timeout_s <= 300.0):
+            raise ValueError(f"GCS timeout must be within 1..300 s, got {self.gcs_timeout_s:g}")
+        if not (1 <= self.system_id <= 254 and 1 <= self.component_id <= 254):
+            raise ValueError("system and component ids must be within 1..254")
+
+
+def _ascii(text: str) -> str:
+    for a, b in (("δ̂", "d_hat"), ("δ", "d"), ("≥", ">="), ("≤", "<="), ("²", "^2"), ("°", " deg"), ("·", "*"),
+                 ("→", "->"), ("–", "-"), ("—", "-"), ("±", "+/-")):
+        text = text.replace(a, b)
+    return text.encode("ascii", "replace").decode("ascii")
+
+
+def _finite(*values) -> bool:
+    try:
+        return all(math.isfinite(v) for v in values)
+    except TypeError:
+        return False
+
+
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def quat_to_euler(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+class MavlinkVehicle:
+    """The simulated flight controller: ``start()`` runs it in two threads, ``stop()`` ends them."""
+
+    def __init__(self, config: VehicleConfig | None = None, log=None) -> None:
+        self.config = config or VehicleConfig()
+        c = self.config
+        self._log = log
+        self.sysid, self.compid = c.system_id, c.component_id
+        self.rate_hz = c.rate_hz
+        self.dt_s = 1.0 / c.rate_hz
+        self._inbound: collections.deque = collections.deque()  # I/O thread appends, flight thread pops
+        self.rx_dropped = 0
+        self.io = MavlinkIO(c.connection, self.sysid, self.compid, on_messages=self._on_io_messages,
+                            on_status=lambda text: self._print(text), name="gustguard-vehicle-io")
+        self._stop = threading.Event()
+        self._thread: Optional[threading.Thread] = None
+        self.status: dict = {}
+        self.ticks = 0
+        self.overruns = 0
+        self.handler_errors = 0
+        self._intervals_us: dict[int, float] = {}  # explicit SET_MESSAGE_INTERVAL values
+        self._period_ticks: dict[int, int] = {}
+        self._statustext_last: dict[str, float] = {}
+        self._statustext_id = 0
+        self._deferred: Optional[list] = None
+        self._param_list_next: Optional[int] = None
+        self._build()
+
+    # -- construction ------------------------------------------------------------
+    def _build(self) -> None:
+        c = self.config
+        hover = c.start == "hover"
+        start = (0.0, 0.0, -c.takeoff_altitude_m) if hover else (0.0, 0.0, 0.0)
+        sim_config = SimConfig(wind=c.wind, rate_hz=c.rate_hz, start_position_ned_m=start, seed=c.seed)
+        self.gains = updated_gains(default_gains(), {"comp_en": 0.0}) if c.stock else default_gains()
+        fc = FlightController(gains=self.gains, observer=c.observer)
+        fc.setpoint = Setpoint(position_ned_m=start)
+        self.vehicle = SimVehicle(sim_config, fc)
+        self.fc = fc
+        self.sim = self.vehicle.sim
+        self.t_max_n = fc.model.motor_thrust_max_n
+        self.ground = GroundContact(self.sim.config.airframe.mass_kg)
+        if not hover:
+            self.sim.motor_thrust_n[:] = 0.0
+        self.mode = px4.MODE_LOITER if hover else px4.MODE_POSCTL
+        self.armed = hover
+        self.flying = hover
+        self.landed = not hover
+        self.hold = (start, 0.0)  # (position NED, yaw) for POSCTL/LOITER
+        self.target_alt_m = c.takeoff_altitude_m
+        self.takeoff_ne = (0.0, 0.0)
+        self.sp_d = start[2]
+        self.rtl_phase = "return"
+        self.offboard_sp = None  # ("position", pos, vel, yaw) | ("velocity", vel, yaw) | ("attitude", eta, thrust)
+        self.offboard_last_s = -1e9
+        self.carrot = None
+        self.gcs_seen = False
+        self.gcs_last_s = 0.0
+        self.gcs_lost = False
+        self.arm_time_s = 0.0
+        self.contact = 0.0
+        self.landed_since_s = None
+        self.battery_mah_used = 0.0
+        self.battery_current_a = 0.0
+        self.battery_warned = 0
+        self.disturbance = (0.0, 0.0, 0.0)
+        self.measurement = self.sim.measure()
+        self.motor_cmd = tuple(self.fc.motor_cmd_n) if hover else (0.0, 0.0, 0.0, 0.0)
+        self.boot_monotonic = time.monotonic()
+        self.epoch_unix = time.time()
+        self.cpu_load = 0.0
+        self._recompute_periods()
+
+    # -- lifecycle --------------------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._stop.clear()
+        self.io.start()
+        self._thread = threading.Thread(target=self._run, name="gustguard-vehicle-flight", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        self.io.close()
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    @property
+    def t_s(self) -> float:
+        return self.ticks * self.dt_s
+
+    def _print(self, text: str) -> None:
+        if self._log is not None:
+            self._log(f"[vehicle {self.t_s:8.3f} s] {text}")
+
+    # -- the I/O thread hands messages over -------------------------------------------
+    def _on_io_messages(self, batch: list, now: float) -> None:
+        if len(self._inbound) > INBOUND_MAX:  # a flood: drop rather than fall behind or grow without bound
+            self.rx_dropped += len(batch)
+            return
+        self._inbound.extend(batch)
+
+    # -- the flight thread ------------------------------------------------------------
+    def _run(self) -> None:
+        rate = self.rate_hz
+        dt = self.dt_s
+        t0 = time.perf_counter()
+        self.epoch_unix = time.time() - self.t_s
+        k0 = self.ticks
+        busy = 0.0
+        busy_t0 = t0
+        while not self._stop.is_set():
+            self._drain_inbound()
+            now = time.perf_counter()
+            due = int((now - t0) * rate) - (self.ticks - k0)
+            if due > MAX_CATCH_UP_S * rate:  # far behind (starved CPU): slip time, do not race
+                self.overruns += due
+                k0 -= due  # the skipped ticks count as done
+                self.epoch_unix += due * dt
+                due = 0
+            w0 = time.perf_counter()
+            for _ in range(due):
+                try:
+                    self._tick()
+                except Exception as exc:  # the firmware never dies: report, land safe state
+                    self.handler_errors += 1
+                    self._statustext(f"simulation error: {exc!r}; vehicle reset", SEV_CRITICAL, key="simerr")
+                    self._build_after_crash()
+                out = self._telemetry()
+                if out:
+                    self.io.send_many(out)
+            busy += time.perf_counter() - w0
+            if now - busy_t0 >= 1.0:
+                self.cpu_load = busy / (now - busy_t0)
+                busy, busy_t0 = 0.0, now
+            sleep = t0 + (self.ticks - k0 + 1) * dt - time.perf_counter()
+            if sleep > 0:
+                time.sleep(min(sleep, 0.002))
+
+    def _build_after_crash(self) -> None:
+        io, ticks, epoch = self.io, self.ticks, self.epoch_unix
+        self._build()
+        self.io, self.ticks, self.epoch_unix = io, ticks, epoch
+
+    def _drain_inbound(self) -> None:
+        """Handle incoming messages for at most INBOUND_BUDGET_S, so that a flood cannot hold the physics up."""
+        inbound = self._inbound
+        t_end = time.perf_counter() + INBOUND_BUDGET_S
+        while time.perf_counter() < t_end:
+            try:
+                msg = inbound.popleft()
+            except IndexError:
+                return
+            try:
+                self._handle(msg)
+            except Exception as exc:  # malformed or unexpected: refuse, never crash
+                self.handler_errors += 1
+                self._statustext(f"rejected {msg.get_type()}: {exc!r}", SEV_ERROR, key="handler:" + msg.get_type())
+
+    # -- one control tick ---------------------------------------------------------------
+    def _tick(self) -> None:
+        sim, fc = self.sim, self.fc
+        m = sim.measure()
+        self.measurement = m
+        t = self.t_s
+        if self.armed and self.flying:
+            self._guidance(m)
+            cmd = fc.update(m, self.dt_s)
+        elif self.armed:
+            idle = IDLE_THRUST_FRACTION * self.t_max_n
+            cmd = (idle, idle, idle, idle)
+        else:
+            cmd = (0.0, 0.0, 0.0, 0.0)
+        self.motor_cmd = cmd
+        sim.step(cmd)
+        on_ground = self.ground.apply(sim)
+        self.ticks += 1
+        if on_ground or not self.flying:
+            self.disturbance = (0.0, 0.0, 0.0)  # the ground reacts; nothing to estimate
+        else:
+            self.disturbance = true_disturbance(sim.truth, fc.model.inertia_kg_m2)
+        if fc.alerts:
+            for alert in fc.alerts:
+                self._statustext(alert, SEV_CRITICAL, key="fc:" + alert[:20])
+            fc.alerts.clear()
+        if fc.gains is not self.gains:  # the firmware changed a gain itself (fault fallback)
+            changed = [p for p in PARAM_SPECS if fc.gains[p.name] != self.gains[p.name]]
+            self.gains = fc.gains
+            self._queue_out([self._param_value(p) for p in changed])
+        if self.ticks % 10 == 0:
+            self._supervise(t, on_ground)
+            if self._param_list_next is not None:  # the parameter list, PARAMS_PER_10MS at a time
+                i = self._param_list_next
+                self._queue_out([self._param_value(p) for p in PARAM_SPECS[i:i + PARAMS_PER_10MS]])
+                i += PARAMS_PER_10MS
+                self._param_list_next = i if i < len(PARAM_SPECS) else None
+
+    def _supervise(self, t: float, on_ground: bool) -> None:
+        """10 ms housekeeping: land detector, failsafes, battery, auto-disarm."""
+        dt = 10 * self.dt_s
+        self._battery(dt)
+        now = time.monotonic()
+        if self.flying:
+            # land detector: the share of recent samples resting on the ground (τ = 0.5 s). Touching
+            # down, the attitude loop and observer fight the ground, so contact flickers; descending,
+            # 40 % contact is a landing, otherwise 80 %.
+            self.contact += (float(on_ground) - self.contact) * dt / 0.5
+            descending = self.mode == px4.MODE_LAND or (self.mode == px4.MODE_RTL and self.rtl_phase == "descend")
+            if self.mode != px4.MODE_TAKEOFF and t - self.arm_time_s > 2.0 \
+                    and self.contact > (0.4 if descending else 0.8):
+                self._landed_now(t)
+        elif self.armed:
+            if self.landed_since_s is not None and t - self.landed_since_s >= AUTO_DISARM_LAND_S:
+                self._disarm("auto-disarmed after landing")
+            elif self.landed_since_s is None and t - self.arm_time_s >= AUTO_DISARM_PREFLIGHT_S:
+                self._disarm(f"auto-disarmed: no takeoff within {AUTO_DISARM_PREFLIGHT_S:g} s")
+        # GCS link loss
+        if self.gcs_seen and not self.gcs_lost and now - self.gcs_last_s > self.config.gcs_timeout_s:
+            self.gcs_lost = True
+            if self.flying and self.mode in (px4.MODE_POSCTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF, px4.MODE_LOITER):
+                self._set_mode(px4.MODE_LOITER, announce=False)
+                self._statustext("GCS link lost: holding position (AUTO.LOITER)", SEV_CRITICAL, key="gcslost",
+                                 force=True)
+            else:
+                self._statustext(f"GCS link lost (no heartbeat for {self.config.gcs_timeout_s:g} s)",
+                                 SEV_WARNING, key="gcslost", force=True)
+        # offboard setpoint loss
+        if self.mode == px4.MODE_OFFBOARD and now - self.offboard_last_s > OFFBOARD_LOSS_S:
+            self._set_mode(px4.MODE_LOITER if self.flying else px4.MODE_POSCTL, announce=False)
+            self._statustext("offboard setpoints lost: holding position", SEV_CRITICAL, key="oblost", force=True)
+
+    def _battery(self, dt: float) -> None:
+        t = self.sim.motor_thrust_n
+        current = BASE_CURRENT_A + MOTOR_CURRENT_K * sum(max(0.0, float(x)) ** 1.5 for x in t)
+        self.battery_current_a = current
+        self.battery_mah_used += current * dt / 3.6
+        soc = self.battery_soc
+        if soc < BATTERY_CRITICAL and self.battery_warned < 2:
+            self.battery_warned = 2
+            if self.flying and self.mode != px4.MODE_LAND:
+                self._set_mode(px4.MODE_LAND, announce=False)
+                self._statustext(f"battery critical ({soc * 100:.0f} %): landing", SEV_CRITICAL, force=True)
+            else:
+                self._statustext(f"battery critical ({soc * 100:.0f} %)", SEV_CRITICAL, force=True)
+        elif soc < BATTERY_LOW and self.battery_warned < 1:
+            self.battery_warned = 1
+            self._statustext(f"low battery: {soc * 100:.0f} % remaining", SEV_WARNING, force=True)
+
+    @property
+    def battery_soc(self) -> float:
+        return max(0.0, 1.0 - self.battery_mah_used / BATTERY_CAPACITY_MAH)
+
+    @property
+    def battery_voltage_v(self) -> float:
+        return BATTERY_CELLS * (3.5 + 0.7 * self.battery_soc) - BATTERY_R_OHM * self.battery_current_a
+
+    # -- guidance: the mode → the firmware's setpoint ----------------------------------------
+    def _guidance(self, m) -> None:
+        mode, dt = self.mode, self.dt_s
+        fc = self.fc
+        if mode == px4.MODE_TAKEOFF:
+            target_d = -self.target_alt_m
+            step = TAKEOFF_CLIMB_M_S * dt
+            if self.sp_d > target_d + step:
+                self.sp_d -= step
+                vd = -TAKEOFF_CLIMB_M_S
+            elif self.sp_d < target_d - step:  # asked to go lower than where it is
+                self.sp_d += step
+                vd = TAKEOFF_CLIMB_M_S
+            else:
+                self.sp_d, vd = target_d, 0.0
+                if abs(m.pos_d_m - target_d) < 0.3:
+                    self.hold = ((self.takeoff_ne[0], self.takeoff_ne[1], target_d), self.hold[1])
+                    self._set_mode(px4.MODE_LOITER, announce=False)
+                    self._statustext(f"takeoff complete: holding at {self.target_alt_m:g} m", SEV_INFO)
+            fc.setpoint = Setpoint(position_ned_m=(self.takeoff_ne[0], self.takeoff_ne[1], self.sp_d),
+                                   velocity_ned_m_s=(0.0, 0.0, vd), yaw_rad=self.hold[1])
+        elif mode == px4.MODE_LAND or (mode == px4.MODE_RTL and self.rtl_phase == "descend"):
+            self.sp_d += LAND_DESCENT_M_S * dt
+            # a setpoint up to 3 m below the vehicle: on the ground (whatever the nav altitude error)
+            # that asks for clearly less thrust than the weight, and the land detector sees it
+            self.sp_d = min(self.sp_d, m.pos_d_m + 3.0)
+            pos, yaw = self.hold
+            fc.setpoint = Setpoint(position_ned_m=(pos[0], pos[1], self.sp_d),
+                                   velocity_ned_m_s=(0.0, 0.0, LAND_DESCENT_M_S), yaw_rad=yaw)
+        elif mode == px4.MODE_RTL:
+            pos, yaw = self.hold
+            dn, de = -pos[0], -pos[1]
+            dist = math.hypot(dn, de)
+            step = RTL_SPEED_M_S * dt
+            if dist <= step:
+                self.hold = ((0.0, 0.0, pos[2]), yaw)
+                if math.hypot(m.pos_n_m, m.pos_e_m) < 1.0:
+                    self.rtl_phase = "descend"
+                    self.sp_d = pos[2]
+                vel = (0.0, 0.0, 0.0)
+            else:
+                vel = (RTL_SPEED_M_S * dn / dist, RTL_SPEED_M_S * de / dist, 0.0)
+                self.hold = ((pos[0] + vel[0] * dt, pos[1] + vel[1] * dt, pos[2]), yaw)
+            fc.setpoint = Setpoint(position_ned_m=self.hold[0], velocity_ned_m_s=vel, yaw_rad=yaw)
+        elif mode == px4.MODE_OFFBOARD and self.offboard_sp is not None:
+            sp = self.offboard_sp
+            if sp[0] == "position":
+                fc.setpoint = Setpoint(position_ned_m=sp[1], velocity_ned_m_s=sp[2], yaw_rad=sp[3])
+            elif sp[0] == "velocity":
+                c = self.carrot or (m.pos_n_m, m.pos_e_m, m.pos_d_m)
+                v = sp[1]
+                c = (c[0] + v[0] * dt, c[1] + v[1] * dt, min(c[2] + v[2] * dt, 0.5))
+                # the carrot never runs away from the vehicle
+                c = tuple(min(max(ci, pi - 2.0), pi + 2.0) for ci, pi in zip(c, (m.pos_n_m, m.pos_e_m, m.pos_d_m)))
+                self.carrot = c
+                fc.setpoint = Setpoint(position_ned_m=c, velocity_ned_m_s=v, yaw_rad=sp[2])
+            else:
+                tilt = math.radians(self.gains["tilt_max"])
+                eta = sp[1]
+                fc.setpoint = Setpoint(mode="attitude", attitude_rad=(max(-tilt, min(tilt, eta[0])),
+                                                                      max(-tilt, min(tilt, eta[1])), eta[2]),
+                                       thrust_fraction=sp[2])
+        else:  # POSCTL, AUTO.LOITER: hold
+            pos, yaw = self.hold
+            sp = fc.setpoint
+            if sp.mode != "position" or sp.position_ned_m != pos or sp.velocity_ned_m_s != (0.0, 0.0, 0.0):
+                fc.setpoint = Setpoint(position_ned_m=pos, yaw_rad=yaw)
+
+    def _hold_here(self) -> None:
+        m = self.measurement
+        d = min(m.pos_d_m, -0.5) if self.flying else m.pos_d_m
+        self.hold = ((m.pos_n_m, m.pos_e_m, d), m.yaw_rad)
+        self.sp_d = m.pos_d_m
+
+    def _set_mode(self, mode: px4.Px4Mode, announce: bool = True) -> None:
+        old = self.mode
+        self.mode = mode
+        m = self.measurement
+        if mode in (px4.MODE_POSCTL, px4.MODE_LOITER):
+            self._hold_here()
+        elif mode == px4.MODE_LAND:
+            self._hold_here()
+        elif mode == px4.MODE_RTL:
+            self._hold_here()
+            pos = self.hold[0]
+            self.hold = ((pos[0], pos[1], min(pos[2], -RTL_MIN_ALT_M)), self.hold[1])
+            self.rtl_phase = "return"
+        elif mode == px4.MODE_TAKEOFF:
+            self.takeoff_ne = (m.pos_n_m, m.pos_e_m)
+            self.sp_d = m.pos_d_m
+            self.hold = (self.hold[0], m.yaw_rad)
+            if self.armed and not self.flying:
+                self._start_flying()
+        elif mode == px4.MODE_OFFBOARD:
+            self.carrot = None
+            if self.armed and not self.flying:
+                self._start_flying()
+        if announce and old != mode:
+            self._statustext(f"mode {mode.name}", SEV_INFO)
+        elif old != mode:
+            self._print(f"mode {old.name} -> {mode.name}")
+
+    def _start_flying(self) -> None:
+        self.fc.reset()
+        self.flying = True
+        self.landed = False
+        self.landed_since_s = None
+        self.contact = 0.0
+        self.arm_time_s = self.t_s
+
+    def _landed_now(self, t: float) -> None:
+        self.flying = False
+        self.landed = True
+        self.landed_since_s = t
+        self.contact = 0.0
+        self._statustext("landing detected", SEV_INFO)
+        if self.mode in (px4.MODE_LAND, px4.MODE_RTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF):
+            self._set_mode(px4.MODE_LOITER, announce=False)
+        self._hold_here()
+
+    def _arm(self) -> tuple[int, Optional[str]]:
+        if self.armed:
+            return RESULT_ACCEPTED, None
+        if self.battery_soc < BATTERY_CRITICAL:
+            return RESULT_DENIED, f"arming denied: battery {self.battery_soc * 100:.0f} % (critical)"
+        if self.mode in (px4.MODE_LAND, px4.MODE_RTL):
+            return RESULT_DENIED, f"arming denied in {self.mode.name}: switch to POSCTL or AUTO.LOITER"
+        if self.mode == px4.MODE_OFFBOARD and time.monotonic() - self.offboard_last_s > OFFBOARD_LOSS_S:
+            return RESULT_DENIED, "arming denied: OFFBOARD without a setpoint stream"
+        self.armed = True
+        self.arm_time_s = self.t_s
+        self.landed_since_s = None
+        self.fc.reset()
+        self._statustext("armed", SEV_INFO)
+        if self.mode in (px4.MODE_TAKEOFF, px4.MODE_OFFBOARD):
+            self._set_mode(self.mode, announce=False)
+            self._start_flying()
+        return RESULT_ACCEPTED, None
+
+    def _disarm(self, reason: str, force: bool = False) -> tuple[int, Optional[str]]:
+        if not self.armed:
+            return RESULT_ACCEPTED, None
+        if self.flying and not force:
+            return RESULT_DENIED, "disarming denied: not landed (param2=21196 forces it)"
+        self.armed = False
+        self.flying = False
+        self.fc.reset()
+        self._statustext(reason, SEV_CRITICAL if force else SEV_INFO, force=True)
+        return RESULT_ACCEPTED, None
+
+    # -- incoming messages ---------------------------------------------------------------------
+    def _for_me(self, target_system: int, target_component: Optional[int] = None) -> bool:
+        if target_system not in (0, self.sysid):
+            return False
+        return target_component is None or target_component in (0, self.compid)
+
+    def _handle(self, msg) -> None:
+        t = msg.get_type()
+        src_sys, src_comp = msg.get_srcSystem(), msg.get_srcComponent()
+        if src_sys == self.sysid and src_comp == self.compid:
+            return  # our own echo (broadcast links)
+        if t == "HEARTBEAT":
+            if msg.type == mavlink.MAV_TYPE_GCS:
+                self.gcs_last_s = time.monotonic()
+                if self.gcs_lost:
+                    self.gcs_lost = False
+                    self._statustext(f"GCS link regained (mode stays {self.mode.name})", SEV_INFO, force=True)
+                if not self.gcs_seen:
+                    self.gcs_seen = True
+                    self._print(f"GCS {src_sys}:{src_comp} connected")
+        elif t in ("COMMAND_LONG", "COMMAND_INT"):
+            if self._for_me(msg.target_system, msg.target_component):
+                self._handle_command(msg, src_sys, src_comp)
+        elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and self.config.stock:
+            return  # a stock autopilot has none of our parameters (and says nothing about unknown ones)
+        elif t == "PARAM_REQUEST_LIST":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._param_list_next = 0  # (re)start the list; a repeat does not duplicate it
+        elif t == "PARAM_REQUEST_READ":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._param_read(msg)
+        elif t == "PARAM_SET":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._param_set(msg)
+        elif t == "SET_POSITION_TARGET_LOCAL_NED":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._set_position_target(msg)
+        elif t == "SET_ATTITUDE_TARGET":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._set_attitude_target(msg)
+        elif t == "SET_MODE":
+            if self._for_me(msg.target_system):
+                result, reason = self._do_set_mode(float(msg.base_mode), msg.custom_mode)
+                self._ack(mavlink.MAV_CMD_DO_SET_MODE, result, reason, src_sys, src_comp)
+        elif t == "FILE_TRANSFER_PROTOCOL":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._ftp_nak(msg, src_sys, src_comp)
+        elif t == "MISSION_REQUEST_LIST":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._queue_out([mavlink.MAVLink_mission_count_message(src_sys, src_comp, 0, msg.mission_type)])
+        elif t == "MISSION_COUNT":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_UNSUPPORTED,
+                                                                      msg.mission_type)])
+                self._statustext("mission upload refused: this vehicle flies no missions", SEV_WARNING, key="mission")
+        elif t == "MISSION_CLEAR_ALL":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_ACCEPTED,
+                                                                      msg.mission_type)])
+        elif t == "TIMESYNC":
+            if msg.tc1 == 0:
+                self._queue_out([mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1)])
+        elif t == "PING":
+            if msg.target_system == 0:
+                self._queue_out([mavlink.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
+        # everything else (REQUEST_DATA_STREAM, MANUAL_CONTROL, RADIO_STATUS, ...) is ignored, as PX4 does
+
+    # -- commands -----------------------------------------------------------------------------
+    def _ack(self, command: int, result: int, reason: Optional[str], src_sys: int, src_comp: int,
+             severity: int = SEV_WARNING) -> None:
+        self._queue_out([mavlink.MAVLink_command_ack_message(command, result, 0, 0, src_sys, src_comp)])
+        if reason:
+            self._statustext(reason, severity if result != RESULT_ACCEPTED else SEV_INFO, key=f"ack:{command}:{reason[:30]}")
+
+    def _handle_command(self, msg, src_sys: int, src_comp: int) -> None:
+        cmd = msg.command
+        if msg.get_type() == "COMMAND_INT":
+            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
+            frame = msg.frame
+        else:
+            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            frame = None
+        handler = {
+            mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm,
+            mavlink.MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
+            mavlink.MAV_CMD_NAV_LAND: self._cmd_land,
+            mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
+            mavlink.MAV_CMD_NAV_LOITER_UNLIM: self._cmd_loiter,
+            mavlink.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
+            mavlink.MAV_CMD_DO_REPOSITION: self._cmd_reposition,
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_interval,
+            mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_interval,
+            mavlink.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
+            mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_capabilities,
+        }.get(cmd)
+        if handler is None:
+            entry = mavlink.enums["MAV_CMD"].get(cmd)
+            name = entry.name if entry is not None else "unknown"
+            self._ack(cmd, RESULT_UNSUPPORTED, f"command {name} ({cmd}) not supported", src_sys, src_comp)
+            return
+        self._deferred = []  # what the handler sends goes out after the COMMAND_ACK
+        try:
+            result, reason = handler(p, frame, src_sys, src_comp)
+        finally:
+            deferred, self._deferred = self._deferred, None
+        self._ack(cmd, result, reason, src_sys, src_comp)
+        self._queue_out(deferred)
+
+    def _cmd_arm(self, p, frame, src_sys, src_comp):
+        if p[0] == 1.0:
+            return self._arm()
+        if p[0] == 0.0:
+            return self._disarm("disarmed by command" if not self.flying else "forced disarm in flight",
+                                force=p[1] == FORCE_MAGIC)
+        return RESULT_DENIED, f"arm/disarm: param1 must be 1 or 0, got {p[0]!r}"
+
+    def _cmd_takeoff(self, p, frame, src_sys, src_comp):
+        if not self.armed:
+            return RESULT_DENIED, "takeoff denied: disarmed (arm first)"
+        alt = p[6]
+        home = self.config.home_alt_amsl_m
+        if not _finite(alt):
+            rel = self.config.takeoff_altitude_m
+        elif frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            rel = alt
+        else:  # COMMAND_LONG / MAV_FRAME_GLOBAL: altitude AMSL, as PX4 reads param7
+            rel = alt - home
+        if not 1.0 <= rel <= ALTITUDE_LIMIT_M:
+            return RESULT_DENIED, (f"takeoff denied: {alt:g} m AMSL is {rel:.1f} m above home ({home:g} m AMSL); "
+                                   f"need 1..{ALTITUDE_LIMIT_M:g} m (NaN = default {self.config.takeoff_altitude_m:g} m)")
+        self.target_alt_m = rel
+        self._set_mode(px4.MODE_TAKEOFF, announce=False)
+        self._statustext(f"takeoff to {rel:g} m", SEV_INFO)
+        return RESULT_ACCEPTED, None
+
+    def _cmd_land(self, p, frame, src_sys, src_comp):
+        self._set_mode(px4.MODE_LAND)
+        return RESULT_ACCEPTED, None
+
+    def _cmd_rtl(self, p, frame, src_sys, src_comp):
+        self._set_mode(px4.MODE_RTL)
+        return RESULT_ACCEPTED, None
+
+    def _cmd_loiter(self, p, frame, src_sys, src_comp):
+        self._set_mode(px4.MODE_LOITER)
+        return RESULT_ACCEPTED, None
+
+    def _cmd_set_mode(self, p, frame, src_sys, src_comp):
+        if not _finite(p[0], p[1], p[2] if _finite(p[2]) else 0.0):
+            return RESULT_DENIED, "set mode: non-finite mode numbers"
+        sub = p[2] if _finite(p[2]) else 0.0
+        custom = (int(p[1]) << 16) | (int(sub) << 24)
+        return self._do_set_mode(p[0], custom)
+
+    def _do_set_mode(self, base_mode: float, custom_mode: int):
+        if not int(base_mode) & px4.FLAG_CUSTOM_MODE_ENABLED:
+            return RESULT_DENIED, "set mode denied: only PX4 custom modes (base_mode bit 1) are supported"
+        mode = px4.decode_custom_mode(int(custom_mode))
+        if mode.main == px4.AUTO and mode.sub == 0:
+            mode = px4.MODE_LOITER
+        if mode not in px4.SUPPORTED:
+            names = ", ".join(m.name for m in px4.SUPPORTED)
+            return RESULT_DENIED, f"mode {mode.name} not available (no RC, no missions); use {names}"
+        if mode == px4.MODE_OFFBOARD and time.monotonic() - self.offboard_last_s > OFFBOARD_LOSS_S:
+            return RESULT_DENIED, "OFFBOARD denied: stream SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET first"
+        if mode == px4.MODE_TAKEOFF:
+            self.target_alt_m = self.config.takeoff_altitude_m
+        self._set_mode(mode)
+        return RESULT_ACCEPTED, None
+
+    def _cmd_reposition(self, p, frame, src_sys, src_comp):
+        if not self.flying:
+            return RESULT_DENIED, "reposition denied: not flying"
+        lat, lon, alt = p[4], p[5], p[6]
+        if frame is not None:  # COMMAND_INT: degE7
+            lat, lon = lat / 1e7, lon / 1e7
+        m = self.measurement
+        n, e, d = m.pos_n_m, m.pos_e_m, self.hold[0][2]
+        if _finite(lat, lon) and (lat != 0.0 or lon != 0.0):
+            n, e = self._ne_from_latlon(lat, lon)
+        if _finite(alt):
+            d = -(alt - self.config.home_alt_amsl_m) if frame not in (
+                mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else -alt
+        if not (abs(n) <= POSITION_SETPOINT_LIMIT_M and abs(e) <= POSITION_SETPOINT_LIMIT_M
+                and -ALTITUDE_LIMIT_M <= d <= -1.0):
+            return RESULT_DENIED, "reposition denied: target out of range (5 km radius, 1..500 m above home)"
+        self._set_mode(px4.MODE_LOITER, announce=False)
+        self.hold = ((n, e, d), self.hold[1])
+        return RESULT_ACCEPTED, None
+
+    def _cmd_set_interval(self, p, frame, src_sys, src_comp):
+        msg_id, interval = p[0], p[1]
+        if not _finite(msg_id, interval):
+            return RESULT_DENIED, "set message interval: non-finite parameters"
+        msg_id = int(msg_id)
+        if msg_id not in STREAMS:
+            return RESULT_DENIED, f"set message interval: message {msg_id} is not streamed by this vehicle"
+        if interval == 0:
+            self._intervals_us.pop(msg_id, None)
+        elif interval == -1 or interval > 0:
+            self._intervals_us[msg_id] = float(interval)
+        else:
+            return RESULT_DENIED, f"set message interval: bad interval {interval:g} us (-1 off, 0 default, >0 us)"
+        self._recompute_periods()
+        return RESULT_ACCEPTED, None
+
+    def _cmd_get_interval(self, p, frame, src_sys, src_comp):
+        if not _finite(p[0]) or int(p[0]) not in STREAMS and int(p[0]) != HEARTBEAT:
+            return RESULT_DENIED, f"get message interval: message {p[0]!r} is not streamed"
+        msg_id = int(p[0])
+        if msg_id == HEARTBEAT:
+            interval = 1_000_000
+        else:
+            period = self._period_ticks.get(msg_id, 0)
+            interval = -1 if period == 0 else int(round(period * self.dt_s * 1e6))
+        self._queue_out([mavlink.MAVLink_message_interval_message(msg_id, interval)])
+        return RESULT_ACCEPTED, None
+
+    def _cmd_request_message(self, p, frame, src_sys, src_comp):
+        if not _finite(p[0]):
+            return RESULT_DENIED, "request message: non-finite message id"
+        msg_id = int(p[0])
+        if msg_id == AUTOPILOT_VERSION:
+            self._queue_out([self._autopilot_version()])
+        elif msg_id == HEARTBEAT:
+            self._queue_out([self._heartbeat()])
+        elif msg_id == MESSAGE_INTERVAL:
+            return self._cmd_get_interval((p[1],) + tuple(p[1:]), frame, src_sys, src_comp)
+        elif msg_id == 22:  # PARAM_VALUE, param2 = index
+            idx = int(p[1]) if _finite(p[1]) else -1
+            if not 0 <= idx < len(PARAM_SPECS):
+                return RESULT_DENIED, f"request PARAM_VALUE: no parameter index {p[1]!r}"
+            self._queue_out([self._param_value(PARAM_SPECS[idx])])
+        elif msg_id in STREAMS:
+            self._queue_out(self._build_stream(msg_id))
+        else:
+            entry = mavlink.mavlink_map.get(msg_id)
+            name = entry.msgname if entry is not None else str(msg_id)
+            return RESULT_UNSUPPORTED, f"request message: {name} not available"
+        return RESULT_ACCEPTED, None
+
+    def _cmd_capabilities(self, p, frame, src_sys, src_comp):
+        self._queue_out([self._autopilot_version()])
+        return RESULT_ACCEPTED, None
+
+    # -- setpoints ------------------------------------------------------------------------------
+    def _set_position_target(self, msg) -> None:
+        mask = msg.type_mask
+        use_pos = not mask & 0b111
+        use_vel = not mask & 0b111000
+        use_yaw = not mask & 1024
+        frame = msg.coordinate_frame
+        if frame not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_OFFSET_NED):
+            self._statustext(f"position setpoint refused: frame {frame} (use LOCAL_NED or LOCAL_OFFSET_NED)",
+                             SEV_WARNING, key="spframe")
+            return
+        if not (use_pos or use_vel):
+            self._statustext("position setpoint refused: neither position nor velocity given", SEV_WARNING, key="spmask")
+            return
+        pos = (msg.x, msg.y, msg.z)
+        vel = (msg.vx, msg.vy, msg.vz) if use_vel else (0.0, 0.0, 0.0)
+        yaw = msg.yaw if use_yaw else self.hold[1]
+        if not _finite(*(pos if use_pos else ()), *vel, yaw):
+            self._statustext("position setpoint refused: non-finite value", SEV_WARNING, key="spnan")
+            return
+        if use_pos and frame == mavlink.MAV_FRAME_LOCAL_OFFSET_NED:
+            m = self.measurement
+            pos = (m.pos_n_m + pos[0], m.pos_e_m + pos[1], m.pos_d_m + pos[2])
+        if use_pos and not (abs(pos[0]) <= POSITION_SETPOINT_LIMIT_M and abs(pos[1]) <= POSITION_SETPOINT_LIMIT_M
+                            and -ALTITUDE_LIMIT_M <= pos[2] <= 0.5):
+            self._statustext("position setpoint refused: out of range (5 km, 0..500 m above home)", SEV_WARNING,
+                             key="sprange")
+            return
+        if max(abs(v) for v in vel) > 20.0:
+            self._statustext("position setpoint refused: velocity above 20 m/s", SEV_WARNING, key="spvel")
+            return
+        if use_pos:
+            self.offboard_sp = ("position", tuple(float(x) for x in pos), tuple(float(v) for v in vel), float(yaw))
+        else:
+            self.offboard_sp = ("velocity", tuple(float(v) for v in vel), float(yaw))
+        self.offboard_last_s = time.monotonic()
+
+    def _set_attitude_target(self, msg) -> None:
+        mask = msg.type_mask
+        if mask & 128:
+            self._statustext("attitude setpoint refused: body-rate-only setpoints are not supported (send q)",
+                             SEV_WARNING, key="atrates")
+            return
+        q = tuple(msg.q)
+        thrust = msg.thrust if not mask & 64 else 0.5
+        if not _finite(*q, thrust):
+            self._statustext("attitude setpoint refused: non-finite value", SEV_WARNING, key="atnan")
+            return
+        norm = math.sqrt(sum(x * x for x in q))
+        if abs(norm - 1.0) > 0.1:
+            self._statustext(f"attitude setpoint refused: quaternion norm {norm:.3f} (must be 1)", SEV_WARNING,
+                             key="atnorm")
+            return
+        if not 0.0 <= thrust <= 1.0:
+            self._statustext(f"attitude setpoint refused: thrust {thrust:g} outside 0..1", SEV_WARNING, key="atthr")
+            return
+        eta = quat_to_euler(*(x / norm for x in q))
+        self.offboard_sp = ("attitude", eta, float(thrust))
+        self.offboard_last_s = time.monotonic()
+
+    # -- parameters -------------------------------------------------------------------------------
+    def _param_value(self, spec, value: Optional[float] = None):
+        idx = PARAM_SPECS.index(spec)
+        v = self.gains[spec.name] if value is None else value
+        return mavlink.MAVLink_param_value_message(spec.mavlink_id.encode(), float(v), mavlink.MAV_PARAM_TYPE_REAL32,
+                                                   len(PARAM_SPECS), idx)
+
+    @staticmethod
+    def _param_id(raw) -> str:
+        if isinstance(raw, bytes):
+            raw = raw.decode("ascii", "replace")
+        return str(raw).split("\x00", 1)[0].strip()
+
+    def _param_read(self, msg) -> None:
+        if msg.param_index >= 0:
+            if msg.param_index < len(PARAM_SPECS):
+                self._queue_out([self._param_value(PARAM_SPECS[msg.param_index])])
+            else:
+                self._statustext(f"no parameter index {msg.param_index}", SEV_WARNING, key="pidx")
+            return
+        pid = self._param_id(msg.param_id)
+        spec = SPEC_BY_MAVLINK_ID.get(pid)
+        if spec is None:
+            self._statustext(f"unknown parameter {pid}", SEV_WARNING, key="punk:" + pid)
+            return
+        self._queue_out([self._param_value(spec)])
+
+    def _param_set(self, msg) -> None:
+        pid = self._param_id(msg.param_id)
+        spec = SPEC_BY_MAVLINK_ID.get(pid)
+        if spec is None:
+            self._statustext(f"PARAM_SET refused: unknown parameter {pid}", SEV_WARNING, key="punk:" + pid)
+            return
+        value = msg.param_value  # any param_type: C-cast semantics (PARAM_ENCODE_C_CAST), the float is the value
+        try:
+            new = updated_gains(self.gains, {spec.name: value})
+        except ParamError as exc:
+            self._statustext(f"PARAM_SET {pid} refused: {exc}", SEV_WARNING, key="pset:" + pid)
+            self._queue_out([self._param_value(spec)])  # echo the value that stays
+            return
+        self.fc.set_gains(new)
+        self.gains = self.fc.gains
+        self._queue_out([self._param_value(spec)])
+        self._print(f"param {pid} = {self.gains[spec.name]:g}")
+
+    # -- MAVFTP: none here; an immediate NAK makes ground stations fall back to PARAM_REQUEST_LIST --------
+    def _ftp_nak(self, msg, src_sys: int, src_comp: int) -> None:
+        payload = list(msg.payload)
+        if len(payload) < 12:
+            return
+        seq = payload[0] | (payload[1] << 8)
+        session, opcode = payload[2], payload[3]
+        out = [0] * 251
+        out[0], out[1] = (seq + 1) & 0xFF, ((seq + 1) >> 8) & 0xFF
+        out[2] = session
+        out[5] = opcode  # req_opcode
+        if opcode in (1, 2):  # TerminateSession, ResetSessions: nothing open, fine
+            out[3], out[4] = 128, 0  # ACK
+        else:
+            out[3], out[4] = 129, 1  # NAK, one byte of error code
+            out[12] = 10 if opcode in (3, 4, 14) else (4 if opcode in (5, 7, 15) else 7)
+        self._queue_out([mavlink.MAVLink_file_transfer_protocol_message(0, src_sys, src_comp, out)])
+
+    # -- outgoing -------------------------------------------------------------------------------------
+    def _queue_out(self, msgs) -> None:
+        if self._deferred is not None:
+            self._deferred.extend(msgs)
+        else:
+            self.io.send_many(msgs)
+
+    def _statustext(self, text: str, severity: int, key: Optional[str] = None, force: bool = False) -> None:
+        """STATUSTEXT (split into chunks of 50 characters); repeats of ``key`` at most every 5 s."""
+        now = time.monotonic()
+        k = key or text
+        if not force and now - self._statustext_last.get(k, -1e9) < 5.0:
+            return
+        self._statustext_last[k] = now
+        self._print(text)
+        text = _ascii(text)
+        chunks = [text[i:i + 50] for i in range(0, len(text), 50)] or [""]
+        msgs = []
+        if len(chunks) == 1:
+            msgs.append(mavlink.MAVLink_statustext_message(severity, chunks[0].encode(), 0, 0))
+        else:
+            self._statustext_id = self._statustext_id % 65535 + 1
+            for i, chunk in enumerate(chunks):
+                msgs.append(mavlink.MAVLink_statustext_message(severity, chunk.encode(), self._statustext_id, i))
+            if len(chunks[-1]) == 50:  # the spec's terminator for an exact multiple of 50
+                msgs.append(mavlink.MAVLink_statustext_message(severity, b"", self._statustext_id, len(chunks)))
+        self._queue_out(msgs)
+
+    def _recompute_periods(self) -> None:
+        periods = {}
+        for msg_id, hz in STREAMS.items():
+            interval = self._intervals_us.get(msg_id)
+            if interval is None and msg_id == DEBUG_VECT:
+                interval = self._intervals_us.get(ATTITUDE)
+                if interval is None:
+                    hz = STREAMS[ATTITUDE]
+            if interval is None:
+                periods[msg_id] = 0 if hz <= 0 else max(1, int(round(self.rate_hz / hz)))
+            elif interval < 0:
+                periods[msg_id] = 0
+            else:
+                periods[msg_id] = max(1, int(round(interval * 1e-6 * self.rate_hz)))
+        self._period_ticks = periods
+
+    def _telemetry(self) -> list:
+        k = self.ticks
+        out: list = []
+        if k % int(round(self.rate_hz)) == 1 or k == 1:
+            out.append(self._heartbeat())
+        periods = self._period_ticks
+        for msg_id in _STREAM_ORDER:
+            period = periods.get(msg_id, 0)
+            if period and (k - 1) % period == 0:  # every stream once on the first tick, then at its rate
+                out.extend(self._build_stream(msg_id))
+        return out
+
+    @property
+    def time_boot_ms(self) -> int:
+        return int(round(self.ticks * self.dt_s * 1000.0))
+
+    @property
+    def time_usec(self) -> int:
+        return int(round(self.ticks * self.dt_s * 1e6))
+
+    def _heartbeat(self):
+        if self.gcs_lost and self.flying or self.battery_soc < BATTERY_CRITICAL:
+            state = mavlink.MAV_STATE_CRITICAL
+        else:
+            state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                                                 px4.base_mode_flags(self.mode, self.armed), self.mode.custom_mode,
+                                                 state, 3)
+
+    def _autopilot_version(self):
+        caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+        major, minor, patch = VERSION
+        sw = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
+        return mavlink.MAVLink_autopilot_version_message(caps, sw, 0, 0, 0, list(b"gustgrd\x00"), [0] * 8, [0] * 8,
+                                                         0, 0, 0x6767000000000000 | self.sysid, [0] * 18)
+
+    def _latlon(self, n: float, e: float) -> tuple[float, float]:
+        c = self.config
+        lat = c.home_lat_deg + math.degrees(n / EARTH_RADIUS_M)
+        lon = c.home_lon_deg + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(c.home_lat_deg))))
+        return lat, lon
+
+    def _ne_from_latlon(self, lat: float, lon: float) -> tuple[float, float]:
+        c = self.config
+        n = math.radians(lat - c.home_lat_deg) * EARTH_RADIUS_M
+        e = math.radians(lon - c.home_lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(c.home_lat_deg))
+        return n, e
+
+    def _pwm(self, thrust_n: float) -> int:
+        if not self.armed:
+            return PWM_DISARMED
+        f = thrust_n / self.t_max_n if math.isfinite(thrust_n) else 0.0
+        return int(round(PWM_MIN + (PWM_MAX - PWM_MIN) * min(1.0, max(0.0, f))))
+
+    def _build_stream(self, msg_id: int) -> list:
+        m = self.measurement
+        fc = self.fc
+        tb = self.time_boot_ms
+        if msg_id == ATTITUDE:
+            return [mavlink.MAVLink_attitude_message(tb, m.roll_rad, m.pitch_rad, m.yaw_rad, m.rate_p_rad_s,
+                                                     m.rate_q_rad_s, m.rate_r_rad_s)]
+        if msg_id == ATTITUDE_QUATERNION:
+            q = euler_to_quat(m.roll_rad, m.pitch_rad, m.yaw_rad)
+            return [mavlink.MAVLink_attitude_quaternion_message(tb, q[0], q[1], q[2], q[3], m.rate_p_rad_s,
+                                                                m.rate_q_rad_s, m.rate_r_rad_s, [0.0] * 4)]
+        if msg_id == DEBUG_VECT:
+            if self.config.stock:
+                return []
+            us = self.time_usec
+            e, d = fc.estimate if self.flying else (0.0, 0.0, 0.0), self.disturbance
+            return [mavlink.MAVLink_debug_vect_message(b"GG_DHAT", us, e[0], e[1], e[2]),
+                    mavlink.MAVLink_debug_vect_message(b"GG_DTRUE", us, d[0], d[1], d[2])]
+        if msg_id == ATTITUDE_TARGET:
+            if self.flying:
+                ref = fc.eta_ref
+                err = fc.attitude.error_rad
+                kp = fc.attitude.kp
+                er = (kp[0] * err[0], kp[1] * err[1], kp[2] * err[2])  # Euler-rate reference
+                sr, cr = math.sin(m.roll_rad), math.cos(m.roll_rad)
+                sp, cp = math.sin(m.pitch_rad), math.cos(m.pitch_rad)
+                p_ = er[0] - sp * er[2]
+                q_ = cr * er[1] + sr * cp * er[2]
+                r_ = -sr * er[1] + cr * cp * er[2]
+                thrust = fc.thrust_n / (4.0 * self.t_max_n)
+            else:
+                ref = (m.roll_rad, m.pitch_rad, m.yaw_rad)
+                p_ = q_ = r_ = 0.0
+                thrust = sum(self.motor_cmd) / (4.0 * self.t_max_n)
+            q = euler_to_quat(*ref)
+            return [mavlink.MAVLink_attitude_target_message(tb, 0, list(q), p_, q_, r_, min(1.0, max(0.0, thrust)))]
+        if msg_id == SERVO_OUTPUT_RAW:
+            pw = [self._pwm(x) for x in self.motor_cmd]
+            return [mavlink.MAVLink_servo_output_raw_message(self.time_usec & 0xFFFFFFFF, 0, pw[0], pw[1], pw[2], pw[3],
+                                                             0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)]
+        if msg_id == ACTUATOR_OUTPUT_STATUS:
+            pw = [float(self._pwm(x)) for x in self.motor_cmd]
+            return [mavlink.MAVLink_actuator_output_status_message(self.time_usec, 0b1111, pw + [0.0] * 28)]
+        if msg_id == LOCAL_POSITION_NED:
+            return [mavlink.MAVLink_local_position_ned_message(tb, m.pos_n_m, m.pos_e_m, m.pos_d_m, m.vel_n_m_s,
+                                                               m.vel_e_m_s, m.vel_d_m_s)]
+        if msg_id == POSITION_TARGET_LOCAL_NED:
+            sp = fc.setpoint
+            if not self.flying or sp.mode != "position":
+                return []
+            p, v = sp.position_ned_m, sp.velocity_ned_m_s
+            return [mavlink.MAVLink_position_target_local_ned_message(tb, mavlink.MAV_FRAME_LOCAL_NED, 0b100111000000,
+                                                                      p[0], p[1], p[2], v[0], v[1], v[2], 0.0, 0.0, 0.0,
+                                                                      sp.yaw_rad, 0.0)]
+        if msg_id == GLOBAL_POSITION_INT:
+            lat, lon = self._latlon(m.pos_n_m, m.pos_e_m)
+            alt = self.config.home_alt_amsl_m - m.pos_d_m
+            hdg = int(round(math.degrees(m.yaw_rad) * 100.0)) % 36000
+            return [mavlink.MAVLink_global_position_int_message(
+                tb, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
+                int(round(-m.pos_d_m * 1000.0)), self._cm_s(m.vel_n_m_s), self._cm_s(m.vel_e_m_s),
+                self._cm_s(m.vel_d_m_s), hdg)]
+        if msg_id == GPS_RAW_INT:
+            lat, lon = self._latlon(m.pos_n_m, m.pos_e_m)
+            alt = self.config.home_alt_amsl_m - m.pos_d_m
+            speed = math.hypot(m.vel_n_m_s, m.vel_e_m_s)
+            cog = int(round(math.degrees(math.atan2(m.vel_e_m_s, m.vel_n_m_s)) * 100.0)) % 36000 if speed > 0.3 else 65535
+            sc = self.sim.config.sensors
+            return [mavlink.MAVLink_gps_raw_int_message(
+                self.epoch_unix_us(), 3, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
+                80, 120, int(round(speed * 100.0)), cog, 14, int(round(alt * 1000.0)),
+                int(sc.nav_horizontal_sigma_m * 1000), int(sc.nav_vertical_sigma_m * 1000),
+                int(sc.nav_velocity_sigma_m_s * 1000), 0, 0)]
+        if msg_id == VFR_HUD:
+            speed = math.hypot(m.vel_n_m_s, m.vel_e_m_s)
+            throttle = int(round(100.0 * sum(self.motor_cmd) / (4.0 * self.t_max_n))) if self.armed else 0
+            return [mavlink.MAVLink_vfr_hud_message(speed, speed, int(round(math.degrees(m.yaw_rad))) % 360,
+                                                    max(0, min(100, throttle)),
+                                                    self.config.home_alt_amsl_m - m.pos_d_m, -m.vel_d_m_s)]
+        if msg_id == SYS_STATUS:
+            health = SENSORS_BITS | GEOFENCE_BIT
+            prearm = PREARM_BIT if self.battery_soc >= BATTERY_CRITICAL else 0
+            present = SENSORS_BITS | PREARM_BIT
+            return [mavlink.MAVLink_sys_status_message(
+                present, present, health | prearm, int(min(1000, self.cpu_load * 1000)),
+                int(self.battery_voltage_v * 1000), int(self.battery_current_a * 100),
+                int(round(self.battery_soc * 100)), 0, min(65535, self.io.rx_bad + self.rx_dropped),
+                min(65535, self.overruns), min(65535, self.handler_errors), 0, 0, 0, 0, 0)]
+        if msg_id == BATTERY_STATUS:
+            cell = int(self.battery_voltage_v / BATTERY_CELLS * 1000)
+            volts = [cell] * BATTERY_CELLS + [65535] * (10 - BATTERY_CELLS)
+            rate_mah_s = self.battery_current_a / 3.6
+            remaining_s = int((BATTERY_CAPACITY_MAH - self.battery_mah_used) / rate_mah_s) if rate_mah_s > 0 else 0
+            soc = self.battery_soc
+            charge = (mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL if soc < BATTERY_CRITICAL else
+                      mavlink.MAV_BATTERY_CHARGE_STATE_LOW if soc < BATTERY_LOW else mavlink.MAV_BATTERY_CHARGE_STATE_OK)
+            return [mavlink.MAVLink_battery_status_message(
+                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, volts,
+                int(self.battery_current_a * 100), int(self.battery_mah_used),
+                int(self.battery_mah_used * 3.6 * BATTERY_CELLS * 3.7 / 100.0), int(round(soc * 100)),
+                remaining_s, charge, [0] * 4, 0, 0)]
+        if msg_id == EXTENDED_SYS_STATE:
+            if not self.flying:
+                landed = mavlink.MAV_LANDED_STATE_ON_GROUND
+            elif self.mode == px4.MODE_TAKEOFF:
+                landed = mavlink.MAV_LANDED_STATE_TAKEOFF
+            elif self.mode == px4.MODE_LAND or (self.mode == px4.MODE_RTL and self.rtl_phase == "descend"):
+                landed = mavlink.MAV_LANDED_STATE_LANDING
+            else:
+                landed = mavlink.MAV_LANDED_STATE_IN_AIR
+            return [mavlink.MAVLink_extended_sys_state_message(0, landed)]
+        if msg_id == SYSTEM_TIME:
+            return [mavlink.MAVLink_system_time_message(self.epoch_unix_us(), tb)]
+        if msg_id == HOME_POSITION:
+            c = self.config
+            return [mavlink.MAVLink_home_position_message(
+                int(round(c.home_lat_deg * 1e7)), int(round(c.home_lon_deg * 1e7)), int(round(c.home_alt_amsl_m * 1000)),
+                0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.epoch_unix_us())]
+        return []
+
+    def epoch_unix_us(self) -> int:
+        """Unix time of this tick on the vehicle's clock (boot epoch + simulated time), µs."""
+        return int(round((self.epoch_unix + self.ticks * self.dt_s) * 1e6))
+
+    @staticmethod
+    def _cm_s(v: float) -> int:
+        return int(max(-32767, min(32767, round(v * 100.0))))
+
+
+# -- command line -------------------------------------------------------------------------------------
+def add_vehicle_command(subparsers) -> None:
+    from app.cli import _add_wind_options  # the same wind options as `fly` (imported late: cli imports us)
+    from app.control.observers import OBSERVERS
+
+    p = subparsers.add_parser(
+        "vehicle", help="a simulated Pixhawk: sim plant + on-board DHGO firmware speaking MAVLink 2",
+        description="Run the simulator as a MAVLink flight controller (system 1, component 1, PX4 flavour) in real "
+                    "time. Starts disarmed on the ground at home unless --start hover.")
+    p.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="CONNECTION",
+                   help="pymavlink connection string (default udpout:127.0.0.1:14550, where ground stations listen)")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
+    _add_wind_options(p)
+    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="on-board disturbance observer")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--start", default="ground", choices=("ground", "hover"),
+                   help="ground: disarmed at home (default); hover: armed, holding at the takeoff altitude")
+    p.add_argument("--takeoff-alt", type=float, default=10.0, metavar="M", help="default takeoff altitude (m)")
+    p.add_argument("--gcs-timeout", type=float, default=5.0, metavar="S",
+                   help="hold position after this long without a GCS heartbeat (default 5 s)")
+    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    p.add_argument("--duration", type=float, default=0.0, metavar="S", help="stop after S seconds (0 = run until killed)")
+    p.add_argument("--stock", action="store_true",
+                   help="behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline "
+                        "(the dashboard then runs its ground-side estimate)")
+    p.add_argument("--quiet", action="store_true", help="do not print vehicle events on stderr")
+    p.set_defaults(func=run_vehicle_command)
+
+
+def run_vehicle_command(args) -> int:
+    wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
+                      seed=args.seed)
+    config = VehicleConfig(connection=args.mavlink, rate_hz=args.rate, wind=wind, seed=args.seed,
+                           observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
+                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock)
+    log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    sys.setswitchinterval(0.0005)  # the flight thread must get the GIL back quickly from the I/O thread
+    vehicle = MavlinkVehicle(config, log=log)
+    print(f"gustguard vehicle: {config.connection}, system {config.system_id}:{config.component_id}, "
+          f"{config.rate_hz:g} Hz, wind {wind.model} {wind.speed_m_s:g} m/s from {wind.from_deg:g} deg, "
+          f"start {config.start}", file=sys.stderr, flush=True)
+    vehicle.start()
+    try:
+        t_end = time.monotonic() + args.duration if args.duration > 0 else math.inf
+        while time.monotonic() < t_end:
+            time.sleep(min(0.2, max(0.0, t_end - time.monotonic())))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        vehicle.stop()
+    return 0
+
+
+def main(argv=None) -> int:  # `python -m app.vehicles.mavlink_vehicle`
+    parser = argparse.ArgumentParser(prog="gustguard")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_vehicle_command(sub)
+    args = parser.parse_args(["vehicle", *(sys.argv[1:] if argv is None else argv)])
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

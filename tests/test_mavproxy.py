@@ -1,0 +1,109 @@
+"""Interoperability: MAVProxy (PyPI ``mavproxy``), driven non-interactively through a
+pseudo-terminal, connects to ``gustguard vehicle``, sees a PX4 quadrotor, downloads and sets
+parameters (a refused value is reported back), arms and takes off.
+
+MAVProxy is a heavy optional test dependency (~1.4 GB with vtk/opencv/matplotlib):
+the test skips when it is not installed.
+"""
+from __future__ import annotations
+
+import importlib.util
+import os
+import pty
+import re
+import select
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.mavlink_support import VehicleProcess, free_udp_port
+
+MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("MAVProxy") is None or not Path(MAVPROXY).exists(),
+                                reason="MAVProxy is not installed (pip install mavproxy; heavy, optional)")
+ANSI = re.compile(rb"\x1b\[[0-9;?]*[A-Za-z]")
+
+
+class MavproxyTerminal:
+    """mavproxy.py on a pty: send command lines, wait for text in its output."""
+
+    def __init__(self, port: int, workdir: Path) -> None:
+        env = dict(os.environ, HOME=str(workdir), TERM="dumb")
+        master, slave = pty.openpty()
+        self.master = master
+        self.proc = subprocess.Popen(
+            [sys.executable, MAVPROXY, f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={workdir}",
+             "--default-modules=link,param,cmdlong,arm,mode"],
+            stdin=slave, stdout=slave, stderr=slave, cwd=workdir, env=env, close_fds=True, start_new_session=True)
+        os.close(slave)
+        self.out = b""
+
+    def read(self, seconds: float) -> None:
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            r, _, _ = select.select([self.master], [], [], 0.05)
+            if r:
+                try:
+                    self.out += os.read(self.master, 65536)
+                except OSError:
+                    return
+
+    def text(self) -> str:
+        return ANSI.sub(b"", self.out).decode("utf-8", "replace")
+
+    def expect(self, pattern: str, timeout: float, since: int = 0) -> re.Match:
+        t_end = time.monotonic() + timeout
+        while True:
+            m = re.search(pattern, self.text()[since:])
+            if m:
+                return m
+            if time.monotonic() > t_end or self.proc.poll() is not None:
+                raise AssertionError(f"MAVProxy did not print {pattern!r}; output:\n{self.text()[-3000:]}")
+            self.read(0.1)
+
+    def command(self, line: str, expect: str, timeout: float = 5.0) -> re.Match:
+        mark = len(self.text())
+        os.write(self.master, line.encode() + b"\n")
+        return self.expect(expect, timeout, since=mark)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        os.close(self.master)
+
+
+def test_mavproxy_connects_reads_parameters_and_arms(tmp_path):
+    port = free_udp_port()
+    vehicle = VehicleProcess(port, "--seed", "4", log_dir=tmp_path).start()
+    mp = MavproxyTerminal(port, tmp_path)
+    try:
+        mp.expect(r"Detected vehicle 1:1", 30.0)
+        # the MAVFTP NAK makes MAVProxy fall back to PARAM_REQUEST_LIST at once
+        t0 = time.monotonic()
+        mp.expect(r"Received 14 parameters", 15.0)
+        assert time.monotonic() - t0 < 8.0
+        mp.command("status HEARTBEAT", r"HEARTBEAT \{type : 2, autopilot : 12")  # a PX4 quadrotor
+        mp.command("param show GG_COMP_EN", r"GG_COMP_EN\s+1\.0")
+        os.write(mp.master, b"param set GG_OBS_H 25\n")  # MAVProxy prints nothing when it is accepted
+        mp.read(1.0)
+        mp.command("param show GG_OBS_H", r"GG_OBS_H\s+25\.0")
+        mp.command("param set GG_OBS_C 9", r"GG_OBS_C refused")  # out of range: the vehicle says why
+        mp.command("param show GG_OBS_C", r"GG_OBS_C\s+1\.0")
+        mp.command("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED")
+        mp.expect(r"ARMED", 5.0)
+        # takeoff (PX4 semantics: param7 is AMSL; home is 55 m AMSL, so 60 = 5 m up)
+        mp.command("long NAV_TAKEOFF 0 0 0 0 0 0 60", r"NAV_TAKEOFF: ACCEPTED")
+        mp.expect(r"takeoff complete", 15.0)
+        assert "param GG_OBS_H = 25" in vehicle.log() and "armed" in vehicle.log()
+    finally:
+        mp.close()
+        vehicle.kill()
