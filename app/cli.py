@@ -8,6 +8,9 @@ import sys
 from sim.wind import WIND_MODELS
 
 from app.control.observers import OBSERVERS
+from app.serve_cli import add_serve_command
+from app.survey.cli import add_survey_command
+from app.vehicles.mavlink_vehicle import add_vehicle_command
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -69,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="gustguard", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     _add_fly(sub)
+    add_serve_command(sub)
+    add_survey_command(sub)
+    add_vehicle_command(sub)
     return parser
 
 

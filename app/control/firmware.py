@@ -148,6 +148,10 @@ class FlightController:
         ty = jy * (cr * u[1] + sr * cp * u[2])
         tz = jz * (-sr * u[1] + cr * cp * u[2])
         cmd, achieved = self.mixer.mix(thrust, tx, ty, tz)
+        sat = self.attitude.saturated
+        sat[0] = abs(achieved[1] - tx) > 1e-6
+        sat[1] = abs(achieved[2] - ty) > 1e-6
+        sat[2] = abs(achieved[3] - tz) > 1e-6
         alpha = 1.0 if self.observer_input == "raw" else 1.0 - math.exp(-dt_s / self.model.motor_tau_s)
         tl = self.torque_lag_n_m
         tl[0] += alpha * (achieved[1] - tl[0])

@@ -1,0 +1,190 @@
+"""``gustguard survey``: the command-line face of ``app.survey.run``.
+
+Registered in ``app/cli.py`` with ``add_survey_command(subparsers)``.  Invalid options end
+with exit status 2 and one line on stderr (argparse errors through the parser's
+``error``; ValueErrors of the config through ``app.cli.main``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+
+def _number(text: str) -> float:
+    """A float, or a fraction such as ``1/1000``."""
+    try:
+        if "/" in text:
+            a, b = text.split("/", 1)
+            v = float(a) / float(b)
+        else:
+            v = float(text)
+    except (ValueError, ZeroDivisionError):
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    return v
+
+
+def parse_overlap(text: str) -> tuple[float, float]:
+    """``"75/65"`` (percent, front/side) -> (0.75, 0.65)."""
+    parts = text.replace(",", "/").split("/")
+    if len(parts) != 2:
+        raise ValueError(f"overlap must be FRONT/SIDE in percent, e.g. 75/65, got {text!r}")
+    try:
+        f, s = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError(f"overlap must be FRONT/SIDE in percent, e.g. 75/65, got {text!r}") from None
+    for name, v in (("front", f), ("side", s)):
+        if not (math.isfinite(v) and 0.0 <= v <= 95.0):
+            raise ValueError(f"{name} overlap must be within 0..95 %, got {v:g}")
+    return f / 100.0, s / 100.0
+
+
+def parse_area(text: str) -> tuple[float, float]:
+    """``"400x300"`` (north x east metres, centred on home) -> (400.0, 300.0)."""
+    parts = text.lower().replace("*", "x").split("x")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        n, e = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError(f"area must be NORTHxEAST in metres, e.g. 400x300, got {text!r}") from None
+    if not (math.isfinite(n) and math.isfinite(e) and n > 0 and e > 0):
+        raise ValueError(f"area sides must be positive, got {text!r}")
+    return n, e
+
+
+def parse_lag_ms(text: str) -> tuple[float, float]:
+    """``"10-20"`` or ``"15"`` (milliseconds) -> (0.010, 0.020) / (0.015, 0.015)."""
+    parts = text.replace(":", "-").split("-")
+    try:
+        if len(parts) == 1:
+            lo = hi = float(parts[0])
+        elif len(parts) == 2:
+            lo, hi = float(parts[0]), float(parts[1])
+        else:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"trigger lag must be MS or MIN-MAX in milliseconds, e.g. 10-20, got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi <= 1000):
+        raise ValueError(f"trigger lag must satisfy 0 <= min <= max <= 1000 ms, got {text!r}")
+    return lo / 1000.0, hi / 1000.0
+
+
+def add_survey_command(sub) -> None:
+    from app.cli import _add_wind_options  # app.cli is loaded by now (it calls us)
+    from app.control.observers import OBSERVERS
+
+    p = sub.add_parser(
+        "survey", help="plan a lawnmower survey, fly it in wind, measure the DEM at check points",
+        description="Plan a survey over a rectangle centred on home, fly it on the simulator with and/or "
+                    "without disturbance compensation (same seed and wind), and triangulate check points "
+                    "from the photos by direct georeferencing from the logged poses.")
+    p.add_argument("--altitude", type=_number, default=80.0, metavar="M", help="flight altitude above home, m (default 80)")
+    p.add_argument("--area", default="400x300", metavar="NxE", help="survey rectangle north x east, m, centred on home (default 400x300)")
+    p.add_argument("--sensor-width-mm", type=_number, default=13.2, metavar="MM", help="sensor width, mm (default 13.2)")
+    p.add_argument("--sensor-height-mm", type=_number, default=8.8, metavar="MM", help="sensor height, mm (default 8.8)")
+    p.add_argument("--focal-mm", type=_number, default=8.8, metavar="MM", help="focal length, mm (default 8.8)")
+    p.add_argument("--image-width-px", type=int, default=5472, metavar="PX", help="image width, px (default 5472)")
+    p.add_argument("--image-height-px", type=int, default=3648, metavar="PX", help="image height, px (default 3648)")
+    p.add_argument("--exposure-s", type=_number, default=0.001, metavar="S", help="exposure time, s; 1/1000 works (default 0.001)")
+    p.add_argument("--mount", choices=("fixed", "gimbal"), default="fixed", help="hard-mounted or gimballed camera (default fixed)")
+    p.add_argument("--overlap", default="75/65", metavar="F/S", help="front/side overlap, percent (default 75/65)")
+    p.add_argument("--speed", type=_number, default=5.0, metavar="M_S", help="survey speed, m/s (default 5)")
+    _add_wind_options(p)
+    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="disturbance observer")
+    p.add_argument("--h", type=_number, default=30.0, help="observer high gain h, 1/s (default 30)")
+    p.add_argument("--c", type=_number, default=1.0, help="DHGO gain c in f(h) = c·h² (default 1.0)")
+    p.add_argument("--compensation", default="both", choices=("on", "off", "both"),
+                   help="fly with compensation, the PID baseline, or both with the same seed (default both)")
+    p.add_argument("--seed", type=int, default=0, help="seed of terrain, wind, sensors, lags, check points (default 0)")
+    p.add_argument("--rate", type=_number, default=500.0, metavar="HZ", help="physics/control rate (default 500)")
+    p.add_argument("--trigger-lag-ms", default="10-20", metavar="MIN-MAX",
+                   help="shutter lag after the logged trigger, uniform, ms (default 10-20; 0 = none)")
+    p.add_argument("--nav-sigma", type=_number, default=1.0, metavar="M",
+                   help="σ of the navigation position error (GNSS/EKF), horizontal, m; vertical half of it "
+                        "(default 1.0 = standard GNSS; about 0.02 for RTK)")
+    p.add_argument("--check-points", type=int, default=224, metavar="N", help="DEM check points (default 224)")
+    p.add_argument("--sequential", action="store_true", help="fly the two runs of 'both' one after the other")
+    p.add_argument("--plan-only", action="store_true", help="print the plan, fly nothing")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.set_defaults(func=run_survey_command)
+
+
+def config_from_args(args):
+    from app.survey.run import SurveyConfig
+
+    front, side = parse_overlap(args.overlap)
+    north, east = parse_area(args.area)
+    lag_lo, lag_hi = parse_lag_ms(args.trigger_lag_ms)
+    return SurveyConfig(
+        altitude_m=args.altitude, area_north_m=north, area_east_m=east,
+        sensor_width_mm=args.sensor_width_mm, sensor_height_mm=args.sensor_height_mm, focal_mm=args.focal_mm,
+        image_width_px=args.image_width_px, image_height_px=args.image_height_px, exposure_s=args.exposure_s,
+        mount=args.mount, front_overlap=front, side_overlap=side, speed_m_s=args.speed,
+        wind_speed_m_s=args.wind_speed, gust_m_s=args.gust, wind_from_deg=args.wind_from,
+        turbulence=args.turbulence, observer=args.observer, h=args.h, c=args.c,
+        compensation=args.compensation, seed=args.seed, rate_hz=args.rate,
+        trigger_lag_min_s=lag_lo, trigger_lag_max_s=lag_hi, check_points=args.check_points,
+        nav_sigma_m=args.nav_sigma, parallel=not args.sequential)
+
+
+def _f(v, fmt: str = ".3f", width: int = 0) -> str:
+    s = "—" if v is None else format(v, fmt)
+    return s.rjust(width) if width else s
+
+
+def print_table(result: dict) -> None:
+    pl, cfg = result["plan"], result["config"]
+    a = pl["area_ned_m"]
+    print(f"survey {a['north_max'] - a['north_min']:g} x {a['east_max'] - a['east_min']:g} m at "
+          f"{pl['altitude_m']:g} m: GSD {pl['gsd_cm']:.2f} cm, {pl['photos']} photos on {pl['lines']} lines "
+          f"(trigger {pl['trigger_distance_m']:.1f} m, spacing {pl['line_spacing_m']:.1f} m), "
+          f"planned {pl['flight_time_s']:.0f} s at {pl['speed_m_s']:g} m/s")
+    lag = f"{cfg['trigger_lag_min_s'] * 1e3:g}–{cfg['trigger_lag_max_s'] * 1e3:g} ms"
+    print(f"wind {cfg['wind_speed_m_s']:g} m/s from {cfg['wind_from_deg']:g}°, gust {cfg['gust_m_s']:g} m/s "
+          f"({cfg['turbulence']}); {cfg['mount']} camera; shutter lag {lag}; {cfg['check_points']} check points; "
+          f"nav σ {cfg['nav_sigma_m']:g} m; seed {cfg['seed']}; {cfg['rate_hz']:g} Hz")
+    if not result["runs"]:
+        return
+    print(f"{'compensation':>12} {'DEM RMSE m':>10} {'vert m':>7} {'horiz m':>7} {'tilt RMS°':>9} "
+          f"{'shift RMS m':>11} {'blur p95 px':>11} {'gaps':>5} {'photos':>6} {'missed':>6} {'wall s':>7}")
+    for r in result["runs"]:
+        print(f"{'on' if r['compensation'] else 'off (PID)':>12} {_f(r['dem_rmse_m'], '.3f', 10)} "
+              f"{_f(r['dem_vertical_rmse_m'], '.3f', 7)} {_f(r['dem_horizontal_rmse_m'], '.3f', 7)} "
+              f"{_f(r['photo_tilt_rms_deg'], '.2f', 9)} {_f(r['footprint_shift_rms_m'], '.2f', 11)} "
+              f"{_f(r['blur_px_p95'], '.2f', 11)} {r['gaps']:5d} {r['photos']:6d} {r['missed_triggers']:6d} "
+              f"{r['wall_seconds']:7.1f}")
+        for alert in r["alerts"]:
+            print(f"  alert: {alert}")
+        if r.get("lost_control"):
+            print(f"  lost control: {r['cross_track_max_m']:.0f} m off the line at worst, "
+                  f"tilt up to {r['flight_tilt_max_deg']:.0f}°, {r['missed_triggers']} photos missed")
+    if result.get("improvement_pct") is not None:
+        print(f"DEM improvement with compensation: {result['improvement_pct']:+.1f} % "
+              f"(vertical {_f(result['improvement_vertical_pct'], '+.1f')} %)")
+        runs = {r["compensation"]: r for r in result["runs"]}
+        print("where the error comes from (DEM RMSE m, off -> on):")
+        labels = {"as_logged": "logged poses (as flown)", "true_position": "true position, logged attitude",
+                  "true_attitude": "logged position, true attitude", "true_pose": "true poses (pixel noise + blur)",
+                  "true_pose_no_blur": "true poses, no blur"}
+        for k, label in labels.items():
+            off = runs[False]["dem_breakdown"].get(k, {}).get("dem_rmse_m")
+            on = runs[True]["dem_breakdown"].get(k, {}).get("dem_rmse_m")
+            imp = result.get("improvement_breakdown_pct", {}).get(k)
+            print(f"  {label:<34} {_f(off, '.3f', 7)} -> {_f(on, '.3f', 7)}  ({_f(imp, '+.1f')} %)")
+
+
+def run_survey_command(args) -> int:
+    from app.survey.run import plan_summary, run_survey
+
+    config = config_from_args(args)
+    if args.plan_only:
+        result = {"plan": plan_summary(config.plan()), "runs": [], "improvement_pct": None,
+                  "config": config.as_dict()}
+    else:
+        result = run_survey(config)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print_table(result)
+    return 0

@@ -1,0 +1,346 @@
+"""The survey on the dashboard: a background job, an HTTP router and a viser layer.
+
+Nothing here is wired in by itself; the dashboard needs two hooks (its files are not ours):
+
+* ``app/server.py`` ``create_app``:  ``app.include_router(survey_router(SurveyService()))``
+  (and ``service.close()`` in the lifespan's shutdown);
+* ``app/view/dashboard.py`` ``DashboardView.start``:  ``self.survey = SurveyLayer(server)``
+  and, at the panel rate, ``self.survey.sync(service)`` (it redraws only when a new result
+  arrived).
+
+The job
+-------
+A survey flies ~1000 simulated seconds per run; in the dashboard's process it would hold the
+GIL for tens of seconds and starve the real-time flight loop.  ``SurveyService`` therefore
+runs it in ONE spawned worker process (the two runs of ``"both"`` one after the other, so it
+takes one core and leaves the other to the loop).  One job at a time: a second start while
+one runs is refused (``SurveyBusy`` → HTTP 409).
+
+HTTP (prefix ``/api/survey``)
+----------------------------
+* ``POST /api/survey/plan``  body: ``SurveyConfig`` fields (SI, fractions) → the plan
+  summary, its lines and trigger points (instant; nothing is flown).  Unknown fields or
+  invalid values → 422 with the reason.
+* ``POST /api/survey``  same body → 202 and the job status; 409 while a job runs.
+* ``GET /api/survey``  → ``{"state": "idle"|"running"|"done"|"failed", "elapsed_s", "config",
+  "error", "result"}``; ``result`` is the ``gustguard survey --json`` dict once done.
+* ``GET /api/survey/detail/{on|off}``  → the run's path, photo footprints with their quality
+  numbers and the check-point errors (``run.run_detail``); 404 until that run exists.
+
+The 3D layer
+------------
+Under ``/survey`` in the viser scene: the terrain mesh, the planned lines, and per run
+(``/survey/off``, ``/survey/on``) the flown path, the photo footprints coloured by tilt
+(green 0° → red ≥ 10°) and the check points coloured by their 3-D error (green 0 → red
+≥ 2 m).  A "Survey" GUI folder shows the numbers side by side and switches between the runs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from .run import SurveyConfig, fly_runs, plan_summary, run_detail, summarize
+
+__all__ = ["SurveyBusy", "SurveyService", "survey_router", "SurveyLayer", "survey_job", "plan_preview",
+           "config_from_mapping"]
+
+TILT_RED_DEG = 10.0
+ERROR_RED_M = 2.0
+TERRAIN_STRIDE = 5
+TRACK_STRIDE = 5          # 10 Hz track -> 2 Hz path for display
+
+
+class SurveyBusy(RuntimeError):
+    """A survey job is already running."""
+
+
+def config_from_mapping(fields: dict[str, Any]) -> SurveyConfig:
+    """A ``SurveyConfig`` from a JSON object; unknown names and bad values raise ValueError."""
+    if not isinstance(fields, dict):
+        raise ValueError(f"expected a JSON object of survey settings, got {type(fields).__name__}")
+    known = {f.name for f in dataclasses.fields(SurveyConfig)} - {"parallel"}
+    unknown = sorted(set(fields) - known)
+    if unknown:
+        raise ValueError(f"unknown survey setting(s): {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+    return SurveyConfig(**fields, parallel=False)
+
+
+def plan_preview(config: SurveyConfig) -> dict:
+    plan = config.plan()
+    return {"plan": plan_summary(plan),
+            "lines": [[list(a), list(b)] for a, b in plan.lines],
+            "triggers": [{"index": t.index, "line": t.line_index, "ned": list(t.position_ned)}
+                         for t in plan.triggers]}
+
+
+def survey_job(config: SurveyConfig) -> dict:
+    """What the worker process computes: the JSON result plus per-run detail and the terrain mesh."""
+    config = dataclasses.replace(config, parallel=False)
+    wall0 = time.perf_counter()
+    plan, terrain, _checks, runs = fly_runs(config)
+    result = summarize(config, plan, runs)
+    result["wall_seconds"] = time.perf_counter() - wall0
+    detail = {("on" if r.compensation else "off"): run_detail(r, plan, terrain, TRACK_STRIDE) for r in runs}
+    V, F = terrain.mesh(stride=TERRAIN_STRIDE)
+    return {"result": result, "detail": detail, "preview": plan_preview(config),
+            "terrain": {"vertices_ned": V, "faces": F}}
+
+
+class SurveyService:
+    """One survey job at a time in a spawned worker process (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._executor = None
+        self._future = None
+        self._config: SurveyConfig | None = None
+        self._started = 0.0
+        self._finished = 0.0
+        self._output: dict | None = None
+        self._error: str | None = None
+        self._started_jobs = 0
+        self.version = 0          # finished jobs: bumps whenever a new result (or failure) is available
+
+    def start(self, config: SurveyConfig) -> dict:
+        with self._lock:
+            if self._future is not None and not self._future.done():
+                raise SurveyBusy("a survey is already being flown; wait for it to finish")
+            if self._executor is None:
+                import multiprocessing as mp
+                from concurrent.futures import ProcessPoolExecutor
+                self._executor = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+            self._config = config
+            self._started = time.monotonic()
+            self._error = None
+            self._started_jobs += 1
+            self._future = self._executor.submit(survey_job, config)
+            self._future.add_done_callback(self._done)
+        return self.status()
+
+    def _done(self, fut) -> None:
+        with self._lock:
+            self._finished = time.monotonic()
+            try:
+                self._output = fut.result()
+                self._error = None
+            except Exception as exc:        # the job's failure is reported, never raised in the server
+                self._output = None
+                self._error = f"{type(exc).__name__}: {exc}"
+            self.version += 1
+
+    def wait(self, timeout_s: float | None = None) -> dict:
+        fut = self._future
+        if fut is not None:
+            try:
+                fut.result(timeout=timeout_s)
+            except Exception:
+                pass
+            deadline = time.monotonic() + 1.0
+            while self.version < self._started_jobs and time.monotonic() < deadline:
+                time.sleep(0.01)          # the done-callback runs in the executor's thread
+        return self.status()
+
+    def status(self) -> dict:
+        with self._lock:
+            fut = self._future
+            if fut is None:
+                state = "idle"
+            elif self.version < self._started_jobs:    # the done-callback has not run yet
+                state = "running"
+            else:
+                state = "failed" if self._error else "done"
+            end = time.monotonic() if state == "running" else self._finished
+            return {"state": state,
+                    "elapsed_s": None if fut is None else end - self._started,
+                    "config": None if self._config is None else self._config.as_dict(),
+                    "error": self._error,
+                    "result": None if (self._output is None or state == "running") else self._output["result"]}
+
+    def output(self) -> dict | None:
+        """The latest finished job's full output (result, detail, preview, terrain) or None."""
+        with self._lock:
+            return self._output
+
+    def detail(self, mode: str) -> dict | None:
+        out = self.output()
+        return None if out is None else out["detail"].get(mode)
+
+    def close(self) -> None:
+        with self._lock:
+            ex, self._executor = self._executor, None
+        if ex is not None:
+            ex.shutdown(wait=False, cancel_futures=True)
+
+
+def survey_router(service: SurveyService):
+    """FastAPI router for ``/api/survey`` (see the module docstring)."""
+    from fastapi import APIRouter, Body, HTTPException
+    from fastapi.concurrency import run_in_threadpool
+
+    router = APIRouter(prefix="/api/survey", tags=["survey"])
+
+    def _config(body: Any) -> SurveyConfig:
+        try:
+            return config_from_mapping(body if body is not None else {})
+        except (ValueError, TypeError) as exc:
+            raise HTTPException(status_code=422,
+                                detail=[{"loc": ["body"], "msg": str(exc), "type": "value_error"}]) from None
+
+    @router.post("/plan", summary="Plan a survey (nothing is flown): counts, lines, trigger points")
+    def plan(body: dict | None = Body(default=None)) -> dict:
+        return plan_preview(_config(body))
+
+    @router.post("", status_code=202, summary="Fly a survey in the background (409 while one is running)")
+    async def start(body: dict | None = Body(default=None)) -> dict:
+        config = _config(body)
+        try:
+            return await run_in_threadpool(service.start, config)
+        except SurveyBusy as exc:
+            raise HTTPException(status_code=409, detail=str(exc)) from None
+
+    @router.get("", summary="State of the survey job and, once done, the survey --json result")
+    def status() -> dict:
+        return service.status()
+
+    @router.get("/detail/{mode}", summary="Path, photo footprints and check-point errors of one run (on|off)")
+    def detail(mode: str) -> dict:
+        if mode not in ("on", "off"):
+            raise HTTPException(status_code=422, detail=f"mode must be on or off, got {mode!r}")
+        d = service.detail(mode)
+        if d is None:
+            raise HTTPException(status_code=404, detail=f"no finished survey run with compensation {mode}")
+        return d
+
+    return router
+
+
+# --- viser ----------------------------------------------------------------------------------
+
+def _ramp(x: np.ndarray, full: float) -> np.ndarray:
+    """Green (0) -> yellow -> red (>= full), uint8 RGB per value; grey for NaN."""
+    x = np.asarray(x, dtype=float)
+    f = np.clip(np.nan_to_num(x, nan=0.0) / full, 0.0, 1.0)
+    r = np.clip(2.0 * f, 0.0, 1.0)
+    g = np.clip(2.0 * (1.0 - f), 0.0, 1.0)
+    rgb = np.stack([r, g, np.zeros_like(f)], axis=-1) * 220.0 + 20.0
+    rgb[~np.isfinite(x)] = (128, 128, 128)
+    return rgb.astype(np.uint8)
+
+
+class SurveyLayer:
+    """The survey in a viser scene (see the module docstring)."""
+
+    def __init__(self, server, gui: bool = True) -> None:
+        from app.view.frames import ned_to_viser  # the view's one NED -> viser conversion
+        self._to_viser = ned_to_viser
+        self.server = server
+        self._version = -1
+        self._handles: list = []
+        self._run_nodes: dict[str, list] = {"off": [], "on": []}
+        self.shown = "on"
+        self.gui_text = None
+        self.gui_show = None
+        if gui:
+            with server.gui.add_folder("Survey", order=5, expand_by_default=False):
+                self.gui_text = server.gui.add_markdown("No survey flown yet (POST /api/survey or "
+                                                        "`gustguard survey`).")
+                self.gui_show = server.gui.add_dropdown("Show run", ("on", "off"), initial_value="on")
+                self.gui_show.on_update(lambda _e: self.show_run(self.gui_show.value))
+
+    def sync(self, service: SurveyService) -> bool:
+        """Redraw if the service has a newer result; True if it redrew."""
+        if service.version == self._version:
+            return False
+        self._version = service.version
+        out = service.output()
+        if out is not None:
+            self.draw(out)
+        return True
+
+    def clear(self) -> None:
+        for h in self._handles:
+            h.remove()
+        self._handles = []
+        self._run_nodes = {"off": [], "on": []}
+
+    def draw(self, output: dict) -> None:
+        """Draw a ``survey_job`` output."""
+        sc = self.server.scene
+        v = self._to_viser
+        self.clear()
+        with self.server.atomic():
+            t = output["terrain"]
+            self._handles.append(sc.add_mesh_simple("/survey/terrain", v(t["vertices_ned"]).astype(np.float32),
+                                                    np.asarray(t["faces"], dtype=np.uint32), color=(120, 150, 110),
+                                                    side="double", flat_shading=False))
+            lines = np.array(output["preview"]["lines"], dtype=float)
+            if lines.size:
+                self._handles.append(sc.add_line_segments("/survey/plan", v(lines), colors=(255, 255, 255),
+                                                          thickness=1.5, thickness_units="screen"))
+            for mode, det in output["detail"].items():
+                nodes = self._draw_run(mode, det)
+                self._run_nodes[mode] = nodes
+                self._handles.extend(nodes)
+        self.show_run(self.shown if self.shown in output["detail"] else next(iter(output["detail"]), "on"))
+        if self.gui_text is not None:
+            self.gui_text.content = self.summary_markdown(output["result"])
+
+    def _draw_run(self, mode: str, det: dict) -> list:
+        sc, v = self.server.scene, self._to_viser
+        nodes = []
+        rows = np.asarray(det["track"]["rows"], dtype=float)
+        if len(rows) >= 2:
+            p = v(rows[:, 1:4])
+            segs = np.stack([p[:-1], p[1:]], axis=1)
+            nodes.append(sc.add_line_segments(f"/survey/{mode}/path", segs, colors=(255, 230, 60),
+                                              thickness=2.0, thickness_units="screen"))
+        fps, tilts = [], []
+        for ph in det["photos"]:
+            c = np.array([[np.nan if x is None else x for x in corner] for corner in ph["footprint_ned"]])
+            if not np.all(np.isfinite(c)):
+                continue
+            fps.append(np.stack([c, np.roll(c, -1, axis=0)], axis=1))   # 4 edges
+            tilts.append(ph["tilt_deg"])
+        if fps:
+            segs = v(np.concatenate(fps)) + (0.0, 0.0, 0.2)              # just above the ground
+            col = np.repeat(_ramp(np.array(tilts), TILT_RED_DEG), 4, axis=0)
+            nodes.append(sc.add_line_segments(f"/survey/{mode}/footprints", segs,
+                                              colors=np.repeat(col[:, None, :], 2, axis=1),
+                                              thickness=1.0, thickness_units="screen"))
+        cps = det["check_points"]
+        if cps:
+            pts = v(np.array([c["ned"] for c in cps], dtype=float)) + (0.0, 0.0, 0.5)
+            err = np.array([np.nan if c["error_ned"] is None else float(np.linalg.norm(c["error_ned"]))
+                            for c in cps])
+            nodes.append(sc.add_point_cloud(f"/survey/{mode}/check_points", pts.astype(np.float32),
+                                            _ramp(err, ERROR_RED_M), point_size=3.0, point_shape="circle",
+                                            precision="float32"))
+        return nodes
+
+    def show_run(self, mode: str) -> None:
+        self.shown = mode
+        for m, nodes in self._run_nodes.items():
+            for h in nodes:
+                h.visible = m == mode
+
+    @staticmethod
+    def summary_markdown(result: dict) -> str:
+        pl = result["plan"]
+        lines = [f"**Plan** {pl['photos']} photos, {pl['lines']} lines, GSD {pl['gsd_cm']:.2f} cm, "
+                 f"{pl['flight_time_s']:.0f} s", "",
+                 "| | DEM RMSE m | tilt RMS ° | blur p95 px | gaps |", "|---|---|---|---|---|"]
+
+        def f(x, fmt):
+            return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+        for r in result["runs"]:
+            lines.append(f"| {'on' if r['compensation'] else 'off (PID)'} | {f(r['dem_rmse_m'], '.3f')} | "
+                         f"{f(r['photo_tilt_rms_deg'], '.2f')} | {f(r['blur_px_p95'], '.2f')} | {r['gaps']} |")
+        if result.get("improvement_pct") is not None:
+            lines += ["", f"DEM improvement with compensation: **{result['improvement_pct']:+.1f} %**"]
+        lines += ["", "footprints: green 0° → red ≥ 10° tilt; check points: green 0 → red ≥ 2 m error"]
+        return "\n".join(lines)

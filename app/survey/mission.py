@@ -1,0 +1,500 @@
+"""Flying a survey plan on the simulator: line following, camera triggers, photo records.
+
+The mission
+-----------
+``build_trajectory(plan, config)`` turns a ``SurveyPlan`` into a time-parameterised
+reference that the position controller tracks (``Setpoint(mode="position")`` with the
+moving position, its velocity as feed-forward, and the yaw):
+
+* **Line segments.**  Each planned line is extended by a run-in before its first
+  trigger and a run-out after its last one, both ``run_in_m = speed²/(2·accel) +
+  speed·run_in_s`` long: the reference accelerates from rest at ``accel_m_s2``, holds the
+  survey speed for ``run_in_s`` before the first trigger (so the position loop has
+  settled on the moving reference), flies the line, and brakes to rest after the run-out.
+  The yaw is along the line.
+* **Transits.**  From the run-out end of one line to the run-in start of the next, a
+  straight rest-to-rest move at the survey speed (same trapezoidal profile).  The yaw turns
+  from one line's heading to the next one's during the transit, in proportion to the
+  distance covered, turning towards the next line (right turn when the next line lies to
+  the right).  Multirotor survey modes stop at the turns like this; photos are never
+  triggered in the turnarounds.
+* **Start.**  The simulator starts in the air at the first run-in point, at the plan's
+  altitude (``d = -altitude_m``, above home as the planner flies), and hovers for
+  ``settle_s`` so the integrators and the observer have settled in the wind.  Take-off and
+  the transit from home are not flown.
+
+The camera trigger
+------------------
+As an autopilot's distance-based camera trigger does, the trigger works on the
+NAVIGATION solution (``vehicle.measurement``, with its Gauss–Markov GNSS error), not on the
+truth: while line ``k`` is active (from the start of its segment until the next line's
+segment starts) the along-line distance of the navigation position from the line's start,
+``s_nav = (p_nav − start)·u``, is compared with the planned trigger distances; trigger ``j``
+fires at the first tick where ``s_nav ≥ s_j``.  Triggers not fired by the time the next
+line starts are reported as missed.
+
+What a photo records (the logged-pose model)
+--------------------------------------------
+At the trigger tick the autopilot writes its camera-log entry (like ArduPilot's ``CAM`` /
+PX4's ``camera_capture`` without hot-shoe feedback): the navigation position and the
+attitude estimate *at the trigger*.  The camera, however, exposes a **shutter lag** later,
+drawn per photo uniformly in ``[trigger_lag_min_s, trigger_lag_max_s]`` (default 10–20 ms,
+typical of a PWM/GPIO-triggered camera; the mean part of the lag is what an operator might
+calibrate out, the jitter is not).  The ``Photo`` therefore holds
+
+* ``true_position_ned`` / ``true_euler_rad`` / ``body_rate_rad_s`` / ``velocity_ned_m_s``:
+  the TRUE state at the exposure tick (``sim.state`` at the same instant as the
+  measurement of that tick);
+* ``logged_position_ned``: the navigation position at the trigger tick = true position at
+  the trigger + GNSS/EKF error; it differs from the true exposure position by that error
+  plus the distance flown during the lag (``velocity × lag``, ~7.5 cm at 5 m/s);
+* ``logged_euler_rad``: the attitude estimate at the trigger tick = true attitude at the
+  trigger + attitude-estimate noise; it differs from the true exposure attitude by that
+  noise plus ``η̇ × lag``.
+
+This lag is the mechanism by which body rates (wind) reach the DEM in direct
+georeferencing: an attitude error δ moves every ray's ground point by about
+``H·tan δ`` (1.4 m per degree at 80 m), so a rate of 10 °/s over 15 ms (0.15°) costs ~0.2 m.
+A lag of zero (``trigger_lag_min_s = trigger_lag_max_s = 0``) logs the pose of the
+exposure tick itself: what is left is the navigation error and the attitude noise.
+
+The per-tick loop follows ``app/headless.py``: plain floats, no per-tick numpy, the steps
+of ``SimVehicle.tick()`` inlined so the true state of the measured instant is at hand
+(measure → trigger/exposure bookkeeping → ``fc.update`` → ``sim.step``; identical to
+``tick()`` otherwise).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from sim.rigid_body import quat_to_euler
+
+from app.control.firmware import Setpoint
+from app.vehicles.sim_vehicle import SimVehicle
+
+from .camera import Photo
+from .planner import SurveyPlan
+
+__all__ = ["MissionConfig", "Segment", "Trajectory", "build_trajectory", "ExposureRecord",
+           "MissionResult", "fly_mission", "TRACK_COLUMNS", "start_position_ned"]
+
+TWO_PI = 2.0 * math.pi
+
+#: Columns of ``MissionResult.track`` (one row per track sample).
+TRACK_COLUMNS = ("t_s", "true_n_m", "true_e_m", "true_d_m", "nav_n_m", "nav_e_m", "nav_d_m",
+                 "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
+                 "wind_n_m_s", "wind_e_m_s", "wind_d_m_s", "sp_n_m", "sp_e_m", "sp_d_m", "segment")
+
+
+def _check(name: str, value: float, lo: float, hi: float = math.inf, lo_open: bool = False) -> float:
+    v = float(value)
+    if not math.isfinite(v) or v < lo or v > hi or (lo_open and v <= lo):
+        rng = f"> {lo:g}" if lo_open else f">= {lo:g}"
+        if math.isfinite(hi):
+            rng += f" and <= {hi:g}"
+        raise ValueError(f"{name} must be {rng}, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """How the plan is flown and photographed (see the module docstring)."""
+
+    accel_m_s2: float = 1.0           # reference acceleration/braking, m/s²
+    run_in_s: float = 4.0             # time at survey speed before the first / after the last trigger
+    settle_s: float = 5.0             # hover at the first run-in point before the first line
+    trigger_lag_min_s: float = 0.010  # shutter lag: exposure after the logged trigger, uniform in [min, max]
+    trigger_lag_max_s: float = 0.020
+    track_hz: float = 10.0            # rate of the recorded track (path for display and metrics)
+    seed: int = 0                     # seeds the shutter-lag draws
+
+    def __post_init__(self) -> None:
+        _check("accel_m_s2", self.accel_m_s2, 0.0, 10.0, lo_open=True)
+        _check("run_in_s", self.run_in_s, 0.0, 60.0)
+        _check("settle_s", self.settle_s, 0.0, 600.0)
+        _check("trigger_lag_min_s", self.trigger_lag_min_s, 0.0, 1.0)
+        _check("trigger_lag_max_s", self.trigger_lag_max_s, 0.0, 1.0)
+        if self.trigger_lag_max_s < self.trigger_lag_min_s:
+            raise ValueError(f"trigger lag: max ({self.trigger_lag_max_s:g} s) must be >= min "
+                             f"({self.trigger_lag_min_s:g} s)")
+        _check("track_hz", self.track_hz, 0.0, 1000.0, lo_open=True)
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+
+
+# --- the reference trajectory --------------------------------------------------------
+
+@dataclass(frozen=True)
+class Segment:
+    """A straight rest-to-rest move with a trapezoidal (or triangular) speed profile.
+
+    ``kind`` is ``"line"`` (a survey line with its run-in/run-out; ``line_index`` >= 0) or
+    ``"transit"`` (``line_index`` = the line it leaves).  The yaw goes from ``yaw0_rad`` to
+    ``yaw0_rad + dyaw_rad`` in proportion to the distance covered.
+    """
+
+    kind: str
+    line_index: int
+    t0_s: float
+    start_ned: tuple[float, float, float]
+    unit_ned: tuple[float, float, float]
+    length_m: float
+    v_peak_m_s: float
+    accel_m_s2: float
+    yaw0_rad: float
+    dyaw_rad: float
+
+    @property
+    def t_acc_s(self) -> float:
+        return self.v_peak_m_s / self.accel_m_s2
+
+    @property
+    def duration_s(self) -> float:
+        if self.length_m <= 0.0:
+            return 0.0
+        d_acc = self.v_peak_m_s * self.t_acc_s        # accelerating + braking distance
+        return 2.0 * self.t_acc_s + (self.length_m - d_acc) / self.v_peak_m_s
+
+    @property
+    def t1_s(self) -> float:
+        return self.t0_s + self.duration_s
+
+    @property
+    def end_ned(self) -> tuple[float, float, float]:
+        return tuple(self.start_ned[i] + self.length_m * self.unit_ned[i] for i in range(3))
+
+    def profile(self, t_s: float) -> tuple[float, float]:
+        """(distance along the segment, speed) at mission time ``t_s`` (clamped to the segment)."""
+        tau = t_s - self.t0_s
+        T = self.duration_s
+        if tau <= 0.0 or T <= 0.0:
+            return (0.0, 0.0)
+        if tau >= T:
+            return (self.length_m, 0.0)
+        a, v, ta = self.accel_m_s2, self.v_peak_m_s, self.t_acc_s
+        if tau < ta:
+            return (0.5 * a * tau * tau, a * tau)
+        if tau > T - ta:
+            r = T - tau
+            return (self.length_m - 0.5 * a * r * r, a * r)
+        return (0.5 * v * ta + v * (tau - ta), v)
+
+    def setpoint(self, t_s: float) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
+        """(position NED, velocity NED, yaw) of the reference at ``t_s``."""
+        s, v = self.profile(t_s)
+        u, p0 = self.unit_ned, self.start_ned
+        frac = s / self.length_m if self.length_m > 0 else 1.0
+        yaw = _wrap(self.yaw0_rad + self.dyaw_rad * frac)
+        return ((p0[0] + s * u[0], p0[1] + s * u[1], p0[2] + s * u[2]),
+                (v * u[0], v * u[1], v * u[2]), yaw)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+def _segment(kind: str, line: int, t0: float, a: tuple, b: tuple, speed: float, accel: float,
+             yaw0: float, dyaw: float) -> Segment:
+    d = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+    length = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+    u = (d[0] / length, d[1] / length, d[2] / length) if length > 0 else (1.0, 0.0, 0.0)
+    # a short move never reaches the survey speed: triangular profile
+    v_peak = min(speed, math.sqrt(accel * length)) if length > 0 else speed
+    return Segment(kind, line, t0, tuple(a), u, length, max(v_peak, 1e-9), accel, yaw0, dyaw)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The reference for a whole plan: segments back to back, starting at ``start_s``."""
+
+    segments: tuple[Segment, ...]
+    start_s: float
+    start_ned: tuple[float, float, float]
+    start_yaw_rad: float
+    run_in_m: float
+
+    @property
+    def end_s(self) -> float:
+        return self.segments[-1].t1_s if self.segments else self.start_s
+
+    def segment_index(self, t_s: float) -> int:
+        """Index of the segment active at ``t_s`` (-1 before the start; the last one after the end)."""
+        if t_s < self.start_s:
+            return -1
+        for i, seg in enumerate(self.segments):
+            if t_s < seg.t1_s:
+                return i
+        return len(self.segments) - 1
+
+    def setpoint(self, t_s: float):
+        """(position NED, velocity NED, yaw) at mission time ``t_s``."""
+        i = self.segment_index(t_s)
+        if i < 0:
+            return (self.start_ned, (0.0, 0.0, 0.0), self.start_yaw_rad)
+        return self.segments[i].setpoint(t_s)
+
+
+def _line_unit(plan: SurveyPlan, k: int) -> tuple[float, float, float]:
+    (a, b) = plan.lines[k]
+    dn, de = b[0] - a[0], b[1] - a[1]
+    L = math.hypot(dn, de)
+    if L > 0:
+        return (dn / L, de / L, 0.0)
+    yaw = plan.line_yaws_rad[k]
+    return (math.cos(yaw), math.sin(yaw), 0.0)
+
+
+def build_trajectory(plan: SurveyPlan, config: MissionConfig | None = None) -> Trajectory:
+    """The reference trajectory for ``plan`` (see the module docstring)."""
+    config = config or MissionConfig()
+    if not plan.lines:
+        raise ValueError("the survey plan has no lines")
+    speed, accel = plan.speed_m_s, config.accel_m_s2
+    run_in = speed * speed / (2.0 * accel) + speed * config.run_in_s
+    ext = []
+    for k, (a, b) in enumerate(plan.lines):
+        u = _line_unit(plan, k)
+        ext.append((tuple(a[i] - run_in * u[i] for i in range(3)),
+                    tuple(b[i] + run_in * u[i] for i in range(3))))
+    segs: list[Segment] = []
+    t = config.settle_s
+    for k, (a, b) in enumerate(ext):
+        yaw = plan.line_yaws_rad[k]
+        seg = _segment("line", k, t, a, b, speed, accel, yaw, 0.0)
+        segs.append(seg)
+        t = seg.t1_s
+        if k + 1 < len(ext):
+            nxt = ext[k + 1][0]
+            u = seg.unit_ned
+            dn, de = nxt[0] - b[0], nxt[1] - b[1]
+            dyaw = _wrap(plan.line_yaws_rad[k + 1] - yaw)
+            if abs(abs(dyaw) - math.pi) < 1e-9:       # a U-turn: turn towards the next line
+                right = u[0] * de - u[1] * dn >= 0.0  # NED: + is clockwise seen from above
+                dyaw = math.pi if right else -math.pi
+            tr = _segment("transit", k, t, b, nxt, speed, accel, yaw, dyaw)
+            segs.append(tr)
+            t = tr.t1_s
+    return Trajectory(tuple(segs), config.settle_s, ext[0][0], plan.line_yaws_rad[0], run_in)
+
+
+def start_position_ned(plan: SurveyPlan, config: MissionConfig | None = None) -> tuple[float, float, float]:
+    """Where the simulator should start: the first line's run-in point, at altitude."""
+    return build_trajectory(plan, config).start_ned
+
+
+# --- flying it -----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ExposureRecord:
+    """Bookkeeping of one photo beyond the ``Photo`` itself (metres, seconds)."""
+
+    index: int                     # planned trigger index (= Photo.index)
+    line_index: int
+    planned_ned: tuple[float, float, float]
+    trigger_time_s: float          # when the navigation solution passed the trigger point
+    exposure_time_s: float         # trigger + shutter lag (= Photo.time_s)
+    lag_s: float
+    nav_along_m: float             # navigation along-line distance at the trigger (>= planned)
+    along_error_m: float           # TRUE exposure position minus the planned point, along the line
+    cross_track_m: float           # TRUE exposure position off the line (+ = right of the direction of flight)
+
+
+@dataclass
+class MissionResult:
+    """What ``fly_mission`` flew and photographed."""
+
+    photos: list[Photo]
+    exposures: list[ExposureRecord]
+    missed_triggers: list[int]
+    track: np.ndarray              # (K, len(TRACK_COLUMNS)) at config.track_hz
+    trajectory: Trajectory
+    sim_seconds: float
+    wall_seconds: float
+    ticks: int
+    rate_hz: float
+    alerts: list[str] = field(default_factory=list)
+
+    def track_column(self, name: str) -> np.ndarray:
+        return self.track[:, TRACK_COLUMNS.index(name)]
+
+    def line_tracking(self, plan: SurveyPlan) -> dict:
+        """Cross-track error (TRUE position vs the planned line) over the photographed part
+        of every line (from its first to its last trigger), from the track samples."""
+        seg = self.track_column("segment").astype(int)
+        n, e = self.track_column("true_n_m"), self.track_column("true_e_m")
+        d = self.track_column("true_d_m")
+        xt, alt = [], []
+        for i, s in enumerate(self.trajectory.segments):
+            if s.kind != "line":
+                continue
+            sel = seg == i
+            a, b = plan.lines[s.line_index]
+            u = s.unit_ned
+            L = math.hypot(b[0] - a[0], b[1] - a[1])
+            along = (n[sel] - a[0]) * u[0] + (e[sel] - a[1]) * u[1]
+            cross = -(n[sel] - a[0]) * u[1] + (e[sel] - a[1]) * u[0]
+            on = (along >= 0.0) & (along <= L)
+            xt.append(cross[on])
+            alt.append(d[sel][on] - a[2])
+        xt = np.concatenate(xt) if xt else np.zeros(0)
+        alt = np.concatenate(alt) if alt else np.zeros(0)
+        if xt.size == 0:
+            return {"cross_track_rms_m": None, "cross_track_max_m": None, "altitude_rms_m": None}
+        return {"cross_track_rms_m": float(np.sqrt(np.mean(xt * xt))),
+                "cross_track_max_m": float(np.max(np.abs(xt))),
+                "altitude_rms_m": float(np.sqrt(np.mean(alt * alt)))}
+
+
+def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | None = None,
+                trajectory: Trajectory | None = None) -> MissionResult:
+    """Fly ``plan`` with ``vehicle`` (a fresh ``SimVehicle`` started at
+    ``start_position_ned(plan, config)``) and photograph it; see the module docstring."""
+    config = config or MissionConfig()
+    traj = trajectory or build_trajectory(plan, config)
+    sim, fc = vehicle.sim, vehicle.fc
+    dt = vehicle.dt_s
+    rate = 1.0 / dt
+    lag_rng = np.random.default_rng([config.seed, 0x5EED])
+    lags = lag_rng.uniform(config.trigger_lag_min_s, config.trigger_lag_max_s,
+                           size=max(1, plan.photo_count)).tolist()
+
+    # planned triggers per line: (index, along distance from the line start, planned point)
+    per_line: list[list[tuple[int, float, tuple]]] = [[] for _ in plan.lines]
+    for tp in plan.triggers:
+        a, _b = plan.lines[tp.line_index]
+        u = _line_unit(plan, tp.line_index)
+        s = (tp.position_ned[0] - a[0]) * u[0] + (tp.position_ned[1] - a[1]) * u[1]
+        per_line[tp.line_index].append((tp.index, s, tp.position_ned))
+    for lst in per_line:
+        lst.sort(key=lambda x: x[1])
+
+    segs = traj.segments
+    n_seg = len(segs)
+    end_s = traj.end_s + config.trigger_lag_max_s + 2.0 * dt
+    n_ticks = int(math.ceil(end_s * rate - 1e-9))
+    track_every = max(1, int(round(rate / config.track_hz)))
+    track = np.empty((n_ticks // track_every + 2, len(TRACK_COLUMNS)))
+    n_track = 0
+
+    photos: list[Photo] = []
+    exposures: list[ExposureRecord] = []
+    missed: list[int] = []
+    pending: list[tuple] = []   # (exposure tick, trigger record) in tick order
+
+    # active segment state (plain floats)
+    si = -1
+    seg_t1 = traj.start_s
+    sp_pos, sp_yaw = traj.start_ned, traj.start_yaw_rad
+    hold = Setpoint(mode="position", position_ned_m=tuple(sp_pos), velocity_ned_m_s=(0.0, 0.0, 0.0),
+                    yaw_rad=sp_yaw)
+    fc.setpoint = hold
+    # active camera line
+    cam_line = -1
+    cam_list: list = []
+    cam_next = 0
+    cam_s_next = math.inf
+    cam_a = (0.0, 0.0)
+    cam_u = (1.0, 0.0)
+    seg = None
+    p0n = p0e = p0d = un = ue = ud = 0.0
+    L = a_acc = v_pk = t_acc = T = t0 = yaw0 = dyaw = 0.0
+
+    measure, update, step = sim.measure, fc.update, sim.step
+    state = sim.state
+    wall0 = time.perf_counter()
+    for k in range(n_ticks):
+        t = k * dt
+        # --- the reference -------------------------------------------------------
+        if t >= seg_t1 and si + 1 < n_seg:
+            while si + 1 < n_seg and t >= segs[si + 1].t0_s:
+                si += 1
+            seg = segs[si]
+            seg_t1 = seg.t1_s
+            p0n, p0e, p0d = seg.start_ned
+            un, ue, ud = seg.unit_ned
+            L, a_acc, v_pk = seg.length_m, seg.accel_m_s2, seg.v_peak_m_s
+            t_acc, T, t0 = seg.t_acc_s, seg.duration_s, seg.t0_s
+            yaw0, dyaw = seg.yaw0_rad, seg.dyaw_rad
+            if seg.kind == "line" and seg.line_index != cam_line:
+                # a new line: what the previous one did not fire is missed
+                if cam_line >= 0:
+                    missed.extend(idx for idx, _s, _p in cam_list[cam_next:])
+                cam_line = seg.line_index
+                cam_list = per_line[cam_line]
+                cam_next = 0
+                cam_s_next = cam_list[0][1] if cam_list else math.inf
+                a, _b = plan.lines[cam_line]
+                cam_a = (a[0], a[1])
+                u = _line_unit(plan, cam_line)
+                cam_u = (u[0], u[1])
+        if seg is not None:
+            tau = t - t0
+            if tau >= T:
+                s, v = L, 0.0
+            elif tau < t_acc:
+                s, v = 0.5 * a_acc * tau * tau, a_acc * tau
+            elif tau > T - t_acc:
+                r = T - tau
+                s, v = L - 0.5 * a_acc * r * r, a_acc * r
+            else:
+                s, v = 0.5 * v_pk * t_acc + v_pk * (tau - t_acc), v_pk
+            if dyaw != 0.0:
+                yaw = yaw0 + dyaw * (s / L if L > 0 else 1.0)
+                yaw = (yaw + math.pi) % TWO_PI - math.pi
+            else:
+                yaw = yaw0
+            fc.setpoint = Setpoint("position", (p0n + s * un, p0e + s * ue, p0d + s * ud),
+                                   (v * un, v * ue, v * ud), yaw)
+
+        # --- measure; camera trigger on the navigation solution ------------------------
+        m = measure()
+        vehicle.measurement = m
+        if cam_s_next != math.inf:
+            s_nav = (m.pos_n_m - cam_a[0]) * cam_u[0] + (m.pos_e_m - cam_a[1]) * cam_u[1]
+            if s_nav >= cam_s_next:
+                idx, _s_plan, p_plan = cam_list[cam_next]
+                lag = lags[idx] if idx < len(lags) else config.trigger_lag_max_s
+                n_lag = int(round(lag / dt))
+                trig = (idx, cam_line, p_plan, t, lag, s_nav,
+                        (m.pos_n_m, m.pos_e_m, m.pos_d_m), (m.roll_rad, m.pitch_rad, m.yaw_rad),
+                        cam_a, cam_u)
+                pending.append((k + n_lag, trig))
+                cam_next += 1
+                cam_s_next = cam_list[cam_next][1] if cam_next < len(cam_list) else math.inf
+        # --- exposures due now: the TRUE state of this instant ---------------------------
+        while pending and pending[0][0] <= k:
+            _, (idx, li, p_plan, t_trig, lag, s_nav, nav_pos, nav_att, _a, u2) = pending.pop(0)
+            st = state.tolist()
+            euler = quat_to_euler(st[6], st[7], st[8], st[9])
+            photos.append(Photo(true_position_ned=(st[0], st[1], st[2]),
+                                true_euler_rad=(float(euler[0]), float(euler[1]), float(euler[2])),
+                                logged_position_ned=nav_pos, logged_euler_rad=nav_att,
+                                body_rate_rad_s=(st[10], st[11], st[12]), time_s=t,
+                                velocity_ned_m_s=(st[3], st[4], st[5]), line_index=li, index=idx))
+            dn, de = st[0] - p_plan[0], st[1] - p_plan[1]
+            exposures.append(ExposureRecord(
+                idx, li, tuple(p_plan), t_trig, t, t - t_trig, s_nav,
+                dn * u2[0] + de * u2[1], -dn * u2[1] + de * u2[0]))
+        # --- track ---------------------------------------------------------------------
+        if k % track_every == 0:
+            st = state.tolist()
+            euler = quat_to_euler(st[6], st[7], st[8], st[9])
+            w = sim.wind_ned_m_s
+            spp = fc.setpoint.position_ned_m
+            track[n_track] = (t, st[0], st[1], st[2], m.pos_n_m, m.pos_e_m, m.pos_d_m,
+                              euler[0], euler[1], euler[2], st[10], st[11], st[12],
+                              w[0], w[1], w[2], spp[0], spp[1], spp[2], si)
+            n_track += 1
+        # --- control and physics --------------------------------------------------------
+        step(update(m, dt))
+    wall = time.perf_counter() - wall0
+    if cam_line >= 0:
+        missed.extend(idx for idx, _s, _p in cam_list[cam_next:])
+    # lines never reached (a truncated flight) miss all their triggers
+    for li in range(cam_line + 1, len(per_line)):
+        missed.extend(idx for idx, _s, _p in per_line[li])
+    return MissionResult(photos, exposures, sorted(missed), track[:n_track].copy(), traj,
+                         n_ticks * dt, wall, n_ticks, rate, list(fc.alerts))

@@ -1,0 +1,471 @@
+"""``gustguard survey``: plan a survey, fly it on the simulator in wind, measure the DEM.
+
+``run_survey(SurveyConfig(...)) -> dict`` is the contract behind ``gustguard survey --json``::
+
+    {"plan": {"gsd_cm", "photos", "lines", "trigger_distance_m", "line_spacing_m",
+              "flight_time_s", ...},
+     "runs": [{"compensation", "dem_rmse_m", "dem_vertical_rmse_m", "dem_horizontal_rmse_m",
+               "photo_tilt_rms_deg", "footprint_shift_rms_m", "blur_px_p95", "gaps",
+               "dem_breakdown": {...}, ...}, ...],
+     "improvement_pct": float | None, ...}
+
+Besides the contract's fields each run has: ``dem_horizontal_rmse_m``,
+``dem_vertical_bias_m``, ``check_points``, ``degenerate``, ``blur_translational_px_p95``,
+``photos`` / ``missed_triggers`` (planned triggers that never fired), ``cross_track_rms_m`` /
+``cross_track_max_m`` / ``altitude_rms_m`` (TRUE position vs the planned lines, over the
+photographed part of each line), ``flight_tilt_max_deg`` / ``flight_rate_max_deg_s`` (whole
+flight), ``lost_control`` (cross-track max > 10 m or tilt > 45°), ``logged_position_error_rms_m``
+/ ``logged_attitude_error_rms_deg`` (logged minus true exposure pose, over the photos),
+``body_rate_rms_deg_s`` (at the exposures), ``photo_tilt_max_deg``, ``dem_breakdown`` (below),
+``alerts`` (the firmware's), ``sim_seconds``, ``wall_seconds`` (the flight), ``real_time_factor``.
+
+One run per compensation setting (``"on"``, ``"off"``, or ``"both"`` = off then on).  Both
+runs of ``"both"`` use the same seed: the same terrain, wind, sensor-noise streams,
+shutter-lag draws, check points and pixel-noise draws; only the attitude control differs.
+
+Scenario
+--------
+* Terrain: ``sim.terrain.Terrain(TerrainConfig(seed=seed))`` (the river basin; its extent
+  grown if the area needs it), heights relative to home; the plan flies at
+  ``altitude_m`` above home (``d = -altitude_m``) as the planner does.
+* Flight: ``app.survey.mission`` (line following with the position controller, triggers
+  on the navigation solution, logged pose at the trigger, exposure a shutter lag later).
+* DEM: ``check_points`` check points on the terrain (224, like the paper), triangulated
+  from every photo that sees them by direct georeferencing from the LOGGED poses
+  (``triangulate.dem_check``; pixel noise 0.5 px + 0.3 × blur).
+
+Rate
+----
+The survey flies the physics and the controller at 500 Hz by default (SimConfig allows
+500..10000): a 1 kHz flight of the default plan costs ~45 µs/tick × ~1 M ticks ≈ 45 s of
+wall time, 500 Hz half of that; the hover metrics of ``gustguard fly`` agree between the
+two rates (attitude RMS 2.96° / 0.80° at 500 Hz vs 2.96° / 0.82° at 1 kHz, off / on).
+``rate_hz=1000`` (``--rate 1000``) flies at the dashboard's rate.
+
+Improvement
+-----------
+``improvement_pct = 100 · (rmse_off − rmse_on) / rmse_off`` on ``dem_rmse_m`` (3-D RMSE over
+the triangulated check points): positive when compensation made the DEM better, negative
+when worse; ``None`` unless both runs were flown and both have an RMSE.
+``improvement_vertical_pct`` is the same on ``dem_vertical_rmse_m``.
+
+Mechanism breakdown (``run["dem_breakdown"]``)
+----------------------------------------------
+The same photos, the same pixel-noise draws, re-triangulated with parts of the logged pose
+replaced by the truth, to show where the DEM error comes from:
+
+* ``as_logged``       — the run's own numbers (logged position and attitude);
+* ``true_position``   — logged position := true exposure position (a perfectly synchronised
+  RTK/PPK position): what is left is the logged-attitude error (lag × body rate, estimate
+  noise) plus pixel noise and blur;
+* ``true_attitude``   — logged attitude := true exposure attitude: navigation error (and
+  the distance flown during the lag) plus pixel noise and blur;
+* ``true_pose``       — both true: pixel noise and blur only;
+* ``true_pose_no_blur`` — both true and pixel noise without the blur term: the floor.
+
+Each entry holds ``dem_rmse_m`` and ``dem_vertical_rmse_m``; the top level adds
+``improvement_breakdown_pct`` (the improvement formula per entry) when both runs exist.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+from sim.sensors import SensorConfig
+from sim.simulator import SimConfig
+from sim.terrain import Terrain, TerrainConfig
+from sim.wind import WIND_MODELS, WindConfig
+
+from app.control.firmware import FlightController
+from app.control.observers import OBSERVERS
+from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
+from app.vehicles.sim_vehicle import SimVehicle
+
+from .camera import MOUNTS, Camera, Photo, footprint_corners
+from .mission import MissionConfig, MissionResult, build_trajectory, fly_mission
+from .planner import SurveyArea, SurveyPlan, plan_survey
+from .quality import assess_survey
+from .triangulate import PixelNoise, check_points, dem_check
+
+__all__ = ["SurveyConfig", "SurveyRun", "run_survey", "fly_survey", "fly_runs", "summarize", "plan_summary",
+           "run_detail", "survey_terrain",
+           "improvement_pct", "BREAKDOWN"]
+
+BREAKDOWN = ("as_logged", "true_position", "true_attitude", "true_pose", "true_pose_no_blur")
+TERRAIN_MARGIN_M = 150.0
+#: ``run["lost_control"]``: the vehicle left a line by more than this while photographing it ...
+LOST_CROSS_TRACK_M = 10.0
+#: ... or tilted beyond this at any time of the flight
+LOST_TILT_DEG = 45.0
+
+
+def _num(name: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"{name} must be a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class SurveyConfig:
+    """Everything ``run_survey`` needs.  SI units; overlaps as fractions (0.75 = 75 %).
+
+    The area is a north x east rectangle centred on home (default 400 m x 300 m, the
+    planner's default area).  ``trigger_lag_*`` is the shutter-lag model of
+    ``app.survey.mission`` (default uniform 10–20 ms).  ``nav_sigma_m`` sets the simulated
+    navigation error (1 m = the simulator's standard GNSS/EKF; ~0.02 m for RTK/PPK).
+    ``parallel`` flies the two runs of ``"both"`` in two spawned processes (same numbers as
+    one after the other; ``gustguard survey`` does it unless ``--sequential``).  A spawned
+    child re-imports the caller's ``__main__``, so a script using it needs the usual
+    ``if __name__ == "__main__":`` guard.
+    """
+
+    altitude_m: float = 80.0
+    area_north_m: float = 400.0
+    area_east_m: float = 300.0
+    sensor_width_mm: float = 13.2
+    sensor_height_mm: float = 8.8
+    focal_mm: float = 8.8
+    image_width_px: int = 5472
+    image_height_px: int = 3648
+    exposure_s: float = 1.0 / 1000.0
+    mount: str = "fixed"
+    front_overlap: float = 0.75
+    side_overlap: float = 0.65
+    speed_m_s: float = 5.0
+    wind_speed_m_s: float = 6.1
+    gust_m_s: float = 5.6
+    wind_from_deg: float = 0.0
+    turbulence: str = "sines"
+    observer: str = "dhgo"
+    h: float = 30.0
+    c: float = 1.0
+    compensation: str = "both"          # on | off | both
+    seed: int = 0
+    rate_hz: float = 500.0              # physics/control rate; see the module docstring
+    trigger_lag_min_s: float = 0.010
+    trigger_lag_max_s: float = 0.020
+    check_points: int = 224
+    pixel_noise_px: float = 0.5
+    blur_gain: float = 0.3
+    nav_sigma_m: float = 1.0            # σ of the navigation position error, horizontal (GNSS/EKF)
+    nav_vertical_sigma_m: float | None = None   # None: half the horizontal σ (the simulator's ratio)
+    parallel: bool = False              # "both": fly the two runs in two processes (spawned)
+
+    def __post_init__(self) -> None:
+        for name in ("altitude_m", "area_north_m", "area_east_m", "speed_m_s", "wind_speed_m_s",
+                     "gust_m_s", "wind_from_deg", "h", "c", "rate_hz", "front_overlap",
+                     "side_overlap", "trigger_lag_min_s", "trigger_lag_max_s", "pixel_noise_px",
+                     "blur_gain", "nav_sigma_m"):
+            _num(name, getattr(self, name))
+        if self.nav_vertical_sigma_m is not None:
+            _num("nav_vertical_sigma_m", self.nav_vertical_sigma_m)
+        for name in ("altitude_m", "area_north_m", "area_east_m", "speed_m_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name.removesuffix('_m').removesuffix('_m_s').replace('_', ' ')} "
+                                 f"must be positive, got {getattr(self, name):g}")
+        if self.altitude_m > 500:
+            raise ValueError(f"altitude must be at most 500 m, got {self.altitude_m:g}")
+        if not 0.5 <= self.speed_m_s <= 20.0:
+            raise ValueError(f"speed must be within 0.5..20 m/s, got {self.speed_m_s:g}")
+        if max(self.area_north_m, self.area_east_m) > 3000:
+            raise ValueError("area sides must be at most 3000 m")
+        if self.mount not in MOUNTS:
+            raise ValueError(f"mount must be one of {', '.join(MOUNTS)}, got {self.mount!r}")
+        if self.compensation not in ("on", "off", "both"):
+            raise ValueError(f"compensation must be on, off or both, got {self.compensation!r}")
+        if self.turbulence not in WIND_MODELS:
+            raise ValueError(f"unknown turbulence model {self.turbulence!r} (choose from {', '.join(WIND_MODELS)})")
+        if self.observer not in OBSERVERS:
+            raise ValueError(f"unknown observer {self.observer!r} (choose from {', '.join(OBSERVERS)})")
+        for name, value in (("obs_h", self.h), ("obs_c", self.c)):
+            SPEC_BY_NAME[name].check(value)
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if isinstance(self.check_points, bool) or int(self.check_points) != self.check_points \
+                or not 1 <= self.check_points <= 10000:
+            raise ValueError(f"check points must be an integer within 1..10000, got {self.check_points!r}")
+        if not (500 <= self.rate_hz <= 10000):
+            raise ValueError(f"rate must be within 500..10000 Hz, got {self.rate_hz:g}")
+        # the parts validate themselves (camera, overlaps, wind, lag, pixel noise)
+        self.camera()
+        self.wind()
+        self.mission()
+        self.pixel_noise()
+        self.sensors()
+        plan = self.plan()
+        if plan.photo_count > 20000:
+            raise ValueError(f"the plan has {plan.photo_count} photos; at most 20000 are flown")
+
+    # --- the parts -------------------------------------------------------------------
+    def camera(self) -> Camera:
+        return Camera(self.sensor_width_mm, self.sensor_height_mm, self.focal_mm, self.image_width_px,
+                      self.image_height_px, self.exposure_s, self.mount)
+
+    def area(self) -> SurveyArea:
+        n, e = 0.5 * self.area_north_m, 0.5 * self.area_east_m
+        return SurveyArea(-n, n, -e, e)
+
+    def plan(self) -> SurveyPlan:
+        return plan_survey(self.area(), self.camera(), self.altitude_m, self.front_overlap,
+                           self.side_overlap, self.speed_m_s)
+
+    def wind(self) -> WindConfig:
+        return WindConfig(model=self.turbulence, speed_m_s=self.wind_speed_m_s, gust_m_s=self.gust_m_s,
+                          from_deg=self.wind_from_deg, seed=self.seed)
+
+    def mission(self) -> MissionConfig:
+        return MissionConfig(trigger_lag_min_s=self.trigger_lag_min_s,
+                             trigger_lag_max_s=self.trigger_lag_max_s, seed=self.seed)
+
+    def pixel_noise(self) -> PixelNoise:
+        return PixelNoise(self.pixel_noise_px, self.blur_gain)
+
+    def sensors(self) -> SensorConfig:
+        v = 0.5 * self.nav_sigma_m if self.nav_vertical_sigma_m is None else self.nav_vertical_sigma_m
+        return SensorConfig(nav_horizontal_sigma_m=self.nav_sigma_m, nav_vertical_sigma_m=v)
+
+    def sim_config(self, start_ned: tuple[float, float, float]) -> SimConfig:
+        return SimConfig(wind=self.wind(), sensors=self.sensors(), rate_hz=self.rate_hz,
+                         start_position_ned_m=tuple(start_ned), seed=self.seed)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def survey_terrain(config: SurveyConfig, plan: SurveyPlan | None = None) -> Terrain:
+    """The river basin for ``config.seed``, covering the area, its footprints and run-ins."""
+    plan = plan or config.plan()
+    a = plan.area
+    reach = max(plan.footprint_across_m, plan.footprint_along_m) + TERRAIN_MARGIN_M
+    tc = TerrainConfig(north_min_m=min(-500.0, a.north_min_m - reach),
+                       north_max_m=max(500.0, a.north_max_m + reach),
+                       east_min_m=min(-500.0, a.east_min_m - reach),
+                       east_max_m=max(500.0, a.east_max_m + reach),
+                       cell_m=2.0 if max(a.size_north_m, a.size_east_m) <= 1000 else 4.0,
+                       seed=config.seed)
+    return Terrain(tc)
+
+
+@dataclass
+class SurveyRun:
+    """One flown and assessed run: the JSON fields plus everything behind them."""
+
+    compensation: bool
+    mission: MissionResult
+    fields: dict          # the run dict of the JSON
+    dem: Any              # triangulate.DemCheck of the as-logged photos
+    per_photo: tuple      # quality.PhotoQuality per photo
+
+
+def _with_pose(photos: list[Photo], position: bool, attitude: bool) -> list[Photo]:
+    """Copies of the photos with the logged position and/or attitude replaced by the truth."""
+    out = []
+    for ph in photos:
+        out.append(replace(ph, logged_position_ned=ph.true_position_ned if position else ph.logged_position_ned,
+                           logged_euler_rad=ph.true_euler_rad if attitude else ph.logged_euler_rad))
+    return out
+
+
+def _rms(x) -> float | None:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else None
+
+
+def _angle_diff(a: np.ndarray) -> np.ndarray:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _build_vehicle(config: SurveyConfig, compensation: bool, start_ned) -> SimVehicle:
+    gains = updated_gains(default_gains(), {"obs_h": config.h, "obs_c": config.c,
+                                            "comp_en": float(compensation)})
+    fc = FlightController(gains=gains, observer=config.observer)
+    return SimVehicle(config.sim_config(start_ned), fc)
+
+
+def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None = None,
+               terrain: Terrain | None = None, checks: np.ndarray | None = None) -> SurveyRun:
+    """Fly one run and assess it (photo quality, DEM check, breakdown)."""
+    plan = plan or config.plan()
+    terrain = terrain or survey_terrain(config, plan)
+    camera = plan.camera
+    if checks is None:
+        checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
+    mcfg = config.mission()
+    traj = build_trajectory(plan, mcfg)
+    vehicle = _build_vehicle(config, compensation, traj.start_ned)
+    mission = fly_mission(plan, vehicle, mcfg, traj)
+    photos = mission.photos
+    noise = config.pixel_noise()
+    fields: dict[str, Any] = {"compensation": compensation}
+    if photos:
+        q = assess_survey(photos, terrain, camera, checks, seed=config.seed, noise=noise)
+        fields.update(q.run_fields())
+        dem, per = q.dem, q.per_photo
+        fields["blur_translational_px_p95"] = q.blur_translational_px_p95
+    else:
+        fields.update({"dem_rmse_m": None, "dem_vertical_rmse_m": None, "dem_horizontal_rmse_m": None,
+                       "photo_tilt_rms_deg": None, "footprint_shift_rms_m": None, "blur_px_p95": None,
+                       "gaps": int(len(checks)), "blur_translational_px_p95": None})
+        dem, per = None, ()
+    fields["check_points"] = int(len(checks))
+    fields["dem_vertical_bias_m"] = None if dem is None else dem.vertical_bias_m
+    fields["degenerate"] = 0 if dem is None else int(dem.degenerate)
+
+    # --- where the DEM error comes from ---------------------------------------------------
+    bd: dict[str, dict] = {}
+    if photos:
+        bd["as_logged"] = {"dem_rmse_m": fields["dem_rmse_m"], "dem_vertical_rmse_m": fields["dem_vertical_rmse_m"]}
+        variants = {"true_position": (_with_pose(photos, True, False), noise),
+                    "true_attitude": (_with_pose(photos, False, True), noise),
+                    "true_pose": (_with_pose(photos, True, True), noise),
+                    "true_pose_no_blur": (_with_pose(photos, True, True), PixelNoise(noise.base_px, 0.0))}
+        for name, (phs, nz) in variants.items():
+            d = dem_check(phs, camera, checks, seed=config.seed, noise=nz, terrain=terrain)
+            bd[name] = {"dem_rmse_m": d.rmse_m, "dem_vertical_rmse_m": d.vertical_rmse_m}
+    fields["dem_breakdown"] = bd
+
+    # --- what the flight did to the photos' logged poses ------------------------------------
+    if photos:
+        tp = np.array([p.true_position_ned for p in photos])
+        lp = np.array([p.logged_position_ned for p in photos])
+        te = np.array([p.true_euler_rad for p in photos])
+        le = np.array([p.logged_euler_rad for p in photos])
+        w = np.array([p.body_rate_rad_s for p in photos])
+        de = np.degrees(_angle_diff(le - te))
+        fields["logged_position_error_rms_m"] = {"horizontal": _rms(np.hypot(*(lp - tp)[:, :2].T)),
+                                                 "vertical": _rms((lp - tp)[:, 2])}
+        fields["logged_attitude_error_rms_deg"] = {"roll": _rms(de[:, 0]), "pitch": _rms(de[:, 1]),
+                                                   "yaw": _rms(de[:, 2])}
+        fields["body_rate_rms_deg_s"] = {"p": _rms(np.degrees(w[:, 0])), "q": _rms(np.degrees(w[:, 1])),
+                                         "r": _rms(np.degrees(w[:, 2]))}
+        tilt = np.array([pq.tilt_deg for pq in per])
+        fields["photo_tilt_max_deg"] = float(np.max(tilt))
+    fields["photos"] = len(photos)
+    fields["missed_triggers"] = len(mission.missed_triggers)
+    fields.update(mission.line_tracking(plan))
+    # the whole flight (track samples): did the vehicle stay in control?
+    if len(mission.track):
+        ph, th = mission.track_column("roll_rad"), mission.track_column("pitch_rad")
+        rates = mission.track[:, 10:13]
+        fields["flight_tilt_max_deg"] = float(np.degrees(np.max(np.arccos(np.clip(np.cos(ph) * np.cos(th), -1, 1)))))
+        fields["flight_rate_max_deg_s"] = float(np.degrees(np.max(np.linalg.norm(rates, axis=1))))
+    xt = fields.get("cross_track_max_m")
+    fields["lost_control"] = bool((xt is not None and xt > LOST_CROSS_TRACK_M)
+                                  or fields.get("flight_tilt_max_deg", 0.0) > LOST_TILT_DEG)
+    fields["alerts"] = list(mission.alerts)
+    fields["sim_seconds"] = mission.sim_seconds
+    fields["wall_seconds"] = mission.wall_seconds
+    fields["real_time_factor"] = mission.sim_seconds / mission.wall_seconds if mission.wall_seconds > 0 else None
+    return SurveyRun(compensation, mission, fields, dem, tuple(per))
+
+
+def improvement_pct(off: float | None, on: float | None) -> float | None:
+    """``100 · (off − on) / off``; None if either is missing or ``off`` is not positive."""
+    if off is None or on is None or not off > 0:
+        return None
+    return 100.0 * (off - on) / off
+
+
+def plan_summary(plan: SurveyPlan) -> dict:
+    return {"gsd_cm": plan.gsd_cm_per_px, "photos": plan.photo_count, "lines": plan.line_count,
+            "trigger_distance_m": plan.trigger_distance_m, "line_spacing_m": plan.line_spacing_m,
+            "flight_time_s": plan.flight_time_s, "altitude_m": plan.altitude_m,
+            "footprint_across_m": plan.footprint_across_m, "footprint_along_m": plan.footprint_along_m,
+            "speed_m_s": plan.speed_m_s, "line_axis": plan.line_axis,
+            "area_ned_m": {"north_min": plan.area.north_min_m, "north_max": plan.area.north_max_m,
+                           "east_min": plan.area.east_min_m, "east_max": plan.area.east_max_m}}
+
+
+def _modes(config: SurveyConfig) -> list[bool]:
+    return {"on": [True], "off": [False], "both": [False, True]}[config.compensation]
+
+
+def _fly_worker(args) -> SurveyRun:
+    config, comp = args
+    return fly_survey(config, comp)
+
+
+def fly_runs(config: SurveyConfig) -> tuple[SurveyPlan, Terrain, np.ndarray, list[SurveyRun]]:
+    """Plan, terrain, check points and the flown runs (in the order off, on)."""
+    plan = config.plan()
+    terrain = survey_terrain(config, plan)
+    checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
+    modes = _modes(config)
+    runs: list[SurveyRun] | None = None
+    if len(modes) > 1 and config.parallel and (os.cpu_count() or 1) >= 2:
+        try:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+            with ProcessPoolExecutor(max_workers=len(modes), mp_context=mp.get_context("spawn")) as ex:
+                runs = list(ex.map(_fly_worker, [(config, m) for m in modes]))
+        except (OSError, RuntimeError, ImportError):   # no subprocesses here: fly one after the other
+            runs = None
+    if runs is None:
+        runs = [fly_survey(config, m, plan, terrain, checks) for m in modes]
+    return plan, terrain, checks, runs
+
+
+def summarize(config: SurveyConfig, plan: SurveyPlan, runs: list[SurveyRun]) -> dict:
+    out: dict[str, Any] = {"plan": plan_summary(plan), "runs": [r.fields for r in runs],
+                           "improvement_pct": None, "improvement_vertical_pct": None}
+    by = {r.compensation: r.fields for r in runs}
+    if True in by and False in by:
+        off, on = by[False], by[True]
+        out["improvement_pct"] = improvement_pct(off["dem_rmse_m"], on["dem_rmse_m"])
+        out["improvement_vertical_pct"] = improvement_pct(off["dem_vertical_rmse_m"], on["dem_vertical_rmse_m"])
+        out["improvement_breakdown_pct"] = {
+            k: improvement_pct(off["dem_breakdown"].get(k, {}).get("dem_rmse_m"),
+                               on["dem_breakdown"].get(k, {}).get("dem_rmse_m"))
+            for k in BREAKDOWN}
+    out["config"] = config.as_dict()
+    return out
+
+
+def run_survey(config: SurveyConfig | None = None) -> dict:
+    """Plan, fly (per ``config.compensation``) and assess; the ``gustguard survey --json`` dict."""
+    config = config or SurveyConfig()
+    wall0 = time.perf_counter()
+    plan, _terrain, _checks, runs = fly_runs(config)
+    out = summarize(config, plan, runs)
+    out["wall_seconds"] = time.perf_counter() - wall0
+    return out
+
+
+# --- detail for a display (path, footprints, check-point errors) -------------------------------
+
+def run_detail(run: SurveyRun, plan: SurveyPlan, terrain: Terrain, track_stride: int = 1) -> dict:
+    """JSON-ready detail of one run for a dashboard: the flown path (true and navigation),
+    per-photo footprints (terrain corners from the TRUE pose) with their quality numbers,
+    and the per-check-point errors.  NED metres."""
+    cam = plan.camera
+    tr = run.mission.track[::max(1, int(track_stride))]
+    photos = []
+    for ph, pq in zip(run.mission.photos, run.per_photo):
+        corners = footprint_corners(ph.true_pose, cam, terrain)
+        photos.append({"index": ph.index, "line": ph.line_index, "t_s": ph.time_s,
+                       "true_ned": list(ph.true_position_ned), "logged_ned": list(ph.logged_position_ned),
+                       "true_euler_rad": list(ph.true_euler_rad), "logged_euler_rad": list(ph.logged_euler_rad),
+                       "tilt_deg": pq.tilt_deg, "blur_px": pq.blur_px,
+                       "footprint_shift_m": None if not math.isfinite(pq.footprint_shift_m) else pq.footprint_shift_m,
+                       "footprint_ned": [[None if not math.isfinite(x) else float(x) for x in c] for c in corners]})
+    d = run.dem
+    checks = []
+    if d is not None:
+        for i in range(len(d.check_points_ned)):
+            checks.append({"ned": d.check_points_ned[i].tolist(), "n_views": int(d.n_views[i]),
+                           "valid": bool(d.valid[i]),
+                           "error_ned": d.error_ned[i].tolist() if d.valid[i] else None,
+                           "vertical_error_m": float(d.vertical_error_m[i]) if d.valid[i] else None,
+                           "horizontal_error_m": float(d.horizontal_error_m[i]) if d.valid[i] else None})
+    return {"compensation": run.compensation,
+            "track": {"columns": ["t_s", "true_n_m", "true_e_m", "true_d_m", "nav_n_m", "nav_e_m", "nav_d_m"],
+                      "rows": tr[:, :7].tolist()},
+            "photos": photos, "check_points": checks}
