@@ -79,3 +79,91 @@ class AccessPolicy:
         shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
         suffix = f"/?token={self.token}" if self.token else "/"
         return f"http://{shown}:{port}{suffix}"
+
+
+# -- enforcement: one rule for every route -----------------------------------------------------
+SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+# Unsafe-method routes that change nothing and so stay open to viewers (exact paths).
+VIEWER_POSTS = frozenset({"/api/survey/plan"})  # a survey plan preview: computed and returned, nothing flown
+UNAUTHORIZED_BODY = b'{"detail":"operator token required (Authorization: Bearer ...)"}'
+
+
+def is_operator_route(method: str, path: str) -> bool:
+    """True for every request that may change something: any method but GET/HEAD/OPTIONS."""
+    return method.upper() not in SAFE_METHODS and path not in VIEWER_POSTS
+
+
+class OperatorOnly:
+    """ASGI middleware: a request that may change something needs the operator token.
+
+    It is checked before routing and before the body is read, so a refused request changes
+    nothing and learns nothing (no 422 detail, no 404 vs 405). Fail-closed: a route added
+    later (by any router) is protected unless it is explicitly listed in ``VIEWER_POSTS``.
+    ``on_refused(client_ip, method, path)`` is called for each 401 (e.g. to log it).
+    WebSockets (the read-only stream) and safe methods pass.
+    """
+
+    def __init__(self, app, policy: AccessPolicy, on_refused=None) -> None:
+        self.app = app
+        self.policy = policy
+        self.on_refused = on_refused
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] != "http" or not is_operator_route(scope["method"], scope["path"]):
+            await self.app(scope, receive, send)
+            return
+        client = scope.get("client")
+        ip = client[0] if client else "?"
+        if self.policy.enabled:
+            authorization = None
+            for name, value in scope.get("headers", ()):
+                if name == b"authorization":
+                    authorization = value.decode("latin-1")
+                    break
+            if not self.policy.allows(self.policy.bearer_from(authorization)):
+                if self.on_refused is not None:
+                    try:
+                        self.on_refused(ip, scope["method"], scope["path"])
+                    except Exception:  # logging a refusal must never turn it into a 500
+                        pass
+                await send({"type": "http.response.start", "status": 401, "headers": [
+                    (b"content-type", b"application/json"), (b"www-authenticate", b"Bearer"),
+                    (b"content-length", str(len(UNAUTHORIZED_BODY)).encode())]})
+                await send({"type": "http.response.body", "body": UNAUTHORIZED_BODY})
+                return
+        from app.holder import actor  # who the journal names for this request's actions
+
+        token = actor.set(f"operator@{ip}")
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            actor.reset(token)
+
+
+def document_security(app, policy: AccessPolicy) -> None:
+    """Mark every operator operation in the OpenAPI document as needing the bearer token
+    (and as possibly answering 401), so /docs shows the lock and clients (and fuzzers) know."""
+    if not policy.enabled:
+        return
+    original = app.openapi
+
+    def openapi() -> dict:
+        if app.openapi_schema is not None:
+            return app.openapi_schema
+        schema = original()
+        schema.setdefault("components", {}).setdefault("securitySchemes", {})["operatorToken"] = {
+            "type": "http", "scheme": "bearer",
+            "description": "the operator token (--token / GUSTGUARD_TOKEN, or the generated one printed at start)"}
+        for path, item in schema.get("paths", {}).items():
+            for method, op in item.items():
+                if isinstance(op, dict) and is_operator_route(method, path):
+                    op["security"] = [{"operatorToken": []}]
+                    op.setdefault("responses", {}).setdefault(
+                        "401", {"description": "missing or wrong operator token; nothing changed"})
+        app.openapi_schema = schema
+        return schema
+    app.openapi = openapi
+
+
+def client_ip(request: Request) -> str:
+    return request.client.host if request.client else "?"

@@ -26,6 +26,9 @@ from app.vehicles.sim_vehicle import SimVehicle
 
 MAX_CATCH_UP_S = 0.1  # further behind than this, the loop slips time instead of racing
 COMMAND_TIMEOUT_S = 2.0
+ALERT_EPISODE_S = 1.0  # the same fault again within this (simulated) time is the same episode: one alert
+FAULT_FIELDS = ("roll_rad", "pitch_rad", "yaw_rad", "rate_p_rad_s", "rate_q_rad_s", "rate_r_rad_s",
+                "pos_n_m", "pos_e_m", "pos_d_m", "vel_n_m_s", "vel_e_m_s", "vel_d_m_s")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +61,8 @@ class SimFlightLoop:
         self.ticks = 0
         self.overruns = 0
         self._listeners: list[Callable[[Snapshot], None]] = []
+        self._fault: tuple[str, float, int] | None = None  # test hook: (measurement field, value, ticks left)
+        self._last_alert: tuple[str, float] | None = None  # (fault text, sim time last seen)
         self._snapshot = self._make_snapshot(0.0)
 
     # -- construction -------------------------------------------------------
@@ -112,6 +117,22 @@ class SimFlightLoop:
         def apply() -> None:
             self.vehicle = self._build_vehicle()
             self._alerts.clear()
+            self._last_alert = None
+            self._fault = None
+        self._call(apply)
+
+    def inject_sensor_fault(self, field: str, value: float, duration_s: float = 0.05) -> None:
+        """Test/drill hook: replace one measurement field (e.g. ``roll_rad``) with ``value`` (NaN,
+        inf, absurd) for ``duration_s`` of simulated time, as a broken sensor would. The
+        firmware's own fault handling does the rest (baseline control, estimator reset, alert)."""
+        if field not in FAULT_FIELDS:
+            raise ValueError(f"unknown sensor field {field!r}; one of {', '.join(FAULT_FIELDS)}")
+        if not 0.0 < duration_s <= 10.0:
+            raise ValueError(f"duration_s must be in (0, 10], got {duration_s!r}")
+        ticks = max(1, int(round(duration_s * self.config.rate_hz)))
+
+        def apply() -> None:
+            self._fault = (field, float(value), ticks)
         self._call(apply)
 
     def set_paused(self, paused: bool) -> None:
@@ -175,9 +196,12 @@ class SimFlightLoop:
             for _ in range(due):
                 if not self._paused:
                     try:
-                        self.vehicle.tick()
+                        if self._fault is None:
+                            self.vehicle.tick()
+                        else:
+                            self._faulty_tick()
                     except Exception as exc:  # the loop never dies: report, rebuild, go on
-                        self._alerts.append(f"simulation error: {exc!r}; vehicle reset")
+                        self._alert(f"simulation error: {exc!r}; vehicle reset")
                         self.vehicle = self._build_vehicle()
                     self._collect_alerts()
                 k += 1
@@ -191,12 +215,33 @@ class SimFlightLoop:
             if sleep > 0:
                 time.sleep(min(sleep, 0.002))
 
+    def _faulty_tick(self) -> None:
+        """SimVehicle.tick with one measurement field overridden (inject_sensor_fault)."""
+        field, value, left = self._fault
+        v = self.vehicle
+        m = v.sim.measure()._replace(**{field: value})
+        v.measurement = m
+        v.sim.step(v.fc.update(m, v.dt_s))
+        self._fault = (field, value, left - 1) if left > 1 else None
+
     def _collect_alerts(self) -> None:
         fc = self.vehicle.fc
         if fc.alerts:
-            self._alerts.extend(fc.alerts)
+            for text in fc.alerts:
+                self._alert(text)
             fc.alerts.clear()
             self._gains = fc.gains  # a fault may have turned compensation off
+
+    def _alert(self, text: str) -> None:
+        """Keep one alert per fault episode (a fault that persists is reported on every tick by
+        the firmware), stamped with the simulated time it began."""
+        t = self.vehicle.sim.t_s
+        last = self._last_alert
+        if last is not None and (last[0].startswith(text) or text.startswith(last[0])) and t - last[1] < ALERT_EPISODE_S:
+            self._last_alert = (last[0], t)
+            return
+        self._last_alert = (text, t)
+        self._alerts.append(f"t={t:.2f} s: {text}")
 
     def _measured_rate_hz(self) -> float:
         tt = self._tick_times

@@ -67,6 +67,18 @@ def snapshot_row(s: Snapshot) -> list[object]:
     return row
 
 
+def new_alerts(prev: tuple[str, ...], cur: tuple[str, ...]) -> tuple[str, ...]:
+    """The alerts in ``cur`` that were not in ``prev``: sources keep their latest alerts in a
+    bounded list (oldest dropped first, cleared on reset), so ``cur`` is some tail of ``prev``
+    followed by the new ones. A repeated alert text is a new alert, not a duplicate."""
+    if cur == prev:
+        return ()
+    for k in range(min(len(prev), len(cur)), 0, -1):
+        if prev[-k:] == cur[:k]:
+            return cur[k:]
+    return cur
+
+
 class Recorder:
     """Writes one session; ``record`` and ``event`` are safe from any thread and never block."""
 
@@ -112,7 +124,7 @@ class Recorder:
             writer.writerow(COLUMNS)
             tf.flush()
             last_flush = time.monotonic()
-            seen_alerts: set[str] = set()
+            prev_alerts: tuple[str, ...] = ()
             while not (self._stop.is_set() and self._queue.empty()):
                 try:
                     kind, item = self._queue.get(timeout=FLUSH_INTERVAL_S / 2)
@@ -120,11 +132,11 @@ class Recorder:
                     kind = None
                 if kind == "t":
                     writer.writerow(snapshot_row(item))
-                    for alert in item.alerts:  # alerts become events once
-                        if alert not in seen_alerts:
-                            seen_alerts.add(alert)
-                            ef.write(json.dumps({"wall_time": time.time(), "t_s": item.t_s, "who": "system",
-                                                 "what": "alert", "old": None, "new": alert}) + "\n")
+                    alerts = tuple(item.alerts)
+                    for alert in new_alerts(prev_alerts, alerts):  # each alert becomes one event
+                        ef.write(json.dumps({"wall_time": time.time(), "t_s": item.t_s, "who": "system",
+                                             "what": "alert", "old": None, "new": alert}) + "\n")
+                    prev_alerts = alerts
                 elif kind == "e":
                     ef.write(json.dumps(item, default=str) + "\n")
                 if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:

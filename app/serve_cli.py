@@ -2,7 +2,15 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
+
+LOG_DIR_ENV = "GUSTGUARD_LOG_DIR"
+DEFAULT_LOG_DIR = "gustguard-logs"
+WS_PING_S = 5.0
+SWITCH_INTERVAL_ENV = "GUSTGUARD_SWITCH_INTERVAL_S"
+DEFAULT_SWITCH_INTERVAL_S: float | None = None  # None: Python's own (5 ms)
 
 
 def add_serve_command(sub) -> None:
@@ -19,6 +27,19 @@ def add_serve_command(sub) -> None:
     p.add_argument("--mavlink", metavar="CONN", help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
     _add_wind_options(p)
     p.add_argument("--seed", type=int, default=0, help="simulator seed (wind, sensor noise)")
+    a = p.add_argument_group("access control (anyone may watch; only an operator may act)")
+    a.add_argument("--token", metavar="TOKEN",
+                   help="operator token (≥ 16 characters) for Authorization: Bearer …; default: $GUSTGUARD_TOKEN, "
+                        "else a random one, printed at start in the login URL (?token=…)")
+    a.add_argument("--no-auth", action="store_true",
+                   help="let anyone act, without a token; refused unless --host is a loopback address")
+    r = p.add_argument_group("flight recorder")
+    r.add_argument("--log-dir", metavar="DIR", default=None,
+                   help=f"where sessions are written (default: ${LOG_DIR_ENV}, else ./{DEFAULT_LOG_DIR})")
+    r.add_argument("--no-record", action="store_true", help="do not start recording at start-up "
+                   "(logs stay listable; PUT /api/recording starts one)")
+    p.add_argument("--fault-injection", action="store_true",
+                   help="enable POST /api/debug/inject (operator only) to break a simulated sensor: drills and tests")
     p.set_defaults(func=run_serve)
 
 
@@ -49,16 +70,49 @@ def run_serve(args: argparse.Namespace) -> int:
             raise ValueError(f"--{name.replace('_', '-')} must be a port number 0..65535, got {value}")
     if args.port == args.viser_port and args.port != 0:
         raise ValueError("--port and --viser-port must differ")
+    from app.auth import AccessPolicy
+
+    policy = AccessPolicy.from_options(args.host, args.token, args.no_auth)  # AuthConfigError → one line, exit 2
+    log_dir = Path(args.log_dir or os.environ.get(LOG_DIR_ENV) or DEFAULT_LOG_DIR)
+    try:
+        log_dir.mkdir(parents=True, exist_ok=True)
+        probe = log_dir / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"--log-dir {log_dir}: cannot write there ({exc.strerror or exc})")
+    interval = os.environ.get(SWITCH_INTERVAL_ENV) or DEFAULT_SWITCH_INTERVAL_S
+    if interval is not None:
+        try:  # how long a thread may hold the GIL while another waits (the loop thread, mostly)
+            sys.setswitchinterval(float(interval))
+        except ValueError as exc:
+            raise ValueError(f"${SWITCH_INTERVAL_ENV}={interval!r}: {exc}")
     source = build_source(args)
 
     import uvicorn
 
     from app.server import create_app
 
-    app = create_app(source, viser_port=args.viser_port, viser_host=args.host)
+    app = create_app(source, viser_port=args.viser_port, viser_host=args.host, policy=policy, log_dir=log_dir,
+                     record=not args.no_record, fault_injection=args.fault_injection)
     print(f"gustguard: dashboard on http://{args.host}:{args.port}/  3D view on http://{args.host}:{args.viser_port}/  "
           f"API docs on http://{args.host}:{args.port}/docs", file=sys.stderr, flush=True)
-    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="info", timeout_graceful_shutdown=5)
+    if not policy.enabled:
+        print("gustguard: --no-auth: anyone who can reach this loopback address may act", file=sys.stderr, flush=True)
+    elif policy.generated:
+        print(f"gustguard: operator login (token generated for this run; set --token or $GUSTGUARD_TOKEN to fix it):\n"
+              f"    {policy.login_url(args.host, args.port)}", file=sys.stderr, flush=True)
+    else:
+        print("gustguard: operator actions need the token given with --token / $GUSTGUARD_TOKEN "
+              f"(open {policy.login_url(args.host, args.port).split('?')[0]}?token=…)", file=sys.stderr, flush=True)
+    print(f"gustguard: flight recorder {'off (PUT /api/recording to start)' if args.no_record else 'on'}, "
+          f"logs in {log_dir.resolve()}", file=sys.stderr, flush=True)
+    if args.fault_injection:
+        print("gustguard: FAULT INJECTION ENABLED (POST /api/debug/inject)", file=sys.stderr, flush=True)
+    # ws ping every 5 s, 5 s to answer: a stream client that stopped reading (its kernel buffers
+    # absorb megabytes before a send would block) is disconnected within ~10 s (app/api/stream.py)
+    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="info", timeout_graceful_shutdown=5,
+                            ws_ping_interval=WS_PING_S, ws_ping_timeout=WS_PING_S)
     server = uvicorn.Server(config)
     server.run()
     return 0 if server.started else 1

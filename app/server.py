@@ -5,16 +5,21 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
+import os
 from pathlib import Path
 
 from fastapi import FastAPI
 from fastapi.concurrency import run_in_threadpool
 from fastapi.staticfiles import StaticFiles
 
-from app.api import routes, stream
+from app.api import ops, routes, stream
 from app.api.errors import install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
+from app.auth import AccessPolicy, OperatorOnly, document_security
+from app.holder import SourceHolder
+from app.recording import RecordingService
 from app.source import FlightSource
 
 log = logging.getLogger(__name__)
@@ -22,8 +27,20 @@ STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 
 
 def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: str = "127.0.0.1",
-               stream_hz: float = STREAM_HZ, static_dir: Path | None = STATIC_DIR) -> FastAPI:
-    """The ASGI app. ``viser_port=None`` runs without the 3D view; 0 picks a free port."""
+               stream_hz: float = STREAM_HZ, static_dir: Path | None = STATIC_DIR, *,
+               policy: AccessPolicy | None = None, log_dir: Path | None = None, record: bool = True,
+               fault_injection: bool = False) -> FastAPI:
+    """The ASGI app. ``viser_port=None`` runs without the 3D view; 0 picks a free port.
+
+    ``policy``: who may act (app/auth.py). Without one, a random token nobody knows is made:
+    fail-closed, every operator action is refused. ``log_dir``: the flight recorder's folder
+    (None: no recorder, no /api/logs); ``record``: start writing a session at start-up.
+    ``fault_injection``: enable POST /api/debug/inject (drills and tests only)."""
+    if policy is None:
+        policy = AccessPolicy.from_options("127.0.0.1", None, False, environ={})
+    live = source
+    recording = RecordingService(log_dir, live, enabled=record) if log_dir is not None else None
+    source = SourceHolder(live, journal=recording.event if recording is not None else None)
     view_cls = None
     if viser_port is not None:
         from app.view import DashboardView as view_cls  # viser is only needed with the view
@@ -34,10 +51,13 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
         hub_task = None
         try:
             if view_cls is not None:  # before the loop starts: building the scene would make it stumble
-                view = view_cls(source, host=viser_host, port=viser_port)
+                view = view_cls(source, host=viser_host, port=viser_port, policy=policy)
                 await run_in_threadpool(view.start)
                 app.state.viser_port = view.port
                 app.state.view = view
+            if recording is not None:  # before the loop starts, so the log begins at t = 0
+                await run_in_threadpool(recording.open)
+            freeze_heap()
             source.start()
             hub_task = asyncio.create_task(app.state.hub.run(), name="gustguard-stream")
             yield
@@ -49,19 +69,67 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
             if view is not None:
                 await run_in_threadpool(view.stop)
             await run_in_threadpool(source.stop)
-            log.info("gustguard stopped: view and flight source closed")
+            if recording is not None:
+                await run_in_threadpool(recording.close)
+            log.info("gustguard stopped: view, flight source and recorder closed")
 
     app = FastAPI(title="gustguard", version="0.1.0", lifespan=lifespan,
                   description="Operator dashboard API: flight state, gains, compensation switch, simulator wind, "
                               "and a WebSocket stream of the state (WS /api/stream).")
-    app.state.source = source
+    app.state.source = source  # the SourceHolder: live flight, or a replay
+    app.state.live_source = live
+    app.state.policy = policy
+    app.state.recording = recording
     app.state.viser_port = None
     app.state.hub = StreamHub(source, stream_hz)
     install_error_handlers(app)
     app.include_router(routes.router)
+    app.include_router(ops.router)
+    if fault_injection:
+        app.include_router(ops.inject_router)
     app.include_router(stream.router)
+    app.add_middleware(OperatorOnly, policy=policy, on_refused=_refusal_logger(source))
+    document_security(app, policy)
     if static_dir is not None:
         if not (static_dir / "index.html").is_file():
             raise FileNotFoundError(f"the dashboard page is missing: {static_dir / 'index.html'}")
         app.mount("/", StaticFiles(directory=static_dir, html=True), name="static")
     return app
+
+
+def freeze_heap() -> None:
+    """Move everything built at start-up (~200k objects: FastAPI, viser, numba, the scene) out of
+    the cyclic garbage collector's reach. Without it, each full (gen-2) collection walks them
+    all, holding the GIL for 20–100 ms: the loop's worst ticks under load (bench/bench_load.py:
+    p99.9 tick lateness 87 ms → 3 ms with 20 stream + 3 viser clients).
+    ``GUSTGUARD_GC_FREEZE=0`` skips it (to measure the difference)."""
+    if os.environ.get("GUSTGUARD_GC_FREEZE", "1") == "0":
+        return
+    gc.collect()
+    gc.freeze()
+    log.info("gc: %d start-up objects frozen", gc.get_freeze_count())
+
+
+def _refusal_logger(holder: SourceHolder, every_s: float = 5.0):
+    """Journal refused operator requests, at most one event per client address per ``every_s``
+    (with the count), so a client hammering the API cannot fill the disk."""
+    import threading
+    import time
+
+    lock = threading.Lock()
+    last: dict[str, list] = {}  # ip -> [monotonic time logged, refused since]
+
+    def on_refused(ip: str, method: str, path: str) -> None:
+        now = time.monotonic()
+        with lock:
+            entry = last.setdefault(ip, [-1e9, 0])
+            entry[1] += 1
+            if now - entry[0] < every_s:
+                return
+            count, entry[0], entry[1] = entry[1], now, 0
+            if len(last) > 1000:  # many addresses: forget the quiet ones
+                for key in [k for k, v in last.items() if now - v[0] > every_s]:
+                    del last[key]
+        holder.note("refused", None, {"request": f"{method} {path}", "refused_since_last": count},
+                    who=f"viewer@{ip}")
+    return on_refused

@@ -16,6 +16,37 @@ const page = {
 };
 window.__gustguard = page; // for tests and for curious operators
 
+// ---------- access control: anyone may watch, the operator token acts ----------
+// The token arrives once in the login URL (?token=…, printed by `gustguard serve`); it is kept
+// in sessionStorage (this tab, this browser session) and removed from the address bar at once.
+const TOKEN_KEY = "gustguard.operatorToken";
+function takeTokenFromUrl() {
+  const url = new URL(location.href);
+  const t = url.searchParams.get("token");
+  if (t === null) return;
+  if (t) sessionStorage.setItem(TOKEN_KEY, t);
+  url.searchParams.delete("token");
+  history.replaceState(history.state, "", url.pathname + url.search + url.hash);
+}
+takeTokenFromUrl();
+function operatorToken() { return sessionStorage.getItem(TOKEN_KEY) || ""; }
+function askForToken(why) {
+  const t = window.prompt(`${why}\nOperator token (printed by "gustguard serve" in the login URL, ?token=…):`);
+  if (t === null || !t.trim()) return false;
+  sessionStorage.setItem(TOKEN_KEY, t.trim());
+  return true;
+}
+async function refreshRole() {
+  try {
+    const a = await api("GET", "/api/auth");
+    page.operator = !!a.operator;
+    setText("st-role", !a.auth ? "operator (no auth)" : a.operator ? "operator" : "viewer",
+      a.operator ? "operator" : "");
+    $("btn-login").textContent = a.operator && a.auth ? "log out" : "operator login";
+    $("btn-login").hidden = !a.auth;
+  } catch (_) { /* the status bar shows the stream state */ }
+}
+
 // ---------- formatting ----------
 function fmt(v, digits = 1, signed = true) {
   if (v === null || v === undefined || !Number.isFinite(v)) return "—";
@@ -42,12 +73,26 @@ function setText(id, text, cls) {
 }
 
 // ---------- HTTP ----------
-async function api(method, path, body) {
+async function api(method, path, body, retried = false) {
+  const headers = body === undefined ? {} : { "Content-Type": "application/json" };
+  const token = operatorToken();
+  if (token) headers.Authorization = `Bearer ${token}`;
   const res = await fetch(path, {
     method,
-    headers: body === undefined ? {} : { "Content-Type": "application/json" },
+    headers,
     body: body === undefined ? undefined : JSON.stringify(body),
   });
+  if (res.status === 401 && !retried) { // ask once, then try again with the token
+    if (token) sessionStorage.removeItem(TOKEN_KEY);
+    if (askForToken(token ? "That operator token was refused." : "This action needs the operator.")) {
+      const again = await api(method, path, body, true);
+      refreshRole();
+      return again;
+    }
+    refreshRole();
+    throw new Error("401: operator token required — nothing changed");
+  }
+  if (res.status === 401) { sessionStorage.removeItem(TOKEN_KEY); refreshRole(); }
   const text = await res.text();
   let data = null;
   try { data = text ? JSON.parse(text) : null; } catch (_) { data = text; }
@@ -96,7 +141,18 @@ function render() {
   $("st-paused").hidden = !s.paused;
   const alert = s.alerts && s.alerts.length ? s.alerts[s.alerts.length - 1] : "";
   $("st-alert").hidden = !alert;
-  setText("st-alert", alert);
+  setText("st-alert", alert ? `⚠ ${alert}` : "");
+  renderAlerts(s.alerts || []);
+  const replaying = s.source === "replay";
+  document.body.classList.toggle("replaying", replaying);
+  $("st-replay").hidden = !replaying;
+  $("card-replay").hidden = !replaying;
+  if (replaying && page.replay && page.replay.active) {
+    setText("st-replay", `REPLAY ${page.replay.speed}×`);
+    setText("replay-name", page.replay.name);
+    setText("replay-pos", `${fmtTime(s.t)} of ${fmtTime(page.replay.end_s)}` + (s.paused ? " · paused" : ""));
+    setText("btn-replay-pause", s.paused ? "Resume" : "Pause");
+  }
 
   const sw = $("comp-switch");
   const on = !!s.compensation;
@@ -138,6 +194,72 @@ function render() {
     if (v !== undefined && input.value !== String(v)) input.value = String(v);
   }
   syncWindForm(s);
+}
+
+function renderAlerts(alerts) {
+  const key = alerts.join("\n");
+  if (key === page.alertsKey) return;
+  page.alertsKey = key;
+  $("card-alerts").hidden = !alerts.length;
+  const list = $("alert-list");
+  list.replaceChildren();
+  for (const a of alerts.slice(-6).reverse()) { // newest first
+    const li = document.createElement("li");
+    li.textContent = a;
+    list.append(li);
+  }
+}
+
+// ---------- flight recorder and replay ----------
+async function refreshLogs() {
+  let logs, replay;
+  try {
+    [logs, replay] = await Promise.all([api("GET", "/api/logs"), api("GET", "/api/replay")]);
+  } catch (_) { return; }
+  page.replay = replay;
+  const rec = logs.recording;
+  setText("rec-state", rec.recording ? `recording ${rec.session}` : "not recording", rec.recording ? "good" : "bad");
+  $("btn-rec").textContent = rec.recording ? "stop recording" : "start recording";
+  page.recording = rec.recording;
+  const key = JSON.stringify(logs.sessions);
+  if (key === page.logsKey) return;
+  page.logsKey = key;
+  const body = $("log-list");
+  body.replaceChildren();
+  for (const sess of logs.sessions.slice(-8).reverse()) { // newest first
+    const tr = document.createElement("tr");
+    const name = document.createElement("td");
+    name.textContent = sess.name.replace("gustguard-", "");
+    name.title = `${sess.name}: ${(sess.telemetry_bytes / 1e6).toFixed(1)} MB telemetry`;
+    const links = document.createElement("td");
+    for (const file of ["telemetry.csv", "events.jsonl"]) {
+      const a = document.createElement("a");
+      a.href = `/api/logs/${encodeURIComponent(sess.name)}/${file}`;
+      a.textContent = file.split(".")[1];
+      a.setAttribute("download", "");
+      links.append(a, " ");
+    }
+    const act = document.createElement("td");
+    const b = document.createElement("button");
+    b.type = "button"; b.className = "small replay-btn"; b.textContent = "replay"; b.dataset.name = sess.name;
+    b.addEventListener("click", () => startReplay(sess.name));
+    act.append(b);
+    tr.append(name, links, act);
+    body.append(tr);
+  }
+}
+async function startReplay(name) {
+  try {
+    page.replay = await api("POST", "/api/replay", { name, speed: Number($("replay-speed").value) });
+    say("logs-msg", `replaying ${name}`, true);
+  } catch (err) { say("logs-msg", `refused — ${err.message}`, false); }
+}
+async function replayCommand(method, path, body, okText) {
+  try {
+    const r = await api(method, path, body);
+    if (r && "active" in r) page.replay = r;
+    say("replay-msg", okText, true);
+  } catch (err) { say("replay-msg", `refused — ${err.message}`, false); }
 }
 
 function observerText(s) {
@@ -262,6 +384,27 @@ async function toggleCompensation() {
 }
 
 async function init() {
+  $("btn-login").addEventListener("click", () => {
+    if (page.operator) { sessionStorage.removeItem(TOKEN_KEY); refreshRole(); return; }
+    if (askForToken("Log in as the operator.")) refreshRole();
+  });
+  $("btn-rec").addEventListener("click", () =>
+    api("PUT", "/api/recording", { enabled: !page.recording })
+      .then(() => { say("logs-msg", page.recording ? "recording stopped" : "recording started", true); refreshLogs(); })
+      .catch((err) => say("logs-msg", `refused — ${err.message}`, false)));
+  $("replay-speed").addEventListener("change", () => {
+    if (page.replay && page.replay.active) {
+      replayCommand("PUT", "/api/replay", { speed: Number($("replay-speed").value) }, "speed changed");
+    }
+  });
+  $("btn-replay-pause").addEventListener("click", () =>
+    replayCommand("POST", "/api/pause", { paused: !(page.state && page.state.paused) }, "ok"));
+  $("btn-replay-restart").addEventListener("click", () => replayCommand("POST", "/api/reset", undefined, "restarted"));
+  $("btn-replay-stop").addEventListener("click", () =>
+    replayCommand("POST", "/api/replay/stop", undefined, "back to live").then(refreshLogs));
+  refreshRole();
+  refreshLogs();
+  setInterval(refreshLogs, 2000);
   $("comp-switch").addEventListener("click", toggleCompensation);
   $("btn-pause").addEventListener("click", () =>
     api("POST", "/api/pause", { paused: !(page.state && page.state.paused) })

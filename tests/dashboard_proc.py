@@ -3,15 +3,19 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.request
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+GENERATE = object()  # ServerProcess(token=GENERATE): give --token a fresh random one (the default)
 
 
 def free_port() -> int:
@@ -26,9 +30,16 @@ def gustguard_command() -> list[str]:
 
 
 class ServerProcess:
-    """``gustguard serve --port P --viser-port V`` as a subprocess; ``stop()`` sends SIGTERM."""
+    """``gustguard serve --port P --viser-port V --token T --log-dir D`` as a subprocess;
+    ``stop()`` sends SIGTERM, ``kill()`` SIGKILL. ``token=None``: no --token (the server makes
+    one, or none with --no-auth); ``log_dir=None``: a fresh temporary folder."""
 
-    def __init__(self, *extra_args: str, log_path: Path | None = None) -> None:
+    def __init__(self, *extra_args: str, log_path: Path | None = None, token=GENERATE,
+                 log_dir: Path | None = None, env: dict[str, str] | None = None) -> None:
+        self.extra_env = dict(env or {})
+        self.token = secrets.token_urlsafe(24) if token is GENERATE else token
+        self._own_log_dir = log_dir is None  # a temporary one, removed by stop()
+        self.log_dir = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="gustguard-logs-"))
         self.port = free_port()
         self.viser_port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
@@ -36,12 +47,14 @@ class ServerProcess:
         self.viser_url = f"http://127.0.0.1:{self.viser_port}/"
         self.log_path = log_path or Path(os.environ.get("TMPDIR", "/tmp")) / f"gustguard-serve-{self.port}.log"
         self.args = [*gustguard_command(), "serve", "--port", str(self.port), "--viser-port", str(self.viser_port),
-                     *extra_args]
+                     "--log-dir", str(self.log_dir), *(["--token", self.token] if self.token else []), *extra_args]
         self.proc: subprocess.Popen | None = None
 
     def start(self, timeout_s: float = 60.0) -> "ServerProcess":
         self._log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(self.args, cwd=REPO, stdout=self._log, stderr=subprocess.STDOUT)
+        env = {k: v for k, v in os.environ.items() if k not in ("GUSTGUARD_TOKEN", "GUSTGUARD_LOG_DIR")}
+        env.update(self.extra_env)
+        self.proc = subprocess.Popen(self.args, cwd=REPO, stdout=self._log, stderr=subprocess.STDOUT, env=env)
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
@@ -56,9 +69,24 @@ class ServerProcess:
         self.stop()
         raise RuntimeError(f"gustguard serve did not answer within {timeout_s} s:\n{self.log()}")
 
+    @property
+    def auth(self) -> dict[str, str]:
+        """The operator's request headers."""
+        return {"Authorization": f"Bearer {self.token}"} if self.token else {}
+
     def get(self, path: str, timeout_s: float = 10.0):
         with urllib.request.urlopen(self.base + path, timeout=timeout_s) as r:
             return json.loads(r.read())
+
+    def kill(self) -> int | None:
+        """SIGKILL: no shutdown code runs (what a crash or the OOM killer does)."""
+        if self.proc is None:
+            return None
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+        self._log.close()
+        return self.proc.returncode
 
     def log(self) -> str:
         try:
@@ -77,4 +105,6 @@ class ServerProcess:
                 self.proc.kill()
                 self.proc.wait(5)
         self._log.close()
+        if self._own_log_dir:
+            shutil.rmtree(self.log_dir, ignore_errors=True)
         return self.proc.returncode

@@ -14,6 +14,7 @@ import pytest
 import uvicorn
 from websockets.sync.client import connect
 
+from app.auth import AccessPolicy
 from app.control.params import PARAM_SPECS, default_gains
 from app.server import create_app
 from app.snapshot import Snapshot
@@ -32,7 +33,7 @@ def server():
 
 @pytest.fixture(scope="module")
 def http(server):
-    with httpx.Client(base_url=server.base, timeout=15.0) as client:
+    with httpx.Client(base_url=server.base, timeout=15.0, headers=server.auth) as client:  # the operator
         yield client
 
 
@@ -362,7 +363,8 @@ class _VehicleLikeSource:
 
 def test_non_simulator_source_maps_refusals_to_409_and_503():
     port = free_port()
-    config = uvicorn.Config(create_app(_VehicleLikeSource(), viser_port=None), host="127.0.0.1", port=port,
+    config = uvicorn.Config(create_app(_VehicleLikeSource(), viser_port=None, policy=AccessPolicy(token=None)),
+                            host="127.0.0.1", port=port,
                             log_level="warning")
     userver = uvicorn.Server(config)
     thread = threading.Thread(target=userver.run, daemon=True)

@@ -48,8 +48,9 @@ def dashboard(server, browser):
     page = browser.new_page(viewport={"width": 1500, "height": 950})
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
-    page.goto(server.base + "/", timeout=60_000)
+    page.goto(server.base + f"/?token={server.token}", timeout=60_000)  # the login URL serve prints
     page.wait_for_function("() => window.__gustguard && window.__gustguard.streamFrames > 3", timeout=60_000)
+    assert "token" not in page.url  # taken into sessionStorage and removed from the address bar
     page.errors = errors
     yield page
     page.close()
@@ -132,7 +133,7 @@ def test_page_switch_flips_compensation_in_the_api(dashboard, server):
         switch.click(timeout=90_000)
         _wait(lambda: api_state(server)["compensation"] is True, 30)
     finally:
-        httpx.put(server.base + "/api/compensation", json={"enabled": True}, timeout=10)
+        httpx.put(server.base + "/api/compensation", json={"enabled": True}, timeout=10, headers=server.auth)
 
 
 def test_page_refuses_a_bad_gain_with_the_reason(dashboard, server):
@@ -155,18 +156,28 @@ def test_viser_panel_and_api_stay_in_sync(server, browser, dashboard):
     try:
         page.goto(server.viser_url, timeout=60_000)
         page.wait_for_function(SCENE_READY, timeout=90_000)
+        # a new tab is a viewer: its controls are disabled until the operator token is entered
+        assert page.get_by_role("button", name="Pause").is_disabled(timeout=30_000)
+        token_row = page.locator("label", has_text="operator token").locator(
+            "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]")
+        token_row.locator("input").fill(server.token, timeout=30_000)  # a pasted token unlocks this tab
+        page.get_by_role("button", name="Pause").wait_for(state="visible", timeout=30_000)
+        page.wait_for_function("() => { const b = [...document.querySelectorAll('button')]"
+                               ".find((x) => x.textContent.trim() === 'Pause'); return b && !b.disabled; }",
+                               timeout=30_000)
         # panel → API: the viser "Pause" button pauses the simulation
         page.get_by_role("button", name="Pause").dispatch_event("click")
         _wait(lambda: api_state(server)["paused"] is True, 30)
         # API → panel: the button turns into "Resume", then back
         page.get_by_role("button", name="Resume").wait_for(timeout=30_000)
-        httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10)
+        httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10, headers=server.auth)
         page.get_by_role("button", name="Pause").wait_for(timeout=30_000)
         # API → panel: a gain set over HTTP moves its slider; the echo does not change it again
         page.get_by_text("Gains", exact=True).dispatch_event("click")  # the folder starts collapsed
         slider_id = page.locator("label", has_text="obs_h [1/s]").get_attribute("for", timeout=30_000)
         thumb = page.locator(f"[id='{slider_id}'] [role=slider]")
-        assert httpx.put(server.base + "/api/gains", json={"obs_h": 22.5}, timeout=10).status_code == 200
+        assert httpx.put(server.base + "/api/gains", json={"obs_h": 22.5}, timeout=10,
+                         headers=server.auth).status_code == 200
         page.wait_for_function("(id) => document.querySelector(`[id='${id}'] [role=slider]`)"
                                ".getAttribute('aria-valuenow') === '22.5'", arg=slider_id, timeout=30_000)
         # panel → API: keyboard on the slider thumb (one step = 0.5)
@@ -177,8 +188,8 @@ def test_viser_panel_and_api_stay_in_sync(server, browser, dashboard):
         assert api_state(server)["gains"]["obs_h"] == 23.0  # no echo or fight afterwards
         page.screenshot(path=str(ARTIFACTS / "viser_panel.png"))
     finally:
-        httpx.put(server.base + "/api/gains", json={"obs_h": 30.0}, timeout=10)
-        httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10)
+        httpx.put(server.base + "/api/gains", json={"obs_h": 30.0}, timeout=10, headers=server.auth)
+        httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10, headers=server.auth)
         page.close()
 
 

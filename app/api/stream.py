@@ -3,6 +3,10 @@
 One hub task encodes each frame once; every client has its own send coroutine that always
 sends the newest frame (latest-value semantics). A slow client skips frames and, if one send
 stays blocked for SEND_TIMEOUT_S, is dropped; it never delays the loop or the other clients.
+A client that stops reading altogether is first absorbed by the kernel's socket buffers
+(megabytes on a LAN: a send does not block for a long time), so ``gustguard serve`` also pings
+every client (uvicorn ``ws_ping_interval``/``ws_ping_timeout``, 5 s each): one that does not
+answer is disconnected within about 10 s.
 """
 from __future__ import annotations
 
@@ -28,6 +32,8 @@ class StreamHub:
         self.latest: str = state_text(source.snapshot())
         self.frames = 0
         self.clients = 0
+        self.dropped = 0  # clients disconnected because a send stayed blocked for SEND_TIMEOUT_S
+        self.disconnects: dict[str, int] = {}  # why clients went away
         self._next: asyncio.Future | None = None
 
     async def run(self) -> None:
@@ -63,16 +69,23 @@ async def stream(ws: WebSocket) -> None:
     hub: StreamHub = ws.app.state.hub
     await ws.accept()
     hub.clients += 1
+    reason = "server stopped"
     try:
         await ws.send_text(hub.latest)
         while True:
             text = await hub.next_frame()
             await asyncio.wait_for(ws.send_text(text), SEND_TIMEOUT_S)
-    except (WebSocketDisconnect, asyncio.TimeoutError):
-        pass
+    except asyncio.TimeoutError:  # the client stopped reading: its buffers are full
+        hub.dropped += 1
+        reason = "send blocked"
+        log.info("stream client dropped: a send was blocked for %.0f s", SEND_TIMEOUT_S)
+    except WebSocketDisconnect as exc:
+        reason = f"closed {exc.code}"  # 1006 also when the ping timed out (uvicorn aborts the connection)
     except Exception as exc:  # the client went away mid-send (the exact type depends on the server)
+        reason = type(exc).__name__
         log.debug("stream client dropped: %r", exc)
     finally:
+        hub.disconnects[reason] = hub.disconnects.get(reason, 0) + 1
         hub.clients -= 1
         try:
             await asyncio.wait_for(ws.close(), 1.0)

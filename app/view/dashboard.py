@@ -1,5 +1,9 @@
 """The viser server of the dashboard: scene + panel + charts, driven by one updater thread that
-reads the source's latest snapshot at its own rates (never blocking the flight loop)."""
+reads the source's latest snapshot at its own rates (never blocking the flight loop).
+
+The scene and the charts are shared by every tab; the control panel is built per tab when it
+connects (``client.gui``), so each tab is a viewer until the operator token unlocks it
+(app/view/panel.py)."""
 from __future__ import annotations
 
 import logging
@@ -26,8 +30,12 @@ class ViserPortBusy(RuntimeError):
 
 
 class DashboardView:
-    def __init__(self, source: FlightSource, host: str = "127.0.0.1", port: int = 8080) -> None:
+    def __init__(self, source: FlightSource, host: str = "127.0.0.1", port: int = 8080, policy=None) -> None:
         self.source = source
+        self.policy = policy  # app.auth.AccessPolicy; None or a disabled one: every tab may act
+        self.panels: dict[int, ControlPanel] = {}  # client id → that tab's panel
+        self._panels_lock = threading.Lock()
+        self._gone: set[int] = set()
         self.host = host
         self.requested_port = port
         self.server: viser.ViserServer | None = None
@@ -54,12 +62,42 @@ class DashboardView:
         server.initial_camera.position = (-1.5, -2.3, 11.0)  # ENU: south-west of the hold point, above
         server.initial_camera.look_at = (0.7, -0.45, 10.0)  # right of the quad: the panel covers the right side
         self.scene = QuadScene(server)
-        self.panel = ControlPanel(server, self.source)
+        server.on_client_connect(self._on_connect)
+        server.on_client_disconnect(self._on_disconnect)
         with server.gui.add_folder("Charts (last 10 s)", order=1):
             self.charts = LiveCharts(server.gui)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="gustguard-view", daemon=True)
         self._thread.start()
+
+    # -- per-tab panels -------------------------------------------------------------
+    def _client_who(self, client) -> str:
+        try:  # viser keeps the websocket per client id; its peer address names the operator
+            conn = self.server._websock_server._live_connections[client.client_id]
+            return f"operator@viser:{conn.remote_address[0]}"
+        except Exception:
+            return f"operator@viser-client-{client.client_id}"
+
+    def _on_connect(self, client) -> None:
+        policy = self.policy
+        check = policy.allows if policy is not None and policy.enabled else None
+        panel = ControlPanel(client.gui, self.source, check_token=check, who=self._client_who(client))
+        with self._panels_lock:
+            if client.client_id in self._gone:  # it left while its panel was being built
+                self._gone.discard(client.client_id)
+                return
+            self.panels[client.client_id] = panel
+
+    def _on_disconnect(self, client) -> None:
+        with self._panels_lock:
+            if self.panels.pop(client.client_id, None) is None:
+                self._gone.add(client.client_id)
+
+    @property
+    def panel(self) -> ControlPanel | None:
+        """The first tab's panel (tests, benchmarks)."""
+        with self._panels_lock:
+            return next(iter(self.panels.values()), None)
 
     def stop(self) -> None:
         self._stop.set()
@@ -96,7 +134,10 @@ class DashboardView:
                 if k % push_every == 1 % push_every:
                     self.charts.push(snap.t_s)
                 if k % panel_every == 2 % panel_every:
-                    self.panel.sync(snap)
+                    with self._panels_lock:
+                        panels = list(self.panels.values())
+                    for panel in panels:
+                        panel.sync(snap)
                     self.scene.update_labels(snap)
                 self.updates += 1
             except Exception:  # the view must never die silently, nor take the server down

@@ -2,6 +2,12 @@
 wind controls, pause and reset. Every change goes through the FlightSource; changes made
 elsewhere (the HTTP API) are copied back into the controls by ``sync``.
 
+Access control: one panel per browser tab (``client.gui``, built when the tab connects). With a
+token policy the tab starts as a *viewer*: its controls are shown disabled, and every change
+it sends is refused **on the server** (viser does not enforce ``disabled``: a hand-made
+websocket client can send updates for a disabled control) until the operator token is typed
+into that tab's "operator token" field. Unlocking one tab unlocks nobody else.
+
 Echo guard: assigning ``handle.value`` from Python runs the ``on_update`` callbacks in the
 assigning thread with ``event.client is None`` (notes/viser.md §4); those are ignored, so only a
 browser's change reaches the source. ``sync`` only writes a control when the source's value
@@ -11,18 +17,22 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Callable
+import threading
+import time
+from typing import Callable, Optional
 
 import viser
 
 from app import wind_spec
 from app.control.params import PARAM_SPECS, ParamSpec
+from app.holder import acting_as
 from app.snapshot import Snapshot
 from app.source import FlightSource, NotSupported, SourceUnavailable, WindSettings
 from app.view.units import kmh
 
 log = logging.getLogger(__name__)
 REFUSALS = (ValueError, NotSupported, SourceUnavailable, TimeoutError)  # ParamError is a ValueError
+UNLOCK_RETRY_S = 1.0  # a tab may try one token per second
 
 
 def is_switch(spec: ParamSpec) -> bool:
@@ -34,12 +44,32 @@ def slider_label(spec: ParamSpec) -> str:
 
 
 class ControlPanel:
-    def __init__(self, server: viser.ViserServer, source: FlightSource) -> None:
+    def __init__(self, gui, source: FlightSource, *, check_token: Optional[Callable[[str], bool]] = None,
+                 who: str = "operator@viser") -> None:
+        """``gui``: a tab's ``client.gui`` (or ``server.gui`` for a shared panel). ``check_token``:
+        the access policy's token check; None = no access control (every tab may act)."""
         self.source = source
-        gui = server.gui
+        self.who = who
+        self._check_token = check_token
+        self.unlocked = check_token is None
+        self._last_try = 0.0
+        self._last_refusal_noted = -1e9
+        self._lock = threading.Lock()
         snap = source.snapshot()
         self._seen: dict[str, object] = {}
         self.controls: dict[str, object] = {}  # gain name → checkbox or slider
+        self.inputs: list = []  # every control that acts, disabled while locked
+
+        if check_token is not None:
+            with gui.add_folder("Operator", order=-1):
+                self.role_text = gui.add_markdown(self._role_text())
+                self.token_field = gui.add_text("operator token", initial_value="",
+                                                hint="the token printed by `gustguard serve` (the ?token= of the login URL)")
+                self.unlock_button = gui.add_button("Unlock controls", icon=viser.Icon.LOCK_OPEN)
+                self.lock_button = gui.add_button("Lock (viewer)", icon=viser.Icon.LOCK, visible=False)
+            self.unlock_button.on_click(self._on_unlock)
+            self.token_field.on_update(self._on_token_typed)
+            self.lock_button.on_click(self._on_lock)
 
         with gui.add_folder("Flight", order=0):
             self.status = gui.add_markdown(self._status_text(snap))
@@ -47,12 +77,15 @@ class ControlPanel:
                 if is_switch(spec):
                     h = gui.add_checkbox("Compensation (DHGO)" if spec.name == "comp_en" else spec.name,
                                          initial_value=bool(snap.gains.get(spec.name, spec.default)),
-                                         hint=spec.description)
+                                         hint=spec.description, disabled=not self.unlocked)
                     self._watch_gain(h, spec)
-            self.pause_button = gui.add_button("Resume" if snap.paused else "Pause", icon=viser.Icon.PLAYER_PAUSE)
+            self.pause_button = gui.add_button("Resume" if snap.paused else "Pause", icon=viser.Icon.PLAYER_PAUSE,
+                                               disabled=not self.unlocked)
             self.pause_button.on_click(self._guarded(lambda: source.set_paused(not source.snapshot().paused)))
-            self.reset_button = gui.add_button("Reset flight", color="red", icon=viser.Icon.REFRESH)
+            self.reset_button = gui.add_button("Reset flight", color="red", icon=viser.Icon.REFRESH,
+                                               disabled=not self.unlocked)
             self.reset_button.on_click(self._guarded(source.reset))
+            self.inputs += [self.pause_button, self.reset_button]
 
         with gui.add_folder("Gains", order=2, expand_by_default=False):
             for spec in PARAM_SPECS:
@@ -61,7 +94,8 @@ class ControlPanel:
                 value = float(snap.gains.get(spec.name, spec.default))
                 h = gui.add_slider(slider_label(spec), min=spec.min, max=spec.max,
                                    step=1.0 if spec.integer else spec.step,
-                                   initial_value=min(max(value, spec.min), spec.max), hint=spec.description)
+                                   initial_value=min(max(value, spec.min), spec.max), hint=spec.description,
+                                   disabled=not self.unlocked)
                 self._watch_gain(h, spec)
 
         w = snap.wind
@@ -79,12 +113,77 @@ class ControlPanel:
             self.wind_text = gui.add_markdown(self._wind_text(snap))
         for h in (self.wind_speed, self.wind_gust, self.wind_from, self.wind_model):
             h.on_update(self._on_wind)
+            h.disabled = not self.unlocked
+            self.inputs.append(h)
         self._wind_seen = self._wind_tuple(snap)
         self._status_seen = ""
+
+    # -- operator / viewer -----------------------------------------------------------
+    def _role_text(self) -> str:
+        if self.unlocked:
+            return "**operator**: controls unlocked in this tab"
+        return "**viewer** (read-only): type the operator token to act"
+
+    def _set_unlocked(self, unlocked: bool) -> None:
+        self.unlocked = unlocked
+        for h in self.inputs:
+            h.disabled = not unlocked
+        if self._check_token is not None:
+            self.role_text.content = self._role_text()
+            self.unlock_button.visible = self.token_field.visible = not unlocked
+            self.lock_button.visible = unlocked
+
+    def _try_token(self, event: viser.GuiEvent, token: str) -> None:
+        if self.unlocked or not token:
+            return
+        now = time.monotonic()
+        with self._lock:
+            if now - self._last_try < UNLOCK_RETRY_S:
+                return
+            self._last_try = now
+        if self._check_token(token):
+            self._set_unlocked(True)
+            self.token_field.value = ""  # echo: client None, ignored
+            note = getattr(self.source, "note", None)  # the SourceHolder's journal
+            if note is not None:
+                note("viser_unlock", None, None, who=self.who)
+        elif event.client is not None:
+            event.client.add_notification(title="Wrong operator token", body="the controls stay read-only",
+                                          auto_close_seconds=6.0, color="red")
+
+    def _on_token_typed(self, event: viser.GuiEvent) -> None:
+        if event.client is None:
+            return
+        token = str(self.token_field.value).strip()
+        if self._check_token is not None and len(token) >= 16 and self._check_token(token):
+            self._try_token(event, token)  # a pasted token unlocks at once; typing needs the button
+
+    def _on_unlock(self, event: viser.GuiEvent) -> None:
+        if event.client is not None:
+            self._try_token(event, str(self.token_field.value).strip())
+
+    def _on_lock(self, event: viser.GuiEvent) -> None:
+        if event.client is not None and self._check_token is not None:
+            self._set_unlocked(False)
+
+    def _refuse_viewer(self, event: viser.GuiEvent, what: str) -> None:
+        log.warning("viser: a viewer tab (%s) tried to change %s: refused", self.who, what)
+        now = time.monotonic()
+        note = getattr(self.source, "note", None)
+        if note is not None and now - self._last_refusal_noted >= 5.0:  # journal, at most every 5 s per tab
+            self._last_refusal_noted = now
+            note("refused", None, {"request": f"viser {what}"}, who=self.who.replace("operator@", "viewer@", 1))
+        if event.client is not None:
+            event.client.add_notification(title=f"Read-only: {what}", body="enter the operator token to act",
+                                          auto_close_seconds=6.0, color="yellow")
+        self._seen.clear()  # put the controls back to what the source really has
+        self._wind_seen = None
+        self.sync(self.source.snapshot())
 
     # -- browser → source -----------------------------------------------------
     def _watch_gain(self, handle, spec: ParamSpec) -> None:
         self.controls[spec.name] = handle
+        self.inputs.append(handle)
 
         def on_update(event: viser.GuiEvent) -> None:
             if event.client is None:  # our own sync wrote it: not an operator's change
@@ -106,8 +205,12 @@ class ControlPanel:
         return on_click
 
     def _apply(self, event: viser.GuiEvent, action: Callable[[], object], what: str) -> None:
+        if not self.unlocked:  # the server decides, whatever the browser shows or sends
+            self._refuse_viewer(event, what)
+            return
         try:
-            action()
+            with acting_as(self.who):
+                action()
         except REFUSALS as exc:
             log.info("panel change refused (%s): %s", what, exc)
             if event.client is not None:

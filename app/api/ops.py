@@ -1,0 +1,230 @@
+"""Operations routes: flight logs (list, download), recording on/off, replay of a recorded
+flight in the dashboard, stream statistics, and (only with ``serve --fault-injection``) sensor
+fault injection for drills and tests.
+
+Everything that changes something is an operator action (the ``OperatorOnly`` middleware
+checks the token before any of this runs) and is journalled by the SourceHolder.
+"""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Literal, Optional, Union
+
+from fastapi import APIRouter, HTTPException, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import FileResponse
+from pydantic import BaseModel, ConfigDict, Field, StrictBool
+
+from app.flight import FAULT_FIELDS
+from app.recorder import list_sessions
+from app.replay import MAX_SPEED, ReplaySource
+from app.source import NotSupported
+
+router = APIRouter(prefix="/api")
+SESSION_NAME = re.compile(r"gustguard-\d{8}-\d{6}(-\d{1,4})?")
+LOG_FILES = {"telemetry.csv": "text/csv; charset=utf-8", "events.jsonl": "application/x-ndjson; charset=utf-8"}
+SENSOR_ALIASES = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad", "p": "rate_p_rad_s",
+                  "q": "rate_q_rad_s", "r": "rate_r_rad_s", "north": "pos_n_m", "east": "pos_e_m", "down": "pos_d_m"}
+
+
+# -- bodies ---------------------------------------------------------------------------------------
+class RecordingIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    enabled: StrictBool = Field(description="true: start a new session (if none is being written); false: close it")
+
+
+class RecordingOut(BaseModel):
+    recording: bool
+    session: Optional[str] = Field(description="the session being written, if any")
+    log_dir: str
+    dropped: int = Field(description="snapshots or events the recorder could not keep up with")
+
+
+class SessionOut(BaseModel):
+    name: str
+    telemetry_bytes: int
+    events_bytes: int
+
+
+class LogsOut(BaseModel):
+    recording: RecordingOut
+    sessions: list[SessionOut]
+
+
+class ReplayIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(max_length=64, description="a session name from GET /api/logs")
+    speed: float = Field(1.0, gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description="playback speed (1 = real time)")
+
+
+class ReplaySpeedIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    speed: float = Field(gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description="playback speed (1 = real time)")
+
+
+class ReplayOut(BaseModel):
+    active: bool = Field(description="true while the dashboard shows a recorded flight instead of the live one")
+    name: Optional[str] = None
+    speed: Optional[float] = None
+    paused: Optional[bool] = None
+    t_s: Optional[float] = Field(None, description="flight time of the frame shown")
+    start_s: Optional[float] = None
+    end_s: Optional[float] = None
+    max_speed: float = MAX_SPEED
+
+
+class InjectIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    sensor: Literal[tuple(SENSOR_ALIASES) + FAULT_FIELDS] = Field(  # type: ignore[valid-type]
+        description="measurement to break: roll, pitch, yaw, p, q, r, north, east, down (or the field name)")
+    value: Union[Literal["nan", "inf", "-inf"], float] = Field(
+        description='"nan", "inf", "-inf" or an (absurd) number')
+    duration_s: float = Field(0.05, gt=0.0, le=10.0, allow_inf_nan=False, description="simulated seconds")
+
+
+class StreamStats(BaseModel):
+    clients: int
+    frames: int
+    dropped: int = Field(description="clients dropped because a send stayed blocked (they stopped reading)")
+    disconnects: dict[str, int] = Field(description="why clients went away, counted")
+    rate_hz: float
+
+
+# -- helpers ----------------------------------------------------------------------------------------
+def _recording(request: Request):
+    rec = getattr(request.app.state, "recording", None)
+    if rec is None:
+        raise HTTPException(404, "the flight recorder is not configured on this server")
+    return rec
+
+
+def _session_dir(request: Request, name: str) -> Path:
+    """The folder of a recorded session; 404 for anything that is not exactly a session name."""
+    rec = _recording(request)
+    if not SESSION_NAME.fullmatch(name):
+        raise HTTPException(404, f"no such log: {name!r}")
+    root = rec.log_dir.resolve()
+    path = (root / name).resolve()
+    if path.parent != root or not (path / "telemetry.csv").is_file():
+        raise HTTPException(404, f"no such log: {name!r}")
+    return path
+
+
+def _replay_out(request: Request) -> dict:
+    holder = request.app.state.source
+    replay = holder.replay
+    if replay is None:
+        return {"active": False}
+    snap = replay.snapshot()
+    return {"active": True, "name": holder.replay_name, "speed": replay.speed, "paused": snap.paused,
+            "t_s": snap.t_s, "start_s": replay.frames[0].t_s, "end_s": replay.frames[-1].t_s}
+
+
+# -- logs and recording -------------------------------------------------------------------------------
+@router.get("/logs", response_model=LogsOut, summary="Recorded sessions (oldest first) and the recorder's state")
+def logs(request: Request) -> dict:
+    rec = _recording(request)
+    return {"recording": rec.status(), "sessions": list_sessions(rec.log_dir)}
+
+
+@router.get("/logs/{name}/{file}", summary="Download a session's telemetry.csv or events.jsonl",
+            response_class=FileResponse, responses={404: {"description": "no such log or file"}})
+def log_file(name: str, file: str, request: Request):
+    if file not in LOG_FILES:
+        raise HTTPException(404, f"a log holds telemetry.csv and events.jsonl, not {file!r}")
+    path = _session_dir(request, name) / file
+    if not path.is_file():
+        raise HTTPException(404, f"{name} has no {file}")
+    return FileResponse(path, media_type=LOG_FILES[file], filename=f"{name}-{file}")
+
+
+@router.get("/recording", response_model=RecordingOut, summary="Is the flight recorder writing, and where")
+def get_recording(request: Request) -> dict:
+    return _recording(request).status()
+
+
+@router.put("/recording", response_model=RecordingOut, summary="Start (a new session) or stop the flight recorder")
+def put_recording(body: RecordingIn, request: Request) -> dict:
+    rec = _recording(request)
+    holder = request.app.state.source
+    before = rec.status()["session"]
+    if body.enabled:
+        rec.start()
+        if rec.status()["session"] != before:  # the first event of the new session
+            holder.note("recording", before, rec.status()["session"])
+    elif before is not None:
+        holder.note("recording", before, None)  # the last event of the session being closed
+        rec.stop()
+    return rec.status()
+
+
+# -- replay ------------------------------------------------------------------------------------------------
+@router.get("/replay", response_model=ReplayOut, summary="Is a recorded flight being replayed, where and how fast")
+def get_replay(request: Request) -> dict:
+    return _replay_out(request)
+
+
+@router.post("/replay", response_model=ReplayOut,
+             summary="Replay a recorded session in the dashboard (same plots and 3D view; read-only)")
+async def start_replay(body: ReplayIn, request: Request) -> dict:
+    path = _session_dir(request, body.name)
+    try:
+        replay = await run_in_threadpool(ReplaySource, path, body.speed)  # reads the CSV
+    except ValueError as exc:  # an empty log
+        raise HTTPException(409, str(exc))
+    replay.start()
+    request.app.state.source.start_replay(replay, body.name)
+    return _replay_out(request)
+
+
+@router.put("/replay", response_model=ReplayOut, summary="Change the replay speed (409 when no replay runs)")
+def replay_speed(body: ReplaySpeedIn, request: Request) -> dict:
+    request.app.state.source.set_replay_speed(body.speed)  # NotSupported → 409
+    return _replay_out(request)
+
+
+@router.post("/replay/stop", response_model=ReplayOut, summary="Back to the live flight")
+def stop_replay(request: Request) -> dict:
+    request.app.state.source.stop_replay()
+    return _replay_out(request)
+
+
+# -- diagnostics ------------------------------------------------------------------------------------------------
+@router.get("/debug/stream", response_model=StreamStats, summary="WebSocket stream: clients, frames, dropped clients")
+def stream_stats(request: Request) -> dict:
+    hub = request.app.state.hub
+    return {"clients": hub.clients, "frames": hub.frames, "dropped": hub.dropped, "disconnects": dict(hub.disconnects),
+            "rate_hz": hub.rate_hz}
+
+
+inject_router = APIRouter(prefix="/api")
+
+
+@inject_router.post("/debug/inject", summary="Fault drill (serve --fault-injection only): break a sensor reading")
+def inject(body: InjectIn, request: Request) -> dict:
+    holder = request.app.state.source
+    live = holder.live
+    if holder.replay is not None or not hasattr(live, "inject_sensor_fault"):
+        raise NotSupported("faults can only be injected into the live built-in simulator")
+    field = SENSOR_ALIASES.get(body.sensor, body.sensor)
+    value = float(body.value)  # "nan" / "inf" / "-inf" parse as floats
+    live.inject_sensor_fault(field, value, body.duration_s)
+    holder.note("fault_injection", None, {"sensor": field, "value": body.value if isinstance(body.value, str)
+                                          else value, "duration_s": body.duration_s})
+    return {"injected": field, "value": value if math.isfinite(value) else str(body.value),
+            "duration_s": body.duration_s}
+
+
+# -- who am I ----------------------------------------------------------------------------------------------------
+class AuthOut(BaseModel):
+    auth: bool = Field(description="false only with serve --no-auth (loopback)")
+    operator: bool = Field(description="the Authorization: Bearer token of this request is the operator's")
+
+
+@router.get("/auth", response_model=AuthOut, summary="Does this server need a token, and is the one sent valid")
+def auth_status(request: Request) -> dict:
+    policy = request.app.state.policy
+    return {"auth": policy.enabled,
+            "operator": policy.allows(policy.bearer_from(request.headers.get("authorization")))}

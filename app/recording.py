@@ -1,0 +1,103 @@
+"""The dashboard's flight recorder service: which session is being written, start/stop, and
+how snapshots reach it.
+
+A source with ``add_listener`` (the simulator loop) hands every published snapshot to the
+recorder from its own thread (a non-blocking queue put). A source without it (a MAVLink link)
+is polled at ``POLL_HZ`` by a small thread, which records each new snapshot once.
+The format is documented in ``app/recorder.py``; logs are listed and served by ``app/api/ops.py``.
+"""
+from __future__ import annotations
+
+import logging
+import threading
+from pathlib import Path
+from typing import Any, Optional
+
+from app.recorder import Recorder
+from app.snapshot import Snapshot
+
+log = logging.getLogger(__name__)
+POLL_HZ = 50.0
+
+
+class RecordingService:
+    def __init__(self, log_dir: Path | str, source, enabled: bool = True) -> None:
+        self.log_dir = Path(log_dir)
+        self.source = source  # the LIVE source (a replay is never recorded)
+        self.enabled_at_start = enabled
+        self.recorder: Optional[Recorder] = None
+        self._lock = threading.Lock()
+        self._attached = False
+        self._poll_stop = threading.Event()
+        self._poll_thread: Optional[threading.Thread] = None
+
+    # -- lifecycle --------------------------------------------------------------------
+    def open(self) -> None:
+        """Called once at server start: attach to the source; start a session if enabled."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        if hasattr(self.source, "add_listener"):
+            self.source.add_listener(self._on_snapshot)
+        else:
+            self._poll_stop.clear()
+            self._poll_thread = threading.Thread(target=self._poll, name="gustguard-recorder-poll", daemon=True)
+            self._poll_thread.start()
+        self._attached = True
+        if self.enabled_at_start:
+            self.start()
+
+    def close(self) -> None:
+        self._poll_stop.set()
+        if self._poll_thread is not None:
+            self._poll_thread.join(timeout=2.0)
+            self._poll_thread = None
+        self.stop()
+
+    # -- recording control ---------------------------------------------------------------
+    def start(self) -> str:
+        """Start a new session (if none is being written); returns its name."""
+        with self._lock:
+            if self.recorder is None:
+                self.recorder = Recorder(self.log_dir, getattr(self.source, "source", "unknown"))
+                log.info("flight recorder: writing %s", self.recorder.session_dir)
+            return self.recorder.session_dir.name
+
+    def stop(self) -> Optional[str]:
+        with self._lock:
+            rec, self.recorder = self.recorder, None
+        if rec is None:
+            return None
+        rec.close()
+        log.info("flight recorder: closed %s", rec.session_dir)
+        return rec.session_dir.name
+
+    @property
+    def recording(self) -> bool:
+        return self.recorder is not None
+
+    def status(self) -> dict:
+        rec = self.recorder
+        return {"recording": rec is not None, "session": None if rec is None else rec.session_dir.name,
+                "log_dir": str(self.log_dir), "dropped": 0 if rec is None else rec.dropped}
+
+    # -- producers ---------------------------------------------------------------------
+    def _on_snapshot(self, snap: Snapshot) -> None:
+        rec = self.recorder
+        if rec is not None:
+            rec.record(snap)
+
+    def event(self, who: str, what: str, old: Any = None, new: Any = None, t_s: Optional[float] = None) -> None:
+        rec = self.recorder
+        if rec is not None:
+            rec.event(who, what, old, new, t_s=t_s)
+
+    def _poll(self) -> None:
+        period = 1.0 / POLL_HZ
+        last = None
+        while not self._poll_stop.wait(period):
+            try:
+                snap = self.source.snapshot()
+            except Exception:
+                continue
+            if snap is not last:
+                last = snap
+                self._on_snapshot(snap)

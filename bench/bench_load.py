@@ -1,0 +1,112 @@
+"""Load: does the simulator loop keep its rate with 20 page/WebSocket clients + 3 viser clients?
+
+Starts a real ``gustguard serve`` and measures, in the same run:
+  phase A: no client at all;
+  phase B: N stream clients on WS /api/stream (default 20, real WebSocket clients that decode
+           every JSON frame) + M viser clients (default 3);
+  phase C: no client again (drift check).
+The viser clients are raw viser WebSocket clients: they receive and count every scene, GUI and
+chart message a browser would get, but render nothing. Three software-WebGL Chromium tabs
+would need ~3 cores of their own on this 2-core box and measure the browser, not the server.
+
+Per phase: loop rate (ticks / wall time, and the loop's own measured rate), overruns, tick
+lateness percentiles (SimFlightLoop.lateness_s via /api/debug/loop), server and machine CPU,
+stream rate per client (min/mean) and viser bytes per client.
+
+``--switch-interval 0.005,0.0005`` runs the phases once per value of ``sys.setswitchinterval``
+(the GIL hand-off interval; Python's default is 5 ms), each in its own server process;
+``--gc-freeze on,off`` likewise with and without the server's start-up ``gc.freeze()``.
+
+    python bench/bench_load.py [--duration 10] [--clients 20] [--viser 3] [--switch-interval S,...]
+                               [--gc-freeze on,off] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE))
+from bench_dashboard import RawViserClient, StreamClients, measure  # noqa: E402
+from dashboard_proc import ServerProcess  # noqa: E402
+
+
+def run_once(args, switch_interval: str | None, gc_freeze: str | None = None) -> dict:
+    env = {"GUSTGUARD_SWITCH_INTERVAL_S": switch_interval} if switch_interval else {}
+    if gc_freeze is not None:
+        env["GUSTGUARD_GC_FREEZE"] = "0" if gc_freeze == "off" else "1"
+    srv = ServerProcess(env=env).start()
+    results: dict = {}
+    try:
+        time.sleep(3.0)  # past start-up and the loop's rate window
+        results["0 clients"] = measure(srv, args.duration)
+        clients = StreamClients(srv.ws_base + "/api/stream", args.clients)
+        clients.start()
+        vis = [RawViserClient(f"ws://127.0.0.1:{srv.viser_port}") for _ in range(args.viser)]
+        for v in vis:
+            v.start()
+        time.sleep(3.0)  # every client has its initial scene
+        b0 = [v.bytes for v in vis]
+        label = f"{args.clients} ws + {args.viser} viser"
+        r = measure(srv, args.duration, clients)
+        r["viser_kib_s"] = [(v.bytes - b) / 1024 / r["wall_s"] for v, b in zip(vis, b0)]
+        r["stream_clients_connected"] = srv.get("/api/debug/stream")["clients"]
+        results[label] = r
+        for v in vis:
+            v.stop()
+        clients.stop()
+        time.sleep(2.0)
+        results["0 clients (after)"] = measure(srv, args.duration)
+    finally:
+        srv.stop()
+    return results
+
+
+def print_table(title: str, results: dict, duration: float) -> None:
+    print(f"\n{title}: simulator loop at 1000 Hz, {duration:g} s per phase, {os.cpu_count()} cores")
+    print(f"{'phase':<22} {'achieved Hz':>11} {'loop Hz':>8} {'overruns':>8} {'late p50 ms':>11} {'p99 ms':>7} "
+          f"{'p99.9 ms':>8} {'max ms':>7} {'server CPU %':>12} {'machine %':>9} {'stream Hz min/mean':>18}")
+    for name, r in results.items():
+        lat = r["lateness_ms"]
+        stream = f"{r['stream_hz_min']:.1f}/{r['stream_hz_mean']:.1f}" if "stream_hz_min" in r else "-"
+        print(f"{name:<22} {r['achieved_hz']:11.1f} {r['loop_hz']:8.1f} {r['overruns']:8d} {lat['p50']:11.2f} "
+              f"{lat['p99']:7.2f} {lat['p999']:8.2f} {lat['max']:7.1f} {r['server_cpu_pct']:12.0f} "
+              f"{r['machine_busy_pct']:9.0f} {stream:>18}")
+        if "viser_kib_s" in r:
+            print(f"{'':<22} viser clients receiving {', '.join(f'{k:.0f}' for k in r['viser_kib_s'])} KiB/s; "
+                  f"{r['stream_clients_connected']} stream clients connected")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=10.0, help="seconds measured per phase")
+    ap.add_argument("--clients", type=int, default=20, help="WebSocket stream clients in phase B")
+    ap.add_argument("--viser", type=int, default=3, help="raw viser clients in phase B")
+    ap.add_argument("--switch-interval", default="",
+                    help="comma-separated sys.setswitchinterval values to compare (default: the server's own)")
+    ap.add_argument("--gc-freeze", default="", help="on,off: compare with and without the start-up gc.freeze()")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args()
+
+    values = [v.strip() for v in args.switch_interval.split(",") if v.strip()] or [None]
+    freezes = [v.strip() for v in args.gc_freeze.split(",") if v.strip()] or [None]
+    all_results = {}
+    for f in freezes:
+        for v in values:
+            title = ", ".join(x for x in (f"switchinterval {v} s" if v else "", f"gc.freeze {f}" if f else "") if x)
+            all_results[title or "server defaults"] = run_once(args, v, f)
+    if args.json:
+        print(json.dumps(all_results))
+        return 0
+    for title, results in all_results.items():
+        print_table(title, results, args.duration)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""Property-based fuzzing of the HTTP API from its own OpenAPI document (schemathesis), against
+a real ``gustguard serve``: schema-conforming and schema-violating requests (with the operator
+token, so they get past access control) for every operation.
+
+Properties: no 5xx, ever; and a rejected request (4xx) changes nothing — the gains, the
+compensation switch, the wind settings, pause, replay and recording are the same after it as
+before. (An accepted request may change them: that is what it is for.)
+"""
+from __future__ import annotations
+
+import time
+
+import httpx
+import pytest
+import schemathesis
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis.errors import Unsatisfiable
+from schemathesis import GenerationMode
+
+from dashboard_proc import ServerProcess
+
+MAX_EXAMPLES = 40  # per operation and generation mode; the whole file takes well under 2 min
+
+
+@pytest.fixture(scope="module")
+def fuzz_server():
+    srv = ServerProcess().start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def viewer(fuzz_server):
+    with httpx.Client(base_url=fuzz_server.base, timeout=15.0) as client:
+        yield client
+
+
+def operations() -> list[str]:
+    """The operations to fuzz, by label; the list is checked against the live document below."""
+    return ["GET /api/health", "GET /api/state", "GET /api/params", "GET /api/gains", "PUT /api/gains",
+            "PUT /api/compensation", "GET /api/wind", "PUT /api/wind", "POST /api/reset", "POST /api/pause",
+            "GET /api/debug/loop", "GET /api/logs", "GET /api/logs/{name}/{file}", "GET /api/recording",
+            "PUT /api/recording", "GET /api/replay", "PUT /api/replay", "POST /api/replay", "POST /api/replay/stop",
+            "GET /api/debug/stream", "GET /api/auth"]
+
+
+@pytest.fixture(scope="module")
+def api_schema(fuzz_server):
+    # (schemathesis.pytest.from_fixture does not work with pytest 9.2: it reads request.node._nodeid,
+    # which is gone; so the operations' strategies are driven with hypothesis directly.)
+    loaded = schemathesis.openapi.from_url(fuzz_server.base + "/openapi.json")
+    labels = {r.ok().label for r in loaded.get_all_operations()}
+    assert set(operations()) <= labels, set(operations()) - labels
+    return loaded
+
+
+def observable(client) -> dict:
+    s = client.get("/api/state").json()
+    return {"gains": client.get("/api/gains").json(), "compensation": s["compensation"], "paused": s["paused"],
+            "source": s["source"], "wind": {k: s["wind"][k] for k in ("speed_m_s", "gust_m_s", "from_deg", "model")},
+            "alerts": s["alerts"], "replay": client.get("/api/replay").json(),
+            "recording": client.get("/api/recording").json()["session"]}
+
+
+def check(case, server, viewer, seen: dict) -> None:
+    before = observable(viewer)
+    response = case.call(headers=server.auth, timeout=15)
+    seen[response.status_code] = seen.get(response.status_code, 0) + 1
+    assert response.status_code < 500, f"{case.method} {case.path}: {response.status_code} {response.text[:300]}"
+    if 400 <= response.status_code < 500:
+        after = observable(viewer)
+        if after["alerts"] != before["alerts"]:  # a fault (from an earlier accepted gain set) may switch
+            before["compensation"] = after["compensation"]  # compensation off by itself: not the request
+            before["gains"]["comp_en"] = after["gains"]["comp_en"]
+        if before["replay"].get("active"):  # a replay moves on by itself
+            for k in ("t_s", "paused"):
+                before["replay"][k] = after["replay"].get(k)
+        before["alerts"] = after["alerts"]
+        assert after == before, (f"{case.method} {case.path} was refused with {response.status_code} "
+                                 f"but changed the state: {response.text[:300]}")
+
+
+@pytest.mark.parametrize("mode", [GenerationMode.POSITIVE, GenerationMode.NEGATIVE], ids=str)
+@pytest.mark.parametrize("label", operations())
+def test_api_fuzz(label, mode, api_schema, fuzz_server, viewer):
+    method, path = label.split(" ", 1)
+    operation = api_schema[path][method]
+    seen: dict[int, int] = {}
+
+    @settings(max_examples=MAX_EXAMPLES, deadline=None, database=None, derandomize=True,
+              suppress_health_check=list(HealthCheck), phases=[Phase.explicit, Phase.generate])
+    @given(case=operation.as_strategy(generation_mode=mode))
+    def run(case):
+        check(case, fuzz_server, viewer, seen)
+
+    try:
+        run()
+    except Unsatisfiable:
+        if mode is GenerationMode.NEGATIVE and not seen:
+            pytest.skip("no parameters or body to break")
+        raise
+    finally:
+        print(f"{label} [{mode}]: {seen}")
+
+
+def test_fuzz_during_a_replay(api_schema, fuzz_server, viewer):
+    """The same properties while a recorded flight is replayed (real session names, which the
+    generator cannot guess), then back to live."""
+    session = httpx.put(fuzz_server.base + "/api/recording", json={"enabled": True}, headers=fuzz_server.auth,
+                        timeout=10).json()["session"]  # the fuzzing may have left the recorder off
+    time.sleep(0.5)  # some rows in it
+    start = api_schema["/api/replay"]["POST"].Case(body={"name": session, "speed": 1.5}, media_type="application/json")
+    seen: dict[int, int] = {}
+    check(start, fuzz_server, viewer, seen)
+    assert seen == {200: 1} and viewer.get("/api/state").json()["source"] == "replay"
+    try:
+        for label in ("PUT /api/gains", "PUT /api/replay", "POST /api/pause", "PUT /api/wind"):
+            method, path = label.split(" ", 1)
+
+            @settings(max_examples=15, deadline=None, database=None, derandomize=True,
+                      suppress_health_check=list(HealthCheck), phases=[Phase.generate])
+            @given(case=api_schema[path][method].as_strategy(generation_mode=GenerationMode.POSITIVE))
+            def run(case):
+                check(case, fuzz_server, viewer, seen)
+            run()
+    finally:
+        httpx.post(fuzz_server.base + "/api/replay/stop", headers=fuzz_server.auth, timeout=10)
+        httpx.post(fuzz_server.base + "/api/pause", json={"paused": False}, headers=fuzz_server.auth, timeout=10)
+    print(f"during a replay: {seen}")
+    assert seen.get(409, 0) > 0  # gains and wind are read-only in a replay
+    assert viewer.get("/api/state").json()["source"] == "sim"
