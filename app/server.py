@@ -21,6 +21,7 @@ from app.auth import AccessPolicy, OperatorOnly, document_security
 from app.holder import SourceHolder
 from app.recording import RecordingService
 from app.source import FlightSource
+from app.survey.dashboard import SurveyService, survey_router
 
 log = logging.getLogger(__name__)
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
@@ -41,6 +42,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     live = source
     recording = RecordingService(log_dir, live, enabled=record) if log_dir is not None else None
     source = SourceHolder(live, journal=recording.event if recording is not None else None)
+    survey = SurveyService()
     view_cls = None
     if viser_port is not None:
         from app.view import DashboardView as view_cls  # viser is only needed with the view
@@ -51,7 +53,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
         hub_task = None
         try:
             if view_cls is not None:  # before the loop starts: building the scene would make it stumble
-                view = view_cls(source, host=viser_host, port=viser_port, policy=policy)
+                view = view_cls(source, host=viser_host, port=viser_port, policy=policy, survey=survey)
                 await run_in_threadpool(view.start)
                 app.state.viser_port = view.port
                 app.state.view = view
@@ -71,6 +73,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
             await run_in_threadpool(source.stop)
             if recording is not None:
                 await run_in_threadpool(recording.close)
+            survey.close()
             log.info("gustguard stopped: view, flight source and recorder closed")
 
     app = FastAPI(title="gustguard", version="0.1.0", lifespan=lifespan,
@@ -88,6 +91,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     if fault_injection:
         app.include_router(ops.inject_router)
     app.include_router(stream.router)
+    app.include_router(survey_router(survey))  # before the static mount at "/", which would shadow it
     app.add_middleware(OperatorOnly, policy=policy, on_refused=_refusal_logger(source))
     document_security(app, policy)
     if static_dir is not None:

@@ -383,6 +383,73 @@ async function toggleCompensation() {
   }
 }
 
+
+// ---------- survey ----------
+function surveyBody() {
+  return {
+    altitude_m: Number($("sv-alt").value), area_north_m: Number($("sv-n").value),
+    area_east_m: Number($("sv-e").value), speed_m_s: Number($("sv-speed").value),
+    front_overlap: Number($("sv-front").value) / 100, side_overlap: Number($("sv-side").value) / 100,
+  };
+}
+function showPlan(plan) {
+  $("survey-plan").textContent = `GSD ${plan.gsd_cm.toFixed(2)} cm · ${plan.photos} photos on ${plan.lines} lines · ` +
+    `trigger every ${plan.trigger_distance_m.toFixed(1)} m · lines ${plan.line_spacing_m.toFixed(1)} m apart · ` +
+    `${(plan.flight_time_s / 60).toFixed(1)} min`;
+}
+async function planSurvey() {
+  try {
+    const p = await api("POST", "/api/survey/plan", surveyBody());
+    showPlan(p.plan || p);
+    say("survey-msg", "planned (nothing flown)", true);
+  } catch (err) { say("survey-msg", err.message, false); }
+}
+async function flySurvey(ev) {
+  ev.preventDefault();
+  try {
+    await api("POST", "/api/survey", { ...surveyBody(), compensation: "both" });
+    say("survey-msg", "flying both runs in the background…", true);
+  } catch (err) { say("survey-msg", err.message, false); }
+}
+const SURVEY_ROWS = [
+  ["DEM RMSE", "dem_rmse_m", 3, "m"], ["DEM vertical RMSE", "dem_vertical_rmse_m", 3, "m"],
+  ["photo tilt RMS", "photo_tilt_rms_deg", 1, "°"], ["footprint shift RMS", "footprint_shift_rms_m", 2, "m"],
+  ["blur p95", "blur_px_p95", 2, "px"], ["coverage gaps", "gaps", 0, ""],
+];
+async function refreshSurvey() {
+  let st;
+  try { st = await api("GET", "/api/survey"); } catch (_) { return; }
+  if (st.state === "running") {
+    say("survey-msg", `flying… ${st.elapsed_s.toFixed(0)} s`, true);
+    return;
+  }
+  if (st.state === "failed") { say("survey-msg", `survey failed — ${st.error}`, false); return; }
+  if (st.state !== "done" || !st.result) return;
+  const res = st.result;
+  showPlan(res.plan);
+  const by = {};
+  for (const r of res.runs) by[r.compensation ? "on" : "off"] = r;
+  const body = $("survey-rows");
+  body.replaceChildren();
+  for (const [label, key, digits, unit] of SURVEY_ROWS) {
+    const tr = document.createElement("tr");
+    const th = document.createElement("th");
+    th.textContent = label;
+    tr.append(th);
+    for (const mode of ["off", "on"]) {
+      const td = document.createElement("td");
+      const v = by[mode] ? by[mode][key] : null;
+      td.textContent = v === null || v === undefined ? "—" : `${Number(v).toFixed(digits)} ${unit}`;
+      tr.append(td);
+    }
+    body.append(tr);
+  }
+  $("survey-result").hidden = false;
+  const imp = res.improvement_pct;
+  say("survey-msg", imp === null || imp === undefined ? "done" :
+    `DEM ${imp >= 0 ? "improved" : "worse"} by ${Math.abs(imp).toFixed(1)} % with compensation`, imp >= 0);
+}
+
 async function init() {
   $("btn-login").addEventListener("click", () => {
     if (page.operator) { sessionStorage.removeItem(TOKEN_KEY); refreshRole(); return; }
@@ -405,6 +472,10 @@ async function init() {
   refreshRole();
   refreshLogs();
   setInterval(refreshLogs, 2000);
+  $("btn-survey-plan").addEventListener("click", planSurvey);
+  $("survey-form").addEventListener("submit", flySurvey);
+  refreshSurvey();
+  setInterval(refreshSurvey, 2000);
   $("comp-switch").addEventListener("click", toggleCompensation);
   $("btn-pause").addEventListener("click", () =>
     api("POST", "/api/pause", { paused: !(page.state && page.state.paused) })

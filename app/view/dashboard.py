@@ -30,8 +30,11 @@ class ViserPortBusy(RuntimeError):
 
 
 class DashboardView:
-    def __init__(self, source: FlightSource, host: str = "127.0.0.1", port: int = 8080, policy=None) -> None:
+    def __init__(self, source: FlightSource, host: str = "127.0.0.1", port: int = 8080, policy=None,
+                 survey=None) -> None:
         self.source = source
+        self.survey = survey  # app.survey.dashboard.SurveyService, drawn by a SurveyLayer when given
+        self.survey_layer = None
         self.policy = policy  # app.auth.AccessPolicy; None or a disabled one: every tab may act
         self.panels: dict[int, ControlPanel] = {}  # client id → that tab's panel
         self._panels_lock = threading.Lock()
@@ -66,6 +69,9 @@ class DashboardView:
         server.on_client_disconnect(self._on_disconnect)
         with server.gui.add_folder("Charts (last 10 s)", order=1):
             self.charts = LiveCharts(server.gui)
+        if self.survey is not None:
+            from app.survey.dashboard import SurveyLayer
+            self.survey_layer = SurveyLayer(server)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="gustguard-view", daemon=True)
         self._thread.start()
@@ -138,6 +144,8 @@ class DashboardView:
                         panels = list(self.panels.values())
                     for panel in panels:
                         panel.sync(snap)
+                    if self.survey_layer is not None:
+                        self.survey_layer.sync(self.survey)
                     self.scene.update_labels(snap)
                 self.updates += 1
             except Exception:  # the view must never die silently, nor take the server down
