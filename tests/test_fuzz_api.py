@@ -96,9 +96,14 @@ def test_api_fuzz(label, mode, api_schema, fuzz_server, viewer):
     try:
         run()
     except Unsatisfiable:
-        if mode is GenerationMode.NEGATIVE and not seen:
-            pytest.skip("no parameters or body to break")
-        raise
+        if not (mode is GenerationMode.NEGATIVE and not seen):
+            raise
+        # nothing to break: the operation must take no body and only unconstrained strings
+        spec = httpx.get(fuzz_server.base + "/openapi.json", timeout=10).json()["paths"][path][method.lower()]
+        constrained = [p["name"] for p in spec.get("parameters", [])
+                       if set(p["schema"]) - {"type", "title"} or p["schema"].get("type") != "string"]
+        assert "requestBody" not in spec and not constrained, \
+            f"{label}: schemathesis generated no invalid request although the operation takes input"
     finally:
         print(f"{label} [{mode}]: {seen}")
 
