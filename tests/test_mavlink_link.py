@@ -153,6 +153,8 @@ def test_stock_vehicle_gets_a_ground_side_estimate():
     vehicle.start()
     try:
         assert src.wait_connected(20.0)
+        # "connected" comes with the first heartbeat; whether gustguard runs on board is known a little later
+        assert _wait(lambda: src.snapshot().link["gustguard_onboard"] is not None, 10.0)
         s = src.snapshot()
         assert s.link["gustguard_onboard"] is False and s.compensation is False
         assert _wait(lambda: src.snapshot().estimate is not None, 3.0)
