@@ -59,6 +59,8 @@ class RecordingService:
             if self.recorder is None:
                 self.recorder = Recorder(self.log_dir, getattr(self.source, "source", "unknown"))
                 log.info("flight recorder: writing %s", self.recorder.session_dir)
+                if hasattr(self.source, "set_tlog"):  # a MAVLink link: its raw telemetry too
+                    self.source.set_tlog(self.recorder.session_dir / "mavlink.tlog")
             return self.recorder.session_dir.name
 
     def stop(self) -> Optional[str]:
@@ -66,6 +68,8 @@ class RecordingService:
             rec, self.recorder = self.recorder, None
         if rec is None:
             return None
+        if hasattr(self.source, "set_tlog"):
+            self.source.set_tlog(None)
         rec.close()
         log.info("flight recorder: closed %s", rec.session_dir)
         return rec.session_dir.name

@@ -183,3 +183,36 @@ def test_stock_vehicle_gets_a_ground_side_estimate():
     finally:
         vehicle.stop()
         src.stop()
+
+
+def test_recorder_on_a_mavlink_link_writes_a_readable_tlog(tmp_path):
+    from pymavlink import mavutil
+
+    from app.recording import RecordingService
+
+    port = free_udp_port()
+    src = MavlinkSource(f"udpin:127.0.0.1:{port}")
+    src.start()
+    vehicle = MavlinkVehicle(VehicleConfig(connection=f"udpout:127.0.0.1:{port}", start="hover", seed=4))
+    vehicle.start()
+    rec = RecordingService(tmp_path, src)
+    try:
+        assert src.wait_connected(20.0)
+        rec.open()
+        time.sleep(2.0)
+        session = rec.recorder.session_dir
+    finally:
+        rec.close()
+        vehicle.stop()
+        src.stop()
+    log = mavutil.mavlink_connection(str(session / "mavlink.tlog"))
+    kinds: dict[str, int] = {}
+    stamps = []
+    while (m := log.recv_match(blocking=False)) is not None:
+        kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
+        stamps.append(m._timestamp)
+    assert kinds.get("HEARTBEAT", 0) >= 1
+    assert kinds.get("ATTITUDE", 0) >= 50  # ~2 s at 50 Hz
+    assert kinds.get("DEBUG_VECT", 0) >= 50  # GG_DHAT / GG_DTRUE
+    assert stamps == sorted(stamps) and stamps[-1] - stamps[0] > 1.0
+    assert abs(stamps[-1] - time.time()) < 60  # real Unix time stamps

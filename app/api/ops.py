@@ -24,7 +24,8 @@ from app.source import NotSupported
 
 router = APIRouter(prefix="/api")
 SESSION_NAME = re.compile(r"gustguard-\d{8}-\d{6}(-\d{1,4})?")
-LOG_FILES = {"telemetry.csv": "text/csv; charset=utf-8", "events.jsonl": "application/x-ndjson; charset=utf-8"}
+LOG_FILES = {"telemetry.csv": "text/csv; charset=utf-8", "events.jsonl": "application/x-ndjson; charset=utf-8",
+             "mavlink.tlog": "application/octet-stream"}  # the .tlog only on a MAVLink link
 SENSOR_ALIASES = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad", "p": "rate_p_rad_s",
                   "q": "rate_q_rad_s", "r": "rate_r_rad_s", "north": "pos_n_m", "east": "pos_e_m", "down": "pos_d_m"}
 
@@ -129,11 +130,11 @@ def logs(request: Request) -> dict:
     return {"recording": rec.status(), "sessions": list_sessions(rec.log_dir)}
 
 
-@router.get("/logs/{name}/{file}", summary="Download a session's telemetry.csv or events.jsonl",
+@router.get("/logs/{name}/{file}", summary="Download a session's telemetry.csv, events.jsonl or mavlink.tlog",
             response_class=FileResponse, responses={404: {"description": "no such log or file"}})
 def log_file(name: str, file: str, request: Request):
     if file not in LOG_FILES:
-        raise HTTPException(404, f"a log holds telemetry.csv and events.jsonl, not {file!r}")
+        raise HTTPException(404, f"a log holds {', '.join(LOG_FILES)}, not {file!r}")
     path = _session_dir(request, name) / file
     if not path.is_file():
         raise HTTPException(404, f"{name} has no {file}")

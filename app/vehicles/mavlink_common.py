@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import queue
 import select
+import struct
 import threading
 import time
 from typing import Callable, Optional, Sequence
@@ -27,6 +28,7 @@ mavlink = mavutil.mavlink
 
 OUTBOUND_QUEUE = 4096
 SELECT_TIMEOUT_S = 0.02
+TLOG_FLUSH_S = 0.25
 
 
 def check_connection_string(connection: str) -> str:
@@ -80,6 +82,9 @@ class MavlinkIO:
         self.tx_errors = 0
         self.open_error: Optional[str] = None
         self.opened = threading.Event()
+        self._tlog = None  # a MAVLink .tlog of every message received (see set_tlog)
+        self._tlog_lock = threading.Lock()
+        self._tlog_flushed = 0.0
 
     # -- lifecycle ------------------------------------------------------------
     def start(self) -> None:
@@ -102,8 +107,33 @@ class MavlinkIO:
             except OSError:
                 pass
         self._wake_r = self._wake_w = -1
+        self.set_tlog(None)
 
     # -- any thread -----------------------------------------------------------
+    def set_tlog(self, path: Optional[str]) -> None:
+        """Write every received message to ``path`` as a MAVLink telemetry log (.tlog: each
+        message's bytes after a big-endian uint64 of Unix time in µs, as MAVProxy and QGC
+        write it; readable with ``mavutil.mavlink_connection(path)``); None stops it. Flushed
+        to the OS at least every TLOG_FLUSH_S."""
+        new = open(path, "ab") if path is not None else None
+        with self._tlog_lock:
+            old, self._tlog = self._tlog, new
+        if old is not None:
+            old.close()
+
+    def _write_tlog(self, batch: Sequence, now: float) -> None:
+        with self._tlog_lock:
+            f = self._tlog
+            if f is None:
+                return
+            usec = int(time.time() * 1.0e6) & ~3
+            stamp = struct.pack(">Q", usec)
+            for m in batch:
+                f.write(stamp + m.get_msgbuf())
+            if now - self._tlog_flushed >= TLOG_FLUSH_S:
+                f.flush()
+                self._tlog_flushed = now
+
     def send(self, msg) -> bool:
         """Queue one message for sending; False (and counted) if the queue is full."""
         try:
@@ -195,6 +225,7 @@ class MavlinkIO:
             now = time.monotonic()
             if batch:
                 self.rx_messages += len(batch)
+                self._write_tlog(batch, now)
                 self._on_messages(batch, now)
             if self._on_tick is not None:
                 self._on_tick(now)

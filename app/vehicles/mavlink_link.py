@@ -228,6 +228,11 @@ class MavlinkSource:
         self._chunks: dict[int, list[str]] = {}
 
     # -- FlightSource ---------------------------------------------------------------------------
+    def set_tlog(self, path) -> None:
+        """Log the link as a MAVLink .tlog at ``path`` (None stops): the flight recorder calls
+        this with ``<session>/mavlink.tlog`` when a session starts on a MAVLink link."""
+        self.io.set_tlog(None if path is None else str(path))
+
     def start(self) -> None:
         if not self._started:
             self._started = True
