@@ -36,7 +36,10 @@ VALID = {
 }
 # Operator routes other features may add; refused without a token like all others, but too
 # slow to run here with it (a survey flies for tens of seconds).
-NOT_RUN_WITH_TOKEN = {("POST", "/api/survey")}
+# The vehicle actions answer 409 on the simulator; they are run with the token against a MAVLink
+# vehicle in tests/test_vehicle_routes.py.
+NOT_RUN_WITH_TOKEN = {("POST", "/api/survey"), ("POST", "/api/vehicle/arm"), ("PUT", "/api/vehicle/mode"),
+                      ("POST", "/api/vehicle/takeoff"), ("POST", "/api/vehicle/land")}
 
 
 @pytest.fixture(scope="module")
