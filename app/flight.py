@@ -262,7 +262,6 @@ class SimFlightLoop:
     def _make_snapshot(self, loop_hz: float) -> Snapshot:
         v = self.vehicle
         fc, sim, m = v.fc, v.sim, v.measurement
-        tr = sim.truth
         w = self._wind
         return Snapshot(
             t_s=sim.t_s,

@@ -6,7 +6,7 @@ import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from sim.rigid_body import N_TRUTH as _N_TRUTH
+from sim.rigid_body import N_TRUTH
 from sim.simulator import SimConfig, true_disturbance_series
 from sim.wind import WIND_MODELS, WindConfig
 
@@ -64,10 +64,6 @@ class FlyConfig:
         return asdict(self)
 
 
-def sim_truth_width() -> int:
-    return _N_TRUTH
-
-
 def build_vehicle(config: FlyConfig, compensation: bool) -> SimVehicle:
     gains = updated_gains(default_gains(), {"obs_h": config.h, "obs_c": config.c, "comp_en": float(compensation)})
     fc = FlightController(gains=gains, observer=config.observer)
@@ -82,7 +78,7 @@ def fly_hover(config: FlyConfig, compensation: bool) -> dict:
     settle = int(round(SETTLE_S * config.rate_hz))
     n = steps - settle
     rec = np.empty((n, 9))
-    truth = np.empty((n, sim_truth_width()))
+    truth = np.empty((n, N_TRUTH))
     fc, sim = vehicle.fc, vehicle.sim
     tick, tv = vehicle.tick, sim.truth_vector
     wall0 = time.perf_counter()
