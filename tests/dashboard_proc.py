@@ -18,6 +18,12 @@ REPO = Path(__file__).resolve().parent.parent
 GENERATE = object()  # ServerProcess(token=GENERATE): give --token a fresh random one (the default)
 
 
+# Debian chromium as the project starts it: without the background-networking flags it keeps
+# trying the closed network, which slows every page on this machine
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -17,7 +17,7 @@ import httpx
 import pytest
 
 from app.auth import AccessPolicy, AuthConfigError, is_operator_route
-from dashboard_proc import REPO, ServerProcess, free_port, gustguard_command
+from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, free_port, gustguard_command
 from viser_client import RawViserClient
 
 WIND = {"speed_m_s": 3.0, "gust_m_s": 1.0, "from_deg": 90.0, "model": "constant"}
@@ -291,7 +291,7 @@ CHROMIUM = Path("/usr/bin/chromium")
 def test_page_asks_for_the_token_once_and_keeps_it_for_the_session(server, viewer, operator):
     sync_api = pytest.importorskip("playwright.sync_api")
     with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=["--headless", "--no-sandbox", "--disable-gpu"])
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         page = b.new_page()
         prompts: list[str] = []
 

@@ -13,13 +13,12 @@ import httpx
 import pytest
 
 from app.control.params import PARAM_SPECS
-from dashboard_proc import REPO, ServerProcess
+from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
                                                                "(apt-get install -y chromium)")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
+ARGS = CHROMIUM_ARGS
 ARTIFACTS = REPO / "test-artifacts"
 SCENE_READY = "() => window.__viserSceneTree && '/quad/body' in window.__viserSceneTree.getState()"
 FRAME_COUNT = "() => window.__viserTestpoints.rendererInfo.render.frame"

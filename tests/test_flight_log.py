@@ -16,7 +16,7 @@ import pytest
 from websockets.sync.client import connect
 
 from app.recorder import COLUMNS, read_events, read_telemetry
-from dashboard_proc import ServerProcess
+from dashboard_proc import CHROMIUM_ARGS, ServerProcess
 from viser_client import RawViserClient
 
 
@@ -257,7 +257,7 @@ def test_the_page_shows_replay_with_a_speed_control(replayer, killed):
     name, _ = killed
     sync_api = pytest.importorskip("playwright.sync_api")
     with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path="/usr/bin/chromium", args=["--headless", "--no-sandbox", "--disable-gpu"])
+        b = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
         page = b.new_page()
         try:
             page.goto(f"{replayer.base}/?view=0&token={replayer.token}", timeout=60_000)
