@@ -288,6 +288,17 @@ CHROMIUM = Path("/usr/bin/chromium")
 
 
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
+def wait_for_page_message(page, expected: str) -> None:
+    """Wait (generously: software rendering on a loaded 2-core box is slow) for the page to report
+    the answer to its own request; on a timeout, say what the page showed instead."""
+    try:
+        page.wait_for_function("(want) => document.querySelector('#comp-msg').textContent === want",
+                               arg=expected, timeout=60_000)
+    except Exception as exc:
+        raise AssertionError(f"page said {page.locator('#comp-msg').inner_text()!r}, "
+                             f"not {expected!r}") from exc
+
+
 def test_page_asks_for_the_token_once_and_keeps_it_for_the_session(server, viewer, operator):
     sync_api = pytest.importorskip("playwright.sync_api")
     with sync_api.sync_playwright() as p:
@@ -306,9 +317,7 @@ def test_page_asks_for_the_token_once_and_keeps_it_for_the_session(server, viewe
             st = viewer.get("/api/state").json()
             assert st["compensation"] is True, st["alerts"]
             page.locator("#comp-switch").click(timeout=30_000)  # refused → asks → retried with the token
-            deadline = time.monotonic() + 20
-            while viewer.get("/api/state").json()["compensation"] is not False and time.monotonic() < deadline:
-                time.sleep(0.1)
+            wait_for_page_message(page, "compensation OFF")
             assert viewer.get("/api/state").json()["compensation"] is False
             assert len(prompts) == 1 and "token" in prompts[0].lower()
             page.wait_for_function("() => document.querySelector('#st-role').textContent === 'operator'",
@@ -316,9 +325,7 @@ def test_page_asks_for_the_token_once_and_keeps_it_for_the_session(server, viewe
             page.reload()  # same tab, same session: still the operator, no second question
             page.wait_for_function("() => window.__gustguard && window.__gustguard.streamFrames > 3", timeout=60_000)
             page.locator("#comp-switch").click(timeout=30_000)
-            deadline = time.monotonic() + 20
-            while viewer.get("/api/state").json()["compensation"] is not True and time.monotonic() < deadline:
-                time.sleep(0.1)
+            wait_for_page_message(page, "compensation ON")
             assert viewer.get("/api/state").json()["compensation"] is True
             assert len(prompts) == 1
         finally:

@@ -55,8 +55,11 @@ def api_schema(fuzz_server):
 
 
 def observable(client) -> dict:
+    # gains, compensation and alerts from one snapshot: a fault (from an earlier accepted gain set)
+    # turns compensation off and raises its alert in the same tick; read from two requests, the
+    # fault can fall between them and look like a change made by the refused request
     s = client.get("/api/state").json()
-    return {"gains": client.get("/api/gains").json(), "compensation": s["compensation"], "paused": s["paused"],
+    return {"gains": s["gains"], "compensation": s["compensation"], "paused": s["paused"],
             "source": s["source"], "wind": {k: s["wind"][k] for k in ("speed_m_s", "gust_m_s", "from_deg", "model")},
             "alerts": s["alerts"], "replay": client.get("/api/replay").json(),
             "recording": client.get("/api/recording").json()["session"]}
