@@ -41,7 +41,20 @@ def operations() -> list[str]:
             "PUT /api/compensation", "GET /api/wind", "PUT /api/wind", "POST /api/reset", "POST /api/pause",
             "GET /api/debug/loop", "GET /api/logs", "GET /api/logs/{name}/{file}", "GET /api/recording",
             "PUT /api/recording", "GET /api/replay", "PUT /api/replay", "POST /api/replay", "POST /api/replay/stop",
-            "GET /api/debug/stream", "GET /api/auth"]
+            "GET /api/debug/stream", "GET /api/auth",
+            "POST /api/survey/plan", "POST /api/survey", "GET /api/survey", "GET /api/survey/detail/{mode}",
+            "POST /api/vehicle/arm", "PUT /api/vehicle/mode", "POST /api/vehicle/takeoff", "POST /api/vehicle/land"]
+
+
+# An accepted POST /api/survey flies a survey in a worker process (up to minutes for a big area):
+# only its refusals are fuzzed here; tests/test_survey_server.py flies one.
+POSITIVE_SKIPPED = {"POST /api/survey"}
+
+
+def cases() -> list:
+    return [pytest.param(label, mode, id=f"{label}-{mode}")
+            for label in operations() for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE)
+            if not (mode is GenerationMode.POSITIVE and label in POSITIVE_SKIPPED)]
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +75,8 @@ def observable(client) -> dict:
     return {"gains": s["gains"], "compensation": s["compensation"], "paused": s["paused"],
             "source": s["source"], "wind": {k: s["wind"][k] for k in ("speed_m_s", "gust_m_s", "from_deg", "model")},
             "alerts": s["alerts"], "replay": client.get("/api/replay").json(),
-            "recording": client.get("/api/recording").json()["session"]}
+            "recording": client.get("/api/recording").json()["session"],
+            "survey": client.get("/api/survey").json()["state"]}
 
 
 def check(case, server, viewer, seen: dict) -> None:
@@ -83,8 +97,7 @@ def check(case, server, viewer, seen: dict) -> None:
                                  f"but changed the state: {response.text[:300]}")
 
 
-@pytest.mark.parametrize("mode", [GenerationMode.POSITIVE, GenerationMode.NEGATIVE], ids=str)
-@pytest.mark.parametrize("label", operations())
+@pytest.mark.parametrize(("label", "mode"), cases())
 def test_api_fuzz(label, mode, api_schema, fuzz_server, viewer):
     method, path = label.split(" ", 1)
     operation = api_schema[path][method]

@@ -1,5 +1,8 @@
 """The survey through the real dashboard server: plan, fly both runs in the background, results."""
+import os
+import signal
 import time
+from pathlib import Path
 
 import httpx
 import pytest
@@ -46,3 +49,64 @@ def test_survey_flies_both_runs_and_reports_the_comparison(server):
     detail = httpx.get(f"{base}/api/survey/detail/on", timeout=10).json()
     assert len(detail["photos"]) == st["result"]["plan"]["photos"]
     assert httpx.get(f"{base}/api/state", timeout=10).json()["loop_hz"] > 900  # the live loop kept its rate
+
+
+def children_of(pid: int) -> set[int]:
+    """Live processes whose parent is ``pid`` (from /proc)."""
+    kids = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            kids.add(int(stat.parent.name))
+    return kids
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def start_default_survey(srv) -> set[int]:
+    """Start the default survey (400 m x 300 m, both runs: a minute or more) and return the
+    server's new child processes (the survey worker)."""
+    before = children_of(srv.proc.pid)
+    r = httpx.post(f"{srv.base}/api/survey", json={}, headers=srv.auth, timeout=10)
+    assert r.status_code == 202, r.text
+    deadline = time.monotonic() + 20
+    while not (children_of(srv.proc.pid) - before) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    workers = children_of(srv.proc.pid) - before
+    assert workers, "no survey worker process appeared"
+    time.sleep(2.0)  # well into the flight
+    assert httpx.get(f"{srv.base}/api/survey", timeout=10).json()["state"] == "running"
+    return workers
+
+
+@pytest.mark.parametrize("how", ["sigterm", "sigkill"])
+def test_a_survey_in_flight_neither_holds_up_nor_outlives_the_server(how):
+    srv = ServerProcess().start()
+    workers: set[int] = set()
+    try:
+        workers = start_default_survey(srv)
+        t0 = time.monotonic()
+        if how == "sigterm":
+            srv.stop(timeout_s=30)
+        else:
+            srv.kill()
+        stopped_s = time.monotonic() - t0
+        deadline = time.monotonic() + 10
+        while any(alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not [pid for pid in workers if alive(pid)], f"survey worker outlived the server ({how})"
+        assert stopped_s < 15, f"the server took {stopped_s:.1f} s to stop with a survey in flight"
+    finally:
+        srv.stop()
+        for pid in workers:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)

@@ -38,11 +38,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import threading
 import time
-from typing import Any
+import typing
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import ConfigDict, create_model
 
 from .run import SurveyConfig, fly_runs, plan_summary, run_detail, summarize
 
@@ -70,6 +73,18 @@ def config_from_mapping(fields: dict[str, Any]) -> SurveyConfig:
     return SurveyConfig(**fields, parallel=False)
 
 
+def _settings_model():
+    """The request body of the survey routes: SurveyConfig's fields, types and defaults (so the
+    OpenAPI document shows them); unknown fields, and a bool or string for a number, are refused. The ranges are checked by
+    SurveyConfig itself (one copy of them), which the routes turn into 422s."""
+    hints = typing.get_type_hints(SurveyConfig)
+    fields = {f.name: (hints[f.name], f.default) for f in dataclasses.fields(SurveyConfig) if f.name != "parallel"}
+    return create_model("SurveySettings", __config__=ConfigDict(extra="forbid", strict=True), **fields)
+
+
+SurveySettings = _settings_model()
+
+
 def plan_preview(config: SurveyConfig) -> dict:
     plan = config.plan()
     return {"plan": plan_summary(plan),
@@ -92,71 +107,68 @@ def survey_job(config: SurveyConfig) -> dict:
 
 
 class SurveyService:
-    """One survey job at a time in a spawned worker process (see the module docstring)."""
+    """One survey job at a time in a spawned worker process (see the module docstring).
+
+    The worker belongs to a ``multiprocessing`` pool so that ``close()`` can stop a survey in
+    flight (the server must not linger, or leave the worker behind, for the minutes a big survey
+    takes); a worker whose server died without closing it (SIGKILL) exits by itself."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._executor = None
-        self._future = None
+        self._pool = None
+        self._job = None          # multiprocessing.pool.AsyncResult of the running/last job
         self._config: SurveyConfig | None = None
         self._started = 0.0
         self._finished = 0.0
         self._output: dict | None = None
         self._error: str | None = None
-        self._started_jobs = 0
         self.version = 0          # finished jobs: bumps whenever a new result (or failure) is available
 
     def start(self, config: SurveyConfig) -> dict:
         with self._lock:
-            if self._future is not None and not self._future.done():
+            if self._job is not None and not self._job.ready():
                 raise SurveyBusy("a survey is already being flown; wait for it to finish")
-            if self._executor is None:
+            if self._pool is None:
                 import multiprocessing as mp
-                from concurrent.futures import ProcessPoolExecutor
-                self._executor = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+                self._pool = mp.get_context("spawn").Pool(1, initializer=exit_with_parent,
+                                                          initargs=(os.getpid(),))
             self._config = config
             self._started = time.monotonic()
             self._error = None
-            self._started_jobs += 1
-            self._future = self._executor.submit(survey_job, config)
-            self._future.add_done_callback(self._done)
+            self._job = self._pool.apply_async(survey_job, (config,), callback=self._succeeded,
+                                               error_callback=self._failed)
         return self.status()
 
-    def _done(self, fut) -> None:
+    def _succeeded(self, output: dict) -> None:   # in the pool's result thread, before ready()
         with self._lock:
             self._finished = time.monotonic()
-            try:
-                self._output = fut.result()
-                self._error = None
-            except Exception as exc:        # the job's failure is reported, never raised in the server
-                self._output = None
-                self._error = f"{type(exc).__name__}: {exc}"
+            self._output, self._error = output, None
+            self.version += 1
+
+    def _failed(self, exc: BaseException) -> None:  # the job's failure is reported, never raised
+        with self._lock:
+            self._finished = time.monotonic()
+            self._output, self._error = None, f"{type(exc).__name__}: {exc}"
             self.version += 1
 
     def wait(self, timeout_s: float | None = None) -> dict:
-        fut = self._future
-        if fut is not None:
-            try:
-                fut.result(timeout=timeout_s)
-            except Exception:
-                pass
-            deadline = time.monotonic() + 1.0
-            while self.version < self._started_jobs and time.monotonic() < deadline:
-                time.sleep(0.01)          # the done-callback runs in the executor's thread
+        job = self._job
+        if job is not None:
+            job.wait(timeout_s)
         return self.status()
 
     def status(self) -> dict:
         with self._lock:
-            fut = self._future
-            if fut is None:
+            job = self._job
+            if job is None:
                 state = "idle"
-            elif self.version < self._started_jobs:    # the done-callback has not run yet
+            elif not job.ready():
                 state = "running"
             else:
                 state = "failed" if self._error else "done"
             end = time.monotonic() if state == "running" else self._finished
             return {"state": state,
-                    "elapsed_s": None if fut is None else end - self._started,
+                    "elapsed_s": None if job is None else end - self._started,
                     "config": None if self._config is None else self._config.as_dict(),
                     "error": self._error,
                     "result": None if (self._output is None or state == "running") else self._output["result"]}
@@ -171,10 +183,22 @@ class SurveyService:
         return None if out is None else out["detail"].get(mode)
 
     def close(self) -> None:
+        """Stop the worker, and with it a survey in flight (its job then stays "running")."""
         with self._lock:
-            ex, self._executor = self._executor, None
-        if ex is not None:
-            ex.shutdown(wait=False, cancel_futures=True)
+            pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+
+
+def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """Pool-worker initializer: leave when the process that started us is gone (a server killed
+    with SIGKILL cannot terminate its pool; its worker would fly on, an orphan, for minutes)."""
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+    threading.Thread(target=watch, name="gustguard-exit-with-parent", daemon=True).start()
 
 
 def survey_router(service: SurveyService):
@@ -184,19 +208,19 @@ def survey_router(service: SurveyService):
 
     router = APIRouter(prefix="/api/survey", tags=["survey"])
 
-    def _config(body: Any) -> SurveyConfig:
+    def _config(body: SurveySettings | None) -> SurveyConfig:
         try:
-            return config_from_mapping(body if body is not None else {})
+            return config_from_mapping(body.model_dump(exclude_unset=True) if body is not None else {})
         except (ValueError, TypeError) as exc:
             raise HTTPException(status_code=422,
                                 detail=[{"loc": ["body"], "msg": str(exc), "type": "value_error"}]) from None
 
     @router.post("/plan", summary="Plan a survey (nothing is flown): counts, lines, trigger points")
-    def plan(body: dict | None = Body(default=None)) -> dict:
+    def plan(body: SurveySettings | None = Body(default=None)) -> dict:
         return plan_preview(_config(body))
 
     @router.post("", status_code=202, summary="Fly a survey in the background (409 while one is running)")
-    async def start(body: dict | None = Body(default=None)) -> dict:
+    async def start(body: SurveySettings | None = Body(default=None)) -> dict:
         config = _config(body)
         try:
             return await run_in_threadpool(service.start, config)
@@ -208,9 +232,7 @@ def survey_router(service: SurveyService):
         return service.status()
 
     @router.get("/detail/{mode}", summary="Path, photo footprints and check-point errors of one run (on|off)")
-    def detail(mode: str) -> dict:
-        if mode not in ("on", "off"):
-            raise HTTPException(status_code=422, detail=f"mode must be on or off, got {mode!r}")
+    def detail(mode: Literal["on", "off"]) -> dict:
         d = service.detail(mode)
         if d is None:
             raise HTTPException(status_code=404, detail=f"no finished survey run with compensation {mode}")
