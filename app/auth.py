@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import hmac
 import ipaddress
+import logging
 import os
+import re
 import secrets
 from dataclasses import dataclass
 from typing import Optional
@@ -167,3 +169,23 @@ def document_security(app, policy: AccessPolicy) -> None:
 
 def client_ip(request: Request) -> str:
     return request.client.host if request.client else "?"
+
+
+_TOKEN_IN_QUERY = re.compile(r"([?&]token=)[^&\s]*")
+
+
+def redact_token(text: str) -> str:
+    """``/?token=abc&x=1`` → ``/?token=[redacted]&x=1``: the login URL must not leave the token in logs."""
+    return _TOKEN_IN_QUERY.sub(r"\1[redacted]", text)
+
+
+class RedactTokenFilter(logging.Filter):
+    """For uvicorn's access log, whose records carry the request path (with its query) in ``args``:
+    opening the printed login URL would otherwise write the operator token to the log."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if isinstance(record.args, tuple):
+            record.args = tuple(redact_token(a) if isinstance(a, str) else a for a in record.args)
+        elif isinstance(record.msg, str):
+            record.msg = redact_token(record.msg)
+        return True

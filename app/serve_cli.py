@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 from pathlib import Path
@@ -70,7 +71,7 @@ def run_serve(args: argparse.Namespace) -> int:
             raise ValueError(f"--{name.replace('_', '-')} must be a port number 0..65535, got {value}")
     if args.port == args.viser_port and args.port != 0:
         raise ValueError("--port and --viser-port must differ")
-    from app.auth import AccessPolicy
+    from app.auth import AccessPolicy, RedactTokenFilter
 
     policy = AccessPolicy.from_options(args.host, args.token, args.no_auth)  # AuthConfigError → one line, exit 2
     log_dir = Path(args.log_dir or os.environ.get(LOG_DIR_ENV) or DEFAULT_LOG_DIR)
@@ -113,6 +114,7 @@ def run_serve(args: argparse.Namespace) -> int:
     # absorb megabytes before a send would block) is disconnected within ~10 s (app/api/stream.py)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="info", timeout_graceful_shutdown=5,
                             ws_ping_interval=WS_PING_S, ws_ping_timeout=WS_PING_S)
+    logging.getLogger("uvicorn.access").addFilter(RedactTokenFilter())  # after Config set logging up
     server = uvicorn.Server(config)
     server.run()
     return 0 if server.started else 1

@@ -278,6 +278,12 @@ def test_generated_token_is_printed_in_the_login_url():
         r = httpx.put(srv.base + "/api/compensation", json={"enabled": False}, timeout=10,
                       headers={"Authorization": f"Bearer {token}"})
         assert r.status_code == 200 and r.json() == {"enabled": False}
+        assert httpx.get(f"{srv.base}/?token={token}", timeout=10).status_code == 200  # the operator logs in
+        deadline = time.monotonic() + 5
+        while "token=[redacted]" not in srv.log() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert "GET /?token=[redacted]" in srv.log()  # the access log has the visit, not the token
+        assert srv.log().count(token) == 1  # only where it was printed for the operator
     finally:
         srv.stop()
 
@@ -287,7 +293,6 @@ def test_generated_token_is_printed_in_the_login_url():
 CHROMIUM = Path("/usr/bin/chromium")
 
 
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
 def wait_for_page_message(page, expected: str) -> None:
     """Wait (generously: software rendering on a loaded 2-core box is slow) for the page to report
     the answer to its own request; on a timeout, say what the page showed instead."""
@@ -299,6 +304,7 @@ def wait_for_page_message(page, expected: str) -> None:
                              f"not {expected!r}") from exc
 
 
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
 def test_page_asks_for_the_token_once_and_keeps_it_for_the_session(server, viewer, operator):
     sync_api = pytest.importorskip("playwright.sync_api")
     with sync_api.sync_playwright() as p:
