@@ -5,9 +5,7 @@ import argparse
 import json
 import sys
 
-from sim.wind import WIND_MODELS
-
-from app.control.observers import OBSERVERS
+from app.flight_options import add_flight_arguments, add_wind_arguments, flight_options_from
 from app.serve_cli import add_serve_command
 from app.survey.cli import add_survey_command
 from app.vehicles.mavlink_vehicle import add_vehicle_command
@@ -21,23 +19,14 @@ class OneLineParser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _add_wind_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--wind-speed", type=float, default=6.1, metavar="M_S", help="mean wind speed, m/s (default 6.1 = 22 km/h)")
-    p.add_argument("--gust", type=float, default=5.6, metavar="M_S", help="gust amplitude, m/s (default 5.6 = 20 km/h)")
-    p.add_argument("--wind-from", type=float, default=0.0, metavar="DEG", help="bearing the wind comes from, degrees")
-    p.add_argument("--turbulence", default="sines", choices=WIND_MODELS, help="wind model")
+_add_wind_options = add_wind_arguments  # the name app/vehicles/mavlink_vehicle.py imports
 
 
 def _add_fly(sub) -> None:
     p = sub.add_parser("fly", help="headless hover flight(s) in wind; metrics as a table or JSON")
     p.add_argument("--duration", type=float, default=60.0, metavar="S", help="simulated seconds (default 60)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
-    _add_wind_options(p)
-    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="disturbance observer")
-    p.add_argument("--h", type=float, default=30.0, help="observer high gain h, 1/s (default 30)")
-    p.add_argument("--c", type=float, default=1.0, help="DHGO gain c in f(h) = c·h² (default 1.0)")
-    p.add_argument("--compensation", default="both", choices=("on", "off", "both"))
-    p.add_argument("--seed", type=int, default=0)
+    add_flight_arguments(p)
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=_run_fly)
 
@@ -45,9 +34,7 @@ def _add_fly(sub) -> None:
 def _run_fly(args) -> int:
     from app.headless import FlyConfig, fly
 
-    config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, wind_speed_m_s=args.wind_speed,
-                       gust_m_s=args.gust, wind_from_deg=args.wind_from, turbulence=args.turbulence,
-                       observer=args.observer, h=args.h, c=args.c, compensation=args.compensation, seed=args.seed)
+    config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, **flight_options_from(args))
     result = fly(config)
     if args.json:
         print(json.dumps(result))

@@ -8,12 +8,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from sim.rigid_body import N_TRUTH
 from sim.simulator import SimConfig, true_disturbance_series
-from sim.wind import WIND_MODELS, WindConfig
 
 from app import metrics
-from app.control.firmware import FlightController, Setpoint
-from app.control.observers import OBSERVERS
-from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
+from app.control.firmware import Setpoint
+from app.flight_options import FlightOptions
 from app.vehicles.sim_vehicle import SimVehicle
 
 SETTLE_S = 5.0
@@ -21,40 +19,18 @@ HOVER_ALTITUDE_M = 10.0
 
 
 @dataclass(frozen=True)
-class FlyConfig:
+class FlyConfig(FlightOptions):
+    """A hover at the origin: how long (s) and how fast (Hz), plus the shared flight options."""
+
     duration_s: float = 60.0
     rate_hz: float = 1000.0
-    wind_speed_m_s: float = 6.1
-    gust_m_s: float = 5.6
-    wind_from_deg: float = 0.0
-    turbulence: str = "sines"
-    observer: str = "dhgo"
-    h: float = 30.0
-    c: float = 1.0
-    compensation: str = "both"  # on | off | both
-    seed: int = 0
 
     def __post_init__(self) -> None:
+        self.check_flight_options()
         if not (math.isfinite(self.duration_s) and self.duration_s > SETTLE_S):
             raise ValueError(f"duration must be more than the {SETTLE_S:g} s settling time, got {self.duration_s:g}")
         if not (math.isfinite(self.rate_hz) and 500 <= self.rate_hz <= 10000):
             raise ValueError(f"rate must be within 500..10000 Hz, got {self.rate_hz:g}")
-        if self.turbulence not in WIND_MODELS:
-            raise ValueError(f"unknown turbulence model {self.turbulence!r} (choose from {', '.join(WIND_MODELS)})")
-        if self.observer not in OBSERVERS:
-            raise ValueError(f"unknown observer {self.observer!r} (choose from {', '.join(OBSERVERS)})")
-        if self.compensation not in ("on", "off", "both"):
-            raise ValueError(f"compensation must be on, off or both, got {self.compensation!r}")
-        if not self.h > 0:
-            raise ValueError(f"h must be > 0, got {self.h:g}")
-        for name, value in (("obs_h", self.h), ("obs_c", self.c)):
-            SPEC_BY_NAME[name].check(value)  # raises ValueError with the allowed range
-        WindConfig(model=self.turbulence, speed_m_s=self.wind_speed_m_s, gust_m_s=self.gust_m_s,
-                   from_deg=self.wind_from_deg, seed=self.seed)  # validates the wind options
-
-    def wind(self) -> WindConfig:
-        return WindConfig(model=self.turbulence, speed_m_s=self.wind_speed_m_s, gust_m_s=self.gust_m_s,
-                          from_deg=self.wind_from_deg, seed=self.seed)
 
     def sim_config(self) -> SimConfig:
         return SimConfig(wind=self.wind(), rate_hz=self.rate_hz,
@@ -65,8 +41,7 @@ class FlyConfig:
 
 
 def build_vehicle(config: FlyConfig, compensation: bool) -> SimVehicle:
-    gains = updated_gains(default_gains(), {"obs_h": config.h, "obs_c": config.c, "comp_en": float(compensation)})
-    fc = FlightController(gains=gains, observer=config.observer)
+    fc = config.flight_controller(compensation)
     fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -HOVER_ALTITUDE_M))
     return SimVehicle(config.sim_config(), fc)
 
@@ -112,5 +87,4 @@ def fly_hover(config: FlyConfig, compensation: bool) -> dict:
 
 def fly(config: FlyConfig) -> dict:
     """All runs the config asks for, same seed and wind for each."""
-    modes = {"on": [True], "off": [False], "both": [False, True]}[config.compensation]
-    return {"config": config.as_dict(), "runs": [fly_hover(config, comp) for comp in modes]}
+    return {"config": config.as_dict(), "runs": [fly_hover(config, comp) for comp in config.runs()]}

@@ -15,7 +15,7 @@ DEFAULT_SWITCH_INTERVAL_S: float | None = None  # None: Python's own (5 ms)
 
 
 def add_serve_command(sub) -> None:
-    from app.cli import _add_wind_options  # app.cli is loaded by now (it calls us)
+    from app.flight_options import add_wind_arguments
 
     p = sub.add_parser("serve", help="operator dashboard: HTTP API and page, live 3D view (viser)",
                        description="Run the flight source, the HTTP API + operator page and the viser 3D view "
@@ -26,7 +26,7 @@ def add_serve_command(sub) -> None:
     p.add_argument("--source", choices=("sim", "mavlink"), default="sim",
                    help="built-in simulator (default) or a MAVLink vehicle")
     p.add_argument("--mavlink", metavar="CONN", help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
-    _add_wind_options(p)
+    add_wind_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="simulator seed (wind, sensor noise)")
     a = p.add_argument_group("access control (anyone may watch; only an operator may act)")
     a.add_argument("--token", metavar="TOKEN",

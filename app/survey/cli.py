@@ -71,8 +71,7 @@ def parse_lag_ms(text: str) -> tuple[float, float]:
 
 
 def add_survey_command(sub) -> None:
-    from app.cli import _add_wind_options  # app.cli is loaded by now (it calls us)
-    from app.control.observers import OBSERVERS
+    from app.flight_options import add_flight_arguments
 
     p = sub.add_parser(
         "survey", help="plan a lawnmower survey, fly it in wind, measure the DEM at check points",
@@ -90,13 +89,7 @@ def add_survey_command(sub) -> None:
     p.add_argument("--mount", choices=("fixed", "gimbal"), default="fixed", help="hard-mounted or gimballed camera (default fixed)")
     p.add_argument("--overlap", default="75/65", metavar="F/S", help="front/side overlap, percent (default 75/65)")
     p.add_argument("--speed", type=_number, default=5.0, metavar="M_S", help="survey speed, m/s (default 5)")
-    _add_wind_options(p)
-    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="disturbance observer")
-    p.add_argument("--h", type=_number, default=30.0, help="observer high gain h, 1/s (default 30)")
-    p.add_argument("--c", type=_number, default=1.0, help="DHGO gain c in f(h) = c·h² (default 1.0)")
-    p.add_argument("--compensation", default="both", choices=("on", "off", "both"),
-                   help="fly with compensation, the PID baseline, or both with the same seed (default both)")
-    p.add_argument("--seed", type=int, default=0, help="seed of terrain, wind, sensors, lags, check points (default 0)")
+    add_flight_arguments(p, seed_help="seed of terrain, wind, sensors, lags, check points (default 0)")
     p.add_argument("--rate", type=_number, default=500.0, metavar="HZ", help="physics/control rate (default 500)")
     p.add_argument("--trigger-lag-ms", default="10-20", metavar="MIN-MAX",
                    help="shutter lag after the logged trigger, uniform, ms (default 10-20; 0 = none)")
@@ -111,6 +104,7 @@ def add_survey_command(sub) -> None:
 
 
 def config_from_args(args):
+    from app.flight_options import flight_options_from
     from app.survey.run import SurveyConfig
 
     front, side = parse_overlap(args.overlap)
@@ -121,9 +115,7 @@ def config_from_args(args):
         sensor_width_mm=args.sensor_width_mm, sensor_height_mm=args.sensor_height_mm, focal_mm=args.focal_mm,
         image_width_px=args.image_width_px, image_height_px=args.image_height_px, exposure_s=args.exposure_s,
         mount=args.mount, front_overlap=front, side_overlap=side, speed_m_s=args.speed,
-        wind_speed_m_s=args.wind_speed, gust_m_s=args.gust, wind_from_deg=args.wind_from,
-        turbulence=args.turbulence, observer=args.observer, h=args.h, c=args.c,
-        compensation=args.compensation, seed=args.seed, rate_hz=args.rate,
+        **flight_options_from(args), rate_hz=args.rate,
         trigger_lag_min_s=lag_lo, trigger_lag_max_s=lag_hi, check_points=args.check_points,
         nav_sigma_m=args.nav_sigma, parallel=not args.sequential)
 

@@ -78,11 +78,8 @@ import numpy as np
 from sim.sensors import SensorConfig
 from sim.simulator import SimConfig
 from sim.terrain import Terrain, TerrainConfig
-from sim.wind import WIND_MODELS, WindConfig
 
-from app.control.firmware import FlightController
-from app.control.observers import OBSERVERS
-from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
+from app.flight_options import FlightOptions, finite_number
 from app.vehicles.sim_vehicle import SimVehicle
 
 from .camera import MOUNTS, Camera, Photo, footprint_corners
@@ -103,17 +100,8 @@ LOST_CROSS_TRACK_M = 10.0
 LOST_TILT_DEG = 45.0
 
 
-def _num(name: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"{name} must be a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    return v
-
-
 @dataclass(frozen=True)
-class SurveyConfig:
+class SurveyConfig(FlightOptions):
     """Everything ``run_survey`` needs.  SI units; overlaps as fractions (0.75 = 75 %).
 
     The area is a north x east rectangle centred on home (default 400 m x 300 m, the
@@ -139,15 +127,6 @@ class SurveyConfig:
     front_overlap: float = 0.75
     side_overlap: float = 0.65
     speed_m_s: float = 5.0
-    wind_speed_m_s: float = 6.1
-    gust_m_s: float = 5.6
-    wind_from_deg: float = 0.0
-    turbulence: str = "sines"
-    observer: str = "dhgo"
-    h: float = 30.0
-    c: float = 1.0
-    compensation: str = "both"          # on | off | both
-    seed: int = 0
     rate_hz: float = 500.0              # physics/control rate; see the module docstring
     trigger_lag_min_s: float = 0.010
     trigger_lag_max_s: float = 0.020
@@ -159,13 +138,13 @@ class SurveyConfig:
     parallel: bool = False              # "both": fly the two runs in two processes (spawned)
 
     def __post_init__(self) -> None:
-        for name in ("altitude_m", "area_north_m", "area_east_m", "speed_m_s", "wind_speed_m_s",
-                     "gust_m_s", "wind_from_deg", "h", "c", "rate_hz", "front_overlap",
+        self.check_flight_options()
+        for name in ("altitude_m", "area_north_m", "area_east_m", "speed_m_s", "rate_hz", "front_overlap",
                      "side_overlap", "trigger_lag_min_s", "trigger_lag_max_s", "pixel_noise_px",
                      "blur_gain", "nav_sigma_m"):
-            _num(name, getattr(self, name))
+            finite_number(name, getattr(self, name))
         if self.nav_vertical_sigma_m is not None:
-            _num("nav_vertical_sigma_m", self.nav_vertical_sigma_m)
+            finite_number("nav_vertical_sigma_m", self.nav_vertical_sigma_m)
         for name in ("altitude_m", "area_north_m", "area_east_m", "speed_m_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name.removesuffix('_m').removesuffix('_m_s').replace('_', ' ')} "
@@ -178,16 +157,6 @@ class SurveyConfig:
             raise ValueError("area sides must be at most 3000 m")
         if self.mount not in MOUNTS:
             raise ValueError(f"mount must be one of {', '.join(MOUNTS)}, got {self.mount!r}")
-        if self.compensation not in ("on", "off", "both"):
-            raise ValueError(f"compensation must be on, off or both, got {self.compensation!r}")
-        if self.turbulence not in WIND_MODELS:
-            raise ValueError(f"unknown turbulence model {self.turbulence!r} (choose from {', '.join(WIND_MODELS)})")
-        if self.observer not in OBSERVERS:
-            raise ValueError(f"unknown observer {self.observer!r} (choose from {', '.join(OBSERVERS)})")
-        for name, value in (("obs_h", self.h), ("obs_c", self.c)):
-            SPEC_BY_NAME[name].check(value)
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         if isinstance(self.check_points, bool) or int(self.check_points) != self.check_points \
                 or not 1 <= self.check_points <= 10000:
             raise ValueError(f"check points must be an integer within 1..10000, got {self.check_points!r}")
@@ -195,7 +164,6 @@ class SurveyConfig:
             raise ValueError(f"rate must be within 500..10000 Hz, got {self.rate_hz:g}")
         # the parts validate themselves (camera, overlaps, wind, lag, pixel noise)
         self.camera()
-        self.wind()
         self.mission()
         self.pixel_noise()
         self.sensors()
@@ -215,10 +183,6 @@ class SurveyConfig:
     def plan(self) -> SurveyPlan:
         return plan_survey(self.area(), self.camera(), self.altitude_m, self.front_overlap,
                            self.side_overlap, self.speed_m_s)
-
-    def wind(self) -> WindConfig:
-        return WindConfig(model=self.turbulence, speed_m_s=self.wind_speed_m_s, gust_m_s=self.gust_m_s,
-                          from_deg=self.wind_from_deg, seed=self.seed)
 
     def mission(self) -> MissionConfig:
         return MissionConfig(trigger_lag_min_s=self.trigger_lag_min_s,
@@ -284,10 +248,7 @@ def _angle_diff(a: np.ndarray) -> np.ndarray:
 
 
 def _build_vehicle(config: SurveyConfig, compensation: bool, start_ned) -> SimVehicle:
-    gains = updated_gains(default_gains(), {"obs_h": config.h, "obs_c": config.c,
-                                            "comp_en": float(compensation)})
-    fc = FlightController(gains=gains, observer=config.observer)
-    return SimVehicle(config.sim_config(start_ned), fc)
+    return SimVehicle(config.sim_config(start_ned), config.flight_controller(compensation))
 
 
 def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None = None,
@@ -384,8 +345,6 @@ def plan_summary(plan: SurveyPlan) -> dict:
                            "east_min": plan.area.east_min_m, "east_max": plan.area.east_max_m}}
 
 
-def _modes(config: SurveyConfig) -> list[bool]:
-    return {"on": [True], "off": [False], "both": [False, True]}[config.compensation]
 
 
 def _fly_worker(args) -> SurveyRun:
@@ -398,7 +357,7 @@ def fly_runs(config: SurveyConfig) -> tuple[SurveyPlan, Terrain, np.ndarray, lis
     plan = config.plan()
     terrain = survey_terrain(config, plan)
     checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
-    modes = _modes(config)
+    modes = config.runs()
     runs: list[SurveyRun] | None = None
     if len(modes) > 1 and config.parallel and (os.cpu_count() or 1) >= 2:
         try:

@@ -1,0 +1,100 @@
+"""The options every simulated flight shares — wind, observer, compensation, seed — declared once.
+
+``FlyConfig`` (``gustguard fly``) and ``SurveyConfig`` (``gustguard survey``) inherit them, and
+their command lines add them with ``add_flight_arguments``; ``serve`` and ``vehicle`` take the
+wind part with ``add_wind_arguments``.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from sim.wind import WIND_MODELS, WindConfig
+
+from app.control.firmware import FlightController
+from app.control.observers import OBSERVERS
+from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
+
+COMPENSATION_MODES = {"on": (True,), "off": (False,), "both": (False, True)}  # "both": baseline first
+
+
+def finite_number(name: str, value: Any) -> float:
+    """``value`` as a float, or ValueError naming ``name`` (bools and strings are not numbers)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class FlightOptions:
+    """Wind (m/s, bearing the wind comes from in degrees, model), observer and its gains h (1/s)
+    and c, which runs to fly (compensation on, off or both) and the seed of everything random."""
+
+    wind_speed_m_s: float = 6.1
+    gust_m_s: float = 5.6
+    wind_from_deg: float = 0.0
+    turbulence: str = "sines"
+    observer: str = "dhgo"
+    h: float = 30.0
+    c: float = 1.0
+    compensation: str = "both"  # on | off | both
+    seed: int = 0
+
+    def check_flight_options(self) -> None:
+        """ValueError with the reason for the first bad option (subclasses call it first)."""
+        for name in ("wind_speed_m_s", "gust_m_s", "wind_from_deg", "h", "c"):
+            finite_number(name, getattr(self, name))
+        if self.observer not in OBSERVERS:
+            raise ValueError(f"unknown observer {self.observer!r} (choose from {', '.join(OBSERVERS)})")
+        if self.compensation not in COMPENSATION_MODES:
+            raise ValueError(f"compensation must be on, off or both, got {self.compensation!r}")
+        for name, value in (("obs_h", self.h), ("obs_c", self.c)):
+            SPEC_BY_NAME[name].check(value)  # raises ValueError with the allowed range
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if self.turbulence not in WIND_MODELS:
+            raise ValueError(f"unknown turbulence model {self.turbulence!r} (choose from {', '.join(WIND_MODELS)})")
+        self.wind()  # WindConfig validates speeds and bearing
+
+    def wind(self) -> WindConfig:
+        return WindConfig(model=self.turbulence, speed_m_s=self.wind_speed_m_s, gust_m_s=self.gust_m_s,
+                          from_deg=self.wind_from_deg, seed=self.seed)
+
+    def runs(self) -> tuple[bool, ...]:
+        """The compensation flag of each run to fly, baseline first."""
+        return COMPENSATION_MODES[self.compensation]
+
+    def flight_controller(self, compensation: bool) -> FlightController:
+        """The on-board controller with this observer, h, c and compensation; default gains otherwise."""
+        gains = updated_gains(default_gains(), {"obs_h": self.h, "obs_c": self.c, "comp_en": float(compensation)})
+        return FlightController(gains=gains, observer=self.observer)
+
+
+def add_wind_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--wind-speed", type=float, default=6.1, metavar="M_S", help="mean wind speed, m/s (default 6.1 = 22 km/h)")
+    p.add_argument("--gust", type=float, default=5.6, metavar="M_S", help="gust amplitude, m/s (default 5.6 = 20 km/h)")
+    p.add_argument("--wind-from", type=float, default=0.0, metavar="DEG", help="bearing the wind comes from, degrees")
+    p.add_argument("--turbulence", default="sines", choices=WIND_MODELS, help="wind model")
+
+
+def add_flight_arguments(p: argparse.ArgumentParser, seed_help: str = "seed of wind and sensor noise (default 0)") -> None:
+    """The command-line side of ``FlightOptions``; ``flight_options_from(args)`` reads them back."""
+    add_wind_arguments(p)
+    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="disturbance observer")
+    p.add_argument("--h", type=float, default=30.0, help="observer high gain h, 1/s (default 30)")
+    p.add_argument("--c", type=float, default=1.0, help="DHGO gain c in f(h) = c·h² (default 1.0)")
+    p.add_argument("--compensation", default="both", choices=tuple(COMPENSATION_MODES),
+                   help="fly with compensation on, off (PID baseline) or both, same wind and seed (default both)")
+    p.add_argument("--seed", type=int, default=0, help=seed_help)
+
+
+def flight_options_from(args: argparse.Namespace) -> dict:
+    """The ``FlightOptions`` keyword arguments from parsed ``add_flight_arguments`` options."""
+    return {"wind_speed_m_s": args.wind_speed, "gust_m_s": args.gust, "wind_from_deg": args.wind_from,
+            "turbulence": args.turbulence, "observer": args.observer, "h": args.h, "c": args.c,
+            "compensation": args.compensation, "seed": args.seed}
