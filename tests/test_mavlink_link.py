@@ -208,10 +208,13 @@ def test_recorder_on_a_mavlink_link_writes_a_readable_tlog(tmp_path):
     log = mavutil.mavlink_connection(str(session / "mavlink.tlog"))
     kinds: dict[str, int] = {}
     stamps = []
+    senders = set()
     while (m := log.recv_match(blocking=False)) is not None:
         kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
         stamps.append(m._timestamp)
-    assert kinds.get("HEARTBEAT", 0) >= 1
+        if m.get_type() == "HEARTBEAT":
+            senders.add(m.get_srcSystem())
+    assert {1, 255} <= senders, senders  # the vehicle's heartbeats and our own (what we sent)
     assert kinds.get("ATTITUDE", 0) >= 50  # ~2 s at 50 Hz
     assert kinds.get("DEBUG_VECT", 0) >= 50  # GG_DHAT / GG_DTRUE
     assert stamps == sorted(stamps) and stamps[-1] - stamps[0] > 1.0

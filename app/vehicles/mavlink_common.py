@@ -82,7 +82,7 @@ class MavlinkIO:
         self.tx_errors = 0
         self.open_error: Optional[str] = None
         self.opened = threading.Event()
-        self._tlog = None  # a MAVLink .tlog of every message received (see set_tlog)
+        self._tlog = None  # a MAVLink .tlog of every message received and sent (see set_tlog)
         self._tlog_lock = threading.Lock()
         self._tlog_flushed = 0.0
 
@@ -111,7 +111,7 @@ class MavlinkIO:
 
     # -- any thread -----------------------------------------------------------
     def set_tlog(self, path: Optional[str]) -> None:
-        """Write every received message to ``path`` as a MAVLink telemetry log (.tlog: each
+        """Write every message received and sent to ``path`` as a MAVLink telemetry log (.tlog: each
         message's bytes after a big-endian uint64 of Unix time in µs, as MAVProxy and QGC
         write it; readable with ``mavutil.mavlink_connection(path)``); None stops it. Flushed
         to the OS at least every TLOG_FLUSH_S."""
@@ -271,13 +271,17 @@ class MavlinkIO:
 
     def _flush(self) -> None:
         conn = self.conn
+        sent = []
         while True:
             try:
                 msg = self._out.get_nowait()
             except queue.Empty:
-                return
+                break
             try:
-                conn.mav.send(msg)
+                conn.mav.send(msg)  # packs it: msg.get_msgbuf() is now the bytes on the wire
                 self.tx_messages += 1
+                sent.append(msg)
             except Exception:  # a message that will not pack (bad field) must not kill the link
                 self.tx_errors += 1
+        if sent:
+            self._write_tlog(sent, time.monotonic())
