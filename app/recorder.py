@@ -3,9 +3,26 @@
 One folder per session under the log directory (``gustguard-YYYYmmdd-HHMMSS/``):
 - ``telemetry.csv`` — one row per published snapshot (UTF-8 CSV with a header; SI units,
   angles in rad, disturbances in rad/s²; empty cell = unknown). Columns: ``COLUMNS``.
+  The gains are not columns: they are events (below).
 - ``events.jsonl`` — one JSON object per line: ``{"wall_time", "t_s", "who", "what", "old", "new"}``
-  for every operator action and every alert.
-- ``session.json`` — source, start time, format version.
+  for every operator action and every alert. ``t_s`` is the flight time. Written by the
+  recorder itself (``who`` = ``"system"``), from the snapshots it records:
+
+  - ``"session_start"`` (format 2 on; once, with the session's first snapshot, whose ``t_s`` it
+    carries): ``old`` null, ``new`` ``{"format_version": 2, "source": "sim" | "mavlink" | …,
+    "gains": {name: value, …}, "compensation": bool}``: the gains in force at the start, every
+    one the source reports (a MAVLink vehicle reports only those it has confirmed).
+  - ``"gains_in_force"`` (format 2 on): the gains of a recorded snapshot differ from the
+    previous one's, whoever changed them (an operator, the firmware's fault fallback turning
+    ``comp_en`` off, a vehicle's parameter update): ``old``/``new`` ``{name: value}`` for the
+    gains that changed only (null = not reported), ``t_s`` of the first snapshot showing them.
+    So ``session_start`` + ``gains_in_force`` give the gains at any recorded moment; an
+    operator's ``"gains"`` event says who asked for a change.
+  - ``"alert"``: ``new`` = the alert text, ``t_s`` of the first snapshot that carried it.
+
+  Format 1 sessions (before these two events existed) hold only the operator's ``"gains"``
+  events: their gains before the first change of each are not in the record.
+- ``session.json`` — source, start time, format version, columns.
 A writer thread flushes both files to the OS at least every ``FLUSH_INTERVAL_S``, so a
 process killed with SIGKILL loses at most that much. The loop only puts into a bounded queue.
 """
@@ -18,11 +35,11 @@ import queue
 import threading
 import time
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Mapping
 
 from app.snapshot import Snapshot, WindInfo
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: session_start and gains_in_force events (see above)
 FLUSH_INTERVAL_S = 0.25
 QUEUE_LIMIT = 10000
 
@@ -79,6 +96,17 @@ def new_alerts(prev: tuple[str, ...], cur: tuple[str, ...]) -> tuple[str, ...]:
     return cur
 
 
+def _same(a: object, b: object) -> bool:
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+
+
+def changed_gains(prev: Mapping[str, object], cur: Mapping[str, object]) -> tuple[dict, dict]:
+    """``(old, new)``: the gains that differ between two snapshots, by name (None = not reported);
+    both empty when nothing changed."""
+    names = [k for k in cur if k not in prev or not _same(prev[k], cur[k])] + [k for k in prev if k not in cur]
+    return {k: prev.get(k) for k in names}, {k: cur.get(k) for k in names}
+
+
 class Recorder:
     """Writes one session; ``record`` and ``event`` are safe from any thread and never block."""
 
@@ -87,6 +115,7 @@ class Recorder:
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
         self.session_dir = self._unique_dir(self.log_dir / f"gustguard-{stamp}")
         self.session_dir.mkdir(parents=True)
+        self.source = source
         (self.session_dir / "session.json").write_text(json.dumps(
             {"format_version": FORMAT_VERSION, "source": source, "started_utc": stamp, "columns": COLUMNS}, indent=1))
         self._queue: queue.Queue = queue.Queue(maxsize=QUEUE_LIMIT)
@@ -125,6 +154,7 @@ class Recorder:
             tf.flush()
             last_flush = time.monotonic()
             prev_alerts: tuple[str, ...] = ()
+            prev_gains: Mapping[str, object] | None = None  # None: no snapshot yet
             while not (self._stop.is_set() and self._queue.empty()):
                 try:
                     kind, item = self._queue.get(timeout=FLUSH_INTERVAL_S / 2)
@@ -132,10 +162,19 @@ class Recorder:
                     kind = None
                 if kind == "t":
                     writer.writerow(snapshot_row(item))
+                    gains = dict(item.gains)
+                    if prev_gains is None:  # the first snapshot: what is in force at the start
+                        self._system_event(ef, item.t_s, "session_start", None, {
+                            "format_version": FORMAT_VERSION, "source": self.source, "gains": gains,
+                            "compensation": bool(item.compensation)})
+                    else:
+                        old, new = changed_gains(prev_gains, gains)
+                        if new:
+                            self._system_event(ef, item.t_s, "gains_in_force", old, new)
+                    prev_gains = gains
                     alerts = tuple(item.alerts)
                     for alert in new_alerts(prev_alerts, alerts):  # each alert becomes one event
-                        ef.write(json.dumps({"wall_time": time.time(), "t_s": item.t_s, "who": "system",
-                                             "what": "alert", "old": None, "new": alert}) + "\n")
+                        self._system_event(ef, item.t_s, "alert", None, alert)
                     prev_alerts = alerts
                 elif kind == "e":
                     ef.write(json.dumps(item, default=str) + "\n")
@@ -143,6 +182,11 @@ class Recorder:
                     tf.flush()
                     ef.flush()
                     last_flush = time.monotonic()
+
+    @staticmethod
+    def _system_event(ef, t_s: float, what: str, old: object, new: object) -> None:
+        ef.write(json.dumps({"wall_time": time.time(), "t_s": t_s, "who": "system", "what": what,
+                             "old": old, "new": new}, default=str) + "\n")
 
     def close(self) -> None:
         self._stop.set()

@@ -80,11 +80,17 @@ def test_nan_sensor_value_falls_back_alerts_and_the_loop_keeps_flying(server, op
     inject = [e for e in events if e["what"] == "fault_injection"]
     assert inject[0]["who"] == "operator@127.0.0.1" and inject[0]["new"]["value"] == "nan"
     assert inject[0]["t_s"] <= alert[0]["t_s"] < inject[0]["t_s"] + 0.1
+    # the firmware's fallback changed a gain without any operator: the recorder wrote it
+    assert events[0]["what"] == "session_start" and events[0]["new"]["gains"]["comp_en"] == 1.0
+    fallback = [e for e in events if e["what"] == "gains_in_force"]
+    assert [(e["t_s"], e["old"], e["new"]) for e in fallback] == [(alert[0]["t_s"], {"comp_en": 1.0}, {"comp_en": 0.0})]
     # the operator turns compensation back on: an event with old → new
     assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
-    events = wait_for(lambda: (e := read_events(log_dir / session_of(operator) / "events.jsonl"))
-                      and e[-1]["what"] == "compensation" and e)
-    assert {"who": "operator@127.0.0.1", "old": False, "new": True}.items() <= events[-1].items()
+    # (not necessarily the last line: the recorder's own gains_in_force event may follow it)
+    switched = wait_for(lambda: [e for e in read_events(log_dir / session_of(operator) / "events.jsonl")
+                                 if e["what"] == "compensation"])
+    assert len(switched) == 1
+    assert {"who": "operator@127.0.0.1", "old": False, "new": True}.items() <= switched[0].items()
     # a second fault is a second alert (and a second event)
     operator.post("/api/debug/inject", json={"sensor": "q", "value": "inf"})
     wait_for(lambda: len(operator.get("/api/state").json()["alerts"]) == 2)

@@ -4,7 +4,8 @@ import time
 import pytest
 
 from app.flight import SimFlightLoop
-from app.recorder import COLUMNS, Recorder, list_sessions, read_events, read_telemetry
+from app.control.params import default_gains
+from app.recorder import COLUMNS, Recorder, changed_gains, list_sessions, read_events, read_telemetry
 from app.replay import ReplaySource
 from app.source import NotSupported
 
@@ -43,7 +44,31 @@ def test_every_published_snapshot_is_written_and_reads_back(recorded):
 def test_events_are_logged_with_old_and_new(recorded):
     _, rec, _ = recorded
     events = read_events(rec.session_dir / "events.jsonl")
-    assert {"who": "operator", "what": "compensation", "old": True, "new": False}.items() <= events[0].items()
+    operator = [e for e in events if e["who"] == "operator"]
+    assert {"who": "operator", "what": "compensation", "old": True, "new": False}.items() <= operator[0].items()
+
+
+def test_the_session_starts_with_the_gains_in_force_and_every_change_is_an_event(recorded):
+    _, rec, published = recorded
+    events = read_events(rec.session_dir / "events.jsonl")
+    start = events[0]
+    assert start["what"] == "session_start" and start["who"] == "system" and start["old"] is None
+    assert start["t_s"] == published[0].t_s
+    assert start["new"] == {"format_version": 2, "source": "sim", "gains": dict(published[0].gains),
+                            "compensation": True}
+    assert set(start["new"]["gains"]) == set(default_gains())  # the full set, not just the changed ones
+    changes = [e for e in events if e["what"] == "gains_in_force"]
+    first_off = next(s for s in published if s.gains["comp_en"] == 0.0)  # the loop applied the switch here
+    assert [(e["t_s"], e["old"], e["new"]) for e in changes] == [(first_off.t_s, {"comp_en": 1.0}, {"comp_en": 0.0})]
+    assert sum(e["what"] == "session_start" for e in events) == 1
+
+
+def test_changed_gains_names_what_differs_appeared_or_went():
+    assert changed_gains({"a": 1.0, "b": 2.0}, {"a": 1.0, "b": 2.0}) == ({}, {})
+    assert changed_gains({"a": 1.0, "b": 2.0}, {"a": 1.5, "c": 3.0}) == (
+        {"a": 1.0, "c": None, "b": 2.0}, {"a": 1.5, "c": 3.0, "b": None})
+    nan = float("nan")
+    assert changed_gains({"a": nan}, {"a": nan}) == ({}, {})  # a NaN from a vehicle is not a change every row
 
 
 def test_a_torn_last_line_is_skipped(recorded, tmp_path):
