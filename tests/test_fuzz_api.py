@@ -86,12 +86,14 @@ def check(case, server, viewer, seen: dict) -> None:
     assert response.status_code < 500, f"{case.method} {case.path}: {response.status_code} {response.text[:300]}"
     if 400 <= response.status_code < 500:
         after = observable(viewer)
-        if after["alerts"] != before["alerts"]:  # a fault (from an earlier accepted gain set) may switch
+        if before["replay"].get("active"):  # a replay moves on by itself, through the recorded
+            for k in ("t_s", "paused"):  # gains, compensation and alerts (the live ones are not shown)
+                before["replay"][k] = after["replay"].get(k)
+            for k in ("gains", "compensation"):
+                before[k] = after[k]
+        elif after["alerts"] != before["alerts"]:  # a fault (from an earlier accepted gain set) may switch
             before["compensation"] = after["compensation"]  # compensation off by itself: not the request
             before["gains"]["comp_en"] = after["gains"]["comp_en"]
-        if before["replay"].get("active"):  # a replay moves on by itself
-            for k in ("t_s", "paused"):
-                before["replay"][k] = after["replay"].get(k)
         before["alerts"] = after["alerts"]
         assert after == before, (f"{case.method} {case.path} was refused with {response.status_code} "
                                  f"but changed the state: {response.text[:300]}")

@@ -1,4 +1,6 @@
 """Flight recorder and replay, without the server: what is written reads back the same."""
+import json
+import shutil
 import time
 
 import pytest
@@ -6,7 +8,7 @@ import pytest
 from app.flight import SimFlightLoop
 from app.control.params import default_gains
 from app.recorder import COLUMNS, Recorder, changed_gains, list_sessions, read_events, read_telemetry
-from app.replay import ReplaySource
+from app.replay import ALERTS_KEPT, RecordedSettings, ReplaySource
 from app.source import NotSupported
 
 
@@ -95,3 +97,99 @@ def test_replay_plays_the_recording_at_speed_and_is_read_only(recorded):
         replay.set_gains({"obs_h": 20})
     with pytest.raises(ValueError):
         replay.set_speed(0)
+
+
+# -- what a replay shows besides the CSV: gains and alerts rebuilt from the events -------------------
+
+def test_replayed_gains_are_those_of_every_recorded_snapshot(recorded):
+    _, rec, published = recorded
+    replay = ReplaySource(rec.session_dir)
+    assert replay.settings.complete and replay.settings.note is None and replay.settings.source == "sim"
+    frames = replay.frames
+    assert len(frames) == len(published)
+    for live, frame in zip(published, frames):
+        assert dict(replay.settings.gains_at(frame.t_s, frame.compensation)) == dict(live.gains), frame.t_s
+    shown = replay.snapshot()  # the first frame, with its gains (before the switch: comp_en 1)
+    assert shown.gains["comp_en"] == 1.0 and shown.compensation and dict(shown.gains) == dict(published[0].gains)
+
+
+def _event(t_s, what, old=None, new=None, who="system"):
+    return {"wall_time": 1.7e9 + (t_s or 0.0), "t_s": t_s, "who": who, "what": what, "old": old, "new": new}
+
+
+START_GAINS = {"comp_en": 1.0, "obs_h": 30.0, "obs_c": 1.0}
+
+
+def test_gains_and_alerts_are_rebuilt_from_a_hand_written_session():
+    events = [
+        _event(0.01, "session_start", None, {"format_version": 2, "source": "mavlink", "gains": START_GAINS,
+                                            "compensation": True}),
+        # the operator's request is journalled just before the snapshot showing it: not used
+        _event(1.995, "gains", {"obs_h": 30.0}, {"obs_h": 20.0}, who="operator@10.0.0.7"),
+        _event(2.0, "gains_in_force", {"obs_h": 30.0}, {"obs_h": 20.0}),
+        _event(3.0, "alert", None, "t=3.00 s: non-finite measurement; compensation off (PID baseline)"),
+        _event(3.0, "gains_in_force", {"comp_en": 1.0}, {"comp_en": 0.0}),  # the firmware's fallback
+        _event(4.0, "alert", None, "t=4.00 s: second fault"),
+        _event(5.0, "gains_in_force", {"obs_c": 1.0, "obs_eps": None}, {"obs_c": None, "obs_eps": 0.004}),
+    ]
+    s = RecordedSettings(events, source="sim")  # the session_start's source wins over session.json's
+    assert s.complete and s.note is None and s.source == "mavlink"
+    assert dict(s.gains_at(0.0)) == START_GAINS  # before the first row too: the start's gains
+    assert dict(s.gains_at(1.997)) == START_GAINS
+    assert dict(s.gains_at(2.0)) == {**START_GAINS, "obs_h": 20.0}
+    assert dict(s.gains_at(2.99)) == {**START_GAINS, "obs_h": 20.0}
+    assert dict(s.gains_at(3.0, compensation=True)) == {"comp_en": 0.0, "obs_h": 20.0, "obs_c": 1.0}  # no override
+    assert dict(s.gains_at(9.0)) == {"comp_en": 0.0, "obs_h": 20.0, "obs_eps": 0.004}  # obs_c no longer reported
+    assert s.alerts_at(2.99) == ()
+    assert s.alerts_at(3.0) == ("t=3.00 s: non-finite measurement; compensation off (PID baseline)",)
+    assert s.alerts_at(3.5) == s.alerts_at(3.0)
+    assert s.alerts_at(4.0)[-1] == "t=4.00 s: second fault" and len(s.alerts_at(100.0)) == 2
+
+
+def test_an_old_format_session_shows_only_what_was_journalled_and_says_so():
+    events = [  # format 1: no session_start, no gains_in_force; garbage and a torn line's leftovers skipped
+        _event(1.0, "compensation", True, False, who="operator@127.0.0.1"),
+        _event(2.0, "gains", {"obs_h": 30.0, "obs_c": 1.0}, {"obs_h": 20.0, "obs_c": 1.2}, who="operator@127.0.0.1"),
+        _event(3.0, "alert", None, "t=3.00 s: non-finite measurement"),
+        _event(None, "gains", None, {"obs_h": 55.0}), 7, "text", {"what": "gains", "t_s": "x", "new": {"obs_h": 1}},
+    ]
+    s = RecordedSettings(events, source="sim")
+    assert not s.complete and "format 1" in s.note and s.source == "sim"
+    # before its first change a gain is unknown: left out, never the default shown as recorded
+    assert dict(s.gains_at(0.5, compensation=True)) == {"comp_en": 1.0}  # the sim's comp_en is the CSV column
+    assert dict(s.gains_at(1.5, compensation=False)) == {"comp_en": 0.0}
+    assert dict(s.gains_at(2.0, compensation=False)) == {"comp_en": 0.0, "obs_h": 20.0, "obs_c": 1.2}
+    assert dict(s.gains_at(50.0, compensation=False)) == {"comp_en": 0.0, "obs_h": 20.0, "obs_c": 1.2}
+    assert s.alerts_at(2.9) == () and s.alerts_at(3.0) == ("t=3.00 s: non-finite measurement",)
+    # on a MAVLink link compensation off does not say what comp_en was: nothing is made up
+    m = RecordedSettings(events, source="mavlink")
+    assert dict(m.gains_at(0.5, compensation=False)) == {}
+    assert dict(m.gains_at(2.5, compensation=False)) == {"obs_h": 20.0, "obs_c": 1.2}
+    assert RecordedSettings([], source=None).gains_at(1.0, True) == {} and RecordedSettings([]).source is None
+
+
+def test_alerts_are_kept_as_live_the_latest_twenty():
+    events = [_event(float(i), "alert", None, f"alert {i}") for i in range(25)]
+    s = RecordedSettings(events)
+    assert s.alerts_at(24.0) == tuple(f"alert {i}" for i in range(5, 25)) and len(s.alerts_at(24.0)) == ALERTS_KEPT
+    assert s.alerts_at(1.5) == ("alert 0", "alert 1")
+
+
+def test_a_session_recorded_before_the_start_event_still_replays(recorded, tmp_path):
+    _, rec, published = recorded
+    old = tmp_path / rec.session_dir.name
+    shutil.copytree(rec.session_dir, old)
+    meta = json.loads((old / "session.json").read_text())
+    (old / "session.json").write_text(json.dumps({**meta, "format_version": 1}))
+    lines = (old / "events.jsonl").read_text().splitlines()
+    kept = [ln for ln in lines if json.loads(ln)["what"] not in ("session_start", "gains_in_force")]
+    assert len(kept) == len(lines) - 2  # what format 1 wrote: the operator's event only
+    (old / "events.jsonl").write_text("\n".join(kept) + "\n")
+    replay = ReplaySource(old)
+    assert not replay.settings.complete and replay.settings.note
+    shown = replay.snapshot()
+    assert dict(shown.gains) == {"comp_en": 1.0} and shown.compensation  # not the defaults
+    last = replay.frames[-1]
+    assert dict(replay.settings.gains_at(last.t_s, last.compensation)) == {"comp_en": 0.0}
+    (old / "events.jsonl").unlink()  # no events at all: it replays, with no gains
+    assert dict(ReplaySource(old).snapshot().gains) == {"comp_en": 1.0}

@@ -74,6 +74,11 @@ class ReplayOut(BaseModel):
     start_s: Optional[float] = None
     end_s: Optional[float] = None
     max_speed: float = MAX_SPEED
+    recorded_source: Optional[str] = Field(None, description='the source that was recorded ("sim", "mavlink"), if known')
+    gains_complete: Optional[bool] = Field(
+        None, description="the record holds the gains from the session start on (format 2); false: an older "
+                          "session, a gain is known (and in the state's gains) only from its first recorded change on")
+    record_note: Optional[str] = Field(None, description="what the record does not hold, in words (null: nothing missing)")
 
 
 class InjectIn(BaseModel):
@@ -119,8 +124,10 @@ def _replay_out(request: Request) -> dict:
     if replay is None:
         return {"active": False}
     snap = replay.snapshot()
+    settings = replay.settings
     return {"active": True, "name": holder.replay_name, "speed": replay.speed, "paused": snap.paused,
-            "t_s": snap.t_s, "start_s": replay.frames[0].t_s, "end_s": replay.frames[-1].t_s}
+            "t_s": snap.t_s, "start_s": replay.frames[0].t_s, "end_s": replay.frames[-1].t_s,
+            "recorded_source": settings.source, "gains_complete": settings.complete, "record_note": settings.note}
 
 
 # -- logs and recording -------------------------------------------------------------------------------
