@@ -223,14 +223,19 @@ def read_telemetry(path: Path | str) -> Iterator[Snapshot]:
 
 
 def _snapshot_from(r: dict[str, str]) -> Snapshot:
-    def vec(name: str, n: int):
+    def vec(name: str, n: int, optional: bool = True):
+        # an empty cell is a non-finite value (a NaN sensor reading, as live): NaN in its place;
+        # an optional vector with every cell empty was not reported (None, as live)
         vals = [_num(r[f"{name}_{i}"]) for i in range(n)]
-        return None if any(v is None for v in vals) else tuple(vals)
+        if optional and all(v is None for v in vals):
+            return None
+        return tuple(math.nan if v is None else v for v in vals)
     return Snapshot(
         t_s=float(r["t_s"]), source="replay", loop_hz=_num(r["loop_hz"]) or 0.0, compensation=r["compensation"] == "1",
-        armed=r["armed"] == "1", mode=r["mode"], attitude_rad=vec("attitude_rad", 3), attitude_ref_rad=vec("attitude_ref_rad", 3),
-        q_wxyz=vec("q_wxyz", 4), position_ned_m=vec("position_ned_m", 3), setpoint_ned_m=vec("setpoint_ned_m", 3),
-        true_position_ned_m=vec("true_position_ned_m", 3), velocity_ned_m_s=vec("velocity_ned_m_s", 3),
+        armed=r["armed"] == "1", mode=r["mode"], attitude_rad=vec("attitude_rad", 3, False),
+        attitude_ref_rad=vec("attitude_ref_rad", 3, False), q_wxyz=vec("q_wxyz", 4, False),
+        position_ned_m=vec("position_ned_m", 3, False), setpoint_ned_m=vec("setpoint_ned_m", 3, False),
+        true_position_ned_m=vec("true_position_ned_m", 3), velocity_ned_m_s=vec("velocity_ned_m_s", 3, False),
         disturbance=vec("disturbance_rad_s2", 3), estimate=vec("estimate_rad_s2", 3), estimate_origin=r["estimate_origin"],
         wind=WindInfo(model=r["wind_model"] or None, speed_m_s=_num(r["wind_speed_m_s"]), gust_m_s=_num(r["wind_gust_m_s"]),
                       from_deg=_num(r["wind_from_deg"]), true_ned_m_s=vec("wind_true_ned_m_s", 3)),

@@ -15,6 +15,7 @@ import httpx
 import pytest
 from websockets.sync.client import connect
 
+from app.api.state_json import state_dict
 from app.recorder import COLUMNS, read_events, read_telemetry
 from dashboard_proc import CHROMIUM_ARGS, ServerProcess
 from viser_client import RawViserClient
@@ -203,7 +204,8 @@ def replayed_frames(srv, seconds: float) -> list[dict]:
 def test_replay_reproduces_the_recorded_flight(replayer, killed, log_dir):
     name, _ = killed
     auth = replayer.auth
-    recorded = {f.t_s: f.to_api() for f in read_telemetry(log_dir / name / "telemetry.csv")}
+    # as the stream sends it (a non-finite value, e.g. the injected NaN, is null)
+    recorded = {f.t_s: state_dict(f) for f in read_telemetry(log_dir / name / "telemetry.csv")}
     assert name in [s["name"] for s in httpx.get(replayer.base + "/api/logs", timeout=10).json()["sessions"]]
     r = httpx.post(replayer.base + "/api/replay", json={"name": name, "speed": 2.0}, headers=auth, timeout=10)
     assert r.status_code == 200, r.text

@@ -1,4 +1,5 @@
 """Flight recorder and replay, without the server: what is written reads back the same."""
+import csv
 import json
 import shutil
 import time
@@ -6,9 +7,13 @@ import time
 import pytest
 
 from app.flight import SimFlightLoop
+from app.api.schemas import State
+from app.api.state_json import state_dict
 from app.control.params import default_gains
-from app.recorder import COLUMNS, Recorder, changed_gains, list_sessions, read_events, read_telemetry
+from app.recorder import (COLUMNS, Recorder, changed_gains, list_sessions, read_events, read_telemetry,
+                          snapshot_row)
 from app.replay import ALERTS_KEPT, RecordedSettings, ReplaySource
+from app.snapshot import Snapshot
 from app.source import NotSupported
 
 
@@ -193,3 +198,24 @@ def test_a_session_recorded_before_the_start_event_still_replays(recorded, tmp_p
     assert dict(replay.settings.gains_at(last.t_s, last.compensation)) == {"comp_en": 0.0}
     (old / "events.jsonl").unlink()  # no events at all: it replays, with no gains
     assert dict(ReplaySource(old).snapshot().gains) == {"comp_en": 1.0}
+
+
+def test_a_row_with_a_non_finite_sensor_value_reads_back_as_live_showed_it(tmp_path):
+    """A NaN roll (a broken sensor, or serve --fault-injection) is an empty cell; read back it is
+    NaN in its place (null in /api/state, as live), not the whole attitude gone (which made the
+    replay's /api/state answer 500: the state schema requires the attitude and position objects)."""
+    nan = float("nan")
+    snap = Snapshot(t_s=1.23, attitude_rad=(nan, 0.01, 0.02), position_ned_m=(0.1, nan, -10.0),
+                    disturbance=(0.5, nan, 0.0), estimate=None, true_position_ned_m=None)
+    path = tmp_path / "telemetry.csv"
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        w.writerow(snapshot_row(snap))
+    (back,) = read_telemetry(path)
+    shown, live = state_dict(back), state_dict(snap)
+    for key in ("attitude_deg", "position_m", "disturbance", "estimate", "true_position_m", "position_error_m"):
+        assert shown[key] == live[key], key
+    assert shown["attitude_deg"]["roll"] is None and shown["attitude_deg"]["pitch"] == pytest.approx(0.573, abs=1e-3)
+    assert shown["estimate"] is None  # not reported: still None
+    State.model_validate(shown)  # what GET /api/state checks its answer against
