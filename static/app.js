@@ -152,6 +152,9 @@ function render() {
     setText("replay-name", page.replay.name);
     setText("replay-pos", `${fmtTime(s.t)} of ${fmtTime(page.replay.end_s)}` + (s.paused ? " · paused" : ""));
     setText("btn-replay-pause", s.paused ? "Resume" : "Pause");
+    const note = page.replay.record_note || "";
+    $("replay-note").hidden = !note;
+    setText("replay-note", note ? `not in this record: ${note}` : "");
   }
 
   const sw = $("comp-switch");
@@ -191,7 +194,12 @@ function render() {
     const input = $(`gain-${p.name}`);
     if (!input || page.editedGains.has(p.name) || document.activeElement === input) continue;
     const v = s.gains ? s.gains[p.name] : undefined;
-    if (v !== undefined && input.value !== String(v)) input.value = String(v);
+    const known = v !== undefined && v !== null;
+    // a replay shows the recorded gains; one the record does not hold is blank, not the live value
+    const placeholder = replaying && !known ? "not recorded" : "";
+    if (input.placeholder !== placeholder) input.placeholder = placeholder;
+    if (known && input.value !== String(v)) input.value = String(v);
+    else if (!known && replaying && input.value !== "") input.value = "";
   }
   syncWindForm(s);
 }

@@ -62,3 +62,14 @@ def test_observer_arrow_points_where_the_wind_blows():
             push = body_to_ned(snap.q_wxyz, disturbance_push_frd(snap.estimate[0], snap.estimate[1]))
             bearings.append(from_bearing_deg(push[0], push[1]))
     assert all(abs(b - 90.0) < 15.0 for b in bearings), bearings
+
+
+def test_the_panel_says_which_gains_a_replayed_record_lacks():
+    from app.control.params import default_gains
+    from app.snapshot import Snapshot
+    from app.view.panel import ControlPanel
+
+    partial = ControlPanel._status_text(Snapshot(source="replay", gains={"comp_en": 1.0, "obs_h": 22.0}))
+    assert "not in this record" in partial and "obs_c" in partial and "obs_h" not in partial.split("record")[1]
+    assert "not in this record" not in ControlPanel._status_text(Snapshot(source="replay", gains=default_gains()))
+    assert "not in this record" not in ControlPanel._status_text(Snapshot(source="mavlink", gains={}))  # live: as before

@@ -266,6 +266,10 @@ class ControlPanel:
         lines = [f"source **{snap.source}** · t {snap.t_s:.0f} s · loop {snap.loop_hz:.0f} Hz"
                  + (" · **PAUSED**" if snap.paused else ""),
                  f"compensation {comp}"]
+        if snap.source == "replay":  # recorded gains; a control whose gain the record lacks is not updated
+            missing = [p.name for p in PARAM_SPECS if p.name not in snap.gains]
+            if missing:
+                lines.append(f"not in this record (controls not updated): {', '.join(missing)}")
         lines += [f"⚠ {a}" for a in snap.alerts[-3:]]
         return "  \n".join(lines)
 
