@@ -1,0 +1,235 @@
+"""A replayed flight shows the gains, the compensation switch and the alerts as they were, against
+a real ``gustguard serve --fault-injection``: a session is flown with a gain change, compensation
+off and on again and an injected fault at known moments (the live /api/state is polled all along),
+then replayed; /api/state during the replay must show, at each recorded time, what the live
+dashboard showed at that time. Then the same session rewritten as an old-format record (no
+session_start / gains_in_force events), and the page and the 3D panel during a replay.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from app.recorder import read_events
+from dashboard_proc import CHROMIUM_ARGS, ServerProcess
+from viser_client import RawViserClient
+
+NEW_GAINS = {"obs_h": 22.0, "att_kp": 5.0}
+OLD_FORMAT_NAME = "gustguard-20000101-000000"
+
+
+def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.02):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval_s)
+    raise AssertionError("condition not met in time")
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    srv = ServerProcess("--fault-injection", log_dir=tmp_path_factory.mktemp("replay-logs")).start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def operator(server):
+    with httpx.Client(base_url=server.base, timeout=15.0, headers=server.auth) as client:
+        yield client
+
+
+def switch(samples: list[dict], pred, after: float = -1.0) -> tuple[float, float]:
+    """(t of the last sample before ``pred`` starts to hold, t of the first where it holds), past ``after``."""
+    for prev, cur in zip(samples, samples[1:]):
+        if cur["t"] > after and pred(cur) and not pred(prev):
+            return prev["t"], cur["t"]
+    raise AssertionError("the live samples never showed that change")
+
+
+@pytest.fixture(scope="module")
+def flown(server, operator):
+    """Fly a session with changes at known moments, polling the live /api/state throughout; close it."""
+    wait_for(lambda: operator.get("/api/health").json()["loop_hz"] > 900, 20)
+    session = operator.get("/api/recording").json()["session"]
+    live: list[dict] = []
+    stop = threading.Event()
+
+    def poll() -> None:
+        with httpx.Client(base_url=server.base, timeout=5.0) as c:
+            while not stop.is_set():
+                s = c.get("/api/state").json()
+                live.append({"t": s["t"], "gains": s["gains"], "compensation": s["compensation"],
+                             "alerts": s["alerts"]})
+    thread = threading.Thread(target=poll, daemon=True)
+    thread.start()
+    try:
+        time.sleep(1.0)
+        assert operator.put("/api/gains", json=NEW_GAINS).status_code == 200
+        time.sleep(1.0)
+        assert operator.put("/api/compensation", json={"enabled": False}).json() == {"enabled": False}
+        time.sleep(1.0)
+        assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
+        time.sleep(0.7)
+        assert operator.post("/api/debug/inject", json={"sensor": "roll", "value": "nan",
+                                                        "duration_s": 0.05}).status_code == 200
+        wait_for(lambda: operator.get("/api/state").json()["alerts"])
+        time.sleep(1.0)
+    finally:
+        stop.set()
+        thread.join(10)
+    operator.put("/api/recording", json={"enabled": False})  # closes (and flushes) the session
+    operator.put("/api/recording", json={"enabled": True})
+    live.sort(key=lambda s: s["t"])
+    moments = {
+        "gains": switch(live, lambda s: s["gains"]["obs_h"] == NEW_GAINS["obs_h"]),
+        "comp_off": switch(live, lambda s: not s["compensation"]),
+    }
+    moments["comp_on"] = switch(live, lambda s: s["compensation"], after=moments["comp_off"][1])
+    moments["alert"] = switch(live, lambda s: bool(s["alerts"]))
+    assert moments["gains"][1] < moments["comp_off"][0] < moments["comp_on"][0] < moments["alert"][0]
+    after_fault = [s for s in live if s["t"] >= moments["alert"][1]]
+    assert after_fault and all(not s["compensation"] and s["gains"]["comp_en"] == 0.0 for s in after_fault)
+    print(f"live: {len(live)} samples over {live[-1]['t'] - live[0]['t']:.1f} s; moments {moments}")
+    return {"name": session, "live": live, "moments": moments}
+
+
+def replay_samples(server, operator, name: str, speed: float) -> tuple[dict, list[dict]]:
+    """Replay ``name`` once through, polling /api/state; back to live. (GET /api/replay, samples)."""
+    r = operator.post("/api/replay", json={"name": name, "speed": speed})
+    assert r.status_code == 200, r.text
+    info = r.json()
+    samples: list[dict] = []
+    try:
+        deadline = time.monotonic() + (info["end_s"] - info["start_s"]) / speed + 20
+        while time.monotonic() < deadline:
+            s = operator.get("/api/state").json()
+            assert s["source"] == "replay"
+            samples.append(s)
+            if s["t"] >= info["end_s"]:
+                break
+        assert samples[-1]["t"] >= info["end_s"], "the replay did not reach its end in time"
+        # read-only, as before: refused, and the recorded values do not move
+        assert operator.put("/api/gains", json={"obs_h": 40.0}).status_code == 409
+        assert operator.put("/api/compensation", json={"enabled": True}).status_code == 409
+        assert operator.get("/api/state").json()["gains"] == samples[-1]["gains"]
+    finally:
+        operator.post("/api/replay/stop")
+    return info, samples
+
+
+def test_a_replay_shows_the_gains_compensation_and_alerts_of_each_recorded_moment(server, operator, flown):
+    info, replayed = replay_samples(server, operator, flown["name"], speed=2.0)
+    assert info["gains_complete"] is True and info["record_note"] is None and info["recorded_source"] == "sim"
+    m = flown["moments"]
+    print(f"replay: {len(replayed)} samples over {replayed[-1]['t'] - replayed[0]['t']:.1f} s")
+
+    def at(lo: float, hi: float) -> list[dict]:
+        found = [s for s in replayed if lo <= s["t"] <= hi]
+        assert len(found) >= 3, (lo, hi, len(found))  # the replay was sampled on that side of the change
+        return found
+
+    # the gain change: old gains up to the last live sample before it, new ones from the first after
+    for s in at(m["gains"][0] - 0.8, m["gains"][0]):
+        assert s["gains"]["obs_h"] == 30.0 and s["gains"]["att_kp"] == 6.0, s["t"]
+    for s in at(m["gains"][1], m["gains"][1] + 0.8):
+        assert s["gains"]["obs_h"] == 22.0 and s["gains"]["att_kp"] == 5.0, s["t"]
+    # compensation: on, off, on again, then off by the firmware's fault fallback
+    for lo, hi, on in ((m["gains"][1], m["comp_off"][0], True), (m["comp_off"][1], m["comp_on"][0], False),
+                       (m["comp_on"][1], m["alert"][0], True), (m["alert"][1], m["alert"][1] + 0.8, False)):
+        for s in at(lo, hi):
+            assert s["compensation"] is on and s["gains"]["comp_en"] == (1.0 if on else 0.0), (s["t"], on)
+    # the alert: not before it was raised, there from then on
+    assert all(not s["alerts"] for s in replayed if s["t"] <= m["alert"][0])
+    alerted = at(m["alert"][1], replayed[-1]["t"])
+    assert all(len(s["alerts"]) == 1 and "non-finite" in s["alerts"][0] for s in alerted)
+    # and at every recorded time the live dashboard was seen at, the replay shows what it showed
+    live = {s["t"]: s for s in flown["live"]}
+    same_t = [s for s in replayed if s["t"] in live]
+    assert len(same_t) >= 20, len(same_t)
+    for s in same_t:
+        was = live[s["t"]]
+        assert (s["gains"], s["compensation"], s["alerts"]) == (was["gains"], was["compensation"], was["alerts"]), \
+            s["t"]
+
+
+def old_format_copy(server, name: str) -> str:
+    """The session as format 1 wrote it: no session_start or gains_in_force events."""
+    src, dst = server.log_dir / name, server.log_dir / OLD_FORMAT_NAME
+    if not dst.exists():
+        shutil.copytree(src, dst)
+        meta = json.loads((dst / "session.json").read_text())
+        (dst / "session.json").write_text(json.dumps({**meta, "format_version": 1}))
+        events = [e for e in read_events(dst / "events.jsonl") if e["what"] not in ("session_start", "gains_in_force")]
+        (dst / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    return OLD_FORMAT_NAME
+
+
+def test_an_old_format_session_replays_with_unknown_gains_left_out(server, operator, flown):
+    info, replayed = replay_samples(server, operator, old_format_copy(server, flown["name"]), speed=4.0)
+    assert info["gains_complete"] is False and "format 1" in info["record_note"]
+    m = flown["moments"]
+    before = [s for s in replayed if s["t"] < m["gains"][0]]
+    after = [s for s in replayed if s["t"] >= m["gains"][1]]
+    assert len(before) >= 3 and len(after) >= 3
+    # before the journalled change nothing says what the gains were: not shown, and no default is
+    assert all(set(s["gains"]) == {"comp_en"} for s in before), before[0]["gains"]
+    assert all(s["gains"] == {"comp_en": 1.0 if s["compensation"] else 0.0, **NEW_GAINS} for s in after)
+    assert any(not s["compensation"] for s in after) and any(s["compensation"] for s in after)
+    assert all(not s["alerts"] for s in replayed if s["t"] <= m["alert"][0])  # alerts were always events
+    assert all(s["alerts"] for s in replayed if s["t"] >= m["alert"][1])
+
+
+@pytest.mark.skipif(not Path("/usr/bin/chromium").exists(), reason="no /usr/bin/chromium")
+def test_the_page_and_the_3d_panel_show_the_replayed_values_not_the_live_ones(server, operator, flown):
+    sync_api = pytest.importorskip("playwright.sync_api")
+    live = operator.get("/api/state").json()  # after the flight: obs_h 22, compensation off, one alert
+    assert live["gains"]["obs_h"] == 22.0 and live["compensation"] is False and live["alerts"]
+    tab = RawViserClient(f"ws://127.0.0.1:{server.viser_port}")  # connected to the live flight first
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
+        page = b.new_page()
+        try:
+            slider = tab.find("obs_h [1/s]")
+            checkbox = tab.find("Compensation (DHGO)")
+            wait_for(lambda: tab.entry(slider)["value"] == 22.0)
+            page.goto(f"{server.base}/?view=0&token={server.token}", timeout=60_000)
+            page.wait_for_function("() => document.querySelector('#gain-obs_h') && "
+                                   "document.querySelector('#gain-obs_h').value === '22'", timeout=60_000)
+            assert page.locator("#card-alerts").is_visible()
+            # the recorded flight, held at its start: the gains, switch and alerts of then
+            assert operator.post("/api/replay", json={"name": flown["name"], "speed": 0.25}).status_code == 200
+            assert operator.post("/api/pause", json={"paused": True}).status_code == 200
+            assert operator.get("/api/state").json()["t"] < flown["moments"]["gains"][0]
+            page.wait_for_function("() => document.querySelector('#gain-obs_h').value === '30'", timeout=20_000)
+            assert page.locator("#gain-att_kp").input_value() == "6"
+            assert page.locator("#comp-switch").get_attribute("aria-checked") == "true"
+            page.wait_for_function("() => document.querySelector('#card-alerts').hidden", timeout=20_000)
+            assert page.locator("#replay-note").is_hidden()
+            wait_for(lambda: tab.entry(slider)["value"] == 30.0 and tab.entry(checkbox)["value"] is True)
+            # an old-format record: the gains it does not hold are blank, and the card says why
+            assert operator.post("/api/replay", json={"name": old_format_copy(server, flown["name"]),
+                                                      "speed": 0.25}).status_code == 200
+            assert operator.post("/api/pause", json={"paused": True}).status_code == 200
+            page.wait_for_function("() => document.querySelector('#gain-obs_h').value === ''", timeout=20_000)
+            assert page.locator("#gain-obs_h").get_attribute("placeholder") == "not recorded"
+            page.wait_for_function("() => !document.querySelector('#replay-note').hidden", timeout=20_000)
+            assert "format 1" in page.locator("#replay-note").inner_text()
+            # back to live: the live values again
+            assert operator.post("/api/replay/stop").status_code == 200
+            page.wait_for_function("() => document.querySelector('#gain-obs_h').value === '22'", timeout=20_000)
+            assert page.locator("#gain-obs_h").get_attribute("placeholder") == ""
+            wait_for(lambda: tab.entry(slider)["value"] == 22.0 and tab.entry(checkbox)["value"] is False)
+        finally:
+            b.close()
+            tab.close()
+            operator.post("/api/replay/stop")
+            operator.post("/api/pause", json={"paused": False})
