@@ -5,6 +5,7 @@ Screenshots go to test-artifacts/; one page screenshot is copied to docs/dashboa
 """
 from __future__ import annotations
 
+import os
 import shutil
 import time
 from pathlib import Path
@@ -113,9 +114,9 @@ def test_viser_view_loads_and_draws(dashboard, server):
         pass  # a screenshot of a busy box is still a screenshot
     shot = ARTIFACTS / "dashboard.png"
     dashboard.screenshot(path=str(shot))
-    docs = REPO / "docs"
-    docs.mkdir(exist_ok=True)
-    shutil.copyfile(shot, docs / "dashboard.png")
+    assert shot.stat().st_size > 20_000  # a rendered page, not a blank one
+    if os.environ.get("GUSTGUARD_UPDATE_SCREENSHOT") == "1":  # refresh the README's picture on purpose only
+        shutil.copyfile(shot, REPO / "docs" / "dashboard.png")
 
 
 def test_page_switch_flips_compensation_in_the_api(dashboard, server):
