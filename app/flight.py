@@ -227,16 +227,21 @@ class SimFlightLoop:
     def _collect_alerts(self) -> None:
         fc = self.vehicle.fc
         if fc.alerts:
+            switched_off = fc.gains["comp_en"] != self._gains["comp_en"]
             for text in fc.alerts:
-                self._alert(text)
+                self._alert(text, new_episode=switched_off)
             fc.alerts.clear()
             self._gains = fc.gains  # a fault may have turned compensation off
 
-    def _alert(self, text: str) -> None:
+    def _alert(self, text: str, new_episode: bool = False) -> None:
         """Keep one alert per fault episode (a fault that persists is reported on every tick by
-        the firmware), stamped with the simulated time it began."""
+        the firmware), stamped with the simulated time it began. ``new_episode``: the fault
+        changed something (turned compensation off again after the operator turned it back
+        on), which is always news, however soon after the last alert."""
         t = self.vehicle.sim.t_s
         last = self._last_alert
+        if new_episode:
+            last = None
         if last is not None and (last[0].startswith(text) or text.startswith(last[0])) and t - last[1] < ALERT_EPISODE_S:
             self._last_alert = (last[0], t)
             return

@@ -80,7 +80,9 @@ def test_nan_sensor_value_falls_back_alerts_and_the_loop_keeps_flying(server, op
     assert len(alert) == 1 and alert[0]["who"] == "system" and "non-finite" in alert[0]["new"]
     inject = [e for e in events if e["what"] == "fault_injection"]
     assert inject[0]["who"] == "operator@127.0.0.1" and inject[0]["new"]["value"] == "nan"
-    assert inject[0]["t_s"] <= alert[0]["t_s"] < inject[0]["t_s"] + 0.1
+    # the event is stamped with the flight time of the latest published snapshot (every 10 ms, and
+    # later on a loaded machine), which may already show the fault: the same moment, ± 0.1 s
+    assert abs(alert[0]["t_s"] - inject[0]["t_s"]) < 0.1
     # the firmware's fallback changed a gain without any operator: the recorder wrote it
     assert events[0]["what"] == "session_start" and events[0]["new"]["gains"]["comp_en"] == 1.0
     fallback = [e for e in events if e["what"] == "gains_in_force"]
@@ -98,6 +100,24 @@ def test_nan_sensor_value_falls_back_alerts_and_the_loop_keeps_flying(server, op
     wait_for(lambda: sum(e["what"] == "alert" for e in read_events(log_dir / session_of(operator) / "events.jsonl"))
              == 2)
     operator.put("/api/compensation", json={"enabled": True})
+
+
+def test_a_fallback_after_the_operator_turned_compensation_back_on_is_a_new_alert(server, operator):
+    """A fault that persists re-raises the same alert every tick; one alert per episode — unless
+    the fault changes something again: the operator turns compensation back on during it and
+    the firmware turns it off again. That must be news, not folded into the old alert."""
+    assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
+    n0 = len(operator.get("/api/state").json()["alerts"])
+    assert operator.post("/api/debug/inject", json={"sensor": "roll", "value": "nan", "duration_s": 3.0}).status_code == 200
+    s = wait_for(lambda: (x := operator.get("/api/state").json())["compensation"] is False and len(x["alerts"]) > n0 and x)
+    n1 = len(s["alerts"])
+    time.sleep(0.3)  # the fault goes on (it lasts 3 s): still one alert for it
+    assert len(operator.get("/api/state").json()["alerts"]) == n1
+    assert operator.put("/api/compensation", json={"enabled": True}).status_code == 200  # during the fault
+    s = wait_for(lambda: (x := operator.get("/api/state").json())["compensation"] is False and len(x["alerts"]) > n1 and x)
+    assert len(s["alerts"]) == n1 + 1 and "compensation off" in s["alerts"][-1], s["alerts"]
+    time.sleep(3.0)  # the fault is over
+    assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
 
 
 def test_fault_injection_is_validated_and_off_by_default(server, operator):
