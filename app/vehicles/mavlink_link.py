@@ -37,6 +37,7 @@ from app.control.params import (PARAM_SPECS, SPEC_BY_MAVLINK_ID, SPEC_BY_NAME, G
 from app.snapshot import Snapshot, WindInfo
 from app.source import NotSupported, SourceUnavailable, WindSettings
 from app.vehicles import px4_modes as px4
+from app.vehicles.coordinates import euler_to_quat, ne_from_latlon, quat_to_euler
 from app.vehicles.mavlink_common import MavlinkIO, mavlink, mavutil
 
 LOST_AFTER_S = 3.0
@@ -46,7 +47,6 @@ PARAM_RETRY_S = 0.6
 COMMAND_TIMEOUT_S = 3.0
 ONBOARD_FRESH_S = 1.0
 SNAPSHOT_IDLE_S = 0.1
-EARTH_RADIUS_M = 6378137.0
 GROUND_OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")
 ESTIMATE_LIMIT_RAD_S2 = 400.0
 PWM_MIN, PWM_MAX = 1000.0, 2000.0
@@ -68,21 +68,6 @@ def _tidy(x: float) -> float:
     """A float32 parameter as the decimal it was set to (0.0020000000949949026 -> 0.002)."""
     short = float(f"{x:.7g}")
     return short if _f32(short) == _f32(x) else float(x)
-
-
-def quat_to_euler(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
-def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
 class GroundEstimator:
@@ -742,8 +727,7 @@ class MavlinkSource:
         if self.home_latlon is None:
             self.home_latlon = (lat, lon, gp.alt * 1e-3 - gp.relative_alt * 1e-3)
         h_lat, h_lon, _ = self.home_latlon
-        n = math.radians(lat - h_lat) * EARTH_RADIUS_M
-        e = math.radians(lon - h_lon) * EARTH_RADIUS_M * math.cos(math.radians(h_lat))
+        n, e = ne_from_latlon(lat, lon, h_lat, h_lon)
         return (n, e, -gp.relative_alt * 1e-3), (gp.vx * 0.01, gp.vy * 0.01, gp.vz * 0.01)
 
     def _battery(self, now: float):

@@ -37,6 +37,7 @@ from sim.wind import WindConfig
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, SPEC_BY_MAVLINK_ID, ParamError, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
+from app.vehicles.coordinates import euler_to_quat, latlon_from_ne, ne_from_latlon, quat_to_euler
 from app.vehicles.ground import GroundContact
 from app.vehicles.mavlink_common import MavlinkIO, check_connection_string, mavlink
 from app.vehicles.sim_vehicle import SimVehicle
@@ -45,7 +46,6 @@ from app.vehicles.sim_vehicle import SimVehicle
 HOME_LAT_DEG = 24.0 + 47.0 / 60.0 + 42.30742 / 3600.0
 HOME_LON_DEG = -(107.0 + 24.0 / 60.0 + 45.34764 / 3600.0)
 HOME_ALT_AMSL_M = 55.0  # the paper gives no height; about the river plain near Culiacán
-EARTH_RADIUS_M = 6378137.0
 
 MAX_CATCH_UP_S = 0.1
 INBOUND_MAX = 2000  # queued incoming messages beyond this are dropped (a flood)
@@ -146,21 +146,6 @@ def _finite(*values) -> bool:
         return all(math.isfinite(v) for v in values)
     except TypeError:
         return False
-
-
-def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
-def quat_to_euler(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 class MavlinkVehicle:
@@ -1030,16 +1015,10 @@ class MavlinkVehicle:
                                                          0, 0, 0x6767000000000000 | self.sysid, [0] * 18)
 
     def _latlon(self, n: float, e: float) -> tuple[float, float]:
-        c = self.config
-        lat = c.home_lat_deg + math.degrees(n / EARTH_RADIUS_M)
-        lon = c.home_lon_deg + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(c.home_lat_deg))))
-        return lat, lon
+        return latlon_from_ne(n, e, self.config.home_lat_deg, self.config.home_lon_deg)
 
     def _ne_from_latlon(self, lat: float, lon: float) -> tuple[float, float]:
-        c = self.config
-        n = math.radians(lat - c.home_lat_deg) * EARTH_RADIUS_M
-        e = math.radians(lon - c.home_lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(c.home_lat_deg))
-        return n, e
+        return ne_from_latlon(lat, lon, self.config.home_lat_deg, self.config.home_lon_deg)
 
     def _pwm(self, thrust_n: float) -> int:
         if not self.armed:
