@@ -8,7 +8,7 @@ import sys
 from app.flight_options import add_flight_arguments, add_wind_arguments, flight_options_from
 from app.serve_cli import add_serve_command
 from app.survey.cli import add_survey_command
-from app.vehicles.mavlink_vehicle import add_vehicle_command
+from app.vehicles.mavlink_vehicle.cli import add_vehicle_command
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -12,7 +12,8 @@ import pytest
 from app.control.params import PARAM_SPECS, ParamError, default_gains
 from app.source import NotSupported, SourceUnavailable, WindSettings
 from app.vehicles.mavlink_link import MavlinkSource
-from app.vehicles.mavlink_vehicle import MavlinkVehicle, VehicleConfig
+from app.vehicles.mavlink_vehicle.config import VehicleConfig
+from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 TAKEOFF_ALT_M = 5.0

@@ -15,7 +15,7 @@ import pytest
 from app.control.params import PARAM_SPECS
 from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_common import mavlink
-from app.vehicles.mavlink_vehicle import HOME_LAT_DEG, HOME_LON_DEG
+from app.vehicles.mavlink_vehicle.config import HOME_LAT_DEG, HOME_LON_DEG
 from tests.mavlink_support import NAN, Gcs, VehicleProcess, free_udp_port
 
 TAKEOFF_ALT_M = 5.0

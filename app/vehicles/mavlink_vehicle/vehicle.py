@@ -1,9 +1,4 @@
-"""``gustguard vehicle``: a simulated Pixhawk that runs the paper's algorithm on board.
-
-The plant is ``sim/`` (plus a flat ground, ``ground.py``), the firmware is
-``app/control.firmware.FlightController``, and the vehicle speaks standard MAVLink 2 as
-system 1 / component 1, a PX4-flavoured quadrotor, so that off-the-shelf ground software
-(pymavlink, MAVProxy, MAVSDK) and the gustguard dashboard can fly and watch it.
+"""``MavlinkVehicle``: the simulated flight controller behind ``gustguard vehicle``.
 
 Threads: the *flight thread* runs measure → firmware → physics at the physics rate in
 real time, handles incoming messages between ticks and queues telemetry; one *I/O
@@ -15,37 +10,26 @@ Startup state: disarmed, landed at home (NED origin = ground level at the paper'
 reference point), in POSCTL. ARM + MAV_CMD_NAV_TAKEOFF (or mode AUTO.TAKEOFF) climbs to
 the takeoff altitude (default 10 m) and holds there (AUTO.LOITER). ``--start hover``
 boots armed and hovering at that altitude instead (like the dashboard's built-in sim).
-
-What it sends and answers: ``STREAMS`` (rates), ``_handle`` and ``_handle_command``.
-SYS_STATUS.errors_comm counts malformed or dropped incoming messages, errors_count1 physics
-ticks skipped (overruns), errors_count2 messages whose handling failed.
 """
 from __future__ import annotations
 
-import argparse
 import collections
-import dataclasses
 import math
-import sys
 import threading
 import time
 from typing import Optional
 
 from sim.simulator import SimConfig, true_disturbance
-from sim.wind import WindConfig
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, SPEC_BY_MAVLINK_ID, ParamError, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import euler_to_quat, latlon_from_ne, ne_from_latlon, quat_to_euler
 from app.vehicles.ground import GroundContact
-from app.vehicles.mavlink_common import MavlinkIO, check_connection_string, mavlink
+from app.vehicles.mavlink_common import MavlinkIO, mavlink
+from app.vehicles.mavlink_vehicle.config import (ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, VehicleConfig,
+                                                 finite)
 from app.vehicles.sim_vehicle import SimVehicle
-
-# the paper's fixed GNSS reference (LEICA GR10 on the Tamazula river basin, Sinaloa)
-HOME_LAT_DEG = 24.0 + 47.0 / 60.0 + 42.30742 / 3600.0
-HOME_LON_DEG = -(107.0 + 24.0 / 60.0 + 45.34764 / 3600.0)
-HOME_ALT_AMSL_M = 55.0  # the paper gives no height; about the river plain near Culiacán
 
 MAX_CATCH_UP_S = 0.1
 INBOUND_MAX = 2000  # queued incoming messages beyond this are dropped (a flood)
@@ -87,8 +71,6 @@ RTL_MIN_ALT_M = 10.0
 OFFBOARD_LOSS_S = 1.0  # PX4 COM_OF_LOSS_T
 AUTO_DISARM_PREFLIGHT_S = 10.0  # PX4 COM_DISARM_PRFLT
 AUTO_DISARM_LAND_S = 2.0  # PX4 COM_DISARM_LAND
-POSITION_SETPOINT_LIMIT_M = 5000.0
-ALTITUDE_LIMIT_M = 500.0
 
 # battery: a 4S 5000 mAh LiPo; current from the motor thrust (P ∝ T^1.5)
 BATTERY_CELLS = 4
@@ -103,49 +85,11 @@ PREARM_BIT = 1 << 28
 GEOFENCE_BIT = 1 << 20
 
 
-@dataclasses.dataclass(frozen=True)
-class VehicleConfig:
-    connection: str = "udpout:127.0.0.1:14550"
-    rate_hz: float = 1000.0
-    wind: WindConfig = dataclasses.field(default_factory=WindConfig)
-    seed: int = 0
-    observer: str = "dhgo"
-    stock: bool = False  # behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline
-    start: str = "ground"  # "ground" (disarmed at home) | "hover" (armed, holding at takeoff altitude)
-    takeoff_altitude_m: float = 10.0
-    gcs_timeout_s: float = 5.0
-    system_id: int = 1
-    component_id: int = 1
-    home_lat_deg: float = HOME_LAT_DEG
-    home_lon_deg: float = HOME_LON_DEG
-    home_alt_amsl_m: float = HOME_ALT_AMSL_M
-
-    def __post_init__(self) -> None:
-        check_connection_string(self.connection)
-        if not (math.isfinite(self.rate_hz) and 500 <= self.rate_hz <= 10000):
-            raise ValueError(f"rate must be within 500..10000 Hz, got {self.rate_hz:g}")
-        if self.start not in ("ground", "hover"):
-            raise ValueError(f"start must be ground or hover, got {self.start!r}")
-        if not (math.isfinite(self.takeoff_altitude_m) and 1.0 <= self.takeoff_altitude_m <= ALTITUDE_LIMIT_M):
-            raise ValueError(f"takeoff altitude must be within 1..{ALTITUDE_LIMIT_M:g} m, got {self.takeoff_altitude_m:g}")
-        if not (math.isfinite(self.gcs_timeout_s) and 1.0 <= self.gcs_timeout_s <= 300.0):
-            raise ValueError(f"GCS timeout must be within 1..300 s, got {self.gcs_timeout_s:g}")
-        if not (1 <= self.system_id <= 254 and 1 <= self.component_id <= 254):
-            raise ValueError("system and component ids must be within 1..254")
-
-
 def _ascii(text: str) -> str:
     for a, b in (("δ̂", "d_hat"), ("δ", "d"), ("≥", ">="), ("≤", "<="), ("²", "^2"), ("°", " deg"), ("·", "*"),
                  ("→", "->"), ("–", "-"), ("—", "-"), ("±", "+/-")):
         text = text.replace(a, b)
     return text.encode("ascii", "replace").decode("ascii")
-
-
-def _finite(*values) -> bool:
-    try:
-        return all(math.isfinite(v) for v in values)
-    except TypeError:
-        return False
 
 
 class MavlinkVehicle:
@@ -684,7 +628,7 @@ class MavlinkVehicle:
             return RESULT_DENIED, "takeoff denied: disarmed (arm first)"
         alt = p[6]
         home = self.config.home_alt_amsl_m
-        if not _finite(alt):
+        if not finite(alt):
             rel = self.config.takeoff_altitude_m
         elif frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
             rel = alt
@@ -711,9 +655,9 @@ class MavlinkVehicle:
         return RESULT_ACCEPTED, None
 
     def _cmd_set_mode(self, p, frame, src_sys, src_comp):
-        if not _finite(p[0], p[1], p[2] if _finite(p[2]) else 0.0):
+        if not finite(p[0], p[1], p[2] if finite(p[2]) else 0.0):
             return RESULT_DENIED, "set mode: non-finite mode numbers"
-        sub = p[2] if _finite(p[2]) else 0.0
+        sub = p[2] if finite(p[2]) else 0.0
         custom = (int(p[1]) << 16) | (int(sub) << 24)
         return self._do_set_mode(p[0], custom)
 
@@ -741,9 +685,9 @@ class MavlinkVehicle:
             lat, lon = lat / 1e7, lon / 1e7
         m = self.measurement
         n, e, d = m.pos_n_m, m.pos_e_m, self.hold[0][2]
-        if _finite(lat, lon) and (lat != 0.0 or lon != 0.0):
+        if finite(lat, lon) and (lat != 0.0 or lon != 0.0):
             n, e = self._ne_from_latlon(lat, lon)
-        if _finite(alt):
+        if finite(alt):
             d = -(alt - self.config.home_alt_amsl_m) if frame not in (
                 mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else -alt
         if not (abs(n) <= POSITION_SETPOINT_LIMIT_M and abs(e) <= POSITION_SETPOINT_LIMIT_M
@@ -755,7 +699,7 @@ class MavlinkVehicle:
 
     def _cmd_set_interval(self, p, frame, src_sys, src_comp):
         msg_id, interval = p[0], p[1]
-        if not _finite(msg_id, interval):
+        if not finite(msg_id, interval):
             return RESULT_DENIED, "set message interval: non-finite parameters"
         msg_id = int(msg_id)
         if msg_id not in STREAMS:
@@ -770,7 +714,7 @@ class MavlinkVehicle:
         return RESULT_ACCEPTED, None
 
     def _cmd_get_interval(self, p, frame, src_sys, src_comp):
-        if not _finite(p[0]) or int(p[0]) not in STREAMS and int(p[0]) != HEARTBEAT:
+        if not finite(p[0]) or int(p[0]) not in STREAMS and int(p[0]) != HEARTBEAT:
             return RESULT_DENIED, f"get message interval: message {p[0]!r} is not streamed"
         msg_id = int(p[0])
         if msg_id == HEARTBEAT:
@@ -782,7 +726,7 @@ class MavlinkVehicle:
         return RESULT_ACCEPTED, None
 
     def _cmd_request_message(self, p, frame, src_sys, src_comp):
-        if not _finite(p[0]):
+        if not finite(p[0]):
             return RESULT_DENIED, "request message: non-finite message id"
         msg_id = int(p[0])
         if msg_id == AUTOPILOT_VERSION:
@@ -792,7 +736,7 @@ class MavlinkVehicle:
         elif msg_id == MESSAGE_INTERVAL:
             return self._cmd_get_interval((p[1],) + tuple(p[1:]), frame, src_sys, src_comp)
         elif msg_id == 22:  # PARAM_VALUE, param2 = index
-            idx = int(p[1]) if _finite(p[1]) else -1
+            idx = int(p[1]) if finite(p[1]) else -1
             if not 0 <= idx < len(PARAM_SPECS):
                 return RESULT_DENIED, f"request PARAM_VALUE: no parameter index {p[1]!r}"
             self._queue_out([self._param_value(PARAM_SPECS[idx])])
@@ -825,7 +769,7 @@ class MavlinkVehicle:
         pos = (msg.x, msg.y, msg.z)
         vel = (msg.vx, msg.vy, msg.vz) if use_vel else (0.0, 0.0, 0.0)
         yaw = msg.yaw if use_yaw else self.hold[1]
-        if not _finite(*(pos if use_pos else ()), *vel, yaw):
+        if not finite(*(pos if use_pos else ()), *vel, yaw):
             self._statustext("position setpoint refused: non-finite value", SEV_WARNING, key="spnan")
             return
         if use_pos and frame == mavlink.MAV_FRAME_LOCAL_OFFSET_NED:
@@ -853,7 +797,7 @@ class MavlinkVehicle:
             return
         q = tuple(msg.q)
         thrust = msg.thrust if not mask & 64 else 0.5
-        if not _finite(*q, thrust):
+        if not finite(*q, thrust):
             self._statustext("attitude setpoint refused: non-finite value", SEV_WARNING, key="atnan")
             return
         norm = math.sqrt(sum(x * x for x in q))
@@ -1153,69 +1097,3 @@ class MavlinkVehicle:
     @staticmethod
     def _cm_s(v: float) -> int:
         return int(max(-32767, min(32767, round(v * 100.0))))
-
-
-# -- command line -------------------------------------------------------------------------------------
-def add_vehicle_command(subparsers) -> None:
-    from app.cli import _add_wind_options  # the same wind options as `fly` (imported late: cli imports us)
-    from app.control.observers import OBSERVERS
-
-    p = subparsers.add_parser(
-        "vehicle", help="a simulated Pixhawk: sim plant + on-board DHGO firmware speaking MAVLink 2",
-        description="Run the simulator as a MAVLink flight controller (system 1, component 1, PX4 flavour) in real "
-                    "time. Starts disarmed on the ground at home unless --start hover.")
-    p.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="CONNECTION",
-                   help="pymavlink connection string (default udpout:127.0.0.1:14550, where ground stations listen)")
-    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
-    _add_wind_options(p)
-    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="on-board disturbance observer")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--start", default="ground", choices=("ground", "hover"),
-                   help="ground: disarmed at home (default); hover: armed, holding at the takeoff altitude")
-    p.add_argument("--takeoff-alt", type=float, default=10.0, metavar="M", help="default takeoff altitude (m)")
-    p.add_argument("--gcs-timeout", type=float, default=5.0, metavar="S",
-                   help="hold position after this long without a GCS heartbeat (default 5 s)")
-    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
-    p.add_argument("--duration", type=float, default=0.0, metavar="S", help="stop after S seconds (0 = run until killed)")
-    p.add_argument("--stock", action="store_true",
-                   help="behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline "
-                        "(the dashboard then runs its ground-side estimate)")
-    p.add_argument("--quiet", action="store_true", help="do not print vehicle events on stderr")
-    p.set_defaults(func=run_vehicle_command)
-
-
-def run_vehicle_command(args) -> int:
-    wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
-                      seed=args.seed)
-    config = VehicleConfig(connection=args.mavlink, rate_hz=args.rate, wind=wind, seed=args.seed,
-                           observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
-                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock)
-    log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
-    sys.setswitchinterval(0.0005)  # the flight thread must get the GIL back quickly from the I/O thread
-    vehicle = MavlinkVehicle(config, log=log)
-    print(f"gustguard vehicle: {config.connection}, system {config.system_id}:{config.component_id}, "
-          f"{config.rate_hz:g} Hz, wind {wind.model} {wind.speed_m_s:g} m/s from {wind.from_deg:g} deg, "
-          f"start {config.start}", file=sys.stderr, flush=True)
-    vehicle.start()
-    try:
-        t_end = time.monotonic() + args.duration if args.duration > 0 else math.inf
-        while time.monotonic() < t_end:
-            time.sleep(min(0.2, max(0.0, t_end - time.monotonic())))
-    except KeyboardInterrupt:
-        pass
-    finally:
-        vehicle.stop()
-    return 0
-
-
-def main(argv=None) -> int:  # `python -m app.vehicles.mavlink_vehicle`
-    parser = argparse.ArgumentParser(prog="gustguard")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_vehicle_command(sub)
-    args = parser.parse_args(["vehicle", *(sys.argv[1:] if argv is None else argv)])
-    return args.func(args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
-

@@ -1,0 +1,57 @@
+"""What ``gustguard vehicle`` is configured with, and the envelope it holds every request to."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from sim.wind import WindConfig
+
+from app.vehicles.mavlink_common import check_connection_string
+
+# the paper's fixed GNSS reference (LEICA GR10 on the Tamazula river basin, Sinaloa)
+HOME_LAT_DEG = 24.0 + 47.0 / 60.0 + 42.30742 / 3600.0
+HOME_LON_DEG = -(107.0 + 24.0 / 60.0 + 45.34764 / 3600.0)
+HOME_ALT_AMSL_M = 55.0  # the paper gives no height; about the river plain near Culiacán
+
+POSITION_SETPOINT_LIMIT_M = 5000.0  # north and east of home: reposition and position setpoints
+ALTITUDE_LIMIT_M = 500.0  # above home: takeoff, reposition and position setpoints
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleConfig:
+    connection: str = "udpout:127.0.0.1:14550"
+    rate_hz: float = 1000.0
+    wind: WindConfig = dataclasses.field(default_factory=WindConfig)
+    seed: int = 0
+    observer: str = "dhgo"
+    stock: bool = False  # behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline
+    start: str = "ground"  # "ground" (disarmed at home) | "hover" (armed, holding at takeoff altitude)
+    takeoff_altitude_m: float = 10.0
+    gcs_timeout_s: float = 5.0
+    system_id: int = 1
+    component_id: int = 1
+    home_lat_deg: float = HOME_LAT_DEG
+    home_lon_deg: float = HOME_LON_DEG
+    home_alt_amsl_m: float = HOME_ALT_AMSL_M
+
+    def __post_init__(self) -> None:
+        check_connection_string(self.connection)
+        if not (math.isfinite(self.rate_hz) and 500 <= self.rate_hz <= 10000):
+            raise ValueError(f"rate must be within 500..10000 Hz, got {self.rate_hz:g}")
+        if self.start not in ("ground", "hover"):
+            raise ValueError(f"start must be ground or hover, got {self.start!r}")
+        if not (math.isfinite(self.takeoff_altitude_m) and 1.0 <= self.takeoff_altitude_m <= ALTITUDE_LIMIT_M):
+            raise ValueError(f"takeoff altitude must be within 1..{ALTITUDE_LIMIT_M:g} m, got {self.takeoff_altitude_m:g}")
+        if not (math.isfinite(self.gcs_timeout_s) and 1.0 <= self.gcs_timeout_s <= 300.0):
+            raise ValueError(f"GCS timeout must be within 1..300 s, got {self.gcs_timeout_s:g}")
+        if not (1 <= self.system_id <= 254 and 1 <= self.component_id <= 254):
+            raise ValueError("system and component ids must be within 1..254")
+
+
+def finite(*values) -> bool:
+    """True when every value is a finite number (False for NaN, inf, None or a non-number):
+    the first check of every number a ground station sends."""
+    try:
+        return all(math.isfinite(v) for v in values)
+    except TypeError:
+        return False
