@@ -98,14 +98,14 @@ class MavlinkVehicle:
     def __init__(self, config: VehicleConfig | None = None, log=None) -> None:
         self.config = config or VehicleConfig()
         c = self.config
-        self._log = log
+        self._log_line = log
         self.sysid, self.compid = c.system_id, c.component_id
         self.rate_hz = c.rate_hz
         self.dt_s = 1.0 / c.rate_hz
         self._inbound: collections.deque = collections.deque()  # I/O thread appends, flight thread pops
         self.rx_dropped = 0
         self.io = MavlinkIO(c.connection, self.sysid, self.compid, on_messages=self._on_io_messages,
-                            on_status=lambda text: self._print(text), name="gustguard-vehicle-io")
+                            on_status=lambda text: self.log(text), name="gustguard-vehicle-io")
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self.status: dict = {}
@@ -192,9 +192,9 @@ class MavlinkVehicle:
     def t_s(self) -> float:
         return self.ticks * self.dt_s
 
-    def _print(self, text: str) -> None:
-        if self._log is not None:
-            self._log(f"[vehicle {self.t_s:8.3f} s] {text}")
+    def log(self, text: str) -> None:
+        if self._log_line is not None:
+            self._log_line(f"[vehicle {self.t_s:8.3f} s] {text}")
 
     # -- the I/O thread hands messages over -------------------------------------------
     def _on_io_messages(self, batch: list, now: float) -> None:
@@ -227,7 +227,7 @@ class MavlinkVehicle:
                     self._tick()
                 except Exception as exc:  # the firmware never dies: report, land safe state
                     self.handler_errors += 1
-                    self._statustext(f"simulation error: {exc!r}; vehicle reset", SEV_CRITICAL, key="simerr")
+                    self.statustext(f"simulation error: {exc!r}; vehicle reset", SEV_CRITICAL, key="simerr")
                     self._build_after_crash()
                 out = self._telemetry()
                 if out:
@@ -258,7 +258,7 @@ class MavlinkVehicle:
                 self._handle(msg)
             except Exception as exc:  # malformed or unexpected: refuse, never crash
                 self.handler_errors += 1
-                self._statustext(f"rejected {msg.get_type()}: {exc!r}", SEV_ERROR, key="handler:" + msg.get_type())
+                self.statustext(f"rejected {msg.get_type()}: {exc!r}", SEV_ERROR, key="handler:" + msg.get_type())
 
     # -- one control tick ---------------------------------------------------------------
     def _tick(self) -> None:
@@ -284,17 +284,17 @@ class MavlinkVehicle:
             self.disturbance = true_disturbance(sim.truth, fc.model.inertia_kg_m2)
         if fc.alerts:
             for alert in fc.alerts:
-                self._statustext(alert, SEV_CRITICAL, key="fc:" + alert[:20])
+                self.statustext(alert, SEV_CRITICAL, key="fc:" + alert[:20])
             fc.alerts.clear()
         if fc.gains is not self.gains:  # the firmware changed a gain itself (fault fallback)
             changed = [p for p in PARAM_SPECS if fc.gains[p.name] != self.gains[p.name]]
             self.gains = fc.gains
-            self._queue_out([self._param_value(p) for p in changed])
+            self.queue_out([self._param_value(p) for p in changed])
         if self.ticks % 10 == 0:
             self._supervise(t, on_ground)
             if self._param_list_next is not None:  # the parameter list, PARAMS_PER_10MS at a time
                 i = self._param_list_next
-                self._queue_out([self._param_value(p) for p in PARAM_SPECS[i:i + PARAMS_PER_10MS]])
+                self.queue_out([self._param_value(p) for p in PARAM_SPECS[i:i + PARAMS_PER_10MS]])
                 i += PARAMS_PER_10MS
                 self._param_list_next = i if i < len(PARAM_SPECS) else None
 
@@ -314,23 +314,23 @@ class MavlinkVehicle:
                 self._landed_now(t)
         elif self.armed:
             if self.landed_since_s is not None and t - self.landed_since_s >= AUTO_DISARM_LAND_S:
-                self._disarm("auto-disarmed after landing")
+                self.disarm("auto-disarmed after landing")
             elif self.landed_since_s is None and t - self.arm_time_s >= AUTO_DISARM_PREFLIGHT_S:
-                self._disarm(f"auto-disarmed: no takeoff within {AUTO_DISARM_PREFLIGHT_S:g} s")
+                self.disarm(f"auto-disarmed: no takeoff within {AUTO_DISARM_PREFLIGHT_S:g} s")
         # GCS link loss
         if self.gcs_seen and not self.gcs_lost and now - self.gcs_last_s > self.config.gcs_timeout_s:
             self.gcs_lost = True
             if self.flying and self.mode in (px4.MODE_POSCTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF, px4.MODE_LOITER):
-                self._set_mode(px4.MODE_LOITER, announce=False)
-                self._statustext("GCS link lost: holding position (AUTO.LOITER)", SEV_CRITICAL, key="gcslost",
+                self.set_mode(px4.MODE_LOITER, announce=False)
+                self.statustext("GCS link lost: holding position (AUTO.LOITER)", SEV_CRITICAL, key="gcslost",
                                  force=True)
             else:
-                self._statustext(f"GCS link lost (no heartbeat for {self.config.gcs_timeout_s:g} s)",
+                self.statustext(f"GCS link lost (no heartbeat for {self.config.gcs_timeout_s:g} s)",
                                  SEV_WARNING, key="gcslost", force=True)
         # offboard setpoint loss
         if self.mode == px4.MODE_OFFBOARD and now - self.offboard_last_s > OFFBOARD_LOSS_S:
-            self._set_mode(px4.MODE_LOITER if self.flying else px4.MODE_POSCTL, announce=False)
-            self._statustext("offboard setpoints lost: holding position", SEV_CRITICAL, key="oblost", force=True)
+            self.set_mode(px4.MODE_LOITER if self.flying else px4.MODE_POSCTL, announce=False)
+            self.statustext("offboard setpoints lost: holding position", SEV_CRITICAL, key="oblost", force=True)
 
     def _battery(self, dt: float) -> None:
         t = self.sim.motor_thrust_n
@@ -341,13 +341,13 @@ class MavlinkVehicle:
         if soc < BATTERY_CRITICAL and self.battery_warned < 2:
             self.battery_warned = 2
             if self.flying and self.mode != px4.MODE_LAND:
-                self._set_mode(px4.MODE_LAND, announce=False)
-                self._statustext(f"battery critical ({soc * 100:.0f} %): landing", SEV_CRITICAL, force=True)
+                self.set_mode(px4.MODE_LAND, announce=False)
+                self.statustext(f"battery critical ({soc * 100:.0f} %): landing", SEV_CRITICAL, force=True)
             else:
-                self._statustext(f"battery critical ({soc * 100:.0f} %)", SEV_CRITICAL, force=True)
+                self.statustext(f"battery critical ({soc * 100:.0f} %)", SEV_CRITICAL, force=True)
         elif soc < BATTERY_LOW and self.battery_warned < 1:
             self.battery_warned = 1
-            self._statustext(f"low battery: {soc * 100:.0f} % remaining", SEV_WARNING, force=True)
+            self.statustext(f"low battery: {soc * 100:.0f} % remaining", SEV_WARNING, force=True)
 
     @property
     def battery_soc(self) -> float:
@@ -374,8 +374,8 @@ class MavlinkVehicle:
                 self.sp_d, vd = target_d, 0.0
                 if abs(m.pos_d_m - target_d) < 0.3:
                     self.hold = ((self.takeoff_ne[0], self.takeoff_ne[1], target_d), self.hold[1])
-                    self._set_mode(px4.MODE_LOITER, announce=False)
-                    self._statustext(f"takeoff complete: holding at {self.target_alt_m:g} m", SEV_INFO)
+                    self.set_mode(px4.MODE_LOITER, announce=False)
+                    self.statustext(f"takeoff complete: holding at {self.target_alt_m:g} m", SEV_INFO)
             fc.setpoint = Setpoint(position_ned_m=(self.takeoff_ne[0], self.takeoff_ne[1], self.sp_d),
                                    velocity_ned_m_s=(0.0, 0.0, vd), yaw_rad=self.hold[1])
         elif mode == px4.MODE_LAND or (mode == px4.MODE_RTL and self.rtl_phase == "descend"):
@@ -431,7 +431,7 @@ class MavlinkVehicle:
         self.hold = ((m.pos_n_m, m.pos_e_m, d), m.yaw_rad)
         self.sp_d = m.pos_d_m
 
-    def _set_mode(self, mode: px4.Px4Mode, announce: bool = True) -> None:
+    def set_mode(self, mode: px4.Px4Mode, announce: bool = True) -> None:
         old = self.mode
         self.mode = mode
         m = self.measurement
@@ -455,9 +455,9 @@ class MavlinkVehicle:
             if self.armed and not self.flying:
                 self._start_flying()
         if announce and old != mode:
-            self._statustext(f"mode {mode.name}", SEV_INFO)
+            self.statustext(f"mode {mode.name}", SEV_INFO)
         elif old != mode:
-            self._print(f"mode {old.name} -> {mode.name}")
+            self.log(f"mode {old.name} -> {mode.name}")
 
     def _start_flying(self) -> None:
         self.fc.reset()
@@ -472,12 +472,12 @@ class MavlinkVehicle:
         self.landed = True
         self.landed_since_s = t
         self.contact = 0.0
-        self._statustext("landing detected", SEV_INFO)
+        self.statustext("landing detected", SEV_INFO)
         if self.mode in (px4.MODE_LAND, px4.MODE_RTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF):
-            self._set_mode(px4.MODE_LOITER, announce=False)
+            self.set_mode(px4.MODE_LOITER, announce=False)
         self._hold_here()
 
-    def _arm(self) -> tuple[int, Optional[str]]:
+    def arm(self) -> tuple[int, Optional[str]]:
         if self.armed:
             return RESULT_ACCEPTED, None
         if self.battery_soc < BATTERY_CRITICAL:
@@ -490,13 +490,13 @@ class MavlinkVehicle:
         self.arm_time_s = self.t_s
         self.landed_since_s = None
         self.fc.reset()
-        self._statustext("armed", SEV_INFO)
+        self.statustext("armed", SEV_INFO)
         if self.mode in (px4.MODE_TAKEOFF, px4.MODE_OFFBOARD):
-            self._set_mode(self.mode, announce=False)
+            self.set_mode(self.mode, announce=False)
             self._start_flying()
         return RESULT_ACCEPTED, None
 
-    def _disarm(self, reason: str, force: bool = False) -> tuple[int, Optional[str]]:
+    def disarm(self, reason: str, force: bool = False) -> tuple[int, Optional[str]]:
         if not self.armed:
             return RESULT_ACCEPTED, None
         if self.flying and not force:
@@ -504,7 +504,7 @@ class MavlinkVehicle:
         self.armed = False
         self.flying = False
         self.fc.reset()
-        self._statustext(reason, SEV_CRITICAL if force else SEV_INFO, force=True)
+        self.statustext(reason, SEV_CRITICAL if force else SEV_INFO, force=True)
         return RESULT_ACCEPTED, None
 
     # -- incoming messages ---------------------------------------------------------------------
@@ -523,10 +523,10 @@ class MavlinkVehicle:
                 self.gcs_last_s = time.monotonic()
                 if self.gcs_lost:
                     self.gcs_lost = False
-                    self._statustext(f"GCS link regained (mode stays {self.mode.name})", SEV_INFO, force=True)
+                    self.statustext(f"GCS link regained (mode stays {self.mode.name})", SEV_INFO, force=True)
                 if not self.gcs_seen:
                     self.gcs_seen = True
-                    self._print(f"GCS {src_sys}:{src_comp} connected")
+                    self.log(f"GCS {src_sys}:{src_comp} connected")
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             if self._for_me(msg.target_system, msg.target_component):
                 self._handle_command(msg, src_sys, src_comp)
@@ -556,30 +556,30 @@ class MavlinkVehicle:
                 self._ftp_nak(msg, src_sys, src_comp)
         elif t == "MISSION_REQUEST_LIST":
             if self._for_me(msg.target_system, msg.target_component):
-                self._queue_out([mavlink.MAVLink_mission_count_message(src_sys, src_comp, 0, msg.mission_type)])
+                self.queue_out([mavlink.MAVLink_mission_count_message(src_sys, src_comp, 0, msg.mission_type)])
         elif t == "MISSION_COUNT":
             if self._for_me(msg.target_system, msg.target_component):
-                self._queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_UNSUPPORTED,
+                self.queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_UNSUPPORTED,
                                                                       msg.mission_type)])
-                self._statustext("mission upload refused: this vehicle flies no missions", SEV_WARNING, key="mission")
+                self.statustext("mission upload refused: this vehicle flies no missions", SEV_WARNING, key="mission")
         elif t == "MISSION_CLEAR_ALL":
             if self._for_me(msg.target_system, msg.target_component):
-                self._queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_ACCEPTED,
+                self.queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_ACCEPTED,
                                                                       msg.mission_type)])
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
-                self._queue_out([mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1)])
+                self.queue_out([mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1)])
         elif t == "PING":
             if msg.target_system == 0:
-                self._queue_out([mavlink.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
+                self.queue_out([mavlink.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
         # everything else (REQUEST_DATA_STREAM, MANUAL_CONTROL, RADIO_STATUS, ...) is ignored, as PX4 does
 
     # -- commands -----------------------------------------------------------------------------
     def _ack(self, command: int, result: int, reason: Optional[str], src_sys: int, src_comp: int,
              severity: int = SEV_WARNING) -> None:
-        self._queue_out([mavlink.MAVLink_command_ack_message(command, result, 0, 0, src_sys, src_comp)])
+        self.queue_out([mavlink.MAVLink_command_ack_message(command, result, 0, 0, src_sys, src_comp)])
         if reason:
-            self._statustext(reason, severity if result != RESULT_ACCEPTED else SEV_INFO, key=f"ack:{command}:{reason[:30]}")
+            self.statustext(reason, severity if result != RESULT_ACCEPTED else SEV_INFO, key=f"ack:{command}:{reason[:30]}")
 
     def _handle_command(self, msg, src_sys: int, src_comp: int) -> None:
         cmd = msg.command
@@ -613,13 +613,13 @@ class MavlinkVehicle:
         finally:
             deferred, self._deferred = self._deferred, None
         self._ack(cmd, result, reason, src_sys, src_comp)
-        self._queue_out(deferred)
+        self.queue_out(deferred)
 
     def _cmd_arm(self, p, frame, src_sys, src_comp):
         if p[0] == 1.0:
-            return self._arm()
+            return self.arm()
         if p[0] == 0.0:
-            return self._disarm("disarmed by command" if not self.flying else "forced disarm in flight",
+            return self.disarm("disarmed by command" if not self.flying else "forced disarm in flight",
                                 force=p[1] == FORCE_MAGIC)
         return RESULT_DENIED, f"arm/disarm: param1 must be 1 or 0, got {p[0]!r}"
 
@@ -638,20 +638,20 @@ class MavlinkVehicle:
             return RESULT_DENIED, (f"takeoff denied: {alt:g} m AMSL is {rel:.1f} m above home ({home:g} m AMSL); "
                                    f"need 1..{ALTITUDE_LIMIT_M:g} m (NaN = default {self.config.takeoff_altitude_m:g} m)")
         self.target_alt_m = rel
-        self._set_mode(px4.MODE_TAKEOFF, announce=False)
-        self._statustext(f"takeoff to {rel:g} m", SEV_INFO)
+        self.set_mode(px4.MODE_TAKEOFF, announce=False)
+        self.statustext(f"takeoff to {rel:g} m", SEV_INFO)
         return RESULT_ACCEPTED, None
 
     def _cmd_land(self, p, frame, src_sys, src_comp):
-        self._set_mode(px4.MODE_LAND)
+        self.set_mode(px4.MODE_LAND)
         return RESULT_ACCEPTED, None
 
     def _cmd_rtl(self, p, frame, src_sys, src_comp):
-        self._set_mode(px4.MODE_RTL)
+        self.set_mode(px4.MODE_RTL)
         return RESULT_ACCEPTED, None
 
     def _cmd_loiter(self, p, frame, src_sys, src_comp):
-        self._set_mode(px4.MODE_LOITER)
+        self.set_mode(px4.MODE_LOITER)
         return RESULT_ACCEPTED, None
 
     def _cmd_set_mode(self, p, frame, src_sys, src_comp):
@@ -674,7 +674,7 @@ class MavlinkVehicle:
             return RESULT_DENIED, "OFFBOARD denied: stream SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET first"
         if mode == px4.MODE_TAKEOFF:
             self.target_alt_m = self.config.takeoff_altitude_m
-        self._set_mode(mode)
+        self.set_mode(mode)
         return RESULT_ACCEPTED, None
 
     def _cmd_reposition(self, p, frame, src_sys, src_comp):
@@ -693,7 +693,7 @@ class MavlinkVehicle:
         if not (abs(n) <= POSITION_SETPOINT_LIMIT_M and abs(e) <= POSITION_SETPOINT_LIMIT_M
                 and -ALTITUDE_LIMIT_M <= d <= -1.0):
             return RESULT_DENIED, "reposition denied: target out of range (5 km radius, 1..500 m above home)"
-        self._set_mode(px4.MODE_LOITER, announce=False)
+        self.set_mode(px4.MODE_LOITER, announce=False)
         self.hold = ((n, e, d), self.hold[1])
         return RESULT_ACCEPTED, None
 
@@ -722,7 +722,7 @@ class MavlinkVehicle:
         else:
             period = self._period_ticks.get(msg_id, 0)
             interval = -1 if period == 0 else int(round(period * self.dt_s * 1e6))
-        self._queue_out([mavlink.MAVLink_message_interval_message(msg_id, interval)])
+        self.queue_out([mavlink.MAVLink_message_interval_message(msg_id, interval)])
         return RESULT_ACCEPTED, None
 
     def _cmd_request_message(self, p, frame, src_sys, src_comp):
@@ -730,18 +730,18 @@ class MavlinkVehicle:
             return RESULT_DENIED, "request message: non-finite message id"
         msg_id = int(p[0])
         if msg_id == AUTOPILOT_VERSION:
-            self._queue_out([self._autopilot_version()])
+            self.queue_out([self._autopilot_version()])
         elif msg_id == HEARTBEAT:
-            self._queue_out([self._heartbeat()])
+            self.queue_out([self._heartbeat()])
         elif msg_id == MESSAGE_INTERVAL:
             return self._cmd_get_interval((p[1],) + tuple(p[1:]), frame, src_sys, src_comp)
         elif msg_id == 22:  # PARAM_VALUE, param2 = index
             idx = int(p[1]) if finite(p[1]) else -1
             if not 0 <= idx < len(PARAM_SPECS):
                 return RESULT_DENIED, f"request PARAM_VALUE: no parameter index {p[1]!r}"
-            self._queue_out([self._param_value(PARAM_SPECS[idx])])
+            self.queue_out([self._param_value(PARAM_SPECS[idx])])
         elif msg_id in STREAMS:
-            self._queue_out(self._build_stream(msg_id))
+            self.queue_out(self._build_stream(msg_id))
         else:
             entry = mavlink.mavlink_map.get(msg_id)
             name = entry.msgname if entry is not None else str(msg_id)
@@ -749,7 +749,7 @@ class MavlinkVehicle:
         return RESULT_ACCEPTED, None
 
     def _cmd_capabilities(self, p, frame, src_sys, src_comp):
-        self._queue_out([self._autopilot_version()])
+        self.queue_out([self._autopilot_version()])
         return RESULT_ACCEPTED, None
 
     # -- setpoints ------------------------------------------------------------------------------
@@ -760,28 +760,28 @@ class MavlinkVehicle:
         use_yaw = not mask & 1024
         frame = msg.coordinate_frame
         if frame not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_OFFSET_NED):
-            self._statustext(f"position setpoint refused: frame {frame} (use LOCAL_NED or LOCAL_OFFSET_NED)",
+            self.statustext(f"position setpoint refused: frame {frame} (use LOCAL_NED or LOCAL_OFFSET_NED)",
                              SEV_WARNING, key="spframe")
             return
         if not (use_pos or use_vel):
-            self._statustext("position setpoint refused: neither position nor velocity given", SEV_WARNING, key="spmask")
+            self.statustext("position setpoint refused: neither position nor velocity given", SEV_WARNING, key="spmask")
             return
         pos = (msg.x, msg.y, msg.z)
         vel = (msg.vx, msg.vy, msg.vz) if use_vel else (0.0, 0.0, 0.0)
         yaw = msg.yaw if use_yaw else self.hold[1]
         if not finite(*(pos if use_pos else ()), *vel, yaw):
-            self._statustext("position setpoint refused: non-finite value", SEV_WARNING, key="spnan")
+            self.statustext("position setpoint refused: non-finite value", SEV_WARNING, key="spnan")
             return
         if use_pos and frame == mavlink.MAV_FRAME_LOCAL_OFFSET_NED:
             m = self.measurement
             pos = (m.pos_n_m + pos[0], m.pos_e_m + pos[1], m.pos_d_m + pos[2])
         if use_pos and not (abs(pos[0]) <= POSITION_SETPOINT_LIMIT_M and abs(pos[1]) <= POSITION_SETPOINT_LIMIT_M
                             and -ALTITUDE_LIMIT_M <= pos[2] <= 0.5):
-            self._statustext("position setpoint refused: out of range (5 km, 0..500 m above home)", SEV_WARNING,
+            self.statustext("position setpoint refused: out of range (5 km, 0..500 m above home)", SEV_WARNING,
                              key="sprange")
             return
         if max(abs(v) for v in vel) > 20.0:
-            self._statustext("position setpoint refused: velocity above 20 m/s", SEV_WARNING, key="spvel")
+            self.statustext("position setpoint refused: velocity above 20 m/s", SEV_WARNING, key="spvel")
             return
         if use_pos:
             self.offboard_sp = ("position", tuple(float(x) for x in pos), tuple(float(v) for v in vel), float(yaw))
@@ -792,21 +792,21 @@ class MavlinkVehicle:
     def _set_attitude_target(self, msg) -> None:
         mask = msg.type_mask
         if mask & 128:
-            self._statustext("attitude setpoint refused: body-rate-only setpoints are not supported (send q)",
+            self.statustext("attitude setpoint refused: body-rate-only setpoints are not supported (send q)",
                              SEV_WARNING, key="atrates")
             return
         q = tuple(msg.q)
         thrust = msg.thrust if not mask & 64 else 0.5
         if not finite(*q, thrust):
-            self._statustext("attitude setpoint refused: non-finite value", SEV_WARNING, key="atnan")
+            self.statustext("attitude setpoint refused: non-finite value", SEV_WARNING, key="atnan")
             return
         norm = math.sqrt(sum(x * x for x in q))
         if abs(norm - 1.0) > 0.1:
-            self._statustext(f"attitude setpoint refused: quaternion norm {norm:.3f} (must be 1)", SEV_WARNING,
+            self.statustext(f"attitude setpoint refused: quaternion norm {norm:.3f} (must be 1)", SEV_WARNING,
                              key="atnorm")
             return
         if not 0.0 <= thrust <= 1.0:
-            self._statustext(f"attitude setpoint refused: thrust {thrust:g} outside 0..1", SEV_WARNING, key="atthr")
+            self.statustext(f"attitude setpoint refused: thrust {thrust:g} outside 0..1", SEV_WARNING, key="atthr")
             return
         eta = quat_to_euler(*(x / norm for x in q))
         self.offboard_sp = ("attitude", eta, float(thrust))
@@ -828,34 +828,34 @@ class MavlinkVehicle:
     def _param_read(self, msg) -> None:
         if msg.param_index >= 0:
             if msg.param_index < len(PARAM_SPECS):
-                self._queue_out([self._param_value(PARAM_SPECS[msg.param_index])])
+                self.queue_out([self._param_value(PARAM_SPECS[msg.param_index])])
             else:
-                self._statustext(f"no parameter index {msg.param_index}", SEV_WARNING, key="pidx")
+                self.statustext(f"no parameter index {msg.param_index}", SEV_WARNING, key="pidx")
             return
         pid = self._param_id(msg.param_id)
         spec = SPEC_BY_MAVLINK_ID.get(pid)
         if spec is None:
-            self._statustext(f"unknown parameter {pid}", SEV_WARNING, key="punk:" + pid)
+            self.statustext(f"unknown parameter {pid}", SEV_WARNING, key="punk:" + pid)
             return
-        self._queue_out([self._param_value(spec)])
+        self.queue_out([self._param_value(spec)])
 
     def _param_set(self, msg) -> None:
         pid = self._param_id(msg.param_id)
         spec = SPEC_BY_MAVLINK_ID.get(pid)
         if spec is None:
-            self._statustext(f"PARAM_SET refused: unknown parameter {pid}", SEV_WARNING, key="punk:" + pid)
+            self.statustext(f"PARAM_SET refused: unknown parameter {pid}", SEV_WARNING, key="punk:" + pid)
             return
         value = msg.param_value  # any param_type: C-cast semantics (PARAM_ENCODE_C_CAST), the float is the value
         try:
             new = updated_gains(self.gains, {spec.name: value})
         except ParamError as exc:
-            self._statustext(f"PARAM_SET {pid} refused: {exc}", SEV_WARNING, key="pset:" + pid)
-            self._queue_out([self._param_value(spec)])  # echo the value that stays
+            self.statustext(f"PARAM_SET {pid} refused: {exc}", SEV_WARNING, key="pset:" + pid)
+            self.queue_out([self._param_value(spec)])  # echo the value that stays
             return
         self.fc.set_gains(new)
         self.gains = self.fc.gains
-        self._queue_out([self._param_value(spec)])
-        self._print(f"param {pid} = {self.gains[spec.name]:g}")
+        self.queue_out([self._param_value(spec)])
+        self.log(f"param {pid} = {self.gains[spec.name]:g}")
 
     # -- MAVFTP: none here; an immediate NAK makes ground stations fall back to PARAM_REQUEST_LIST --------
     def _ftp_nak(self, msg, src_sys: int, src_comp: int) -> None:
@@ -873,23 +873,23 @@ class MavlinkVehicle:
         else:
             out[3], out[4] = 129, 1  # NAK, one byte of error code
             out[12] = 10 if opcode in (3, 4, 14) else (4 if opcode in (5, 7, 15) else 7)
-        self._queue_out([mavlink.MAVLink_file_transfer_protocol_message(0, src_sys, src_comp, out)])
+        self.queue_out([mavlink.MAVLink_file_transfer_protocol_message(0, src_sys, src_comp, out)])
 
     # -- outgoing -------------------------------------------------------------------------------------
-    def _queue_out(self, msgs) -> None:
+    def queue_out(self, msgs) -> None:
         if self._deferred is not None:
             self._deferred.extend(msgs)
         else:
             self.io.send_many(msgs)
 
-    def _statustext(self, text: str, severity: int, key: Optional[str] = None, force: bool = False) -> None:
+    def statustext(self, text: str, severity: int, key: Optional[str] = None, force: bool = False) -> None:
         """STATUSTEXT (split into chunks of 50 characters); repeats of ``key`` at most every 5 s."""
         now = time.monotonic()
         k = key or text
         if not force and now - self._statustext_last.get(k, -1e9) < 5.0:
             return
         self._statustext_last[k] = now
-        self._print(text)
+        self.log(text)
         text = _ascii(text)
         chunks = [text[i:i + 50] for i in range(0, len(text), 50)] or [""]
         msgs = []
@@ -901,7 +901,7 @@ class MavlinkVehicle:
                 msgs.append(mavlink.MAVLink_statustext_message(severity, chunk.encode(), self._statustext_id, i))
             if len(chunks[-1]) == 50:  # the spec's terminator for an exact multiple of 50
                 msgs.append(mavlink.MAVLink_statustext_message(severity, b"", self._statustext_id, len(chunks)))
-        self._queue_out(msgs)
+        self.queue_out(msgs)
 
     def _recompute_periods(self) -> None:
         periods = {}
