@@ -27,6 +27,9 @@ from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import euler_to_quat, latlon_from_ne, ne_from_latlon, quat_to_euler
 from app.vehicles.ground import GroundContact
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
+from app.vehicles.mavlink_vehicle.battery import BATTERY_CAPACITY_MAH, BATTERY_CELLS, BATTERY_CRITICAL, BATTERY_LOW, Battery
+from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses, gcs_heartbeat
+from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING, StatusTexts
 from app.vehicles.mavlink_vehicle.config import (ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, VehicleConfig,
                                                  finite)
 from app.vehicles.sim_vehicle import SimVehicle
@@ -58,7 +61,6 @@ _STREAM_ORDER = (SERVO_OUTPUT_RAW, ACTUATOR_OUTPUT_STATUS, ATTITUDE_TARGET, ATTI
                  DEBUG_VECT, LOCAL_POSITION_NED, POSITION_TARGET_LOCAL_NED, GLOBAL_POSITION_INT, GPS_RAW_INT,
                  VFR_HUD, SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE, SYSTEM_TIME, HOME_POSITION)
 
-SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
 RESULT_ACCEPTED, RESULT_TEMP_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4
 FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPilot convention)
 
@@ -68,28 +70,12 @@ TAKEOFF_CLIMB_M_S = 1.5
 LAND_DESCENT_M_S = 0.7
 RTL_SPEED_M_S = 3.0
 RTL_MIN_ALT_M = 10.0
-OFFBOARD_LOSS_S = 1.0  # PX4 COM_OF_LOSS_T
 AUTO_DISARM_PREFLIGHT_S = 10.0  # PX4 COM_DISARM_PRFLT
 AUTO_DISARM_LAND_S = 2.0  # PX4 COM_DISARM_LAND
-
-# battery: a 4S 5000 mAh LiPo; current from the motor thrust (P ∝ T^1.5)
-BATTERY_CELLS = 4
-BATTERY_CAPACITY_MAH = 5000.0
-BATTERY_R_OHM = 0.03
-BASE_CURRENT_A = 0.5
-MOTOR_CURRENT_K = 0.496  # A per N^1.5 per motor: ~14 A total in hover
-BATTERY_LOW, BATTERY_CRITICAL = 0.20, 0.10
 
 SENSORS_BITS = (1 | 2 | 4 | 8 | 32 | 1024 | 2048 | 4096 | 8192 | 16384 | 32768 | (1 << 21) | (1 << 25))
 PREARM_BIT = 1 << 28
 GEOFENCE_BIT = 1 << 20
-
-
-def _ascii(text: str) -> str:
-    for a, b in (("δ̂", "d_hat"), ("δ", "d"), ("≥", ">="), ("≤", "<="), ("²", "^2"), ("°", " deg"), ("·", "*"),
-                 ("→", "->"), ("–", "-"), ("—", "-"), ("±", "+/-")):
-        text = text.replace(a, b)
-    return text.encode("ascii", "replace").decode("ascii")
 
 
 class MavlinkVehicle:
@@ -114,8 +100,7 @@ class MavlinkVehicle:
         self.handler_errors = 0
         self._intervals_us: dict[int, float] = {}  # explicit SET_MESSAGE_INTERVAL values
         self._period_ticks: dict[int, int] = {}
-        self._statustext_last: dict[str, float] = {}
-        self._statustext_id = 0
+        self._statustexts = StatusTexts()
         self._deferred: Optional[list] = None
         self._param_list_next: Optional[int] = None
         self._build()
@@ -148,15 +133,11 @@ class MavlinkVehicle:
         self.offboard_sp = None  # ("position", pos, vel, yaw) | ("velocity", vel, yaw) | ("attitude", eta, thrust)
         self.offboard_last_s = -1e9
         self.carrot = None
-        self.gcs_seen = False
-        self.gcs_last_s = 0.0
-        self.gcs_lost = False
+        self.gcs = GcsLink()
         self.arm_time_s = 0.0
         self.contact = 0.0
         self.landed_since_s = None
-        self.battery_mah_used = 0.0
-        self.battery_current_a = 0.0
-        self.battery_warned = 0
+        self.battery = Battery()
         self.disturbance = (0.0, 0.0, 0.0)
         self.measurement = self.sim.measure()
         self.motor_cmd = tuple(self.fc.motor_cmd_n) if hover else (0.0, 0.0, 0.0, 0.0)
@@ -301,7 +282,7 @@ class MavlinkVehicle:
     def _supervise(self, t: float, on_ground: bool) -> None:
         """10 ms housekeeping: land detector, failsafes, battery, auto-disarm."""
         dt = 10 * self.dt_s
-        self._battery(dt)
+        self._discharge_battery(dt)
         now = time.monotonic()
         if self.flying:
             # land detector: the share of recent samples resting on the ground (τ = 0.5 s). Touching
@@ -317,45 +298,19 @@ class MavlinkVehicle:
                 self.disarm("auto-disarmed after landing")
             elif self.landed_since_s is None and t - self.arm_time_s >= AUTO_DISARM_PREFLIGHT_S:
                 self.disarm(f"auto-disarmed: no takeoff within {AUTO_DISARM_PREFLIGHT_S:g} s")
-        # GCS link loss
-        if self.gcs_seen and not self.gcs_lost and now - self.gcs_last_s > self.config.gcs_timeout_s:
-            self.gcs_lost = True
-            if self.flying and self.mode in (px4.MODE_POSCTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF, px4.MODE_LOITER):
-                self.set_mode(px4.MODE_LOITER, announce=False)
-                self.statustext("GCS link lost: holding position (AUTO.LOITER)", SEV_CRITICAL, key="gcslost",
-                                 force=True)
-            else:
-                self.statustext(f"GCS link lost (no heartbeat for {self.config.gcs_timeout_s:g} s)",
-                                 SEV_WARNING, key="gcslost", force=True)
-        # offboard setpoint loss
-        if self.mode == px4.MODE_OFFBOARD and now - self.offboard_last_s > OFFBOARD_LOSS_S:
-            self.set_mode(px4.MODE_LOITER if self.flying else px4.MODE_POSCTL, announce=False)
-            self.statustext("offboard setpoints lost: holding position", SEV_CRITICAL, key="oblost", force=True)
+        check_link_losses(self, now)
 
-    def _battery(self, dt: float) -> None:
-        t = self.sim.motor_thrust_n
-        current = BASE_CURRENT_A + MOTOR_CURRENT_K * sum(max(0.0, float(x)) ** 1.5 for x in t)
-        self.battery_current_a = current
-        self.battery_mah_used += current * dt / 3.6
-        soc = self.battery_soc
-        if soc < BATTERY_CRITICAL and self.battery_warned < 2:
-            self.battery_warned = 2
+    def _discharge_battery(self, dt: float) -> None:
+        warning = self.battery.discharge(self.sim.motor_thrust_n, dt)
+        soc = self.battery.soc
+        if warning == "critical":
             if self.flying and self.mode != px4.MODE_LAND:
                 self.set_mode(px4.MODE_LAND, announce=False)
                 self.statustext(f"battery critical ({soc * 100:.0f} %): landing", SEV_CRITICAL, force=True)
             else:
                 self.statustext(f"battery critical ({soc * 100:.0f} %)", SEV_CRITICAL, force=True)
-        elif soc < BATTERY_LOW and self.battery_warned < 1:
-            self.battery_warned = 1
+        elif warning == "low":
             self.statustext(f"low battery: {soc * 100:.0f} % remaining", SEV_WARNING, force=True)
-
-    @property
-    def battery_soc(self) -> float:
-        return max(0.0, 1.0 - self.battery_mah_used / BATTERY_CAPACITY_MAH)
-
-    @property
-    def battery_voltage_v(self) -> float:
-        return BATTERY_CELLS * (3.5 + 0.7 * self.battery_soc) - BATTERY_R_OHM * self.battery_current_a
 
     # -- guidance: the mode → the firmware's setpoint ----------------------------------------
     def _guidance(self, m) -> None:
@@ -480,8 +435,8 @@ class MavlinkVehicle:
     def arm(self) -> tuple[int, Optional[str]]:
         if self.armed:
             return RESULT_ACCEPTED, None
-        if self.battery_soc < BATTERY_CRITICAL:
-            return RESULT_DENIED, f"arming denied: battery {self.battery_soc * 100:.0f} % (critical)"
+        if self.battery.soc < BATTERY_CRITICAL:
+            return RESULT_DENIED, f"arming denied: battery {self.battery.soc * 100:.0f} % (critical)"
         if self.mode in (px4.MODE_LAND, px4.MODE_RTL):
             return RESULT_DENIED, f"arming denied in {self.mode.name}: switch to POSCTL or AUTO.LOITER"
         if self.mode == px4.MODE_OFFBOARD and time.monotonic() - self.offboard_last_s > OFFBOARD_LOSS_S:
@@ -520,13 +475,7 @@ class MavlinkVehicle:
             return  # our own echo (broadcast links)
         if t == "HEARTBEAT":
             if msg.type == mavlink.MAV_TYPE_GCS:
-                self.gcs_last_s = time.monotonic()
-                if self.gcs_lost:
-                    self.gcs_lost = False
-                    self.statustext(f"GCS link regained (mode stays {self.mode.name})", SEV_INFO, force=True)
-                if not self.gcs_seen:
-                    self.gcs_seen = True
-                    self.log(f"GCS {src_sys}:{src_comp} connected")
+                gcs_heartbeat(self, src_sys, src_comp)
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             if self._for_me(msg.target_system, msg.target_component):
                 self._handle_command(msg, src_sys, src_comp)
@@ -884,24 +833,10 @@ class MavlinkVehicle:
 
     def statustext(self, text: str, severity: int, key: Optional[str] = None, force: bool = False) -> None:
         """STATUSTEXT (split into chunks of 50 characters); repeats of ``key`` at most every 5 s."""
-        now = time.monotonic()
-        k = key or text
-        if not force and now - self._statustext_last.get(k, -1e9) < 5.0:
+        if not self._statustexts.allow(key or text, time.monotonic(), force):
             return
-        self._statustext_last[k] = now
         self.log(text)
-        text = _ascii(text)
-        chunks = [text[i:i + 50] for i in range(0, len(text), 50)] or [""]
-        msgs = []
-        if len(chunks) == 1:
-            msgs.append(mavlink.MAVLink_statustext_message(severity, chunks[0].encode(), 0, 0))
-        else:
-            self._statustext_id = self._statustext_id % 65535 + 1
-            for i, chunk in enumerate(chunks):
-                msgs.append(mavlink.MAVLink_statustext_message(severity, chunk.encode(), self._statustext_id, i))
-            if len(chunks[-1]) == 50:  # the spec's terminator for an exact multiple of 50
-                msgs.append(mavlink.MAVLink_statustext_message(severity, b"", self._statustext_id, len(chunks)))
-        self.queue_out(msgs)
+        self.queue_out(self._statustexts.messages(text, severity))
 
     def _recompute_periods(self) -> None:
         periods = {}
@@ -940,7 +875,7 @@ class MavlinkVehicle:
         return int(round(self.ticks * self.dt_s * 1e6))
 
     def _heartbeat(self):
-        if self.gcs_lost and self.flying or self.battery_soc < BATTERY_CRITICAL:
+        if self.gcs.lost and self.flying or self.battery.soc < BATTERY_CRITICAL:
             state = mavlink.MAV_STATE_CRITICAL
         else:
             state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
@@ -1051,25 +986,25 @@ class MavlinkVehicle:
                                                     self.config.home_alt_amsl_m - m.pos_d_m, -m.vel_d_m_s)]
         if msg_id == SYS_STATUS:
             health = SENSORS_BITS | GEOFENCE_BIT
-            prearm = PREARM_BIT if self.battery_soc >= BATTERY_CRITICAL else 0
+            prearm = PREARM_BIT if self.battery.soc >= BATTERY_CRITICAL else 0
             present = SENSORS_BITS | PREARM_BIT
             return [mavlink.MAVLink_sys_status_message(
                 present, present, health | prearm, int(min(1000, self.cpu_load * 1000)),
-                int(self.battery_voltage_v * 1000), int(self.battery_current_a * 100),
-                int(round(self.battery_soc * 100)), 0, min(65535, self.io.rx_bad + self.rx_dropped),
+                int(self.battery.voltage_v * 1000), int(self.battery.current_a * 100),
+                int(round(self.battery.soc * 100)), 0, min(65535, self.io.rx_bad + self.rx_dropped),
                 min(65535, self.overruns), min(65535, self.handler_errors), 0, 0, 0, 0, 0)]
         if msg_id == BATTERY_STATUS:
-            cell = int(self.battery_voltage_v / BATTERY_CELLS * 1000)
+            cell = int(self.battery.voltage_v / BATTERY_CELLS * 1000)
             volts = [cell] * BATTERY_CELLS + [65535] * (10 - BATTERY_CELLS)
-            rate_mah_s = self.battery_current_a / 3.6
-            remaining_s = int((BATTERY_CAPACITY_MAH - self.battery_mah_used) / rate_mah_s) if rate_mah_s > 0 else 0
-            soc = self.battery_soc
+            rate_mah_s = self.battery.current_a / 3.6
+            remaining_s = int((BATTERY_CAPACITY_MAH - self.battery.mah_used) / rate_mah_s) if rate_mah_s > 0 else 0
+            soc = self.battery.soc
             charge = (mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL if soc < BATTERY_CRITICAL else
                       mavlink.MAV_BATTERY_CHARGE_STATE_LOW if soc < BATTERY_LOW else mavlink.MAV_BATTERY_CHARGE_STATE_OK)
             return [mavlink.MAVLink_battery_status_message(
                 0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, volts,
-                int(self.battery_current_a * 100), int(self.battery_mah_used),
-                int(self.battery_mah_used * 3.6 * BATTERY_CELLS * 3.7 / 100.0), int(round(soc * 100)),
+                int(self.battery.current_a * 100), int(self.battery.mah_used),
+                int(self.battery.mah_used * 3.6 * BATTERY_CELLS * 3.7 / 100.0), int(round(soc * 100)),
                 remaining_s, charge, [0] * 4, 0, 0)]
         if msg_id == EXTENDED_SYS_STATE:
             if not self.flying:
