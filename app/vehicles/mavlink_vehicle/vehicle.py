@@ -24,12 +24,14 @@ from sim.simulator import SimConfig, true_disturbance
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, SPEC_BY_MAVLINK_ID, ParamError, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
-from app.vehicles.coordinates import euler_to_quat, latlon_from_ne, ne_from_latlon, quat_to_euler
+from app.vehicles.coordinates import ne_from_latlon, quat_to_euler
 from app.vehicles.ground import GroundContact
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
-from app.vehicles.mavlink_vehicle.battery import BATTERY_CAPACITY_MAH, BATTERY_CELLS, BATTERY_CRITICAL, BATTERY_LOW, Battery
+from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses, gcs_heartbeat
 from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING, StatusTexts
+from app.vehicles.mavlink_vehicle.streams import AUTOPILOT_VERSION, HEARTBEAT, MESSAGE_INTERVAL, STREAMS, StreamSchedule
+from app.vehicles.mavlink_vehicle.telemetry import autopilot_version, heartbeat, messages_for_tick, stream_messages
 from app.vehicles.mavlink_vehicle.config import (ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, VehicleConfig,
                                                  finite)
 from app.vehicles.sim_vehicle import SimVehicle
@@ -38,33 +40,9 @@ MAX_CATCH_UP_S = 0.1
 INBOUND_MAX = 2000  # queued incoming messages beyond this are dropped (a flood)
 INBOUND_BUDGET_S = 0.0005  # time spent on incoming messages between two physics steps at most
 PARAMS_PER_10MS = 5
-VERSION = (0, 1, 0)  # reported in AUTOPILOT_VERSION
-
-# MAVLink ids used below
-HEARTBEAT, SYS_STATUS, SYSTEM_TIME, GPS_RAW_INT = 0, 1, 2, 24
-ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, GLOBAL_POSITION_INT = 30, 31, 32, 33
-SERVO_OUTPUT_RAW, VFR_HUD, ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED = 36, 74, 83, 85
-BATTERY_STATUS, AUTOPILOT_VERSION, HOME_POSITION, MESSAGE_INTERVAL = 147, 148, 242, 244
-EXTENDED_SYS_STATE, DEBUG_VECT, ACTUATOR_OUTPUT_STATUS = 245, 250, 375
-
-# streamed messages: id -> default rate (Hz; 0 = off until requested). DEBUG_VECT (GG_DHAT and
-# GG_DTRUE) follows ATTITUDE's rate unless it is set on its own. HEARTBEAT is fixed at 1 Hz.
-STREAMS: dict[int, float] = {
-    SYS_STATUS: 1.0, SYSTEM_TIME: 1.0, GPS_RAW_INT: 5.0,
-    ATTITUDE: 50.0, ATTITUDE_QUATERNION: 50.0, LOCAL_POSITION_NED: 30.0, GLOBAL_POSITION_INT: 10.0,
-    SERVO_OUTPUT_RAW: 50.0, VFR_HUD: 4.0, ATTITUDE_TARGET: 50.0, POSITION_TARGET_LOCAL_NED: 10.0,
-    BATTERY_STATUS: 1.0, HOME_POSITION: 0.2, EXTENDED_SYS_STATE: 1.0, DEBUG_VECT: 50.0,
-    ACTUATOR_OUTPUT_STATUS: 0.0,
-}
-# the order inside one tick: actuator outputs and targets before the attitude they produced
-_STREAM_ORDER = (SERVO_OUTPUT_RAW, ACTUATOR_OUTPUT_STATUS, ATTITUDE_TARGET, ATTITUDE, ATTITUDE_QUATERNION,
-                 DEBUG_VECT, LOCAL_POSITION_NED, POSITION_TARGET_LOCAL_NED, GLOBAL_POSITION_INT, GPS_RAW_INT,
-                 VFR_HUD, SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE, SYSTEM_TIME, HOME_POSITION)
-
 RESULT_ACCEPTED, RESULT_TEMP_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4
 FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPilot convention)
 
-PWM_DISARMED, PWM_MIN, PWM_MAX = 900, 1000, 2000
 IDLE_THRUST_FRACTION = 0.05  # armed on the ground, motors spin at idle
 TAKEOFF_CLIMB_M_S = 1.5
 LAND_DESCENT_M_S = 0.7
@@ -72,11 +50,6 @@ RTL_SPEED_M_S = 3.0
 RTL_MIN_ALT_M = 10.0
 AUTO_DISARM_PREFLIGHT_S = 10.0  # PX4 COM_DISARM_PRFLT
 AUTO_DISARM_LAND_S = 2.0  # PX4 COM_DISARM_LAND
-
-SENSORS_BITS = (1 | 2 | 4 | 8 | 32 | 1024 | 2048 | 4096 | 8192 | 16384 | 32768 | (1 << 21) | (1 << 25))
-PREARM_BIT = 1 << 28
-GEOFENCE_BIT = 1 << 20
-
 
 class MavlinkVehicle:
     """The simulated flight controller: ``start()`` runs it in two threads, ``stop()`` ends them."""
@@ -98,8 +71,7 @@ class MavlinkVehicle:
         self.ticks = 0
         self.overruns = 0
         self.handler_errors = 0
-        self._intervals_us: dict[int, float] = {}  # explicit SET_MESSAGE_INTERVAL values
-        self._period_ticks: dict[int, int] = {}
+        self.streams = StreamSchedule(c.rate_hz)
         self._statustexts = StatusTexts()
         self._deferred: Optional[list] = None
         self._param_list_next: Optional[int] = None
@@ -144,7 +116,6 @@ class MavlinkVehicle:
         self.boot_monotonic = time.monotonic()
         self.epoch_unix = time.time()
         self.cpu_load = 0.0
-        self._recompute_periods()
 
     # -- lifecycle --------------------------------------------------------------------
     def start(self) -> None:
@@ -210,7 +181,7 @@ class MavlinkVehicle:
                     self.handler_errors += 1
                     self.statustext(f"simulation error: {exc!r}; vehicle reset", SEV_CRITICAL, key="simerr")
                     self._build_after_crash()
-                out = self._telemetry()
+                out = messages_for_tick(self)
                 if out:
                     self.io.send_many(out)
             busy += time.perf_counter() - w0
@@ -653,24 +624,16 @@ class MavlinkVehicle:
         msg_id = int(msg_id)
         if msg_id not in STREAMS:
             return RESULT_DENIED, f"set message interval: message {msg_id} is not streamed by this vehicle"
-        if interval == 0:
-            self._intervals_us.pop(msg_id, None)
-        elif interval == -1 or interval > 0:
-            self._intervals_us[msg_id] = float(interval)
-        else:
+        if not (interval == -1 or interval >= 0):
             return RESULT_DENIED, f"set message interval: bad interval {interval:g} us (-1 off, 0 default, >0 us)"
-        self._recompute_periods()
+        self.streams.set_interval_us(msg_id, interval)
         return RESULT_ACCEPTED, None
 
     def _cmd_get_interval(self, p, frame, src_sys, src_comp):
         if not finite(p[0]) or int(p[0]) not in STREAMS and int(p[0]) != HEARTBEAT:
             return RESULT_DENIED, f"get message interval: message {p[0]!r} is not streamed"
         msg_id = int(p[0])
-        if msg_id == HEARTBEAT:
-            interval = 1_000_000
-        else:
-            period = self._period_ticks.get(msg_id, 0)
-            interval = -1 if period == 0 else int(round(period * self.dt_s * 1e6))
+        interval = 1_000_000 if msg_id == HEARTBEAT else self.streams.interval_us(msg_id)
         self.queue_out([mavlink.MAVLink_message_interval_message(msg_id, interval)])
         return RESULT_ACCEPTED, None
 
@@ -679,9 +642,9 @@ class MavlinkVehicle:
             return RESULT_DENIED, "request message: non-finite message id"
         msg_id = int(p[0])
         if msg_id == AUTOPILOT_VERSION:
-            self.queue_out([self._autopilot_version()])
+            self.queue_out([autopilot_version(self)])
         elif msg_id == HEARTBEAT:
-            self.queue_out([self._heartbeat()])
+            self.queue_out([heartbeat(self)])
         elif msg_id == MESSAGE_INTERVAL:
             return self._cmd_get_interval((p[1],) + tuple(p[1:]), frame, src_sys, src_comp)
         elif msg_id == 22:  # PARAM_VALUE, param2 = index
@@ -690,7 +653,7 @@ class MavlinkVehicle:
                 return RESULT_DENIED, f"request PARAM_VALUE: no parameter index {p[1]!r}"
             self.queue_out([self._param_value(PARAM_SPECS[idx])])
         elif msg_id in STREAMS:
-            self.queue_out(self._build_stream(msg_id))
+            self.queue_out(stream_messages(self, msg_id))
         else:
             entry = mavlink.mavlink_map.get(msg_id)
             name = entry.msgname if entry is not None else str(msg_id)
@@ -698,7 +661,7 @@ class MavlinkVehicle:
         return RESULT_ACCEPTED, None
 
     def _cmd_capabilities(self, p, frame, src_sys, src_comp):
-        self.queue_out([self._autopilot_version()])
+        self.queue_out([autopilot_version(self)])
         return RESULT_ACCEPTED, None
 
     # -- setpoints ------------------------------------------------------------------------------
@@ -838,34 +801,6 @@ class MavlinkVehicle:
         self.log(text)
         self.queue_out(self._statustexts.messages(text, severity))
 
-    def _recompute_periods(self) -> None:
-        periods = {}
-        for msg_id, hz in STREAMS.items():
-            interval = self._intervals_us.get(msg_id)
-            if interval is None and msg_id == DEBUG_VECT:
-                interval = self._intervals_us.get(ATTITUDE)
-                if interval is None:
-                    hz = STREAMS[ATTITUDE]
-            if interval is None:
-                periods[msg_id] = 0 if hz <= 0 else max(1, int(round(self.rate_hz / hz)))
-            elif interval < 0:
-                periods[msg_id] = 0
-            else:
-                periods[msg_id] = max(1, int(round(interval * 1e-6 * self.rate_hz)))
-        self._period_ticks = periods
-
-    def _telemetry(self) -> list:
-        k = self.ticks
-        out: list = []
-        if k % int(round(self.rate_hz)) == 1 or k == 1:
-            out.append(self._heartbeat())
-        periods = self._period_ticks
-        for msg_id in _STREAM_ORDER:
-            period = periods.get(msg_id, 0)
-            if period and (k - 1) % period == 0:  # every stream once on the first tick, then at its rate
-                out.extend(self._build_stream(msg_id))
-        return out
-
     @property
     def time_boot_ms(self) -> int:
         return int(round(self.ticks * self.dt_s * 1000.0))
@@ -874,161 +809,9 @@ class MavlinkVehicle:
     def time_usec(self) -> int:
         return int(round(self.ticks * self.dt_s * 1e6))
 
-    def _heartbeat(self):
-        if self.gcs.lost and self.flying or self.battery.soc < BATTERY_CRITICAL:
-            state = mavlink.MAV_STATE_CRITICAL
-        else:
-            state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
-        return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
-                                                 px4.base_mode_flags(self.mode, self.armed), self.mode.custom_mode,
-                                                 state, 3)
-
-    def _autopilot_version(self):
-        caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
-        major, minor, patch = VERSION
-        sw = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
-        return mavlink.MAVLink_autopilot_version_message(caps, sw, 0, 0, 0, list(b"gustgrd\x00"), [0] * 8, [0] * 8,
-                                                         0, 0, 0x6767000000000000 | self.sysid, [0] * 18)
-
-    def _latlon(self, n: float, e: float) -> tuple[float, float]:
-        return latlon_from_ne(n, e, self.config.home_lat_deg, self.config.home_lon_deg)
-
     def _ne_from_latlon(self, lat: float, lon: float) -> tuple[float, float]:
         return ne_from_latlon(lat, lon, self.config.home_lat_deg, self.config.home_lon_deg)
-
-    def _pwm(self, thrust_n: float) -> int:
-        if not self.armed:
-            return PWM_DISARMED
-        f = thrust_n / self.t_max_n if math.isfinite(thrust_n) else 0.0
-        return int(round(PWM_MIN + (PWM_MAX - PWM_MIN) * min(1.0, max(0.0, f))))
-
-    def _build_stream(self, msg_id: int) -> list:
-        m = self.measurement
-        fc = self.fc
-        tb = self.time_boot_ms
-        if msg_id == ATTITUDE:
-            return [mavlink.MAVLink_attitude_message(tb, m.roll_rad, m.pitch_rad, m.yaw_rad, m.rate_p_rad_s,
-                                                     m.rate_q_rad_s, m.rate_r_rad_s)]
-        if msg_id == ATTITUDE_QUATERNION:
-            q = euler_to_quat(m.roll_rad, m.pitch_rad, m.yaw_rad)
-            return [mavlink.MAVLink_attitude_quaternion_message(tb, q[0], q[1], q[2], q[3], m.rate_p_rad_s,
-                                                                m.rate_q_rad_s, m.rate_r_rad_s, [0.0] * 4)]
-        if msg_id == DEBUG_VECT:
-            if self.config.stock:
-                return []
-            us = self.time_usec
-            e, d = fc.estimate if self.flying else (0.0, 0.0, 0.0), self.disturbance
-            return [mavlink.MAVLink_debug_vect_message(b"GG_DHAT", us, e[0], e[1], e[2]),
-                    mavlink.MAVLink_debug_vect_message(b"GG_DTRUE", us, d[0], d[1], d[2])]
-        if msg_id == ATTITUDE_TARGET:
-            if self.flying:
-                ref = fc.eta_ref
-                err = fc.attitude.error_rad
-                kp = fc.attitude.kp
-                er = (kp[0] * err[0], kp[1] * err[1], kp[2] * err[2])  # Euler-rate reference
-                sr, cr = math.sin(m.roll_rad), math.cos(m.roll_rad)
-                sp, cp = math.sin(m.pitch_rad), math.cos(m.pitch_rad)
-                p_ = er[0] - sp * er[2]
-                q_ = cr * er[1] + sr * cp * er[2]
-                r_ = -sr * er[1] + cr * cp * er[2]
-                thrust = fc.thrust_n / (4.0 * self.t_max_n)
-            else:
-                ref = (m.roll_rad, m.pitch_rad, m.yaw_rad)
-                p_ = q_ = r_ = 0.0
-                thrust = sum(self.motor_cmd) / (4.0 * self.t_max_n)
-            q = euler_to_quat(*ref)
-            return [mavlink.MAVLink_attitude_target_message(tb, 0, list(q), p_, q_, r_, min(1.0, max(0.0, thrust)))]
-        if msg_id == SERVO_OUTPUT_RAW:
-            pw = [self._pwm(x) for x in self.motor_cmd]
-            return [mavlink.MAVLink_servo_output_raw_message(self.time_usec & 0xFFFFFFFF, 0, pw[0], pw[1], pw[2], pw[3],
-                                                             0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)]
-        if msg_id == ACTUATOR_OUTPUT_STATUS:
-            pw = [float(self._pwm(x)) for x in self.motor_cmd]
-            return [mavlink.MAVLink_actuator_output_status_message(self.time_usec, 0b1111, pw + [0.0] * 28)]
-        if msg_id == LOCAL_POSITION_NED:
-            return [mavlink.MAVLink_local_position_ned_message(tb, m.pos_n_m, m.pos_e_m, m.pos_d_m, m.vel_n_m_s,
-                                                               m.vel_e_m_s, m.vel_d_m_s)]
-        if msg_id == POSITION_TARGET_LOCAL_NED:
-            sp = fc.setpoint
-            if not self.flying or sp.mode != "position":
-                return []
-            p, v = sp.position_ned_m, sp.velocity_ned_m_s
-            return [mavlink.MAVLink_position_target_local_ned_message(tb, mavlink.MAV_FRAME_LOCAL_NED, 0b100111000000,
-                                                                      p[0], p[1], p[2], v[0], v[1], v[2], 0.0, 0.0, 0.0,
-                                                                      sp.yaw_rad, 0.0)]
-        if msg_id == GLOBAL_POSITION_INT:
-            lat, lon = self._latlon(m.pos_n_m, m.pos_e_m)
-            alt = self.config.home_alt_amsl_m - m.pos_d_m
-            hdg = int(round(math.degrees(m.yaw_rad) * 100.0)) % 36000
-            return [mavlink.MAVLink_global_position_int_message(
-                tb, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-                int(round(-m.pos_d_m * 1000.0)), self._cm_s(m.vel_n_m_s), self._cm_s(m.vel_e_m_s),
-                self._cm_s(m.vel_d_m_s), hdg)]
-        if msg_id == GPS_RAW_INT:
-            lat, lon = self._latlon(m.pos_n_m, m.pos_e_m)
-            alt = self.config.home_alt_amsl_m - m.pos_d_m
-            speed = math.hypot(m.vel_n_m_s, m.vel_e_m_s)
-            cog = int(round(math.degrees(math.atan2(m.vel_e_m_s, m.vel_n_m_s)) * 100.0)) % 36000 if speed > 0.3 else 65535
-            sc = self.sim.config.sensors
-            return [mavlink.MAVLink_gps_raw_int_message(
-                self.epoch_unix_us(), 3, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-                80, 120, int(round(speed * 100.0)), cog, 14, int(round(alt * 1000.0)),
-                int(sc.nav_horizontal_sigma_m * 1000), int(sc.nav_vertical_sigma_m * 1000),
-                int(sc.nav_velocity_sigma_m_s * 1000), 0, 0)]
-        if msg_id == VFR_HUD:
-            speed = math.hypot(m.vel_n_m_s, m.vel_e_m_s)
-            throttle = int(round(100.0 * sum(self.motor_cmd) / (4.0 * self.t_max_n))) if self.armed else 0
-            return [mavlink.MAVLink_vfr_hud_message(speed, speed, int(round(math.degrees(m.yaw_rad))) % 360,
-                                                    max(0, min(100, throttle)),
-                                                    self.config.home_alt_amsl_m - m.pos_d_m, -m.vel_d_m_s)]
-        if msg_id == SYS_STATUS:
-            health = SENSORS_BITS | GEOFENCE_BIT
-            prearm = PREARM_BIT if self.battery.soc >= BATTERY_CRITICAL else 0
-            present = SENSORS_BITS | PREARM_BIT
-            return [mavlink.MAVLink_sys_status_message(
-                present, present, health | prearm, int(min(1000, self.cpu_load * 1000)),
-                int(self.battery.voltage_v * 1000), int(self.battery.current_a * 100),
-                int(round(self.battery.soc * 100)), 0, min(65535, self.io.rx_bad + self.rx_dropped),
-                min(65535, self.overruns), min(65535, self.handler_errors), 0, 0, 0, 0, 0)]
-        if msg_id == BATTERY_STATUS:
-            cell = int(self.battery.voltage_v / BATTERY_CELLS * 1000)
-            volts = [cell] * BATTERY_CELLS + [65535] * (10 - BATTERY_CELLS)
-            rate_mah_s = self.battery.current_a / 3.6
-            remaining_s = int((BATTERY_CAPACITY_MAH - self.battery.mah_used) / rate_mah_s) if rate_mah_s > 0 else 0
-            soc = self.battery.soc
-            charge = (mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL if soc < BATTERY_CRITICAL else
-                      mavlink.MAV_BATTERY_CHARGE_STATE_LOW if soc < BATTERY_LOW else mavlink.MAV_BATTERY_CHARGE_STATE_OK)
-            return [mavlink.MAVLink_battery_status_message(
-                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, volts,
-                int(self.battery.current_a * 100), int(self.battery.mah_used),
-                int(self.battery.mah_used * 3.6 * BATTERY_CELLS * 3.7 / 100.0), int(round(soc * 100)),
-                remaining_s, charge, [0] * 4, 0, 0)]
-        if msg_id == EXTENDED_SYS_STATE:
-            if not self.flying:
-                landed = mavlink.MAV_LANDED_STATE_ON_GROUND
-            elif self.mode == px4.MODE_TAKEOFF:
-                landed = mavlink.MAV_LANDED_STATE_TAKEOFF
-            elif self.mode == px4.MODE_LAND or (self.mode == px4.MODE_RTL and self.rtl_phase == "descend"):
-                landed = mavlink.MAV_LANDED_STATE_LANDING
-            else:
-                landed = mavlink.MAV_LANDED_STATE_IN_AIR
-            return [mavlink.MAVLink_extended_sys_state_message(0, landed)]
-        if msg_id == SYSTEM_TIME:
-            return [mavlink.MAVLink_system_time_message(self.epoch_unix_us(), tb)]
-        if msg_id == HOME_POSITION:
-            c = self.config
-            return [mavlink.MAVLink_home_position_message(
-                int(round(c.home_lat_deg * 1e7)), int(round(c.home_lon_deg * 1e7)), int(round(c.home_alt_amsl_m * 1000)),
-                0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.epoch_unix_us())]
-        return []
 
     def epoch_unix_us(self) -> int:
         """Unix time of this tick on the vehicle's clock (boot epoch + simulated time), µs."""
         return int(round((self.epoch_unix + self.ticks * self.dt_s) * 1e6))
-
-    @staticmethod
-    def _cm_s(v: float) -> int:
-        return int(max(-32767, min(32767, round(v * 100.0))))
