@@ -22,13 +22,14 @@ from typing import Optional
 from sim.simulator import SimConfig, true_disturbance
 
 from app.control.firmware import FlightController, Setpoint
-from app.control.params import PARAM_SPECS, SPEC_BY_MAVLINK_ID, ParamError, default_gains, updated_gains
+from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import ne_from_latlon, quat_to_euler
 from app.vehicles.ground import GroundContact
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses, gcs_heartbeat
+from app.vehicles.mavlink_vehicle.params import ParamList, handle_param_read, handle_param_set, param_value_message
 from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING, StatusTexts
 from app.vehicles.mavlink_vehicle.streams import AUTOPILOT_VERSION, HEARTBEAT, MESSAGE_INTERVAL, STREAMS, StreamSchedule
 from app.vehicles.mavlink_vehicle.telemetry import autopilot_version, heartbeat, messages_for_tick, stream_messages
@@ -39,7 +40,6 @@ from app.vehicles.sim_vehicle import SimVehicle
 MAX_CATCH_UP_S = 0.1
 INBOUND_MAX = 2000  # queued incoming messages beyond this are dropped (a flood)
 INBOUND_BUDGET_S = 0.0005  # time spent on incoming messages between two physics steps at most
-PARAMS_PER_10MS = 5
 RESULT_ACCEPTED, RESULT_TEMP_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4
 FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPilot convention)
 
@@ -74,7 +74,7 @@ class MavlinkVehicle:
         self.streams = StreamSchedule(c.rate_hz)
         self._statustexts = StatusTexts()
         self._deferred: Optional[list] = None
-        self._param_list_next: Optional[int] = None
+        self.param_list = ParamList()
         self._build()
 
     # -- construction ------------------------------------------------------------
@@ -241,14 +241,12 @@ class MavlinkVehicle:
         if fc.gains is not self.gains:  # the firmware changed a gain itself (fault fallback)
             changed = [p for p in PARAM_SPECS if fc.gains[p.name] != self.gains[p.name]]
             self.gains = fc.gains
-            self.queue_out([self._param_value(p) for p in changed])
+            self.queue_out([param_value_message(p, self.gains) for p in changed])
         if self.ticks % 10 == 0:
             self._supervise(t, on_ground)
-            if self._param_list_next is not None:  # the parameter list, PARAMS_PER_10MS at a time
-                i = self._param_list_next
-                self.queue_out([self._param_value(p) for p in PARAM_SPECS[i:i + PARAMS_PER_10MS]])
-                i += PARAMS_PER_10MS
-                self._param_list_next = i if i < len(PARAM_SPECS) else None
+            batch = self.param_list.take_batch()  # the parameter list, PARAMS_PER_10MS at a time
+            if batch:
+                self.queue_out([param_value_message(p, self.gains) for p in batch])
 
     def _supervise(self, t: float, on_ground: bool) -> None:
         """10 ms housekeeping: land detector, failsafes, battery, auto-disarm."""
@@ -454,13 +452,13 @@ class MavlinkVehicle:
             return  # a stock autopilot has none of our parameters (and says nothing about unknown ones)
         elif t == "PARAM_REQUEST_LIST":
             if self._for_me(msg.target_system, msg.target_component):
-                self._param_list_next = 0  # (re)start the list; a repeat does not duplicate it
+                self.param_list.restart()
         elif t == "PARAM_REQUEST_READ":
             if self._for_me(msg.target_system, msg.target_component):
-                self._param_read(msg)
+                handle_param_read(self, msg)
         elif t == "PARAM_SET":
             if self._for_me(msg.target_system, msg.target_component):
-                self._param_set(msg)
+                handle_param_set(self, msg)
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             if self._for_me(msg.target_system, msg.target_component):
                 self._set_position_target(msg)
@@ -651,7 +649,7 @@ class MavlinkVehicle:
             idx = int(p[1]) if finite(p[1]) else -1
             if not 0 <= idx < len(PARAM_SPECS):
                 return RESULT_DENIED, f"request PARAM_VALUE: no parameter index {p[1]!r}"
-            self.queue_out([self._param_value(PARAM_SPECS[idx])])
+            self.queue_out([param_value_message(PARAM_SPECS[idx], self.gains)])
         elif msg_id in STREAMS:
             self.queue_out(stream_messages(self, msg_id))
         else:
@@ -723,51 +721,6 @@ class MavlinkVehicle:
         eta = quat_to_euler(*(x / norm for x in q))
         self.offboard_sp = ("attitude", eta, float(thrust))
         self.offboard_last_s = time.monotonic()
-
-    # -- parameters -------------------------------------------------------------------------------
-    def _param_value(self, spec, value: Optional[float] = None):
-        idx = PARAM_SPECS.index(spec)
-        v = self.gains[spec.name] if value is None else value
-        return mavlink.MAVLink_param_value_message(spec.mavlink_id.encode(), float(v), mavlink.MAV_PARAM_TYPE_REAL32,
-                                                   len(PARAM_SPECS), idx)
-
-    @staticmethod
-    def _param_id(raw) -> str:
-        if isinstance(raw, bytes):
-            raw = raw.decode("ascii", "replace")
-        return str(raw).split("\x00", 1)[0].strip()
-
-    def _param_read(self, msg) -> None:
-        if msg.param_index >= 0:
-            if msg.param_index < len(PARAM_SPECS):
-                self.queue_out([self._param_value(PARAM_SPECS[msg.param_index])])
-            else:
-                self.statustext(f"no parameter index {msg.param_index}", SEV_WARNING, key="pidx")
-            return
-        pid = self._param_id(msg.param_id)
-        spec = SPEC_BY_MAVLINK_ID.get(pid)
-        if spec is None:
-            self.statustext(f"unknown parameter {pid}", SEV_WARNING, key="punk:" + pid)
-            return
-        self.queue_out([self._param_value(spec)])
-
-    def _param_set(self, msg) -> None:
-        pid = self._param_id(msg.param_id)
-        spec = SPEC_BY_MAVLINK_ID.get(pid)
-        if spec is None:
-            self.statustext(f"PARAM_SET refused: unknown parameter {pid}", SEV_WARNING, key="punk:" + pid)
-            return
-        value = msg.param_value  # any param_type: C-cast semantics (PARAM_ENCODE_C_CAST), the float is the value
-        try:
-            new = updated_gains(self.gains, {spec.name: value})
-        except ParamError as exc:
-            self.statustext(f"PARAM_SET {pid} refused: {exc}", SEV_WARNING, key="pset:" + pid)
-            self.queue_out([self._param_value(spec)])  # echo the value that stays
-            return
-        self.fc.set_gains(new)
-        self.gains = self.fc.gains
-        self.queue_out([self._param_value(spec)])
-        self.log(f"param {pid} = {self.gains[spec.name]:g}")
 
     # -- MAVFTP: none here; an immediate NAK makes ground stations fall back to PARAM_REQUEST_LIST --------
     def _ftp_nak(self, msg, src_sys: int, src_comp: int) -> None:
