@@ -24,24 +24,23 @@ from sim.simulator import SimConfig, true_disturbance
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
-from app.vehicles.coordinates import ne_from_latlon, quat_to_euler
+from app.vehicles.coordinates import quat_to_euler
 from app.vehicles.ground import GroundContact
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
+from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED, ack, do_set_mode, handle_command
+from app.vehicles.mavlink_vehicle.config import (ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, VehicleConfig,
+                                                 finite)
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses, gcs_heartbeat
 from app.vehicles.mavlink_vehicle.params import ParamList, handle_param_read, handle_param_set, param_value_message
 from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING, StatusTexts
-from app.vehicles.mavlink_vehicle.streams import AUTOPILOT_VERSION, HEARTBEAT, MESSAGE_INTERVAL, STREAMS, StreamSchedule
-from app.vehicles.mavlink_vehicle.telemetry import autopilot_version, heartbeat, messages_for_tick, stream_messages
-from app.vehicles.mavlink_vehicle.config import (ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, VehicleConfig,
-                                                 finite)
+from app.vehicles.mavlink_vehicle.streams import StreamSchedule
+from app.vehicles.mavlink_vehicle.telemetry import messages_for_tick
 from app.vehicles.sim_vehicle import SimVehicle
 
 MAX_CATCH_UP_S = 0.1
 INBOUND_MAX = 2000  # queued incoming messages beyond this are dropped (a flood)
 INBOUND_BUDGET_S = 0.0005  # time spent on incoming messages between two physics steps at most
-RESULT_ACCEPTED, RESULT_TEMP_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4
-FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPilot convention)
 
 IDLE_THRUST_FRACTION = 0.05  # armed on the ground, motors spin at idle
 TAKEOFF_CLIMB_M_S = 1.5
@@ -73,7 +72,7 @@ class MavlinkVehicle:
         self.handler_errors = 0
         self.streams = StreamSchedule(c.rate_hz)
         self._statustexts = StatusTexts()
-        self._deferred: Optional[list] = None
+        self._held_out: Optional[list] = None  # see hold_output
         self.param_list = ParamList()
         self._build()
 
@@ -447,7 +446,7 @@ class MavlinkVehicle:
                 gcs_heartbeat(self, src_sys, src_comp)
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             if self._for_me(msg.target_system, msg.target_component):
-                self._handle_command(msg, src_sys, src_comp)
+                handle_command(self, msg, src_sys, src_comp)
         elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and self.config.stock:
             return  # a stock autopilot has none of our parameters (and says nothing about unknown ones)
         elif t == "PARAM_REQUEST_LIST":
@@ -467,8 +466,8 @@ class MavlinkVehicle:
                 self._set_attitude_target(msg)
         elif t == "SET_MODE":
             if self._for_me(msg.target_system):
-                result, reason = self._do_set_mode(float(msg.base_mode), msg.custom_mode)
-                self._ack(mavlink.MAV_CMD_DO_SET_MODE, result, reason, src_sys, src_comp)
+                result, reason = do_set_mode(self, float(msg.base_mode), msg.custom_mode)
+                ack(self, mavlink.MAV_CMD_DO_SET_MODE, result, reason, src_sys, src_comp)
         elif t == "FILE_TRANSFER_PROTOCOL":
             if self._for_me(msg.target_system, msg.target_component):
                 self._ftp_nak(msg, src_sys, src_comp)
@@ -491,176 +490,6 @@ class MavlinkVehicle:
             if msg.target_system == 0:
                 self.queue_out([mavlink.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
         # everything else (REQUEST_DATA_STREAM, MANUAL_CONTROL, RADIO_STATUS, ...) is ignored, as PX4 does
-
-    # -- commands -----------------------------------------------------------------------------
-    def _ack(self, command: int, result: int, reason: Optional[str], src_sys: int, src_comp: int,
-             severity: int = SEV_WARNING) -> None:
-        self.queue_out([mavlink.MAVLink_command_ack_message(command, result, 0, 0, src_sys, src_comp)])
-        if reason:
-            self.statustext(reason, severity if result != RESULT_ACCEPTED else SEV_INFO, key=f"ack:{command}:{reason[:30]}")
-
-    def _handle_command(self, msg, src_sys: int, src_comp: int) -> None:
-        cmd = msg.command
-        if msg.get_type() == "COMMAND_INT":
-            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
-            frame = msg.frame
-        else:
-            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-            frame = None
-        handler = {
-            mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm,
-            mavlink.MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
-            mavlink.MAV_CMD_NAV_LAND: self._cmd_land,
-            mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
-            mavlink.MAV_CMD_NAV_LOITER_UNLIM: self._cmd_loiter,
-            mavlink.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
-            mavlink.MAV_CMD_DO_REPOSITION: self._cmd_reposition,
-            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_interval,
-            mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_interval,
-            mavlink.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
-            mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_capabilities,
-        }.get(cmd)
-        if handler is None:
-            entry = mavlink.enums["MAV_CMD"].get(cmd)
-            name = entry.name if entry is not None else "unknown"
-            self._ack(cmd, RESULT_UNSUPPORTED, f"command {name} ({cmd}) not supported", src_sys, src_comp)
-            return
-        self._deferred = []  # what the handler sends goes out after the COMMAND_ACK
-        try:
-            result, reason = handler(p, frame, src_sys, src_comp)
-        finally:
-            deferred, self._deferred = self._deferred, None
-        self._ack(cmd, result, reason, src_sys, src_comp)
-        self.queue_out(deferred)
-
-    def _cmd_arm(self, p, frame, src_sys, src_comp):
-        if p[0] == 1.0:
-            return self.arm()
-        if p[0] == 0.0:
-            return self.disarm("disarmed by command" if not self.flying else "forced disarm in flight",
-                                force=p[1] == FORCE_MAGIC)
-        return RESULT_DENIED, f"arm/disarm: param1 must be 1 or 0, got {p[0]!r}"
-
-    def _cmd_takeoff(self, p, frame, src_sys, src_comp):
-        if not self.armed:
-            return RESULT_DENIED, "takeoff denied: disarmed (arm first)"
-        alt = p[6]
-        home = self.config.home_alt_amsl_m
-        if not finite(alt):
-            rel = self.config.takeoff_altitude_m
-        elif frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-            rel = alt
-        else:  # COMMAND_LONG / MAV_FRAME_GLOBAL: altitude AMSL, as PX4 reads param7
-            rel = alt - home
-        if not 1.0 <= rel <= ALTITUDE_LIMIT_M:
-            return RESULT_DENIED, (f"takeoff denied: {alt:g} m AMSL is {rel:.1f} m above home ({home:g} m AMSL); "
-                                   f"need 1..{ALTITUDE_LIMIT_M:g} m (NaN = default {self.config.takeoff_altitude_m:g} m)")
-        self.target_alt_m = rel
-        self.set_mode(px4.MODE_TAKEOFF, announce=False)
-        self.statustext(f"takeoff to {rel:g} m", SEV_INFO)
-        return RESULT_ACCEPTED, None
-
-    def _cmd_land(self, p, frame, src_sys, src_comp):
-        self.set_mode(px4.MODE_LAND)
-        return RESULT_ACCEPTED, None
-
-    def _cmd_rtl(self, p, frame, src_sys, src_comp):
-        self.set_mode(px4.MODE_RTL)
-        return RESULT_ACCEPTED, None
-
-    def _cmd_loiter(self, p, frame, src_sys, src_comp):
-        self.set_mode(px4.MODE_LOITER)
-        return RESULT_ACCEPTED, None
-
-    def _cmd_set_mode(self, p, frame, src_sys, src_comp):
-        if not finite(p[0], p[1], p[2] if finite(p[2]) else 0.0):
-            return RESULT_DENIED, "set mode: non-finite mode numbers"
-        sub = p[2] if finite(p[2]) else 0.0
-        custom = (int(p[1]) << 16) | (int(sub) << 24)
-        return self._do_set_mode(p[0], custom)
-
-    def _do_set_mode(self, base_mode: float, custom_mode: int):
-        if not int(base_mode) & px4.FLAG_CUSTOM_MODE_ENABLED:
-            return RESULT_DENIED, "set mode denied: only PX4 custom modes (base_mode bit 1) are supported"
-        mode = px4.decode_custom_mode(int(custom_mode))
-        if mode.main == px4.AUTO and mode.sub == 0:
-            mode = px4.MODE_LOITER
-        if mode not in px4.SUPPORTED:
-            names = ", ".join(m.name for m in px4.SUPPORTED)
-            return RESULT_DENIED, f"mode {mode.name} not available (no RC, no missions); use {names}"
-        if mode == px4.MODE_OFFBOARD and time.monotonic() - self.offboard_last_s > OFFBOARD_LOSS_S:
-            return RESULT_DENIED, "OFFBOARD denied: stream SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET first"
-        if mode == px4.MODE_TAKEOFF:
-            self.target_alt_m = self.config.takeoff_altitude_m
-        self.set_mode(mode)
-        return RESULT_ACCEPTED, None
-
-    def _cmd_reposition(self, p, frame, src_sys, src_comp):
-        if not self.flying:
-            return RESULT_DENIED, "reposition denied: not flying"
-        lat, lon, alt = p[4], p[5], p[6]
-        if frame is not None:  # COMMAND_INT: degE7
-            lat, lon = lat / 1e7, lon / 1e7
-        m = self.measurement
-        n, e, d = m.pos_n_m, m.pos_e_m, self.hold[0][2]
-        if finite(lat, lon) and (lat != 0.0 or lon != 0.0):
-            n, e = self._ne_from_latlon(lat, lon)
-        if finite(alt):
-            d = -(alt - self.config.home_alt_amsl_m) if frame not in (
-                mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else -alt
-        if not (abs(n) <= POSITION_SETPOINT_LIMIT_M and abs(e) <= POSITION_SETPOINT_LIMIT_M
-                and -ALTITUDE_LIMIT_M <= d <= -1.0):
-            return RESULT_DENIED, "reposition denied: target out of range (5 km radius, 1..500 m above home)"
-        self.set_mode(px4.MODE_LOITER, announce=False)
-        self.hold = ((n, e, d), self.hold[1])
-        return RESULT_ACCEPTED, None
-
-    def _cmd_set_interval(self, p, frame, src_sys, src_comp):
-        msg_id, interval = p[0], p[1]
-        if not finite(msg_id, interval):
-            return RESULT_DENIED, "set message interval: non-finite parameters"
-        msg_id = int(msg_id)
-        if msg_id not in STREAMS:
-            return RESULT_DENIED, f"set message interval: message {msg_id} is not streamed by this vehicle"
-        if not (interval == -1 or interval >= 0):
-            return RESULT_DENIED, f"set message interval: bad interval {interval:g} us (-1 off, 0 default, >0 us)"
-        self.streams.set_interval_us(msg_id, interval)
-        return RESULT_ACCEPTED, None
-
-    def _cmd_get_interval(self, p, frame, src_sys, src_comp):
-        if not finite(p[0]) or int(p[0]) not in STREAMS and int(p[0]) != HEARTBEAT:
-            return RESULT_DENIED, f"get message interval: message {p[0]!r} is not streamed"
-        msg_id = int(p[0])
-        interval = 1_000_000 if msg_id == HEARTBEAT else self.streams.interval_us(msg_id)
-        self.queue_out([mavlink.MAVLink_message_interval_message(msg_id, interval)])
-        return RESULT_ACCEPTED, None
-
-    def _cmd_request_message(self, p, frame, src_sys, src_comp):
-        if not finite(p[0]):
-            return RESULT_DENIED, "request message: non-finite message id"
-        msg_id = int(p[0])
-        if msg_id == AUTOPILOT_VERSION:
-            self.queue_out([autopilot_version(self)])
-        elif msg_id == HEARTBEAT:
-            self.queue_out([heartbeat(self)])
-        elif msg_id == MESSAGE_INTERVAL:
-            return self._cmd_get_interval((p[1],) + tuple(p[1:]), frame, src_sys, src_comp)
-        elif msg_id == 22:  # PARAM_VALUE, param2 = index
-            idx = int(p[1]) if finite(p[1]) else -1
-            if not 0 <= idx < len(PARAM_SPECS):
-                return RESULT_DENIED, f"request PARAM_VALUE: no parameter index {p[1]!r}"
-            self.queue_out([param_value_message(PARAM_SPECS[idx], self.gains)])
-        elif msg_id in STREAMS:
-            self.queue_out(stream_messages(self, msg_id))
-        else:
-            entry = mavlink.mavlink_map.get(msg_id)
-            name = entry.msgname if entry is not None else str(msg_id)
-            return RESULT_UNSUPPORTED, f"request message: {name} not available"
-        return RESULT_ACCEPTED, None
-
-    def _cmd_capabilities(self, p, frame, src_sys, src_comp):
-        self.queue_out([autopilot_version(self)])
-        return RESULT_ACCEPTED, None
 
     # -- setpoints ------------------------------------------------------------------------------
     def _set_position_target(self, msg) -> None:
@@ -742,10 +571,18 @@ class MavlinkVehicle:
 
     # -- outgoing -------------------------------------------------------------------------------------
     def queue_out(self, msgs) -> None:
-        if self._deferred is not None:
-            self._deferred.extend(msgs)
+        if self._held_out is not None:
+            self._held_out.extend(msgs)
         else:
             self.io.send_many(msgs)
+
+    def hold_output(self) -> None:
+        """Keep what queue_out is given until release_output() (a command's replies follow its COMMAND_ACK)."""
+        self._held_out = []
+
+    def release_output(self) -> list:
+        held, self._held_out = self._held_out, None
+        return held
 
     def statustext(self, text: str, severity: int, key: Optional[str] = None, force: bool = False) -> None:
         """STATUSTEXT (split into chunks of 50 characters); repeats of ``key`` at most every 5 s."""
@@ -761,9 +598,6 @@ class MavlinkVehicle:
     @property
     def time_usec(self) -> int:
         return int(round(self.ticks * self.dt_s * 1e6))
-
-    def _ne_from_latlon(self, lat: float, lon: float) -> tuple[float, float]:
-        return ne_from_latlon(lat, lon, self.config.home_lat_deg, self.config.home_lon_deg)
 
     def epoch_unix_us(self) -> int:
         """Unix time of this tick on the vehicle's clock (boot epoch + simulated time), µs."""
