@@ -24,15 +24,14 @@ from sim.simulator import SimConfig, true_disturbance
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
-from app.vehicles.coordinates import quat_to_euler
 from app.vehicles.ground import GroundContact
-from app.vehicles.mavlink_common import MavlinkIO, mavlink
+from app.vehicles.mavlink_common import MavlinkIO
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
-from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED, ack, do_set_mode, handle_command
-from app.vehicles.mavlink_vehicle.config import (ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, VehicleConfig,
-                                                 finite)
-from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses, gcs_heartbeat
-from app.vehicles.mavlink_vehicle.params import ParamList, handle_param_read, handle_param_set, param_value_message
+from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED
+from app.vehicles.mavlink_vehicle.config import VehicleConfig
+from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses
+from app.vehicles.mavlink_vehicle.inbound import handle_message
+from app.vehicles.mavlink_vehicle.params import ParamList, param_value_message
 from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING, StatusTexts
 from app.vehicles.mavlink_vehicle.streams import StreamSchedule
 from app.vehicles.mavlink_vehicle.telemetry import messages_for_tick
@@ -206,7 +205,7 @@ class MavlinkVehicle:
             except IndexError:
                 return
             try:
-                self._handle(msg)
+                handle_message(self, msg)
             except Exception as exc:  # malformed or unexpected: refuse, never crash
                 self.handler_errors += 1
                 self.statustext(f"rejected {msg.get_type()}: {exc!r}", SEV_ERROR, key="handler:" + msg.get_type())
@@ -429,145 +428,6 @@ class MavlinkVehicle:
         self.fc.reset()
         self.statustext(reason, SEV_CRITICAL if force else SEV_INFO, force=True)
         return RESULT_ACCEPTED, None
-
-    # -- incoming messages ---------------------------------------------------------------------
-    def _for_me(self, target_system: int, target_component: Optional[int] = None) -> bool:
-        if target_system not in (0, self.sysid):
-            return False
-        return target_component is None or target_component in (0, self.compid)
-
-    def _handle(self, msg) -> None:
-        t = msg.get_type()
-        src_sys, src_comp = msg.get_srcSystem(), msg.get_srcComponent()
-        if src_sys == self.sysid and src_comp == self.compid:
-            return  # our own echo (broadcast links)
-        if t == "HEARTBEAT":
-            if msg.type == mavlink.MAV_TYPE_GCS:
-                gcs_heartbeat(self, src_sys, src_comp)
-        elif t in ("COMMAND_LONG", "COMMAND_INT"):
-            if self._for_me(msg.target_system, msg.target_component):
-                handle_command(self, msg, src_sys, src_comp)
-        elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and self.config.stock:
-            return  # a stock autopilot has none of our parameters (and says nothing about unknown ones)
-        elif t == "PARAM_REQUEST_LIST":
-            if self._for_me(msg.target_system, msg.target_component):
-                self.param_list.restart()
-        elif t == "PARAM_REQUEST_READ":
-            if self._for_me(msg.target_system, msg.target_component):
-                handle_param_read(self, msg)
-        elif t == "PARAM_SET":
-            if self._for_me(msg.target_system, msg.target_component):
-                handle_param_set(self, msg)
-        elif t == "SET_POSITION_TARGET_LOCAL_NED":
-            if self._for_me(msg.target_system, msg.target_component):
-                self._set_position_target(msg)
-        elif t == "SET_ATTITUDE_TARGET":
-            if self._for_me(msg.target_system, msg.target_component):
-                self._set_attitude_target(msg)
-        elif t == "SET_MODE":
-            if self._for_me(msg.target_system):
-                result, reason = do_set_mode(self, float(msg.base_mode), msg.custom_mode)
-                ack(self, mavlink.MAV_CMD_DO_SET_MODE, result, reason, src_sys, src_comp)
-        elif t == "FILE_TRANSFER_PROTOCOL":
-            if self._for_me(msg.target_system, msg.target_component):
-                self._ftp_nak(msg, src_sys, src_comp)
-        elif t == "MISSION_REQUEST_LIST":
-            if self._for_me(msg.target_system, msg.target_component):
-                self.queue_out([mavlink.MAVLink_mission_count_message(src_sys, src_comp, 0, msg.mission_type)])
-        elif t == "MISSION_COUNT":
-            if self._for_me(msg.target_system, msg.target_component):
-                self.queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_UNSUPPORTED,
-                                                                      msg.mission_type)])
-                self.statustext("mission upload refused: this vehicle flies no missions", SEV_WARNING, key="mission")
-        elif t == "MISSION_CLEAR_ALL":
-            if self._for_me(msg.target_system, msg.target_component):
-                self.queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_ACCEPTED,
-                                                                      msg.mission_type)])
-        elif t == "TIMESYNC":
-            if msg.tc1 == 0:
-                self.queue_out([mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1)])
-        elif t == "PING":
-            if msg.target_system == 0:
-                self.queue_out([mavlink.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
-        # everything else (REQUEST_DATA_STREAM, MANUAL_CONTROL, RADIO_STATUS, ...) is ignored, as PX4 does
-
-    # -- setpoints ------------------------------------------------------------------------------
-    def _set_position_target(self, msg) -> None:
-        mask = msg.type_mask
-        use_pos = not mask & 0b111
-        use_vel = not mask & 0b111000
-        use_yaw = not mask & 1024
-        frame = msg.coordinate_frame
-        if frame not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_OFFSET_NED):
-            self.statustext(f"position setpoint refused: frame {frame} (use LOCAL_NED or LOCAL_OFFSET_NED)",
-                             SEV_WARNING, key="spframe")
-            return
-        if not (use_pos or use_vel):
-            self.statustext("position setpoint refused: neither position nor velocity given", SEV_WARNING, key="spmask")
-            return
-        pos = (msg.x, msg.y, msg.z)
-        vel = (msg.vx, msg.vy, msg.vz) if use_vel else (0.0, 0.0, 0.0)
-        yaw = msg.yaw if use_yaw else self.hold[1]
-        if not finite(*(pos if use_pos else ()), *vel, yaw):
-            self.statustext("position setpoint refused: non-finite value", SEV_WARNING, key="spnan")
-            return
-        if use_pos and frame == mavlink.MAV_FRAME_LOCAL_OFFSET_NED:
-            m = self.measurement
-            pos = (m.pos_n_m + pos[0], m.pos_e_m + pos[1], m.pos_d_m + pos[2])
-        if use_pos and not (abs(pos[0]) <= POSITION_SETPOINT_LIMIT_M and abs(pos[1]) <= POSITION_SETPOINT_LIMIT_M
-                            and -ALTITUDE_LIMIT_M <= pos[2] <= 0.5):
-            self.statustext("position setpoint refused: out of range (5 km, 0..500 m above home)", SEV_WARNING,
-                             key="sprange")
-            return
-        if max(abs(v) for v in vel) > 20.0:
-            self.statustext("position setpoint refused: velocity above 20 m/s", SEV_WARNING, key="spvel")
-            return
-        if use_pos:
-            self.offboard_sp = ("position", tuple(float(x) for x in pos), tuple(float(v) for v in vel), float(yaw))
-        else:
-            self.offboard_sp = ("velocity", tuple(float(v) for v in vel), float(yaw))
-        self.offboard_last_s = time.monotonic()
-
-    def _set_attitude_target(self, msg) -> None:
-        mask = msg.type_mask
-        if mask & 128:
-            self.statustext("attitude setpoint refused: body-rate-only setpoints are not supported (send q)",
-                             SEV_WARNING, key="atrates")
-            return
-        q = tuple(msg.q)
-        thrust = msg.thrust if not mask & 64 else 0.5
-        if not finite(*q, thrust):
-            self.statustext("attitude setpoint refused: non-finite value", SEV_WARNING, key="atnan")
-            return
-        norm = math.sqrt(sum(x * x for x in q))
-        if abs(norm - 1.0) > 0.1:
-            self.statustext(f"attitude setpoint refused: quaternion norm {norm:.3f} (must be 1)", SEV_WARNING,
-                             key="atnorm")
-            return
-        if not 0.0 <= thrust <= 1.0:
-            self.statustext(f"attitude setpoint refused: thrust {thrust:g} outside 0..1", SEV_WARNING, key="atthr")
-            return
-        eta = quat_to_euler(*(x / norm for x in q))
-        self.offboard_sp = ("attitude", eta, float(thrust))
-        self.offboard_last_s = time.monotonic()
-
-    # -- MAVFTP: none here; an immediate NAK makes ground stations fall back to PARAM_REQUEST_LIST --------
-    def _ftp_nak(self, msg, src_sys: int, src_comp: int) -> None:
-        payload = list(msg.payload)
-        if len(payload) < 12:
-            return
-        seq = payload[0] | (payload[1] << 8)
-        session, opcode = payload[2], payload[3]
-        out = [0] * 251
-        out[0], out[1] = (seq + 1) & 0xFF, ((seq + 1) >> 8) & 0xFF
-        out[2] = session
-        out[5] = opcode  # req_opcode
-        if opcode in (1, 2):  # TerminateSession, ResetSessions: nothing open, fine
-            out[3], out[4] = 128, 0  # ACK
-        else:
-            out[3], out[4] = 129, 1  # NAK, one byte of error code
-            out[12] = 10 if opcode in (3, 4, 14) else (4 if opcode in (5, 7, 15) else 7)
-        self.queue_out([mavlink.MAVLink_file_transfer_protocol_message(0, src_sys, src_comp, out)])
 
     # -- outgoing -------------------------------------------------------------------------------------
     def queue_out(self, msgs) -> None:

@@ -1,0 +1,110 @@
+"""Incoming messages, on the flight thread: which handler each goes to (``handle_message``),
+and the small services answered right here: the mission protocol (this vehicle flies no
+missions), MAVFTP (none: a NAK), TIMESYNC and PING.
+"""
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Optional
+
+from app.vehicles.mavlink_common import mavlink
+from app.vehicles.mavlink_vehicle.commands import ack, do_set_mode, handle_command
+from app.vehicles.mavlink_vehicle.failsafe import gcs_heartbeat
+from app.vehicles.mavlink_vehicle.offboard import SetpointRefused, attitude_setpoint, position_setpoint
+from app.vehicles.mavlink_vehicle.params import handle_param_read, handle_param_set
+from app.vehicles.mavlink_vehicle.statustext import SEV_WARNING
+
+if TYPE_CHECKING:
+    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
+
+
+def _for_me(v: MavlinkVehicle, target_system: int, target_component: Optional[int] = None) -> bool:
+    if target_system not in (0, v.sysid):
+        return False
+    return target_component is None or target_component in (0, v.compid)
+
+
+def handle_message(v: MavlinkVehicle, msg) -> None:
+    """One incoming message, on the flight thread."""
+    t = msg.get_type()
+    src_sys, src_comp = msg.get_srcSystem(), msg.get_srcComponent()
+    if src_sys == v.sysid and src_comp == v.compid:
+        return  # our own echo (broadcast links)
+    if t == "HEARTBEAT":
+        if msg.type == mavlink.MAV_TYPE_GCS:
+            gcs_heartbeat(v, src_sys, src_comp)
+    elif t in ("COMMAND_LONG", "COMMAND_INT"):
+        if _for_me(v, msg.target_system, msg.target_component):
+            handle_command(v, msg, src_sys, src_comp)
+    elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and v.config.stock:
+        return  # a stock autopilot has none of our parameters (and says nothing about unknown ones)
+    elif t == "PARAM_REQUEST_LIST":
+        if _for_me(v, msg.target_system, msg.target_component):
+            v.param_list.restart()
+    elif t == "PARAM_REQUEST_READ":
+        if _for_me(v, msg.target_system, msg.target_component):
+            handle_param_read(v, msg)
+    elif t == "PARAM_SET":
+        if _for_me(v, msg.target_system, msg.target_component):
+            handle_param_set(v, msg)
+    elif t in ("SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET"):
+        if _for_me(v, msg.target_system, msg.target_component):
+            _offboard_setpoint(v, msg)
+    elif t == "SET_MODE":
+        if _for_me(v, msg.target_system):
+            result, reason = do_set_mode(v, float(msg.base_mode), msg.custom_mode)
+            ack(v, mavlink.MAV_CMD_DO_SET_MODE, result, reason, src_sys, src_comp)
+    elif t == "FILE_TRANSFER_PROTOCOL":
+        if _for_me(v, msg.target_system, msg.target_component):
+            _ftp_nak(v, msg, src_sys, src_comp)
+    elif t == "MISSION_REQUEST_LIST":
+        if _for_me(v, msg.target_system, msg.target_component):
+            v.queue_out([mavlink.MAVLink_mission_count_message(src_sys, src_comp, 0, msg.mission_type)])
+    elif t == "MISSION_COUNT":
+        if _for_me(v, msg.target_system, msg.target_component):
+            v.queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_UNSUPPORTED,
+                                                               msg.mission_type)])
+            v.statustext("mission upload refused: this vehicle flies no missions", SEV_WARNING, key="mission")
+    elif t == "MISSION_CLEAR_ALL":
+        if _for_me(v, msg.target_system, msg.target_component):
+            v.queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_ACCEPTED,
+                                                               msg.mission_type)])
+    elif t == "TIMESYNC":
+        if msg.tc1 == 0:
+            v.queue_out([mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1)])
+    elif t == "PING":
+        if msg.target_system == 0:
+            v.queue_out([mavlink.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
+    # everything else (REQUEST_DATA_STREAM, MANUAL_CONTROL, RADIO_STATUS, ...) is ignored, as PX4 does
+
+
+def _offboard_setpoint(v: MavlinkVehicle, msg) -> None:
+    try:
+        if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+            setpoint = position_setpoint(msg, v.measurement, v.hold[1])
+        else:
+            setpoint = attitude_setpoint(msg)
+    except SetpointRefused as exc:
+        v.statustext(str(exc), SEV_WARNING, key=exc.key)
+        return
+    v.offboard_sp = setpoint
+    v.offboard_last_s = time.monotonic()
+
+
+def _ftp_nak(v: MavlinkVehicle, msg, src_sys: int, src_comp: int) -> None:
+    """MAVFTP: none here; an immediate NAK makes ground stations fall back to PARAM_REQUEST_LIST."""
+    payload = list(msg.payload)
+    if len(payload) < 12:
+        return
+    seq = payload[0] | (payload[1] << 8)
+    session, opcode = payload[2], payload[3]
+    out = [0] * 251
+    out[0], out[1] = (seq + 1) & 0xFF, ((seq + 1) >> 8) & 0xFF
+    out[2] = session
+    out[5] = opcode  # req_opcode
+    if opcode in (1, 2):  # TerminateSession, ResetSessions: nothing open, fine
+        out[3], out[4] = 128, 0  # ACK
+    else:
+        out[3], out[4] = 129, 1  # NAK, one byte of error code
+        out[12] = 10 if opcode in (3, 4, 14) else (4 if opcode in (5, 7, 15) else 7)
+    v.queue_out([mavlink.MAVLink_file_transfer_protocol_message(0, src_sys, src_comp, out)])
