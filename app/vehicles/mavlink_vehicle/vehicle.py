@@ -14,7 +14,6 @@ boots armed and hovering at that altitude instead (like the dashboard's built-in
 from __future__ import annotations
 
 import collections
-import math
 import threading
 import time
 from typing import Optional
@@ -30,6 +29,7 @@ from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
 from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses
+from app.vehicles.mavlink_vehicle.guidance import guide
 from app.vehicles.mavlink_vehicle.inbound import handle_message
 from app.vehicles.mavlink_vehicle.params import ParamList, param_value_message
 from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING, StatusTexts
@@ -42,12 +42,10 @@ INBOUND_MAX = 2000  # queued incoming messages beyond this are dropped (a flood)
 INBOUND_BUDGET_S = 0.0005  # time spent on incoming messages between two physics steps at most
 
 IDLE_THRUST_FRACTION = 0.05  # armed on the ground, motors spin at idle
-TAKEOFF_CLIMB_M_S = 1.5
-LAND_DESCENT_M_S = 0.7
-RTL_SPEED_M_S = 3.0
 RTL_MIN_ALT_M = 10.0
 AUTO_DISARM_PREFLIGHT_S = 10.0  # PX4 COM_DISARM_PRFLT
 AUTO_DISARM_LAND_S = 2.0  # PX4 COM_DISARM_LAND
+
 
 class MavlinkVehicle:
     """The simulated flight controller: ``start()`` runs it in two threads, ``stop()`` ends them."""
@@ -217,7 +215,7 @@ class MavlinkVehicle:
         self.measurement = m
         t = self.t_s
         if self.armed and self.flying:
-            self._guidance(m)
+            guide(self, m)
             cmd = fc.update(m, self.dt_s)
         elif self.armed:
             idle = IDLE_THRUST_FRACTION * self.t_max_n
@@ -279,74 +277,7 @@ class MavlinkVehicle:
         elif warning == "low":
             self.statustext(f"low battery: {soc * 100:.0f} % remaining", SEV_WARNING, force=True)
 
-    # -- guidance: the mode → the firmware's setpoint ----------------------------------------
-    def _guidance(self, m) -> None:
-        mode, dt = self.mode, self.dt_s
-        fc = self.fc
-        if mode == px4.MODE_TAKEOFF:
-            target_d = -self.target_alt_m
-            step = TAKEOFF_CLIMB_M_S * dt
-            if self.sp_d > target_d + step:
-                self.sp_d -= step
-                vd = -TAKEOFF_CLIMB_M_S
-            elif self.sp_d < target_d - step:  # asked to go lower than where it is
-                self.sp_d += step
-                vd = TAKEOFF_CLIMB_M_S
-            else:
-                self.sp_d, vd = target_d, 0.0
-                if abs(m.pos_d_m - target_d) < 0.3:
-                    self.hold = ((self.takeoff_ne[0], self.takeoff_ne[1], target_d), self.hold[1])
-                    self.set_mode(px4.MODE_LOITER, announce=False)
-                    self.statustext(f"takeoff complete: holding at {self.target_alt_m:g} m", SEV_INFO)
-            fc.setpoint = Setpoint(position_ned_m=(self.takeoff_ne[0], self.takeoff_ne[1], self.sp_d),
-                                   velocity_ned_m_s=(0.0, 0.0, vd), yaw_rad=self.hold[1])
-        elif mode == px4.MODE_LAND or (mode == px4.MODE_RTL and self.rtl_phase == "descend"):
-            self.sp_d += LAND_DESCENT_M_S * dt
-            # a setpoint up to 3 m below the vehicle: on the ground (whatever the nav altitude error)
-            # that asks for clearly less thrust than the weight, and the land detector sees it
-            self.sp_d = min(self.sp_d, m.pos_d_m + 3.0)
-            pos, yaw = self.hold
-            fc.setpoint = Setpoint(position_ned_m=(pos[0], pos[1], self.sp_d),
-                                   velocity_ned_m_s=(0.0, 0.0, LAND_DESCENT_M_S), yaw_rad=yaw)
-        elif mode == px4.MODE_RTL:
-            pos, yaw = self.hold
-            dn, de = -pos[0], -pos[1]
-            dist = math.hypot(dn, de)
-            step = RTL_SPEED_M_S * dt
-            if dist <= step:
-                self.hold = ((0.0, 0.0, pos[2]), yaw)
-                if math.hypot(m.pos_n_m, m.pos_e_m) < 1.0:
-                    self.rtl_phase = "descend"
-                    self.sp_d = pos[2]
-                vel = (0.0, 0.0, 0.0)
-            else:
-                vel = (RTL_SPEED_M_S * dn / dist, RTL_SPEED_M_S * de / dist, 0.0)
-                self.hold = ((pos[0] + vel[0] * dt, pos[1] + vel[1] * dt, pos[2]), yaw)
-            fc.setpoint = Setpoint(position_ned_m=self.hold[0], velocity_ned_m_s=vel, yaw_rad=yaw)
-        elif mode == px4.MODE_OFFBOARD and self.offboard_sp is not None:
-            sp = self.offboard_sp
-            if sp[0] == "position":
-                fc.setpoint = Setpoint(position_ned_m=sp[1], velocity_ned_m_s=sp[2], yaw_rad=sp[3])
-            elif sp[0] == "velocity":
-                c = self.carrot or (m.pos_n_m, m.pos_e_m, m.pos_d_m)
-                v = sp[1]
-                c = (c[0] + v[0] * dt, c[1] + v[1] * dt, min(c[2] + v[2] * dt, 0.5))
-                # the carrot never runs away from the vehicle
-                c = tuple(min(max(ci, pi - 2.0), pi + 2.0) for ci, pi in zip(c, (m.pos_n_m, m.pos_e_m, m.pos_d_m)))
-                self.carrot = c
-                fc.setpoint = Setpoint(position_ned_m=c, velocity_ned_m_s=v, yaw_rad=sp[2])
-            else:
-                tilt = math.radians(self.gains["tilt_max"])
-                eta = sp[1]
-                fc.setpoint = Setpoint(mode="attitude", attitude_rad=(max(-tilt, min(tilt, eta[0])),
-                                                                      max(-tilt, min(tilt, eta[1])), eta[2]),
-                                       thrust_fraction=sp[2])
-        else:  # POSCTL, AUTO.LOITER: hold
-            pos, yaw = self.hold
-            sp = fc.setpoint
-            if sp.mode != "position" or sp.position_ned_m != pos or sp.velocity_ned_m_s != (0.0, 0.0, 0.0):
-                fc.setpoint = Setpoint(position_ned_m=pos, yaw_rad=yaw)
-
+    # -- flight modes --------------------------------------------------------------------------
     def _hold_here(self) -> None:
         m = self.measurement
         d = min(m.pos_d_m, -0.5) if self.flying else m.pos_d_m
