@@ -5,11 +5,24 @@ The plant is ``sim/`` (plus a flat ground, ``app/vehicles/ground.py``), the firm
 system 1 / component 1, a PX4-flavoured quadrotor, so that off-the-shelf ground software
 (pymavlink, MAVProxy, MAVSDK) and the gustguard dashboard can fly and watch it.
 
-SYS_STATUS.errors_comm counts malformed or dropped incoming messages, errors_count1 physics
-ticks skipped (overruns), errors_count2 messages whose handling failed.
+What it sends and answers: ``streams.STREAMS`` (rates), ``inbound.handle_message`` and
+``commands.HANDLERS``. SYS_STATUS.errors_comm counts malformed or dropped incoming
+messages, errors_count1 physics ticks skipped (overruns), errors_count2 messages whose
+handling failed.
 
 Modules:
-- ``config``: ``VehicleConfig``, home and the envelope (altitude and range limits)
-- ``vehicle``: ``MavlinkVehicle``, the flight controller itself
-- ``cli``: ``gustguard vehicle`` (and ``python -m app.vehicles.mavlink_vehicle``)
+- ``vehicle``: ``MavlinkVehicle`` — the flight and I/O threads, one control tick, flight
+  modes, arming, the land detector and auto-disarm
+- ``config``: ``VehicleConfig``; home and the envelope (altitude and range limits)
+- ``guidance``: the flight mode → the firmware's setpoint, every tick
+- ``inbound``: where each incoming message goes; mission, MAVFTP, TIMESYNC and PING replies
+- ``commands``: COMMAND_LONG / COMMAND_INT (and SET_MODE) → COMMAND_ACK
+- ``params``: the GG_* parameter protocol
+- ``offboard``: SET_POSITION_TARGET_LOCAL_NED / SET_ATTITUDE_TARGET checked → offboard setpoint
+- ``failsafe``: GCS heartbeat loss and offboard setpoint loss
+- ``battery``: the 4S LiPo model
+- ``streams``: which telemetry is streamed at what rate (SET_MESSAGE_INTERVAL)
+- ``telemetry``: each streamed message built from the vehicle's state
+- ``statustext``: STATUSTEXT encoding (ASCII, chunks) and its repeat limit
+- ``cli``: ``gustguard vehicle`` (also ``python -m app.vehicles.mavlink_vehicle``)
 """

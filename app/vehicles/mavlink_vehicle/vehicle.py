@@ -48,7 +48,12 @@ AUTO_DISARM_LAND_S = 2.0  # PX4 COM_DISARM_LAND
 
 
 class MavlinkVehicle:
-    """The simulated flight controller: ``start()`` runs it in two threads, ``stop()`` ends them."""
+    """The simulated flight controller: ``start()`` runs it in two threads, ``stop()`` ends them.
+
+    All else runs on the flight thread. The protocol modules of this package read the
+    vehicle's state and act through ``set_mode``, ``arm``, ``disarm``, ``statustext``,
+    ``queue_out`` and ``log``.
+    """
 
     def __init__(self, config: VehicleConfig | None = None, log=None) -> None:
         self.config = config or VehicleConfig()
@@ -331,6 +336,7 @@ class MavlinkVehicle:
         self._hold_here()
 
     def arm(self) -> tuple[int, Optional[str]]:
+        """(MAV_RESULT, reason for a refusal)."""
         if self.armed:
             return RESULT_ACCEPTED, None
         if self.battery.soc < BATTERY_CRITICAL:
@@ -350,6 +356,7 @@ class MavlinkVehicle:
         return RESULT_ACCEPTED, None
 
     def disarm(self, reason: str, force: bool = False) -> tuple[int, Optional[str]]:
+        """(MAV_RESULT, reason for a refusal); in the air only with ``force``. ``reason`` is announced."""
         if not self.armed:
             return RESULT_ACCEPTED, None
         if self.flying and not force:
