@@ -49,9 +49,9 @@ def build_source(args: argparse.Namespace):
         if not args.mavlink:
             raise ValueError("--source mavlink needs --mavlink CONN (e.g. udpin:0.0.0.0:14550)")
         try:
-            from app.vehicles.mavlink_link import MavlinkSource
+            from app.vehicles.mavlink_link.source import MavlinkSource
         except ModuleNotFoundError as exc:
-            if exc.name in ("app.vehicles.mavlink_link", "pymavlink"):
+            if exc.name == "pymavlink" or (exc.name or "").startswith("app.vehicles.mavlink_link"):
                 raise SystemExit(f"gustguard serve: --source mavlink is not available here ({exc.name} is missing)")
             raise
         return MavlinkSource(args.mavlink)

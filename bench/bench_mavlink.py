@@ -24,7 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from app.vehicles.mavlink_link import MavlinkSource  # noqa: E402
+from app.vehicles.mavlink_link.source import MavlinkSource  # noqa: E402
 from tests.mavlink_support import VehicleProcess, free_udp_port  # noqa: E402
 
 

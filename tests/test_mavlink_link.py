@@ -11,7 +11,7 @@ import pytest
 
 from app.control.params import PARAM_SPECS, ParamError, default_gains
 from app.source import NotSupported, SourceUnavailable, WindSettings
-from app.vehicles.mavlink_link import MavlinkSource
+from app.vehicles.mavlink_link.source import MavlinkSource
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 from tests.mavlink_support import VehicleProcess, free_udp_port

@@ -1,23 +1,9 @@
-"""The dashboard on a real MAVLink link: ``MavlinkSource`` is the FlightSource for
-``gustguard serve --source mavlink --mavlink CONNECTION``.
+"""``MavlinkSource``: the dashboard's FlightSource on a MAVLink link (see the package doc).
 
 One I/O thread (``MavlinkIO``) owns the connection: it parses telemetry, keeps the link
 state and publishes an immutable ``Snapshot`` after every batch of messages. Callers only
 read that snapshot (never blocking) or queue requests. ``set_gains``/``set_compensation``
 send PARAM_SET and return only what the vehicle *confirmed* with PARAM_VALUE.
-
-Link state (``snapshot().link["state"]``):
-- ``lost``: no vehicle heartbeat for ``lost_after_s`` (3 s = three missed 1 Hz heartbeats),
-  or none yet (``ever_connected`` False). The source keeps listening: reconnection is automatic.
-- ``reconnecting``: heartbeats again, synchronising (parameters being read back).
-- ``connected``: heartbeats within ``lost_after_s`` and synchronised.
-
-Against a vehicle that runs gustguard on board (``GG_*`` parameters, ``DEBUG_VECT GG_DHAT``)
-the estimate is the on-board one (``estimate_origin="onboard"``) and ``GG_DTRUE`` is the
-disturbance. Against stock PX4/ArduPilot a ground-side DHGO runs on the telemetry stream
-(``estimate_origin="ground"``), with the applied input modelled from SERVO_OUTPUT_RAW
-(motor PWM → thrust → torque, PX4/ArduPilot quad-X order) or, without actuator outputs,
-from ATTITUDE_TARGET through a nominal attitude loop.
 """
 from __future__ import annotations
 
@@ -29,9 +15,6 @@ import time
 from types import MappingProxyType
 from typing import Mapping, Optional
 
-from app.control.firmware import body_to_euler_accel, euler_rates
-from app.control.nominal import NominalModel
-from app.control.observers import make_observer, wrap_pi
 from app.control.params import (PARAM_SPECS, SPEC_BY_MAVLINK_ID, SPEC_BY_NAME, Gains, ParamError, default_gains,
                                 updated_gains)
 from app.snapshot import Snapshot, WindInfo
@@ -39,6 +22,7 @@ from app.source import NotSupported, SourceUnavailable, WindSettings
 from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import euler_to_quat, ne_from_latlon, quat_to_euler
 from app.vehicles.mavlink_common import MavlinkIO, mavlink, mavutil
+from app.vehicles.mavlink_link.ground_estimator import GroundEstimator
 
 LOST_AFTER_S = 3.0
 SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
@@ -48,7 +32,6 @@ COMMAND_TIMEOUT_S = 3.0
 ONBOARD_FRESH_S = 1.0
 SNAPSHOT_IDLE_S = 0.1
 GROUND_OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")
-ESTIMATE_LIMIT_RAD_S2 = 400.0
 PWM_MIN, PWM_MAX = 1000.0, 2000.0
 
 # telemetry the dashboard asks for on (re)connect: message id -> interval µs
@@ -68,84 +51,6 @@ def _tidy(x: float) -> float:
     """A float32 parameter as the decimal it was set to (0.0020000000949949026 -> 0.002)."""
     short = float(f"{x:.7g}")
     return short if _f32(short) == _f32(x) else float(x)
-
-
-class GroundEstimator:
-    """A DHGO per axis on the telemetry stream (attitude + rates at the ATTITUDE rate).
-
-    The applied input u = W⁻¹ J_nom⁻¹ τ is modelled from the motor outputs (through the
-    nominal motor lag, as on board) when the vehicle sends them, else from ATTITUDE_TARGET
-    through the nominal attitude loop u = K_d (K_p (η_ref − η) − η̇); with neither, u = 0 and
-    δ̂ is the whole angular acceleration. A nominal 450-quad model: on another airframe
-    δ̂ also carries that model error.
-    """
-
-    def __init__(self, gains: Gains | None = None, observer: str = "dhgo", model: NominalModel | None = None) -> None:
-        self.model = model or NominalModel()
-        self.kind = observer
-        self.gains = gains or default_gains()
-        g = self.gains
-        self.observers = [make_observer(observer, g["obs_h"], g["obs_c"], g["obs_eps"], wrap=(i == 2)) for i in range(3)]
-        self.input_model = "none"
-        self.reset()
-
-    def set_gains(self, gains: Gains) -> None:
-        self.gains = gains
-        for obs in self.observers:
-            obs.set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
-
-    def reset(self) -> None:
-        self.last_t_s: Optional[float] = None
-        self.torque_lag = [0.0, 0.0, 0.0]
-        self.estimate: Optional[tuple[float, float, float]] = None
-        self.resets = 0
-
-    def _torque(self, thrust_n) -> tuple[float, float, float]:
-        a = self.model.arm_m / math.sqrt(2.0)
-        k = self.model.yaw_per_thrust_m
-        t0, t1, t2, t3 = thrust_n
-        return a * (-t0 + t1 + t2 - t3), a * (t0 - t1 + t2 - t3), k * (t0 + t1 - t2 - t3)
-
-    def update(self, t_s: float, eta, body_rates, motor_thrust_n=None, eta_ref=None):
-        """One ATTITUDE sample; returns δ̂ (rad/s², Euler axes) or None while (re)starting."""
-        roll, pitch, yaw = eta
-        eta_dot = euler_rates(roll, pitch, *body_rates)
-        if self.last_t_s is None or not 0.0 < t_s - self.last_t_s <= 0.5 or abs(pitch) > math.radians(80):
-            for i, obs in enumerate(self.observers):
-                obs.reset(eta[i], eta_dot[i])
-            self.last_t_s = t_s
-            self.estimate = None
-            return None
-        dt = t_s - self.last_t_s
-        self.last_t_s = t_s
-        jx, jy, jz = self.model.inertia_kg_m2
-        if motor_thrust_n is not None:
-            self.input_model = "actuator_outputs"
-            tau = self._torque(motor_thrust_n)
-            alpha = 1.0 - math.exp(-dt / self.model.motor_tau_s)
-            tl = self.torque_lag
-            for i in range(3):
-                tl[i] += alpha * (tau[i] - tl[i])
-            u = body_to_euler_accel(roll, pitch, tl[0] / jx, tl[1] / jy, tl[2] / jz)
-        elif eta_ref is not None:
-            self.input_model = "attitude_target"
-            g = self.gains
-            kp = (g["att_kp"], g["att_kp"], g["yaw_kp"])
-            kd = (g["rate_kd"], g["rate_kd"], g["yaw_kd"])
-            err = (eta_ref[0] - roll, eta_ref[1] - pitch, wrap_pi(eta_ref[2] - yaw))
-            u = tuple(kd[i] * (kp[i] * err[i] - eta_dot[i]) for i in range(3))
-        else:
-            self.input_model = "none"
-            u = (0.0, 0.0, 0.0)
-        est = tuple(self.observers[i].update(eta[i], eta_dot[i], u[i], dt) for i in range(3))
-        if not all(math.isfinite(x) and abs(x) < ESTIMATE_LIMIT_RAD_S2 for x in est):
-            self.resets += 1
-            for i, obs in enumerate(self.observers):
-                obs.reset(eta[i], eta_dot[i])
-            self.estimate = None
-            return None
-        self.estimate = est
-        return est
 
 
 class _Waiter:

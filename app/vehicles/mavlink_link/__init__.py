@@ -1,0 +1,25 @@
+"""The dashboard on a real MAVLink link: ``source.MavlinkSource`` is the FlightSource for
+``gustguard serve --source mavlink --mavlink CONNECTION``.
+
+One I/O thread (``MavlinkIO``) owns the connection: it parses telemetry, keeps the link
+state and publishes an immutable ``Snapshot`` after every batch of messages. Callers only
+read that snapshot (never blocking) or queue requests. ``set_gains``/``set_compensation``
+send PARAM_SET and return only what the vehicle *confirmed* with PARAM_VALUE.
+
+Link state (``snapshot().link["state"]``):
+- ``lost``: no vehicle heartbeat for ``lost_after_s`` (3 s = three missed 1 Hz heartbeats),
+  or none yet (``ever_connected`` False). The source keeps listening: reconnection is automatic.
+- ``reconnecting``: heartbeats again, synchronising (parameters being read back).
+- ``connected``: heartbeats within ``lost_after_s`` and synchronised.
+
+Against a vehicle that runs gustguard on board (``GG_*`` parameters, ``DEBUG_VECT GG_DHAT``)
+the estimate is the on-board one (``estimate_origin="onboard"``) and ``GG_DTRUE`` is the
+disturbance. Against stock PX4/ArduPilot a ground-side DHGO runs on the telemetry stream
+(``estimate_origin="ground"``), with the applied input modelled from SERVO_OUTPUT_RAW
+(motor PWM → thrust → torque, PX4/ArduPilot quad-X order) or, without actuator outputs,
+from ATTITUDE_TARGET through a nominal attitude loop.
+
+Modules:
+- ``source``: ``MavlinkSource`` — the FlightSource API, the I/O thread's message handling
+- ``ground_estimator``: the ground-side DHGO for stock vehicles
+"""
