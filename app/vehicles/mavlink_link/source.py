@@ -23,6 +23,7 @@ from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import euler_to_quat, ne_from_latlon, quat_to_euler
 from app.vehicles.mavlink_common import MavlinkIO, mavlink, mavutil
 from app.vehicles.mavlink_link.ground_estimator import GroundEstimator
+from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
 
 LOST_AFTER_S = 3.0
 SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
@@ -86,26 +87,13 @@ class MavlinkSource:
 
     # -- state (written by the I/O thread only, except where locked) ----------------------------
     def _init_state(self) -> None:
-        self.state = "lost"
-        self.ever_connected = False
-        self.target: Optional[tuple[int, int]] = None
-        self.hb: Optional[object] = None
-        self.hb_last: Optional[float] = None
-        self.first_hb_this_link: Optional[float] = None
-        self.lost_count = 0
-        self.reconnect_count = 0
-        self.lost_at: Optional[float] = None
-        self.connected_at: Optional[float] = None
+        self.link = LinkState()
         self.params: dict[str, float] = {}
         self.gustguard_onboard: Optional[bool] = None
         self._param_reads_sent = 0.0
         self._last_gcs_hb = 0.0
         self._last_snapshot = 0.0
-        self._seq: dict[tuple[int, int], int] = {}
-        self._loss_window: collections.deque = collections.deque()  # (t, received, lost) per batch
-        self._rate_window: collections.deque = collections.deque()  # (t, messages, attitude)
-        self.packets_received = 0
-        self.packets_lost = 0
+        self.packets = PacketStats()
         self.msg: dict[str, object] = {}  # latest message of each type from the vehicle
         self.msg_time: dict[str, float] = {}
         self.dhat = None
@@ -144,8 +132,8 @@ class MavlinkSource:
             return self._set_ground_gains(changes)
         current = self._confirmed_gains(fill_defaults=True)
         new = updated_gains(current, changes)  # ParamError before anything is sent
-        if self.state == "lost" or self.target is None:
-            raise SourceUnavailable(f"vehicle not connected ({self.connection}): link {self.state}")
+        if self.link.state == "lost" or self.link.target is None:
+            raise SourceUnavailable(f"vehicle not connected ({self.connection}): link {self.link.state}")
         if self.gustguard_onboard is None:
             raise SourceUnavailable("vehicle still synchronising: its parameters are not known yet")
         wanted = {SPEC_BY_NAME[name].mavlink_id: _f32(new[name]) for name in changes}
@@ -177,14 +165,14 @@ class MavlinkSource:
     def wait_connected(self, timeout_s: float = 10.0) -> bool:
         t_end = time.monotonic() + timeout_s
         while time.monotonic() < t_end:
-            if self.state == "connected":
+            if self.link.state == "connected":
                 return True
             time.sleep(0.02)
-        return self.state == "connected"
+        return self.link.state == "connected"
 
     def command_long(self, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: float = COMMAND_TIMEOUT_S) -> int:
         """Send COMMAND_LONG (retried) and return the MAV_RESULT of its COMMAND_ACK."""
-        if self.target is None or self.state == "lost":
+        if self.link.target is None or self.link.state == "lost":
             raise SourceUnavailable(f"vehicle not connected ({self.connection})")
         p = list(params) + [0.0] * (7 - len(params))
         w = _Waiter()
@@ -194,7 +182,7 @@ class MavlinkSource:
             t_end = time.monotonic() + timeout_s
             confirmation = 0
             while True:
-                sys_, comp = self.target
+                sys_, comp = self.link.target
                 self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, command, confirmation, *p))
                 with self._cond:
                     self._cond.wait_for(lambda: w.done, timeout=min(1.0, max(0.0, t_end - time.monotonic())))
@@ -261,7 +249,7 @@ class MavlinkSource:
         try:
             t_end = time.monotonic() + self.param_timeout_s
             while True:
-                sys_, comp = self.target or (1, 1)
+                sys_, comp = self.link.target or (1, 1)
                 for pid, w in waiters.items():
                     if not w.done:
                         self.io.send(mavlink.MAVLink_param_set_message(sys_, comp, pid.encode(), wanted[pid],
@@ -274,7 +262,7 @@ class MavlinkSource:
                 if time.monotonic() >= t_end or not self._started:
                     missing = [pid for pid, w in waiters.items() if not w.done]
                     raise SourceUnavailable(f"vehicle did not confirm {', '.join(missing)} within "
-                                            f"{self.param_timeout_s:g} s (link {self.state})")
+                                            f"{self.param_timeout_s:g} s (link {self.link.state})")
         finally:
             with self._cond:
                 for pid, w in waiters.items():
@@ -306,8 +294,7 @@ class MavlinkSource:
             lost += l_
             att += a
         if received:
-            self._loss_window.append((now, received, lost))
-            self._rate_window.append((now, received, att))
+            self.packets.add_batch(now, received, lost, att)
         self._publish(now)
 
     def _on_tick(self, now: float) -> None:
@@ -322,17 +309,13 @@ class MavlinkSource:
             self._last_gcs_hb = now
             self.io.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                                            mavlink.MAV_STATE_ACTIVE, 3))
-        if self.state in ("connected", "reconnecting") and self.hb_last is not None \
-                and now - self.hb_last > self.lost_after_s:
-            self.state = "lost"
-            self.lost_count += 1
-            self.lost_at = now
-            self._alert(f"link lost: no heartbeat from vehicle {self.target[0]}:{self.target[1]} "
+        if self.link.check_lost(now, self.lost_after_s):
+            self._alert(f"link lost: no heartbeat from vehicle {self.link.target[0]}:{self.link.target[1]} "
                         f"for {self.lost_after_s:g} s")
             self._ground.reset()
             with self._cond:
                 self._cond.notify_all()
-        if self.state == "reconnecting":
+        if self.link.state == "reconnecting":
             self._sync(now)
         if now - self._last_snapshot >= SNAPSHOT_IDLE_S:
             self._publish(now)
@@ -342,46 +325,42 @@ class MavlinkSource:
         if self.gustguard_onboard is None:
             if now - self._param_reads_sent >= 0.5:
                 self._param_reads_sent = now
-                sys_, comp = self.target
+                sys_, comp = self.link.target
                 missing = [p.mavlink_id for p in PARAM_SPECS if p.mavlink_id not in self.params]
                 for pid in missing:
                     self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, pid.encode(), -1))
-            if now - self.first_hb_this_link > SYNC_TIMEOUT_S:
+            if now - self.link.first_heartbeat_at > SYNC_TIMEOUT_S:
                 self.gustguard_onboard = False
         if self.gustguard_onboard is not None:
             if self.gustguard_onboard and len(self.params) < len(PARAM_SPECS) \
-                    and now - self.first_hb_this_link < 3.0 * SYNC_TIMEOUT_S:
+                    and now - self.link.first_heartbeat_at < 3.0 * SYNC_TIMEOUT_S:
                 if now - self._param_reads_sent >= 0.5:  # keep asking for the rest, briefly
                     self._param_reads_sent = now
-                    sys_, comp = self.target
+                    sys_, comp = self.link.target
                     for p in PARAM_SPECS:
                         if p.mavlink_id not in self.params:
                             self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, p.mavlink_id.encode(), -1))
                 return
-            self.state = "connected"
-            self.connected_at = now
-            if self.ever_connected:
-                self.reconnect_count += 1
-                down = now - self.lost_at if self.lost_at is not None else float("nan")
-                self._alert(f"link reconnected to vehicle {self.target[0]}:{self.target[1]} after {down:.1f} s")
+            down = self.link.connected(now)
+            sys_, comp = self.link.target
+            if down is not None:
+                self._alert(f"link reconnected to vehicle {sys_}:{comp} after {down:.1f} s")
             else:
-                self._alert(f"connected to vehicle {self.target[0]}:{self.target[1]} "
+                self._alert(f"connected to vehicle {sys_}:{comp} "
                             f"({'gustguard on board' if self.gustguard_onboard else 'stock autopilot: ground-side estimate'})")
-            self.ever_connected = True
 
     def _vehicle_heartbeat(self, msg, now: float) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
-        if self.state == "lost" or self.target is None:
-            if self.target != src and self.target is not None:
-                self._alert(f"a different vehicle {src[0]}:{src[1]} replaces {self.target[0]}:{self.target[1]}")
-            self.target = src
-            self.state = "reconnecting"
-            self.first_hb_this_link = now
+        link = self.link
+        if link.state == "lost" or link.target is None:
+            if link.target != src and link.target is not None:
+                self._alert(f"a different vehicle {src[0]}:{src[1]} replaces {link.target[0]}:{link.target[1]}")
+            link.begin(src, now)
             self._param_reads_sent = 0.0
             with self._cond:
                 self.params = {}
             self.gustguard_onboard = None
-            self._seq.clear()
+            self.packets.restart_sequences()
             self._ground.reset()
             self.last_boot_ms = None
             if self.request_rates:
@@ -390,30 +369,19 @@ class MavlinkSource:
                                                                       0, 0, 0, 0, 0))
                 self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], 512, 0, 242, 0, 0, 0, 0, 0, 0))
             self._sync(now)
-        self.hb = msg
-        self.hb_last = now
+        link.heard(msg, now)
 
     def _handle(self, msg, now: float) -> tuple[int, int, int]:
         t = msg.get_type()
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if t == "HEARTBEAT":
             if msg.type != mavlink.MAV_TYPE_GCS and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
-                    and (self.target is None or src == self.target or self.state == "lost"):
+                    and self.link.follows(src):
                 self._vehicle_heartbeat(msg, now)
-        if self.target is None or src[0] != self.target[0]:
+        if self.link.target is None or src[0] != self.link.target[0]:
             return 0, 0, 0
-        # packet loss from the sequence numbers of this vehicle's components
-        lost = 0
-        seq = msg.get_seq()
-        last = self._seq.get(src)
-        if last is not None:
-            gap = (seq - last - 1) & 0xFF
-            if gap < 128:  # larger: reordered or duplicated, not lost
-                lost = gap
-        self._seq[src] = seq
-        self.packets_received += 1
-        self.packets_lost += lost
-        if src != self.target:
+        lost = self.packets.packet(src, msg.get_seq())  # from the sequence numbers of this vehicle's components
+        if src != self.link.target:
             return 1, lost, 0
         self.msg[t] = msg
         self.msg_time[t] = now
@@ -456,7 +424,7 @@ class MavlinkSource:
         if spec is None:
             return
         value = float(msg.param_value)
-        ap = getattr(self.hb, "autopilot", None)
+        ap = getattr(self.link.heartbeat, "autopilot", None)
         if ap == mavlink.MAV_AUTOPILOT_PX4 and msg.param_type in (mavlink.MAV_PARAM_TYPE_INT32,
                                                                   mavlink.MAV_PARAM_TYPE_UINT32):
             value = float(struct.unpack("<i", struct.pack("<f", value))[0])  # PX4 bytewise int encoding
@@ -488,7 +456,7 @@ class MavlinkSource:
         if not all(math.isfinite(x) for x in eta + rates):
             self._ground.reset()
             return
-        if self.hb is not None and not self.hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+        if self.link.heartbeat is not None and not self.link.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
             self._ground.reset()  # on the ground, disarmed: nothing to estimate
             return
         thrust = self._motor_thrust(now)
@@ -522,24 +490,9 @@ class MavlinkSource:
             self._alert(f"snapshot error: {exc!r}")
         self._last_snapshot = now
 
-    def _window_rates(self, now: float):
-        for w in (self._loss_window, self._rate_window):
-            while w and now - w[0][0] > 10.0:
-                w.popleft()
-        rec = sum(x[1] for x in self._loss_window)
-        lost = sum(x[2] for x in self._loss_window)
-        loss_pct = 100.0 * lost / (rec + lost) if rec + lost > 0 else 0.0
-        recent = [x for x in self._rate_window if now - x[0] <= 2.0]
-        span = 2.0
-        if recent and self.connected_at is not None:
-            span = max(0.2, min(2.0, now - max(self.connected_at, self.first_hb_this_link or now) + 0.001))
-        msgs_s = sum(x[1] for x in recent) / span
-        att_hz = sum(x[2] for x in recent) / span
-        return loss_pct, msgs_s, att_hz
-
     def _make_snapshot(self, now: float) -> Snapshot:
         msg, fresh = self.msg, self.msg_time
-        hb = self.hb
+        hb = self.link.heartbeat
         att = msg.get("ATTITUDE")
         eta = (att.roll, att.pitch, att.yaw) if att is not None else (0.0, 0.0, 0.0)
         aq = msg.get("ATTITUDE_QUATERNION")
@@ -568,19 +521,19 @@ class MavlinkSource:
         else:
             gains = {k: self._ground.gains[k] for k in GROUND_OBSERVER_GAINS}
             compensation = False
-        loss_pct, msgs_s, att_hz = self._window_rates(now)
+        loss_pct, msgs_s, att_hz = self.packets.rates(now, self.link.connected_at, self.link.first_heartbeat_at)
         link = {
-            "state": self.state,
+            "state": self.link.state,
             "connection": self.connection,
-            "ever_connected": self.ever_connected,
-            "heartbeat_age_s": None if self.hb_last is None else now - self.hb_last,
+            "ever_connected": self.link.ever_connected,
+            "heartbeat_age_s": None if self.link.heartbeat_at is None else now - self.link.heartbeat_at,
             "packet_loss_pct": loss_pct,
-            "packets_received": self.packets_received,
-            "packets_lost": self.packets_lost,
+            "packets_received": self.packets.received,
+            "packets_lost": self.packets.lost,
             "telemetry_msgs_per_s": msgs_s,
             "attitude_hz": att_hz,
-            "system_id": None if self.target is None else self.target[0],
-            "component_id": None if self.target is None else self.target[1],
+            "system_id": None if self.link.target is None else self.link.target[0],
+            "component_id": None if self.link.target is None else self.link.target[1],
             "autopilot": None if hb is None else _AUTOPILOTS.get(hb.autopilot, str(hb.autopilot)),
             "vehicle_type": None if hb is None else ("quadrotor" if hb.type == mavlink.MAV_TYPE_QUADROTOR
                                                      else str(hb.type)),
@@ -588,8 +541,8 @@ class MavlinkSource:
             "gustguard_onboard": self.gustguard_onboard,
             "estimate_input": "onboard" if onboard else self._ground.input_model,
             "ground_estimate": self._ground.estimate,
-            "lost_count": self.lost_count,
-            "reconnect_count": self.reconnect_count,
+            "lost_count": self.link.lost_count,
+            "reconnect_count": self.link.reconnect_count,
             "vehicle_epoch_unix_s": self.epoch_unix_s,
             "battery": self._battery(now),
             "gps": self._gps(now),
