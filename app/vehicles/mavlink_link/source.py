@@ -9,14 +9,12 @@ from __future__ import annotations
 
 import collections
 import math
-import struct
 import threading
 import time
 from types import MappingProxyType
 from typing import Mapping, Optional
 
-from app.control.params import (PARAM_SPECS, SPEC_BY_MAVLINK_ID, SPEC_BY_NAME, Gains, ParamError, default_gains,
-                                updated_gains)
+from app.control.params import PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
 from app.snapshot import Snapshot, WindInfo
 from app.source import NotSupported, SourceUnavailable, WindSettings
 from app.vehicles import px4_modes as px4
@@ -24,11 +22,12 @@ from app.vehicles.coordinates import euler_to_quat, ne_from_latlon, quat_to_eule
 from app.vehicles.mavlink_common import MavlinkIO, mavlink, mavutil
 from app.vehicles.mavlink_link.ground_estimator import GroundEstimator
 from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
+from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
+from app.vehicles.mavlink_link.replies import Replies
+from app.vehicles.mavlink_link.telemetry import mavlink_text
 
 LOST_AFTER_S = 3.0
 SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
-PARAM_TIMEOUT_S = 2.0
-PARAM_RETRY_S = 0.6
 COMMAND_TIMEOUT_S = 3.0
 ONBOARD_FRESH_S = 1.0
 SNAPSHOT_IDLE_S = 0.1
@@ -42,22 +41,6 @@ REQUESTED_INTERVALS_US = {30: 20000, 31: 20000, 83: 20000, 36: 20000, 32: 33333,
 _SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO", 7: "DEBUG"}
 _AUTOPILOTS = {mavlink.MAV_AUTOPILOT_PX4: "PX4", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot",
                mavlink.MAV_AUTOPILOT_GENERIC: "generic"}
-
-
-def _f32(x: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", float(x)))[0]
-
-
-def _tidy(x: float) -> float:
-    """A float32 parameter as the decimal it was set to (0.0020000000949949026 -> 0.002)."""
-    short = float(f"{x:.7g}")
-    return short if _f32(short) == _f32(x) else float(x)
-
-
-class _Waiter:
-    def __init__(self) -> None:
-        self.value = None
-        self.done = False
 
 
 class MavlinkSource:
@@ -75,8 +58,7 @@ class MavlinkSource:
         self.io = MavlinkIO(connection, system_id, component_id, on_messages=self._on_messages, on_tick=self._on_tick,
                             on_status=self._on_io_status, name="gustguard-mavlink-io", udp_timeout_s=5.0)
         self._cond = threading.Condition()
-        self._param_waiters: dict[str, list[_Waiter]] = collections.defaultdict(list)
-        self._command_waiters: dict[int, list[_Waiter]] = collections.defaultdict(list)
+        self._acks = Replies(self._cond)  # COMMAND_ACK by command
         self._ground = GroundEstimator(observer=observer)
         self._alerts: collections.deque[str] = collections.deque(maxlen=20)
         self._started = False
@@ -88,7 +70,7 @@ class MavlinkSource:
     # -- state (written by the I/O thread only, except where locked) ----------------------------
     def _init_state(self) -> None:
         self.link = LinkState()
-        self.params: dict[str, float] = {}
+        self.params = VehicleParams(self._cond)
         self.gustguard_onboard: Optional[bool] = None
         self._param_reads_sent = 0.0
         self._last_gcs_hb = 0.0
@@ -130,19 +112,24 @@ class MavlinkSource:
         """Apply gain changes on the vehicle; the gains it confirmed (ParamError if it refused one)."""
         if self.gustguard_onboard is False:
             return self._set_ground_gains(changes)
-        current = self._confirmed_gains(fill_defaults=True)
+        current = self.params.confirmed_gains(fill_defaults=True)
         new = updated_gains(current, changes)  # ParamError before anything is sent
         if self.link.state == "lost" or self.link.target is None:
             raise SourceUnavailable(f"vehicle not connected ({self.connection}): link {self.link.state}")
         if self.gustguard_onboard is None:
             raise SourceUnavailable("vehicle still synchronising: its parameters are not known yet")
-        wanted = {SPEC_BY_NAME[name].mavlink_id: _f32(new[name]) for name in changes}
-        confirmed = self._param_set_and_wait(wanted)
+        wanted = {SPEC_BY_NAME[name].mavlink_id: f32(new[name]) for name in changes}
+        try:
+            confirmed = self.params.set_and_wait(wanted, self.param_timeout_s, self._send_param_sets,
+                                                 keep_trying=lambda: self._started)
+        except NotConfirmed as exc:
+            raise SourceUnavailable(f"vehicle did not confirm {', '.join(exc.missing)} within "
+                                    f"{self.param_timeout_s:g} s (link {self.link.state})") from None
         refused = [f"{pid}: vehicle kept {confirmed[pid]:g} (asked {wanted[pid]:g})" + self._reason_for(pid)
-                   for pid in wanted if _f32(confirmed[pid]) != wanted[pid]]
+                   for pid in wanted if f32(confirmed[pid]) != wanted[pid]]
         if refused:
             raise ParamError(refused)
-        return self._confirmed_gains(fill_defaults=False)
+        return self.params.confirmed_gains(fill_defaults=False)
 
     def set_compensation(self, enabled: bool) -> bool:
         if self.gustguard_onboard is False:
@@ -175,26 +162,20 @@ class MavlinkSource:
         if self.link.target is None or self.link.state == "lost":
             raise SourceUnavailable(f"vehicle not connected ({self.connection})")
         p = list(params) + [0.0] * (7 - len(params))
-        w = _Waiter()
-        with self._cond:
-            self._command_waiters[command].append(w)
+        w = self._acks.expect(command)
         try:
             t_end = time.monotonic() + timeout_s
             confirmation = 0
             while True:
                 sys_, comp = self.link.target
                 self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, command, confirmation, *p))
-                with self._cond:
-                    self._cond.wait_for(lambda: w.done, timeout=min(1.0, max(0.0, t_end - time.monotonic())))
-                    if w.done:
-                        return int(w.value)
+                if self._acks.wait([w], min(1.0, max(0.0, t_end - time.monotonic()))):
+                    return int(w.value)
                 if time.monotonic() >= t_end or not self._started:
                     raise SourceUnavailable(f"no COMMAND_ACK for command {command} within {timeout_s:g} s")
                 confirmation = min(255, confirmation + 1)
         finally:
-            with self._cond:
-                if w in self._command_waiters[command]:
-                    self._command_waiters[command].remove(w)
+            self._acks.forget(command, w)
 
     def arm(self, force: bool = False) -> bool:
         return self.command_long(400, (1, 21196 if force else 0)) == 0
@@ -216,16 +197,6 @@ class MavlinkSource:
         return self.command_long(176, (1, mode.main, mode.sub)) == 0
 
     # -- parameters -----------------------------------------------------------------------------------
-    def _confirmed_gains(self, fill_defaults: bool) -> Gains:
-        with self._cond:
-            params = dict(self.params)
-        out = dict(default_gains()) if fill_defaults else {}
-        for pid, value in params.items():
-            spec = SPEC_BY_MAVLINK_ID.get(pid)
-            if spec is not None:
-                out[spec.name] = _tidy(value)
-        return MappingProxyType(out)
-
     def _set_ground_gains(self, changes: Mapping[str, object]) -> Gains:
         other = [name for name in changes if name not in GROUND_OBSERVER_GAINS]
         if other:
@@ -241,33 +212,11 @@ class MavlinkSource:
             self._pending_ground_gains = None
         return MappingProxyType({k: self._ground.gains[k] for k in GROUND_OBSERVER_GAINS})
 
-    def _param_set_and_wait(self, wanted: dict[str, float]) -> dict[str, float]:
-        waiters = {pid: _Waiter() for pid in wanted}
-        with self._cond:
-            for pid, w in waiters.items():
-                self._param_waiters[pid].append(w)
-        try:
-            t_end = time.monotonic() + self.param_timeout_s
-            while True:
-                sys_, comp = self.link.target or (1, 1)
-                for pid, w in waiters.items():
-                    if not w.done:
-                        self.io.send(mavlink.MAVLink_param_set_message(sys_, comp, pid.encode(), wanted[pid],
-                                                                      mavlink.MAV_PARAM_TYPE_REAL32))
-                with self._cond:
-                    self._cond.wait_for(lambda: all(w.done for w in waiters.values()),
-                                        timeout=min(PARAM_RETRY_S, max(0.0, t_end - time.monotonic())))
-                    if all(w.done for w in waiters.values()):
-                        return {pid: w.value for pid, w in waiters.items()}
-                if time.monotonic() >= t_end or not self._started:
-                    missing = [pid for pid, w in waiters.items() if not w.done]
-                    raise SourceUnavailable(f"vehicle did not confirm {', '.join(missing)} within "
-                                            f"{self.param_timeout_s:g} s (link {self.link.state})")
-        finally:
-            with self._cond:
-                for pid, w in waiters.items():
-                    if w in self._param_waiters[pid]:
-                        self._param_waiters[pid].remove(w)
+    def _send_param_sets(self, values: dict[str, float]) -> None:
+        sys_, comp = self.link.target or (1, 1)
+        for pid, value in values.items():
+            self.io.send(mavlink.MAVLink_param_set_message(sys_, comp, pid.encode(), value,
+                                                          mavlink.MAV_PARAM_TYPE_REAL32))
 
     def _reason_for(self, pid: str) -> str:
         for text in reversed(self._alerts):
@@ -326,19 +275,19 @@ class MavlinkSource:
             if now - self._param_reads_sent >= 0.5:
                 self._param_reads_sent = now
                 sys_, comp = self.link.target
-                missing = [p.mavlink_id for p in PARAM_SPECS if p.mavlink_id not in self.params]
+                missing = [p.mavlink_id for p in PARAM_SPECS if p.mavlink_id not in self.params.reported]
                 for pid in missing:
                     self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, pid.encode(), -1))
             if now - self.link.first_heartbeat_at > SYNC_TIMEOUT_S:
                 self.gustguard_onboard = False
         if self.gustguard_onboard is not None:
-            if self.gustguard_onboard and len(self.params) < len(PARAM_SPECS) \
+            if self.gustguard_onboard and len(self.params.reported) < len(PARAM_SPECS) \
                     and now - self.link.first_heartbeat_at < 3.0 * SYNC_TIMEOUT_S:
                 if now - self._param_reads_sent >= 0.5:  # keep asking for the rest, briefly
                     self._param_reads_sent = now
                     sys_, comp = self.link.target
                     for p in PARAM_SPECS:
-                        if p.mavlink_id not in self.params:
+                        if p.mavlink_id not in self.params.reported:
                             self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, p.mavlink_id.encode(), -1))
                 return
             down = self.link.connected(now)
@@ -357,8 +306,7 @@ class MavlinkSource:
                 self._alert(f"a different vehicle {src[0]}:{src[1]} replaces {link.target[0]}:{link.target[1]}")
             link.begin(src, now)
             self._param_reads_sent = 0.0
-            with self._cond:
-                self.params = {}
+            self.params.clear()
             self.gustguard_onboard = None
             self.packets.restart_sequences()
             self._ground.reset()
@@ -395,8 +343,7 @@ class MavlinkSource:
             self.last_boot_ms = boot_ms
             self._ground_update(msg, now)
         elif t == "DEBUG_VECT":
-            name = msg.name if isinstance(msg.name, str) else msg.name.decode("ascii", "replace")
-            name = name.split("\x00", 1)[0]
+            name = mavlink_text(msg.name)
             if name == "GG_DHAT":
                 self.dhat, self.dhat_time = (msg.x, msg.y, msg.z), now
             elif name == "GG_DTRUE":
@@ -404,10 +351,7 @@ class MavlinkSource:
         elif t == "PARAM_VALUE":
             self._param_value(msg)
         elif t == "COMMAND_ACK":
-            with self._cond:
-                for w in self._command_waiters.get(msg.command, ()):
-                    w.value, w.done = msg.result, True
-                self._cond.notify_all()
+            self._acks.resolve(msg.command, msg.result)
         elif t == "STATUSTEXT":
             self._statustext(msg)
         elif t == "SYSTEM_TIME":
@@ -418,29 +362,18 @@ class MavlinkSource:
         return 1, lost, att
 
     def _param_value(self, msg) -> None:
-        pid = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode("ascii", "replace")
-        pid = pid.split("\x00", 1)[0]
-        spec = SPEC_BY_MAVLINK_ID.get(pid)
-        if spec is None:
+        decoded = decode_param_value(msg, getattr(self.link.heartbeat, "autopilot", None))
+        if decoded is None:
             return
-        value = float(msg.param_value)
-        ap = getattr(self.link.heartbeat, "autopilot", None)
-        if ap == mavlink.MAV_AUTOPILOT_PX4 and msg.param_type in (mavlink.MAV_PARAM_TYPE_INT32,
-                                                                  mavlink.MAV_PARAM_TYPE_UINT32):
-            value = float(struct.unpack("<i", struct.pack("<f", value))[0])  # PX4 bytewise int encoding
-        with self._cond:
-            self.params[pid] = value
-            for w in self._param_waiters.get(pid, ()):
-                w.value, w.done = value, True
-            self._cond.notify_all()
+        pid, spec, value = decoded
+        self.params.received(pid, value)
         if self.gustguard_onboard is None:
             self.gustguard_onboard = True
         if spec.name in GROUND_OBSERVER_GAINS:
             self._ground.set_gains({**self._ground.gains, spec.name: value})
 
     def _statustext(self, msg) -> None:
-        text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "replace")
-        text = text.split("\x00", 1)[0]
+        text = mavlink_text(msg.text)
         chunk_id = getattr(msg, "id", 0) or 0
         if chunk_id:
             parts = self._chunks.setdefault(chunk_id, [])
@@ -516,7 +449,7 @@ class MavlinkSource:
         else:
             mode = mavutil.mode_string_v10(hb)
         if self.gustguard_onboard:
-            gains = dict(self._confirmed_gains(fill_defaults=False))
+            gains = dict(self.params.confirmed_gains(fill_defaults=False))
             compensation = bool(gains.get("comp_en", 0.0))
         else:
             gains = {k: self._ground.gains[k] for k in GROUND_OBSERVER_GAINS}
