@@ -11,6 +11,7 @@ from app.control.observers import make_observer, wrap_pi
 from app.control.params import Gains, default_gains
 
 ESTIMATE_LIMIT_RAD_S2 = 400.0  # beyond this the estimate has diverged: restart the observers
+GROUND_OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")  # the gains that can be set on a stock vehicle
 
 
 class GroundEstimator:

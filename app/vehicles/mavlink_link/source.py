@@ -15,32 +15,27 @@ from types import MappingProxyType
 from typing import Mapping, Optional
 
 from app.control.params import PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
-from app.snapshot import Snapshot, WindInfo
+from app.snapshot import Snapshot
 from app.source import NotSupported, SourceUnavailable, WindSettings
 from app.vehicles import px4_modes as px4
-from app.vehicles.coordinates import euler_to_quat, ne_from_latlon, quat_to_euler
-from app.vehicles.mavlink_common import MavlinkIO, mavlink, mavutil
-from app.vehicles.mavlink_link.ground_estimator import GroundEstimator
+from app.vehicles.mavlink_common import MavlinkIO, mavlink
+from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
 from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
 from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
 from app.vehicles.mavlink_link.replies import Replies
-from app.vehicles.mavlink_link.telemetry import mavlink_text
+from app.vehicles.mavlink_link.snapshot import make_snapshot
+from app.vehicles.mavlink_link.telemetry import attitude_ref_rad, mavlink_text, motor_thrust_n
 
 LOST_AFTER_S = 3.0
 SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
 COMMAND_TIMEOUT_S = 3.0
-ONBOARD_FRESH_S = 1.0
 SNAPSHOT_IDLE_S = 0.1
-GROUND_OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")
-PWM_MIN, PWM_MAX = 1000.0, 2000.0
 
 # telemetry the dashboard asks for on (re)connect: message id -> interval µs
 REQUESTED_INTERVALS_US = {30: 20000, 31: 20000, 83: 20000, 36: 20000, 32: 33333, 33: 100000, 24: 200000,
                           1: 1000000, 2: 1000000, 147: 1000000, 245: 1000000}
 
 _SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO", 7: "DEBUG"}
-_AUTOPILOTS = {mavlink.MAV_AUTOPILOT_PX4: "PX4", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot",
-               mavlink.MAV_AUTOPILOT_GENERIC: "generic"}
 
 
 class MavlinkSource:
@@ -59,13 +54,13 @@ class MavlinkSource:
                             on_status=self._on_io_status, name="gustguard-mavlink-io", udp_timeout_s=5.0)
         self._cond = threading.Condition()
         self._acks = Replies(self._cond)  # COMMAND_ACK by command
-        self._ground = GroundEstimator(observer=observer)
-        self._alerts: collections.deque[str] = collections.deque(maxlen=20)
+        self.ground_estimator = GroundEstimator(observer=observer)
+        self.alerts: collections.deque[str] = collections.deque(maxlen=20)
         self._started = False
         self._reset_ground = False  # set by reset(), done by the I/O thread
         self._pending_ground_gains: Optional[Gains] = None  # set by set_gains() on a stock vehicle
         self._init_state()
-        self._snapshot = self._make_snapshot(time.monotonic())
+        self._snapshot = make_snapshot(self, time.monotonic())
 
     # -- state (written by the I/O thread only, except where locked) ----------------------------
     def _init_state(self) -> None:
@@ -143,7 +138,7 @@ class MavlinkSource:
     def reset(self) -> None:
         """Restart the ground-side estimator and clear the alerts (the vehicle is not touched)."""
         self._reset_ground = True
-        self._alerts.clear()
+        self.alerts.clear()
 
     def set_paused(self, paused: bool) -> None:
         raise NotSupported("a MAVLink vehicle cannot be paused")
@@ -202,15 +197,15 @@ class MavlinkSource:
         if other:
             raise NotSupported(f"the vehicle does not run gustguard on board: {', '.join(other)} cannot be set; "
                                f"only the ground-side observer's {', '.join(GROUND_OBSERVER_GAINS)}")
-        new = updated_gains(self._ground.gains, changes)
+        new = updated_gains(self.ground_estimator.gains, changes)
         self._pending_ground_gains = new
         t_end = time.monotonic() + 1.0  # applied by the I/O thread between samples
         while self._pending_ground_gains is not None and self._started and time.monotonic() < t_end:
             time.sleep(0.005)
         if self._pending_ground_gains is not None:  # I/O thread not running: apply here
-            self._ground.set_gains(self._pending_ground_gains)
+            self.ground_estimator.set_gains(self._pending_ground_gains)
             self._pending_ground_gains = None
-        return MappingProxyType({k: self._ground.gains[k] for k in GROUND_OBSERVER_GAINS})
+        return MappingProxyType({k: self.ground_estimator.gains[k] for k in GROUND_OBSERVER_GAINS})
 
     def _send_param_sets(self, values: dict[str, float]) -> None:
         sys_, comp = self.link.target or (1, 1)
@@ -219,7 +214,7 @@ class MavlinkSource:
                                                           mavlink.MAV_PARAM_TYPE_REAL32))
 
     def _reason_for(self, pid: str) -> str:
-        for text in reversed(self._alerts):
+        for text in reversed(self.alerts):
             if pid in text:
                 return f" — {text}"
         return ""
@@ -229,7 +224,7 @@ class MavlinkSource:
         self._alert(text)
 
     def _alert(self, text: str) -> None:
-        self._alerts.append(text)
+        self.alerts.append(text)
 
     def _on_messages(self, batch: list, now: float) -> None:
         received = lost = att = 0
@@ -249,9 +244,9 @@ class MavlinkSource:
     def _on_tick(self, now: float) -> None:
         if self._reset_ground:
             self._reset_ground = False
-            self._ground.reset()
+            self.ground_estimator.reset()
         if self._pending_ground_gains is not None:
-            self._ground.set_gains(self._pending_ground_gains)
+            self.ground_estimator.set_gains(self._pending_ground_gains)
             self._publish(now)
             self._pending_ground_gains = None  # the caller waits for this, after the snapshot shows it
         if now - self._last_gcs_hb >= 1.0:
@@ -261,7 +256,7 @@ class MavlinkSource:
         if self.link.check_lost(now, self.lost_after_s):
             self._alert(f"link lost: no heartbeat from vehicle {self.link.target[0]}:{self.link.target[1]} "
                         f"for {self.lost_after_s:g} s")
-            self._ground.reset()
+            self.ground_estimator.reset()
             with self._cond:
                 self._cond.notify_all()
         if self.link.state == "reconnecting":
@@ -309,7 +304,7 @@ class MavlinkSource:
             self.params.clear()
             self.gustguard_onboard = None
             self.packets.restart_sequences()
-            self._ground.reset()
+            self.ground_estimator.reset()
             self.last_boot_ms = None
             if self.request_rates:
                 for msg_id, interval in REQUESTED_INTERVALS_US.items():
@@ -339,7 +334,7 @@ class MavlinkSource:
             boot_ms = msg.time_boot_ms
             if self.last_boot_ms is not None and boot_ms + 5000 < self.last_boot_ms:
                 self._alert("vehicle rebooted (its clock went back)")
-                self._ground.reset()
+                self.ground_estimator.reset()
             self.last_boot_ms = boot_ms
             self._ground_update(msg, now)
         elif t == "DEBUG_VECT":
@@ -370,7 +365,7 @@ class MavlinkSource:
         if self.gustguard_onboard is None:
             self.gustguard_onboard = True
         if spec.name in GROUND_OBSERVER_GAINS:
-            self._ground.set_gains({**self._ground.gains, spec.name: value})
+            self.ground_estimator.set_gains({**self.ground_estimator.gains, spec.name: value})
 
     def _statustext(self, msg) -> None:
         text = mavlink_text(msg.text)
@@ -387,172 +382,19 @@ class MavlinkSource:
         eta = (att.roll, att.pitch, att.yaw)
         rates = (att.rollspeed, att.pitchspeed, att.yawspeed)
         if not all(math.isfinite(x) for x in eta + rates):
-            self._ground.reset()
+            self.ground_estimator.reset()
             return
         if self.link.heartbeat is not None and not self.link.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
-            self._ground.reset()  # on the ground, disarmed: nothing to estimate
+            self.ground_estimator.reset()  # on the ground, disarmed: nothing to estimate
             return
-        thrust = self._motor_thrust(now)
-        ref = self._attitude_ref(now)
-        self._ground.update(att.time_boot_ms * 1e-3, eta, rates, thrust, ref)
-
-    def _motor_thrust(self, now: float):
-        m = self.msg.get("SERVO_OUTPUT_RAW")
-        if m is None or now - self.msg_time["SERVO_OUTPUT_RAW"] > 0.5:
-            return None
-        t_max = self._ground.model.motor_thrust_max_n
-        pwm = (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw)
-        if min(pwm) <= 0:
-            return None
-        return tuple(0.0 if p < 950 else t_max * min(1.0, max(0.0, (p - PWM_MIN) / (PWM_MAX - PWM_MIN))) for p in pwm)
-
-    def _attitude_ref(self, now: float):
-        m = self.msg.get("ATTITUDE_TARGET")
-        if m is None or now - self.msg_time["ATTITUDE_TARGET"] > 0.5 or m.type_mask & 128:
-            return None
-        q = tuple(m.q)
-        if not all(math.isfinite(x) for x in q) or abs(sum(x * x for x in q) - 1.0) > 0.2:
-            return None
-        return quat_to_euler(*q)
+        thrust = motor_thrust_n(self.msg, self.msg_time, now, self.ground_estimator.model.motor_thrust_max_n)
+        ref = attitude_ref_rad(self.msg, self.msg_time, now)
+        self.ground_estimator.update(att.time_boot_ms * 1e-3, eta, rates, thrust, ref)
 
     # -- snapshot ----------------------------------------------------------------------------------
     def _publish(self, now: float) -> None:
         try:
-            self._snapshot = self._make_snapshot(now)
+            self._snapshot = make_snapshot(self, now)
         except Exception as exc:  # never let a bad field stop publishing
             self._alert(f"snapshot error: {exc!r}")
         self._last_snapshot = now
-
-    def _make_snapshot(self, now: float) -> Snapshot:
-        msg, fresh = self.msg, self.msg_time
-        hb = self.link.heartbeat
-        att = msg.get("ATTITUDE")
-        eta = (att.roll, att.pitch, att.yaw) if att is not None else (0.0, 0.0, 0.0)
-        aq = msg.get("ATTITUDE_QUATERNION")
-        if aq is not None and now - fresh["ATTITUDE_QUATERNION"] < 0.5:
-            q = (aq.q1, aq.q2, aq.q3, aq.q4)
-        else:
-            q = euler_to_quat(*eta)
-        ref = self._attitude_ref(now) or eta
-        pos, vel = self._position()
-        pt = msg.get("POSITION_TARGET_LOCAL_NED")
-        setpoint = (pt.x, pt.y, pt.z) if pt is not None and now - fresh["POSITION_TARGET_LOCAL_NED"] < 2.0 else pos
-        onboard = self.dhat is not None and now - self.dhat_time < ONBOARD_FRESH_S
-        estimate = self.dhat if onboard else self._ground.estimate
-        disturbance = self.dtrue if self.dtrue is not None and now - self.dtrue_time < ONBOARD_FRESH_S else None
-        thrust = self._motor_thrust(now)
-        armed = bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) if hb is not None else False
-        if hb is None:
-            mode = "UNKNOWN"
-        elif hb.autopilot == mavlink.MAV_AUTOPILOT_PX4:
-            mode = px4.decode_custom_mode(hb.custom_mode).name
-        else:
-            mode = mavutil.mode_string_v10(hb)
-        if self.gustguard_onboard:
-            gains = dict(self.params.confirmed_gains(fill_defaults=False))
-            compensation = bool(gains.get("comp_en", 0.0))
-        else:
-            gains = {k: self._ground.gains[k] for k in GROUND_OBSERVER_GAINS}
-            compensation = False
-        loss_pct, msgs_s, att_hz = self.packets.rates(now, self.link.connected_at, self.link.first_heartbeat_at)
-        link = {
-            "state": self.link.state,
-            "connection": self.connection,
-            "ever_connected": self.link.ever_connected,
-            "heartbeat_age_s": None if self.link.heartbeat_at is None else now - self.link.heartbeat_at,
-            "packet_loss_pct": loss_pct,
-            "packets_received": self.packets.received,
-            "packets_lost": self.packets.lost,
-            "telemetry_msgs_per_s": msgs_s,
-            "attitude_hz": att_hz,
-            "system_id": None if self.link.target is None else self.link.target[0],
-            "component_id": None if self.link.target is None else self.link.target[1],
-            "autopilot": None if hb is None else _AUTOPILOTS.get(hb.autopilot, str(hb.autopilot)),
-            "vehicle_type": None if hb is None else ("quadrotor" if hb.type == mavlink.MAV_TYPE_QUADROTOR
-                                                     else str(hb.type)),
-            "system_status": None if hb is None else hb.system_status,
-            "gustguard_onboard": self.gustguard_onboard,
-            "estimate_input": "onboard" if onboard else self._ground.input_model,
-            "ground_estimate": self._ground.estimate,
-            "lost_count": self.link.lost_count,
-            "reconnect_count": self.link.reconnect_count,
-            "vehicle_epoch_unix_s": self.epoch_unix_s,
-            "battery": self._battery(now),
-            "gps": self._gps(now),
-            "landed_state": self._landed_state(now),
-            "rx_bad": self.io.rx_bad,
-        }
-        return Snapshot(
-            t_s=(att.time_boot_ms * 1e-3) if att is not None else 0.0,
-            source=self.source,
-            loop_hz=att_hz,
-            paused=False,
-            compensation=compensation,
-            gains=gains,
-            attitude_rad=eta,
-            attitude_ref_rad=tuple(ref),
-            q_wxyz=tuple(q),
-            position_ned_m=pos,
-            setpoint_ned_m=tuple(setpoint),
-            true_position_ned_m=None,
-            velocity_ned_m_s=vel,
-            disturbance=disturbance,
-            estimate=None if estimate is None else tuple(estimate),
-            estimate_origin="onboard" if onboard else "ground",
-            wind=WindInfo(),
-            motor_thrust_n=() if thrust is None else thrust,
-            armed=armed,
-            mode=mode,
-            alerts=tuple(self._alerts),
-            link=MappingProxyType(link),
-        )
-
-    def _position(self):
-        lp = self.msg.get("LOCAL_POSITION_NED")
-        if lp is not None:
-            return (lp.x, lp.y, lp.z), (lp.vx, lp.vy, lp.vz)
-        gp = self.msg.get("GLOBAL_POSITION_INT")
-        if gp is None:
-            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-        lat, lon = gp.lat * 1e-7, gp.lon * 1e-7
-        if self.home_latlon is None:
-            self.home_latlon = (lat, lon, gp.alt * 1e-3 - gp.relative_alt * 1e-3)
-        h_lat, h_lon, _ = self.home_latlon
-        n, e = ne_from_latlon(lat, lon, h_lat, h_lon)
-        return (n, e, -gp.relative_alt * 1e-3), (gp.vx * 0.01, gp.vy * 0.01, gp.vz * 0.01)
-
-    def _battery(self, now: float):
-        b = self.msg.get("BATTERY_STATUS")
-        s = self.msg.get("SYS_STATUS")
-        if b is None and s is None:
-            return None
-        out = {}
-        if s is not None:
-            out["voltage_v"] = s.voltage_battery * 1e-3 if s.voltage_battery != 65535 else None
-            out["current_a"] = s.current_battery * 1e-2 if s.current_battery >= 0 else None
-            out["remaining_pct"] = s.battery_remaining if s.battery_remaining >= 0 else None
-        if b is not None:
-            out["remaining_pct"] = b.battery_remaining if b.battery_remaining >= 0 else out.get("remaining_pct")
-            out["consumed_mah"] = b.current_consumed if b.current_consumed >= 0 else None
-            out["time_remaining_s"] = getattr(b, "time_remaining", 0) or None
-        return out
-
-    def _gps(self, now: float):
-        g = self.msg.get("GPS_RAW_INT")
-        gp = self.msg.get("GLOBAL_POSITION_INT")
-        if g is None and gp is None:
-            return None
-        out = {}
-        if g is not None:
-            out.update(fix_type=g.fix_type, satellites=g.satellites_visible if g.satellites_visible != 255 else None,
-                       eph_m=g.eph * 0.01 if g.eph != 65535 else None, h_acc_m=(getattr(g, "h_acc", 0) or 0) * 1e-3 or None)
-        if gp is not None:
-            out.update(lat_deg=gp.lat * 1e-7, lon_deg=gp.lon * 1e-7, alt_amsl_m=gp.alt * 1e-3,
-                       relative_alt_m=gp.relative_alt * 1e-3)
-        return out
-
-    def _landed_state(self, now: float):
-        e = self.msg.get("EXTENDED_SYS_STATE")
-        if e is None:
-            return None
-        return {0: "undefined", 1: "on_ground", 2: "in_air", 3: "takeoff", 4: "landing"}.get(e.landed_state, str(e.landed_state))

@@ -1,8 +1,40 @@
 """What the link reads out of the vehicle's telemetry: message fields to plain values."""
 from __future__ import annotations
 
+import math
+from typing import Optional
+
+from app.vehicles.coordinates import quat_to_euler
+
 
 def mavlink_text(raw) -> str:
     """A char[] field (param id, STATUSTEXT text, DEBUG_VECT name) up to its first NUL."""
     text = raw if isinstance(raw, str) else raw.decode("ascii", "replace")
     return text.split("\x00", 1)[0]
+
+
+INPUT_FRESH_S = 0.5  # SERVO_OUTPUT_RAW and ATTITUDE_TARGET older than this are not used
+PWM_MIN, PWM_MAX = 1000.0, 2000.0  # µs: motor at no thrust .. full thrust
+
+
+def motor_thrust_n(msgs: dict, received_at: dict, now: float, thrust_max_n: float) -> Optional[tuple]:
+    """The four motor thrusts (N) from a recent SERVO_OUTPUT_RAW: linear in PWM, 0 below 950 µs."""
+    m = msgs.get("SERVO_OUTPUT_RAW")
+    if m is None or now - received_at["SERVO_OUTPUT_RAW"] > INPUT_FRESH_S:
+        return None
+    pwm = (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw)
+    if min(pwm) <= 0:
+        return None
+    return tuple(0.0 if p < 950 else thrust_max_n * min(1.0, max(0.0, (p - PWM_MIN) / (PWM_MAX - PWM_MIN)))
+                 for p in pwm)
+
+
+def attitude_ref_rad(msgs: dict, received_at: dict, now: float) -> Optional[tuple[float, float, float]]:
+    """The attitude reference (roll, pitch, yaw) of a recent ATTITUDE_TARGET with a usable quaternion."""
+    m = msgs.get("ATTITUDE_TARGET")
+    if m is None or now - received_at["ATTITUDE_TARGET"] > INPUT_FRESH_S or m.type_mask & 128:
+        return None
+    q = tuple(m.q)
+    if not all(math.isfinite(x) for x in q) or abs(sum(x * x for x in q) - 1.0) > 0.2:
+        return None
+    return quat_to_euler(*q)
