@@ -20,6 +20,12 @@ disturbance. Against stock PX4/ArduPilot a ground-side DHGO runs on the telemetr
 from ATTITUDE_TARGET through a nominal attitude loop.
 
 Modules:
-- ``source``: ``MavlinkSource`` — the FlightSource API, the I/O thread's message handling
+- ``source``: ``MavlinkSource`` — the FlightSource API (what callers call) and the I/O
+  thread's handling of each message, the reconnect handshake and the publishing
+- ``link_state``: which vehicle is followed, lost/reconnecting/connected, packet loss and rates
+- ``params``: the vehicle's GG_* parameters, PARAM_SET until confirmed, the confirmed gains
+- ``replies``: callers waiting for PARAM_VALUE / COMMAND_ACK
 - ``ground_estimator``: the ground-side DHGO for stock vehicles
+- ``telemetry``: message fields → values (estimator inputs, texts, STATUSTEXT chunks)
+- ``snapshot``: the ``Snapshot`` assembled from all of the above
 """

@@ -24,7 +24,8 @@ from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
 from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
 from app.vehicles.mavlink_link.replies import Replies
 from app.vehicles.mavlink_link.snapshot import make_snapshot
-from app.vehicles.mavlink_link.telemetry import attitude_ref_rad, mavlink_text, motor_thrust_n
+from app.vehicles.mavlink_link.telemetry import (SEVERITY_NAMES, StatusTextAssembler, attitude_ref_rad, mavlink_text,
+                                                 motor_thrust_n)
 
 LOST_AFTER_S = 3.0
 SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
@@ -34,8 +35,6 @@ SNAPSHOT_IDLE_S = 0.1
 # telemetry the dashboard asks for on (re)connect: message id -> interval µs
 REQUESTED_INTERVALS_US = {30: 20000, 31: 20000, 83: 20000, 36: 20000, 32: 33333, 33: 100000, 24: 200000,
                           1: 1000000, 2: 1000000, 147: 1000000, 245: 1000000}
-
-_SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO", 7: "DEBUG"}
 
 
 class MavlinkSource:
@@ -80,7 +79,7 @@ class MavlinkSource:
         self.epoch_unix_s: Optional[float] = None
         self.last_boot_ms: Optional[int] = None
         self.home_latlon: Optional[tuple[float, float, float]] = None
-        self._chunks: dict[int, list[str]] = {}
+        self._statustexts = StatusTextAssembler()
 
     # -- FlightSource ---------------------------------------------------------------------------
     def set_tlog(self, path) -> None:
@@ -368,15 +367,9 @@ class MavlinkSource:
             self.ground_estimator.set_gains({**self.ground_estimator.gains, spec.name: value})
 
     def _statustext(self, msg) -> None:
-        text = mavlink_text(msg.text)
-        chunk_id = getattr(msg, "id", 0) or 0
-        if chunk_id:
-            parts = self._chunks.setdefault(chunk_id, [])
-            parts.append(text)
-            if len(text) >= 50 and len(parts) < 20:
-                return
-            text = "".join(self._chunks.pop(chunk_id))
-        self._alert(f"vehicle {_SEVERITY.get(msg.severity, msg.severity)}: {text}")
+        text = self._statustexts.add(msg)
+        if text is not None:
+            self._alert(f"vehicle {SEVERITY_NAMES.get(msg.severity, msg.severity)}: {text}")
 
     def _ground_update(self, att, now: float) -> None:
         eta = (att.roll, att.pitch, att.yaw)

@@ -38,3 +38,26 @@ def attitude_ref_rad(msgs: dict, received_at: dict, now: float) -> Optional[tupl
     if not all(math.isfinite(x) for x in q) or abs(sum(x * x for x in q) - 1.0) > 0.2:
         return None
     return quat_to_euler(*q)
+
+
+SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
+                  7: "DEBUG"}  # MAV_SEVERITY
+
+
+class StatusTextAssembler:
+    """STATUSTEXT chunks (those with an ``id``, MAVLink 2) joined into whole texts."""
+
+    def __init__(self) -> None:
+        self._chunks: dict[int, list[str]] = {}
+
+    def add(self, msg) -> Optional[str]:
+        """The whole text once it is complete (a chunk shorter than 50 characters, or the 20th), else None."""
+        text = mavlink_text(msg.text)
+        chunk_id = getattr(msg, "id", 0) or 0
+        if chunk_id:
+            parts = self._chunks.setdefault(chunk_id, [])
+            parts.append(text)
+            if len(text) >= 50 and len(parts) < 20:
+                return None
+            text = "".join(self._chunks.pop(chunk_id))
+        return text
