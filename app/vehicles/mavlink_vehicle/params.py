@@ -2,8 +2,9 @@
 
 Every parameter is a REAL32; PARAM_SET takes any param_type with C-cast semantics
 (PARAM_ENCODE_C_CAST: the float is the value). PARAM_REQUEST_LIST is answered
-PARAMS_PER_10MS at a time; PARAM_SET goes through the firmware's gain checks and is answered
-with the value that holds. A stock vehicle (``VehicleConfig.stock``) has none of these.
+PARAMS_PER_10MS at a time; PARAM_SET is checked against the gain limits (``updated_gains``)
+and answered with the value that holds. A stock vehicle (``VehicleConfig.stock``) has none
+of these parameters.
 """
 from __future__ import annotations
 
