@@ -5,7 +5,7 @@ import argparse
 import json
 import sys
 
-from app.flight_options import add_flight_arguments, add_wind_arguments, flight_options_from
+from app.flight_options import add_flight_arguments, flight_options_from
 from app.serve_cli import add_serve_command
 from app.survey.cli import add_survey_command
 from app.vehicles.mavlink_vehicle.cli import add_vehicle_command
@@ -17,9 +17,6 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str):
         print(f"{self.prog}: error: {message}", file=sys.stderr)
         sys.exit(2)
-
-
-_add_wind_options = add_wind_arguments  # the name app/vehicles/mavlink_vehicle.py imports
 
 
 def _add_fly(sub) -> None:

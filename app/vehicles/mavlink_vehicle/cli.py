@@ -9,12 +9,12 @@ import time
 
 from sim.wind import WindConfig
 
+from app.flight_options import add_wind_arguments
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
 
 def add_vehicle_command(subparsers) -> None:
-    from app.cli import _add_wind_options  # the same wind options as `fly` (imported late: cli imports us)
     from app.control.observers import OBSERVERS
 
     p = subparsers.add_parser(
@@ -24,7 +24,7 @@ def add_vehicle_command(subparsers) -> None:
     p.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="CONNECTION",
                    help="pymavlink connection string (default udpout:127.0.0.1:14550, where ground stations listen)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
-    _add_wind_options(p)
+    add_wind_arguments(p)
     p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="on-board disturbance observer")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--start", default="ground", choices=("ground", "hover"),
