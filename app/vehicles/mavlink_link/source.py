@@ -1,0 +1,393 @@
+"""``MavlinkSource``: the dashboard's FlightSource on a MAVLink link (see the package doc).
+
+One I/O thread (``MavlinkIO``) owns the connection: it parses telemetry, keeps the link
+state and publishes an immutable ``Snapshot`` after every batch of messages. Callers only
+read that snapshot (never blocking) or queue requests. ``set_gains``/``set_compensation``
+send PARAM_SET and return only what the vehicle *confirmed* with PARAM_VALUE.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import threading
+import time
+from types import MappingProxyType
+from typing import Mapping, Optional
+
+from app.control.params import PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
+from app.snapshot import Snapshot
+from app.source import NotSupported, SourceUnavailable, WindSettings
+from app.vehicles import px4_modes as px4
+from app.vehicles.mavlink_common import MavlinkIO, mavlink
+from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
+from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
+from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
+from app.vehicles.mavlink_link.replies import Replies
+from app.vehicles.mavlink_link.snapshot import make_snapshot
+from app.vehicles.mavlink_link.telemetry import (SEVERITY_NAMES, StatusTextAssembler, attitude_ref_rad, mavlink_text,
+                                                 motor_thrust_n)
+
+LOST_AFTER_S = 3.0
+SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
+COMMAND_TIMEOUT_S = 3.0
+SNAPSHOT_IDLE_S = 0.1
+
+# telemetry the dashboard asks for on (re)connect: message id -> interval µs
+REQUESTED_INTERVALS_US = {30: 20000, 31: 20000, 83: 20000, 36: 20000, 32: 33333, 33: 100000, 24: 200000,
+                          1: 1000000, 2: 1000000, 147: 1000000, 245: 1000000}
+
+
+class MavlinkSource:
+    """FlightSource over a pymavlink connection (default ``udpin:127.0.0.1:14550``)."""
+
+    source = "mavlink"
+
+    def __init__(self, connection: str = "udpin:127.0.0.1:14550", *, lost_after_s: float = LOST_AFTER_S,
+                 param_timeout_s: float = PARAM_TIMEOUT_S, observer: str = "dhgo", request_rates: bool = True,
+                 system_id: int = 255, component_id: int = mavlink.MAV_COMP_ID_MISSIONPLANNER) -> None:
+        self.connection = connection
+        self.lost_after_s = float(lost_after_s)
+        self.param_timeout_s = float(param_timeout_s)
+        self.request_rates = request_rates
+        self.io = MavlinkIO(connection, system_id, component_id, on_messages=self._on_messages, on_tick=self._on_tick,
+                            on_status=self._on_io_status, name="gustguard-mavlink-io", udp_timeout_s=5.0)
+        self._cond = threading.Condition()
+        self._acks = Replies(self._cond)  # COMMAND_ACK by command
+        self.ground_estimator = GroundEstimator(observer=observer)
+        self.alerts: collections.deque[str] = collections.deque(maxlen=20)
+        self._started = False
+        self._reset_ground = False  # set by reset(), done by the I/O thread
+        self._pending_ground_gains: Optional[Gains] = None  # set by set_gains() on a stock vehicle
+        self._init_state()
+        self._snapshot = make_snapshot(self, time.monotonic())
+
+    # -- state (written by the I/O thread only, except where locked) ----------------------------
+    def _init_state(self) -> None:
+        self.link = LinkState()
+        self.params = VehicleParams(self._cond)
+        self.gustguard_onboard: Optional[bool] = None
+        self._param_reads_sent = 0.0
+        self._last_gcs_hb = 0.0
+        self._last_snapshot = 0.0
+        self.packets = PacketStats()
+        self.msg: dict[str, object] = {}  # latest message of each type from the vehicle
+        self.msg_time: dict[str, float] = {}
+        self.dhat = None
+        self.dhat_time = -1e9
+        self.dtrue = None
+        self.dtrue_time = -1e9
+        self.epoch_unix_s: Optional[float] = None
+        self.last_boot_ms: Optional[int] = None
+        self.home_latlon: Optional[tuple[float, float, float]] = None
+        self._statustexts = StatusTextAssembler()
+
+    # -- FlightSource ---------------------------------------------------------------------------
+    def set_tlog(self, path) -> None:
+        """Log the link as a MAVLink .tlog at ``path`` (None stops): the flight recorder calls
+        this with ``<session>/mavlink.tlog`` when a session starts on a MAVLink link."""
+        self.io.set_tlog(None if path is None else str(path))
+
+    def start(self) -> None:
+        if not self._started:
+            self._started = True
+            self.io.start()
+
+    def stop(self) -> None:
+        if self._started:
+            self._started = False
+            self.io.close()
+        with self._cond:
+            self._cond.notify_all()
+
+    def snapshot(self) -> Snapshot:
+        return self._snapshot
+
+    def set_gains(self, changes: Mapping[str, object]) -> Gains:
+        """Apply gain changes on the vehicle; the gains it confirmed (ParamError if it refused one)."""
+        if self.gustguard_onboard is False:
+            return self._set_ground_gains(changes)
+        current = self.params.confirmed_gains(fill_defaults=True)
+        new = updated_gains(current, changes)  # ParamError before anything is sent
+        if self.link.state == "lost" or self.link.target is None:
+            raise SourceUnavailable(f"vehicle not connected ({self.connection}): link {self.link.state}")
+        if self.gustguard_onboard is None:
+            raise SourceUnavailable("vehicle still synchronising: its parameters are not known yet")
+        wanted = {SPEC_BY_NAME[name].mavlink_id: f32(new[name]) for name in changes}
+        try:
+            confirmed = self.params.set_and_wait(wanted, self.param_timeout_s, self._send_param_sets,
+                                                 keep_trying=lambda: self._started)
+        except NotConfirmed as exc:
+            raise SourceUnavailable(f"vehicle did not confirm {', '.join(exc.missing)} within "
+                                    f"{self.param_timeout_s:g} s (link {self.link.state})") from None
+        refused = [f"{pid}: vehicle kept {confirmed[pid]:g} (asked {wanted[pid]:g})" + self._reason_for(pid)
+                   for pid in wanted if f32(confirmed[pid]) != wanted[pid]]
+        if refused:
+            raise ParamError(refused)
+        return self.params.confirmed_gains(fill_defaults=False)
+
+    def set_compensation(self, enabled: bool) -> bool:
+        if self.gustguard_onboard is False:
+            raise NotSupported("the vehicle does not run gustguard on board (no GG_COMP_EN): nothing to switch")
+        gains = self.set_gains({"comp_en": 1.0 if enabled else 0.0})
+        return bool(gains.get("comp_en", 0.0))
+
+    def set_wind(self, wind: WindSettings) -> None:
+        raise NotSupported("the wind of a real MAVLink vehicle cannot be set")
+
+    def reset(self) -> None:
+        """Restart the ground-side estimator and clear the alerts (the vehicle is not touched)."""
+        self._reset_ground = True
+        self.alerts.clear()
+
+    def set_paused(self, paused: bool) -> None:
+        raise NotSupported("a MAVLink vehicle cannot be paused")
+
+    # -- extras for ground stations and tests -----------------------------------------------------
+    def wait_connected(self, timeout_s: float = 10.0) -> bool:
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            if self.link.state == "connected":
+                return True
+            time.sleep(0.02)
+        return self.link.state == "connected"
+
+    def command_long(self, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: float = COMMAND_TIMEOUT_S) -> int:
+        """Send COMMAND_LONG (retried) and return the MAV_RESULT of its COMMAND_ACK."""
+        if self.link.target is None or self.link.state == "lost":
+            raise SourceUnavailable(f"vehicle not connected ({self.connection})")
+        p = list(params) + [0.0] * (7 - len(params))
+        w = self._acks.expect(command)
+        try:
+            t_end = time.monotonic() + timeout_s
+            confirmation = 0
+            while True:
+                sys_, comp = self.link.target
+                self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, command, confirmation, *p))
+                if self._acks.wait([w], min(1.0, max(0.0, t_end - time.monotonic()))):
+                    return int(w.value)
+                if time.monotonic() >= t_end or not self._started:
+                    raise SourceUnavailable(f"no COMMAND_ACK for command {command} within {timeout_s:g} s")
+                confirmation = min(255, confirmation + 1)
+        finally:
+            self._acks.forget(command, w)
+
+    def arm(self, force: bool = False) -> bool:
+        return self.command_long(400, (1, 21196 if force else 0)) == 0
+
+    def disarm(self, force: bool = False) -> bool:
+        return self.command_long(400, (0, 21196 if force else 0)) == 0
+
+    def takeoff(self) -> bool:
+        """Take off to the vehicle's default takeoff altitude."""
+        return self.command_long(22, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)) == 0
+
+    def land(self) -> bool:
+        return self.command_long(21, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)) == 0
+
+    def set_mode_px4(self, name: str) -> bool:
+        mode = px4.BY_NAME.get(name.upper())
+        if mode is None:
+            raise ValueError(f"unknown PX4 mode {name!r} (known: {', '.join(sorted(px4.BY_NAME))})")
+        return self.command_long(176, (1, mode.main, mode.sub)) == 0
+
+    # -- parameters -----------------------------------------------------------------------------------
+    def _set_ground_gains(self, changes: Mapping[str, object]) -> Gains:
+        other = [name for name in changes if name not in GROUND_OBSERVER_GAINS]
+        if other:
+            raise NotSupported(f"the vehicle does not run gustguard on board: {', '.join(other)} cannot be set; "
+                               f"only the ground-side observer's {', '.join(GROUND_OBSERVER_GAINS)}")
+        new = updated_gains(self.ground_estimator.gains, changes)
+        self._pending_ground_gains = new
+        t_end = time.monotonic() + 1.0  # applied by the I/O thread between samples
+        while self._pending_ground_gains is not None and self._started and time.monotonic() < t_end:
+            time.sleep(0.005)
+        if self._pending_ground_gains is not None:  # I/O thread not running: apply here
+            self.ground_estimator.set_gains(self._pending_ground_gains)
+            self._pending_ground_gains = None
+        return MappingProxyType({k: self.ground_estimator.gains[k] for k in GROUND_OBSERVER_GAINS})
+
+    def _send_param_sets(self, values: dict[str, float]) -> None:
+        sys_, comp = self.link.target or (1, 1)
+        for pid, value in values.items():
+            self.io.send(mavlink.MAVLink_param_set_message(sys_, comp, pid.encode(), value,
+                                                          mavlink.MAV_PARAM_TYPE_REAL32))
+
+    def _reason_for(self, pid: str) -> str:
+        for text in reversed(self.alerts):
+            if pid in text:
+                return f" — {text}"
+        return ""
+
+    # -- the I/O thread ------------------------------------------------------------------------------
+    def _on_io_status(self, text: str) -> None:
+        self._alert(text)
+
+    def _alert(self, text: str) -> None:
+        self.alerts.append(text)
+
+    def _on_messages(self, batch: list, now: float) -> None:
+        received = lost = att = 0
+        for msg in batch:
+            try:
+                r, l_, a = self._handle(msg, now)
+            except Exception as exc:  # a malformed message must never take the link down
+                self._alert(f"ignored malformed {msg.get_type()}: {exc!r}")
+                continue
+            received += r
+            lost += l_
+            att += a
+        if received:
+            self.packets.add_batch(now, received, lost, att)
+        self._publish(now)
+
+    def _on_tick(self, now: float) -> None:
+        if self._reset_ground:
+            self._reset_ground = False
+            self.ground_estimator.reset()
+        if self._pending_ground_gains is not None:
+            self.ground_estimator.set_gains(self._pending_ground_gains)
+            self._publish(now)
+            self._pending_ground_gains = None  # the caller waits for this, after the snapshot shows it
+        if now - self._last_gcs_hb >= 1.0:
+            self._last_gcs_hb = now
+            self.io.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                           mavlink.MAV_STATE_ACTIVE, 3))
+        if self.link.check_lost(now, self.lost_after_s):
+            self._alert(f"link lost: no heartbeat from vehicle {self.link.target[0]}:{self.link.target[1]} "
+                        f"for {self.lost_after_s:g} s")
+            self.ground_estimator.reset()
+            with self._cond:
+                self._cond.notify_all()
+        if self.link.state == "reconnecting":
+            self._sync(now)
+        if now - self._last_snapshot >= SNAPSHOT_IDLE_S:
+            self._publish(now)
+
+    def _sync(self, now: float) -> None:
+        """Read the GG_ parameters back; decide whether gustguard runs on board."""
+        if self.gustguard_onboard is None:
+            if now - self._param_reads_sent >= 0.5:
+                self._param_reads_sent = now
+                sys_, comp = self.link.target
+                missing = [p.mavlink_id for p in PARAM_SPECS if p.mavlink_id not in self.params.reported]
+                for pid in missing:
+                    self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, pid.encode(), -1))
+            if now - self.link.first_heartbeat_at > SYNC_TIMEOUT_S:
+                self.gustguard_onboard = False
+        if self.gustguard_onboard is not None:
+            if self.gustguard_onboard and len(self.params.reported) < len(PARAM_SPECS) \
+                    and now - self.link.first_heartbeat_at < 3.0 * SYNC_TIMEOUT_S:
+                if now - self._param_reads_sent >= 0.5:  # keep asking for the rest, briefly
+                    self._param_reads_sent = now
+                    sys_, comp = self.link.target
+                    for p in PARAM_SPECS:
+                        if p.mavlink_id not in self.params.reported:
+                            self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, p.mavlink_id.encode(), -1))
+                return
+            down = self.link.connected(now)
+            sys_, comp = self.link.target
+            if down is not None:
+                self._alert(f"link reconnected to vehicle {sys_}:{comp} after {down:.1f} s")
+            else:
+                self._alert(f"connected to vehicle {sys_}:{comp} "
+                            f"({'gustguard on board' if self.gustguard_onboard else 'stock autopilot: ground-side estimate'})")
+
+    def _vehicle_heartbeat(self, msg, now: float) -> None:
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        link = self.link
+        if link.state == "lost" or link.target is None:
+            if link.target != src and link.target is not None:
+                self._alert(f"a different vehicle {src[0]}:{src[1]} replaces {link.target[0]}:{link.target[1]}")
+            link.begin(src, now)
+            self._param_reads_sent = 0.0
+            self.params.clear()
+            self.gustguard_onboard = None
+            self.packets.restart_sequences()
+            self.ground_estimator.reset()
+            self.last_boot_ms = None
+            if self.request_rates:
+                for msg_id, interval in REQUESTED_INTERVALS_US.items():
+                    self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], 511, 0, msg_id, interval,
+                                                                      0, 0, 0, 0, 0))
+                self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], 512, 0, 242, 0, 0, 0, 0, 0, 0))
+            self._sync(now)
+        link.heard(msg, now)
+
+    def _handle(self, msg, now: float) -> tuple[int, int, int]:
+        t = msg.get_type()
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if t == "HEARTBEAT":
+            if msg.type != mavlink.MAV_TYPE_GCS and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
+                    and self.link.follows(src):
+                self._vehicle_heartbeat(msg, now)
+        if self.link.target is None or src[0] != self.link.target[0]:
+            return 0, 0, 0
+        lost = self.packets.packet(src, msg.get_seq())  # from the sequence numbers of this vehicle's components
+        if src != self.link.target:
+            return 1, lost, 0
+        self.msg[t] = msg
+        self.msg_time[t] = now
+        att = 0
+        if t == "ATTITUDE":
+            att = 1
+            boot_ms = msg.time_boot_ms
+            if self.last_boot_ms is not None and boot_ms + 5000 < self.last_boot_ms:
+                self._alert("vehicle rebooted (its clock went back)")
+                self.ground_estimator.reset()
+            self.last_boot_ms = boot_ms
+            self._ground_update(msg, now)
+        elif t == "DEBUG_VECT":
+            name = mavlink_text(msg.name)
+            if name == "GG_DHAT":
+                self.dhat, self.dhat_time = (msg.x, msg.y, msg.z), now
+            elif name == "GG_DTRUE":
+                self.dtrue, self.dtrue_time = (msg.x, msg.y, msg.z), now
+        elif t == "PARAM_VALUE":
+            self._param_value(msg)
+        elif t == "COMMAND_ACK":
+            self._acks.resolve(msg.command, msg.result)
+        elif t == "STATUSTEXT":
+            self._statustext(msg)
+        elif t == "SYSTEM_TIME":
+            if msg.time_unix_usec > 0:
+                self.epoch_unix_s = msg.time_unix_usec * 1e-6 - msg.time_boot_ms * 1e-3
+        elif t == "HOME_POSITION":
+            self.home_latlon = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        return 1, lost, att
+
+    def _param_value(self, msg) -> None:
+        decoded = decode_param_value(msg, getattr(self.link.heartbeat, "autopilot", None))
+        if decoded is None:
+            return
+        pid, spec, value = decoded
+        self.params.received(pid, value)
+        if self.gustguard_onboard is None:
+            self.gustguard_onboard = True
+        if spec.name in GROUND_OBSERVER_GAINS:
+            self.ground_estimator.set_gains({**self.ground_estimator.gains, spec.name: value})
+
+    def _statustext(self, msg) -> None:
+        text = self._statustexts.add(msg)
+        if text is not None:
+            self._alert(f"vehicle {SEVERITY_NAMES.get(msg.severity, msg.severity)}: {text}")
+
+    def _ground_update(self, att, now: float) -> None:
+        eta = (att.roll, att.pitch, att.yaw)
+        rates = (att.rollspeed, att.pitchspeed, att.yawspeed)
+        if not all(math.isfinite(x) for x in eta + rates):
+            self.ground_estimator.reset()
+            return
+        if self.link.heartbeat is not None and not self.link.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            self.ground_estimator.reset()  # on the ground, disarmed: nothing to estimate
+            return
+        thrust = motor_thrust_n(self.msg, self.msg_time, now, self.ground_estimator.model.motor_thrust_max_n)
+        ref = attitude_ref_rad(self.msg, self.msg_time, now)
+        self.ground_estimator.update(att.time_boot_ms * 1e-3, eta, rates, thrust, ref)
+
+    # -- snapshot ----------------------------------------------------------------------------------
+    def _publish(self, now: float) -> None:
+        try:
+            self._snapshot = make_snapshot(self, now)
+        except Exception as exc:  # never let a bad field stop publishing
+            self._alert(f"snapshot error: {exc!r}")
+        self._last_snapshot = now
