@@ -1,6 +1,6 @@
 """``gustguard vehicle``: a simulated Pixhawk that runs the paper's algorithm on board.
 
-The plant is ``sim/`` (plus a flat ground, ``app/vehicles/ground.py``), the firmware is
+The plant is ``sim/`` (with its flat ground, ``sim/ground.py``), the firmware is
 ``app.control.firmware.FlightController``, and the vehicle speaks standard MAVLink 2 as
 system 1 / component 1, a PX4-flavoured quadrotor, so that off-the-shelf ground software
 (pymavlink, MAVProxy, MAVSDK) and the gustguard dashboard can fly and watch it.

@@ -18,12 +18,12 @@ import threading
 import time
 from typing import Optional
 
+from sim.ground import GroundContact
 from sim.simulator import SimConfig, true_disturbance
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
-from app.vehicles.ground import GroundContact
 from app.vehicles.mavlink_common import MavlinkIO
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
 from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED

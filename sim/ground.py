@@ -1,10 +1,9 @@
-"""A flat ground at home level (NED d = 0) for the simulated MAVLink vehicle.
+"""A flat ground at home level (NED d = 0): the simplest contact, applied after each physics step.
 
-``sim/`` has no ground: its vehicle starts in the air and hovers. A flight controller
-that boots disarmed on the ground, takes off and lands needs one, so this applies the
-simplest contact after each physics step: the vehicle cannot go below d = 0; resting on
-the ground (down-force not exceeding weight) it is level at its yaw, without rates and
-without sliding. It belongs in sim/ (the world); it lives here until sim grows a ground.
+The simulator's own vehicle starts in the air and hovers; a flight controller that boots
+disarmed on the ground, takes off and lands (the simulated MAVLink vehicle) needs a ground.
+``GroundContact.apply(sim)`` keeps the vehicle from going below d = 0; resting on the ground
+(down-force not exceeding weight) it is level at its yaw, without rates and without sliding.
 """
 from __future__ import annotations
 
