@@ -3,13 +3,25 @@
 One folder per session under the log directory (``gustguard-YYYYmmdd-HHMMSS/``):
 - ``telemetry.csv`` — one row per published snapshot (UTF-8 CSV with a header; SI units,
   angles in rad, disturbances in rad/s²; empty cell = unknown). Columns: ``COLUMNS``.
-  The gains are not columns: they are events (below).
-- ``events.jsonl`` — one JSON object per line: ``{"wall_time", "t_s", "who", "what", "old", "new"}``
-  for every operator action and every alert. ``t_s`` is the flight time. Written by the
-  recorder itself (``who`` = ``"system"``), from the snapshots it records:
+  The gains are not columns: they are events (below). ``t_s`` is the flight time, as the
+  source reports it: it goes back to 0 when the flight is reset (``POST /api/reset`` on the
+  simulator) and to the vehicle's boot time when a MAVLink vehicle reboots. ``session_t_s``
+  (format 3 on; the last column, so a reader that picks its columns by name or takes the
+  first ones reads a format-3 file as before) is the session time: the flight time made to
+  increase across those restarts — ``t_s`` itself until the first one, then on from the time
+  already recorded (``SessionClock`` has the rule). It orders the session's rows and events.
+- ``events.jsonl`` — one JSON object per line:
+  ``{"wall_time", "t_s", "session_t_s", "who", "what", "old", "new"}`` for every operator
+  action and every alert. ``t_s`` is the flight time (of the snapshot the operator's request
+  saw); ``session_t_s`` (format 3 on) the session time of the moment in the record the event
+  belongs to: for the recorder's own events that of the snapshot they are about; for an
+  operator's, that of the latest snapshot recorded when it was journalled, plus how far its
+  ``t_s`` is past that snapshot's, if it is (at most ``EVENT_AHEAD_S``) — so it stays on the
+  right side of a reset whichever flight time its caller read; null when ``t_s`` is.
+  Written by the recorder itself (``who`` = ``"system"``), from the snapshots it records:
 
   - ``"session_start"`` (format 2 on; once, with the session's first snapshot, whose ``t_s`` it
-    carries): ``old`` null, ``new`` ``{"format_version": 2, "source": "sim" | "mavlink" | …,
+    carries): ``old`` null, ``new`` ``{"format_version": 3, "source": "sim" | "mavlink" | …,
     "gains": {name: value, …}, "compensation": bool}``: the gains in force at the start, every
     one the source reports (a MAVLink vehicle reports only those it has confirmed).
   - ``"gains_in_force"`` (format 2 on): the gains of a recorded snapshot differ from the
@@ -18,10 +30,23 @@ One folder per session under the log directory (``gustguard-YYYYmmdd-HHMMSS/``):
     gains that changed only (null = not reported), ``t_s`` of the first snapshot showing them.
     So ``session_start`` + ``gains_in_force`` give the gains at any recorded moment; an
     operator's ``"gains"`` event says who asked for a change.
+  - ``"flight_restart"`` (format 3 on): the flight time of a recorded snapshot is less than
+    the previous one's (a reset, a reboot, or by a few ms an out-of-order ATTITUDE on a UDP
+    link): ``old``/``new`` ``{"t_s", "session_t_s"}`` of the snapshot before and of this one.
+    The operator's ``"reset"`` event says who asked; this one says where the record restarts.
+  - ``"alerts_cleared"`` (format 3 on): the source's alert list no longer holds any of the
+    alerts of the previous snapshot (a reset empties it — on the simulator, with a restart of
+    the flight time; on a MAVLink link, without): ``old`` the list before, ``new`` ``[]``.
+    Written before the ``"alert"`` events of the same snapshot.
   - ``"alert"``: ``new`` = the alert text, ``t_s`` of the first snapshot that carried it.
 
-  Format 1 sessions (before these two events existed) hold only the operator's ``"gains"``
-  events: their gains before the first change of each are not in the record.
+  So the alerts shown at any recorded moment are the ``"alert"`` events since the latest
+  ``"alerts_cleared"`` (the latest 20, as live).
+  Format 1 sessions (before ``session_start`` and ``gains_in_force`` existed) hold only the
+  operator's ``"gains"`` events: their gains before the first change of each are not in the
+  record. Format 1 and 2 sessions have no session time (column or field) and no
+  ``flight_restart``/``alerts_cleared``: a replay infers them from where ``t_s`` drops and
+  from the operator's ``"reset"`` events (``app/replay.py``).
 - ``session.json`` — source, start time, format version, columns.
 A writer thread flushes both files to the OS at least every ``FLUSH_INTERVAL_S``, so a
 process killed with SIGKILL loses at most that much. The loop only puts into a bounded queue.
@@ -39,9 +64,10 @@ from typing import Callable, Iterator, Mapping
 
 from app.snapshot import Snapshot, WindInfo
 
-FORMAT_VERSION = 2  # 2: session_start and gains_in_force events (see above)
+FORMAT_VERSION = 3  # 2: session_start and gains_in_force events; 3: session time, flight_restart, alerts_cleared
 FLUSH_INTERVAL_S = 0.25
 QUEUE_LIMIT = 10000
+EVENT_AHEAD_S = 1.0  # an event's flight time this far past the latest recorded snapshot's is that far on (see above)
 
 
 def _vec(name: str, n: int, get: Callable[[Snapshot], object]) -> list[tuple[str, Callable[[Snapshot], object]]]:
@@ -73,15 +99,85 @@ COLUMN_GETTERS: list[tuple[str, Callable[[Snapshot], object]]] = [
     ("wind_from_deg", lambda s: s.wind.from_deg),
     *_vec("motor_thrust_n", 4, lambda s: s.motor_thrust_n if len(s.motor_thrust_n) == 4 else None),
 ]
-COLUMNS = [name for name, _ in COLUMN_GETTERS]
+COLUMNS = [name for name, _ in COLUMN_GETTERS] + ["session_t_s"]  # format 3 appended session_t_s
 
 
-def snapshot_row(s: Snapshot) -> list[object]:
-    row = []
-    for _, get in COLUMN_GETTERS:
-        v = get(s)
-        row.append("" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v)
-    return row
+def _cell(v: object) -> object:
+    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+
+
+def snapshot_row(s: Snapshot, session_t_s: float | None = None) -> list[object]:
+    """The CSV row of a snapshot (``COLUMNS``); ``session_t_s`` from the recorder's SessionClock."""
+    return [_cell(get(s)) for _, get in COLUMN_GETTERS] + [_cell(session_t_s)]
+
+
+class SessionClock:
+    """The session time: the flight time made to increase across the restarts of a session.
+
+    Within one run of the flight (no reset) it is the flight time plus a constant offset, 0 in the
+    first run: a session without a restart has ``session_t_s == t_s``. Where the flight time goes
+    back (the simulator's reset, a vehicle's reboot, an ATTITUDE received out of order on a UDP
+    link) the session time goes on from the last one by the new flight time — the time the
+    restarted flight has run — but by no more than the last forward step of the flight time
+    (one publish period): a restart costs no dead time in a replay, and a reordered or
+    rebooted vehicle's clock is not a jump. The same rule infers the session time of an older
+    record (``app/replay.py``)."""
+
+    def __init__(self) -> None:
+        self.t_s: float | None = None  # the latest flight time
+        self.session_t_s: float | None = None
+        self.offset_s = 0.0  # session time − flight time, in the current run
+        self.step_s = 0.0  # the latest forward step of the flight time
+        self.restarts = 0
+
+    def advance(self, t_s: float) -> tuple[float | None, bool]:
+        """The session time of the next snapshot, of flight time ``t_s``, and whether the flight
+        time went back there (a restart). A non-finite ``t_s`` leaves the clock as it is (and has
+        the latest session time, None before any)."""
+        if not math.isfinite(t_s):
+            return self.session_t_s, False
+        if self.t_s is None:
+            self.t_s = self.session_t_s = t_s
+            return t_s, False
+        restarted = t_s < self.t_s
+        if restarted:
+            session = self.session_t_s + min(max(t_s, 0.0), self.step_s)
+            self.offset_s = session - t_s
+            self.restarts += 1
+        else:
+            if t_s > self.t_s:
+                self.step_s = t_s - self.t_s
+            session = self.offset_s + t_s
+        self.t_s, self.session_t_s = t_s, session
+        return session, restarted
+
+    def event_time(self, t_s: object) -> float | None:
+        """The session time of an event journalled now with flight time ``t_s`` (the flight time
+        of the snapshot its caller read, which may be a snapshot or two away from the latest one
+        recorded, on either side of a restart): the latest recorded snapshot's session time,
+        plus how far ``t_s`` is past that snapshot's flight time, if it is (by at most
+        ``EVENT_AHEAD_S``: a snapshot published but not yet recorded). None: no flight time."""
+        if isinstance(t_s, bool) or not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
+            return None
+        if self.t_s is None:
+            return float(t_s)
+        ahead = t_s - self.t_s
+        return self.session_t_s + (ahead if 0.0 <= ahead <= EVENT_AHEAD_S else 0.0)
+
+
+def _retains(prev: tuple[str, ...], cur: tuple[str, ...]) -> int:
+    """How many of ``prev``'s last alerts ``cur`` begins with (0: none)."""
+    for k in range(min(len(prev), len(cur)), 0, -1):
+        if prev[-k:] == cur[:k]:
+            return k
+    return 0
+
+
+def alerts_cleared(prev: tuple[str, ...], cur: tuple[str, ...]) -> bool:
+    """The source's alert list was emptied between two snapshots (a reset): ``cur`` keeps none
+    of ``prev``. (Indistinguishable, and equivalent for a reader of the list: every earlier alert
+    pushed out by new ones at once.)"""
+    return bool(prev) and cur != prev and _retains(prev, cur) == 0
 
 
 def new_alerts(prev: tuple[str, ...], cur: tuple[str, ...]) -> tuple[str, ...]:
@@ -90,10 +186,7 @@ def new_alerts(prev: tuple[str, ...], cur: tuple[str, ...]) -> tuple[str, ...]:
     followed by the new ones. A repeated alert text is a new alert, not a duplicate."""
     if cur == prev:
         return ()
-    for k in range(min(len(prev), len(cur)), 0, -1):
-        if prev[-k:] == cur[:k]:
-            return cur[k:]
-    return cur
+    return cur[_retains(prev, cur):]
 
 
 def _same(a: object, b: object) -> bool:
@@ -137,6 +230,8 @@ class Recorder:
         self._put(("t", snapshot))
 
     def event(self, who: str, what: str, old: object = None, new: object = None, t_s: float | None = None) -> None:
+        """Journal an event; ``t_s``: the flight time of the snapshot the caller read (its
+        session time is worked out by the writer, in order with the snapshots)."""
         self._put(("e", {"wall_time": time.time(), "t_s": t_s, "who": who, "what": what, "old": old, "new": new}))
 
     def _put(self, item) -> None:
@@ -155,38 +250,55 @@ class Recorder:
             last_flush = time.monotonic()
             prev_alerts: tuple[str, ...] = ()
             prev_gains: Mapping[str, object] | None = None  # None: no snapshot yet
+            clock = SessionClock()
             while not (self._stop.is_set() and self._queue.empty()):
                 try:
                     kind, item = self._queue.get(timeout=FLUSH_INTERVAL_S / 2)
                 except queue.Empty:
                     kind = None
                 if kind == "t":
-                    writer.writerow(snapshot_row(item))
+                    before = (clock.t_s, clock.session_t_s)
+                    session_t, restarted = clock.advance(item.t_s)
+                    writer.writerow(snapshot_row(item, session_t))
+
+                    def system(what: str, old: object, new: object) -> None:
+                        self._system_event(ef, item.t_s, session_t, what, old, new)
+                    if restarted:
+                        system("flight_restart", {"t_s": before[0], "session_t_s": before[1]},
+                               {"t_s": item.t_s, "session_t_s": session_t})
                     gains = dict(item.gains)
                     if prev_gains is None:  # the first snapshot: what is in force at the start
-                        self._system_event(ef, item.t_s, "session_start", None, {
+                        system("session_start", None, {
                             "format_version": FORMAT_VERSION, "source": self.source, "gains": gains,
                             "compensation": bool(item.compensation)})
                     else:
                         old, new = changed_gains(prev_gains, gains)
                         if new:
-                            self._system_event(ef, item.t_s, "gains_in_force", old, new)
+                            system("gains_in_force", old, new)
                     prev_gains = gains
                     alerts = tuple(item.alerts)
-                    for alert in new_alerts(prev_alerts, alerts):  # each alert becomes one event
-                        self._system_event(ef, item.t_s, "alert", None, alert)
+                    if alerts_cleared(prev_alerts, alerts):
+                        system("alerts_cleared", list(prev_alerts), [])
+                        fresh = alerts
+                    else:
+                        fresh = new_alerts(prev_alerts, alerts)
+                    for alert in fresh:  # each alert becomes one event
+                        system("alert", None, alert)
                     prev_alerts = alerts
                 elif kind == "e":
-                    ef.write(json.dumps(item, default=str) + "\n")
+                    event = {"wall_time": item["wall_time"], "t_s": item["t_s"],
+                             "session_t_s": clock.event_time(item["t_s"]),
+                             **{k: v for k, v in item.items() if k not in ("wall_time", "t_s")}}
+                    ef.write(json.dumps(event, default=str) + "\n")
                 if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
                     tf.flush()
                     ef.flush()
                     last_flush = time.monotonic()
 
     @staticmethod
-    def _system_event(ef, t_s: float, what: str, old: object, new: object) -> None:
-        ef.write(json.dumps({"wall_time": time.time(), "t_s": t_s, "who": "system", "what": what,
-                             "old": old, "new": new}, default=str) + "\n")
+    def _system_event(ef, t_s: float, session_t_s: float, what: str, old: object, new: object) -> None:
+        ef.write(json.dumps({"wall_time": time.time(), "t_s": t_s, "session_t_s": session_t_s, "who": "system",
+                             "what": what, "old": old, "new": new}, default=str) + "\n")
 
     def close(self) -> None:
         self._stop.set()

@@ -10,7 +10,7 @@ from app.flight import SimFlightLoop
 from app.api.schemas import State
 from app.api.state_json import state_dict
 from app.control.params import default_gains
-from app.recorder import (COLUMNS, Recorder, changed_gains, list_sessions, read_events, read_telemetry,
+from app.recorder import (COLUMNS, FORMAT_VERSION, Recorder, changed_gains, list_sessions, read_events, read_telemetry,
                           snapshot_row)
 from app.replay import ALERTS_KEPT, RecordedSettings, ReplaySource
 from app.snapshot import Snapshot
@@ -60,8 +60,8 @@ def test_the_session_starts_with_the_gains_in_force_and_every_change_is_an_event
     events = read_events(rec.session_dir / "events.jsonl")
     start = events[0]
     assert start["what"] == "session_start" and start["who"] == "system" and start["old"] is None
-    assert start["t_s"] == published[0].t_s
-    assert start["new"] == {"format_version": 2, "source": "sim", "gains": dict(published[0].gains),
+    assert start["t_s"] == start["session_t_s"] == published[0].t_s  # no reset: the session time is the flight time
+    assert start["new"] == {"format_version": FORMAT_VERSION, "source": "sim", "gains": dict(published[0].gains),
                             "compensation": True}
     assert set(start["new"]["gains"]) == set(default_gains())  # the full set, not just the changed ones
     changes = [e for e in events if e["what"] == "gains_in_force"]
