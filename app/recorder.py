@@ -352,6 +352,7 @@ def _snapshot_from(r: dict[str, str]) -> Snapshot:
         wind=WindInfo(model=r["wind_model"] or None, speed_m_s=_num(r["wind_speed_m_s"]), gust_m_s=_num(r["wind_gust_m_s"]),
                       from_deg=_num(r["wind_from_deg"]), true_ned_m_s=vec("wind_true_ned_m_s", 3)),
         motor_thrust_n=vec("motor_thrust_n", 4) or (),
+        session_t_s=_num(r.get("session_t_s") or ""),  # None before format 3 (no such column)
     )
 
 

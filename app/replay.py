@@ -1,16 +1,26 @@
 """Replay a recorded flight as a read-only FlightSource: the dashboard shows it with the same
 plots and 3D view as a live flight, at an adjustable speed.
 
-Each replayed frame is a telemetry.csv row (compensation is a column) with the gains in force
-and the alerts raised up to its time, rebuilt from the session's events.jsonl by
-``RecordedSettings`` (the event format is in ``app/recorder.py``):
+The replay plays, orders and seeks by session time (``app/recorder.py``: the flight time made to
+increase across the resets of a session), and each frame shows its flight time ``t_s`` as
+recorded — so across a reset the flight time goes back to 0, as it did live. Each replayed frame
+is a telemetry.csv row (compensation is a column) with the gains in force and the alerts raised
+up to its moment, rebuilt from the session's events.jsonl by ``RecordedSettings`` (the event
+format is in ``app/recorder.py``):
 - gains: the ``session_start`` event's, updated by every ``gains_in_force`` event up to the
   row's time. A format-1 session (no ``session_start``) has only the operator's ``"gains"``
   events: a gain is known from its first journalled change on and left out of the gains
   before it (as a live MAVLink source leaves out a gain it has not confirmed); on the
   simulator ``comp_en`` follows the recorded compensation column (they are one setting there).
   Nothing is filled in from defaults.
-- alerts: the ``"alert"`` events up to the row's time, the latest ``ALERTS_KEPT`` (as live).
+- alerts: the ``"alert"`` events since the latest ``"alerts_cleared"`` up to the row's time, the
+  latest ``ALERTS_KEPT`` (as live: a reset empties the list).
+
+A session recorded before format 3 has no session time: it is inferred (``infer_session_times``)
+by the recorder's own rule from where the flight time drops, and each event is placed in the run
+of the flight it belongs to by ``_place_old_events``; its alerts are cleared at the operator's
+resets (the live list was). The replay's status says so (``record_note``) when it matters: the
+record has a restart.
 """
 from __future__ import annotations
 
@@ -25,7 +35,7 @@ from types import MappingProxyType
 from typing import Iterable, Mapping, Optional
 
 from app.control.params import Gains
-from app.recorder import read_events, read_telemetry
+from app.recorder import SessionClock, read_events, read_telemetry
 from app.snapshot import Snapshot
 from app.source import NotSupported, WindSettings
 
@@ -33,6 +43,10 @@ MAX_SPEED = 20.0
 ALERTS_KEPT = 20  # the live sources keep their latest 20 alerts (app/flight.py, app/vehicles/mavlink_link.py)
 FORMAT_1_NOTE = ("recorded before the session-start event existed (format 1): a gain is shown from its "
                  "first journalled change on, and is not in the record before it")
+INFERRED_NOTE = ("recorded before the session time existed (format 1 or 2): the order across its {restarts} "
+                 "reset{s} is inferred from where the flight time went back, and the alerts are cleared at the "
+                 "operator's resets")
+OLD_EVENT_TOLERANCE_S = 0.5  # an older event's flight time this far outside its run's frames is in another run
 
 
 def _number(v: object) -> Optional[float]:
@@ -41,22 +55,109 @@ def _number(v: object) -> Optional[float]:
     return float(v)
 
 
-class RecordedSettings:
-    """The gains in force and the alerts raised, as functions of flight time, rebuilt from a
-    session's events (dicts as ``read_events`` gives them, in file order)."""
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One run of the flight between two restarts, as a recording holds it: the flight time and
+    session time of its first and last frame (session = flight time + a constant offset)."""
+    t_first: float
+    t_last: float
+    session_first: float
+    session_last: float
 
-    def __init__(self, events: Iterable[object], source: Optional[str] = None) -> None:
+    @property
+    def offset_s(self) -> float:
+        return self.session_first - self.t_first
+
+
+def infer_session_times(flight_times: Iterable[float]) -> list[float]:
+    """The session time of each row of an older record (no session_t_s column), by the rule the
+    recorder applies (``SessionClock``): so an older session replays as a format-3 one would."""
+    clock = SessionClock()
+    return [clock.advance(t)[0] for t in flight_times]
+
+
+def runs_of(frames: list[Snapshot]) -> list[Run]:
+    """The runs of the flight in a recording, split where the flight time goes back."""
+    runs: list[Run] = []
+    first = 0
+    for i in range(1, len(frames) + 1):
+        if i == len(frames) or frames[i].t_s < frames[i - 1].t_s:
+            a, b = frames[first], frames[i - 1]
+            runs.append(Run(a.t_s, b.t_s, a.session_t_s, b.session_t_s))
+            first = i
+    return runs
+
+
+def _is_live_reset(e: dict) -> bool:
+    """An operator's reset of the live flight (the holder journals a replay's restart as
+    ``"reset"`` too, with ``new`` ``{"replay": "restart"}``)."""
+    return e.get("what") == "reset" and e.get("who") != "system" and isinstance(e.get("new"), dict) \
+        and "t_s" in e["new"]
+
+
+def _place_old_events(events: list[dict], runs: list[Run], restarts_at_reset: bool) -> list[Optional[float]]:
+    """The session time of each event of an older record, which has only its flight time: the
+    events are in the order the recorder received them, so they go through the runs in order.
+    An event moves on to a later run when its flight time drops below the previous event's, or
+    falls outside the current run's frames (by ``OLD_EVENT_TOLERANCE_S``); an operator's reset
+    of the live flight moves on to the next run if the source restarts its flight time at a
+    reset (the simulator) — placed at that run's first frame, whatever flight time it read —
+    and the events after it with it."""
+    out: list[Optional[float]] = []
+    k, prev = 0, None
+    tol = OLD_EVENT_TOLERANCE_S
+    for e in events:
+        x = _number(e.get("t_s"))
+        if x is None:
+            out.append(None)
+            continue
+        if _is_live_reset(e) and restarts_at_reset and k + 1 < len(runs):
+            k, prev = k + 1, None
+            out.append(runs[k].session_first)
+            continue
+        dropped = prev is not None and x < prev - tol
+        if k + 1 < len(runs) and (dropped or x > runs[k].t_last + tol):
+            later = [j for j in range(k + 1, len(runs)) if runs[j].t_first - tol <= x <= runs[j].t_last + tol]
+            k = later[0] if later else (k + 1 if dropped else k)
+        prev = x
+        run = runs[k]
+        out.append(min(max(run.offset_s + x, run.session_first), run.session_last))
+    return out
+
+
+class RecordedSettings:
+    """The gains in force and the alerts raised, as functions of session time, rebuilt from a
+    session's events (dicts as ``read_events`` gives them, in file order).
+
+    ``runs``: the runs of the flight in the recording's telemetry, for an older record whose
+    events have no session time (they are placed by ``_place_old_events``); without it such an
+    event's session time is its flight time (right for a session without a restart)."""
+
+    def __init__(self, events: Iterable[object], source: Optional[str] = None,
+                 runs: Optional[list[Run]] = None) -> None:
         events = [e for e in events if isinstance(e, dict)]
         start = next((e for e in events if e.get("what") == "session_start" and isinstance(e.get("new"), dict)), None)
         self.complete = start is not None  # the record holds every gain from the start on
         if start is not None and isinstance(start["new"].get("source"), str):
             source = start["new"]["source"]
         self.source = source  # "sim", "mavlink", … or None (unknown)
-        self.note = None if self.complete else FORMAT_1_NOTE
+        # format 3 on: every event has its session time, and the recorder wrote where the alerts were cleared
+        self.session_times_recorded = any("session_t_s" in e for e in events)
+        notes = [] if self.complete else [FORMAT_1_NOTE]
+        if self.session_times_recorded:
+            times = [_number(e.get("session_t_s")) for e in events]
+        elif runs:
+            times = _place_old_events(events, runs, restarts_at_reset=source == "sim")
+            if len(runs) > 1:
+                notes.append(INFERRED_NOTE.format(restarts=len(runs) - 1, s="" if len(runs) == 2 else "s"))
+        else:
+            times = [_number(e.get("t_s")) for e in events]
+        self.note = "; ".join(notes) or None
         # format 1 on the simulator: comp_en is the recorded compensation column
         self.comp_en_from_compensation = not self.complete and source == "sim"
 
-        timed = sorted((e for e in events if _number(e.get("t_s")) is not None), key=lambda e: e["t_s"])
+        # in session time, in file order where it is the same (the recorder writes in the order things happened)
+        timed = sorted(((t, e) for t, e in zip(times, events) if t is not None), key=lambda te: te[0])
         initial = start["new"].get("gains") if start is not None else None
         gains = {str(k): _number(v) for k, v in (initial.items() if isinstance(initial, dict) else ())
                  if _number(v) is not None}
@@ -64,7 +165,7 @@ class RecordedSettings:
         self._gain_times: list[float] = []
         self._gain_states: list[Mapping[str, float]] = []
         change = "gains_in_force" if self.complete else "gains"
-        for e in timed:
+        for t, e in timed:
             if e.get("what") != change or not isinstance(e.get("new"), dict):
                 continue
             for k, v in e["new"].items():
@@ -72,35 +173,43 @@ class RecordedSettings:
                     gains[str(k)] = _number(v)
                 elif v is None and self.complete:  # gains_in_force: the source stopped reporting it
                     gains.pop(str(k), None)
-            self._gain_times.append(float(e["t_s"]))
+            self._gain_times.append(t)
             self._gain_states.append(MappingProxyType(dict(gains)))
 
         alerts: list[str] = []
         self._alert_times: list[float] = []
         self._alert_states: list[tuple[str, ...]] = []
-        for e in timed:
-            if e.get("what") == "alert" and isinstance(e.get("new"), str):
+        for t, e in timed:
+            # where the live list was emptied: written by the recorder (format 3), else the operator's resets
+            cleared = e.get("what") == "alerts_cleared" if self.session_times_recorded else _is_live_reset(e)
+            if cleared:
+                alerts = []
+            elif e.get("what") == "alert" and isinstance(e.get("new"), str):
                 alerts.append(e["new"])
-                self._alert_times.append(float(e["t_s"]))
-                self._alert_states.append(tuple(alerts[-ALERTS_KEPT:]))
+            else:
+                continue
+            self._alert_times.append(t)
+            self._alert_states.append(tuple(alerts[-ALERTS_KEPT:]))
 
-    def gains_at(self, t_s: float, compensation: Optional[bool] = None) -> Mapping[str, float]:
-        """The gains in force at flight time ``t_s`` (those the record holds); ``compensation``:
+    def gains_at(self, session_t_s: float, compensation: Optional[bool] = None) -> Mapping[str, float]:
+        """The gains in force at ``session_t_s`` (those the record holds); ``compensation``:
         the recorded compensation column at that time."""
-        i = bisect.bisect_right(self._gain_times, t_s) - 1
+        i = bisect.bisect_right(self._gain_times, session_t_s) - 1
         gains = self._gain_states[i] if i >= 0 else self._initial_gains
         if self.comp_en_from_compensation and compensation is not None:
             return MappingProxyType({**gains, "comp_en": 1.0 if compensation else 0.0})
         return gains
 
-    def alerts_at(self, t_s: float) -> tuple[str, ...]:
-        """The alerts raised up to flight time ``t_s`` (the latest ``ALERTS_KEPT``), oldest first."""
-        i = bisect.bisect_right(self._alert_times, t_s) - 1
+    def alerts_at(self, session_t_s: float) -> tuple[str, ...]:
+        """The alerts shown at ``session_t_s``: raised up to it since the list was last cleared
+        (the latest ``ALERTS_KEPT``), oldest first."""
+        i = bisect.bisect_right(self._alert_times, session_t_s) - 1
         return self._alert_states[i] if i >= 0 else ()
 
 
-def read_settings(session_dir: Path | str) -> RecordedSettings:
-    """A session folder's RecordedSettings (no events.jsonl: nothing but the source, if known)."""
+def read_settings(session_dir: Path | str, runs: Optional[list[Run]] = None) -> RecordedSettings:
+    """A session folder's RecordedSettings (no events.jsonl: nothing but the source, if known);
+    ``runs``: see RecordedSettings."""
     session_dir = Path(session_dir)
     source = None
     try:
@@ -109,7 +218,7 @@ def read_settings(session_dir: Path | str) -> RecordedSettings:
     except (OSError, ValueError):
         pass
     path = session_dir / "events.jsonl"
-    return RecordedSettings(read_events(path) if path.is_file() else [], source=source)
+    return RecordedSettings(read_events(path) if path.is_file() else [], source=source, runs=runs)
 
 
 class ReplaySource:
@@ -117,11 +226,21 @@ class ReplaySource:
 
     def __init__(self, session_dir: Path | str, speed: float = 1.0) -> None:
         self.session_dir = Path(session_dir)
-        self.frames = list(read_telemetry(self.session_dir / "telemetry.csv"))
-        if not self.frames:
+        frames = list(read_telemetry(self.session_dir / "telemetry.csv"))
+        if not frames:
             raise ValueError(f"{self.session_dir.name}: the log holds no telemetry")
-        self._times = [f.t_s for f in self.frames]
-        self.settings = read_settings(self.session_dir)
+        times = [f.session_t_s for f in frames]
+        # format 3 on: the recorder's session time; before (no such column), inferred from the flight times
+        self.session_time_inferred = not all(
+            t is not None and math.isfinite(t) for t in times) or any(b < a for a, b in zip(times, times[1:]))
+        if self.session_time_inferred:
+            times = infer_session_times(f.t_s for f in frames)
+            frames = [dataclasses.replace(f, session_t_s=t) for f, t in zip(frames, times)]
+        self.frames = frames
+        self._times = times  # non-decreasing: what the replay clock plays through and seeks in
+        runs = runs_of(frames)
+        self.restarts = len(runs) - 1  # where the flight time went back (a reset, a reboot)
+        self.settings = read_settings(self.session_dir, runs if self.session_time_inferred else None)
         self._lock = threading.Lock()
         self._speed = 1.0
         self._paused = False
@@ -141,6 +260,16 @@ class ReplaySource:
     @property
     def speed(self) -> float:
         return self._speed
+
+    @property
+    def start_s(self) -> float:
+        """Session time of the first frame (its flight time too)."""
+        return self._times[0]
+
+    @property
+    def end_s(self) -> float:
+        """Session time of the last frame: the whole recording, across its resets."""
+        return self._times[-1]
 
     @property
     def duration_s(self) -> float:
@@ -163,10 +292,10 @@ class ReplaySource:
         with self._lock:
             t = self._replay_time()
         i = max(0, bisect.bisect_right(self._times, t) - 1)
-        frame = self.frames[i]
+        frame = self.frames[i]  # shows its flight time as recorded; frame.session_t_s is where it is
         return dataclasses.replace(frame, source="replay", paused=self._paused,
-                                   gains=self.settings.gains_at(frame.t_s, frame.compensation),
-                                   alerts=self.settings.alerts_at(frame.t_s))
+                                   gains=self.settings.gains_at(frame.session_t_s, frame.compensation),
+                                   alerts=self.settings.alerts_at(frame.session_t_s))
 
     def set_gains(self, changes: Mapping[str, object]) -> Gains:
         raise NotSupported("a replay is read-only: gains are what was recorded")

@@ -52,6 +52,9 @@ class Snapshot:
     mode: str = "POSITION"
     alerts: tuple[str, ...] = ()
     link: Optional[Mapping[str, object]] = None  # MAVLink link state; None for the built-in simulator
+    # a replayed frame's place in its recording (the recorder's session time, which keeps increasing
+    # across a reset while t_s goes back to 0); None for a live source
+    session_t_s: Optional[float] = None
 
     def to_api(self) -> dict:
         """The ``GET /api/state`` object (angles in degrees, disturbances in rad/s²)."""
@@ -87,4 +90,5 @@ class Snapshot:
             "mode": self.mode,
             "alerts": list(self.alerts),
             "link": None if self.link is None else dict(self.link),
+            "session_t": self.session_t_s,
         }
