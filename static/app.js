@@ -150,7 +150,11 @@ function render() {
   if (replaying && page.replay && page.replay.active) {
     setText("st-replay", `REPLAY ${page.replay.speed}×`);
     setText("replay-name", page.replay.name);
-    setText("replay-pos", `${fmtTime(s.t)} of ${fmtTime(page.replay.end_s)}` + (s.paused ? " · paused" : ""));
+    // where in the recording (session time, which goes on across a reset) against its end; the
+    // flight time (the status bar's) too when a reset made them differ
+    const pos = Number.isFinite(s.session_t) ? s.session_t : s.t;
+    setText("replay-pos", `${fmtTime(pos)} of ${fmtTime(page.replay.end_s)}`
+      + (Math.abs(pos - s.t) > 0.05 ? ` · flight time ${fmtTime(s.t)}` : "") + (s.paused ? " · paused" : ""));
     setText("btn-replay-pause", s.paused ? "Resume" : "Pause");
     const note = page.replay.record_note || "";
     $("replay-note").hidden = !note;

@@ -87,7 +87,7 @@ def check(case, server, viewer, seen: dict) -> None:
     if 400 <= response.status_code < 500:
         after = observable(viewer)
         if before["replay"].get("active"):  # a replay moves on by itself, through the recorded
-            for k in ("t_s", "paused"):  # gains, compensation and alerts (the live ones are not shown)
+            for k in ("t_s", "session_t_s", "paused"):  # gains, compensation and alerts (not the live ones)
                 before["replay"][k] = after["replay"].get(k)
             for k in ("gains", "compensation"):
                 before[k] = after[k]

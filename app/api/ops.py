@@ -70,9 +70,19 @@ class ReplayOut(BaseModel):
     name: Optional[str] = None
     speed: Optional[float] = None
     paused: Optional[bool] = None
-    t_s: Optional[float] = Field(None, description="flight time of the frame shown")
-    start_s: Optional[float] = None
-    end_s: Optional[float] = None
+    t_s: Optional[float] = Field(None, description="flight time of the frame shown, as recorded "
+                                                   "(back to 0 after a reset)")
+    session_t_s: Optional[float] = Field(
+        None, description="session time of the frame shown: its place in the recording, which keeps increasing "
+                          "across the session's resets (the flight time until the first one)")
+    start_s: Optional[float] = Field(None, description="session time of the first frame")
+    end_s: Optional[float] = Field(None, description="session time of the last frame: the recording's end, "
+                                                     "across its resets")
+    restarts: Optional[int] = Field(None, description="how many times the recorded flight time went back "
+                                                      "(resets, reboots)")
+    session_time: Optional[Literal["recorded", "inferred"]] = Field(
+        None, description='"recorded" (format 3 on) or "inferred" from where the flight time went back (an older '
+                          'session); record_note says so when the record has a restart')
     max_speed: float = MAX_SPEED
     recorded_source: Optional[str] = Field(None, description='the source that was recorded ("sim", "mavlink"), if known')
     gains_complete: Optional[bool] = Field(
@@ -126,7 +136,8 @@ def _replay_out(request: Request) -> dict:
     snap = replay.snapshot()
     settings = replay.settings
     return {"active": True, "name": holder.replay_name, "speed": replay.speed, "paused": snap.paused,
-            "t_s": snap.t_s, "start_s": replay.frames[0].t_s, "end_s": replay.frames[-1].t_s,
+            "t_s": snap.t_s, "session_t_s": snap.session_t_s, "start_s": replay.start_s, "end_s": replay.end_s,
+            "restarts": replay.restarts, "session_time": "inferred" if replay.session_time_inferred else "recorded",
             "recorded_source": settings.source, "gains_complete": settings.complete, "record_note": settings.note}
 
 

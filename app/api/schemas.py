@@ -80,6 +80,9 @@ class State(BaseModel):
     compensation: bool
     gains: dict[str, Optional[float]]
     wind: dict[str, Any]
+    session_t: Optional[float] = Field(
+        None, description="a replay: the frame's place in its recording (session time: t until the first reset, "
+                          "then on from there while t goes back to 0); null live")
 
 
 def _gains_patch_model() -> type[BaseModel]:

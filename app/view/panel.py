@@ -263,8 +263,10 @@ class ControlPanel:
     @staticmethod
     def _status_text(snap: Snapshot) -> str:
         comp = "**ON**" if snap.compensation else "**OFF** (PID baseline)"
-        lines = [f"source **{snap.source}** · t {snap.t_s:.0f} s · loop {snap.loop_hz:.0f} Hz"
-                 + (" · **PAUSED**" if snap.paused else ""),
+        at = snap.session_t_s  # a replay: where in the recording, which goes on across a reset while t restarts
+        lines = [f"source **{snap.source}** · t {snap.t_s:.0f} s"
+                 + (f" (recording {at:.0f} s)" if at is not None and abs(at - snap.t_s) > 0.05 else "")
+                 + f" · loop {snap.loop_hz:.0f} Hz" + (" · **PAUSED**" if snap.paused else ""),
                  f"compensation {comp}"]
         if snap.source == "replay":  # recorded gains; a control whose gain the record lacks is not updated
             missing = [p.name for p in PARAM_SPECS if p.name not in snap.gains]
