@@ -3,7 +3,9 @@ a real ``gustguard serve --fault-injection``: a session is flown with a gain cha
 off and on again and an injected fault at known moments (the live /api/state is polled all along),
 then replayed; /api/state during the replay must show, at each recorded time, what the live
 dashboard showed at that time. Then the same session rewritten as an old-format record (no
-session_start / gains_in_force events), and the page and the 3D panel during a replay.
+session_start / gains_in_force events), and the page and the 3D panel during a replay. Last, a
+session with a reset in it (the flight time goes back to 0 within the session): the replay goes
+through the part before the reset and then the part after it, each as it was live.
 """
 from __future__ import annotations
 
@@ -233,3 +235,130 @@ def test_the_page_and_the_3d_panel_show_the_replayed_values_not_the_live_ones(se
             tab.close()
             operator.post("/api/replay/stop")
             operator.post("/api/pause", json={"paused": False})
+
+
+# -- a session with a reset in it ----------------------------------------------------------------------
+# (last in this module: it resets the live flight, which the tests above read the state of)
+
+SAMPLING_S = 0.5  # flight time a sampled part may miss at its edges (a GET delayed on a loaded machine)
+
+
+def split_at_reset(samples: list[dict]) -> tuple[list[dict], list[dict]]:
+    """(before, after) a single drop of the flight time ``t``."""
+    drops = [i + 1 for i, (a, b) in enumerate(zip(samples, samples[1:])) if b["t"] < a["t"] - 1e-9]
+    assert len(drops) == 1, [(samples[i - 1]["t"], samples[i]["t"]) for i in drops]
+    return samples[:drops[0]], samples[drops[0]:]
+
+
+@pytest.fixture(scope="module")
+def flown_with_reset(server, operator):
+    """A fresh session: a gain change, a fault (alert, compensation off by the fallback), a reset,
+    compensation on again; the live /api/state polled throughout, in order."""
+    assert operator.put("/api/gains", json={"obs_h": 30.0, "att_kp": 6.0, "comp_en": 1.0}).status_code == 200
+    operator.post("/api/reset")
+    operator.put("/api/recording", json={"enabled": False})
+    session = operator.put("/api/recording", json={"enabled": True}).json()["session"]
+    wait_for(lambda: operator.get("/api/health").json()["loop_hz"] > 900, 20)
+    live: list[dict] = []
+    stop = threading.Event()
+
+    def poll() -> None:
+        with httpx.Client(base_url=server.base, timeout=5.0) as c:
+            while not stop.is_set():
+                s = c.get("/api/state").json()
+                live.append({"t": s["t"], "gains": s["gains"], "compensation": s["compensation"],
+                             "alerts": s["alerts"]})
+    thread = threading.Thread(target=poll, daemon=True)
+    thread.start()
+    try:
+        time.sleep(0.8)
+        assert operator.put("/api/gains", json=NEW_GAINS).status_code == 200
+        time.sleep(0.8)
+        assert operator.post("/api/debug/inject", json={"sensor": "roll", "value": "nan",
+                                                        "duration_s": 0.05}).status_code == 200
+        wait_for(lambda: operator.get("/api/state").json()["alerts"])
+        time.sleep(0.8)
+        t_before_reset = operator.get("/api/state").json()["t"]
+        assert operator.post("/api/reset").status_code == 200
+        time.sleep(0.8)
+        assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
+        time.sleep(0.8)
+    finally:
+        stop.set()
+        thread.join(10)
+    operator.put("/api/recording", json={"enabled": False})
+    operator.put("/api/recording", json={"enabled": True})
+    before, after = split_at_reset(live)
+    # the drop is the reset (the poller's last sample before it may be a little older than t_before_reset)
+    assert before[-1]["t"] >= t_before_reset - SAMPLING_S and after[0]["t"] < SAMPLING_S
+    moments = {"gains": switch(before, lambda s: s["gains"]["obs_h"] == NEW_GAINS["obs_h"]),
+               "alert": switch(before, lambda s: bool(s["alerts"])),
+               "comp_on": switch(after, lambda s: s["compensation"])}
+    # live: the reset cleared the alerts and kept the gains (compensation stayed off, as the fault left it)
+    assert all(not s["alerts"] and s["gains"]["obs_h"] == 22.0 for s in after)
+    assert not after[0]["compensation"]
+    print(f"live: {len(before)} + {len(after)} samples, {before[-1]['t']:.2f} s + {after[-1]['t']:.2f} s; "
+          f"moments {moments}")
+    return {"name": session, "before": before, "after": after, "moments": moments}
+
+
+def test_a_session_with_a_reset_replays_both_parts_in_order(server, operator, flown_with_reset):
+    r = operator.post("/api/replay", json={"name": flown_with_reset["name"], "speed": 2.0})
+    assert r.status_code == 200, r.text
+    info = r.json()
+    samples: list[dict] = []
+    try:
+        deadline = time.monotonic() + (info["end_s"] - info["start_s"]) / 2.0 + 20
+        while time.monotonic() < deadline:
+            s = operator.get("/api/state").json()
+            assert s["source"] == "replay"
+            samples.append(s)
+            if s.get("session_t", s["t"]) >= info["end_s"]:
+                break
+        end = operator.get("/api/replay").json()
+    finally:
+        operator.post("/api/replay/stop")
+    print(f"replay: {len(samples)} samples; GET /api/replay at the end: {end}")
+    live_before, live_after = flown_with_reset["before"], flown_with_reset["after"]
+    # the end covers both parts: the flight before the reset and the one after it
+    span = info["end_s"] - info["start_s"]
+    assert span >= (live_before[-1]["t"] - live_before[0]["t"]) + (live_after[-1]["t"] - live_after[0]["t"]) - 0.1
+    assert info["restarts"] == 1 and info["session_time"] == "recorded" and info["record_note"] is None
+    assert end["t_s"] == samples[-1]["t"] and end["session_t_s"] == pytest.approx(info["end_s"])
+    # /api/state goes through the part before the reset, then the part after it, in order
+    before, after = split_at_reset(samples)
+    assert len(before) >= 20 and len(after) >= 20, (len(before), len(after))
+    assert before[-1]["t"] >= live_before[-1]["t"] - SAMPLING_S and after[-1]["t"] >= live_after[-1]["t"] - 0.1
+    assert after[0]["t"] < SAMPLING_S  # the flight time as recorded: from 0 again
+    session_t = [s["session_t"] for s in samples]
+    assert all(b >= a for a, b in zip(session_t, session_t[1:])) and session_t[-1] == pytest.approx(info["end_s"])
+    assert all(s["session_t"] == pytest.approx(s["t"]) for s in before)  # before a reset: the flight time
+    m = flown_with_reset["moments"]
+
+    def side(part: list[dict], lo: float, hi: float) -> list[dict]:
+        found = [s for s in part if lo <= s["t"] <= hi]
+        assert len(found) >= 3, (lo, hi, len(found))
+        return found
+    # before the reset: the gain change, the alert and the fallback, as live
+    for s in side(before, 0.0, m["gains"][0]):
+        assert (s["gains"]["obs_h"], s["gains"]["att_kp"], s["compensation"], s["alerts"]) == (30.0, 6.0, True, [])
+    for s in side(before, m["gains"][1], m["alert"][0]):
+        assert (s["gains"]["obs_h"], s["gains"]["att_kp"], s["compensation"], s["alerts"]) == (22.0, 5.0, True, [])
+    for s in side(before, m["alert"][1], before[-1]["t"]):
+        assert not s["compensation"] and s["gains"]["comp_en"] == 0.0 and len(s["alerts"]) == 1, s["t"]
+        assert "non-finite" in s["alerts"][0]
+    # after it: the alerts start afresh, the gains carry on, compensation on again when it was switched
+    assert all(not s["alerts"] and s["gains"]["obs_h"] == 22.0 for s in after)
+    for s in side(after, 0.0, m["comp_on"][0]):
+        assert not s["compensation"] and s["gains"]["comp_en"] == 0.0, s["t"]
+    for s in side(after, m["comp_on"][1], after[-1]["t"]):
+        assert s["compensation"] and s["gains"]["comp_en"] == 1.0, s["t"]
+    # and each part shows what the live dashboard showed at the same flight time of that part
+    for replayed, live in ((before, live_before), (after, live_after)):
+        seen = {s["t"]: s for s in live}
+        same_t = [s for s in replayed if s["t"] in seen]
+        assert len(same_t) >= 5, len(same_t)
+        for s in same_t:
+            was = seen[s["t"]]
+            assert (s["gains"], s["compensation"], s["alerts"]) == (was["gains"], was["compensation"],
+                                                                     was["alerts"]), s["t"]
