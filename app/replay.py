@@ -102,7 +102,8 @@ def _place_old_events(events: list[dict], runs: list[Run], restarts_at_reset: bo
     falls outside the current run's frames (by ``OLD_EVENT_TOLERANCE_S``); an operator's reset
     of the live flight moves on to the next run if the source restarts its flight time at a
     reset (the simulator) — placed at that run's first frame, whatever flight time it read —
-    and the events after it with it."""
+    and the events after it with it. An event is kept within its run: not before the run's first
+    frame, not past the next run's first frame (so it is never shown in another run's past)."""
     out: list[Optional[float]] = []
     k, prev = 0, None
     tol = OLD_EVENT_TOLERANCE_S
@@ -121,7 +122,8 @@ def _place_old_events(events: list[dict], runs: list[Run], restarts_at_reset: bo
             k = later[0] if later else (k + 1 if dropped else k)
         prev = x
         run = runs[k]
-        out.append(min(max(run.offset_s + x, run.session_first), run.session_last))
+        end = runs[k + 1].session_first if k + 1 < len(runs) else math.inf
+        out.append(min(max(run.offset_s + x, run.session_first), end))
     return out
 
 

@@ -287,7 +287,8 @@ def test_an_old_session_with_a_reset_replays_in_order_with_an_inferred_session_t
 
 def test_a_format_1_session_with_a_reset_replays_too(tmp_path, clock):
     old = tmp_path / "gustguard-20240101-000000"
-    write_old_session(old, flight_with_a_reset(), format_version=1)
+    late = ("event", "operator@127.0.0.1", "gains", {"obs_c": 1.0}, {"obs_c": 1.5}, 1.015)  # after the last row
+    write_old_session(old, flight_with_a_reset() + [late], format_version=1)
     replay = clock.start(old)
     assert replay.session_time_inferred and "format 1" in replay.settings.note and "inferred" in replay.settings.note
     s = at(replay, clock, 0.5)
@@ -300,6 +301,8 @@ def test_a_format_1_session_with_a_reset_replays_too(tmp_path, clock):
     assert (s.t_s, dict(s.gains)) == (0.595, {"comp_en": 0.0, "obs_h": 22.0})
     s = at(replay, clock, 2.75)
     assert (s.t_s, dict(s.gains)) == (0.745, {"comp_en": 0.0, "obs_h": 22.0, "att_kp": 5.0})
+    s = at(replay, clock, 10.0)  # no recorded frame showed the late change
+    assert (s.t_s, dict(s.gains)) == (1.005, {"comp_en": 0.0, "obs_h": 22.0, "att_kp": 5.0})
 
 
 def test_an_old_mavlink_session_with_a_reboot_places_its_events_in_the_right_run(tmp_path, clock):
