@@ -43,7 +43,7 @@ class FakeTime:
         return replay
 
     def seek(self, replay: ReplaySource, session_t: float) -> Snapshot:
-        self.now = self.START + (session_t - replay.start_s)
+        self.now = self.START + (session_t - replay.frames[0].t_s)  # the first frame's session time is its t_s
         return replay.snapshot()
 
     def monotonic(self) -> float:
@@ -217,9 +217,9 @@ def test_the_replay_clears_the_alerts_where_the_live_list_was_cleared_and_only_t
     assert [at(mav, clock, t).alerts for t in (10.01, 10.03, 10.05, 10.07)] == [("a",), ("a", "b"), (), ("c",)]
     assert mav.restarts == 0
     sim = clock.start(record(tmp_path / "sim", SIM_ERROR))
-    assert sim.restarts == 1 and sim.duration_s == pytest.approx(0.021)  # the restart: on by its 0.001 s
     assert [(s.t_s, s.alerts) for s in (at(sim, clock, t) for t in (3.005, 3.0105, 3.016, 3.03))] == [
         (3.0, ("a",)), (3.01, ("a",)), (0.001, ("a", "simulation error")), (0.011, ("a", "simulation error"))]
+    assert sim.restarts == 1 and sim.duration_s == pytest.approx(0.021)  # the restart: on by its 0.001 s
 
 
 def test_a_replay_restart_and_a_pause_keep_to_session_time(replayed, clock):
@@ -271,8 +271,6 @@ def test_an_old_session_with_a_reset_replays_in_order_with_an_inferred_session_t
     old = tmp_path / "gustguard-20250101-000000"
     write_old_session(old, flight_with_a_reset())
     replay = clock.start(old)
-    assert replay.session_time_inferred is True and replay.restarts == 1
-    assert "inferred" in replay.settings.note
     assert replay.duration_s == pytest.approx(3.005 - 0.01)
     s = at(replay, clock, 1.7)
     assert (s.t_s, dict(s.gains), s.alerts) == (1.7, G1, (ALERT_A,))
@@ -283,6 +281,8 @@ def test_an_old_session_with_a_reset_replays_in_order_with_an_inferred_session_t
     s = at(replay, clock, 2.9)
     assert (s.t_s, dict(s.gains), s.alerts) == (0.895, G2, (ALERT_B,))
     assert at(replay, clock, 10.0).t_s == 1.005
+    assert replay.session_time_inferred is True and replay.restarts == 1
+    assert "inferred" in replay.settings.note
 
 
 def test_a_format_1_session_with_a_reset_replays_too(tmp_path, clock):
@@ -290,7 +290,6 @@ def test_a_format_1_session_with_a_reset_replays_too(tmp_path, clock):
     late = ("event", "operator@127.0.0.1", "gains", {"obs_c": 1.0}, {"obs_c": 1.5}, 1.015)  # after the last row
     write_old_session(old, flight_with_a_reset() + [late], format_version=1)
     replay = clock.start(old)
-    assert replay.session_time_inferred and "format 1" in replay.settings.note and "inferred" in replay.settings.note
     s = at(replay, clock, 0.5)
     assert dict(s.gains) == {"comp_en": 1.0}  # nothing journalled yet: not in the record
     s = at(replay, clock, 2.3)
@@ -303,6 +302,7 @@ def test_a_format_1_session_with_a_reset_replays_too(tmp_path, clock):
     assert (s.t_s, dict(s.gains)) == (0.745, {"comp_en": 0.0, "obs_h": 22.0, "att_kp": 5.0})
     s = at(replay, clock, 10.0)  # no recorded frame showed the late change
     assert (s.t_s, dict(s.gains)) == (1.005, {"comp_en": 0.0, "obs_h": 22.0, "att_kp": 5.0})
+    assert replay.session_time_inferred and "format 1" in replay.settings.note and "inferred" in replay.settings.note
 
 
 def test_an_old_mavlink_session_with_a_reboot_places_its_events_in_the_right_run(tmp_path, clock):
@@ -317,7 +317,7 @@ def test_an_old_mavlink_session_with_a_reboot_places_its_events_in_the_right_run
     old = tmp_path / "gustguard-20250101-000001"
     write_old_session(old, items, source="mavlink")
     replay = clock.start(old)
-    assert replay.session_time_inferred and replay.restarts == 1 and "inferred" in replay.settings.note
     assert replay.duration_s == pytest.approx(1.0 + 0.02 + 1.0)  # the reboot costs one step, not 3 s
     assert [(s.t_s, s.alerts) for s in (at(replay, clock, t) for t in (500.31, 500.71, 501.03, 501.61, 501.91))] == [
         (500.3, ()), (500.7, ("x",)), (3.0, ("x", "vehicle rebooted")), (3.58, ()), (3.88, ("y",))]
+    assert replay.session_time_inferred and replay.restarts == 1 and "inferred" in replay.settings.note
