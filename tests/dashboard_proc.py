@@ -53,7 +53,8 @@ class ServerProcess:
         self.viser_url = f"http://127.0.0.1:{self.viser_port}/"
         self.log_path = log_path or Path(os.environ.get("TMPDIR", "/tmp")) / f"gustguard-serve-{self.port}.log"
         self.args = [*gustguard_command(), "serve", "--port", str(self.port), "--viser-port", str(self.viser_port),
-                     "--log-dir", str(self.log_dir), *(["--token", self.token] if self.token else []), *extra_args]
+                     "--log-dir", str(self.log_dir), *([f"--token={self.token}"] if self.token else []), *extra_args]
+        # (--token=T, not --token T: a random token may begin with "-", which argparse reads as an option)
         self.proc: subprocess.Popen | None = None
 
     def start(self, timeout_s: float = 60.0) -> "ServerProcess":

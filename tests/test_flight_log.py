@@ -108,15 +108,15 @@ def test_a_fallback_after_the_operator_turned_compensation_back_on_is_a_new_aler
     the firmware turns it off again. That must be news, not folded into the old alert."""
     assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
     n0 = len(operator.get("/api/state").json()["alerts"])
-    assert operator.post("/api/debug/inject", json={"sensor": "roll", "value": "nan", "duration_s": 3.0}).status_code == 200
+    assert operator.post("/api/debug/inject", json={"sensor": "roll", "value": "nan", "duration_s": 1.5}).status_code == 200
     s = wait_for(lambda: (x := operator.get("/api/state").json())["compensation"] is False and len(x["alerts"]) > n0 and x)
     n1 = len(s["alerts"])
-    time.sleep(0.3)  # the fault goes on (it lasts 3 s): still one alert for it
+    time.sleep(0.3)  # the fault goes on (it lasts 1.5 s): still one alert for it
     assert len(operator.get("/api/state").json()["alerts"]) == n1
     assert operator.put("/api/compensation", json={"enabled": True}).status_code == 200  # during the fault
     s = wait_for(lambda: (x := operator.get("/api/state").json())["compensation"] is False and len(x["alerts"]) > n1 and x)
     assert len(s["alerts"]) == n1 + 1 and "compensation off" in s["alerts"][-1], s["alerts"]
-    time.sleep(3.0)  # the fault is over
+    time.sleep(1.5)  # the fault is over
     assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
 
 
@@ -244,15 +244,20 @@ def test_replay_reproduces_the_recorded_flight(replayer, killed, log_dir):
             row = recorded[f["t"]]  # every replayed frame is a recorded row, at its own time
             for k in keys:
                 assert f[k] == row[k], (f["t"], k, f[k], row[k])
-        # the 3D view follows: a viser tab receives the replayed pose (viser z = up = −d)
+        # the 3D view follows: a viser tab receives the replayed pose (viser z = up = −d); compared
+        # with the replay paused, so that a vehicle moving fast (a fault drill) cannot outrun the view
         tab = RawViserClient(f"ws://127.0.0.1:{replayer.viser_port}")
         try:
+            assert httpx.post(replayer.base + "/api/pause", json={"paused": True}, headers=auth,
+                              timeout=10).status_code == 200
             time.sleep(1.0)
             state = httpx.get(replayer.base + "/api/state", timeout=10).json()
             quad = wait_for(lambda: tab.positions.get("/quad"))
             assert state["source"] == "replay"
-            assert quad[2] == pytest.approx(-state["true_position_m"]["d"], abs=0.3)
-            assert quad[1] == pytest.approx(state["true_position_m"]["n"], abs=0.3)  # north → viser y
+            assert quad[2] == pytest.approx(-state["true_position_m"]["d"], abs=0.05)
+            assert quad[1] == pytest.approx(state["true_position_m"]["n"], abs=0.05)  # north → viser y
+            assert httpx.post(replayer.base + "/api/pause", json={"paused": False}, headers=auth,
+                              timeout=10).status_code == 200
         finally:
             tab.close()
         # speed, pause and read-only
