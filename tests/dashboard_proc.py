@@ -115,3 +115,14 @@ class ServerProcess:
         if self._own_log_dir:
             shutil.rmtree(self.log_dir, ignore_errors=True)
         return self.proc.returncode
+
+
+def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05):
+    """Poll ``predicate`` until it returns something truthy (returned) or ``timeout_s`` passes (AssertionError)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval_s)
+    raise AssertionError("condition not met in time")

@@ -19,7 +19,7 @@ from app.control.params import PARAM_SPECS, default_gains
 from app.server import create_app
 from app.snapshot import Snapshot
 from app.source import NotSupported, SourceUnavailable
-from dashboard_proc import ServerProcess, free_port
+from dashboard_proc import ServerProcess, free_port, wait_for
 
 AXES = ("roll", "pitch", "yaw")
 
@@ -43,15 +43,6 @@ def state(http) -> dict:
     return r.json()
 
 
-def wait_until(predicate, timeout_s: float = 10.0, interval_s: float = 0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(interval_s)
-    raise AssertionError("condition not met in time")
-
 
 def stream_frames(server, duration_s: float) -> list[dict]:
     frames = []
@@ -66,7 +57,7 @@ def stream_frames(server, duration_s: float) -> list[dict]:
 
 def test_health_reports_the_simulator_at_its_real_time_rate(http):
     # the loop's rate is measured over its last ~2 s of ticks: give it that long after start-up
-    h = wait_until(lambda: 900 < (r := http.get("/api/health").json())["loop_hz"] < 1100 and r, timeout_s=15)
+    h = wait_for(lambda: 900 < (r := http.get("/api/health").json())["loop_hz"] < 1100 and r, timeout_s=15)
     assert h["status"] == "ok"
     assert h["source"] == "sim"
     assert isinstance(h["viser_port"], int)
@@ -103,7 +94,7 @@ def test_gains_match_state(http):
 
 
 def test_debug_loop_reports_timing(http):
-    wait_until(lambda: http.get("/api/debug/loop").json()["ticks"] > 2500)
+    wait_for(lambda: http.get("/api/debug/loop").json()["ticks"] > 2500)
     d = http.get("/api/debug/loop", params={"last": 2000}).json()
     assert d["source"] == "sim"
     assert d["samples"] == 2000
@@ -204,7 +195,7 @@ def test_put_wind_changes_the_simulated_wind(http):
         w = state(http)["wind"]
         assert (w["speed_m_s"], w["gust_m_s"], w["from_deg"], w["model"]) == (3.0, 1.0, 90.0, "constant")
         # the true wind at the vehicle follows: constant 3 m/s from the east blows toward the west
-        w = wait_until(lambda: (x := state(http)["wind"])["true_ned_m_s"]["e"] < -2.5 and x)
+        w = wait_for(lambda: (x := state(http)["wind"])["true_ned_m_s"]["e"] < -2.5 and x)
         assert w["current_speed_m_s"] == pytest.approx(3.0, abs=0.05)
         assert w["current_from_deg"] == pytest.approx(90.0, abs=1.0)
         got = http.get("/api/wind").json()
@@ -371,7 +362,7 @@ def test_non_simulator_source_maps_refusals_to_409_and_503():
     thread.start()
     try:
         base = f"http://127.0.0.1:{port}"
-        wait_until(lambda: userver.started, timeout_s=10)
+        wait_for(lambda: userver.started, timeout_s=10)
         wind = {"speed_m_s": 3.0, "gust_m_s": 1.0, "from_deg": 90.0, "model": "constant"}
         assert httpx.put(base + "/api/wind", json=wind).status_code == 409
         assert httpx.post(base + "/api/pause", json={"paused": True}).status_code == 409

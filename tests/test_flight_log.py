@@ -17,7 +17,7 @@ from websockets.sync.client import connect
 
 from app.api.state_json import state_dict
 from app.recorder import COLUMNS, read_events, read_telemetry
-from dashboard_proc import CHROMIUM_ARGS, ServerProcess
+from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 from viser_client import RawViserClient
 
 
@@ -42,15 +42,6 @@ def operator(server):
 def session_of(client) -> str:
     return client.get("/api/recording").json()["session"]
 
-
-def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(interval_s)
-    raise AssertionError("condition not met in time")
 
 
 # -- faults ---------------------------------------------------------------------------------------

@@ -19,21 +19,12 @@ import httpx
 import pytest
 
 from app.recorder import read_events
-from dashboard_proc import CHROMIUM_ARGS, ServerProcess
+from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 from viser_client import RawViserClient
 
 NEW_GAINS = {"obs_h": 22.0, "att_kp": 5.0}
 OLD_FORMAT_NAME = "gustguard-20000101-000000"
 
-
-def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.02):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(interval_s)
-    raise AssertionError("condition not met in time")
 
 
 @pytest.fixture(scope="module")
