@@ -68,7 +68,6 @@ class MavlinkVehicle:
                             on_status=lambda text: self.log(text), name="gustguard-vehicle-io")
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
-        self.status: dict = {}
         self.ticks = 0
         self.overruns = 0
         self.handler_errors = 0
@@ -97,7 +96,6 @@ class MavlinkVehicle:
         self.mode = px4.MODE_LOITER if hover else px4.MODE_POSCTL
         self.armed = hover
         self.flying = hover
-        self.landed = not hover
         self.hold = (start, 0.0)  # (position NED, yaw) for POSCTL/LOITER
         self.target_alt_m = c.takeoff_altitude_m
         self.takeoff_ne = (0.0, 0.0)
@@ -114,7 +112,6 @@ class MavlinkVehicle:
         self.disturbance = (0.0, 0.0, 0.0)
         self.measurement = self.sim.measure()
         self.motor_cmd = tuple(self.fc.motor_cmd_n) if hover else (0.0, 0.0, 0.0, 0.0)
-        self.boot_monotonic = time.monotonic()
         self.epoch_unix = time.time()
         self.cpu_load = 0.0
 
@@ -320,14 +317,12 @@ class MavlinkVehicle:
     def _start_flying(self) -> None:
         self.fc.reset()
         self.flying = True
-        self.landed = False
         self.landed_since_s = None
         self.contact = 0.0
         self.arm_time_s = self.t_s
 
     def _landed_now(self, t: float) -> None:
         self.flying = False
-        self.landed = True
         self.landed_since_s = t
         self.contact = 0.0
         self.statustext("landing detected", SEV_INFO)
