@@ -336,3 +336,35 @@ def test_land_then_auto_disarm(link):
     assert abs(lp.z) < 1.5  # on the ground (nav solution error aside)
     es = gcs.wait("EXTENDED_SYS_STATE", timeout=2.0)
     assert es.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+
+
+def test_a_simulation_error_rebuilds_the_vehicle_but_keeps_its_parameters_and_battery():
+    """The firmware never dies: an exception in the physics rebuilds plant and firmware — without
+    handing the vehicle a full battery or forgetting the gains the operator set."""
+    from app.vehicles.mavlink_vehicle.config import VehicleConfig
+    from app.vehicles.mavlink_vehicle.params import handle_param_set
+    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
+
+    v = MavlinkVehicle(VehicleConfig(connection=f"udpout:127.0.0.1:{free_udp_port()}", start="hover", seed=3))
+    handle_param_set(v, mavlink.MAVLink_param_set_message(1, 1, b"GG_OBS_H", 21.0, mavlink.MAV_PARAM_TYPE_REAL32))
+    assert v.gains["obs_h"] == 21.0
+    v.start()
+    try:
+        time.sleep(1.0)
+        used_mah = v.battery.mah_used
+        assert used_mah > 0
+        sim_before = v.sim
+
+        def broken_step(_cmd):
+            raise FloatingPointError("injected physics failure")
+        sim_before.step = broken_step
+        deadline = time.monotonic() + 5
+        while v.sim is sim_before and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert v.sim is not sim_before and v.handler_errors >= 1  # rebuilt
+        time.sleep(0.5)  # and flying on
+        assert v.gains["obs_h"] == 21.0 and v.fc.gains["obs_h"] == 21.0
+        assert v.battery.mah_used > used_mah  # the charge went on falling, no fresh battery
+        assert v.armed and v.flying and -12.0 < v.sim.state[2] < -8.0  # still hovering at 10 m
+    finally:
+        v.stop()

@@ -191,9 +191,14 @@ class MavlinkVehicle:
                 time.sleep(min(sleep, 0.002))
 
     def _build_after_crash(self) -> None:
-        io, ticks, epoch = self.io, self.ticks, self.epoch_unix
+        """A fresh plant and firmware after a simulation error, keeping what a reboot of the
+        simulation must not undo: the link, the clock, the parameters the operator set, the
+        battery's charge and the GCS-link state."""
+        kept = (self.io, self.ticks, self.epoch_unix, self.gains, self.battery, self.gcs)
         self._build()
-        self.io, self.ticks, self.epoch_unix = io, ticks, epoch
+        self.io, self.ticks, self.epoch_unix, gains, self.battery, self.gcs = kept
+        self.fc.set_gains(gains)
+        self.gains = self.fc.gains
 
     def _drain_inbound(self) -> None:
         """Handle incoming messages for at most INBOUND_BUDGET_S, so that a flood cannot hold the physics up."""
