@@ -14,9 +14,10 @@ from typing import Literal, Optional, Union
 
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import FileResponse
+from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
+from app.api.log_download import log_download
 from app.flight import FAULT_FIELDS
 from app.recorder import list_sessions
 from app.replay import MAX_SPEED, ReplaySource
@@ -149,14 +150,14 @@ def logs(request: Request) -> dict:
 
 
 @router.get("/logs/{name}/{file}", summary="Download a session's telemetry.csv, events.jsonl or mavlink.tlog",
-            response_class=FileResponse, responses={404: {"description": "no such log or file"}})
+            response_class=StreamingResponse, responses={404: {"description": "no such log or file"}})
 def log_file(name: str, file: str, request: Request):
     if file not in LOG_FILES:
         raise HTTPException(404, f"a log holds {', '.join(LOG_FILES)}, not {file!r}")
     path = _session_dir(request, name) / file
     if not path.is_file():
         raise HTTPException(404, f"{name} has no {file}")
-    return FileResponse(path, media_type=LOG_FILES[file], filename=f"{name}-{file}")
+    return log_download(path, LOG_FILES[file], f"{name}-{file}")  # as it is now: the recorder may be appending
 
 
 @router.get("/recording", response_model=RecordingOut, summary="Is the flight recorder writing, and where")
