@@ -9,6 +9,7 @@ through the part before the reset and then the part after it, each as it was liv
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import threading
@@ -25,6 +26,28 @@ from viser_client import RawViserClient
 NEW_GAINS = {"obs_h": 22.0, "att_kp": 5.0}
 OLD_FORMAT_NAME = "gustguard-20000101-000000"
 
+
+
+@contextlib.contextmanager
+def polling_live_state(server):
+    """The live /api/state's gains, switch and alerts, polled as fast as it answers in a thread
+    while the ``with`` body runs; yields the list the samples go into."""
+    live: list[dict] = []
+    stop = threading.Event()
+
+    def poll() -> None:
+        with httpx.Client(base_url=server.base, timeout=5.0) as c:
+            while not stop.is_set():
+                s = c.get("/api/state").json()
+                live.append({"t": s["t"], "gains": s["gains"], "compensation": s["compensation"],
+                             "alerts": s["alerts"]})
+    thread = threading.Thread(target=poll, daemon=True)
+    thread.start()
+    try:
+        yield live
+    finally:
+        stop.set()
+        thread.join(10)
 
 
 @pytest.fixture(scope="module")
@@ -53,18 +76,7 @@ def flown(server, operator):
     """Fly a session with changes at known moments, polling the live /api/state throughout; close it."""
     wait_for(lambda: operator.get("/api/health").json()["loop_hz"] > 900, 20)
     session = operator.get("/api/recording").json()["session"]
-    live: list[dict] = []
-    stop = threading.Event()
-
-    def poll() -> None:
-        with httpx.Client(base_url=server.base, timeout=5.0) as c:
-            while not stop.is_set():
-                s = c.get("/api/state").json()
-                live.append({"t": s["t"], "gains": s["gains"], "compensation": s["compensation"],
-                             "alerts": s["alerts"]})
-    thread = threading.Thread(target=poll, daemon=True)
-    thread.start()
-    try:
+    with polling_live_state(server) as live:
         time.sleep(1.0)
         assert operator.put("/api/gains", json=NEW_GAINS).status_code == 200
         time.sleep(1.0)
@@ -76,9 +88,6 @@ def flown(server, operator):
                                                         "duration_s": 0.05}).status_code == 200
         wait_for(lambda: operator.get("/api/state").json()["alerts"])
         time.sleep(1.0)
-    finally:
-        stop.set()
-        thread.join(10)
     operator.put("/api/recording", json={"enabled": False})  # closes (and flushes) the session
     operator.put("/api/recording", json={"enabled": True})
     live.sort(key=lambda s: s["t"])
@@ -250,18 +259,7 @@ def flown_with_reset(server, operator):
     operator.put("/api/recording", json={"enabled": False})
     session = operator.put("/api/recording", json={"enabled": True}).json()["session"]
     wait_for(lambda: operator.get("/api/health").json()["loop_hz"] > 900, 20)
-    live: list[dict] = []
-    stop = threading.Event()
-
-    def poll() -> None:
-        with httpx.Client(base_url=server.base, timeout=5.0) as c:
-            while not stop.is_set():
-                s = c.get("/api/state").json()
-                live.append({"t": s["t"], "gains": s["gains"], "compensation": s["compensation"],
-                             "alerts": s["alerts"]})
-    thread = threading.Thread(target=poll, daemon=True)
-    thread.start()
-    try:
+    with polling_live_state(server) as live:
         time.sleep(0.8)
         assert operator.put("/api/gains", json=NEW_GAINS).status_code == 200
         time.sleep(0.8)
@@ -274,9 +272,6 @@ def flown_with_reset(server, operator):
         time.sleep(0.8)
         assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
         time.sleep(0.8)
-    finally:
-        stop.set()
-        thread.join(10)
     operator.put("/api/recording", json={"enabled": False})
     operator.put("/api/recording", json={"enabled": True})
     before, after = split_at_reset(live)
