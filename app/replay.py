@@ -40,7 +40,7 @@ from app.snapshot import Snapshot
 from app.source import NotSupported, WindSettings
 
 MAX_SPEED = 20.0
-ALERTS_KEPT = 20  # the live sources keep their latest 20 alerts (app/flight.py, app/vehicles/mavlink_link.py)
+ALERTS_KEPT = 20  # the live sources keep their latest 20 alerts (app/flight.py, app/vehicles/mavlink_link/)
 FORMAT_1_NOTE = ("recorded before the session-start event existed (format 1): a gain is shown from its "
                  "first journalled change on, and is not in the record before it")
 INFERRED_NOTE = ("recorded before the session time existed (format 1 or 2): the order across its {restarts} "
