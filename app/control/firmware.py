@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 from app.control.attitude import AttitudeController
+from app.control.gain_change import CompensationBlend, reinitialise, settling_time_s
 from app.control.mixer import Mixer
 from app.control.nominal import GRAVITY_M_S2, NominalModel
 from app.control.observers import make_observer
@@ -21,6 +22,7 @@ ESTIMATE_LIMIT_RAD_S2 = 400.0
 ATTITUDE_LIMIT_RAD = math.radians(80.0)
 RATE_LIMIT_RAD_S = 35.0
 POSITION_LIMIT_M = 1.0e5
+OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")  # a change of any re-initialises the observers
 
 
 @dataclass(frozen=True)
@@ -70,16 +72,29 @@ class FlightController:
         self.mixer = Mixer(self.model)
         self.setpoint = Setpoint()
         self.alerts: list[str] = []  # appended on faults; the owner drains it
+        self.blend = CompensationBlend()  # fades compensation back in after an observer-gain change
         self.reset()
 
     # -- configuration (between ticks) ------------------------------------
     def set_gains(self, gains: Gains) -> None:
+        """New gains from the next tick on. An observer-gain change is made safe (gain_change.py):
+        the observers are re-initialised on the next measurement with δ̂ carried over, and the
+        compensation fades from what it cancels now to the new estimate over the settling time."""
+        observer_changed = any(gains[k] != self.gains[k] for k in OBSERVER_GAINS)
         self.gains = gains
         for obs in self.observers:
             obs.set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
+        if observer_changed:
+            self._reinit_pending = True
+            self.blend.start(self.applied_estimate, settling_time_s(gains["obs_h"]))
         self.attitude.set_gains(gains)
         self.position.set_gains(gains)
-        self.attitude.set_compensation(bool(gains["comp_en"]), self.estimate)
+        self.attitude.set_compensation(bool(gains["comp_en"]), self.applied_estimate)
+
+    @property
+    def compensation_settling(self) -> bool:
+        """Compensation is on but still fading in after an observer-gain change."""
+        return self.attitude.compensation and self.blend.settling
 
     @property
     def compensation(self) -> bool:
@@ -91,6 +106,7 @@ class FlightController:
         for obs in self.observers:
             obs.reset(0.0, 0.0)
         self.estimate = (0.0, 0.0, 0.0)
+        self.applied_estimate = (0.0, 0.0, 0.0)  # what the compensation cancels (= estimate unless settling)
         self.eta = (0.0, 0.0, 0.0)
         self.eta_dot = (0.0, 0.0, 0.0)
         self.eta_ref = (0.0, 0.0, 0.0)
@@ -99,12 +115,15 @@ class FlightController:
         self.motor_cmd_n = (hover, hover, hover, hover)
         self.torque_lag_n_m = [0.0, 0.0, 0.0]  # applied torque as the nominal motor lag predicts it
         self._observer_fresh = True
+        self._reinit_pending = False
         self._last_good = None
 
     def _reset_observers(self, eta, eta_dot) -> None:
         for i, obs in enumerate(self.observers):
             obs.reset(eta[i], eta_dot[i])
         self.estimate = (0.0, 0.0, 0.0)
+        self._reinit_pending = False
+        self.blend.cancel()
 
     # -- one tick ----------------------------------------------------------
     def update(self, m, dt_s: float):
@@ -120,6 +139,10 @@ class FlightController:
             self._reset_observers(eta, eta_dot)
             self._observer_fresh = False
         else:
+            if self._reinit_pending:  # first tick with new observer gains
+                for i, obs in enumerate(self.observers):
+                    reinitialise(obs, eta[i], eta_dot[i])
+                self._reinit_pending = False
             tl = self.torque_lag_n_m
             u_obs = body_to_euler_accel(eta[0], eta[1], tl[0] / jx, tl[1] / jy, tl[2] / jz)
             est = tuple(self.observers[i].update(eta[i], eta_dot[i], u_obs[i], dt_s) for i in range(3))
@@ -136,7 +159,8 @@ class FlightController:
                 (m.pos_n_m, m.pos_e_m, m.pos_d_m), (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s),
                 sp.position_ned_m, sp.velocity_ned_m_s, sp.yaw_rad, eta, dt_s)
             self.eta_ref = (rr, pr, yr)
-        u = self.attitude.update(eta, eta_dot, self.eta_ref, self.estimate, dt_s)
+        self.applied_estimate = self.blend.apply(self.estimate, dt_s)
+        u = self.attitude.update(eta, eta_dot, self.eta_ref, self.applied_estimate, dt_s)
         return self._apply(eta, u, thrust, dt_s)
 
     def _apply(self, eta, u, thrust: float, dt_s: float):
@@ -172,7 +196,7 @@ class FlightController:
 
     def _fall_back(self, reason: str) -> None:
         if self.attitude.compensation:
-            self.attitude.set_compensation(False, self.estimate)
+            self.attitude.set_compensation(False, self.applied_estimate)
             self.gains = {**self.gains, "comp_en": 0.0}
             reason += "; compensation off (PID baseline)"
         self.alerts.append(reason)

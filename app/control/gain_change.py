@@ -1,0 +1,79 @@
+"""Applying an observer-gain change to a running loop without upsetting it.
+
+Why a plain ``set_gains`` is not safe: an observer's state was shaped by its *old* gains. At
+h = 1 the DHGO hardly tracks (its angle error e₁ is several radians in wind); switch to h = 30
+with that state and the correction (2h, h²)·e₁ and Ω = c·h²·|e| act on an innovation that is
+huge for the new gain: δ̂ swings by hundreds of rad/s² and the compensation (−δ̂) flips the
+vehicle (issue 9: obs_h 1 → 30 gave roll −82°).
+
+The remedy, in two generic pieces any observer can use:
+
+1. ``reinitialise`` the observer on the measured state at the first tick with the new gains:
+   its state estimate is set to the measurement (zero innovation, so nothing is amplified by
+   the new gain) and its disturbance estimate δ̂ is carried over (no step in what is cancelled).
+2. ``CompensationBlend``: what the controller cancels fades linearly, over the new gain's
+   settling time ``settling_time_s(h)``, from the value it had at the change to the new
+   observer's estimate. While it fades the loop is "settling" (shown to the operator).
+"""
+from __future__ import annotations
+
+from typing import Protocol, Sequence
+
+# the observer's error dynamics have their poles at about −h (double for the DHGO, triple for
+# the ESO): this many time constants 1/h let the new estimate settle before it is fully trusted
+SETTLING_TIME_CONSTANTS = 5.0
+MIN_SETTLING_S = 0.3  # even at h = 60: a fade-in, not a step
+MAX_SETTLING_S = 5.0  # h = 1
+
+
+class ReinitialisableObserver(Protocol):
+    estimate: float
+
+    def reset(self, angle_rad: float, rate_rad_s: float, estimate: float = 0.0) -> None: ...
+
+
+def settling_time_s(h: float) -> float:
+    """How long (s) a freshly re-initialised observer of high gain h (1/s) needs before its
+    estimate is trusted in full."""
+    return min(MAX_SETTLING_S, max(MIN_SETTLING_S, SETTLING_TIME_CONSTANTS / h))
+
+
+def reinitialise(observer: ReinitialisableObserver, measured_angle_rad: float, measured_rate_rad_s: float) -> None:
+    """Put the observer's state on the measurement and keep its δ̂: the state a gain change
+    must start from (innovation zero, estimate continuous)."""
+    observer.reset(measured_angle_rad, measured_rate_rad_s, observer.estimate)
+
+
+class CompensationBlend:
+    """After a gain change, the estimate the controller cancels goes linearly, over
+    ``duration_s``, from what it cancelled at the change (``start``) to the live estimate.
+    Any number of axes; idle (passes the live estimate through) when not settling."""
+
+    def __init__(self) -> None:
+        self.cancel()
+
+    def cancel(self) -> None:
+        self.weight = 1.0  # of the live estimate
+        self.duration_s = 0.0
+        self._from: tuple[float, ...] = ()
+
+    @property
+    def settling(self) -> bool:
+        return self.weight < 1.0
+
+    def start(self, applied_now: Sequence[float], duration_s: float) -> None:
+        """Begin a fade from ``applied_now`` (what the controller cancels right now, so a change
+        during a fade starts from the fade's current value: continuous)."""
+        if not duration_s > 0.0:
+            raise ValueError(f"duration_s must be positive, got {duration_s!r}")
+        self._from = tuple(float(x) for x in applied_now)
+        self.duration_s = float(duration_s)
+        self.weight = 0.0
+
+    def apply(self, estimate: Sequence[float], dt_s: float) -> tuple[float, ...]:
+        """Advance the fade by dt_s and return the estimate to cancel this tick."""
+        if not self.settling:
+            return tuple(estimate)
+        self.weight = min(1.0, self.weight + dt_s / self.duration_s)
+        w = self.weight
+        return tuple(f + w * (e - f) for f, e in zip(self._from, estimate))
