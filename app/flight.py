@@ -274,6 +274,7 @@ class SimFlightLoop:
             loop_hz=loop_hz,
             paused=self._paused,
             compensation=fc.compensation,
+            compensation_settling=fc.compensation_settling,
             gains=dict(self._gains),
             attitude_rad=(m.roll_rad, m.pitch_rad, m.yaw_rad),
             attitude_ref_rad=tuple(fc.eta_ref),

@@ -55,6 +55,8 @@ class Snapshot:
     # a replayed frame's place in its recording (the recorder's session time, which keeps increasing
     # across a reset while t_s goes back to 0); None for a live source
     session_t_s: Optional[float] = None
+    # compensation is on but fading back in after an observer-gain change (app/control/gain_change.py)
+    compensation_settling: bool = False
 
     def to_api(self) -> dict:
         """The ``GET /api/state`` object (angles in degrees, disturbances in rad/s²)."""
@@ -91,4 +93,5 @@ class Snapshot:
             "alerts": list(self.alerts),
             "link": None if self.link is None else dict(self.link),
             "session_t": self.session_t_s,
+            "compensation_settling": self.compensation_settling,
         }

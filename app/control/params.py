@@ -44,6 +44,12 @@ class ParamSpec:
 # 1.5 (measured: c = 1.5 holds, c = 2 diverges at h = 30); anything beyond is refused.
 OBS_C_MAX = 1.5
 
+# Every gain range is a box whose every corner flies (issue 9: an allowed value must never be what
+# crashes the aircraft). Corners flown 6–10 s in the demo wind (22 km/h, 20 km/h gusts), both with
+# and without compensation, worst tilt: the old box had rate_kd 2 (PD too soft: 80°, flipped),
+# rate_ki 500 with att_kp ≥ 12 (PID unstable, Routh kd²kp + kd·ki > kp·ki fails: 50–80°), pos_kd 0.1
+# (undamped: 29°) and pos_ki 2 > pos_kp·pos_kd (position loop unstable, altitude lost). The box
+# below: every corner < 25° and altitude within 1.5 m (tests/test_gain_safety.py walks it).
 PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("comp_en", "GG_COMP_EN", 1, 0, 1, "", "Disturbance compensation on (1) or PID baseline (0)",
               integer=True, step=1),
@@ -53,16 +59,16 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
               "DHGO discontinuous gain: f(h) = c·h² (stable up to c ≈ 1.5)", step=0.05),
     ParamSpec("obs_eps", "GG_OBS_EPS", 0.002, 0.0001, 0.05, "rad",
               "Boundary-layer width ε of the saturated DHGO (sat(e/ε) for sign)", step=0.0001),
-    ParamSpec("att_kp", "GG_ATT_KP", 6.0, 0.5, 15.0, "1/s", "Roll/pitch angle gain K_p (angle error → rate)", step=0.1),
-    ParamSpec("rate_kd", "GG_RATE_KD", 20.0, 2.0, 45.0, "1/s", "Roll/pitch rate gain K_d (rate error → η̈)", step=0.5),
-    ParamSpec("rate_ki", "GG_RATE_KI", 30.0, 0.0, 500.0, "1/s²", "Roll/pitch rate integral K_i (PID baseline only)",
+    ParamSpec("att_kp", "GG_ATT_KP", 6.0, 2.0, 12.0, "1/s", "Roll/pitch angle gain K_p (angle error → rate)", step=0.1),
+    ParamSpec("rate_kd", "GG_RATE_KD", 20.0, 15.0, 45.0, "1/s", "Roll/pitch rate gain K_d (rate error → η̈)", step=0.5),
+    ParamSpec("rate_ki", "GG_RATE_KI", 30.0, 0.0, 150.0, "1/s²", "Roll/pitch rate integral K_i (PID baseline only)",
               step=0.5),
     ParamSpec("yaw_kp", "GG_YAW_KP", 3.0, 0.2, 10.0, "1/s", "Yaw angle gain", step=0.1),
     ParamSpec("yaw_kd", "GG_YAW_KD", 8.0, 1.0, 30.0, "1/s", "Yaw rate gain", step=0.5),
     ParamSpec("yaw_ki", "GG_YAW_KI", 5.0, 0.0, 50.0, "1/s²", "Yaw rate integral (PID baseline only)", step=0.5),
-    ParamSpec("pos_kp", "GG_POS_KP", 1.0, 0.05, 4.0, "1/s²", "Position gain (error → acceleration)", step=0.05),
-    ParamSpec("pos_kd", "GG_POS_KD", 1.8, 0.1, 6.0, "1/s", "Velocity gain", step=0.05),
-    ParamSpec("pos_ki", "GG_POS_KI", 0.2, 0.0, 2.0, "1/s³", "Position integral", step=0.01),
+    ParamSpec("pos_kp", "GG_POS_KP", 1.0, 0.4, 3.0, "1/s²", "Position gain (error → acceleration)", step=0.05),
+    ParamSpec("pos_kd", "GG_POS_KD", 1.8, 1.2, 6.0, "1/s", "Velocity gain", step=0.05),
+    ParamSpec("pos_ki", "GG_POS_KI", 0.2, 0.0, 0.3, "1/s³", "Position integral", step=0.01),
     ParamSpec("tilt_max", "GG_TILT_MAX", 30.0, 5.0, 45.0, "deg", "Largest roll/pitch reference", step=1.0),
 )
 
