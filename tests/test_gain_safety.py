@@ -5,6 +5,7 @@ Envelope (what every test here asserts): |roll|, |pitch| < 30° (the default til
 fault or fallback alert from the firmware, the altitude within 3 m of the hover setpoint.
 """
 import math
+import time
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -140,13 +141,69 @@ def gain_changes():
        walk=st.lists(st.tuples(st.floats(0.0, 1.0), gain_changes()), min_size=3, max_size=5),
        seed=st.integers(0, 1000), wind_from_deg=st.floats(0.0, 360.0))
 def test_a_random_walk_of_in_range_gains_keeps_the_attitude_bounded(start, walk, seed, wind_from_deg):
-    """Start from random in-range gains, settle, then step random in-range gains at random
-    moments (0–1 s apart, so changes land mid-settling too) in gusty wind."""
+    """Start from random in-range gains, settle 2 s, then step random in-range gains at random
+    moments (0–1 s apart, so changes land mid-settling too) in gusty wind; the envelope holds
+    from the first step to 1.5 s after the last."""
     v = vehicle(updated_gains(default_gains(), start), seed=seed, wind_from_deg=wind_from_deg)
+    Envelope().fly(v, 2.0)  # the start-up transient (at rest meeting the wind) is not a gain change
+    assert v.fc.alerts == []
     env = Envelope()
-    env.fly(v, 2.0)
     for wait_s, changes in walk:
         env.fly(v, wait_s)
         set_gains(v, **changes)
     env.fly(v, 1.5)
     env.check(v, f"start {start}, walk {walk}")
+
+
+# -- the same steps through the real server ------------------------------------------------------
+
+def test_the_issue_steps_through_put_api_gains_on_a_real_server():
+    """obs_h 1 → 30, 2 → 30 (each after 5 s of simulated flight at the low gain) and 30 → 60 via
+    PUT /api/gains on ``gustguard serve``; the state says when compensation is re-engaging."""
+    import json
+
+    import httpx
+    from websockets.sync.client import connect
+
+    from dashboard_proc import ServerProcess
+
+    srv = ServerProcess().start()
+    try:
+        with httpx.Client(base_url=srv.base, timeout=15.0, headers=srv.auth) as http, \
+                connect(srv.ws_base + "/api/stream", open_timeout=10) as ws:
+            def frame() -> dict:
+                return json.loads(ws.recv(timeout=10))
+
+            def fly_for(sim_s: float) -> dict:
+                """Stream frames for sim_s of simulated time: the worst tilt and what was seen."""
+                seen = {"tilt_deg": 0.0, "alerts": [], "settling": False, "compensation": True}
+                t_end = frame()["t"] + sim_s
+                deadline = time.monotonic() + 60.0 + 10.0 * sim_s  # a loaded machine runs slow
+                while time.monotonic() < deadline:
+                    s = frame()
+                    a = s["attitude_deg"]
+                    seen["tilt_deg"] = max(seen["tilt_deg"], abs(a["roll"]), abs(a["pitch"]))
+                    seen["alerts"] = s["alerts"]
+                    seen["settling"] |= s["compensation_settling"]
+                    seen["compensation"] &= s["compensation"]
+                    if s["t"] >= t_end:
+                        return seen
+                raise AssertionError(f"the simulation did not reach +{sim_s} s")
+
+            def put(h: float) -> None:
+                r = http.put("/api/gains", json={"obs_h": h})
+                assert r.status_code == 200 and r.json()["obs_h"] == h, r.text
+
+            for h_from, h_to in ((1.0, 30.0), (2.0, 30.0), (30.0, 60.0)):
+                put(h_from)
+                before = fly_for(5.0 if h_from < 5.0 else 1.0)
+                if h_from < 5.0:  # settling 5/h s: long enough to be seen in the stream
+                    assert before["settling"], f"no compensation_settling after obs_h → {h_from:g}"
+                put(h_to)
+                after = fly_for(3.0)
+                assert after["alerts"] == [] and after["compensation"], f"{h_from:g} → {h_to:g}: {after}"
+                assert after["tilt_deg"] < TILT_BOUND_DEG, f"{h_from:g} → {h_to:g}: {after}"
+            s = http.get("/api/state").json()
+            assert s["compensation_settling"] is False and s["gains"]["obs_h"] == 60.0
+    finally:
+        srv.stop()
