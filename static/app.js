@@ -165,7 +165,8 @@ function render() {
   const on = !!s.compensation;
   if (sw.getAttribute("aria-checked") !== String(on)) sw.setAttribute("aria-checked", String(on));
   setText("comp-switch", on ? "ON — compensating" : "OFF — PID baseline", "switch " + (on ? "on" : "off"));
-  $("comp-settling").hidden = !s.compensation_settling;  // fading in after an observer-gain change
+  const settling = $("comp-settling");  // compensation fading in after an observer-gain change
+  if (settling) settling.hidden = !s.compensation_settling;
   setText("btn-pause", s.paused ? "Resume" : "Pause");
 
   for (const axis of ["roll", "pitch", "yaw"]) {

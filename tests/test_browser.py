@@ -200,3 +200,27 @@ def _wait(predicate, timeout_s: float) -> None:
             return
         time.sleep(0.1)
     raise AssertionError("condition not met in time")
+
+
+def test_page_says_when_compensation_is_re_engaging_after_an_observer_gain_change(dashboard, server):
+    """A change of obs_h fades the compensation in (5/h s); the compensation card says so meanwhile."""
+    page = dashboard
+    hint = "() => !document.querySelector('#comp-settling').hidden"
+    no_hint = "() => document.querySelector('#comp-settling').hidden"
+    assert page.locator("#comp-settling").is_hidden()
+    try:
+        seen, deadline, h = False, time.monotonic() + 60, 1.0
+        while not seen and time.monotonic() < deadline:  # a busy page may miss one 5 s window: step again
+            assert httpx.put(server.base + "/api/gains", json={"obs_h": h}, timeout=10,
+                             headers=server.auth).status_code == 200
+            h = 1.5 if h == 1.0 else 1.0
+            try:
+                page.wait_for_function(hint, timeout=4_000)
+                seen = True
+            except Exception:  # playwright's TimeoutError
+                pass
+        assert seen, "the page never showed the re-engaging hint"
+        assert "re-engaging" in page.locator("#comp-settling").inner_text()
+        page.wait_for_function(no_hint, timeout=60_000)  # and takes it away once settled
+    finally:
+        httpx.put(server.base + "/api/gains", json={"obs_h": 30.0}, timeout=10, headers=server.auth)
