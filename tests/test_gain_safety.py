@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from app.control.firmware import FlightController, Setpoint
-from app.control.gain_change import CompensationBlend, settling_time_s
+from app.control.gain_change import CONTROLLER_SLEW_S, CompensationBlend, GainSlew, settling_time_s
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.headless import FlyConfig
 from app.vehicles.sim_vehicle import SimVehicle
@@ -89,7 +89,7 @@ def test_the_compensation_fades_in_over_the_settling_time_and_is_flagged():
     v = vehicle()
     Envelope().fly(v, 2.0)
     assert not v.fc.compensation_settling
-    set_gains(v, att_kp=7.0)  # not an observer gain: applied at once, nothing to settle
+    set_gains(v, att_kp=7.0)  # not an observer gain: it slews, the compensation has nothing to settle
     assert not v.fc.compensation_settling
     set_gains(v, obs_h=10.0)
     assert v.fc.compensation_settling
@@ -118,6 +118,36 @@ def test_the_blend_is_continuous_and_ends_on_the_live_estimate():
     assert out == (0.0, 0.0) and not b.settling
     with pytest.raises(ValueError):
         b.start((0.0,), duration_s=0.0)
+
+
+def test_stiffening_a_soft_pid_baseline_in_wind_stays_in_the_envelope():
+    """The softest in-range PID baseline (att_kp 4, rate_kd 15, no integrator) holds a steady
+    attitude error in the wind; stiffening it all at once (att_kp 12, rate_ki 150) multiplied
+    that error. The controller gains slew instead."""
+    soft = {"comp_en": 0.0, "att_kp": 4.0, "rate_kd": 15.0, "rate_ki": 0.0}
+    v = vehicle(updated_gains(default_gains(), soft))
+    Envelope().fly(v, 5.0)
+    env = Envelope()
+    set_gains(v, att_kp=12.0, rate_ki=150.0)
+    assert v.fc.attitude.kp[0] == 4.0  # the new gains are reached over CONTROLLER_SLEW_S, not at once
+    env.fly(v, CONTROLLER_SLEW_S / 2)
+    assert 4.0 < v.fc.attitude.kp[0] < 12.0
+    env.fly(v, CONTROLLER_SLEW_S / 2 + 2.5)
+    assert v.fc.attitude.kp[0] == 12.0 and v.fc.attitude.ki[0] == 150.0
+    env.check(v, "att_kp 4 → 12 and rate_ki 0 → 150, compensation off")
+
+
+def test_the_gain_slew_is_linear_and_a_new_target_starts_from_where_it_is():
+    s = GainSlew({"a": 0.0, "b": 5.0})
+    assert not s.slewing and s.step(0.1) == {"a": 0.0, "b": 5.0}
+    s.start({"a": 10.0, "b": 5.0, "other": 1.0}, duration_s=1.0)  # keys it does not slew are ignored
+    assert s.step(0.25) == pytest.approx({"a": 2.5, "b": 5.0})
+    s.start({"a": 0.0, "b": 5.0}, duration_s=1.0)  # back, from 2.5
+    assert s.current() == pytest.approx({"a": 2.5, "b": 5.0})
+    assert s.step(0.5) == pytest.approx({"a": 1.25, "b": 5.0})
+    assert s.step(0.6) == {"a": 0.0, "b": 5.0} and not s.slewing
+    s.start({"a": 0.0, "b": 5.0}, duration_s=1.0)  # no change: nothing to slew
+    assert not s.slewing
 
 
 # -- the gain walk -----------------------------------------------------------------------------

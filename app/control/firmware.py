@@ -10,11 +10,11 @@ import math
 from dataclasses import dataclass
 
 from app.control.attitude import AttitudeController
-from app.control.gain_change import CompensationBlend, reinitialise, settling_time_s
+from app.control.gain_change import CONTROLLER_SLEW_S, CompensationBlend, GainSlew, reinitialise, settling_time_s
 from app.control.mixer import Mixer
 from app.control.nominal import GRAVITY_M_S2, NominalModel
 from app.control.observers import make_observer
-from app.control.params import Gains, default_gains
+from app.control.params import PARAM_SPECS, Gains, default_gains
 from app.control.position import PositionController
 
 # an estimate beyond this is no physical disturbance of a 1.5 kg quad: the observer diverged
@@ -23,6 +23,8 @@ ATTITUDE_LIMIT_RAD = math.radians(80.0)
 RATE_LIMIT_RAD_S = 35.0
 POSITION_LIMIT_M = 1.0e5
 OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")  # a change of any re-initialises the observers
+# attitude and position controller gains: a change slews to the new value over CONTROLLER_SLEW_S
+CONTROLLER_GAINS = tuple(p.name for p in PARAM_SPECS if p.name not in (*OBSERVER_GAINS, "comp_en"))
 
 
 @dataclass(frozen=True)
@@ -73,13 +75,15 @@ class FlightController:
         self.setpoint = Setpoint()
         self.alerts: list[str] = []  # appended on faults; the owner drains it
         self.blend = CompensationBlend()  # fades compensation back in after an observer-gain change
+        self.slew = GainSlew({k: g[k] for k in CONTROLLER_GAINS})  # what the controllers use while slewing
         self.reset()
 
     # -- configuration (between ticks) ------------------------------------
     def set_gains(self, gains: Gains) -> None:
-        """New gains from the next tick on. An observer-gain change is made safe (gain_change.py):
-        the observers are re-initialised on the next measurement with δ̂ carried over, and the
-        compensation fades from what it cancels now to the new estimate over the settling time."""
+        """New gains from the next tick on, made safe (gain_change.py): after an observer-gain
+        change the observers are re-initialised on the next measurement with δ̂ carried over and
+        the compensation fades from what it cancels now to the new estimate over the settling
+        time; controller gains slew to their new values over CONTROLLER_SLEW_S."""
         observer_changed = any(gains[k] != self.gains[k] for k in OBSERVER_GAINS)
         self.gains = gains
         for obs in self.observers:
@@ -87,8 +91,7 @@ class FlightController:
         if observer_changed:
             self._reinit_pending = True
             self.blend.start(self.applied_estimate, settling_time_s(gains["obs_h"]))
-        self.attitude.set_gains(gains)
-        self.position.set_gains(gains)
+        self.slew.start(gains, CONTROLLER_SLEW_S)
         self.attitude.set_compensation(bool(gains["comp_en"]), self.applied_estimate)
 
     @property
@@ -150,6 +153,10 @@ class FlightController:
                 self._observer_diverged(eta, eta_dot)
             else:
                 self.estimate = est
+        if self.slew.slewing:
+            g = self.slew.step(dt_s)
+            self.attitude.set_gains(g)
+            self.position.set_gains(g)
         sp = self.setpoint
         if sp.mode == "attitude":
             thrust = sp.thrust_fraction * 2.0 * self.model.mass_kg * GRAVITY_M_S2

@@ -17,7 +17,7 @@ The remedy, in two generic pieces any observer can use:
 """
 from __future__ import annotations
 
-from typing import Protocol, Sequence
+from typing import Mapping, Protocol, Sequence
 
 # the observer's error dynamics have their poles at about −h (double for the DHGO, triple for
 # the ESO): this many time constants 1/h let the new estimate settle before it is fully trusted
@@ -77,3 +77,41 @@ class CompensationBlend:
         self.weight = min(1.0, self.weight + dt_s / self.duration_s)
         w = self.weight
         return tuple(f + w * (e - f) for f, e in zip(self._from, estimate))
+
+
+# controller gains (angle, rate, integral, position) move to a new value over this time instead
+# of stepping: a stiffer gain applied at once to the error a softer one left multiplies it
+CONTROLLER_SLEW_S = 1.0
+
+
+class GainSlew:
+    """Controller gains that go linearly from their value at a change to the new one over
+    ``duration_s`` (a change during a slew starts from the slew's current value)."""
+
+    def __init__(self, gains: Mapping[str, float]) -> None:
+        self._from = dict(gains)
+        self._to = dict(gains)
+        self.duration_s = 1.0
+        self.fraction = 1.0  # of the way from ``_from`` to ``_to``
+
+    @property
+    def slewing(self) -> bool:
+        return self.fraction < 1.0
+
+    def current(self) -> dict[str, float]:
+        f = self.fraction
+        return {k: v + f * (self._to[k] - v) for k, v in self._from.items()}
+
+    def start(self, target: Mapping[str, float], duration_s: float) -> None:
+        if not duration_s > 0.0:
+            raise ValueError(f"duration_s must be positive, got {duration_s!r}")
+        self._from = self.current()
+        self._to = {k: float(target[k]) for k in self._from}
+        self.duration_s = float(duration_s)
+        self.fraction = 0.0 if self._from != self._to else 1.0
+
+    def step(self, dt_s: float) -> dict[str, float]:
+        """Advance by dt_s; the gains to use this tick."""
+        if self.slewing:
+            self.fraction = min(1.0, self.fraction + dt_s / self.duration_s)
+        return self.current()

@@ -48,8 +48,10 @@ OBS_C_MAX = 1.5
 # crashes the aircraft). Corners flown 6–10 s in the demo wind (22 km/h, 20 km/h gusts), both with
 # and without compensation, worst tilt: the old box had rate_kd 2 (PD too soft: 80°, flipped),
 # rate_ki 500 with att_kp ≥ 12 (PID unstable, Routh kd²kp + kd·ki > kp·ki fails: 50–80°), pos_kd 0.1
-# (undamped: 29°) and pos_ki 2 > pos_kp·pos_kd (position loop unstable, altitude lost). The box
-# below: every corner < 25° and altitude within 1.5 m (tests/test_gain_safety.py walks it).
+# (undamped: 29°), pos_ki 2 > pos_kp·pos_kd (position loop unstable, altitude lost) and att_kp
+# 0.5–3 (with rate_ki 0 and compensation off the soft PD drifts 9–11 m; stiffening it then flew the
+# vehicle back at 26–36° of tilt). The box below: every corner < 25° and altitude within 1.5 m
+# (tests/test_gain_safety.py and bench/study_gain_walk.py walk it).
 PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("comp_en", "GG_COMP_EN", 1, 0, 1, "", "Disturbance compensation on (1) or PID baseline (0)",
               integer=True, step=1),
@@ -59,7 +61,7 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
               "DHGO discontinuous gain: f(h) = c·h² (stable up to c ≈ 1.5)", step=0.05),
     ParamSpec("obs_eps", "GG_OBS_EPS", 0.002, 0.0001, 0.05, "rad",
               "Boundary-layer width ε of the saturated DHGO (sat(e/ε) for sign)", step=0.0001),
-    ParamSpec("att_kp", "GG_ATT_KP", 6.0, 2.0, 12.0, "1/s", "Roll/pitch angle gain K_p (angle error → rate)", step=0.1),
+    ParamSpec("att_kp", "GG_ATT_KP", 6.0, 4.0, 12.0, "1/s", "Roll/pitch angle gain K_p (angle error → rate)", step=0.1),
     ParamSpec("rate_kd", "GG_RATE_KD", 20.0, 15.0, 45.0, "1/s", "Roll/pitch rate gain K_d (rate error → η̈)", step=0.5),
     ParamSpec("rate_ki", "GG_RATE_KI", 30.0, 0.0, 150.0, "1/s²", "Roll/pitch rate integral K_i (PID baseline only)",
               step=0.5),
