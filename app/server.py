@@ -15,7 +15,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.staticfiles import StaticFiles
 
 from app.api import ops, routes, stream, vehicle_routes
-from app.api.errors import install_error_handlers
+from app.api.errors import RejectNonFiniteJson, install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
 from app.holder import SourceHolder
@@ -93,6 +93,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.include_router(stream.router)
     app.include_router(vehicle_routes.router)
     app.include_router(survey_router(survey))  # before the static mount at "/", which would shadow it
+    app.add_middleware(RejectNonFiniteJson)  # inside the access control: a viewer is refused for the token first
     app.add_middleware(OperatorOnly, policy=policy, on_refused=_refusal_logger(source))
     document_security(app, policy)
     if static_dir is not None:

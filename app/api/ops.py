@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from app.api.log_download import log_download
 from app.flight import FAULT_FIELDS
+from app.limits import Limit
 from app.recorder import list_sessions
 from app.replay import MAX_SPEED, ReplaySource
 from app.source import NotSupported
@@ -27,6 +28,8 @@ router = APIRouter(prefix="/api")
 SESSION_NAME = re.compile(r"gustguard-\d{8}-\d{6}(-\d{1,4})?")
 LOG_FILES = {"telemetry.csv": "text/csv; charset=utf-8", "events.jsonl": "application/x-ndjson; charset=utf-8",
              "mavlink.tlog": "application/octet-stream"}  # the .tlog only on a MAVLink link
+REPLAY_SPEED = Limit("speed", "× real time", 0.0, MAX_SPEED, min_exclusive=True, description="playback speed (1 = real time)")
+FAULT_DURATION = Limit("duration_s", "s", 0.0, 10.0, min_exclusive=True, description="simulated seconds")
 SENSOR_ALIASES = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad", "p": "rate_p_rad_s",
                   "q": "rate_q_rad_s", "r": "rate_r_rad_s", "north": "pos_n_m", "east": "pos_e_m", "down": "pos_d_m"}
 
@@ -58,12 +61,12 @@ class LogsOut(BaseModel):
 class ReplayIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     name: str = Field(max_length=64, description="a session name from GET /api/logs")
-    speed: float = Field(1.0, gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description="playback speed (1 = real time)")
+    speed: REPLAY_SPEED.field() = Field(1.0, description=REPLAY_SPEED.description)
 
 
 class ReplaySpeedIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    speed: float = Field(gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description="playback speed (1 = real time)")
+    speed: REPLAY_SPEED.field() = Field(description=REPLAY_SPEED.description)
 
 
 class ReplayOut(BaseModel):
@@ -98,7 +101,7 @@ class InjectIn(BaseModel):
         description="measurement to break: roll, pitch, yaw, p, q, r, north, east, down (or the field name)")
     value: Union[Literal["nan", "inf", "-inf"], float] = Field(
         description='"nan", "inf", "-inf" or an (absurd) number')
-    duration_s: float = Field(0.05, gt=0.0, le=10.0, allow_inf_nan=False, description="simulated seconds")
+    duration_s: FAULT_DURATION.field() = Field(0.05, description=FAULT_DURATION.description)
 
 
 class StreamStats(BaseModel):

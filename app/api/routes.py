@@ -13,7 +13,7 @@ from app import wind_spec
 from app.api.schemas import (CompensationIn, CompensationOut, GainsPatch, Health, LoopStats, ParamOut, PauseIn,
                              PauseOut, State, WindIn)
 from app.api.state_json import state_dict
-from app.control.params import PARAM_SPECS, updated_gains
+from app.control.params import PARAM_SPECS, ParamError, updated_gains
 from app.source import FlightSource, NotSupported, WindSettings
 
 router = APIRouter(prefix="/api")
@@ -61,6 +61,10 @@ async def put_gains(request: Request) -> dict:
         raise _body_error(f"malformed JSON: {exc}", "json_invalid")
     if not isinstance(changes, dict):
         raise _body_error(f"expected a JSON object of gain: value, got {type(changes).__name__}", "dict_type")
+    bools = [f"{name}: expected a number, got bool {value!r}" for name, value in changes.items()
+             if isinstance(value, bool)]
+    if bools:  # (ParamSpec.check takes a bool as 0/1 for the 3D panel's switch; JSON true is not a number)
+        raise ParamError(bools)
     source = _source(request)
     updated_gains(source.snapshot().gains, changes)  # the spec decides, whatever the source: ParamError → 422
     gains = await run_in_threadpool(source.set_gains, changes)  # ParamError → 422 (errors.py)

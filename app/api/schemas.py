@@ -37,13 +37,11 @@ class PauseOut(BaseModel):
 
 
 class WindIn(BaseModel):
+    """Limits and messages from app/wind_spec.py (the CLIs' --wind-* options use the same)."""
     model_config = ConfigDict(extra="forbid")
-    speed_m_s: float = Field(ge=0.0, le=wind_spec.WIND_SPEED_MAX_M_S, allow_inf_nan=False,
-                             description="mean wind speed, m/s")
-    gust_m_s: float = Field(ge=0.0, le=wind_spec.GUST_MAX_M_S, allow_inf_nan=False,
-                            description="gust amplitude, m/s (ignored by dryden and constant)")
-    from_deg: float = Field(ge=wind_spec.FROM_DEG_MIN, le=wind_spec.FROM_DEG_MAX, allow_inf_nan=False,
-                            description="bearing the wind comes FROM, degrees (0 = north, 90 = east)")
+    speed_m_s: wind_spec.WIND_SPEED.field() = Field(description=wind_spec.WIND_SPEED.description)
+    gust_m_s: wind_spec.GUST.field() = Field(description=wind_spec.GUST.description)
+    from_deg: wind_spec.FROM_DEG.field() = Field(description=wind_spec.FROM_DEG.description)
     model: WindModel = Field(description="wind model")
 
 
