@@ -20,9 +20,15 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def _add_fly(sub) -> None:
+    from app.flight_options import RATE_HZ
+    from app.headless import DURATION_MAX_S, FLY_DURATION, SETTLE_S, TICKS_MAX
+
     p = sub.add_parser("fly", help="headless hover flight(s) in wind; metrics as a table or JSON")
-    p.add_argument("--duration", type=float, default=60.0, metavar="S", help="simulated seconds (default 60)")
-    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
+    p.add_argument("--duration", type=FLY_DURATION.arg_type(), default=60.0, metavar="S",
+                   help=f"simulated seconds, more than {SETTLE_S:g} and at most {DURATION_MAX_S:g}, and at most "
+                        f"{TICKS_MAX:.3g} ticks (duration × rate) (default 60)")
+    p.add_argument("--rate", type=RATE_HZ.arg_type(), default=1000.0, metavar="HZ",
+                   help=f"physics/control rate, {RATE_HZ.min:g}..{RATE_HZ.max:g} (default 1000)")
     add_flight_arguments(p)
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=_run_fly)
@@ -70,6 +76,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:  # invalid options: one line on stderr, non-zero exit
         print(f"gustguard {args.command}: {exc}", file=sys.stderr)
         return 2
+    except ConnectionError as exc:  # a port or link that cannot be opened: one line, non-zero exit
+        print(f"gustguard {args.command}: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:  # Ctrl-C before or outside a command's own handling: no traceback
+        print(f"gustguard {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

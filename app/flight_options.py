@@ -13,9 +13,13 @@ from typing import Any
 
 from sim.wind import WIND_MODELS, WindConfig
 
+from app import wind_spec
 from app.control.firmware import FlightController
 from app.control.observers import OBSERVERS
 from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
+from app.limits import SEED, Limit, param_arg_type
+
+RATE_HZ = Limit("rate_hz", "Hz", 500.0, 10000.0, description="physics/control rate")
 
 COMPENSATION_MODES = {"on": (True,), "off": (False,), "both": (False, True)}  # "both": baseline first
 
@@ -59,6 +63,9 @@ class FlightOptions:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         if self.turbulence not in WIND_MODELS:
             raise ValueError(f"unknown turbulence model {self.turbulence!r} (choose from {', '.join(WIND_MODELS)})")
+        for limit, value in ((wind_spec.WIND_SPEED, self.wind_speed_m_s), (wind_spec.GUST, self.gust_m_s),
+                             (wind_spec.FROM_DEG, self.wind_from_deg)):
+            limit.check(value)  # the API's limits (app/wind_spec.py)
         self.wind()  # WindConfig validates speeds and bearing
 
     def wind(self) -> WindConfig:
@@ -76,21 +83,33 @@ class FlightOptions:
 
 
 def add_wind_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--wind-speed", type=float, default=6.1, metavar="M_S", help="mean wind speed, m/s (default 6.1 = 22 km/h)")
-    p.add_argument("--gust", type=float, default=5.6, metavar="M_S", help="gust amplitude, m/s (default 5.6 = 20 km/h)")
-    p.add_argument("--wind-from", type=float, default=0.0, metavar="DEG", help="bearing the wind comes from, degrees")
+    """--wind-speed, --gust (m/s), --wind-from (deg), --turbulence: the API's limits (app/wind_spec.py)."""
+    p.add_argument("--wind-speed", type=wind_spec.WIND_SPEED.arg_type(), default=6.1, metavar="M_S",
+                   help=f"mean wind speed, m/s, 0..{wind_spec.WIND_SPEED_MAX_M_S:g} (default 6.1 = 22 km/h)")
+    p.add_argument("--gust", type=wind_spec.GUST.arg_type(), default=5.6, metavar="M_S",
+                   help=f"gust amplitude, m/s, 0..{wind_spec.GUST_MAX_M_S:g} (default 5.6 = 20 km/h)")
+    p.add_argument("--wind-from", type=wind_spec.FROM_DEG.arg_type(), default=0.0, metavar="DEG",
+                   help="bearing the wind comes from, degrees 0..360 (0 = north)")
     p.add_argument("--turbulence", default="sines", choices=WIND_MODELS, help="wind model")
 
 
+def add_seed_argument(p: argparse.ArgumentParser, help: str = "seed of wind and sensor noise (default 0)") -> None:
+    p.add_argument("--seed", type=SEED.arg_type(), default=0, help=help)
+
+
 def add_flight_arguments(p: argparse.ArgumentParser, seed_help: str = "seed of wind and sensor noise (default 0)") -> None:
-    """The command-line side of ``FlightOptions``; ``flight_options_from(args)`` reads them back."""
+    """The command-line side of ``FlightOptions``; ``flight_options_from(args)`` reads them back.
+    Every number is checked as it is parsed (``app/limits.py``): a bad one is one line, exit 2."""
     add_wind_arguments(p)
+    h, c = SPEC_BY_NAME["obs_h"], SPEC_BY_NAME["obs_c"]
     p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="disturbance observer")
-    p.add_argument("--h", type=float, default=30.0, help="observer high gain h, 1/s (default 30)")
-    p.add_argument("--c", type=float, default=1.0, help="DHGO gain c in f(h) = c·h² (default 1.0)")
+    p.add_argument("--h", type=param_arg_type(h), default=30.0,
+                   help=f"observer high gain h, 1/s, {h.min:g}..{h.max:g} (default 30)")
+    p.add_argument("--c", type=param_arg_type(c), default=1.0,
+                   help=f"DHGO gain c in f(h) = c·h², {c.min:g}..{c.max:g} (default 1.0)")
     p.add_argument("--compensation", default="both", choices=tuple(COMPENSATION_MODES),
                    help="fly with compensation on, off (PID baseline) or both, same wind and seed (default both)")
-    p.add_argument("--seed", type=int, default=0, help=seed_help)
+    add_seed_argument(p, seed_help)
 
 
 def flight_options_from(args: argparse.Namespace) -> dict:

@@ -1,7 +1,6 @@
 """Headless hover flights as fast as the CPU allows: the contract behind ``gustguard fly``."""
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import asdict, dataclass
 
@@ -11,11 +10,19 @@ from sim.simulator import SimConfig, true_disturbance_series
 
 from app import metrics
 from app.control.firmware import Setpoint
-from app.flight_options import FlightOptions
+from app.flight_options import RATE_HZ, FlightOptions
+from app.limits import Limit
 from app.vehicles.sim_vehicle import SimVehicle
 
 SETTLE_S = 5.0
 HOVER_ALTITUDE_M = 10.0
+# A run keeps every tick's record in memory (21 floats, 168 bytes): one hour at the default
+# 1 kHz is 3.6 M ticks, ~0.6 GB. Longer flights, or that long at a higher rate, are refused
+# (fly --duration 1e9 used to die of a MemoryError asking for 65 TiB).
+DURATION_MAX_S = 3600.0
+TICKS_MAX = 3_600_000
+FLY_DURATION = Limit("duration_s", "s", SETTLE_S, DURATION_MAX_S, min_exclusive=True,
+                     description=f"simulated seconds, more than the {SETTLE_S:g} s settling time")
 
 
 @dataclass(frozen=True)
@@ -27,10 +34,12 @@ class FlyConfig(FlightOptions):
 
     def __post_init__(self) -> None:
         self.check_flight_options()
-        if not (math.isfinite(self.duration_s) and self.duration_s > SETTLE_S):
-            raise ValueError(f"duration must be more than the {SETTLE_S:g} s settling time, got {self.duration_s:g}")
-        if not (math.isfinite(self.rate_hz) and 500 <= self.rate_hz <= 10000):
-            raise ValueError(f"rate must be within 500..10000 Hz, got {self.rate_hz:g}")
+        FLY_DURATION.check(self.duration_s)
+        RATE_HZ.check(self.rate_hz)
+        ticks = self.duration_s * self.rate_hz
+        if ticks > TICKS_MAX:
+            raise ValueError(f"duration_s: {self.duration_s:g} s at {self.rate_hz:g} Hz is {ticks:.3g} ticks, more than "
+                             f"the {TICKS_MAX:.3g} a run keeps in memory ({TICKS_MAX / self.rate_hz:g} s at this rate)")
 
     def sim_config(self) -> SimConfig:
         return SimConfig(wind=self.wind(), rate_hz=self.rate_hz,

@@ -2,10 +2,16 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import os
+import signal
+import socket
 import sys
 from pathlib import Path
+
+from app.limits import PORT, checked_arg_type
+from app.vehicles.mavlink_address import check_cli_connection
 
 LOG_DIR_ENV = "GUSTGUARD_LOG_DIR"
 DEFAULT_LOG_DIR = "gustguard-logs"
@@ -21,11 +27,11 @@ def add_serve_command(sub) -> None:
                        description="Run the flight source, the HTTP API + operator page and the viser 3D view "
                                    "in one process. Ctrl-C / SIGTERM stop everything cleanly.")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0 for other machines)")
-    p.add_argument("--port", type=int, default=8000, help="HTTP port of the API and the page (default 8000)")
-    p.add_argument("--viser-port", type=int, default=8080, help="port of the 3D view (default 8080)")
+    p.add_argument("--port", type=PORT.arg_type(), default=8000, help="HTTP port of the API and the page, 1..65535 (default 8000)")
+    p.add_argument("--viser-port", type=PORT.arg_type(), default=8080, help="port of the 3D view, 1..65535 (default 8080)")
     p.add_argument("--source", choices=("sim", "mavlink"), default="sim",
                    help="built-in simulator (default) or a MAVLink vehicle")
-    p.add_argument("--mavlink", metavar="CONN", help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
+    p.add_argument("--mavlink", metavar="CONN", type=checked_arg_type(check_cli_connection, "connection"), help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
     add_wind_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="simulator seed (wind, sensor noise)")
     a = p.add_argument_group("access control (anyone may watch; only an operator may act)")
@@ -39,6 +45,8 @@ def add_serve_command(sub) -> None:
                    help=f"where sessions are written (default: ${LOG_DIR_ENV}, else ./{DEFAULT_LOG_DIR})")
     r.add_argument("--no-record", action="store_true", help="do not start recording at start-up "
                    "(logs stay listable; PUT /api/recording starts one)")
+    p.add_argument("--access-log", action="store_true",
+                   help="log every HTTP request (off by default: the page polls several routes every 2 s)")
     p.add_argument("--fault-injection", action="store_true",
                    help="enable POST /api/debug/inject (operator only) to break a simulated sensor: drills and tests")
     p.set_defaults(func=run_serve)
@@ -64,12 +72,44 @@ def build_source(args: argparse.Namespace):
     return SimFlightLoop(LoopConfig(wind=wind, seed=args.seed))
 
 
+class _Stopped(Exception):
+    """SIGINT/SIGTERM after uvicorn's graceful shutdown (it re-raises the signal it caught)."""
+
+
+def _raise_stopped(signum, frame) -> None:
+    raise _Stopped(signal.Signals(signum).name)
+
+
+def bind_http_socket(host: str, port: int) -> socket.socket:
+    """The HTTP listening socket, bound before anything else starts (uvicorn would run the
+    start-up — a recorder session, the 3D view — before finding the port busy);
+    ConnectionError (one line, exit 1) when it cannot be had."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM,
+                                                             flags=socket.AI_PASSIVE)[0]
+    except socket.gaierror as exc:
+        raise ValueError(f"--host {host}: {exc.strerror}") from None
+    sock = socket.socket(family, kind, proto)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn: TIME_WAIT leftovers are fine
+    try:
+        sock.bind(address)
+    except OSError as exc:
+        sock.close()
+        raise ConnectionError(f"--port {port}: cannot listen on {host}:{port}: {exc.strerror or exc}"
+                              f"{' (busy: another server is on it)' if exc.errno == errno.EADDRINUSE else ''}") from None
+    return sock
+
+
+def check_port_free(host: str, port: int, option: str) -> None:
+    """ConnectionError when nothing could listen on host:port now (the 3D view binds it later)."""
+    try:
+        bind_http_socket(host, port).close()
+    except ConnectionError as exc:
+        raise ConnectionError(str(exc).replace("--port", option, 1)) from None
+
+
 def run_serve(args: argparse.Namespace) -> int:
-    for name in ("port", "viser_port"):
-        value = getattr(args, name)
-        if not 0 <= value <= 65535:
-            raise ValueError(f"--{name.replace('_', '-')} must be a port number 0..65535, got {value}")
-    if args.port == args.viser_port and args.port != 0:
+    if args.port == args.viser_port:
         raise ValueError("--port and --viser-port must differ")
     from app.auth import AccessPolicy, RedactTokenFilter
 
@@ -88,7 +128,13 @@ def run_serve(args: argparse.Namespace) -> int:
             sys.setswitchinterval(float(interval))
         except ValueError as exc:
             raise ValueError(f"${SWITCH_INTERVAL_ENV}={interval!r}: {exc}")
-    source = build_source(args)
+    check_port_free(args.host, args.viser_port, "--viser-port")  # both ports before the login URL is printed
+    http_socket = bind_http_socket(args.host, args.port)
+    try:
+        source = build_source(args)
+    except BaseException:
+        http_socket.close()
+        raise
 
     import uvicorn
 
@@ -113,8 +159,18 @@ def run_serve(args: argparse.Namespace) -> int:
     # ws ping every 5 s, 5 s to answer: a stream client that stopped reading (its kernel buffers
     # absorb megabytes before a send would block) is disconnected within ~10 s (app/api/stream.py)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="info", timeout_graceful_shutdown=5,
-                            ws_ping_interval=WS_PING_S, ws_ping_timeout=WS_PING_S)
+                            ws_ping_interval=WS_PING_S, ws_ping_timeout=WS_PING_S, access_log=args.access_log)
     logging.getLogger("uvicorn.access").addFilter(RedactTokenFilter())  # after Config set logging up
     server = uvicorn.Server(config)
-    server.run()
+    # uvicorn turns SIGINT/SIGTERM into a graceful shutdown and then raises the signal again for
+    # the handler that was there before it: ours, which ends the run here — exit 0, no traceback
+    previous = {sig: signal.signal(sig, _raise_stopped) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        server.run(sockets=[http_socket])
+    except _Stopped as stop:
+        print(f"gustguard: stopped ({stop})", file=sys.stderr, flush=True)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        http_socket.close()
     return 0 if server.started else 1

@@ -37,6 +37,7 @@ Under ``/survey`` in the viser scene: the terrain mesh, the planned lines, and p
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import os
 import threading
@@ -183,12 +184,35 @@ class SurveyService:
         return None if out is None else out["detail"].get(mode)
 
     def close(self) -> None:
-        """Stop the worker, and with it a survey in flight (its job then stays "running")."""
+        """Stop the worker, and with it a survey in flight (its job then stays "running").
+
+        The pool's queues hold six POSIX semaphores, unlinked only when the pool object is
+        collected; the last job's AsyncResult keeps it alive (result → pool → its cache →
+        result), so without the collection below they outlive ``close()`` and a process that
+        then dies by a signal leaves them behind ("resource_tracker: There appear to be 6
+        leaked semaphore objects")."""
         with self._lock:
             pool, self._pool = self._pool, None
+            if pool is not None and self._job is not None:
+                self._job = _ClosedJob(self._job.ready())
         if pool is not None:
             pool.terminate()
             pool.join()
+            del pool
+            gc.collect()  # the pool and its queues are a reference cycle: free the semaphores now
+
+
+class _ClosedJob:
+    """What is left of the last job once the pool is closed: whether it had finished."""
+
+    def __init__(self, ready: bool) -> None:
+        self._ready = ready
+
+    def ready(self) -> bool:
+        return self._ready
+
+    def wait(self, timeout_s: float | None = None) -> None:
+        return None
 
 
 def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:

@@ -19,6 +19,8 @@ import threading
 import time
 from typing import Callable, Optional, Sequence
 
+from app.vehicles.mavlink_address import check_connection_string  # noqa: F401 (re-exported: its old home)
+
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
@@ -29,21 +31,6 @@ mavlink = mavutil.mavlink
 OUTBOUND_QUEUE = 4096
 SELECT_TIMEOUT_S = 0.02
 TLOG_FLUSH_S = 0.25
-
-
-def check_connection_string(connection: str) -> str:
-    """A pymavlink connection string, or ValueError saying what is wrong with it."""
-    if not isinstance(connection, str) or not connection.strip():
-        raise ValueError("MAVLink connection must be a non-empty string such as udpin:127.0.0.1:14550")
-    c = connection.strip()
-    for prefix in ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:"):
-        if c.startswith(prefix):
-            host_port = c[len(prefix):]
-            host, sep, port = host_port.rpartition(":")
-            if not sep or not port.isdigit() or not 0 < int(port) < 65536:
-                raise ValueError(f"MAVLink connection {c!r}: expected {prefix}HOST:PORT with a port 1-65535")
-            return c
-    return c  # a serial device (/dev/ttyACM0, COM3, /dev/ttyUSB0,57600) or another pymavlink form
 
 
 class MavlinkIO:

@@ -2,16 +2,23 @@
 ``python -m app.vehicles.mavlink_vehicle``)."""
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
 
 from sim.wind import WindConfig
 
-from app.flight_options import add_wind_arguments
-from app.vehicles.mavlink_vehicle.config import VehicleConfig
-from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
+from app.flight_options import RATE_HZ, add_seed_argument, add_wind_arguments
+from app.limits import Limit, checked_arg_type
+from app.vehicles.mavlink_address import check_cli_connection
+from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, VehicleConfig
+
+DURATION_MAX_S = 30 * 86400.0  # 30 days: longer is a typo (0 runs until killed)
+DURATION = Limit("duration_s", "s", 0.0, DURATION_MAX_S, description="stop after this long; 0 = run until killed")
+TAKEOFF_ALT = Limit("takeoff_alt_m", "m", 1.0, ALTITUDE_LIMIT_M, description="default takeoff altitude")
+GCS_TIMEOUT = Limit("gcs_timeout_s", "s", 1.0, 300.0, description="hold position after this long without a GCS")
+SYSTEM_ID = Limit("sysid", "", 1, 254, integer=True, description="MAVLink system id")
+OPEN_WAIT_S = 5.0  # how long the connection may take to open before the vehicle gives up
 
 
 def add_vehicle_command(subparsers) -> None:
@@ -22,18 +29,22 @@ def add_vehicle_command(subparsers) -> None:
         description="Run the simulator as a MAVLink flight controller (system 1, component 1, PX4 flavour) in real "
                     "time. Starts disarmed on the ground at home unless --start hover.")
     p.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="CONNECTION",
+                   type=checked_arg_type(check_cli_connection, "connection"),
                    help="pymavlink connection string (default udpout:127.0.0.1:14550, where ground stations listen)")
-    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
+    p.add_argument("--rate", type=RATE_HZ.arg_type(), default=1000.0, metavar="HZ",
+                   help=f"physics/control rate, {RATE_HZ.min:g}..{RATE_HZ.max:g} (default 1000)")
     add_wind_arguments(p)
     p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="on-board disturbance observer")
-    p.add_argument("--seed", type=int, default=0)
+    add_seed_argument(p)
     p.add_argument("--start", default="ground", choices=("ground", "hover"),
                    help="ground: disarmed at home (default); hover: armed, holding at the takeoff altitude")
-    p.add_argument("--takeoff-alt", type=float, default=10.0, metavar="M", help="default takeoff altitude (m)")
-    p.add_argument("--gcs-timeout", type=float, default=5.0, metavar="S",
-                   help="hold position after this long without a GCS heartbeat (default 5 s)")
-    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
-    p.add_argument("--duration", type=float, default=0.0, metavar="S", help="stop after S seconds (0 = run until killed)")
+    p.add_argument("--takeoff-alt", type=TAKEOFF_ALT.arg_type(), default=10.0, metavar="M",
+                   help=f"default takeoff altitude, m, 1..{ALTITUDE_LIMIT_M:g} (default 10)")
+    p.add_argument("--gcs-timeout", type=GCS_TIMEOUT.arg_type(), default=5.0, metavar="S",
+                   help="hold position after this long without a GCS heartbeat, 1..300 s (default 5 s)")
+    p.add_argument("--sysid", type=SYSTEM_ID.arg_type(), default=1, help="MAVLink system id, 1..254 (default 1)")
+    p.add_argument("--duration", type=DURATION.arg_type(), default=0.0, metavar="S",
+                   help=f"stop after S seconds, at most {DURATION_MAX_S:g} (0 = run until killed)")
     p.add_argument("--stock", action="store_true",
                    help="behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline "
                         "(the dashboard then runs its ground-side estimate)")
@@ -42,18 +53,36 @@ def add_vehicle_command(subparsers) -> None:
 
 
 def run_vehicle_command(args) -> int:
+    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
+
     wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
                       seed=args.seed)
     config = VehicleConfig(connection=args.mavlink, rate_hz=args.rate, wind=wind, seed=args.seed,
                            observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
                            gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock)
-    log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    held: list[str] = []  # the vehicle's events until its connection opened (else the error is the one line)
+    opened = False
+
+    def log(text: str) -> None:
+        if args.quiet:
+            return
+        if opened:
+            print(text, file=sys.stderr, flush=True)
+        else:
+            held.append(text)
     sys.setswitchinterval(0.0005)  # the flight thread must get the GIL back quickly from the I/O thread
     vehicle = MavlinkVehicle(config, log=log)
+    vehicle.start()
+    if not _opened(vehicle):
+        error = vehicle.io.open_error or f"MAVLink connection {config.connection} did not open"
+        vehicle.stop()
+        raise ConnectionError(error)
     print(f"gustguard vehicle: {config.connection}, system {config.system_id}:{config.component_id}, "
           f"{config.rate_hz:g} Hz, wind {wind.model} {wind.speed_m_s:g} m/s from {wind.from_deg:g} deg, "
           f"start {config.start}", file=sys.stderr, flush=True)
-    vehicle.start()
+    opened = True
+    for text in held:
+        log(text)
     try:
         t_end = time.monotonic() + args.duration if args.duration > 0 else math.inf
         while time.monotonic() < t_end:
@@ -65,10 +94,19 @@ def run_vehicle_command(args) -> int:
     return 0
 
 
+def _opened(vehicle, timeout_s: float = OPEN_WAIT_S) -> bool:
+    """Did the connection open (a wrong device, a busy or unassignable address: it never does)?"""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if vehicle.io.opened.wait(0.05):
+            return True
+        if vehicle.io.open_error is not None:
+            return False
+    return vehicle.io.opened.is_set()
+
+
 def main(argv=None) -> int:  # `python -m app.vehicles.mavlink_vehicle` (see __main__.py)
-    parser = argparse.ArgumentParser(prog="gustguard")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_vehicle_command(sub)
-    args = parser.parse_args(["vehicle", *(sys.argv[1:] if argv is None else argv)])
-    return args.func(args)
+    from app.cli import main as gustguard_main
+
+    return gustguard_main(["vehicle", *(sys.argv[1:] if argv is None else argv)])
 

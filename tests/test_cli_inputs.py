@@ -1,0 +1,174 @@
+"""The command lines refuse bad input the way the API does (the same limits, from app/limits.py,
+app/wind_spec.py and the parameter spec): one line on stderr, a non-zero exit, no traceback;
+``serve`` finds a busy port before it prints the login URL (and leaves no session folder), stops
+on Ctrl-C without a traceback (exit 0), and logs no HTTP requests unless ``--access-log``;
+closing the page's survey worker pool frees its semaphores."""
+from __future__ import annotations
+
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+
+import httpx
+import pytest
+
+from app.cli import main
+from dashboard_proc import REPO, ServerProcess, free_port, gustguard_command, wait_for
+
+# the cases of issue 9, each run as a user would (a subprocess of the real entry point)
+ISSUE_CASES = [
+    (["fly", "--duration", "1e9"], "--duration: 1e+09 s is above the limit 3600 s"),
+    (["vehicle", "--mavlink", "bogus"], "no serial device bogus"),
+    (["vehicle", "--mavlink", "udpout:999.1.1.1:14550"], "999.1.1.1 is not an IPv4 address"),
+    (["vehicle", "--duration", "-1"], "--duration: -1 s is below the limit 0 s"),
+    (["serve", "--source", "mavlink", "--mavlink", "bogus"], "no serial device bogus"),
+    (["serve", "--port", "0"], "--port: 0 is below the limit 1"),
+    (["serve", "--wind-speed", "500"], "--wind-speed: 500 m/s is above the limit 25 m/s (90 km/h)"),
+    (["fly", "--wind-from", "720"], "--wind-from: 720 deg is above the limit 360 deg"),
+]
+# more of the same, through app.cli.main in this process (the same parser and checks, faster)
+BAD = [
+    (["fly", "--duration", "3000", "--rate", "5000"], "ticks, more than the"),
+    (["fly", "--duration", "nan"], "--duration: must be a finite number"),
+    (["fly", "--rate", "20000"], "--rate: 20000 Hz is above the limit 10000 Hz"),
+    (["fly", "--wind-speed", "500"], "--wind-speed: 500 m/s is above the limit 25 m/s (90 km/h)"),
+    (["fly", "--wind-from", "720"], "--wind-from: 720 deg is above the limit 360 deg"),
+    (["fly", "--gust", "-1"], "--gust: -1 m/s is below the limit 0 m/s"),
+    (["fly", "--h", "inf"], "--h: obs_h: must be finite"),
+    (["fly", "--c", "2"], "--c: obs_c: 2 outside"),
+    (["fly", "--seed", "-1"], "--seed: -1 is below the limit 0"),
+    (["fly", "--seed", "1.5"], "--seed: must be a whole number"),
+    (["survey", "--wind-speed", "500"], "--wind-speed: 500 m/s is above the limit 25 m/s"),
+    (["vehicle", "--mavlink", "udpout:127.0.0.1:0"], "port 1-65535"),
+    (["vehicle", "--mavlink", "udpin::14550"], "no host"),
+    (["vehicle", "--duration", "1e12"], "--duration: 1e+12 s is above the limit"),
+    (["vehicle", "--wind-speed", "500"], "--wind-speed: 500 m/s is above the limit 25 m/s"),
+    (["vehicle", "--wind-from", "720"], "--wind-from: 720 deg is above"),
+    (["vehicle", "--sysid", "255"], "--sysid: 255 is above the limit 254"),
+    (["vehicle", "--takeoff-alt", "0"], "--takeoff-alt: 0 m is below the limit 1 m"),
+    (["serve", "--viser-port", "70000"], "--viser-port: 70000 is above the limit 65535"),
+    (["serve", "--source", "mavlink", "--mavlink", "udpin:999.0.0.1:14550"], "not an IPv4 address"),
+    (["serve", "--wind-speed", "500"], "--wind-speed: 500 m/s is above the limit 25 m/s (90 km/h)"),
+    (["serve", "--wind-from", "720"], "--wind-from: 720 deg is above the limit 360 deg"),
+    (["serve", "--port", "8123", "--viser-port", "8123"], "must differ"),
+]
+
+
+def gustguard(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout,
+                          cwd=REPO, stdin=subprocess.DEVNULL)
+
+
+@pytest.mark.parametrize(("args", "reason"), ISSUE_CASES, ids=[" ".join(a) for a, _ in ISSUE_CASES])
+def test_a_bad_option_is_one_line_and_a_non_zero_exit(args, reason):
+    r = gustguard(*args)
+    assert r.returncode != 0, r
+    assert r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert reason in lines[0], lines[0]
+    assert lines[0].startswith(f"gustguard {args[0]}")
+
+
+@pytest.mark.parametrize(("args", "reason"), BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_more_bad_options_are_one_line_and_a_non_zero_exit(args, reason, capsys):
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse's refusal
+        code = exc.code
+    out, err = capsys.readouterr()
+    assert code not in (0, None)
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert reason in lines[0] and lines[0].startswith(f"gustguard {args[0]}"), lines[0]
+
+
+def test_the_vehicle_module_entry_point_refuses_the_same_way():
+    r = subprocess.run([sys.executable, "-m", "app.vehicles.mavlink_vehicle", "--mavlink", "bogus"],
+                       capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "bogus" in r.stderr, r.stderr
+
+
+def test_a_connection_that_cannot_open_is_an_error_exit():
+    with socket.socket() as s:  # a TCP port nothing listens on: connection refused
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    r = gustguard("vehicle", "--mavlink", f"tcp:127.0.0.1:{port}", "--duration", "1", timeout=120)
+    assert r.returncode == 1, r
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot open MAVLink connection" in lines[0], r.stderr
+
+
+def _serve(tmp_path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*gustguard_command(), "serve", "--log-dir", str(tmp_path), *args], capture_output=True,
+                          text=True, timeout=120, cwd=REPO)
+
+
+@pytest.mark.parametrize("which", ["--port", "--viser-port"])
+def test_a_busy_port_is_found_before_the_login_url_and_leaves_no_session(tmp_path, which):
+    with socket.socket() as blocker:
+        blocker.bind(("127.0.0.1", 0))
+        blocker.listen()
+        busy = blocker.getsockname()[1]
+        ports = {"--port": str(free_port()), "--viser-port": str(free_port()), which: str(busy)}
+        r = _serve(tmp_path, *[x for kv in ports.items() for x in kv])
+    assert r.returncode == 1, r
+    assert r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith(f"gustguard serve: {which} {busy}: ") and "busy" in lines[0], lines[0]
+    assert "token=" not in r.stderr and "Traceback" not in r.stderr
+    assert list(tmp_path.glob("gustguard-*")) == []  # no (empty) session folder
+
+
+def test_ctrl_c_on_serve_is_a_clean_exit_without_a_traceback_and_no_request_was_logged():
+    srv = ServerProcess().start()
+    for _ in range(3):
+        assert httpx.get(srv.base + "/api/state", timeout=10).status_code == 200
+    srv.proc.send_signal(signal.SIGINT)
+    code = srv.proc.wait(30)
+    srv.stop()
+    log = srv.log()
+    assert code == 0, log
+    assert "Traceback" not in log and "KeyboardInterrupt" not in log, log
+    assert "Application shutdown complete" in log and "gustguard: stopped (SIGINT)" in log, log
+    assert "GET /api/" not in log  # the access log is off by default
+
+
+def test_access_log_logs_every_request():
+    srv = ServerProcess("--access-log").start()
+    try:
+        assert httpx.get(srv.base + "/api/state", timeout=10).status_code == 200
+        wait_for(lambda: '"GET /api/state HTTP/1.1" 200' in srv.log(), timeout_s=10)
+    finally:
+        srv.stop()
+
+
+def test_closing_the_survey_pool_frees_its_semaphores(tmp_path):
+    """A server that closed its survey worker and then died by a signal (no exit handlers)
+    left "leaked semaphore objects" for the resource tracker to complain about."""
+    script = tmp_path / "survey_close.py"
+    script.write_text(textwrap.dedent("""
+        import os, signal, time
+        from app.survey.dashboard import SurveyService
+        from app.survey.run import SurveyConfig
+        if __name__ == "__main__":
+            service = SurveyService()
+            service.start(SurveyConfig(area_north_m=120.0, area_east_m=80.0, altitude_m=60.0, check_points=40,
+                                       compensation="on"))
+            deadline = time.monotonic() + 60
+            while service.status()["state"] != "running" and time.monotonic() < deadline:
+                time.sleep(0.1)
+            time.sleep(1.0)  # the worker is up and flying
+            service.close()
+            print("closed", service.status()["state"], flush=True)
+            os.kill(os.getpid(), signal.SIGKILL)
+    """))
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=REPO)
+    time.sleep(1.0)  # the resource tracker notices the parent's death and reports what is left
+    assert r.stdout.strip() == "closed running", r
+    assert "leaked semaphore" not in r.stderr, r.stderr
