@@ -50,13 +50,26 @@ One folder per session under the log directory (``gustguard-YYYYmmdd-HHMMSS/``):
 - ``session.json`` — source, start time, format version, columns.
 A writer thread flushes both files to the OS at least every ``FLUSH_INTERVAL_S``, so a
 process killed with SIGKILL loses at most that much. The loop only puts into a bounded queue.
+
+Long sessions are rotated (the telemetry grows ~4.4 MB a minute): when ``telemetry.csv``
+reaches ``segment_bytes`` (default ``SEGMENT_BYTES``) the writer closes it as segment N,
+``telemetry-000N.csv``, gzips that to ``telemetry-000N.csv.gz`` (through a ``.part`` file, then
+the plain one is removed) and starts a new ``telemetry.csv`` with the header. Every segment is
+a whole CSV with its header; the session's telemetry is the segments in order, then
+``telemetry.csv`` (``telemetry_parts``; ``read_telemetry(session_dir)`` reads them all, as the
+replay and the download do). ``session_disk_bytes`` is what a session takes on disk.
 """
 from __future__ import annotations
 
 import csv
+import gzip
+import io
 import json
 import math
+import os
 import queue
+import re
+import shutil
 import threading
 import time
 from pathlib import Path
@@ -68,6 +81,9 @@ FORMAT_VERSION = 3  # 2: session_start and gains_in_force events; 3: session tim
 FLUSH_INTERVAL_S = 0.25
 QUEUE_LIMIT = 10000
 EVENT_AHEAD_S = 1.0  # an event's flight time this far past the latest recorded snapshot's is that far on (see above)
+SEGMENT_BYTES = 32 * 2**20  # ~7 min of telemetry at the simulator's rate; a segment gzips to ~1/6 of it
+TELEMETRY = "telemetry.csv"
+_SEGMENT = re.compile(r"telemetry-(\d{4,})\.csv(\.gz)?")
 
 
 def _vec(name: str, n: int, get: Callable[[Snapshot], object]) -> list[tuple[str, Callable[[Snapshot], object]]]:
@@ -200,10 +216,26 @@ def changed_gains(prev: Mapping[str, object], cur: Mapping[str, object]) -> tupl
     return {k: prev.get(k) for k in names}, {k: cur.get(k) for k in names}
 
 
+class _Counting:
+    """A text file's ``write`` that counts what went through (characters: ~bytes, the CSV is ASCII)."""
+
+    def __init__(self, f) -> None:
+        self.f = f
+        self.chars = f.tell()
+
+    def write(self, text: str) -> int:
+        self.chars += len(text)
+        return self.f.write(text)
+
+
 class Recorder:
     """Writes one session; ``record`` and ``event`` are safe from any thread and never block."""
 
-    def __init__(self, log_dir: Path | str, source: str) -> None:
+    def __init__(self, log_dir: Path | str, source: str, segment_bytes: int = SEGMENT_BYTES) -> None:
+        if segment_bytes < 1024:
+            raise ValueError(f"segment_bytes must be at least 1024, got {segment_bytes}")
+        self.segment_bytes = int(segment_bytes)
+        self.segments = 0  # telemetry segments closed (and compressed) so far
         self.log_dir = Path(log_dir)
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
         self.session_dir = self._unique_dir(self.log_dir / f"gustguard-{stamp}")
@@ -242,11 +274,39 @@ class Recorder:
 
     # -- writer thread -------------------------------------------------------------
     def _run(self) -> None:
-        with open(self.session_dir / "telemetry.csv", "w", newline="", encoding="utf-8") as tf, \
-                open(self.session_dir / "events.jsonl", "w", encoding="utf-8") as ef:
-            writer = csv.writer(tf)
-            writer.writerow(COLUMNS)
-            tf.flush()
+        tf = self._open_segment()
+        try:
+            self._write(tf)
+        finally:
+            self._tf.close()
+
+    def _open_segment(self):
+        tf = open(self.session_dir / TELEMETRY, "w", newline="", encoding="utf-8")
+        csv.writer(tf).writerow(COLUMNS)
+        tf.flush()
+        self._tf = tf
+        return tf
+
+    def _rotate(self):
+        """Close telemetry.csv as the next segment, gzip it, start a new telemetry.csv."""
+        self._tf.close()
+        n = self.segments + 1
+        plain = self.session_dir / f"telemetry-{n:04d}.csv"
+        os.replace(self.session_dir / TELEMETRY, plain)
+        tf = self._open_segment()
+        self.segments = n
+        packed = plain.with_name(plain.name + ".gz")
+        part = packed.with_name(packed.name + ".part")
+        with open(plain, "rb") as src, gzip.open(part, "wb", compresslevel=6) as dst:
+            shutil.copyfileobj(src, dst, 1 << 20)  # zlib lets go of the GIL while it compresses
+        os.replace(part, packed)
+        plain.unlink()
+        return tf
+
+    def _write(self, tf) -> None:
+        with open(self.session_dir / "events.jsonl", "w", encoding="utf-8") as ef:
+            counter = _Counting(tf)  # (a text file's tell() would flush it at every row)
+            writer = csv.writer(counter)
             last_flush = time.monotonic()
             prev_alerts: tuple[str, ...] = ()
             prev_gains: Mapping[str, object] | None = None  # None: no snapshot yet
@@ -257,6 +317,11 @@ class Recorder:
                 except queue.Empty:
                     kind = None
                 if kind == "t":
+                    if counter.chars >= self.segment_bytes:
+                        ef.flush()
+                        tf = self._rotate()
+                        counter = _Counting(tf)
+                        writer = csv.writer(counter)
                     before = (clock.t_s, clock.session_t_s)
                     session_t, restarted = clock.advance(item.t_s)
                     writer.writerow(snapshot_row(item, session_t))
@@ -306,14 +371,60 @@ class Recorder:
 
 
 # -- reading logs back ------------------------------------------------------------
+def telemetry_parts(session_dir: Path | str) -> list[Path]:
+    """A session's telemetry files in order: its closed segments (``telemetry-000N.csv.gz``,
+    or the plain ``.csv`` while that one is being compressed), then ``telemetry.csv``."""
+    d = Path(session_dir)
+    segments: dict[int, Path] = {}
+    try:
+        names = os.listdir(d)
+    except OSError:
+        return []
+    for name in names:
+        m = _SEGMENT.fullmatch(name)
+        if m is not None:
+            n = int(m.group(1))
+            if m.group(2) is None or n not in segments:  # the plain one, while both exist
+                segments[n] = d / name
+    parts = [segments[n] for n in sorted(segments)]
+    if TELEMETRY in names:
+        parts.append(d / TELEMETRY)
+    return parts
+
+
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:  # a segment compressed and removed meanwhile
+        return 0
+
+
+def session_disk_bytes(session_dir: Path | str) -> int:
+    """Bytes the session's files take (telemetry segments, events, tlog, session.json)."""
+    d = Path(session_dir)
+    try:
+        return sum(_size(d / name) for name in os.listdir(d))
+    except OSError:
+        return 0
+
+
 def list_sessions(log_dir: Path | str) -> list[dict]:
     out = []
     for d in sorted(Path(log_dir).glob("gustguard-*")):
-        telemetry = d / "telemetry.csv"
-        if d.is_dir() and telemetry.exists():
-            out.append({"name": d.name, "telemetry_bytes": telemetry.stat().st_size,
-                        "events_bytes": (d / "events.jsonl").stat().st_size if (d / "events.jsonl").exists() else 0})
+        parts = telemetry_parts(d) if d.is_dir() else []
+        if parts:
+            out.append({"name": d.name, "telemetry_bytes": sum(_size(p) for p in parts),
+                        "events_bytes": _size(d / "events.jsonl"),
+                        "segments": sum(1 for p in parts if p.name != TELEMETRY),
+                        "disk_bytes": session_disk_bytes(d)})
     return out
+
+
+def open_part(path: Path):
+    """A telemetry file as text (a ``.gz`` segment decompressed)."""
+    if path.name.endswith(".gz"):
+        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8", newline="")
+    return open(path, newline="", encoding="utf-8")
 
 
 def _num(text: str) -> float | None:
@@ -321,17 +432,23 @@ def _num(text: str) -> float | None:
 
 
 def read_telemetry(path: Path | str) -> Iterator[Snapshot]:
-    """Snapshots back from a telemetry.csv (a torn last line from a killed writer is skipped)."""
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader)
-        for row in reader:
-            if len(row) != len(header):
+    """Snapshots back from a telemetry file (``telemetry.csv`` or a ``.gz`` segment), or from a
+    whole session when ``path`` is its folder: every segment in order (``telemetry_parts``).
+    A torn last line from a killed writer is skipped."""
+    path = Path(path)
+    for part in (telemetry_parts(path) if path.is_dir() else [path]):
+        with open_part(part) as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            if header is None:
                 continue
-            try:
-                yield _snapshot_from(dict(zip(header, row)))
-            except ValueError:
-                continue
+            for row in reader:
+                if len(row) != len(header):
+                    continue
+                try:
+                    yield _snapshot_from(dict(zip(header, row)))
+                except ValueError:
+                    continue
 
 
 def _snapshot_from(r: dict[str, str]) -> Snapshot:

@@ -13,7 +13,7 @@ import threading
 from pathlib import Path
 from typing import Any, Optional
 
-from app.recorder import Recorder
+from app.recorder import SEGMENT_BYTES, Recorder, session_disk_bytes
 from app.snapshot import Snapshot
 
 log = logging.getLogger(__name__)
@@ -21,8 +21,9 @@ POLL_HZ = 50.0
 
 
 class RecordingService:
-    def __init__(self, log_dir: Path | str, source, enabled: bool = True) -> None:
+    def __init__(self, log_dir: Path | str, source, enabled: bool = True, segment_bytes: int = SEGMENT_BYTES) -> None:
         self.log_dir = Path(log_dir)
+        self.segment_bytes = segment_bytes  # telemetry.csv is rotated and gzipped at this size (app/recorder.py)
         self.source = source  # the LIVE source (a replay is never recorded)
         self.enabled_at_start = enabled
         self.recorder: Optional[Recorder] = None
@@ -57,7 +58,8 @@ class RecordingService:
         """Start a new session (if none is being written); returns its name."""
         with self._lock:
             if self.recorder is None:
-                self.recorder = Recorder(self.log_dir, getattr(self.source, "source", "unknown"))
+                self.recorder = Recorder(self.log_dir, getattr(self.source, "source", "unknown"),
+                                         segment_bytes=self.segment_bytes)
                 log.info("flight recorder: writing %s", self.recorder.session_dir)
                 if hasattr(self.source, "set_tlog"):  # a MAVLink link: its raw telemetry too
                     self.source.set_tlog(self.recorder.session_dir / "mavlink.tlog")
@@ -81,7 +83,9 @@ class RecordingService:
     def status(self) -> dict:
         rec = self.recorder
         return {"recording": rec is not None, "session": None if rec is None else rec.session_dir.name,
-                "log_dir": str(self.log_dir), "dropped": 0 if rec is None else rec.dropped}
+                "log_dir": str(self.log_dir), "dropped": 0 if rec is None else rec.dropped,
+                "session_bytes": None if rec is None else session_disk_bytes(rec.session_dir),
+                "segments": None if rec is None else rec.segments, "segment_bytes": self.segment_bytes}
 
     # -- producers ---------------------------------------------------------------------
     def _on_snapshot(self, snap: Snapshot) -> None:

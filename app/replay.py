@@ -228,7 +228,7 @@ class ReplaySource:
 
     def __init__(self, session_dir: Path | str, speed: float = 1.0) -> None:
         self.session_dir = Path(session_dir)
-        frames = list(read_telemetry(self.session_dir / "telemetry.csv"))
+        frames = list(read_telemetry(self.session_dir))  # every segment of a rotated session, in order
         if not frames:
             raise ValueError(f"{self.session_dir.name}: the log holds no telemetry")
         times = [f.session_t_s for f in frames]

@@ -10,7 +10,9 @@ import socket
 import sys
 from pathlib import Path
 
-from app.limits import PORT, checked_arg_type
+from app.limits import PORT, Limit, checked_arg_type
+
+LOG_SEGMENT_MB = Limit("log_segment_mb", "MB", 0.01, 4096.0, description="telemetry segment size")
 from app.vehicles.mavlink_address import check_cli_connection
 
 LOG_DIR_ENV = "GUSTGUARD_LOG_DIR"
@@ -43,6 +45,8 @@ def add_serve_command(sub) -> None:
     r = p.add_argument_group("flight recorder")
     r.add_argument("--log-dir", metavar="DIR", default=None,
                    help=f"where sessions are written (default: ${LOG_DIR_ENV}, else ./{DEFAULT_LOG_DIR})")
+    r.add_argument("--log-segment-mb", type=LOG_SEGMENT_MB.arg_type(), default=32.0, metavar="MB",
+                   help="close telemetry.csv, gzip it and start a new one every MB megabytes (default 32, ~7 min)")
     r.add_argument("--no-record", action="store_true", help="do not start recording at start-up "
                    "(logs stay listable; PUT /api/recording starts one)")
     p.add_argument("--access-log", action="store_true",
@@ -141,7 +145,8 @@ def run_serve(args: argparse.Namespace) -> int:
     from app.server import create_app
 
     app = create_app(source, viser_port=args.viser_port, viser_host=args.host, policy=policy, log_dir=log_dir,
-                     record=not args.no_record, fault_injection=args.fault_injection)
+                     record=not args.no_record, fault_injection=args.fault_injection,
+                     log_segment_bytes=int(args.log_segment_mb * 2**20))
     print(f"gustguard: dashboard on http://{args.host}:{args.port}/  3D view on http://{args.host}:{args.viser_port}/  "
           f"API docs on http://{args.host}:{args.port}/docs", file=sys.stderr, flush=True)
     if not policy.enabled:

@@ -30,17 +30,19 @@ STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: str = "127.0.0.1",
                stream_hz: float = STREAM_HZ, static_dir: Path | None = STATIC_DIR, *,
                policy: AccessPolicy | None = None, log_dir: Path | None = None, record: bool = True,
-               fault_injection: bool = False) -> FastAPI:
+               fault_injection: bool = False, log_segment_bytes: int | None = None) -> FastAPI:
     """The ASGI app. ``viser_port=None`` runs without the 3D view; 0 picks a free port.
 
     ``policy``: who may act (app/auth.py). Without one, a random token nobody knows is made:
     fail-closed, every operator action is refused. ``log_dir``: the flight recorder's folder
     (None: no recorder, no /api/logs); ``record``: start writing a session at start-up.
-    ``fault_injection``: enable POST /api/debug/inject (drills and tests only)."""
+    ``fault_injection``: enable POST /api/debug/inject (drills and tests only).
+    ``log_segment_bytes``: rotate and gzip the telemetry at this size (None: app.recorder.SEGMENT_BYTES)."""
     if policy is None:
         policy = AccessPolicy.from_options("127.0.0.1", None, False, environ={})
     live = source
-    recording = RecordingService(log_dir, live, enabled=record) if log_dir is not None else None
+    segment = {} if log_segment_bytes is None else {"segment_bytes": log_segment_bytes}
+    recording = RecordingService(log_dir, live, enabled=record, **segment) if log_dir is not None else None
     source = SourceHolder(live, journal=recording.event if recording is not None else None)
     survey = SurveyService()
     view_cls = None

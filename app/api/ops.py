@@ -17,10 +17,10 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
-from app.api.log_download import log_download
+from app.api.log_download import log_download, telemetry_download
 from app.flight import FAULT_FIELDS
 from app.limits import Limit
-from app.recorder import list_sessions
+from app.recorder import list_sessions, telemetry_parts
 from app.replay import MAX_SPEED, ReplaySource
 from app.source import NotSupported
 
@@ -45,12 +45,18 @@ class RecordingOut(BaseModel):
     session: Optional[str] = Field(description="the session being written, if any")
     log_dir: str
     dropped: int = Field(description="snapshots or events the recorder could not keep up with")
+    session_bytes: Optional[int] = Field(None, description="disk space the session being written takes, bytes")
+    segments: Optional[int] = Field(None, description="telemetry segments of that session closed and gzipped so far")
+    segment_bytes: Optional[int] = Field(None, description="telemetry.csv is closed, gzipped and started anew at "
+                                                           "this size, bytes")
 
 
 class SessionOut(BaseModel):
     name: str
-    telemetry_bytes: int
+    telemetry_bytes: int = Field(description="the telemetry on disk (gzipped segments + telemetry.csv), bytes")
     events_bytes: int
+    segments: int = Field(0, description="closed, gzipped telemetry segments (telemetry-000N.csv.gz)")
+    disk_bytes: int = Field(0, description="everything the session takes on disk, bytes")
 
 
 class LogsOut(BaseModel):
@@ -127,7 +133,7 @@ def _session_dir(request: Request, name: str) -> Path:
         raise HTTPException(404, f"no such log: {name!r}")
     root = rec.log_dir.resolve()
     path = (root / name).resolve()
-    if path.parent != root or not (path / "telemetry.csv").is_file():
+    if path.parent != root or not path.is_dir() or not telemetry_parts(path):
         raise HTTPException(404, f"no such log: {name!r}")
     return path
 
@@ -157,7 +163,10 @@ def logs(request: Request) -> dict:
 def log_file(name: str, file: str, request: Request):
     if file not in LOG_FILES:
         raise HTTPException(404, f"a log holds {', '.join(LOG_FILES)}, not {file!r}")
-    path = _session_dir(request, name) / file
+    session = _session_dir(request, name)
+    if file == "telemetry.csv":  # the whole session's, across its rotated segments
+        return telemetry_download(session, LOG_FILES[file], f"{name}-{file}")
+    path = session / file
     if not path.is_file():
         raise HTTPException(404, f"{name} has no {file}")
     return log_download(path, LOG_FILES[file], f"{name}-{file}")  # as it is now: the recorder may be appending
