@@ -172,3 +172,21 @@ def test_closing_the_survey_pool_frees_its_semaphores(tmp_path):
     time.sleep(1.0)  # the resource tracker notices the parent's death and reports what is left
     assert r.stdout.strip() == "closed running", r
     assert "leaked semaphore" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("good", ["udpin:0.0.0.0:14550", "udpout:127.0.0.1:14550", "tcp:localhost:5760",
+                                  "udpout:gcs.example.org:14550", "tcpin:0.0.0.0:5760", "/dev/null", "/dev/null,57600"])
+def test_valid_mavlink_addresses_pass(good):
+    from app.vehicles.mavlink_address import check_cli_connection
+    assert check_cli_connection(good) == good
+
+
+@pytest.mark.parametrize(("bad", "reason"), [
+    ("udpout:999.1.1.1:14550", "not an IPv4 address"), ("udpout:1.2.3:14550", "not an IPv4 address"),
+    ("udpin:0.0.0.0:65536", "port 1-65535"), ("udpin:0.0.0.0", "HOST:PORT"), ("tcp:-bad-:5760", "not a host name"),
+    ("bogus", "no serial device"), ("/dev/null,fast", "baud rate"), ("", "non-empty"),
+])
+def test_bad_mavlink_addresses_are_refused_with_the_reason(bad, reason):
+    from app.vehicles.mavlink_address import check_cli_connection
+    with pytest.raises(ValueError, match=reason):
+        check_cli_connection(bad)
