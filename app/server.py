@@ -15,7 +15,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.staticfiles import StaticFiles
 
 from app.api import ops, routes, stream, vehicle_routes
-from app.api.errors import install_error_handlers
+from app.api.errors import RejectNonFiniteJson, install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
 from app.holder import SourceHolder
@@ -30,17 +30,19 @@ STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: str = "127.0.0.1",
                stream_hz: float = STREAM_HZ, static_dir: Path | None = STATIC_DIR, *,
                policy: AccessPolicy | None = None, log_dir: Path | None = None, record: bool = True,
-               fault_injection: bool = False) -> FastAPI:
+               fault_injection: bool = False, log_segment_bytes: int | None = None) -> FastAPI:
     """The ASGI app. ``viser_port=None`` runs without the 3D view; 0 picks a free port.
 
     ``policy``: who may act (app/auth.py). Without one, a random token nobody knows is made:
     fail-closed, every operator action is refused. ``log_dir``: the flight recorder's folder
     (None: no recorder, no /api/logs); ``record``: start writing a session at start-up.
-    ``fault_injection``: enable POST /api/debug/inject (drills and tests only)."""
+    ``fault_injection``: enable POST /api/debug/inject (drills and tests only).
+    ``log_segment_bytes``: rotate and gzip the telemetry at this size (None: app.recorder.SEGMENT_BYTES)."""
     if policy is None:
         policy = AccessPolicy.from_options("127.0.0.1", None, False, environ={})
     live = source
-    recording = RecordingService(log_dir, live, enabled=record) if log_dir is not None else None
+    segment = {} if log_segment_bytes is None else {"segment_bytes": log_segment_bytes}
+    recording = RecordingService(log_dir, live, enabled=record, **segment) if log_dir is not None else None
     source = SourceHolder(live, journal=recording.event if recording is not None else None)
     survey = SurveyService()
     view_cls = None
@@ -93,6 +95,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.include_router(stream.router)
     app.include_router(vehicle_routes.router)
     app.include_router(survey_router(survey))  # before the static mount at "/", which would shadow it
+    app.add_middleware(RejectNonFiniteJson)  # inside the access control: a viewer is refused for the token first
     app.add_middleware(OperatorOnly, policy=policy, on_refused=_refusal_logger(source))
     document_security(app, policy)
     if static_dir is not None:

@@ -17,9 +17,10 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
-from app.api.log_download import log_download
+from app.api.log_download import log_download, telemetry_download
 from app.flight import FAULT_FIELDS
-from app.recorder import list_sessions
+from app.limits import Limit
+from app.recorder import list_sessions, telemetry_parts
 from app.replay import MAX_SPEED, ReplaySource
 from app.source import NotSupported
 
@@ -27,6 +28,8 @@ router = APIRouter(prefix="/api")
 SESSION_NAME = re.compile(r"gustguard-\d{8}-\d{6}(-\d{1,4})?")
 LOG_FILES = {"telemetry.csv": "text/csv; charset=utf-8", "events.jsonl": "application/x-ndjson; charset=utf-8",
              "mavlink.tlog": "application/octet-stream"}  # the .tlog only on a MAVLink link
+REPLAY_SPEED = Limit("speed", "× real time", 0.0, MAX_SPEED, min_exclusive=True, description="playback speed (1 = real time)")
+FAULT_DURATION = Limit("duration_s", "s", 0.0, 10.0, min_exclusive=True, description="simulated seconds")
 SENSOR_ALIASES = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad", "p": "rate_p_rad_s",
                   "q": "rate_q_rad_s", "r": "rate_r_rad_s", "north": "pos_n_m", "east": "pos_e_m", "down": "pos_d_m"}
 
@@ -42,12 +45,18 @@ class RecordingOut(BaseModel):
     session: Optional[str] = Field(description="the session being written, if any")
     log_dir: str
     dropped: int = Field(description="snapshots or events the recorder could not keep up with")
+    session_bytes: Optional[int] = Field(None, description="disk space the session being written takes, bytes")
+    segments: Optional[int] = Field(None, description="telemetry segments of that session closed and gzipped so far")
+    segment_bytes: Optional[int] = Field(None, description="telemetry.csv is closed, gzipped and started anew at "
+                                                           "this size, bytes")
 
 
 class SessionOut(BaseModel):
     name: str
-    telemetry_bytes: int
+    telemetry_bytes: int = Field(description="the telemetry on disk (gzipped segments + telemetry.csv), bytes")
     events_bytes: int
+    segments: int = Field(0, description="closed, gzipped telemetry segments (telemetry-000N.csv.gz)")
+    disk_bytes: int = Field(0, description="everything the session takes on disk, bytes")
 
 
 class LogsOut(BaseModel):
@@ -58,12 +67,12 @@ class LogsOut(BaseModel):
 class ReplayIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     name: str = Field(max_length=64, description="a session name from GET /api/logs")
-    speed: float = Field(1.0, gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description="playback speed (1 = real time)")
+    speed: REPLAY_SPEED.field() = Field(1.0, description=REPLAY_SPEED.description)
 
 
 class ReplaySpeedIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    speed: float = Field(gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description="playback speed (1 = real time)")
+    speed: REPLAY_SPEED.field() = Field(description=REPLAY_SPEED.description)
 
 
 class ReplayOut(BaseModel):
@@ -98,7 +107,7 @@ class InjectIn(BaseModel):
         description="measurement to break: roll, pitch, yaw, p, q, r, north, east, down (or the field name)")
     value: Union[Literal["nan", "inf", "-inf"], float] = Field(
         description='"nan", "inf", "-inf" or an (absurd) number')
-    duration_s: float = Field(0.05, gt=0.0, le=10.0, allow_inf_nan=False, description="simulated seconds")
+    duration_s: FAULT_DURATION.field() = Field(0.05, description=FAULT_DURATION.description)
 
 
 class StreamStats(BaseModel):
@@ -124,7 +133,7 @@ def _session_dir(request: Request, name: str) -> Path:
         raise HTTPException(404, f"no such log: {name!r}")
     root = rec.log_dir.resolve()
     path = (root / name).resolve()
-    if path.parent != root or not (path / "telemetry.csv").is_file():
+    if path.parent != root or not path.is_dir() or not telemetry_parts(path):
         raise HTTPException(404, f"no such log: {name!r}")
     return path
 
@@ -154,7 +163,10 @@ def logs(request: Request) -> dict:
 def log_file(name: str, file: str, request: Request):
     if file not in LOG_FILES:
         raise HTTPException(404, f"a log holds {', '.join(LOG_FILES)}, not {file!r}")
-    path = _session_dir(request, name) / file
+    session = _session_dir(request, name)
+    if file == "telemetry.csv":  # the whole session's, across its rotated segments
+        return telemetry_download(session, LOG_FILES[file], f"{name}-{file}")
+    path = session / file
     if not path.is_file():
         raise HTTPException(404, f"{name} has no {file}")
     return log_download(path, LOG_FILES[file], f"{name}-{file}")  # as it is now: the recorder may be appending
