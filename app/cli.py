@@ -24,6 +24,9 @@ def _add_fly(sub) -> None:
     p.add_argument("--duration", type=float, default=60.0, metavar="S", help="simulated seconds (default 60)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
     add_flight_arguments(p)
+    p.add_argument("--position-compensation", default="off", choices=("on", "off", "both"),
+                   help="translational compensation (comp_pos) on, off (position PID) or both; with "
+                        "--compensation both, both gives the four combinations (default off)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=_run_fly)
 
@@ -31,7 +34,8 @@ def _add_fly(sub) -> None:
 def _run_fly(args) -> int:
     from app.headless import FlyConfig, fly
 
-    config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, **flight_options_from(args))
+    config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, position_compensation=args.position_compensation,
+                       **flight_options_from(args))
     result = fly(config)
     if args.json:
         print(json.dumps(result))
@@ -39,14 +43,19 @@ def _run_fly(args) -> int:
     print(f"hover {config.duration_s:g} s at {config.rate_hz:g} Hz, wind {config.wind_speed_m_s:g} m/s "
           f"from {config.wind_from_deg:g}°, gust {config.gust_m_s:g} m/s ({config.turbulence}), "
           f"observer {config.observer} h={config.h:g} c={config.c:g}, seed {config.seed}")
-    header = f"{'compensation':>12} {'att RMS °':>10} {'pos RMS m':>10} {'pos max m':>10} {'true pos RMS m':>15} " \
-             f"{'NRMSE r/p/y':>18} {'wall s':>7}"
+    header = f"{'compensation':>12} {'pos comp':>8} {'att RMS °':>10} {'pos RMS m':>10} {'pos max m':>10} " \
+             f"{'true pos RMS m':>15} {'NRMSE r/p/y':>18} {'tilt °':>7} {'rate °/s':>8} {'wind err m/s, °':>16} " \
+             f"{'wall s':>7}"
     print(header)
     for r in result["runs"]:
         e = r["estimate_nrmse"]
-        print(f"{'on' if r['compensation'] else 'off (PID)':>12} {r['attitude_rms_deg']:10.2f} {r['position_rms_m']:10.2f} "
+        w = r["wind_estimate_error"]
+        wind = "—" if w["speed_error_rms_m_s"] is None else f"{w['speed_error_rms_m_s']:.2f}, {w['bearing_error_rms_deg']:.1f}"
+        print(f"{'on' if r['compensation'] else 'off (PID)':>12} {'on' if r['position_compensation'] else 'off':>8} "
+              f"{r['attitude_rms_deg']:10.2f} {r['position_rms_m']:10.2f} "
               f"{r['position_max_m']:10.2f} {r['true_position_rms_m']:15.2f} "
-              f"{e['roll']:6.3f}/{e['pitch']:.3f}/{e['yaw']:.3f} {r['wall_seconds']:7.2f}")
+              f"{e['roll']:6.3f}/{e['pitch']:.3f}/{e['yaw']:.3f} {r['tilt_rms_deg']:7.2f} {r['body_rate_rms_deg_s']:8.2f} "
+              f"{wind:>16} {r['wall_seconds']:7.2f}")
         for alert in r["alerts"]:
             print(f"  alert: {alert}")
     return 0

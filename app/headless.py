@@ -11,11 +11,14 @@ from sim.simulator import SimConfig, true_disturbance_series
 
 from app import metrics
 from app.control.firmware import Setpoint
+from app.control.params import updated_gains
 from app.flight_options import FlightOptions
 from app.vehicles.sim_vehicle import SimVehicle
 
 SETTLE_S = 5.0
 HOVER_ALTITUDE_M = 10.0
+POSITION_COMPENSATION_MODES = {"on": (True,), "off": (False,), "both": (False, True)}  # "both": PID first
+WIND_SAMPLE_HZ = 10.0  # the wind estimate is an operator's reading: sampled, not computed every tick
 
 
 @dataclass(frozen=True)
@@ -24,9 +27,12 @@ class FlyConfig(FlightOptions):
 
     duration_s: float = 60.0
     rate_hz: float = 1000.0
+    position_compensation: str = "off"  # on | off | both: the translational switch (comp_pos)
 
     def __post_init__(self) -> None:
         self.check_flight_options()
+        if self.position_compensation not in POSITION_COMPENSATION_MODES:
+            raise ValueError(f"position compensation must be on, off or both, got {self.position_compensation!r}")
         if not (math.isfinite(self.duration_s) and self.duration_s > SETTLE_S):
             raise ValueError(f"duration must be more than the {SETTLE_S:g} s settling time, got {self.duration_s:g}")
         if not (math.isfinite(self.rate_hz) and 500 <= self.rate_hz <= 10000):
@@ -39,46 +45,84 @@ class FlyConfig(FlightOptions):
     def as_dict(self) -> dict:
         return asdict(self)
 
+    def run_flags(self) -> tuple[tuple[bool, bool], ...]:
+        """(attitude compensation, position compensation) of each run, PID baseline first."""
+        return tuple((comp, pos) for pos in POSITION_COMPENSATION_MODES[self.position_compensation]
+                     for comp in self.runs())
 
-def build_vehicle(config: FlyConfig, compensation: bool) -> SimVehicle:
+
+def build_vehicle(config: FlyConfig, compensation: bool, position_compensation: bool = False) -> SimVehicle:
     fc = config.flight_controller(compensation)
+    fc.set_gains(updated_gains(fc.gains, {"comp_pos": float(position_compensation)}))
     fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -HOVER_ALTITUDE_M))
     return SimVehicle(config.sim_config(), fc)
 
 
-def fly_hover(config: FlyConfig, compensation: bool) -> dict:
+def wind_estimate_error(samples: np.ndarray) -> dict:
+    """Estimate against the true wind at the vehicle, over the samples flagged valid.
+
+    ``samples`` rows: (estimated north, east, true north, east, valid). Bearing errors are
+    wrapped to ±180°. The "final" figures are the mean over the last 5 s of samples."""
+    ok = samples[samples[:, 4] > 0.5]
+    if len(ok) == 0:
+        return {"valid_fraction": 0.0, "speed_error_rms_m_s": None, "bearing_error_rms_deg": None,
+                "final_speed_error_m_s": None, "final_bearing_error_deg": None}
+    est_speed, true_speed = np.hypot(ok[:, 0], ok[:, 1]), np.hypot(ok[:, 2], ok[:, 3])
+    d_bearing = np.degrees(np.arctan2(ok[:, 1], ok[:, 0]) - np.arctan2(ok[:, 3], ok[:, 2]))
+    d_bearing = (d_bearing + 180.0) % 360.0 - 180.0
+    last = max(1, int(5.0 * WIND_SAMPLE_HZ))
+    return {"valid_fraction": len(ok) / len(samples),
+            "speed_error_rms_m_s": metrics.rms(est_speed - true_speed),
+            "bearing_error_rms_deg": metrics.rms(d_bearing),
+            "final_speed_error_m_s": float(np.mean(est_speed[-last:] - true_speed[-last:])),
+            "final_bearing_error_deg": float(np.mean(d_bearing[-last:]))}
+
+
+def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool = False) -> dict:
     """One hover flight; the metrics dict of ``gustguard fly --json`` for one run."""
-    vehicle = build_vehicle(config, compensation)
+    vehicle = build_vehicle(config, compensation, position_compensation)
     steps = int(round(config.duration_s * config.rate_hz))
     settle = int(round(SETTLE_S * config.rate_hz))
     n = steps - settle
-    rec = np.empty((n, 9))
+    rec = np.empty((n, 12))
     truth = np.empty((n, N_TRUTH))
+    every = max(1, int(round(config.rate_hz / WIND_SAMPLE_HZ)))
+    wind = np.empty((n // every + 1, 5))
     fc, sim = vehicle.fc, vehicle.sim
     tick, tv = vehicle.tick, sim.truth_vector
     wall0 = time.perf_counter()
     for _ in range(settle):
         tick()
+    j = 0
     for k in range(n):
         tick()
         m = vehicle.measurement
         est, ref = fc.estimate, fc.eta_ref
         s = sim.state
-        rec[k] = (ref[0], ref[1], m.pos_n_m, m.pos_e_m, s[0], s[1], est[0], est[1], est[2])
+        rec[k] = (ref[0], ref[1], m.pos_n_m, m.pos_e_m, s[0], s[1], est[0], est[1], est[2], s[10], s[11], s[12])
         truth[k] = tv
+        if k % every == 0:
+            w, tw = fc.wind_estimate(), sim.wind_ned_m_s
+            wind[j] = (w.north_m_s, w.east_m_s, tw[0], tw[1], float(w.valid))
+            j += 1
     wall = time.perf_counter() - wall0
     # true position after the step is one step later than the nav sample: negligible at 1 kHz
     d = true_disturbance_series(truth, fc.model.inertia_kg_m2)
     nav = metrics.horizontal_error(rec[:, 2], rec[:, 3], 0.0, 0.0)
     true_pos = metrics.horizontal_error(rec[:, 4], rec[:, 5], 0.0, 0.0)
+    tilt = np.hypot(truth[:, 0] - np.mean(truth[:, 0]), truth[:, 1] - np.mean(truth[:, 1]))
     return {
         "compensation": compensation,
+        "position_compensation": position_compensation,
         "attitude_rms_deg": metrics.attitude_rms_deg(rec[:, 0] - truth[:, 0], rec[:, 1] - truth[:, 1]),
         "position_rms_m": metrics.rms(nav),
         "position_max_m": float(np.max(nav)),
         "true_position_rms_m": metrics.rms(true_pos),
         "true_position_max_m": float(np.max(true_pos)),
         "estimate_nrmse": {axis: metrics.nrmse(rec[:, 6 + i], d[:, i]) for i, axis in enumerate(metrics.AXES)},
+        "tilt_rms_deg": math.degrees(metrics.rms(tilt)),
+        "body_rate_rms_deg_s": math.degrees(metrics.rms(np.linalg.norm(rec[:, 9:12], axis=1))),
+        "wind_estimate_error": wind_estimate_error(wind[:j]),
         "alerts": list(fc.alerts),
         "sim_seconds": config.duration_s,
         "wall_seconds": wall,
@@ -87,4 +131,5 @@ def fly_hover(config: FlyConfig, compensation: bool) -> dict:
 
 def fly(config: FlyConfig) -> dict:
     """All runs the config asks for, same seed and wind for each."""
-    return {"config": config.as_dict(), "runs": [fly_hover(config, comp) for comp in config.runs()]}
+    return {"config": config.as_dict(),
+            "runs": [fly_hover(config, comp, pos) for comp, pos in config.run_flags()]}

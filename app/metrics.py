@@ -6,6 +6,11 @@
   hover point (what the autopilot logs and holds; the paper's Fig. 7–9 are GPS plots).
 - true_position_rms_m / true_position_max_m: the same for the true position (includes the
   navigation error, which no controller can remove).
+- tilt_rms_deg: RMS of the true roll/pitch about their run means (the wobble a camera feels; the
+  steady lean into the wind is the same for every controller and left out).
+- body_rate_rms_deg_s: RMS of the true body-rate norm |ω|.
+- wind_estimate_error: the operator's wind estimate against the true wind at the vehicle, over
+  the samples it flags valid (speed and bearing RMS, and the mean over the last 5 s).
 - estimate_nrmse[axis]: RMS(δ̂ − δ_true) / std(δ_true): 0 is perfect, 1 is no better than
   a constant at the mean.
 """

@@ -15,12 +15,21 @@ from app.control.nominal import GRAVITY_M_S2, NominalModel
 from app.control.observers import make_observer
 from app.control.params import Gains, default_gains
 from app.control.position import PositionController
+from app.control.translational import TranslationalObserver, applied_specific_force
+from app.control.wind_estimate import (WIND_FILTER_TAU_S, WIND_MAX_ACCEL_M_S2, WIND_SETTLE_S, WindEstimate,
+                                      wind_from_air_force)
 
 # an estimate beyond this is no physical disturbance of a 1.5 kg quad: the observer diverged
 ESTIMATE_LIMIT_RAD_S2 = 400.0
 ATTITUDE_LIMIT_RAD = math.radians(80.0)
 RATE_LIMIT_RAD_S = 35.0
 POSITION_LIMIT_M = 1.0e5
+# a translational estimate beyond 3 g is no wind: the observer diverged
+POS_ESTIMATE_LIMIT_M_S2 = 30.0
+# the translational observer for each attitude observer (``pos_observer`` overrides it): the plain
+# DHGO's sign() chatters on the nav solution's noise, so it becomes the boundary-layer DHGO there
+# (app/control/translational.py, POS_EPS_M)
+POS_OBSERVER_FOR = {"dhgo": "dhgo-sat", "dhgo-sat": "dhgo-sat", "eso": "eso"}
 
 
 @dataclass(frozen=True)
@@ -52,13 +61,20 @@ def body_to_euler_accel(roll: float, pitch: float, a0: float, a1: float, a2: flo
 
 class FlightController:
     def __init__(self, model: NominalModel | None = None, gains: Gains | None = None,
-                 observer: str = "dhgo", observer_input: str = "lagged") -> None:
+                 observer: str = "dhgo", observer_input: str = "lagged", pos_observer_input: str = "applied",
+                 pos_observer: str | None = None) -> None:
         """``observer_input``: "lagged" feeds the observer the command through the nominal motor
         lag (what the motors really apply, DESIGN); "raw" feeds the raw command, which with a
-        15–30 ms motor lag destabilises the compensated loop at high h (kept for that test)."""
+        15–30 ms motor lag destabilises the compensated loop at high h (kept for that test).
+        ``pos_observer_input``: "applied" feeds the translational observer the specific force
+        the lagged collective gives along the measured body axis (DESIGN); "commanded" feeds
+        it the position loop's acceleration command (kept to show why not)."""
         if observer_input not in ("lagged", "raw"):
             raise ValueError(f"observer_input must be 'lagged' or 'raw', got {observer_input!r}")
+        if pos_observer_input not in ("applied", "commanded"):
+            raise ValueError(f"pos_observer_input must be 'applied' or 'commanded', got {pos_observer_input!r}")
         self.observer_input = observer_input
+        self.pos_observer_input = pos_observer_input
         self.model = model or NominalModel()
         self.gains = gains or default_gains()
         self.observer_kind = observer
@@ -66,7 +82,8 @@ class FlightController:
         self.observers = [make_observer(observer, g["obs_h"], g["obs_c"], g["obs_eps"], wrap=(i == 2))
                           for i in range(3)]
         self.attitude = AttitudeController(g, compensation=bool(g["comp_en"]))
-        self.position = PositionController(g, self.model.mass_kg)
+        self.pos_observer = TranslationalObserver(pos_observer or POS_OBSERVER_FOR[observer], g["obs_hp"], g["obs_cp"])
+        self.position = PositionController(g, self.model.mass_kg, observer=self.pos_observer)
         self.mixer = Mixer(self.model)
         self.setpoint = Setpoint()
         self.alerts: list[str] = []  # appended on faults; the owner drains it
@@ -99,7 +116,76 @@ class FlightController:
         self.motor_cmd_n = (hover, hover, hover, hover)
         self.torque_lag_n_m = [0.0, 0.0, 0.0]  # applied torque as the nominal motor lag predicts it
         self._observer_fresh = True
+        self._translational_fresh = True
         self._last_good = None
+        self._reset_translational()
+
+    # -- the translational axes (position compensation, wind estimate) -----
+    @property
+    def position_compensation(self) -> bool:
+        return self.position.compensation
+
+    def _reset_translational(self, m=None) -> None:
+        pos = (0.0, 0.0, 0.0) if m is None else (m.pos_n_m, m.pos_e_m, m.pos_d_m)
+        vel = (0.0, 0.0, 0.0) if m is None else (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s)
+        self.pos_observer.reset(pos, vel)
+        self.pos_estimate = (0.0, 0.0, 0.0)
+        self.thrust_lag_n = self.thrust_n  # collective as the nominal motor lag predicts it
+        self.accel_applied = (0.0, 0.0, 0.0)
+        self._wind_cache = None
+        self._wind_guess = (0.0, 0.0)
+        self._air_accel_lp = [0.0, 0.0]  # δ̂_p,h through the wind reading's low-pass (m/s²)
+
+    def _update_translational(self, m, eta, dt_s: float) -> None:
+        pos = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
+        vel = (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s)
+        if self.pos_observer_input == "commanded":
+            a = self.position.acc_cmd
+        else:
+            a = applied_specific_force(self.thrust_lag_n, self.model.mass_kg, eta[0], eta[1], eta[2])
+        self.accel_applied = a
+        est = self.pos_observer.update(pos, vel, a, dt_s)
+        k = dt_s / (WIND_FILTER_TAU_S + dt_s)
+        lp = self._air_accel_lp
+        lp[0] += k * (est[0] - lp[0])
+        lp[1] += k * (est[1] - lp[1])
+        if not all(math.isfinite(x) and abs(x) < POS_ESTIMATE_LIMIT_M_S2 for x in est):
+            self._fall_back_position(f"translational observer diverged (|δ̂_p| ≥ {POS_ESTIMATE_LIMIT_M_S2:g} m/s² "
+                                     "or non-finite); estimator reset")
+            self.pos_observer.reset(pos, vel)
+            self.pos_estimate = (0.0, 0.0, 0.0)
+        else:
+            self.pos_estimate = est
+
+    def _fall_back_position(self, reason: str) -> None:
+        if self.position.compensation:
+            self.position.set_compensation(False, self.pos_estimate)
+            self.gains = {**self.gains, "comp_pos": 0.0}
+            reason += "; position compensation off (position PID)"
+        self.alerts.append(reason)
+
+    def wind_estimate(self) -> WindEstimate:
+        """The horizontal wind from δ̂_p and the nominal drag model (computed on demand, once per tick)."""
+        if self._wind_cache is not None:
+            return self._wind_cache
+        m = self._last_good
+        if m is None:
+            self._wind_cache = WindEstimate()
+            return self._wind_cache
+        mass = self.model.mass_kg
+        force = (mass * self._air_accel_lp[0], mass * self._air_accel_lp[1])
+        vel = (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s)
+        wn, we = wind_from_air_force(self.model, force, vel, self.eta, self._wind_guess)
+        if not (math.isfinite(wn) and math.isfinite(we)):
+            wn, we = 0.0, 0.0
+        self._wind_guess = (wn, we)
+        a, d = self.accel_applied, self.pos_estimate
+        accel_h = math.hypot(a[0] + d[0], a[1] + d[1])  # the observer's idea of the ground acceleration
+        valid = (self.pos_observer.running_s >= WIND_SETTLE_S and self.setpoint.mode == "position"
+                 and accel_h < WIND_MAX_ACCEL_M_S2 and not self.position.saturated
+                 and not any(self.attitude.saturated))
+        self._wind_cache = WindEstimate(wn, we, valid)
+        return self._wind_cache
 
     def _reset_observers(self, eta, eta_dot) -> None:
         for i, obs in enumerate(self.observers):
@@ -127,6 +213,12 @@ class FlightController:
                 self._observer_diverged(eta, eta_dot)
             else:
                 self.estimate = est
+        self._wind_cache = None
+        if self._translational_fresh:
+            self._reset_translational(m)
+            self._translational_fresh = False
+        else:
+            self._update_translational(m, eta, dt_s)
         sp = self.setpoint
         if sp.mode == "attitude":
             thrust = sp.thrust_fraction * 2.0 * self.model.mass_kg * GRAVITY_M_S2
@@ -134,7 +226,7 @@ class FlightController:
         else:
             thrust, rr, pr, yr = self.position.update(
                 (m.pos_n_m, m.pos_e_m, m.pos_d_m), (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s),
-                sp.position_ned_m, sp.velocity_ned_m_s, sp.yaw_rad, eta, dt_s)
+                sp.position_ned_m, sp.velocity_ned_m_s, sp.yaw_rad, eta, dt_s, self.pos_estimate)
             self.eta_ref = (rr, pr, yr)
         u = self.attitude.update(eta, eta_dot, self.eta_ref, self.estimate, dt_s)
         return self._apply(eta, u, thrust, dt_s)
@@ -157,6 +249,7 @@ class FlightController:
         tl[0] += alpha * (achieved[1] - tl[0])
         tl[1] += alpha * (achieved[2] - tl[1])
         tl[2] += alpha * (achieved[3] - tl[2])
+        self.thrust_lag_n += alpha * (achieved[0] - self.thrust_lag_n)
         self.thrust_n = achieved[0]
         self.motor_cmd_n = cmd
         return cmd
@@ -175,6 +268,10 @@ class FlightController:
             self.attitude.set_compensation(False, self.estimate)
             self.gains = {**self.gains, "comp_en": 0.0}
             reason += "; compensation off (PID baseline)"
+        if self.position.compensation:
+            self.position.set_compensation(False, self.pos_estimate)
+            self.gains = {**self.gains, "comp_pos": 0.0}
+            reason += "; position compensation off (position PID)"
         self.alerts.append(reason)
 
     def _observer_diverged(self, eta, eta_dot) -> None:
@@ -186,6 +283,8 @@ class FlightController:
         if not self.alerts or not self.alerts[-1].startswith(reason):
             self._fall_back(reason)
         self._observer_fresh = True
+        self._translational_fresh = True
+        self.pos_estimate = (0.0, 0.0, 0.0)
         if self._last_good is None:
             return self.motor_cmd_n
         last = self._last_good

@@ -21,6 +21,12 @@ class NominalModel:
     motor_tau_s: float = 0.020  # the lag the observer's input model uses
     motor_thrust_min_n: float = 0.0
     motor_thrust_max_n: float = 7.5
+    # body drag on the air-relative velocity, per body axis F_i = −(lin + quad·|v_i|)·v_i: what the
+    # wind estimate inverts (a few percent off the simulator's, as an identified model would be)
+    drag_lin_xy_n_per_m_s: float = 0.085
+    drag_quad_xy_n_per_m2_s2: float = 0.0125
+    drag_lin_z_n_per_m_s: float = 0.095
+    drag_quad_z_n_per_m2_s2: float = 0.048
 
     @property
     def inertia_kg_m2(self) -> tuple[float, float, float]:

@@ -43,6 +43,10 @@ class ParamSpec:
 # The DHGO loop s³ + 2h s² + h² s + 2h f with f = c·h² is stable only for c up to about
 # 1.5 (measured: c = 1.5 holds, c = 2 diverges at h = 30); anything beyond is refused.
 OBS_C_MAX = 1.5
+# the translational observer's h_p (1/s): below 1 the estimate lags the wind by seconds; above
+# OBS_HP_MAX the nav solution's velocity noise reaches the tilt references (measured, README)
+OBS_HP_MIN = 1.0
+OBS_HP_MAX = 15.0
 
 PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("comp_en", "GG_COMP_EN", 1, 0, 1, "", "Disturbance compensation on (1) or PID baseline (0)",
@@ -64,6 +68,13 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("pos_kd", "GG_POS_KD", 1.8, 0.1, 6.0, "1/s", "Velocity gain", step=0.05),
     ParamSpec("pos_ki", "GG_POS_KI", 0.2, 0.0, 2.0, "1/s³", "Position integral", step=0.01),
     ParamSpec("tilt_max", "GG_TILT_MAX", 30.0, 5.0, 45.0, "deg", "Largest roll/pitch reference", step=1.0),
+    # the translational axes (DESIGN "Beyond the paper"): position compensation and its observer
+    ParamSpec("comp_pos", "GG_COMP_POS", 0, 0, 1, "",
+              "Position compensation on (1: a = PD − δ̂_p) or position PID (0)", integer=True, step=1),
+    ParamSpec("obs_hp", "GG_OBS_HP", 5.0, OBS_HP_MIN, OBS_HP_MAX, "1/s",
+              "Translational observer high gain h_p (N/E/D; the nav error is slow, keep it low)", step=0.1),
+    ParamSpec("obs_cp", "GG_OBS_CP", 1.0, 0.05, OBS_C_MAX, "",
+              "Translational DHGO gain: f(h_p) = c_p·h_p² (stable up to c_p ≈ 1.5)", step=0.05),
 )
 
 SPEC_BY_NAME: Mapping[str, ParamSpec] = MappingProxyType({p.name: p for p in PARAM_SPECS})
