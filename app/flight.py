@@ -20,7 +20,7 @@ from sim.wind import WindConfig
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import Gains, default_gains, updated_gains
-from app.snapshot import Snapshot, WindInfo
+from app.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.source import WindSettings
 from app.vehicles.sim_vehicle import SimVehicle
 
@@ -227,7 +227,8 @@ class SimFlightLoop:
     def _collect_alerts(self) -> None:
         fc = self.vehicle.fc
         if fc.alerts:
-            switched_off = fc.gains["comp_en"] != self._gains["comp_en"]
+            switched_off = (fc.gains["comp_en"] != self._gains["comp_en"]
+                            or fc.gains.get("comp_pos") != self._gains.get("comp_pos"))
             for text in fc.alerts:
                 self._alert(text, new_episode=switched_off)
             fc.alerts.clear()
@@ -268,6 +269,7 @@ class SimFlightLoop:
         v = self.vehicle
         fc, sim, m = v.fc, v.sim, v.measurement
         w = self._wind
+        west = fc.wind_estimate()
         return Snapshot(
             t_s=sim.t_s,
             source=self.source,
@@ -292,6 +294,8 @@ class SimFlightLoop:
             mode="POSITION",
             alerts=tuple(self._alerts),
             link=None,
+            position_compensation=fc.position_compensation,
+            wind_estimate=WindEstimateInfo(speed_m_s=west.speed_m_s, from_deg=west.from_deg, valid=west.valid),
         )
 
 

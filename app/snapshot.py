@@ -29,6 +29,22 @@ class WindInfo:
 
 
 @dataclass(frozen=True)
+class WindEstimateInfo:
+    """A wind estimate (not the simulator's truth): horizontal speed, the bearing it comes FROM,
+    whether it is valid now, and whose it is: "onboard" (the gustguard firmware's, from δ̂_p and
+    its nominal drag model; a gustguard vehicle's WIND_COV), "ground" (the server's, from a stock
+    vehicle's telemetry) or "vehicle" (the autopilot's own: ArduPilot WIND, PX4 WIND_COV)."""
+
+    speed_m_s: float
+    from_deg: float
+    valid: bool
+    origin: str = "onboard"
+
+    def to_api(self) -> dict:
+        return {"speed_m_s": self.speed_m_s, "from_deg": self.from_deg, "valid": self.valid, "origin": self.origin}
+
+
+@dataclass(frozen=True)
 class Snapshot:
     t_s: float = 0.0
     source: str = "sim"
@@ -55,6 +71,9 @@ class Snapshot:
     # a replayed frame's place in its recording (the recorder's session time, which keeps increasing
     # across a reset while t_s goes back to 0); None for a live source
     session_t_s: Optional[float] = None
+    position_compensation: bool = False  # comp_pos: a = PD − δ̂_p (the translational switch)
+    wind_estimate: Optional[WindEstimateInfo] = None  # ours (onboard or ground-side)
+    vehicle_wind: Optional[WindEstimateInfo] = None  # the autopilot's own, where it sends one
 
     def to_api(self) -> dict:
         """The ``GET /api/state`` object (angles in degrees, disturbances in rad/s²)."""
@@ -91,4 +110,7 @@ class Snapshot:
             "alerts": list(self.alerts),
             "link": None if self.link is None else dict(self.link),
             "session_t": self.session_t_s,
+            "position_compensation": self.position_compensation,
+            "wind_estimate": None if self.wind_estimate is None else self.wind_estimate.to_api(),
+            "vehicle_wind": None if self.vehicle_wind is None else self.vehicle_wind.to_api(),
         }

@@ -166,6 +166,7 @@ function render() {
   if (sw.getAttribute("aria-checked") !== String(on)) sw.setAttribute("aria-checked", String(on));
   setText("comp-switch", on ? "ON — compensating" : "OFF — PID baseline", "switch " + (on ? "on" : "off"));
   setText("btn-pause", s.paused ? "Resume" : "Pause");
+  renderPositionSwitch(s);
 
   for (const axis of ["roll", "pitch", "yaw"]) {
     const a = s.attitude_deg ? s.attitude_deg[axis] : null;
@@ -193,6 +194,7 @@ function render() {
   setText("wind-gust", Number.isFinite(w.gust_m_s) ? `${(w.gust_m_s * KMH_PER_M_S).toFixed(0)} km/h` : "—");
   setText("wind-model", w.model || "—");
   setText("wind-est", observerText(s));
+  renderWindEstimate(s);
 
   for (const p of page.params) {
     const input = $(`gain-${p.name}`);
@@ -301,7 +303,7 @@ function linkClass(link) {
 
 // ---------- gain fields from /api/params ----------
 function buildGainFields(params) {
-  page.params = params.filter((p) => p.name !== "comp_en"); // the switch above is comp_en
+  page.params = params.filter((p) => p.name !== "comp_en" && p.name !== "comp_pos"); // the switches above
   const box = $("gain-fields");
   box.replaceChildren();
   for (const p of page.params) {
@@ -376,6 +378,45 @@ async function applyWind(ev) {
     say("wind-msg", "wind set", true);
   } catch (err) {
     say("wind-msg", `refused — ${err.message}`, false);
+  }
+}
+
+// ---------- the translational axes: position switch, wind estimate ----------
+function renderPositionSwitch(s) {
+  const sw = $("comp-pos-switch");
+  const known = s.gains && s.gains.comp_pos !== undefined && s.gains.comp_pos !== null;
+  const on = !!s.position_compensation;
+  sw.hidden = !known && s.source !== "sim"; // a stock vehicle has no GG_COMP_POS
+  if (sw.getAttribute("aria-checked") !== String(on)) sw.setAttribute("aria-checked", String(on));
+  setText("comp-pos-switch", on ? "Position ON — compensating" : "Position OFF — PID", "switch " + (on ? "on" : "off"));
+}
+function windText(w) {
+  return Number.isFinite(w.speed_m_s) ? (w.speed_m_s * KMH_PER_M_S).toFixed(0) : "—";
+}
+function renderWindEstimate(s) {
+  const w = s.wind_estimate;
+  const live = w && w.valid;
+  setText("wind-est-now", w ? windText(w) : "—", live ? "" : "stale");
+  setText("wind-est-from", w ? fmtBearing(w.from_deg) : "—");
+  const whose = !w ? "no estimate" : w.origin === "ground" ? "estimated ground-side from telemetry" : "estimated on board";
+  setText("wind-est-hint", `${whose} (translational observer, nominal drag model)${w && !w.valid ? " — not valid now" : ""}`);
+  $("wind-now-hint").hidden = $("wind-now").parentElement.hidden = s.source !== "sim"; // a vehicle: ours alone
+  const v = s.vehicle_wind;
+  $("wind-vehicle").hidden = !v;
+  if (v) setText("wind-vehicle", `the autopilot's own: ${windText(v)} km/h from ${fmtBearing(v.from_deg)}`);
+}
+async function togglePositionCompensation() {
+  const sw = $("comp-pos-switch");
+  const want = sw.getAttribute("aria-checked") !== "true";
+  sw.disabled = true;
+  try {
+    const gains = await api("PUT", "/api/gains", { comp_pos: want ? 1 : 0 });
+    sw.setAttribute("aria-checked", String(!!gains.comp_pos));
+    say("comp-msg", `position compensation ${gains.comp_pos ? "ON" : "OFF"}`, true);
+  } catch (err) {
+    say("comp-msg", `refused — ${err.message}`, false);
+  } finally {
+    sw.disabled = false;
   }
 }
 
@@ -489,6 +530,7 @@ async function init() {
   refreshSurvey();
   setInterval(refreshSurvey, 2000);
   $("comp-switch").addEventListener("click", toggleCompensation);
+  $("comp-pos-switch").addEventListener("click", togglePositionCompensation);
   $("btn-pause").addEventListener("click", () =>
     api("POST", "/api/pause", { paused: !(page.state && page.state.paused) })
       .catch((err) => say("comp-msg", err.message, false)));

@@ -126,9 +126,11 @@ def test_commanded_input_destabilises_position_compensation_and_the_applied_forc
     in the divergence fallback (measured at h_p = 5: tilt RMS 17°). Fed the specific force the
     lagged thrust gives along the measured body axis, the same loop holds level (DESIGN)."""
     commanded = vehicle(pos_observer_input="commanded")
-    _, tilt_commanded = fly_worst(commanded, 12.0)
+    fly(commanded, 12.0)  # the limit cycle grows over ~10 s (measured: worst tilt 7° → 29° by 14 s)
+    _, tilt_commanded = fly_worst(commanded, 6.0)
     applied = vehicle()
-    _, tilt_applied = fly_worst(applied, 12.0)
+    fly(applied, 12.0)
+    _, tilt_applied = fly_worst(applied, 6.0)
     assert tilt_commanded > 20.0
     assert tilt_applied < 12.0 and applied.fc.position_compensation and not applied.fc.alerts
 

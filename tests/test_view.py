@@ -70,6 +70,27 @@ def test_the_panel_says_which_gains_a_replayed_record_lacks():
     from app.view.panel import ControlPanel
 
     partial = ControlPanel._status_text(Snapshot(source="replay", gains={"comp_en": 1.0, "obs_h": 22.0}))
-    assert "not in this record" in partial and "obs_c" in partial and "obs_h" not in partial.split("record")[1]
+    missing = partial.split("):")[1].replace(",", " ").split()
+    assert "not in this record" in partial and "obs_c" in missing and "obs_h" not in missing
     assert "not in this record" not in ControlPanel._status_text(Snapshot(source="replay", gains=default_gains()))
     assert "not in this record" not in ControlPanel._status_text(Snapshot(source="mavlink", gains={}))  # live: as before
+
+
+def test_wind_estimate_arrow_lies_along_the_true_wind_arrow():
+    """Steady 8 m/s wind from 300°: after the observer settles, the wind-estimate arrow points where
+    the true-wind arrow does (within 10°) and is as long (within 10 %), both at the same scale."""
+    from app.view.scene import WIND_ARROW_M_PER_M_S, wind_estimate_arrow_ned
+
+    loop = SimFlightLoop(LoopConfig(rate_hz=500.0, wind=WindConfig(model="constant", speed_m_s=8.0, gust_m_s=0.0,
+                                                                   from_deg=300.0)))
+    for _ in range(8000):  # 16 s
+        loop.vehicle.tick()
+    snap = loop._make_snapshot(0.0)
+    assert snap.wind_estimate.valid and snap.to_api()["wind_estimate"]["origin"] == "onboard"
+    tail, head = wind_estimate_arrow_ned(snap.true_position_ned_m, snap.wind_estimate.speed_m_s,
+                                         snap.wind_estimate.from_deg)
+    arrow = head - tail
+    true = np.asarray(snap.wind.true_ned_m_s[:2]) * WIND_ARROW_M_PER_M_S
+    assert abs(np.linalg.norm(arrow[:2]) / np.linalg.norm(true) - 1.0) < 0.1
+    angle = math.degrees(math.acos(np.dot(arrow[:2], true) / (np.linalg.norm(arrow[:2]) * np.linalg.norm(true))))
+    assert angle < 10.0 and arrow[2] == 0.0

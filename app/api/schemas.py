@@ -80,6 +80,12 @@ class State(BaseModel):
     compensation: bool
     gains: dict[str, Optional[float]]
     wind: dict[str, Any]
+    position_compensation: bool = Field(False, description="position compensation (comp_pos) on")
+    wind_estimate: Optional[dict[str, Any]] = Field(
+        None, description="the wind estimate from the translational observer: speed_m_s, from_deg (the bearing it "
+                          "comes FROM), valid, origin (onboard | ground); null where there is none")
+    vehicle_wind: Optional[dict[str, Any]] = Field(
+        None, description="the autopilot's own wind estimate (ArduPilot WIND, PX4 WIND_COV), same fields")
     session_t: Optional[float] = Field(
         None, description="a replay: the frame's place in its recording (session time: t until the first reset, "
                           "then on from there while t goes back to 0); null live")

@@ -33,6 +33,7 @@ from app.view.units import kmh
 log = logging.getLogger(__name__)
 REFUSALS = (ValueError, NotSupported, SourceUnavailable, TimeoutError)  # ParamError is a ValueError
 UNLOCK_RETRY_S = 1.0  # a tab may try one token per second
+SWITCH_LABELS = {"comp_en": "Compensation (DHGO)", "comp_pos": "Position compensation"}
 
 
 def is_switch(spec: ParamSpec) -> bool:
@@ -75,7 +76,7 @@ class ControlPanel:
             self.status = gui.add_markdown(self._status_text(snap))
             for spec in PARAM_SPECS:
                 if is_switch(spec):
-                    h = gui.add_checkbox("Compensation (DHGO)" if spec.name == "comp_en" else spec.name,
+                    h = gui.add_checkbox(SWITCH_LABELS.get(spec.name, spec.name),
                                          initial_value=bool(snap.gains.get(spec.name, spec.default)),
                                          hint=spec.description, disabled=not self.unlocked)
                     self._watch_gain(h, spec)

@@ -1,5 +1,5 @@
-"""The 3D scene: a quadrotor posed live, body axes, trail, ground grid, true-wind and
-observer-disturbance arrows, labels with units. Reads snapshots only."""
+"""The 3D scene: a quadrotor posed live, body axes, trail, ground grid, true-wind,
+observer-disturbance and wind-estimate arrows, labels with units. Reads snapshots only."""
 from __future__ import annotations
 
 import math
@@ -21,6 +21,7 @@ TRUE_WIND_RGB = (0, 190, 255)  # cyan
 ESTIMATE_RGB = (255, 140, 0)  # orange
 TRAIL_RGB = (255, 230, 60)
 SETPOINT_RGB = (60, 220, 90)
+WIND_ESTIMATE_RGB = (200, 80, 255)  # violet: the translational observer's wind estimate
 
 
 def disturbance_push_frd(delta_roll: float, delta_pitch: float) -> tuple[float, float, float]:
@@ -31,6 +32,14 @@ def disturbance_push_frd(delta_roll: float, delta_pitch: float) -> tuple[float, 
     Checked on the simulator: in a steady wind the arrow points where the wind blows.
     """
     return (-delta_pitch, delta_roll, 0.0)
+
+
+def wind_estimate_arrow_ned(pos_ned, speed_m_s: float, from_deg: float):
+    """(tail, head) in NED of the wind-estimate arrow: where the wind blows, at the true wind's scale."""
+    toward = math.radians(from_deg + 180.0)
+    tail = np.asarray(pos_ned, dtype=float) + (0.0, 0.0, -0.85)  # above the true-wind arrow
+    head = tail + WIND_ARROW_M_PER_M_S * speed_m_s * np.array([math.cos(toward), math.sin(toward), 0.0])
+    return tail, head
 
 
 class QuadScene:
@@ -78,6 +87,9 @@ class QuadScene:
         self.push_arrow = scene.add_arrows("/disturbance_estimate", points=stub, colors=ESTIMATE_RGB,
                                            shaft_radius=0.025, head_radius=0.07, head_length=0.15)
         self.push_label = scene.add_label("/disturbance_estimate_label", "observer", anchor="top-left")
+        self.wind_est_arrow = scene.add_arrows("/wind_estimate", points=stub, colors=WIND_ESTIMATE_RGB,
+                                               shaft_radius=0.025, head_radius=0.07, head_length=0.15)
+        self.wind_est_label = scene.add_label("/wind_estimate_label", "wind estimate", anchor="bottom-right")
 
     # -- fast: pose ---------------------------------------------------------
     def update_pose(self, snap: Snapshot) -> None:
@@ -109,6 +121,17 @@ class QuadScene:
                 self.push_label.position = tuple(ned_to_viser(head))
             self.push_arrow.visible = e is not None
             self.push_label.visible = e is not None
+            self._update_wind_estimate_arrow(snap, pos_ned)
+
+    def _update_wind_estimate_arrow(self, snap: Snapshot, pos_ned: np.ndarray) -> None:
+        """The estimated wind, drawn like the true wind (where it blows, same scale), a little higher."""
+        we = snap.wind_estimate
+        if we is not None:
+            tail, head = wind_estimate_arrow_ned(pos_ned, we.speed_m_s, we.from_deg)
+            self.wind_est_arrow.points = ned_to_viser(np.array([[tail, head]]))
+            self.wind_est_label.position = tuple(ned_to_viser(head))
+        self.wind_est_arrow.visible = we is not None
+        self.wind_est_label.visible = we is not None
 
     def update_trail(self, snap: Snapshot) -> None:
         self._append_trail(np.asarray(_vehicle_position(snap), dtype=float))
@@ -125,6 +148,10 @@ class QuadScene:
             mag = math.hypot(push[0], push[1])
             self.push_label.text = (f"observer δ̂ {mag:.1f} rad/s², as if from {from_bearing_deg(push[0], push[1]):03.0f}°"
                                     if mag > 0.05 else "observer δ̂ ≈ 0")
+        we = snap.wind_estimate
+        if we is not None:
+            self.wind_est_label.text = (f"wind estimate {kmh(we.speed_m_s):.0f} km/h from {we.from_deg:03.0f}°"
+                                        + ("" if we.valid else " (not valid now)"))
         r, p, y = (math.degrees(a) for a in snap.attitude_rad)
         self.quad_label.text = f"roll {r:+.1f}°  pitch {p:+.1f}°  yaw {y:+.0f}°"
 
