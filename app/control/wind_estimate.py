@@ -56,32 +56,37 @@ def _rotation(roll: float, pitch: float, yaw: float):
             (-sp, sr * cp, cr * cp))
 
 
-def drag_force_ned(model: NominalModel, rot, v_rel_ned):
-    """The nominal drag force (N, NED) and its Jacobian diag (per body axis) at this air-relative velocity."""
-    kl = (model.drag_lin_xy_n_per_m_s, model.drag_lin_xy_n_per_m_s, model.drag_lin_z_n_per_m_s)
-    kq = (model.drag_quad_xy_n_per_m2_s2, model.drag_quad_xy_n_per_m2_s2, model.drag_quad_z_n_per_m2_s2)
-    vb = [rot[0][i] * v_rel_ned[0] + rot[1][i] * v_rel_ned[1] + rot[2][i] * v_rel_ned[2] for i in range(3)]
-    fb = [-(kl[i] + kq[i] * abs(vb[i])) * vb[i] for i in range(3)]
-    slope = [kl[i] + 2.0 * kq[i] * abs(vb[i]) for i in range(3)]
-    f = tuple(rot[j][0] * fb[0] + rot[j][1] * fb[1] + rot[j][2] * fb[2] for j in range(3))
-    return f, slope
-
-
 def wind_from_air_force(model: NominalModel, air_force_n_e_n, velocity_ned_m_s, eta_rad, guess_ne=(0.0, 0.0)):
     """The horizontal wind (north, east; m/s) whose nominal drag gives this horizontal air force (N)."""
     rot = _rotation(*eta_rad)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rot
+    kl = (model.drag_lin_xy_n_per_m_s, model.drag_lin_xy_n_per_m_s, model.drag_lin_z_n_per_m_s)
+    kq = (model.drag_quad_xy_n_per_m2_s2, model.drag_quad_xy_n_per_m2_s2, model.drag_quad_z_n_per_m2_s2)
+    vn, ve, vd = velocity_ned_m_s
+    fn_want, fe_want = air_force_n_e_n
     wn, we = guess_ne
     for _ in range(NEWTON_STEPS):
-        v_rel = (velocity_ned_m_s[0] - wn, velocity_ned_m_s[1] - we, velocity_ned_m_s[2])
-        f, s = drag_force_ned(model, rot, v_rel)
-        rn, re = f[0] - air_force_n_e_n[0], f[1] - air_force_n_e_n[1]
-        # dF/dw = R·diag(s)·Rᵀ (horizontal block)
-        a = sum(rot[0][i] * s[i] * rot[0][i] for i in range(3))
-        b = sum(rot[0][i] * s[i] * rot[1][i] for i in range(3))
-        d = sum(rot[1][i] * s[i] * rot[1][i] for i in range(3))
+        an, ae = vn - wn, ve - we
+        # air-relative velocity in body axes, v_b = Rᵀ v_rel
+        b0 = r00 * an + r10 * ae + r20 * vd
+        b1 = r01 * an + r11 * ae + r21 * vd
+        b2 = r02 * an + r12 * ae + r22 * vd
+        f0 = -(kl[0] + kq[0] * abs(b0)) * b0
+        f1 = -(kl[1] + kq[1] * abs(b1)) * b1
+        f2 = -(kl[2] + kq[2] * abs(b2)) * b2
+        s0, s1, s2 = kl[0] + 2.0 * kq[0] * abs(b0), kl[1] + 2.0 * kq[1] * abs(b1), kl[2] + 2.0 * kq[2] * abs(b2)
+        rn = r00 * f0 + r01 * f1 + r02 * f2 - fn_want
+        re = r10 * f0 + r11 * f1 + r12 * f2 - fe_want
+        # dF/dw = R·diag(s)·Rᵀ (its horizontal block): positive definite
+        a = r00 * r00 * s0 + r01 * r01 * s1 + r02 * r02 * s2
+        b = r00 * r10 * s0 + r01 * r11 * s1 + r02 * r12 * s2
+        d = r10 * r10 * s0 + r11 * r11 * s1 + r12 * r12 * s2
         det = a * d - b * b
         if det <= 1e-12:
             break
-        wn -= (d * rn - b * re) / det
-        we -= (a * re - b * rn) / det
+        dn, de = (d * rn - b * re) / det, (a * re - b * rn) / det
+        wn -= dn
+        we -= de
+        if abs(dn) + abs(de) < 1e-4:  # converged (from last tick's answer this takes 1–2 steps)
+            break
     return wn, we

@@ -6,12 +6,13 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Optional
 
-from app.snapshot import Snapshot, WindInfo
+from app.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import euler_to_quat, ne_from_latlon
 from app.vehicles.mavlink_common import mavlink, mavutil
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS
-from app.vehicles.mavlink_link.telemetry import attitude_ref_rad, motor_thrust_n
+from app.vehicles.mavlink_link.telemetry import (ardupilot_wind_reading, attitude_ref_rad, motor_thrust_n,
+                                                 wind_cov_reading)
 
 if TYPE_CHECKING:
     from app.vehicles.mavlink_link.source import MavlinkSource
@@ -105,7 +106,22 @@ def make_snapshot(src: MavlinkSource, now: float) -> Snapshot:
         mode=mode,
         alerts=tuple(src.alerts),
         link=MappingProxyType(link),
+        position_compensation=bool(gains.get("comp_pos", 0.0)),
+        **_winds(src, now),
     )
+
+
+def _winds(src: MavlinkSource, now: float) -> dict:
+    """A gustguard vehicle's WIND_COV is our estimate (on board); a stock vehicle's WIND_COV (PX4)
+    or WIND (ArduPilot) is the autopilot's own, shown beside ours."""
+    cov = wind_cov_reading(src.msg, src.msg_time, now)
+    own = ardupilot_wind_reading(src.msg, src.msg_time, now)
+    ours = None
+    if cov is not None and src.gustguard_onboard:
+        ours = WindEstimateInfo(*cov, origin="onboard")
+    elif cov is not None and own is None:
+        own = cov
+    return {"wind_estimate": ours, "vehicle_wind": None if own is None else WindEstimateInfo(*own, origin="vehicle")}
 
 
 def _position(src: MavlinkSource):

@@ -34,7 +34,8 @@ SNAPSHOT_IDLE_S = 0.1
 
 # telemetry the dashboard asks for on (re)connect: message id -> interval µs
 REQUESTED_INTERVALS_US = {30: 20000, 31: 20000, 83: 20000, 36: 20000, 32: 33333, 33: 100000, 24: 200000,
-                          1: 1000000, 2: 1000000, 147: 1000000, 245: 1000000}
+                          1: 1000000, 2: 1000000, 147: 1000000, 245: 1000000,
+                          231: 500000, 168: 500000}  # WIND_COV, ArduPilot WIND: the wind estimates
 
 
 class MavlinkSource:

@@ -61,3 +61,25 @@ class StatusTextAssembler:
                 return None
             text = "".join(self._chunks.pop(chunk_id))
         return text
+
+
+WIND_FRESH_S = 3.0  # a WIND_COV / WIND older than this is no reading of the wind now
+
+
+def wind_cov_reading(msgs: dict, received_at: dict, now: float) -> Optional[tuple[float, float, bool]]:
+    """(speed m/s, from ° , valid) of a recent WIND_COV (its NaN wind = not valid now); None without one."""
+    m = msgs.get("WIND_COV")
+    if m is None or now - received_at["WIND_COV"] > WIND_FRESH_S:
+        return None
+    if not (math.isfinite(m.wind_x) and math.isfinite(m.wind_y)):
+        return 0.0, 0.0, False
+    return math.hypot(m.wind_x, m.wind_y), math.degrees(math.atan2(-m.wind_y, -m.wind_x)) % 360.0, True
+
+
+def ardupilot_wind_reading(msgs: dict, received_at: dict, now: float) -> Optional[tuple[float, float, bool]]:
+    """(speed m/s, from °, valid) of a recent ArduPilot WIND (its direction is where the wind comes from)."""
+    m = msgs.get("WIND")
+    if m is None or now - received_at["WIND"] > WIND_FRESH_S:
+        return None
+    ok = math.isfinite(m.speed) and math.isfinite(m.direction)
+    return (m.speed, m.direction % 360.0, True) if ok else (0.0, 0.0, False)

@@ -12,7 +12,7 @@ from app.vehicles.mavlink_vehicle.streams import (ACTUATOR_OUTPUT_STATUS, ATTITU
                                                   ATTITUDE_TARGET, BATTERY_STATUS, DEBUG_VECT, EXTENDED_SYS_STATE,
                                                   GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION,
                                                   LOCAL_POSITION_NED, POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW,
-                                                  STREAM_ORDER, SYS_STATUS, SYSTEM_TIME, VFR_HUD)
+                                                  STREAM_ORDER, SYS_STATUS, SYSTEM_TIME, VFR_HUD, WIND_COV)
 
 if TYPE_CHECKING:
     from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
@@ -182,12 +182,26 @@ def stream_messages(v: MavlinkVehicle, msg_id: int) -> list:
         return [mavlink.MAVLink_extended_sys_state_message(0, landed)]
     if msg_id == SYSTEM_TIME:
         return [mavlink.MAVLink_system_time_message(v.epoch_unix_us(), tb)]
+    if msg_id == WIND_COV:
+        return wind_cov(v)
     if msg_id == HOME_POSITION:
         c = v.config
         return [mavlink.MAVLink_home_position_message(
             int(round(c.home_lat_deg * 1e7)), int(round(c.home_lon_deg * 1e7)), int(round(c.home_alt_amsl_m * 1000)),
             0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, v.epoch_unix_us())]
     return []
+
+
+def wind_cov(v: MavlinkVehicle) -> list:
+    """WIND_COV: the firmware's wind estimate (NED, the velocity of the air); NaN while it is not
+    valid (on the ground, converging, manoeuvring hard, saturated). A stock vehicle sends none."""
+    if v.config.stock:
+        return []
+    w = v.fc.wind_estimate()
+    nan = float("nan")
+    north, east = (w.north_m_s, w.east_m_s) if v.flying and w.valid else (nan, nan)
+    alt = v.config.home_alt_amsl_m - v.measurement.pos_d_m
+    return [mavlink.MAVLink_wind_cov_message(v.time_usec, north, east, nan, nan, nan, alt, 0.0, 0.0)]
 
 
 def _cm_s(speed_m_s: float) -> int:
