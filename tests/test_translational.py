@@ -204,3 +204,17 @@ def test_diverging_translational_observer_is_reset_and_position_compensation_dro
     assert any("translational observer diverged" in a for a in v.fc.alerts)
     assert max(abs(x) for x in v.fc.pos_estimate) < 1.0
     assert fly(v, 3.0) < 3.0
+
+
+def test_with_position_compensation_off_the_position_loop_ignores_the_observer():
+    """Off is today's position PID: a translational observer fed nonsense changes nothing."""
+    calm = dict(wind_speed_m_s=6.1, gust_m_s=5.6)
+    a, b = vehicle(comp_pos=False, **calm), vehicle(comp_pos=False, **calm)
+    fly(a, 1.0)
+    fly(b, 1.0)
+    b.fc.pos_observer_input = "commanded"  # a different (wrong) input: another δ̂_p entirely
+    for _ in range(1000):
+        a.tick()
+        b.tick()
+    assert a.fc.pos_estimate != b.fc.pos_estimate
+    assert a.fc.motor_cmd_n == b.fc.motor_cmd_n and tuple(a.sim.state) == tuple(b.sim.state)
