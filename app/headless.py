@@ -1,6 +1,7 @@
 """Headless hover flights as fast as the CPU allows: the contract behind ``gustguard fly``."""
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass
 
