@@ -1,4 +1,4 @@
-"""Applying an observer-gain change to a running loop without upsetting it.
+"""Applying a gain change to a running loop without upsetting it.
 
 Why a plain ``set_gains`` is not safe: an observer's state was shaped by its *old* gains. At
 h = 1 the DHGO hardly tracks (its angle error e₁ is several radians in wind); switch to h = 30
@@ -6,7 +6,7 @@ with that state and the correction (2h, h²)·e₁ and Ω = c·h²·|e| act on a
 huge for the new gain: δ̂ swings by hundreds of rad/s² and the compensation (−δ̂) flips the
 vehicle (issue 9: obs_h 1 → 30 gave roll −82°).
 
-The remedy, in two generic pieces any observer can use:
+The remedy for observer gains, in two generic pieces any observer can use:
 
 1. ``reinitialise`` the observer on the measured state at the first tick with the new gains:
    its state estimate is set to the measurement (zero innovation, so nothing is amplified by
@@ -14,6 +14,10 @@ The remedy, in two generic pieces any observer can use:
 2. ``CompensationBlend``: what the controller cancels fades linearly, over the new gain's
    settling time ``settling_time_s(h)``, from the value it had at the change to the new
    observer's estimate. While it fades the loop is "settling" (shown to the operator).
+
+Controller gains (angle, rate, integral, position, tilt limit) do not step either: ``GainSlew``
+takes them linearly to the new values over CONTROLLER_SLEW_S (a stiffer gain applied at once to
+the error a softer one left multiplies that error).
 """
 from __future__ import annotations
 
@@ -79,8 +83,8 @@ class CompensationBlend:
         return tuple(f + w * (e - f) for f, e in zip(self._from, estimate))
 
 
-# controller gains (angle, rate, integral, position) move to a new value over this time instead
-# of stepping: a stiffer gain applied at once to the error a softer one left multiplies it
+# measured (bench/study_gain_walk.py): att_kp 4 → 12 with rate_ki 0 → 150 from a soft PID baseline
+# in the demo wind reached 36° of tilt stepped (att_kp 2 then), 19° slewed over 1 s (att_kp 4)
 CONTROLLER_SLEW_S = 1.0
 
 
