@@ -139,7 +139,8 @@ function render() {
   setText("st-loop", Number.isFinite(s.loop_hz) ? `${Math.round(s.loop_hz)} Hz` : "—",
     s.source === "sim" && s.loop_hz < 900 ? "bad" : "");
   $("st-paused").hidden = !s.paused;
-  const alert = s.alerts && s.alerts.length ? s.alerts[s.alerts.length - 1] : "";
+  const alarms = (s.alerts || []).filter((a) => alertLevel(a) === "alarm"); // INFO / NOTICE are no alarm
+  const alert = alarms.length ? alarms[alarms.length - 1] : "";
   $("st-alert").hidden = !alert;
   setText("st-alert", alert ? `⚠ ${alert}` : "");
   renderAlerts(s.alerts || []);
@@ -208,6 +209,15 @@ function render() {
   syncWindForm(s);
 }
 
+// An alert's level: "vehicle SEVERITY: text" is the vehicle's STATUSTEXT (MAVLink severity: EMERGENCY..
+// WARNING are alarms, NOTICE a notice, INFO/DEBUG information); the dashboard's own link news is
+// information when it is good news, an alarm otherwise.
+function alertLevel(text) {
+  const m = /^vehicle (EMERGENCY|ALERT|CRITICAL|ERROR|WARNING|NOTICE|INFO|DEBUG|\d+):/.exec(text);
+  if (m) return m[1] === "NOTICE" ? "notice" : (m[1] === "INFO" || m[1] === "DEBUG") ? "info" : "alarm";
+  return /^(connected to vehicle|link reconnected)/.test(text) ? "info" : "alarm";
+}
+
 function renderAlerts(alerts) {
   const key = alerts.join("\n");
   if (key === page.alertsKey) return;
@@ -218,6 +228,7 @@ function renderAlerts(alerts) {
   for (const a of alerts.slice(-6).reverse()) { // newest first
     const li = document.createElement("li");
     li.textContent = a;
+    li.className = "sev-" + alertLevel(a);
     list.append(li);
   }
 }

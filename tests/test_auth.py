@@ -39,7 +39,7 @@ VALID = {
 # The vehicle actions answer 409 on the simulator; they are run with the token against a MAVLink
 # vehicle in tests/test_vehicle_routes.py.
 NOT_RUN_WITH_TOKEN = {("POST", "/api/survey"), ("POST", "/api/vehicle/arm"), ("PUT", "/api/vehicle/mode"),
-                      ("POST", "/api/vehicle/takeoff"), ("POST", "/api/vehicle/land")}
+                      ("POST", "/api/vehicle/takeoff"), ("POST", "/api/vehicle/land"), ("POST", "/api/vehicle/rtl")}
 
 
 @pytest.fixture(scope="module")

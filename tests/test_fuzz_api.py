@@ -43,7 +43,8 @@ def operations() -> list[str]:
             "PUT /api/recording", "GET /api/replay", "PUT /api/replay", "POST /api/replay", "POST /api/replay/stop",
             "GET /api/debug/stream", "GET /api/auth",
             "POST /api/survey/plan", "POST /api/survey", "GET /api/survey", "GET /api/survey/detail/{mode}",
-            "POST /api/vehicle/arm", "PUT /api/vehicle/mode", "POST /api/vehicle/takeoff", "POST /api/vehicle/land"]
+            "POST /api/vehicle/arm", "PUT /api/vehicle/mode", "POST /api/vehicle/takeoff", "POST /api/vehicle/land",
+            "POST /api/vehicle/rtl", "GET /api/vehicle/modes"]
 
 
 # An accepted POST /api/survey flies a survey in a worker process (up to minutes for a big area):

@@ -67,7 +67,8 @@ def test_snapshot_shows_the_vehicle_and_its_flight(flight):
     assert link["autopilot"] == "PX4" and link["vehicle_type"] == "quadrotor" and link["gustguard_onboard"] is True
     assert not s.armed and s.mode == "POSCTL" and link["landed_state"] == "on_ground"
     assert s.compensation is True and s.gains == dict(default_gains())  # read back from the vehicle
-    assert src.arm() and src.takeoff()
+    assert src.arm().confirmed and src.snapshot().armed  # answered once the heartbeat says so
+    assert src.takeoff(TAKEOFF_ALT_M).confirmed
     assert _wait(lambda: src.snapshot().position_ned_m[2] < -(TAKEOFF_ALT_M - 0.7), 15.0), src.snapshot().position_ned_m
     assert _wait(lambda: src.snapshot().mode == "AUTO.LOITER", 5.0)
     time.sleep(1.0)

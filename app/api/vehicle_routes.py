@@ -1,17 +1,29 @@
-"""Vehicle actions for a MAVLink vehicle: arm/disarm, flight mode, takeoff, land.
+"""Vehicle actions for a MAVLink vehicle: arm/disarm, flight mode, takeoff, land, return to launch,
+and the modes the vehicle's autopilot has.
 
 They exist only on a MAVLink link (the built-in simulator is always armed and flying → 409)
-and, like every mutating route, need the operator token (app/auth.py middleware). The answer
-says whether the vehicle ACCEPTED the command (its COMMAND_ACK); a refusal is a 409 with the
-reason, a dead link a 503. Every attempt is journalled.
+and, like every mutating route, need the operator token (app/auth.py middleware). Each is done
+the way the followed autopilot (PX4 or ArduPilot, from its HEARTBEAT) needs it — see
+``app.vehicles.mavlink_link.actions``. A bad request (unknown mode name, a NaN / negative /
+absurd altitude) is a 422 and nothing is sent; a refusal (by the vehicle, or because it cannot
+work now: disarmed, ...) a 409 with the reason; a dead link a 503. An accepted action waits
+briefly for the vehicle to show the new state: ``confirmed`` says whether it did, and
+``armed`` / ``mode`` are what its heartbeat says after. Every attempt is journalled.
+
+ArduPilot takes off only in GUIDED: the takeoff route switches it to GUIDED first (as
+QGroundControl does) and says so in ``note``.
 """
 from __future__ import annotations
+
+from typing import Optional
 
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from app.source import NotSupported
+from app.vehicles import modes
+from app.vehicles.mavlink_link.actions import TAKEOFF_DEFAULT_M, TAKEOFF_MAX_M, TAKEOFF_MIN_M, Refused
 
 router = APIRouter(prefix="/api/vehicle", tags=["vehicle"])
 
@@ -19,18 +31,34 @@ router = APIRouter(prefix="/api/vehicle", tags=["vehicle"])
 class ArmIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     armed: StrictBool
-    force: StrictBool = False  # PX4's 21196: disarm in the air / skip pre-arm checks
+    force: StrictBool = False  # 21196: disarm in the air / skip pre-arm checks
 
 
 class ModeIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    mode: str = Field(min_length=1, max_length=32, description="PX4 mode name, e.g. POSCTL, AUTO.LOITER, OFFBOARD")
+    mode: str = Field(min_length=1, max_length=32,
+                      description="the autopilot's own mode name (GET /api/vehicle/modes), e.g. POSCTL or GUIDED")
+
+
+class TakeoffIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    altitude_m: float = Field(TAKEOFF_DEFAULT_M, ge=TAKEOFF_MIN_M, le=TAKEOFF_MAX_M, allow_inf_nan=False,
+                              description="target height above home, m")
 
 
 class ActionOut(BaseModel):
     accepted: bool
+    confirmed: bool = Field(description="the vehicle showed the new state (heartbeat / telemetry) within a few s")
     armed: bool
     mode: str
+    note: str = ""
+
+
+class ModesOut(BaseModel):
+    autopilot: Optional[str] = Field(description='"px4", "ardupilot", or null (no heartbeat / another autopilot)')
+    modes: list[str]
+    current: Optional[str]
+    takeoff_mode: Optional[str] = Field(description="the mode a takeoff needs (ArduPilot GUIDED); null: any")
 
 
 def _vehicle(request: Request):
@@ -46,16 +74,18 @@ def _vehicle(request: Request):
 
 async def _act(request: Request, what: str, new, call, *args) -> dict:
     holder, vehicle = _vehicle(request)
-    before = vehicle.snapshot()
     try:
-        accepted = await run_in_threadpool(call, *args)  # SourceUnavailable → 503
-    except ValueError as exc:  # e.g. an unknown mode name
+        result = await run_in_threadpool(call, *args)  # SourceUnavailable → 503
+    except ValueError as exc:  # e.g. an unknown mode name: nothing was sent
+        holder.note(what, None, {"requested": new, "accepted": False, "reason": str(exc)})
         raise HTTPException(422, str(exc)) from None
-    holder.note(what, None, {"requested": new, "accepted": accepted})
-    if not accepted:
-        raise HTTPException(409, f"the vehicle refused {what} {new!r} (see its STATUSTEXT in the alerts)")
+    except Refused as exc:
+        holder.note(what, None, {"requested": new, "accepted": False, "reason": str(exc)})
+        raise HTTPException(409, str(exc)) from None
+    holder.note(what, None, {"requested": new, "accepted": True, "confirmed": result.confirmed})
     after = vehicle.snapshot()
-    return {"accepted": True, "armed": after.armed if after.t_s >= before.t_s else before.armed, "mode": after.mode}
+    return {"accepted": True, "confirmed": result.confirmed, "armed": after.armed, "mode": after.mode,
+            "note": result.note}
 
 
 @router.post("/arm", response_model=ActionOut, summary="Arm or disarm the MAVLink vehicle")
@@ -64,19 +94,35 @@ async def arm(body: ArmIn, request: Request) -> dict:
     return await _act(request, "armed", body.armed, vehicle.arm if body.armed else vehicle.disarm, body.force)
 
 
-@router.put("/mode", response_model=ActionOut, summary="Set the flight mode (PX4 names)")
+@router.get("/modes", response_model=ModesOut, summary="The flight modes of the vehicle's autopilot")
+def get_modes(request: Request) -> dict:
+    _, vehicle = _vehicle(request)
+    kind = vehicle.autopilot_kind
+    snap = vehicle.snapshot()
+    return {"autopilot": kind, "modes": modes.mode_names(kind), "current": snap.mode if kind else None,
+            "takeoff_mode": modes.TAKEOFF_MODE.get(kind) if kind else None}
+
+
+@router.put("/mode", response_model=ActionOut, summary="Set the flight mode (the autopilot's own names)")
 async def mode(body: ModeIn, request: Request) -> dict:
     _, vehicle = _vehicle(request)
-    return await _act(request, "mode", body.mode, vehicle.set_mode_px4, body.mode)
+    return await _act(request, "mode", body.mode, vehicle.set_mode, body.mode)
 
 
-@router.post("/takeoff", response_model=ActionOut, summary="Take off to the vehicle's default altitude")
-async def takeoff(request: Request) -> dict:
+@router.post("/takeoff", response_model=ActionOut, summary="Take off to altitude_m above home (default 10 m)")
+async def takeoff(request: Request, body: Optional[TakeoffIn] = None) -> dict:
     _, vehicle = _vehicle(request)
-    return await _act(request, "takeoff", True, vehicle.takeoff)
+    alt = (body or TakeoffIn()).altitude_m
+    return await _act(request, "takeoff", alt, vehicle.takeoff, alt)
 
 
 @router.post("/land", response_model=ActionOut, summary="Land where the vehicle is")
 async def land(request: Request) -> dict:
     _, vehicle = _vehicle(request)
     return await _act(request, "land", True, vehicle.land)
+
+
+@router.post("/rtl", response_model=ActionOut, summary="Return to launch (home) and land there")
+async def rtl(request: Request) -> dict:
+    _, vehicle = _vehicle(request)
+    return await _act(request, "rtl", True, vehicle.return_to_launch)

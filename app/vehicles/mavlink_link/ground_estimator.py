@@ -9,6 +9,7 @@ from app.control.firmware import body_to_euler_accel, euler_rates
 from app.control.nominal import NominalModel
 from app.control.observers import make_observer, wrap_pi
 from app.control.params import Gains, default_gains
+from app.vehicles.frames import QUAD_X, Frame, FrameGeometry
 
 ESTIMATE_LIMIT_RAD_S2 = 400.0  # beyond this the estimate has diverged: restart the observers
 GROUND_OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")  # the gains that can be set on a stock vehicle
@@ -22,6 +23,11 @@ class GroundEstimator:
     through the nominal attitude loop u = K_d (K_p (η_ref − η) − η̇); with neither, u = 0 and
     δ̂ is the whole angular acceleration. A nominal 450-quad model: on another airframe
     δ̂ also carries that model error.
+
+    ``frame``: the motor geometry (``app.vehicles.frames``) the link read from the vehicle;
+    None while it is not known yet, an ``UnknownFrame`` for one the model does not cover. In
+    both cases there is no estimate (``update`` returns None, ``input_model`` says why): a
+    torque mixed with the wrong geometry would be a confident wrong answer.
     """
 
     def __init__(self, gains: Gains | None = None, observer: str = "dhgo", model: NominalModel | None = None) -> None:
@@ -31,6 +37,11 @@ class GroundEstimator:
         g = self.gains
         self.observers = [make_observer(observer, g["obs_h"], g["obs_c"], g["obs_eps"], wrap=(i == 2)) for i in range(3)]
         self.input_model = "none"
+        self.frame: Optional[Frame] = QUAD_X
+        self.reset()
+
+    def set_frame(self, frame: Optional[Frame]) -> None:
+        self.frame = frame
         self.reset()
 
     def set_gains(self, gains: Gains) -> None:
@@ -45,13 +56,15 @@ class GroundEstimator:
         self.resets = 0
 
     def _torque(self, thrust_n) -> tuple[float, float, float]:
-        a = self.model.arm_m / math.sqrt(2.0)
-        k = self.model.yaw_per_thrust_m
-        t0, t1, t2, t3 = thrust_n
-        return a * (-t0 + t1 + t2 - t3), a * (t0 - t1 + t2 - t3), k * (t0 + t1 - t2 - t3)
+        return self.frame.torque(thrust_n, self.model.arm_m, self.model.yaw_per_thrust_m)
 
     def update(self, t_s: float, eta, body_rates, motor_thrust_n=None, eta_ref=None):
         """One ATTITUDE sample; returns δ̂ (rad/s², Euler axes) or None while (re)starting."""
+        if not isinstance(self.frame, FrameGeometry):
+            self.input_model = "frame_pending" if self.frame is None else "frame_unknown"
+            self.estimate = None
+            self.last_t_s = None
+            return None
         roll, pitch, yaw = eta
         eta_dot = euler_rates(roll, pitch, *body_rates)
         if self.last_t_s is None or not 0.0 < t_s - self.last_t_s <= 0.5 or abs(pitch) > math.radians(80):

@@ -7,9 +7,9 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING, Optional
 
 from app.snapshot import Snapshot, WindInfo
-from app.vehicles import px4_modes as px4
+from app.vehicles import frames, modes
 from app.vehicles.coordinates import euler_to_quat, ne_from_latlon
-from app.vehicles.mavlink_common import mavlink, mavutil
+from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS
 from app.vehicles.mavlink_link.telemetry import attitude_ref_rad, motor_thrust_n
 
@@ -42,12 +42,8 @@ def make_snapshot(src: MavlinkSource, now: float) -> Snapshot:
     disturbance = src.dtrue if src.dtrue is not None and now - src.dtrue_time < ONBOARD_FRESH_S else None
     thrust = motor_thrust_n(msg, received_at, now, src.ground_estimator.model.motor_thrust_max_n)
     armed = bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) if hb is not None else False
-    if hb is None:
-        mode = "UNKNOWN"
-    elif hb.autopilot == mavlink.MAV_AUTOPILOT_PX4:
-        mode = px4.decode_custom_mode(hb.custom_mode).name
-    else:
-        mode = mavutil.mode_string_v10(hb)
+    kind = None if hb is None else modes.flavour(hb.autopilot)
+    mode = "UNKNOWN" if hb is None else modes.mode_name(kind, hb.custom_mode)
     if src.gustguard_onboard:
         gains = dict(src.params.confirmed_gains(fill_defaults=False))
         compensation = bool(gains.get("comp_en", 0.0))
@@ -71,6 +67,11 @@ def make_snapshot(src: MavlinkSource, now: float) -> Snapshot:
         "vehicle_type": None if hb is None else ("quadrotor" if hb.type == mavlink.MAV_TYPE_QUADROTOR
                                                  else str(hb.type)),
         "system_status": None if hb is None else hb.system_status,
+        "autopilot_kind": kind,  # "px4" | "ardupilot" | None: whose mode names and commands apply
+        "frame": None if src.frame is None else src.frame.label,
+        "frame_known": isinstance(src.frame, frames.FrameGeometry),
+        "position_estimate": _position_fresh(msg, received_at, now),
+        "home_known": src.home_from_vehicle or msg.get("GLOBAL_POSITION_INT") is not None,
         "gustguard_onboard": src.gustguard_onboard,
         "estimate_input": "onboard" if onboard else src.ground_estimator.input_model,
         "ground_estimate": src.ground_estimator.estimate,
@@ -123,6 +124,12 @@ def _position(src: MavlinkSource):
     h_lat, h_lon, _ = src.home_latlon
     n, e = ne_from_latlon(lat, lon, h_lat, h_lon)
     return (n, e, -gp.relative_alt * 1e-3), (gp.vx * 0.01, gp.vy * 0.01, gp.vz * 0.01)
+
+
+def _position_fresh(msgs: dict, received_at: dict, now: float) -> bool:
+    """Whether the vehicle reports a position estimate (LOCAL_POSITION_NED within 2 s; ArduPilot starts
+    it only once its EKF has an origin)."""
+    return "LOCAL_POSITION_NED" in msgs and now - received_at["LOCAL_POSITION_NED"] < 2.0
 
 
 def _battery(msgs: dict) -> Optional[dict]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import math
+import struct
 import threading
 import time
 from types import MappingProxyType
@@ -17,8 +18,9 @@ from typing import Mapping, Optional
 from app.control.params import PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
 from app.snapshot import Snapshot
 from app.source import NotSupported, SourceUnavailable, WindSettings
-from app.vehicles import px4_modes as px4
+from app.vehicles import frames, modes
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
+from app.vehicles.mavlink_link import actions
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
 from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
 from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
@@ -30,6 +32,8 @@ from app.vehicles.mavlink_link.telemetry import (SEVERITY_NAMES, StatusTextAssem
 LOST_AFTER_S = 3.0
 SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
 COMMAND_TIMEOUT_S = 3.0
+FRAME_TIMEOUT_S = 6.0  # the frame parameters not reported within this after the first heartbeat: unknown
+HOME_REQUEST_S = 5.0  # ask for HOME_POSITION again this often until it comes (ArduPilot sets home late)
 SNAPSHOT_IDLE_S = 0.1
 
 # telemetry the dashboard asks for on (re)connect: message id -> interval µs
@@ -55,8 +59,8 @@ class MavlinkSource:
         self._acks = Replies(self._cond)  # COMMAND_ACK by command
         self.ground_estimator = GroundEstimator(observer=observer)
         self.alerts: collections.deque[str] = collections.deque(maxlen=20)
+        self._alert_count = 0  # alerts ever raised (``alert_mark`` / ``alerts_since``)
         self._started = False
-        self._reset_ground = False  # set by reset(), done by the I/O thread
         self._pending_ground_gains: Optional[Gains] = None  # set by set_gains() on a stock vehicle
         self._init_state()
         self._snapshot = make_snapshot(self, time.monotonic())
@@ -79,7 +83,12 @@ class MavlinkSource:
         self.epoch_unix_s: Optional[float] = None
         self.last_boot_ms: Optional[int] = None
         self.home_latlon: Optional[tuple[float, float, float]] = None
+        self.home_from_vehicle = False  # home_latlon is the vehicle's HOME_POSITION (not the first fix)
+        self._home_requested = 0.0
         self._statustexts = StatusTextAssembler()
+        self.frame_values: dict[str, float] = {}  # the frame parameters the vehicle reported
+        self.frame: Optional[frames.Frame] = None  # None until known (then geometry or UnknownFrame)
+        self._frame_reads_sent = 0.0
 
     # -- FlightSource ---------------------------------------------------------------------------
     def set_tlog(self, path) -> None:
@@ -135,9 +144,9 @@ class MavlinkSource:
         raise NotSupported("the wind of a real MAVLink vehicle cannot be set")
 
     def reset(self) -> None:
-        """Restart the ground-side estimator and clear the alerts (the vehicle is not touched)."""
-        self._reset_ground = True
-        self.alerts.clear()
+        """Refused: a real vehicle cannot be put back to a start point from the dashboard."""
+        raise NotSupported("a MAVLink vehicle cannot be reset from the dashboard: land it (or RTL) and disarm; "
+                           "the ground-side estimate restarts by itself on every arming")
 
     def set_paused(self, paused: bool) -> None:
         raise NotSupported("a MAVLink vehicle cannot be paused")
@@ -171,24 +180,57 @@ class MavlinkSource:
         finally:
             self._acks.forget(command, w)
 
-    def arm(self, force: bool = False) -> bool:
-        return self.command_long(400, (1, 21196 if force else 0)) == 0
+    # vehicle actions (``actions``): each raises actions.Refused with the reason, or returns an ActionResult
+    def arm(self, force: bool = False) -> actions.ActionResult:
+        return actions.arm(self, True, force)
 
-    def disarm(self, force: bool = False) -> bool:
-        return self.command_long(400, (0, 21196 if force else 0)) == 0
+    def disarm(self, force: bool = False) -> actions.ActionResult:
+        return actions.arm(self, False, force)
 
-    def takeoff(self) -> bool:
-        """Take off to the vehicle's default takeoff altitude."""
-        return self.command_long(22, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)) == 0
+    def takeoff(self, altitude_m: float = actions.TAKEOFF_DEFAULT_M) -> actions.ActionResult:
+        return actions.takeoff(self, altitude_m)
 
-    def land(self) -> bool:
-        return self.command_long(21, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)) == 0
+    def land(self) -> actions.ActionResult:
+        return actions.land(self)
 
-    def set_mode_px4(self, name: str) -> bool:
-        mode = px4.BY_NAME.get(name.upper())
-        if mode is None:
-            raise ValueError(f"unknown PX4 mode {name!r} (known: {', '.join(sorted(px4.BY_NAME))})")
-        return self.command_long(176, (1, mode.main, mode.sub)) == 0
+    def return_to_launch(self) -> actions.ActionResult:
+        return actions.return_to_launch(self)
+
+    def set_mode(self, name: str) -> actions.ActionResult:
+        return actions.set_mode(self, name)
+
+    @property
+    def autopilot_kind(self) -> Optional[str]:
+        """``px4`` / ``ardupilot`` (from the followed vehicle's HEARTBEAT), None for another or none."""
+        hb = self.link.heartbeat
+        return None if hb is None else modes.flavour(hb.autopilot)
+
+    def mode_names(self) -> list[str]:
+        return modes.mode_names(self.autopilot_kind)
+
+    def altitude_m(self) -> Optional[float]:
+        """Height above home (m) from the latest position telemetry, None without any."""
+        lp = self.msg.get("LOCAL_POSITION_NED")
+        if lp is not None:
+            return -lp.z
+        gp = self.msg.get("GLOBAL_POSITION_INT")
+        return None if gp is None else gp.relative_alt * 1e-3
+
+    def home_altitude_amsl_m(self) -> Optional[float]:
+        """Home altitude AMSL (m): the vehicle's own, as its GLOBAL_POSITION_INT implies (alt − relative_alt),
+        else HOME_POSITION's."""
+        gp = self.msg.get("GLOBAL_POSITION_INT")
+        if gp is not None:
+            return (gp.alt - gp.relative_alt) * 1e-3
+        return self.home_latlon[2] if self.home_latlon is not None and self.home_from_vehicle else None
+
+    def alert_mark(self) -> int:
+        return self._alert_count
+
+    def alerts_since(self, mark: int) -> list[str]:
+        """The alerts raised after ``alert_mark()`` returned ``mark`` (as far as the last 20 go back)."""
+        n = self._alert_count - mark
+        return list(self.alerts)[-n:] if n > 0 else []
 
     # -- parameters -----------------------------------------------------------------------------------
     def _set_ground_gains(self, changes: Mapping[str, object]) -> Gains:
@@ -224,6 +266,7 @@ class MavlinkSource:
 
     def _alert(self, text: str) -> None:
         self.alerts.append(text)
+        self._alert_count += 1
 
     def _on_messages(self, batch: list, now: float) -> None:
         received = lost = att = 0
@@ -241,9 +284,6 @@ class MavlinkSource:
         self._publish(now)
 
     def _on_tick(self, now: float) -> None:
-        if self._reset_ground:
-            self._reset_ground = False
-            self.ground_estimator.reset()
         if self._pending_ground_gains is not None:
             self.ground_estimator.set_gains(self._pending_ground_gains)
             self._publish(now)
@@ -260,6 +300,12 @@ class MavlinkSource:
                 self._cond.notify_all()
         if self.link.state == "reconnecting":
             self._sync(now)
+        if self.link.state != "lost" and self.link.target is not None:
+            self._read_frame(now)
+            if self.request_rates and not self.home_from_vehicle and now - self._home_requested >= HOME_REQUEST_S:
+                self._home_requested = now
+                sys_, comp = self.link.target
+                self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, 512, 0, 242, 0, 0, 0, 0, 0, 0))
         if now - self._last_snapshot >= SNAPSHOT_IDLE_S:
             self._publish(now)
 
@@ -292,6 +338,28 @@ class MavlinkSource:
                 self._alert(f"connected to vehicle {sys_}:{comp} "
                             f"({'gustguard on board' if self.gustguard_onboard else 'stock autopilot: ground-side estimate'})")
 
+    def _read_frame(self, now: float) -> None:
+        """Ask for the frame parameters (every 0.5 s) until the frame is known; unknown after FRAME_TIMEOUT_S."""
+        if self.frame is not None:
+            return
+        kind = self.autopilot_kind
+        frame = frames.frame_from_params(kind, self.frame_values)
+        if frame is None and now - self.link.first_heartbeat_at > FRAME_TIMEOUT_S:
+            frame = frames.UnknownFrame(f"the vehicle did not report {', '.join(frames.frame_params(kind))} "
+                                        f"within {FRAME_TIMEOUT_S:g} s")
+        if frame is not None:
+            self.frame = frame
+            self.ground_estimator.set_frame(frame)
+            if isinstance(frame, frames.UnknownFrame):
+                self._alert(f"frame {frame.label}: no ground-side estimate")
+            return
+        if now - self._frame_reads_sent >= 0.5:
+            self._frame_reads_sent = now
+            sys_, comp = self.link.target
+            for pid in frames.frame_params(kind):
+                if pid not in self.frame_values:
+                    self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, pid.encode(), -1))
+
     def _vehicle_heartbeat(self, msg, now: float) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         link = self.link
@@ -305,6 +373,12 @@ class MavlinkSource:
             self.packets.restart_sequences()
             self.ground_estimator.reset()
             self.last_boot_ms = None
+            self.frame_values = {}
+            self.frame = None
+            self.ground_estimator.set_frame(None)
+            self._frame_reads_sent = 0.0
+            self._home_requested = now
+            self.home_from_vehicle = False
             if self.request_rates:
                 for msg_id, interval in REQUESTED_INTERVALS_US.items():
                     self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], 511, 0, msg_id, interval,
@@ -353,9 +427,18 @@ class MavlinkSource:
                 self.epoch_unix_s = msg.time_unix_usec * 1e-6 - msg.time_boot_ms * 1e-3
         elif t == "HOME_POSITION":
             self.home_latlon = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+            self.home_from_vehicle = True
         return 1, lost, att
 
     def _param_value(self, msg) -> None:
+        pid = mavlink_text(msg.param_id)
+        if pid in frames.frame_params(self.autopilot_kind):
+            value = float(msg.param_value)
+            if self.autopilot_kind == modes.PX4 and msg.param_type in (mavlink.MAV_PARAM_TYPE_INT32,
+                                                                     mavlink.MAV_PARAM_TYPE_UINT32):
+                value = float(struct.unpack("<i", struct.pack("<f", value))[0])  # PX4 bytewise int encoding
+            self.frame_values[pid] = value
+            return
         decoded = decode_param_value(msg, getattr(self.link.heartbeat, "autopilot", None))
         if decoded is None:
             return

@@ -10,7 +10,7 @@ import time
 from sim.wind import WindConfig
 
 from app.flight_options import add_wind_arguments
-from app.vehicles.mavlink_vehicle.config import VehicleConfig
+from app.vehicles.mavlink_vehicle.config import AUTOPILOTS, FRAMES, VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
 
@@ -19,7 +19,7 @@ def add_vehicle_command(subparsers) -> None:
 
     p = subparsers.add_parser(
         "vehicle", help="a simulated Pixhawk: sim plant + on-board DHGO firmware speaking MAVLink 2",
-        description="Run the simulator as a MAVLink flight controller (system 1, component 1, PX4 flavour) in real "
+        description="Run the simulator as a MAVLink flight controller (system 1, component 1, PX4 or ArduPilot flavour) in real "
                     "time. Starts disarmed on the ground at home unless --start hover.")
     p.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="CONNECTION",
                    help="pymavlink connection string (default udpout:127.0.0.1:14550, where ground stations listen)")
@@ -37,6 +37,15 @@ def add_vehicle_command(subparsers) -> None:
     p.add_argument("--stock", action="store_true",
                    help="behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline "
                         "(the dashboard then runs its ground-side estimate)")
+    p.add_argument("--autopilot", default="px4", choices=AUTOPILOTS,
+                   help="the autopilot it speaks as: px4 (default) or ardupilot (ArduCopter mode numbers, GUIDED "
+                        "takeoff, streams only on request, a pre-arm delay)")
+    p.add_argument("--frame", default="x", choices=FRAMES,
+                   help="motor layout it reports and mixes for: x (default), plus, h, y4 "
+                        "(FRAME_CLASS/FRAME_TYPE or CA_ROTOR* parameters)")
+    p.add_argument("--prearm-delay", type=float, default=None, metavar="S",
+                   help="arming refused and no local position for S s after boot (default 0 for px4, "
+                        "20 for ardupilot)")
     p.add_argument("--quiet", action="store_true", help="do not print vehicle events on stderr")
     p.set_defaults(func=run_vehicle_command)
 
@@ -46,13 +55,14 @@ def run_vehicle_command(args) -> int:
                       seed=args.seed)
     config = VehicleConfig(connection=args.mavlink, rate_hz=args.rate, wind=wind, seed=args.seed,
                            observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
-                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock)
+                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock,
+                           autopilot=args.autopilot, frame=args.frame, prearm_delay_s=args.prearm_delay)
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     sys.setswitchinterval(0.0005)  # the flight thread must get the GIL back quickly from the I/O thread
     vehicle = MavlinkVehicle(config, log=log)
     print(f"gustguard vehicle: {config.connection}, system {config.system_id}:{config.component_id}, "
           f"{config.rate_hz:g} Hz, wind {wind.model} {wind.speed_m_s:g} m/s from {wind.from_deg:g} deg, "
-          f"start {config.start}", file=sys.stderr, flush=True)
+          f"start {config.start}, {config.autopilot}, frame {config.frame}", file=sys.stderr, flush=True)
     vehicle.start()
     try:
         t_end = time.monotonic() + args.duration if args.duration > 0 else math.inf

@@ -15,6 +15,7 @@ from app.control.params import PARAM_SPECS
 from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import ne_from_latlon
 from app.vehicles.mavlink_common import mavlink
+from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, finite
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S
 from app.vehicles.mavlink_vehicle.params import param_value_message
@@ -69,6 +70,14 @@ def _cmd_arm(v: MavlinkVehicle, p, frame):
 
 
 def _cmd_takeoff(v: MavlinkVehicle, p, frame):
+    if flavour.is_ardupilot(v):
+        reason, rel = flavour.takeoff_refusal(v, p[6])
+        if reason is not None:
+            return RESULT_DENIED, reason
+        v.target_alt_m = rel
+        v.set_mode(px4.MODE_TAKEOFF, announce=False)
+        v.statustext(f"Takeoff to {rel:g} m", SEV_INFO)
+        return RESULT_ACCEPTED, None
     if not v.armed:
         return RESULT_DENIED, "takeoff denied: disarmed (arm first)"
     alt = p[6]
@@ -99,13 +108,15 @@ def _cmd_rtl(v: MavlinkVehicle, p, frame):
 
 
 def _cmd_loiter(v: MavlinkVehicle, p, frame):
-    v.set_mode(px4.MODE_LOITER)
+    v.set_mode(px4.MODE_LOITER, ap_mode=flavour.AP["LOITER"])
     return RESULT_ACCEPTED, None
 
 
 def _cmd_set_mode(v: MavlinkVehicle, p, frame):
     if not finite(p[0], p[1], p[2] if finite(p[2]) else 0.0):
         return RESULT_DENIED, "set mode: non-finite mode numbers"
+    if flavour.is_ardupilot(v):  # param2 = the ArduCopter mode number
+        return do_set_mode(v, p[0], int(p[1]))
     sub = p[2] if finite(p[2]) else 0.0
     custom = (int(p[1]) << 16) | (int(sub) << 24)
     return do_set_mode(v, p[0], custom)
@@ -113,7 +124,9 @@ def _cmd_set_mode(v: MavlinkVehicle, p, frame):
 
 def do_set_mode(v: MavlinkVehicle, base_mode: float, custom_mode: int):
     if not int(base_mode) & px4.FLAG_CUSTOM_MODE_ENABLED:
-        return RESULT_DENIED, "set mode denied: only PX4 custom modes (base_mode bit 1) are supported"
+        return RESULT_DENIED, "set mode denied: only custom modes (base_mode bit 1) are supported"
+    if flavour.is_ardupilot(v):
+        return flavour.set_mode(v, int(custom_mode))
     mode = px4.decode_custom_mode(int(custom_mode))
     if mode.main == px4.AUTO and mode.sub == 0:
         mode = px4.MODE_LOITER

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Optional
 
 from sim.wind import WindConfig
 
@@ -12,6 +13,10 @@ from app.vehicles.mavlink_common import check_connection_string
 HOME_LAT_DEG = 24.0 + 47.0 / 60.0 + 42.30742 / 3600.0
 HOME_LON_DEG = -(107.0 + 24.0 / 60.0 + 45.34764 / 3600.0)
 HOME_ALT_AMSL_M = 55.0  # the paper gives no height; about the river plain near Culiacán
+
+AUTOPILOTS = ("px4", "ardupilot")
+FRAMES = ("x", "plus", "h", "y4")
+ARDUPILOT_PREARM_DEFAULT_S = 20.0  # ArduCopter SITL refused arming ~25-45 s after boot (EKF settling)
 
 POSITION_SETPOINT_LIMIT_M = 5000.0  # north and east of home: reposition and position setpoints
 ALTITUDE_LIMIT_M = 500.0  # above home: takeoff, reposition and position setpoints
@@ -33,6 +38,9 @@ class VehicleConfig:
     home_lat_deg: float = HOME_LAT_DEG
     home_lon_deg: float = HOME_LON_DEG
     home_alt_amsl_m: float = HOME_ALT_AMSL_M
+    autopilot: str = "px4"  # "px4" | "ardupilot": the flavour it speaks (flavour.py)
+    frame: str = "x"  # "x" | "plus" | "h" | "y4" (frame.py)
+    prearm_delay_s: Optional[float] = None  # arming refused this long after boot; None: 0 (PX4), 20 s (ArduPilot)
 
     def __post_init__(self) -> None:
         check_connection_string(self.connection)
@@ -46,6 +54,19 @@ class VehicleConfig:
             raise ValueError(f"GCS timeout must be within 1..300 s, got {self.gcs_timeout_s:g}")
         if not (1 <= self.system_id <= 254 and 1 <= self.component_id <= 254):
             raise ValueError("system and component ids must be within 1..254")
+        if self.autopilot not in AUTOPILOTS:
+            raise ValueError(f"autopilot must be one of {', '.join(AUTOPILOTS)}, got {self.autopilot!r}")
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {', '.join(FRAMES)}, got {self.frame!r}")
+        if self.prearm_delay_s is not None and not (math.isfinite(self.prearm_delay_s)
+                                                    and 0.0 <= self.prearm_delay_s <= 600.0):
+            raise ValueError(f"pre-arm delay must be within 0..600 s, got {self.prearm_delay_s:g}")
+
+    @property
+    def prearm_s(self) -> float:
+        if self.prearm_delay_s is not None:
+            return self.prearm_delay_s
+        return ARDUPILOT_PREARM_DEFAULT_S if self.autopilot == "ardupilot" else 0.0
 
 
 def finite(*values) -> bool:

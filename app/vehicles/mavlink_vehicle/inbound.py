@@ -7,11 +7,13 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, Optional
 
+from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle.commands import ack, do_set_mode, handle_command
 from app.vehicles.mavlink_vehicle.failsafe import gcs_heartbeat
 from app.vehicles.mavlink_vehicle.offboard import SetpointRefused, attitude_setpoint, position_setpoint
-from app.vehicles.mavlink_vehicle.params import handle_param_read, handle_param_set
+from app.vehicles.mavlink_vehicle import flavour
+from app.vehicles.mavlink_vehicle.params import handle_param_read, handle_param_set, param_id
 from app.vehicles.mavlink_vehicle.statustext import SEV_WARNING
 
 if TYPE_CHECKING:
@@ -36,6 +38,8 @@ def handle_message(v: MavlinkVehicle, msg) -> None:
     elif t in ("COMMAND_LONG", "COMMAND_INT"):
         if _for_me(v, msg.target_system, msg.target_component):
             handle_command(v, msg, src_sys, src_comp)
+    elif t == "PARAM_REQUEST_READ" and _frame_param(v, msg):
+        return  # a frame parameter (FRAME_CLASS/TYPE, CA_ROTOR*): the autopilot's own, stock or not
     elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and v.config.stock:
         return  # a stock autopilot has none of our parameters (and says nothing about unknown ones)
     elif t == "PARAM_REQUEST_LIST":
@@ -78,6 +82,17 @@ def handle_message(v: MavlinkVehicle, msg) -> None:
     # everything else (REQUEST_DATA_STREAM, MANUAL_CONTROL, RADIO_STATUS, ...) is ignored, as PX4 does
 
 
+def _frame_param(v: MavlinkVehicle, msg) -> bool:
+    """Answer PARAM_REQUEST_READ of a frame parameter (by name); False if it is not one."""
+    if not _for_me(v, msg.target_system, msg.target_component) or msg.param_index >= 0:
+        return False
+    reply = v.mixer.param_value_message(v.config.autopilot, param_id(msg.param_id))
+    if reply is None:
+        return False
+    v.queue_out([reply])
+    return True
+
+
 def _offboard_setpoint(v: MavlinkVehicle, msg) -> None:
     try:
         if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
@@ -89,6 +104,8 @@ def _offboard_setpoint(v: MavlinkVehicle, msg) -> None:
         return
     v.offboard_sp = setpoint
     v.offboard_last_s = time.monotonic()
+    if flavour.is_ardupilot(v) and v.ap_mode == flavour.AP["GUIDED"] and v.flying and v.mode == px4.MODE_LOITER:
+        v.set_mode(px4.MODE_OFFBOARD, announce=False, ap_mode=flavour.AP["GUIDED"])  # GUIDED flies setpoints
 
 
 def _ftp_nak(v: MavlinkVehicle, msg, src_sys: int, src_comp: int) -> None:

@@ -1,6 +1,7 @@
 """Which telemetry the vehicle streams, at what rate, and on which physics tick each message is due.
 
-Default rates are ``STREAMS``; MAV_CMD_SET_MESSAGE_INTERVAL changes them per message.
+Default rates are ``STREAMS`` (PX4 flavour; an ArduPilot vehicle streams nothing until asked:
+``on_request_only``); MAV_CMD_SET_MESSAGE_INTERVAL changes them per message.
 DEBUG_VECT (GG_DHAT and GG_DTRUE) follows ATTITUDE's rate unless it is set on its own.
 HEARTBEAT is not a stream: it is fixed at 1 Hz.
 """
@@ -30,8 +31,9 @@ STREAM_ORDER = (SERVO_OUTPUT_RAW, ACTUATOR_OUTPUT_STATUS, ATTITUDE_TARGET, ATTIT
 class StreamSchedule:
     """The period of every stream in physics ticks (0 = off): STREAMS' rates unless an interval was set."""
 
-    def __init__(self, rate_hz: float) -> None:
+    def __init__(self, rate_hz: float, on_request_only: bool = False) -> None:
         self.rate_hz = rate_hz
+        self.defaults_hz = {k: 0.0 for k in STREAMS} if on_request_only else dict(STREAMS)
         self.dt_s = 1.0 / rate_hz
         self._intervals_us: dict[int, float] = {}  # explicit SET_MESSAGE_INTERVAL values
         self.period_ticks: dict[int, int] = {}
@@ -52,12 +54,12 @@ class StreamSchedule:
 
     def _recompute_periods(self) -> None:
         periods = {}
-        for msg_id, hz in STREAMS.items():
+        for msg_id, hz in self.defaults_hz.items():
             interval = self._intervals_us.get(msg_id)
             if interval is None and msg_id == DEBUG_VECT:
                 interval = self._intervals_us.get(ATTITUDE)
                 if interval is None:
-                    hz = STREAMS[ATTITUDE]
+                    hz = self.defaults_hz[ATTITUDE]
             if interval is None:
                 periods[msg_id] = 0 if hz <= 0 else max(1, int(round(self.rate_hz / hz)))
             elif interval < 0:

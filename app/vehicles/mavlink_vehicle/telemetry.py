@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import euler_to_quat, latlon_from_ne
 from app.vehicles.mavlink_common import mavlink
+from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CAPACITY_MAH, BATTERY_CELLS, BATTERY_CRITICAL, BATTERY_LOW
 from app.vehicles.mavlink_vehicle.streams import (ACTUATOR_OUTPUT_STATUS, ATTITUDE, ATTITUDE_QUATERNION,
                                                   ATTITUDE_TARGET, BATTERY_STATUS, DEBUG_VECT, EXTENDED_SYS_STATE,
@@ -39,14 +40,14 @@ def messages_for_tick(v: MavlinkVehicle) -> list:
 
 
 def heartbeat(v: MavlinkVehicle):
-    """HEARTBEAT: a PX4 quadrotor; CRITICAL with the GCS lost in flight or the battery critical."""
+    """HEARTBEAT: a PX4 or ArduPilot quadrotor (``flavour``); CRITICAL with the GCS lost in flight or the
+    battery critical."""
     if v.gcs.lost and v.flying or v.battery.soc < BATTERY_CRITICAL:
         state = mavlink.MAV_STATE_CRITICAL
     else:
         state = mavlink.MAV_STATE_ACTIVE if v.armed else mavlink.MAV_STATE_STANDBY
-    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
-                                             px4.base_mode_flags(v.mode, v.armed), v.mode.custom_mode,
-                                             state, 3)
+    autopilot, base_mode, custom_mode = flavour.heartbeat_mode(v)
+    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, autopilot, base_mode, custom_mode, state, 3)
 
 
 def autopilot_version(v: MavlinkVehicle):
@@ -73,6 +74,8 @@ def stream_messages(v: MavlinkVehicle, msg_id: int) -> list:
     m = v.measurement
     fc = v.fc
     tb = v.time_boot_ms
+    if msg_id in (LOCAL_POSITION_NED, HOME_POSITION) and not v.ekf_ready:
+        return []  # no EKF origin yet (as ArduPilot: local position and home come only once it is set)
     if msg_id == ATTITUDE:
         return [mavlink.MAVLink_attitude_message(tb, m.roll_rad, m.pitch_rad, m.yaw_rad, m.rate_p_rad_s,
                                                  m.rate_q_rad_s, m.rate_r_rad_s)]

@@ -26,9 +26,11 @@ from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_common import MavlinkIO
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
-from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED
+from app.vehicles.mavlink_vehicle import flavour
+from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses
+from app.vehicles.mavlink_vehicle.frame import FrameMixer
 from app.vehicles.mavlink_vehicle.guidance import guide
 from app.vehicles.mavlink_vehicle.inbound import handle_message
 from app.vehicles.mavlink_vehicle.params import ParamList, param_value_message
@@ -71,7 +73,7 @@ class MavlinkVehicle:
         self.ticks = 0
         self.overruns = 0
         self.handler_errors = 0
-        self.streams = StreamSchedule(c.rate_hz)
+        self.streams = StreamSchedule(c.rate_hz, on_request_only=c.autopilot == "ardupilot")
         self._statustexts = StatusTexts()
         self._held_out: Optional[list] = None  # see hold_output
         self.param_list = ParamList()
@@ -94,6 +96,8 @@ class MavlinkVehicle:
         if not hover:
             self.sim.motor_thrust_n[:] = 0.0
         self.mode = px4.MODE_LOITER if hover else px4.MODE_POSCTL
+        self.ap_mode = flavour.boot_mode(hover)  # the ArduCopter mode number shown (ardupilot flavour)
+        self.mixer = FrameMixer(c.frame, fc.model.arm_m, fc.model.yaw_per_thrust_m, fc.model.motor_thrust_max_n)
         self.armed = hover
         self.flying = hover
         self.hold = (start, 0.0)  # (position NED, yaw) for POSCTL/LOITER
@@ -111,7 +115,7 @@ class MavlinkVehicle:
         self.battery = Battery()
         self.disturbance = (0.0, 0.0, 0.0)
         self.measurement = self.sim.measure()
-        self.motor_cmd = tuple(self.fc.motor_cmd_n) if hover else (0.0, 0.0, 0.0, 0.0)
+        self.motor_cmd = self.mixer.frame_thrusts(self.fc.motor_cmd_n) if hover else (0.0, 0.0, 0.0, 0.0)
         self.epoch_unix = time.time()
         self.cpu_load = 0.0
 
@@ -141,6 +145,11 @@ class MavlinkVehicle:
     @property
     def t_s(self) -> float:
         return self.ticks * self.dt_s
+
+    @property
+    def ekf_ready(self) -> bool:
+        """Past the pre-arm delay: a position estimate, arming allowed."""
+        return self.t_s >= self.config.prearm_s
 
     def log(self, text: str) -> None:
         if self._log_line is not None:
@@ -229,8 +238,9 @@ class MavlinkVehicle:
             cmd = (idle, idle, idle, idle)
         else:
             cmd = (0.0, 0.0, 0.0, 0.0)
+        cmd = self.mixer.frame_thrusts(cmd)  # this frame's motors (what SERVO_OUTPUT_RAW shows)
         self.motor_cmd = cmd
-        sim.step(cmd)
+        sim.step(self.mixer.plant_thrusts(cmd))
         on_ground = self.ground.apply(sim)
         self.ticks += 1
         if on_ground or not self.flying:
@@ -291,8 +301,10 @@ class MavlinkVehicle:
         self.hold = ((m.pos_n_m, m.pos_e_m, d), m.yaw_rad)
         self.sp_d = m.pos_d_m
 
-    def set_mode(self, mode: px4.Px4Mode, announce: bool = True) -> None:
-        old = self.mode
+    def set_mode(self, mode: px4.Px4Mode, announce: bool = True, ap_mode: Optional[int] = None) -> None:
+        """Fly behaviour ``mode``; ``ap_mode``: the ArduCopter mode number to show (derived when None)."""
+        old, old_label = self.mode, flavour.mode_label(self)
+        self.ap_mode = ap_mode if ap_mode is not None else flavour.reported_mode_after(self, mode)
         self.mode = mode
         m = self.measurement
         if mode in (px4.MODE_POSCTL, px4.MODE_LOITER):
@@ -314,10 +326,11 @@ class MavlinkVehicle:
             self.carrot = None
             if self.armed and not self.flying:
                 self._start_flying()
-        if announce and old != mode:
-            self.statustext(f"mode {mode.name}", SEV_INFO)
-        elif old != mode:
-            self.log(f"mode {old.name} -> {mode.name}")
+        label = flavour.mode_label(self)
+        if announce and (old != mode or old_label != label):
+            self.statustext(f"mode {label}", SEV_INFO)
+        elif old != mode or old_label != label:
+            self.log(f"mode {old_label} -> {label}")
 
     def _start_flying(self) -> None:
         self.fc.reset()
@@ -331,7 +344,9 @@ class MavlinkVehicle:
         self.landed_since_s = t
         self.contact = 0.0
         self.statustext("landing detected", SEV_INFO)
-        if self.mode in (px4.MODE_LAND, px4.MODE_RTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF):
+        if flavour.is_ardupilot(self):
+            pass  # ArduCopter stays in LAND / RTL on the ground (and disarms)
+        elif self.mode in (px4.MODE_LAND, px4.MODE_RTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF):
             self.set_mode(px4.MODE_LOITER, announce=False)
         self._hold_here()
 
@@ -341,6 +356,9 @@ class MavlinkVehicle:
             return RESULT_ACCEPTED, None
         if self.battery.soc < BATTERY_CRITICAL:
             return RESULT_DENIED, f"arming denied: battery {self.battery.soc * 100:.0f} % (critical)"
+        prearm = flavour.prearm_refusal(self)
+        if prearm is not None:
+            return RESULT_FAILED, prearm
         if self.mode in (px4.MODE_LAND, px4.MODE_RTL):
             return RESULT_DENIED, f"arming denied in {self.mode.name}: switch to POSCTL or AUTO.LOITER"
         if self.mode == px4.MODE_OFFBOARD and time.monotonic() - self.offboard_last_s > OFFBOARD_LOSS_S:
