@@ -223,6 +223,7 @@ function renderAlerts(alerts) {
   if (key === page.alertsKey) return;
   page.alertsKey = key;
   $("card-alerts").hidden = !alerts.length;
+  $("card-alerts").classList.toggle("calm", !alerts.some((a) => alertLevel(a) === "alarm"));
   const list = $("alert-list");
   list.replaceChildren();
   for (const a of alerts.slice(-6).reverse()) { // newest first

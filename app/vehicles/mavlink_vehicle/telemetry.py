@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import time
 from typing import TYPE_CHECKING
 
 from app.vehicles import px4_modes as px4
@@ -18,6 +19,7 @@ from app.vehicles.mavlink_vehicle.streams import (ACTUATOR_OUTPUT_STATUS, ATTITU
 if TYPE_CHECKING:
     from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
+HEARTBEAT_PERIOD_S = 1.0
 VERSION = (0, 1, 0)  # reported in AUTOPILOT_VERSION
 PWM_DISARMED, PWM_MIN, PWM_MAX = 900, 1000, 2000  # µs
 SENSORS_BITS = (1 | 2 | 4 | 8 | 32 | 1024 | 2048 | 4096 | 8192 | 16384 | 32768 | (1 << 21) | (1 << 25))
@@ -26,10 +28,15 @@ GEOFENCE_BIT = 1 << 20
 
 
 def messages_for_tick(v: MavlinkVehicle) -> list:
-    """What goes out after physics tick ``v.ticks``: HEARTBEAT at 1 Hz, each stream at its period."""
+    """What goes out after physics tick ``v.ticks``: HEARTBEAT at 1 Hz, each stream at its period.
+
+    HEARTBEAT keeps the wall clock, as an autopilot's does: a simulation starved of CPU (its time
+    slipping behind) is a slow vehicle, not a lost link. The streams keep simulated time."""
     k = v.ticks
     out: list = []
-    if k % int(round(v.rate_hz)) == 1 or k == 1:
+    now = time.monotonic()
+    if k == 1 or now - v.heartbeat_sent_s >= HEARTBEAT_PERIOD_S:
+        v.heartbeat_sent_s = now
         out.append(heartbeat(v))
     periods = v.streams.period_ticks
     for msg_id in STREAM_ORDER:

@@ -77,6 +77,7 @@ class MavlinkVehicle:
         self._statustexts = StatusTexts()
         self._held_out: Optional[list] = None  # see hold_output
         self.param_list = ParamList()
+        self.heartbeat_sent_s = -1e9  # monotonic s (telemetry.messages_for_tick)
         self._build()
 
     # -- construction ------------------------------------------------------------
