@@ -16,7 +16,8 @@ Against a vehicle that runs gustguard on board (``GG_*`` parameters, ``DEBUG_VEC
 the estimate is the on-board one (``estimate_origin="onboard"``) and ``GG_DTRUE`` is the
 disturbance. Against stock PX4/ArduPilot a ground-side DHGO runs on the telemetry stream
 (``estimate_origin="ground"``), with the applied input modelled from SERVO_OUTPUT_RAW
-(motor PWM → thrust → torque, PX4/ArduPilot quad-X order) or, without actuator outputs,
+(motor PWM → thrust → torque with the frame geometry the vehicle reports: ArduPilot
+FRAME_CLASS/FRAME_TYPE or PX4 CA_ROTOR*, ``app.vehicles.frames``; an unknown frame gets no estimate) or, without actuator outputs,
 from ATTITUDE_TARGET through a nominal attitude loop.
 
 Modules:
@@ -25,6 +26,8 @@ Modules:
 - ``link_state``: which vehicle is followed, lost/reconnecting/connected, packet loss and rates
 - ``params``: the vehicle's GG_* parameters, PARAM_SET until confirmed, the confirmed gains
 - ``replies``: callers waiting for PARAM_VALUE / COMMAND_ACK
+- ``actions``: arm, mode, takeoff, land, RTL done the way the followed autopilot (PX4 / ArduPilot,
+  ``app.vehicles.modes``) needs them, each confirmed by the vehicle's heartbeat
 - ``ground_estimator``: the ground-side DHGO for stock vehicles
 - ``telemetry``: message fields → values (estimator inputs, texts, STATUSTEXT chunks)
 - ``snapshot``: the ``Snapshot`` assembled from all of the above

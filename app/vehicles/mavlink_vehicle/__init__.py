@@ -2,7 +2,7 @@
 
 The plant is ``sim/`` (with its flat ground, ``sim/ground.py``), the firmware is
 ``app.control.firmware.FlightController``, and the vehicle speaks standard MAVLink 2 as
-system 1 / component 1, a PX4-flavoured quadrotor, so that off-the-shelf ground software
+system 1 / component 1, a PX4- or ArduPilot-flavoured quadrotor (``--autopilot``), so that off-the-shelf ground software
 (pymavlink, MAVProxy, MAVSDK) and the gustguard dashboard can fly and watch it.
 
 What it sends and answers: ``streams.STREAMS`` (rates), ``inbound.handle_message`` and
@@ -14,6 +14,8 @@ Modules:
 - ``vehicle``: ``MavlinkVehicle`` — the flight and I/O threads, one control tick, flight
   modes, arming, the land detector and auto-disarm
 - ``config``: ``VehicleConfig``; home and the envelope (altitude and range limits)
+- ``flavour``: what it shows and accepts as an ArduPilot (ArduCopter) vehicle rather than PX4
+- ``frame``: the motor layout it reports (FRAME_* / CA_ROTOR*) and mixes for
 - ``guidance``: the flight mode → the firmware's setpoint, every tick
 - ``inbound``: where each incoming message goes; mission, MAVFTP, TIMESYNC and PING replies
 - ``commands``: COMMAND_LONG / COMMAND_INT (and SET_MODE) → COMMAND_ACK
