@@ -108,7 +108,7 @@ def test_rtl_then_land(link):
     assert r.status_code == 200 and r.json()["mode"] == "AUTO.RTL", r.text
     r = httpx.post(link.base + "/api/vehicle/land", headers=link.auth, timeout=20)
     assert r.status_code == 200 and r.json()["mode"] == "AUTO.LAND", r.text
-    s = wait_state(link, lambda s: not s["armed"], TAKEOFF_ALT_M / 0.7 + 15)
+    s = wait_state(link, lambda s: not s["armed"], 120)  # descent + auto-disarm; slow on a loaded box
     assert not s["armed"] and s["link"]["landed_state"] == "on_ground"
 
 

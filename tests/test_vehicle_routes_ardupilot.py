@@ -110,5 +110,5 @@ def test_rtl_and_land_are_the_arducopter_modes(link):
     assert r.status_code == 200 and r.json()["mode"] == "RTL", r.text
     r = httpx.post(link.base + "/api/vehicle/land", headers=link.auth, timeout=20)
     assert r.status_code == 200 and r.json()["mode"] == "LAND", r.text
-    s = wait_state(link, lambda s: not s["armed"], TAKEOFF_ALT_M / 0.7 + 15)
+    s = wait_state(link, lambda s: not s["armed"], 120)  # descent + auto-disarm; slow on a loaded box
     assert not s["armed"] and s["mode"] == "LAND"

@@ -13,6 +13,7 @@ import time
 from typing import TYPE_CHECKING
 
 from app.vehicles import px4_modes as px4
+from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_INFO, SEV_WARNING
 
 if TYPE_CHECKING:
@@ -37,7 +38,7 @@ def gcs_heartbeat(v: MavlinkVehicle, src_sys: int, src_comp: int) -> None:
     gcs.last_heartbeat_s = time.monotonic()
     if gcs.lost:
         gcs.lost = False
-        v.statustext(f"GCS link regained (mode stays {v.mode.name})", SEV_INFO, force=True)
+        v.statustext(f"GCS link regained (mode stays {flavour.mode_label(v)})", SEV_INFO, force=True)
     if not gcs.seen:
         gcs.seen = True
         v.log(f"GCS {src_sys}:{src_comp} connected")
@@ -50,7 +51,8 @@ def check_link_losses(v: MavlinkVehicle, now_s: float) -> None:
         gcs.lost = True
         if v.flying and v.mode in HOLD_ON_GCS_LOSS:
             v.set_mode(px4.MODE_LOITER, announce=False)
-            v.statustext("GCS link lost: holding position (AUTO.LOITER)", SEV_CRITICAL, key="gcslost", force=True)
+            v.statustext(f"GCS link lost: holding position ({flavour.mode_label(v)})", SEV_CRITICAL, key="gcslost",
+                         force=True)
         else:
             v.statustext(f"GCS link lost (no heartbeat for {v.config.gcs_timeout_s:g} s)",
                          SEV_WARNING, key="gcslost", force=True)
