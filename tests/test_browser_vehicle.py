@@ -138,3 +138,29 @@ def test_the_operator_flies_the_vehicle_from_the_page(flight, browser):
         assert page.errors == []
     finally:
         page.close()
+
+
+def test_an_arducopter_shows_its_own_modes_and_why_it_cannot_arm_yet(browser):
+    port = free_udp_port()
+    vehicle = VehicleProcess(port, "--autopilot", "ardupilot", "--stock", "--prearm-delay", "600").start()
+    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start()
+    try:
+        page = open_page(browser, server.base + f"/?view=0&token={server.token}")
+        try:
+            page.wait_for_function("() => [...document.querySelector('#veh-mode-select').options]"
+                                   ".some((o) => o.value === 'GUIDED')", timeout=30_000)
+            options = page.locator("#veh-mode-select option").all_inner_texts()
+            assert "POSCTL" not in options and "STABILIZE" in options
+            page.wait_for_function("() => document.querySelector('#veh-mode').textContent === 'STABILIZE'",
+                                   timeout=20_000)
+            assert "ArduPilot" in page.locator("#veh-autopilot").inner_text()
+            # its EKF has no position yet (a pre-arm delay longer than the test): arming is not offered
+            page.wait_for_function("() => document.querySelector('#veh-why').textContent.includes('position')",
+                                   timeout=20_000)
+            assert page.locator("#veh-arm").is_disabled()
+            assert page.errors == []
+        finally:
+            page.close()
+    finally:
+        vehicle.kill()
+        server.stop()

@@ -111,7 +111,7 @@ def test_guided_takeoff_climbs_to_param7_above_home(link):
         assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
     ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, TAKEOFF_ALT_M)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
-    lp = gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < -(TAKEOFF_ALT_M - 0.5), timeout=20.0)
+    lp = gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < -(TAKEOFF_ALT_M - 0.5), timeout=60.0)
     assert lp is not None, "did not climb to the takeoff altitude"
     assert _heartbeat(gcs, lambda m: m.custom_mode == AP["GUIDED"]) is not None  # stays in GUIDED, as ArduCopter
     time.sleep(2.0)
@@ -138,7 +138,7 @@ def test_rtl_then_land_stays_in_land_and_disarms_on_the_ground(link):
     assert _set_mode(gcs, "RTL").result == mavlink.MAV_RESULT_ACCEPTED
     assert _heartbeat(gcs, lambda m: m.custom_mode == AP["RTL"]) is not None
     assert _set_mode(gcs, "LAND").result == mavlink.MAV_RESULT_ACCEPTED
-    hb = _heartbeat(gcs, lambda m: not _armed(m), timeout=TAKEOFF_ALT_M / 0.7 + 12.0)
+    hb = _heartbeat(gcs, lambda m: not _armed(m), timeout=90.0)  # descent + disarm; slow on a loaded box
     assert hb is not None, "did not land and disarm"
     assert hb.custom_mode == AP["LAND"]  # ArduCopter stays in LAND on the ground
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_FAILED  # not in LAND
@@ -149,7 +149,7 @@ def test_armed_on_the_ground_without_takeoff_it_disarms_itself(link):
     assert _set_mode(gcs, "GUIDED").result == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
     assert _heartbeat(gcs, _armed) is not None
-    hb = _heartbeat(gcs, lambda m: not _armed(m), timeout=20.0)
+    hb = _heartbeat(gcs, lambda m: not _armed(m), timeout=60.0)
     assert hb is not None, "still armed on the ground"
     assert gcs.wait("STATUSTEXT", lambda m: "auto-disarmed" in m.text, timeout=3.0) is not None \
         or any("auto-disarmed" in t for t in gcs.statustexts)

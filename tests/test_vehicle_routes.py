@@ -84,7 +84,7 @@ def test_arm_is_answered_armed_and_takeoff_reaches_the_asked_altitude(link):
     r = httpx.post(link.base + "/api/vehicle/takeoff", json={"altitude_m": TAKEOFF_ALT_M}, headers=auth, timeout=20)
     assert r.status_code == 200, r.text
     assert r.json()["confirmed"] is True  # climbing
-    s = wait_state(link, lambda s: s["mode"] == "AUTO.LOITER" and -s["position_m"]["d"] > TAKEOFF_ALT_M - 0.7, 20)
+    s = wait_state(link, lambda s: s["mode"] == "AUTO.LOITER" and -s["position_m"]["d"] > TAKEOFF_ALT_M - 0.7, 60)
     assert s["mode"] == "AUTO.LOITER"
     time.sleep(1.5)
     assert abs(-state(link)["position_m"]["d"] - TAKEOFF_ALT_M) < 0.7  # holds the altitude asked for

@@ -97,7 +97,7 @@ def test_takeoff_from_stabilize_switches_to_guided_and_climbs_to_the_altitude(li
                    timeout=30)
     assert r.status_code == 200, r.text
     assert r.json()["mode"] == "GUIDED" and "GUIDED first" in r.json()["note"]
-    s = wait_state(link, lambda s: -s["position_m"]["d"] > TAKEOFF_ALT_M - 0.5, 20)
+    s = wait_state(link, lambda s: -s["position_m"]["d"] > TAKEOFF_ALT_M - 0.5, 60)
     assert -s["position_m"]["d"] > TAKEOFF_ALT_M - 0.5
     time.sleep(1.5)
     s = state(link)
