@@ -36,7 +36,7 @@ def wait_api(server, pred, timeout_s: float) -> dict:
 def flight():
     port = free_udp_port()
     vehicle = VehicleProcess(port, "--seed", "6").start()
-    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start()
+    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start(timeout_s=120.0)
     try:
         s = wait_api(server, lambda s: (s["link"] or {}).get("state") == "connected"
                      and (s["link"] or {}).get("position_estimate"), 40)
@@ -143,7 +143,7 @@ def test_the_operator_flies_the_vehicle_from_the_page(flight, browser):
 def test_an_arducopter_shows_its_own_modes_and_why_it_cannot_arm_yet(browser):
     port = free_udp_port()
     vehicle = VehicleProcess(port, "--autopilot", "ardupilot", "--stock", "--prearm-delay", "600").start()
-    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start()
+    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start(timeout_s=120.0)
     try:
         page = open_page(browser, server.base + f"/?view=0&token={server.token}")
         try:

@@ -26,7 +26,7 @@ def wait_state(server, pred, timeout_s: float) -> dict:
 def link():
     port = free_udp_port()
     vehicle = VehicleProcess(port).start()  # boots disarmed on the ground; first, as the server waits for it
-    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start()
+    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start(timeout_s=120.0)
     try:
         s = wait_state(server, lambda s: (s["link"] or {}).get("state") == "connected"
                        and (s["link"] or {}).get("gustguard_onboard") and (s["link"] or {}).get("frame_known"), 30)

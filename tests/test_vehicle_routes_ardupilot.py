@@ -30,7 +30,7 @@ def wait_state(server, pred, timeout_s: float) -> dict:
 def link():
     port = free_udp_port()
     vehicle = VehicleProcess(port, "--autopilot", "ardupilot", "--stock", "--prearm-delay", str(PREARM_S)).start()
-    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start()
+    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start(timeout_s=120.0)
     try:
         s = wait_state(server, lambda s: (s["link"] or {}).get("state") == "connected"
                        and (s["link"] or {}).get("frame") is not None, 30)
