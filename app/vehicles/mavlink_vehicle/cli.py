@@ -11,12 +11,13 @@ from sim.wind import WindConfig
 from app.flight_options import RATE_HZ, add_seed_argument, add_wind_arguments
 from app.limits import Limit, checked_arg_type
 from app.vehicles.mavlink_address import check_cli_connection
-from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, VehicleConfig
+from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, AUTOPILOTS, FRAMES, VehicleConfig
 
 DURATION_MAX_S = 30 * 86400.0  # 30 days: longer is a typo (0 runs until killed)
 DURATION = Limit("duration_s", "s", 0.0, DURATION_MAX_S, description="stop after this long; 0 = run until killed")
 TAKEOFF_ALT = Limit("takeoff_alt_m", "m", 1.0, ALTITUDE_LIMIT_M, description="default takeoff altitude")
 GCS_TIMEOUT = Limit("gcs_timeout_s", "s", 1.0, 300.0, description="hold position after this long without a GCS")
+PREARM_DELAY = Limit("prearm_delay_s", "s", 0.0, 600.0, description="arming refused this long after boot")
 SYSTEM_ID = Limit("sysid", "", 1, 254, integer=True, description="MAVLink system id")
 OPEN_WAIT_S = 5.0  # how long the connection may take to open before the vehicle gives up
 
@@ -26,7 +27,7 @@ def add_vehicle_command(subparsers) -> None:
 
     p = subparsers.add_parser(
         "vehicle", help="a simulated Pixhawk: sim plant + on-board DHGO firmware speaking MAVLink 2",
-        description="Run the simulator as a MAVLink flight controller (system 1, component 1, PX4 flavour) in real "
+        description="Run the simulator as a MAVLink flight controller (system 1, component 1, PX4 or ArduPilot flavour) in real "
                     "time. Starts disarmed on the ground at home unless --start hover.")
     p.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="CONNECTION",
                    type=checked_arg_type(check_cli_connection, "connection"),
@@ -48,6 +49,15 @@ def add_vehicle_command(subparsers) -> None:
     p.add_argument("--stock", action="store_true",
                    help="behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline "
                         "(the dashboard then runs its ground-side estimate)")
+    p.add_argument("--autopilot", default="px4", choices=AUTOPILOTS,
+                   help="the autopilot it speaks as: px4 (default) or ardupilot (ArduCopter mode numbers, GUIDED "
+                        "takeoff, streams only on request, a pre-arm delay)")
+    p.add_argument("--frame", default="x", choices=FRAMES,
+                   help="motor layout it reports and mixes for: x (default), plus, h, y4 "
+                        "(FRAME_CLASS/FRAME_TYPE or CA_ROTOR* parameters)")
+    p.add_argument("--prearm-delay", type=PREARM_DELAY.arg_type(), default=None, metavar="S",
+                   help="arming refused and no local position for S s after boot (default 0 for px4, "
+                        "20 for ardupilot)")
     p.add_argument("--quiet", action="store_true", help="do not print vehicle events on stderr")
     p.set_defaults(func=run_vehicle_command)
 
@@ -59,7 +69,8 @@ def run_vehicle_command(args) -> int:
                       seed=args.seed)
     config = VehicleConfig(connection=args.mavlink, rate_hz=args.rate, wind=wind, seed=args.seed,
                            observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
-                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock)
+                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock,
+                           autopilot=args.autopilot, frame=args.frame, prearm_delay_s=args.prearm_delay)
     held: list[str] = []  # the vehicle's events until its connection opened (else the error is the one line)
     opened = False
 
@@ -79,7 +90,7 @@ def run_vehicle_command(args) -> int:
         raise ConnectionError(error)
     print(f"gustguard vehicle: {config.connection}, system {config.system_id}:{config.component_id}, "
           f"{config.rate_hz:g} Hz, wind {wind.model} {wind.speed_m_s:g} m/s from {wind.from_deg:g} deg, "
-          f"start {config.start}", file=sys.stderr, flush=True)
+          f"start {config.start}, {config.autopilot}, frame {config.frame}", file=sys.stderr, flush=True)
     opened = True
     for text in held:
         log(text)
