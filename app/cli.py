@@ -6,6 +6,7 @@ import json
 import sys
 
 from app.flight_options import add_flight_arguments, flight_options_from
+from app.plant_options import add_plant_arguments, plant_from_args, plant_summary
 from app.serve_cli import add_serve_command
 from app.survey.cli import add_survey_command
 from app.vehicles.mavlink_vehicle.cli import add_vehicle_command
@@ -24,6 +25,7 @@ def _add_fly(sub) -> None:
     p.add_argument("--duration", type=float, default=60.0, metavar="S", help="simulated seconds (default 60)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
     add_flight_arguments(p)
+    add_plant_arguments(p)
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=_run_fly)
 
@@ -31,14 +33,15 @@ def _add_fly(sub) -> None:
 def _run_fly(args) -> int:
     from app.headless import FlyConfig, fly
 
-    config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, **flight_options_from(args))
+    config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, plant=plant_from_args(args),
+                       **flight_options_from(args))
     result = fly(config)
     if args.json:
         print(json.dumps(result))
         return 0
     print(f"hover {config.duration_s:g} s at {config.rate_hz:g} Hz, wind {config.wind_speed_m_s:g} m/s "
           f"from {config.wind_from_deg:g}°, gust {config.gust_m_s:g} m/s ({config.turbulence}), "
-          f"observer {config.observer} h={config.h:g} c={config.c:g}, seed {config.seed}")
+          f"observer {config.observer} h={config.h:g} c={config.c:g}, seed {config.seed}, {plant_summary(config.plant)}")
     header = f"{'compensation':>12} {'att RMS °':>10} {'pos RMS m':>10} {'pos max m':>10} {'true pos RMS m':>15} " \
              f"{'NRMSE r/p/y':>18} {'wall s':>7}"
     print(header)

@@ -15,6 +15,7 @@ import threading
 import time
 from typing import Callable, Mapping
 
+from sim.plant_mismatch import PlantMismatch
 from sim.simulator import SimConfig
 from sim.wind import WindConfig
 
@@ -39,6 +40,7 @@ class LoopConfig:
     hover_altitude_m: float = 10.0
     wind: WindConfig = dataclasses.field(default_factory=WindConfig)
     seed: int = 0
+    plant: PlantMismatch = dataclasses.field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
 
 
 class SimFlightLoop:
@@ -69,7 +71,7 @@ class SimFlightLoop:
     def _build_vehicle(self) -> SimVehicle:
         alt = self.config.hover_altitude_m
         sim_config = SimConfig(wind=self._wind, rate_hz=self.config.rate_hz, start_position_ned_m=(0.0, 0.0, -alt),
-                               seed=self.config.seed)
+                               seed=self.config.seed, plant=self.config.plant)
         fc = FlightController(gains=self._gains, observer=self.config.observer)
         fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -alt))
         return SimVehicle(sim_config, fc)

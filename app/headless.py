@@ -3,9 +3,10 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from sim.plant_mismatch import PlantMismatch
 from sim.rigid_body import N_TRUTH
 from sim.simulator import SimConfig, true_disturbance_series
 
@@ -24,6 +25,7 @@ class FlyConfig(FlightOptions):
 
     duration_s: float = 60.0
     rate_hz: float = 1000.0
+    plant: PlantMismatch = field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
 
     def __post_init__(self) -> None:
         self.check_flight_options()
@@ -34,7 +36,7 @@ class FlyConfig(FlightOptions):
 
     def sim_config(self) -> SimConfig:
         return SimConfig(wind=self.wind(), rate_hz=self.rate_hz,
-                         start_position_ned_m=(0.0, 0.0, -HOVER_ALTITUDE_M), seed=self.seed)
+                         start_position_ned_m=(0.0, 0.0, -HOVER_ALTITUDE_M), seed=self.seed, plant=self.plant)
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -28,6 +28,9 @@ def add_serve_command(sub) -> None:
     p.add_argument("--mavlink", metavar="CONN", help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
     add_wind_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="simulator seed (wind, sensor noise)")
+    from app.plant_options import add_plant_arguments
+
+    add_plant_arguments(p)
     a = p.add_argument_group("access control (anyone may watch; only an operator may act)")
     a.add_argument("--token", metavar="TOKEN",
                    help="operator token (≥ 16 characters) for Authorization: Bearer …; default: $GUSTGUARD_TOKEN, "
@@ -58,10 +61,11 @@ def build_source(args: argparse.Namespace):
     from sim.wind import WindConfig
 
     from app.flight import LoopConfig, SimFlightLoop
+    from app.plant_options import plant_from_args
 
     wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
                       seed=args.seed)  # ValueError on bad options → exit 2 in app.cli.main
-    return SimFlightLoop(LoopConfig(wind=wind, seed=args.seed))
+    return SimFlightLoop(LoopConfig(wind=wind, seed=args.seed, plant=plant_from_args(args)))
 
 
 def run_serve(args: argparse.Namespace) -> int:

@@ -6,6 +6,8 @@ only the world knows, for metrics and display.
 """
 from __future__ import annotations
 
+import collections
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -14,6 +16,7 @@ import numpy as np
 
 from sim import rigid_body as rb
 from sim.airframe import Airframe
+from sim.plant_mismatch import PlantMismatch
 from sim.sensors import Measurement, SensorConfig, Sensors
 from sim.wind import WindConfig, make_wind
 
@@ -26,6 +29,8 @@ class SimConfig:
     rate_hz: float = 1000.0  # physics (and control) step rate
     start_position_ned_m: tuple[float, float, float] = (0.0, 0.0, -10.0)
     seed: int = 0
+    # deviations of the plant as flown from ``airframe``/``sensors`` (the controller never sees them)
+    plant: PlantMismatch = field(default_factory=PlantMismatch)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and 500.0 <= self.rate_hz <= 10000.0):
@@ -36,6 +41,15 @@ class SimConfig:
     @property
     def dt_s(self) -> float:
         return 1.0 / self.rate_hz
+
+    @property
+    def true_airframe(self) -> Airframe:
+        """The airframe as flown (``airframe`` with the plant mismatch applied)."""
+        return self.plant.airframe(self.airframe)
+
+    @property
+    def true_sensors(self) -> SensorConfig:
+        return self.plant.sensors(self.sensors)
 
 
 class Truth(NamedTuple):
@@ -57,9 +71,13 @@ class Truth(NamedTuple):
 class Simulator:
     def __init__(self, config: SimConfig | None = None) -> None:
         self.config = config or SimConfig()
-        self._params = rb.pack_airframe(self.config.airframe)
+        self.airframe = self.config.true_airframe
+        self._params = rb.pack_airframe(self.airframe)
         self._work = [np.zeros(rb.N_STATE) for _ in range(5)]
-        self._sensors = Sensors(self.config.sensors, seed=self.config.seed * 7919 + 1)
+        self._sensors = Sensors(self.config.true_sensors, seed=self.config.seed * 7919 + 1)
+        self._thrust_gain = self.config.plant.thrust_gain
+        self._delay_steps = self.config.plant.delay_steps(self.config.dt_s)
+        self._delayed: collections.deque = collections.deque(maxlen=self._delay_steps + 1)
         self._wind = make_wind(self.config.wind)
         self.reset()
 
@@ -69,9 +87,10 @@ class Simulator:
         self.state = np.zeros(rb.N_STATE)
         self.state[0:3] = self.config.start_position_ned_m
         self.state[6] = 1.0
-        self.motor_thrust_n = np.full(4, self.config.airframe.hover_thrust_per_motor_n)
+        self.motor_thrust_n = np.full(4, self.airframe.hover_thrust_per_motor_n)
         self._cmd = np.zeros(4)
         self._sensors.reset()
+        self._delayed.clear()
         self._wind.reset()
         self.wind_ned_m_s = self._wind.step(0.0, 0.0, tuple(self.config.start_position_ned_m))
         # truth_vector: euler, euler rate, euler accel, rotor torque at the start of the last step
@@ -83,8 +102,7 @@ class Simulator:
 
     def set_wind(self, wind: WindConfig) -> None:
         """Swap the wind model in flight (time continues)."""
-        self.config = SimConfig(self.config.airframe, wind, self.config.sensors, self.config.rate_hz,
-                                self.config.start_position_ned_m, self.config.seed)
+        self.config = dataclasses.replace(self.config, wind=wind)
         self._wind = make_wind(wind)
         self._wind.reset()
 
@@ -92,7 +110,14 @@ class Simulator:
     def measure(self) -> Measurement:
         s = self.state
         euler = rb.quat_to_euler(s[6], s[7], s[8], s[9])
-        return self._sensors.measure(self.t_s, euler, (s[10], s[11], s[12]), (s[0], s[1], s[2]), (s[3], s[4], s[5]))
+        m = self._sensors.measure(self.t_s, euler, (s[10], s[11], s[12]), (s[0], s[1], s[2]), (s[3], s[4], s[5]))
+        if not self._delay_steps:
+            return m
+        # a sensor delay: hand out the measurement of delay_steps physics steps ago (one per step)
+        buf = self._delayed
+        if not buf or buf[-1].t_s != m.t_s:
+            buf.append(m)
+        return buf[0]
 
     def step(self, thrust_cmd_n) -> None:
         """Advance one physics step with the four motor thrust commands (N; non-finite = idle)."""
@@ -100,6 +125,8 @@ class Simulator:
         k1, k2, k3, k4, tmp = self._work
         cmd = self._cmd
         cmd[0], cmd[1], cmd[2], cmd[3] = thrust_cmd_n
+        if self._thrust_gain != 1.0:  # the motors deliver thrust_gain × what they are told
+            cmd *= self._thrust_gain
         self._truth_state[:] = self.state
         self._truth_t_s = self.t_s
         self._truth_wind = self.wind_ned_m_s

@@ -90,6 +90,9 @@ def add_survey_command(sub) -> None:
     p.add_argument("--overlap", default="75/65", metavar="F/S", help="front/side overlap, percent (default 75/65)")
     p.add_argument("--speed", type=_number, default=5.0, metavar="M_S", help="survey speed, m/s (default 5)")
     add_flight_arguments(p, seed_help="seed of terrain, wind, sensors, lags, check points (default 0)")
+    from app.plant_options import add_plant_arguments
+
+    add_plant_arguments(p)
     p.add_argument("--rate", type=_number, default=500.0, metavar="HZ", help="physics/control rate (default 500)")
     p.add_argument("--trigger-lag-ms", default="10-20", metavar="MIN-MAX",
                    help="shutter lag after the logged trigger, uniform, ms (default 10-20; 0 = none)")
@@ -105,6 +108,7 @@ def add_survey_command(sub) -> None:
 
 def config_from_args(args):
     from app.flight_options import flight_options_from
+    from app.plant_options import plant_from_args
     from app.survey.run import SurveyConfig
 
     front, side = parse_overlap(args.overlap)
@@ -117,7 +121,7 @@ def config_from_args(args):
         mount=args.mount, front_overlap=front, side_overlap=side, speed_m_s=args.speed,
         **flight_options_from(args), rate_hz=args.rate,
         trigger_lag_min_s=lag_lo, trigger_lag_max_s=lag_hi, check_points=args.check_points,
-        nav_sigma_m=args.nav_sigma, parallel=not args.sequential)
+        nav_sigma_m=args.nav_sigma, parallel=not args.sequential, plant=plant_from_args(args))
 
 
 def _f(v, fmt: str = ".3f", width: int = 0) -> str:

@@ -71,10 +71,11 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from sim.plant_mismatch import PlantMismatch
 from sim.sensors import SensorConfig
 from sim.simulator import SimConfig
 from sim.terrain import Terrain, TerrainConfig
@@ -136,6 +137,7 @@ class SurveyConfig(FlightOptions):
     nav_sigma_m: float = 1.0            # σ of the navigation position error, horizontal (GNSS/EKF)
     nav_vertical_sigma_m: float | None = None   # None: half the horizontal σ (the simulator's ratio)
     parallel: bool = False              # "both": fly the two runs in two processes (spawned)
+    plant: PlantMismatch = field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
 
     def __post_init__(self) -> None:
         self.check_flight_options()
@@ -197,7 +199,7 @@ class SurveyConfig(FlightOptions):
 
     def sim_config(self, start_ned: tuple[float, float, float]) -> SimConfig:
         return SimConfig(wind=self.wind(), sensors=self.sensors(), rate_hz=self.rate_hz,
-                         start_position_ned_m=tuple(start_ned), seed=self.seed)
+                         start_position_ned_m=tuple(start_ned), seed=self.seed, plant=self.plant)
 
     def as_dict(self) -> dict:
         return asdict(self)

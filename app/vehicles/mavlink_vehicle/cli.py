@@ -10,6 +10,7 @@ import time
 from sim.wind import WindConfig
 
 from app.flight_options import add_wind_arguments
+from app.plant_options import add_plant_arguments, plant_from_args
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
@@ -38,6 +39,7 @@ def add_vehicle_command(subparsers) -> None:
                    help="behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline "
                         "(the dashboard then runs its ground-side estimate)")
     p.add_argument("--quiet", action="store_true", help="do not print vehicle events on stderr")
+    add_plant_arguments(p)
     p.set_defaults(func=run_vehicle_command)
 
 
@@ -46,7 +48,8 @@ def run_vehicle_command(args) -> int:
                       seed=args.seed)
     config = VehicleConfig(connection=args.mavlink, rate_hz=args.rate, wind=wind, seed=args.seed,
                            observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
-                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock)
+                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock,
+                           plant=plant_from_args(args))
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     sys.setswitchinterval(0.0005)  # the flight thread must get the GIL back quickly from the I/O thread
     vehicle = MavlinkVehicle(config, log=log)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from sim.plant_mismatch import PlantMismatch
 from sim.wind import WindConfig
 
 from app.vehicles.mavlink_common import check_connection_string
@@ -33,6 +34,7 @@ class VehicleConfig:
     home_lat_deg: float = HOME_LAT_DEG
     home_lon_deg: float = HOME_LON_DEG
     home_alt_amsl_m: float = HOME_ALT_AMSL_M
+    plant: PlantMismatch = dataclasses.field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
 
     def __post_init__(self) -> None:
         check_connection_string(self.connection)

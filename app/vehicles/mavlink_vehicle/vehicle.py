@@ -82,7 +82,7 @@ class MavlinkVehicle:
         c = self.config
         hover = c.start == "hover"
         start = (0.0, 0.0, -c.takeoff_altitude_m) if hover else (0.0, 0.0, 0.0)
-        sim_config = SimConfig(wind=c.wind, rate_hz=c.rate_hz, start_position_ned_m=start, seed=c.seed)
+        sim_config = SimConfig(wind=c.wind, rate_hz=c.rate_hz, start_position_ned_m=start, seed=c.seed, plant=c.plant)
         self.gains = updated_gains(default_gains(), {"comp_en": 0.0}) if c.stock else default_gains()
         fc = FlightController(gains=self.gains, observer=c.observer)
         fc.setpoint = Setpoint(position_ned_m=start)
@@ -90,7 +90,7 @@ class MavlinkVehicle:
         self.fc = fc
         self.sim = self.vehicle.sim
         self.t_max_n = fc.model.motor_thrust_max_n
-        self.ground = GroundContact(self.sim.config.airframe.mass_kg)
+        self.ground = GroundContact(self.sim.airframe.mass_kg)
         if not hover:
             self.sim.motor_thrust_n[:] = 0.0
         self.mode = px4.MODE_LOITER if hover else px4.MODE_POSCTL
