@@ -110,3 +110,9 @@ def make_observer(kind: str, h: float, c: float, eps: float, wrap: bool = False)
     except KeyError:
         raise ValueError(f"unknown observer {kind!r} (choose from {', '.join(OBSERVERS)})") from None
     return cls(h, c, eps, wrap)
+
+
+# beyond the paper: the DHGO that learns the actuator lag (its own module; it subclasses Dhgo above)
+from app.control.lag_observer import LagDhgo  # noqa: E402
+
+OBSERVERS["dhgo-lag"] = LagDhgo
