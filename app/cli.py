@@ -6,6 +6,7 @@ import json
 import sys
 
 from app.flight_options import add_flight_arguments, flight_options_from
+from app.margins_cli import add_margins_command
 from app.plant_options import add_plant_arguments, plant_from_args, plant_summary
 from app.serve_cli import add_serve_command
 from app.survey.cli import add_survey_command
@@ -62,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_serve_command(sub)
     add_survey_command(sub)
     add_vehicle_command(sub)
+    add_margins_command(sub)
     return parser
 
 

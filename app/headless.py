@@ -82,9 +82,17 @@ def fly_hover(config: FlyConfig, compensation: bool) -> dict:
         "true_position_max_m": float(np.max(true_pos)),
         "estimate_nrmse": {axis: metrics.nrmse(rec[:, 6 + i], d[:, i]) for i, axis in enumerate(metrics.AXES)},
         "alerts": list(fc.alerts),
+        "margins": run_margins(config, config.flight_controller(compensation).gains, compensation),
         "sim_seconds": config.duration_s,
         "wall_seconds": wall,
     }
+
+
+def run_margins(config: FlyConfig, gains, compensation: bool) -> dict:
+    """The linearised attitude loop's margins for this run's controller on the plant as flown."""
+    from app.margins_cli import margins_report, sim_plant_view
+
+    return margins_report(gains, config.observer, compensation, sim_plant_view(config.plant, rate_hz=config.rate_hz))
 
 
 def fly(config: FlyConfig) -> dict:

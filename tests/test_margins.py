@@ -113,3 +113,16 @@ def test_predicted_margin_matches_the_simulated_onset_of_instability_within_20_p
 
     assert _worst_roll_error_deg(observer, compensation, plant(0.8)) < 2.0  # 20 % inside: still flies
     assert _worst_roll_error_deg(observer, compensation, plant(1.2)) > 5.0  # 20 % beyond: it oscillates
+
+
+def test_the_coarse_scan_grid_finds_the_same_limits_as_the_full_grid(monkeypatch):
+    import app.control.margins as margins
+
+    loops = [AxisLoop(6.0, 20.0, 30.0, comp, obs, plant_gain=J_RATIO, plant_motor_tau_s=0.022)
+             for comp, obs in ((False, "dhgo"), (True, "dhgo"), (True, "eso"))]
+    coarse = [axis_margins(lp) for lp in loops]
+    monkeypatch.setattr(margins, "SCAN_DECIMATION", 1)
+    for lp, m in zip(loops, coarse):
+        full = axis_margins(lp)
+        assert m.delay_margin_s == pytest.approx(full.delay_margin_s, rel=0.01)
+        assert m.motor_lag_limit_s == pytest.approx(full.motor_lag_limit_s, rel=0.01)

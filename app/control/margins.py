@@ -280,6 +280,7 @@ def loop_margins(response: Callable[[np.ndarray], np.ndarray], integrators: int,
 
 DELAY_SCAN_S = (0.0, 0.3, 0.001)  # from, to, step of the airframe-delay scan
 LAG_SCAN_TO_S, LAG_SCAN_STEP_S = 0.3, 0.002  # the motor-lag scan (from the plant's lag up)
+SCAN_DECIMATION = 4  # the scans run on every 4th frequency of the grid
 
 
 def _first_unstable(stable_at: Callable[[float], bool], lo: float, hi: float, step: float) -> float | None:
@@ -310,6 +311,7 @@ def axis_margins(loop: AxisLoop, w_rad_s: np.ndarray | None = None) -> Margins:
         return Margins(False, None, None, m.phase_margin_deg, m.crossover_rad_s, 0.0, 0.0, None, 0.0, None, 0.0)
     if not m.stable:
         return m
+    w = w[::SCAN_DECIMATION]  # the scans need the winding only: a coarser grid does (checked in the tests)
     f = loop.observer_filter(1j * w) if loop.compensation else None
     k = loop.integrators
     rot = -1j * w

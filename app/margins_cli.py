@@ -1,0 +1,127 @@
+"""``gustguard margins``: the attitude loop's stability margins for a gain set and controller, and
+the margins each ``gustguard fly`` run reports.
+
+The loop is the one ``app/control/margins.py`` linearises; the plant it is computed against is the
+simulator's airframe as flown (``--plant-*`` deviations included) by default, or with
+``--plant-model nominal`` the controller's own model (what an operator of a real vehicle has).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Mapping
+
+from sim.airframe import Airframe
+from sim.plant_mismatch import PlantMismatch
+
+from app.control.margins import (AXES, LINEARISATIONS, OBSERVER_MODELS, PlantView, controller_margins,
+                                 margins_summary)
+from app.control.nominal import NominalModel
+from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
+from app.plant_options import add_plant_arguments, plant_from_args, plant_summary
+
+COMPENSATION_RUNS = {"on": (True,), "off": (False,), "both": (False, True)}
+
+
+def sim_plant_view(plant: PlantMismatch, airframe: Airframe | None = None, rate_hz: float = 1000.0) -> PlantView:
+    """The simulator's airframe as flown, as the margins see it. The sensor delay is rounded to
+    whole physics steps as the simulator does."""
+    a = plant.airframe(airframe or Airframe())
+    return PlantView(motor_tau_s=a.motor_tau_s,
+                     inertia_kg_m2=(a.inertia_xx_kg_m2, a.inertia_yy_kg_m2, a.inertia_zz_kg_m2),
+                     thrust_gain=plant.thrust_gain, sensor_delay_s=plant.delay_steps(1.0 / rate_hz) / rate_hz)
+
+
+def nominal_plant_view(model: NominalModel | None = None) -> PlantView:
+    """The controller's own belief about the airframe (all it has on a real vehicle)."""
+    m = model or NominalModel()
+    return PlantView(motor_tau_s=m.motor_tau_s, inertia_kg_m2=m.inertia_kg_m2)
+
+
+def margins_report(gains: Mapping[str, float], observer: str, compensation: bool, plant: PlantView,
+                   model: NominalModel | None = None, linearisation: str = "describing-function") -> dict:
+    """JSON-ready margins of the flight controller with ``gains``/``observer`` on ``plant``."""
+    m = model or NominalModel()
+    per_axis = controller_margins(gains, observer, compensation, plant, m.inertia_kg_m2, m.motor_tau_s,
+                                  linearisation)
+    out = margins_summary(per_axis)
+    out["linearisation"] = linearisation
+    return out
+
+
+def parse_gain(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` of a gain in the parameter spec."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or name not in SPEC_BY_NAME:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with NAME one of {', '.join(SPEC_BY_NAME)}, "
+                                         f"got {text!r}")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: not a number: {value!r}") from None
+
+
+def add_margins_command(sub) -> None:
+    p = sub.add_parser("margins", help="stability margins of the attitude loop (per axis) for a gain set",
+                       description="Gain, phase, delay and disk margins of the linearised attitude loop with the "
+                                   "motor lag and the observer in it, per axis, plus the extra airframe delay and "
+                                   "the motor lag at which it goes unstable.")
+    p.add_argument("--observer", default="dhgo", choices=OBSERVER_MODELS, help="disturbance observer")
+    p.add_argument("--compensation", default="both", choices=tuple(COMPENSATION_RUNS),
+                   help="compensation on, off (PID baseline) or both (default both)")
+    p.add_argument("--h", type=float, default=None, help="observer high gain h (same as --gain obs_h=H)")
+    p.add_argument("--c", type=float, default=None, help="DHGO gain c (same as --gain obs_c=C)")
+    p.add_argument("--gain", type=parse_gain, action="append", default=[], metavar="NAME=VALUE",
+                   help="any parameter of the spec, e.g. --gain rate_ki=300 (repeatable)")
+    p.add_argument("--plant-model", choices=("sim", "nominal"), default="sim",
+                   help="compute against the simulator's airframe as flown (default) or the controller's own model")
+    p.add_argument("--linearisation", choices=LINEARISATIONS, default="describing-function",
+                   help="how the DHGO's sign() is linearised (default describing-function)")
+    add_plant_arguments(p)
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.set_defaults(func=run_margins_command)
+
+
+def _fmt(v, fmt: str, scale: float = 1.0) -> str:
+    return "—" if v is None else format(v * scale, fmt)
+
+
+def run_margins_command(args) -> int:
+    changes = dict(args.gain)
+    if args.h is not None:
+        changes["obs_h"] = args.h
+    if args.c is not None:
+        changes["obs_c"] = args.c
+    gains = updated_gains(default_gains(), changes)  # ParamError (a ValueError) → one line, exit 2
+    plant = plant_from_args(args)
+    if args.plant_model == "nominal" and not plant.is_nominal:
+        raise ValueError("--plant-model nominal takes no --plant-* options (they change the simulated airframe)")
+    view = sim_plant_view(plant) if args.plant_model == "sim" else nominal_plant_view()
+    runs = [{"compensation": comp, "observer": args.observer,
+             "margins": margins_report(gains, args.observer, comp, view, linearisation=args.linearisation)}
+            for comp in COMPENSATION_RUNS[args.compensation]]
+    if args.json:
+        print(json.dumps({"config": {"gains": dict(gains), "observer": args.observer, "plant_model": args.plant_model,
+                                     "plant": plant.__dict__, "linearisation": args.linearisation},
+                          "runs": runs}))
+        return 0
+    print(f"attitude-loop margins: observer {args.observer} h={gains['obs_h']:g} c={gains['obs_c']:g}, "
+          f"K_p {gains['att_kp']:g} K_d {gains['rate_kd']:g} K_i {gains['rate_ki']:g}; "
+          f"{'controller model' if args.plant_model == 'nominal' else plant_summary(plant)} "
+          f"(motor lag {view.motor_tau_s * 1e3:g} ms, controller assumes {NominalModel().motor_tau_s * 1e3:g} ms)")
+    print(f"{'compensation':>12} {'axis':>5} {'stable':>6} {'GM dB':>6} {'PM °':>6} {'ωc r/s':>7} {'DM ms':>6} "
+          f"{'airframe DM ms':>14} {'lag limit ms':>12} {'disk α':>6} {'disk GM dB':>10} {'disk PM °':>9}")
+    for run in runs:
+        for axis in AXES:
+            m = run["margins"][axis]
+            print(f"{'on' if run['compensation'] else 'off (PID)':>12} {axis:>5} {'yes' if m['stable'] else 'NO':>6} "
+                  f"{_fmt(m['gain_margin_db'], '.1f'):>6} {_fmt(m['phase_margin_deg'], '.1f'):>6} "
+                  f"{_fmt(m['crossover_rad_s'], '.1f'):>7} {_fmt(m['loop_delay_margin_s'], '.1f', 1e3):>6} "
+                  f"{_fmt(m['delay_margin_s'], '.1f', 1e3):>14} {_fmt(m['motor_lag_limit_s'], '.1f', 1e3):>12} "
+                  f"{m['disk_alpha']:6.2f} {_fmt(m['disk_gain_margin_db'], '.1f'):>10} "
+                  f"{m['disk_phase_margin_deg']:9.1f}")
+    print("DM: classic PM/ωc; airframe DM: extra sensor/ESC delay that destabilises the loop (with compensation "
+          "the two differ: the observer's input model is not delayed); lag limit: the motor lag at which it goes "
+          "unstable (— : beyond 300 ms)")
+    return 0
