@@ -48,8 +48,9 @@ def build_vehicle(config: FlyConfig, compensation: bool) -> SimVehicle:
     return SimVehicle(config.sim_config(), fc)
 
 
-def fly_hover(config: FlyConfig, compensation: bool) -> dict:
-    """One hover flight; the metrics dict of ``gustguard fly --json`` for one run."""
+def fly_hover(config: FlyConfig, compensation: bool, with_margins: bool = True) -> dict:
+    """One hover flight; the metrics dict of ``gustguard fly --json`` for one run (``with_margins``:
+    the linearised loop's margins too, ~1 s of numpy)."""
     vehicle = build_vehicle(config, compensation)
     steps = int(round(config.duration_s * config.rate_hz))
     settle = int(round(SETTLE_S * config.rate_hz))
@@ -82,7 +83,8 @@ def fly_hover(config: FlyConfig, compensation: bool) -> dict:
         "true_position_max_m": float(np.max(true_pos)),
         "estimate_nrmse": {axis: metrics.nrmse(rec[:, 6 + i], d[:, i]) for i, axis in enumerate(metrics.AXES)},
         "alerts": list(fc.alerts),
-        "margins": run_margins(config, config.flight_controller(compensation).gains, compensation),
+        "margins": run_margins(config, config.flight_controller(compensation).gains, compensation)
+        if with_margins else None,
         "sim_seconds": config.duration_s,
         "wall_seconds": wall,
     }

@@ -112,7 +112,11 @@ def make_observer(kind: str, h: float, c: float, eps: float, wrap: bool = False)
     return cls(h, c, eps, wrap)
 
 
-# beyond the paper: the DHGO that learns the actuator lag (its own module; it subclasses Dhgo above)
-from app.control.lag_observer import LagDhgo  # noqa: E402
+def _lag_dhgo(h: float, c: float, eps: float, wrap: bool = False) -> AxisObserver:
+    """Beyond the paper: the DHGO that learns the actuator lag (its own module, which subclasses Dhgo)."""
+    from app.control.lag_observer import LagDhgo
 
-OBSERVERS["dhgo-lag"] = LagDhgo
+    return LagDhgo(h, c, eps, wrap)
+
+
+OBSERVERS["dhgo-lag"] = _lag_dhgo
