@@ -535,3 +535,67 @@ document.addEventListener("DOMContentLoaded", () => {
   init().catch((err) => { setText("st-stream", `error: ${err.message}`, "bad"); });
   fillWindModels();
 });
+
+// ---------- margins of the edited gains on the gain card (POST /api/margins) ----------
+// As the operator edits a gain, the candidate set's margins are shown under the card; a change
+// that leaves less than the stated delay margin (or an unstable loop) is warned about, and Apply
+// must be pressed a second time to go ahead with it. Self-contained: it only listens.
+const marginsUi = { timer: null, seq: 0, warning: null, acknowledged: false, shownFor: "" };
+function marginsCandidate() {
+  const changes = {};
+  for (const name of page.editedGains) changes[name] = Number($(`gain-${name}`).value);
+  return changes;
+}
+async function refreshMargins() {
+  const changes = marginsCandidate();
+  const key = JSON.stringify(changes);
+  const seq = ++marginsUi.seq;
+  const headers = { "Content-Type": "application/json" };
+  const token = operatorToken();
+  if (token) headers.Authorization = `Bearer ${token}`;
+  let res, data;
+  try {
+    res = await fetch("/api/margins", { method: "POST", headers, body: JSON.stringify({ gains: changes }) });
+    data = await res.json();
+  } catch (err) { return; }
+  if (seq !== marginsUi.seq) return; // a newer edit is on its way
+  const el = $("gains-margins");
+  if (res.status === 401) { el.textContent = "margins: operator only"; el.className = "msg"; return; }
+  if (!res.ok) {
+    const d = data && data.detail;
+    el.textContent = `margins: ${Array.isArray(d) ? d.map((x) => x.msg).join("; ") : d}`;
+    el.className = "msg bad";
+    marginsUi.warning = null;
+    return;
+  }
+  const w = data.margins.worst_roll_pitch, roll = data.margins.roll;
+  const lag = roll.motor_lag_limit_s == null ? "> 300" : (1e3 * roll.motor_lag_limit_s).toFixed(0);
+  el.textContent = (w.stable
+    ? `margins (roll/pitch, ${data.plant}, ${data.compensation ? data.observer : "PID"}): delay ` +
+      `${(1e3 * w.delay_margin_s).toFixed(1)} ms · phase ${w.phase_margin_deg.toFixed(0)}° · disk α ` +
+      `${w.disk_alpha.toFixed(2)} · stable with motors up to ${lag} ms`
+    : "margins: UNSTABLE") + (data.warning ? ` — WARNING: ${data.warning}` : "");
+  el.className = "msg " + (data.warning ? "bad" : "good");
+  el.dataset.delayMarginMs = String(1e3 * w.delay_margin_s);
+  if (marginsUi.shownFor !== key) marginsUi.acknowledged = false;
+  marginsUi.shownFor = key;
+  marginsUi.warning = data.warning;
+}
+document.addEventListener("input", (ev) => {
+  if (!ev.target.closest || !ev.target.closest("#gain-fields")) return;
+  clearTimeout(marginsUi.timer);
+  marginsUi.timer = setTimeout(refreshMargins, 250);
+}, true);
+document.addEventListener("submit", (ev) => { // before the card's own handler (capture phase)
+  if (ev.target.id !== "gains-form") return;
+  const current = JSON.stringify(marginsCandidate()) === marginsUi.shownFor;
+  if (marginsUi.warning && current && !marginsUi.acknowledged) {
+    ev.preventDefault();
+    ev.stopImmediatePropagation();
+    marginsUi.acknowledged = true;
+    say("gains-msg", `not applied yet: ${marginsUi.warning} — press Apply again to apply anyway`, false);
+    return;
+  }
+  marginsUi.acknowledged = false;
+  setTimeout(() => { if (!page.editedGains.size) { $("gains-margins").textContent = ""; marginsUi.warning = null; } }, 500);
+}, true);
