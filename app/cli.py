@@ -6,6 +6,8 @@ import json
 import sys
 
 from app.flight_options import add_flight_arguments, flight_options_from
+from app.margins_cli import add_margins_command
+from app.plant_options import add_plant_arguments, plant_from_args, plant_summary
 from app.serve_cli import add_serve_command
 from app.survey.cli import add_survey_command
 from app.vehicles.mavlink_vehicle.cli import add_vehicle_command
@@ -33,6 +35,7 @@ def _add_fly(sub) -> None:
     p.add_argument("--position-compensation", default="off", choices=("on", "off", "both"),
                    help="translational compensation (comp_pos) on, off (position PID) or both; with "
                         "--compensation both, both gives the four combinations (default off)")
+    add_plant_arguments(p)
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=_run_fly)
 
@@ -41,6 +44,7 @@ def _run_fly(args) -> int:
     from app.headless import FlyConfig, fly
 
     config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, position_compensation=args.position_compensation,
+                       plant=plant_from_args(args),
                        **flight_options_from(args))
     result = fly(config)
     if args.json:
@@ -48,7 +52,7 @@ def _run_fly(args) -> int:
         return 0
     print(f"hover {config.duration_s:g} s at {config.rate_hz:g} Hz, wind {config.wind_speed_m_s:g} m/s "
           f"from {config.wind_from_deg:g}°, gust {config.gust_m_s:g} m/s ({config.turbulence}), "
-          f"observer {config.observer} h={config.h:g} c={config.c:g}, seed {config.seed}")
+          f"observer {config.observer} h={config.h:g} c={config.c:g}, seed {config.seed}, {plant_summary(config.plant)}")
     header = f"{'compensation':>12} {'pos comp':>8} {'att RMS °':>10} {'pos RMS m':>10} {'pos max m':>10} " \
              f"{'true pos RMS m':>15} {'NRMSE r/p/y':>18} {'tilt °':>7} {'rate °/s':>8} {'wind err m/s, °':>16} " \
              f"{'wall s':>7}"
@@ -74,6 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_serve_command(sub)
     add_survey_command(sub)
     add_vehicle_command(sub)
+    add_margins_command(sub)
     return parser
 
 

@@ -3,9 +3,10 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from sim.plant_mismatch import PlantMismatch
 from sim.rigid_body import N_TRUTH
 from sim.simulator import SimConfig, true_disturbance_series
 
@@ -36,6 +37,7 @@ class FlyConfig(FlightOptions):
     duration_s: float = 60.0
     rate_hz: float = 1000.0
     position_compensation: str = "off"  # on | off | both: the translational switch (comp_pos)
+    plant: PlantMismatch = field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
 
     def __post_init__(self) -> None:
         self.check_flight_options()
@@ -50,7 +52,7 @@ class FlyConfig(FlightOptions):
 
     def sim_config(self) -> SimConfig:
         return SimConfig(wind=self.wind(), rate_hz=self.rate_hz,
-                         start_position_ned_m=(0.0, 0.0, -HOVER_ALTITUDE_M), seed=self.seed)
+                         start_position_ned_m=(0.0, 0.0, -HOVER_ALTITUDE_M), seed=self.seed, plant=self.plant)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -88,8 +90,10 @@ def wind_estimate_error(samples: np.ndarray) -> dict:
             "final_bearing_error_deg": float(np.mean(d_bearing[-last:]))}
 
 
-def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool = False) -> dict:
-    """One hover flight; the metrics dict of ``gustguard fly --json`` for one run."""
+def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool = False,
+              with_margins: bool = True) -> dict:
+    """One hover flight; the metrics dict of ``gustguard fly --json`` for one run (``with_margins``:
+    the linearised loop's margins too, ~1 s of numpy)."""
     vehicle = build_vehicle(config, compensation, position_compensation)
     steps = int(round(config.duration_s * config.rate_hz))
     settle = int(round(SETTLE_S * config.rate_hz))
@@ -134,9 +138,18 @@ def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool
         "body_rate_rms_deg_s": math.degrees(metrics.rms(np.linalg.norm(rec[:, 9:12], axis=1))),
         "wind_estimate_error": wind_estimate_error(wind[:j]),
         "alerts": list(fc.alerts),
+        "margins": run_margins(config, config.flight_controller(compensation).gains, compensation)
+        if with_margins else None,
         "sim_seconds": config.duration_s,
         "wall_seconds": wall,
     }
+
+
+def run_margins(config: FlyConfig, gains, compensation: bool) -> dict:
+    """The linearised attitude loop's margins for this run's controller on the plant as flown."""
+    from app.margins_cli import margins_report, sim_plant_view
+
+    return margins_report(gains, config.observer, compensation, sim_plant_view(config.plant, rate_hz=config.rate_hz))
 
 
 def fly(config: FlyConfig) -> dict:

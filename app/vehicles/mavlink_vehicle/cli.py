@@ -10,6 +10,7 @@ from sim.wind import WindConfig
 
 from app.flight_options import RATE_HZ, add_seed_argument, add_wind_arguments
 from app.limits import Limit, checked_arg_type
+from app.plant_options import add_plant_arguments, plant_from_args
 from app.vehicles.mavlink_address import check_cli_connection
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, AUTOPILOTS, FRAMES, VehicleConfig
 
@@ -59,6 +60,7 @@ def add_vehicle_command(subparsers) -> None:
                    help="arming refused and no local position for S s after boot (default 0 for px4, "
                         "20 for ardupilot)")
     p.add_argument("--quiet", action="store_true", help="do not print vehicle events on stderr")
+    add_plant_arguments(p)
     p.set_defaults(func=run_vehicle_command)
 
 
@@ -70,7 +72,8 @@ def run_vehicle_command(args) -> int:
     config = VehicleConfig(connection=args.mavlink, rate_hz=args.rate, wind=wind, seed=args.seed,
                            observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
                            gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock,
-                           autopilot=args.autopilot, frame=args.frame, prearm_delay_s=args.prearm_delay)
+                           autopilot=args.autopilot, frame=args.frame, prearm_delay_s=args.prearm_delay,
+                           plant=plant_from_args(args))
     held: list[str] = []  # the vehicle's events until its connection opened (else the error is the one line)
     opened = False
 

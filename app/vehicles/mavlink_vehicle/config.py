@@ -5,6 +5,7 @@ import dataclasses
 import math
 from typing import Optional
 
+from sim.plant_mismatch import PlantMismatch
 from sim.wind import WindConfig
 
 from app.vehicles.mavlink_common import check_connection_string
@@ -41,6 +42,7 @@ class VehicleConfig:
     autopilot: str = "px4"  # "px4" | "ardupilot": the flavour it speaks (flavour.py)
     frame: str = "x"  # "x" | "plus" | "h" | "y4" (frame.py)
     prearm_delay_s: Optional[float] = None  # arming refused this long after boot; None: 0 (PX4), 20 s (ArduPilot)
+    plant: PlantMismatch = dataclasses.field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
 
     def __post_init__(self) -> None:
         check_connection_string(self.connection)
