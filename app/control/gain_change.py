@@ -83,8 +83,8 @@ class CompensationBlend:
         return tuple(f + w * (e - f) for f, e in zip(self._from, estimate))
 
 
-# measured (bench/study_gain_walk.py): att_kp 4 → 12 with rate_ki 0 → 150 from a soft PID baseline
-# in the demo wind reached 36° of tilt stepped (att_kp 2 then), 19° slewed over 1 s (att_kp 4)
+# measured in the demo wind, a soft PID baseline (rate_kd 15, rate_ki 0) stiffened to att_kp 12 and
+# rate_ki 150: from att_kp 4, 29.9° of tilt stepped, 19.1° slewed over 1 s (from att_kp 2: 35.8°, 28.8°)
 CONTROLLER_SLEW_S = 1.0
 
 
