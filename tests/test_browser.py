@@ -84,8 +84,8 @@ def test_page_shows_live_numbers(dashboard, server):
     assert page.locator("#wind-set-from").inner_text() == "000°"
     float(page.locator("#att-pitch").inner_text())  # a number, degrees
     float(page.locator("#pos-h").inner_text())  # a number, metres
-    # gain fields are built from /api/params (all but comp_en, which is the switch)
-    assert page.locator("#gain-fields input").count() == len(PARAM_SPECS) - 1
+    # gain fields are built from /api/params (all but comp_en and comp_pos, which are the switches)
+    assert page.locator("#gain-fields input").count() == len(PARAM_SPECS) - 2
     assert page.locator("#gain-obs_h").get_attribute("max") == "60"
     src = page.locator("#viser").get_attribute("src")
     assert src.startswith(f"http://127.0.0.1:{server.viser_port}/"), src

@@ -44,7 +44,8 @@ class ParamSpec:
 # 1.5 (measured: c = 1.5 holds, c = 2 diverges at h = 30); anything beyond is refused.
 OBS_C_MAX = 1.5
 # the translational observer's h_p (1/s): below 1 the estimate lags the wind by seconds; above
-# OBS_HP_MAX the nav solution's velocity noise reaches the tilt references (measured, README)
+# OBS_HP_MAX nothing improves (measured nav RMS 0.11 m at 15, 0.12 at 60: README) and the nav
+# solution's noise only gets more bandwidth
 OBS_HP_MIN = 1.0
 OBS_HP_MAX = 15.0
 

@@ -1,0 +1,45 @@
+"""The page's position-compensation switch, wind estimate and 3D wind-estimate arrow, in headless
+Debian Chromium against a real ``gustguard serve`` (fixtures from test_browser)."""
+from __future__ import annotations
+
+import re
+
+import httpx
+
+from tests.test_browser import (SCENE_READY, _wait, api_state, browser, dashboard, pytestmark,  # noqa: F401
+                                server, viser_frame)
+
+
+def test_position_switch_is_named_for_a_screen_reader_and_flips_comp_pos_live(dashboard, server):
+    page = dashboard
+    switch = page.get_by_role("switch", name="Position compensation")
+    assert switch.count() == 1 and switch.get_attribute("aria-checked") == "false"
+    assert api_state(server)["position_compensation"] is False
+    try:
+        switch.dispatch_event("click")  # the page's own handler; a real click starves behind software WebGL here
+        _wait(lambda: api_state(server)["position_compensation"] is True, 30)
+        assert api_state(server)["gains"]["comp_pos"] == 1.0 and api_state(server)["compensation"] is True
+        page.wait_for_function("() => document.querySelector('#comp-pos-switch').getAttribute('aria-checked') "
+                               "=== 'true'", timeout=90_000)
+        switch.dispatch_event("click")  # as the Pause test does: software WebGL can starve a second real click
+        _wait(lambda: api_state(server)["position_compensation"] is False, 60)
+    finally:
+        httpx.put(server.base + "/api/gains", json={"comp_pos": 0}, timeout=10, headers=server.auth)
+    assert not page.errors, page.errors
+
+
+def test_wind_estimate_shows_in_km_h_beside_the_true_wind_and_in_the_3d_view(dashboard, server):
+    page = dashboard
+    _wait(lambda: (api_state(server).get("wind_estimate") or {}).get("valid") is True, 60)
+    page.wait_for_function("() => /^\\d+$/.test(document.querySelector('#wind-est-now').textContent)",
+                           timeout=90_000)
+    shown_kmh = float(page.locator("#wind-est-now").inner_text())
+    est = api_state(server)["wind_estimate"]
+    assert abs(shown_kmh - est["speed_m_s"] * 3.6) < 8.0  # the gusty seed wind moves on between the two reads
+    assert re.fullmatch(r"\d{3}°", page.locator("#wind-est-from").inner_text())
+    assert page.locator("#wind-now").inner_text() != "—"  # the simulator's true wind stays beside it
+    assert "on board" in page.locator("#wind-est-hint").inner_text()
+    frame = viser_frame(page, server)
+    frame.wait_for_function(SCENE_READY, timeout=90_000)
+    nodes = frame.evaluate("() => Object.keys(window.__viserSceneTree.getState())")
+    assert "/wind_estimate" in nodes and "/wind_estimate_label" in nodes
