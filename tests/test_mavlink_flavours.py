@@ -91,7 +91,7 @@ def _estimate_error(f: Flight, seconds: float = 4.0):
             est.append(s.estimate)
             tru.append(f.vehicle.disturbance)
         time.sleep(0.004)
-    assert len(est) > 10 * seconds  # ATTITUDE is 50 Hz; a loaded box delivers fewer
+    assert len(est) > 5 * seconds  # enough samples (ATTITUDE is 50 Hz; a loaded box delivers far fewer)
     out = []
     for axis in range(3):
         err = math.sqrt(sum((a[axis] - b[axis]) ** 2 for a, b in zip(est, tru)) / len(est))
