@@ -94,6 +94,7 @@ def check(case, server, viewer, seen: dict) -> None:
         elif after["alerts"] != before["alerts"]:  # a fault (from an earlier accepted gain set) may switch
             before["compensation"] = after["compensation"]  # compensation off by itself: not the request
             before["gains"]["comp_en"] = after["gains"]["comp_en"]
+            before["gains"]["comp_pos"] = after["gains"].get("comp_pos")  # and position compensation
         before["alerts"] = after["alerts"]
         assert after == before, (f"{case.method} {case.path} was refused with {response.status_code} "
                                  f"but changed the state: {response.text[:300]}")

@@ -145,17 +145,18 @@ class FlightController:
             a = applied_specific_force(self.thrust_lag_n, self.model.mass_kg, eta[0], eta[1], eta[2])
         self.accel_applied = a
         est = self.pos_observer.update(pos, vel, a, dt_s)
-        k = dt_s / (WIND_FILTER_TAU_S + dt_s)
-        lp = self._air_accel_lp
-        lp[0] += k * (est[0] - lp[0])
-        lp[1] += k * (est[1] - lp[1])
         if not all(math.isfinite(x) and abs(x) < POS_ESTIMATE_LIMIT_M_S2 for x in est):
             self._fall_back_position(f"translational observer diverged (|δ̂_p| ≥ {POS_ESTIMATE_LIMIT_M_S2:g} m/s² "
                                      "or non-finite); estimator reset")
             self.pos_observer.reset(pos, vel)
             self.pos_estimate = (0.0, 0.0, 0.0)
+            self._air_accel_lp = [0.0, 0.0]
         else:
             self.pos_estimate = est
+            k = dt_s / (WIND_FILTER_TAU_S + dt_s)
+            lp = self._air_accel_lp
+            lp[0] += k * (est[0] - lp[0])
+            lp[1] += k * (est[1] - lp[1])
 
     def _fall_back_position(self, reason: str) -> None:
         if self.position.compensation:
@@ -249,7 +250,8 @@ class FlightController:
         tl[0] += alpha * (achieved[1] - tl[0])
         tl[1] += alpha * (achieved[2] - tl[1])
         tl[2] += alpha * (achieved[3] - tl[2])
-        self.thrust_lag_n += alpha * (achieved[0] - self.thrust_lag_n)
+        # the translational observer's collective, always through the nominal lag (observer_input is the attitude's)
+        self.thrust_lag_n += (1.0 - math.exp(-dt_s / self.model.motor_tau_s)) * (achieved[0] - self.thrust_lag_n)
         self.thrust_n = achieved[0]
         self.motor_cmd_n = cmd
         return cmd
