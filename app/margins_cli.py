@@ -8,6 +8,7 @@ simulator's airframe as flown (``--plant-*`` deviations included) by default, or
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from typing import Mapping
 
@@ -103,7 +104,7 @@ def run_margins_command(args) -> int:
             for comp in COMPENSATION_RUNS[args.compensation]]
     if args.json:
         print(json.dumps({"config": {"gains": dict(gains), "observer": args.observer, "plant_model": args.plant_model,
-                                     "plant": plant.__dict__, "linearisation": args.linearisation},
+                                     "plant": dataclasses.asdict(plant), "linearisation": args.linearisation},
                           "runs": runs}))
         return 0
     print(f"attitude-loop margins: observer {args.observer} h={gains['obs_h']:g} c={gains['obs_c']:g}, "

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 
 from app.control.nominal import NominalModel
-from app.control.observers import Dhgo, wrap_pi
+from app.control.observers import Dhgo
 
 TAU_HAT_RANGE_S = (0.005, 0.15)
 BAND_LOW_RAD_S = 10.0  # high-pass corner: below it the wind dominates η̈
@@ -108,5 +108,3 @@ class LagDhgo(Dhgo):
             self.tau_hat_s = min(TAU_HAT_RANGE_S[1], max(TAU_HAT_RANGE_S[0], tau))
         return estimate
 
-
-__all__ = ["LagDhgo", "wrap_pi"]

@@ -29,16 +29,24 @@ The observers' F(s) (the transfer from the "apparent" disturbance s²η − u_ob
 - dhgo-lag (``app/control/lag_observer.py``): the DHGO with its lag estimate converged, i.e. τ_n
   replaced by τ_p + T (a first-order stand-in for the delay it learns as lag).
 
+One discrete-time effect is kept: the firmware hands the observer the lagged command of the
+previous tick, so its input path carries one control period of delay (``observer_input_delay_s``;
+it moves the DHGO's predicted delay margin from 5.6 to 6.5 ms, against 7.0–7.5 ms simulated).
 Ignored: the rate and integrator limits, the mixer's saturation, the position loop (an order of
-magnitude slower), the discrete-time control (1 kHz: well under a millisecond of phase).
+magnitude slower), the rest of the 1 kHz sampling (well under a millisecond of phase).
 
 Margins (computed on a dense frequency grid, numpy only):
 - gain margin: 1/|L| where the phase crosses −180° (upper: by how much the loop gain may grow;
   ``gain_margin_low_db`` by how much it may shrink, when the loop is conditionally stable);
-- phase margin 180° + ∠L at the gain crossover(s), the smallest; delay margin: the smallest
-  PM_i/ω_i — the extra pure delay that makes the loop oscillate;
-- disk margin (balanced, σ = 0, Seiler et al. 2020): α = 1/max_ω |(1 − L)/(1 + L)|·2, i.e.
-  1/‖S − T‖∞/2; the loop tolerates any simultaneous gain/phase change in the disk
+- phase margin 180° + ∠L at the gain crossover(s), the smallest; ``loop_delay_margin_s``: the
+  smallest PM_i/ω_i — a pure delay of the whole loop at the break point;
+- ``delay_margin_s`` (the airframe delay margin): the smallest extra pure delay *in the plant*
+  (sensor, ESC latency: P → P·e^(−sT)) that destabilises the loop. For the PID it equals PM/ω_c;
+  with compensation it is much smaller, because the observer's own input path is not delayed;
+- ``motor_lag_limit_s``: the plant motor lag at which the loop goes unstable. Both are found by
+  scanning the Nyquist test (then bisection), with F(jω) computed once;
+- disk margin (balanced, σ = 0, Seiler et al. 2020): α = 2/max_ω |(1 − L)/(1 + L)|, i.e.
+  1/‖(S − T)/2‖∞; the loop tolerates any simultaneous gain/phase change in the disk
   [(2−α)/(2+α), (2+α)/(2−α)] with ±2·atan(α/2);
 - stable: the Nyquist criterion on the same grid (the open loop has poles at 0 and in the left
   half plane only; the integrators are indented around).
