@@ -44,16 +44,25 @@ def _run_fly(args) -> int:
           f"from {config.wind_from_deg:g}°, gust {config.gust_m_s:g} m/s ({config.turbulence}), "
           f"observer {config.observer} h={config.h:g} c={config.c:g}, seed {config.seed}, {plant_summary(config.plant)}")
     header = f"{'compensation':>12} {'att RMS °':>10} {'pos RMS m':>10} {'pos max m':>10} {'true pos RMS m':>15} " \
-             f"{'NRMSE r/p/y':>18} {'wall s':>7}"
+             f"{'NRMSE r/p/y':>18} {'wall s':>7} {'delay margin ms':>15}"
     print(header)
     for r in result["runs"]:
         e = r["estimate_nrmse"]
         print(f"{'on' if r['compensation'] else 'off (PID)':>12} {r['attitude_rms_deg']:10.2f} {r['position_rms_m']:10.2f} "
               f"{r['position_max_m']:10.2f} {r['true_position_rms_m']:15.2f} "
-              f"{e['roll']:6.3f}/{e['pitch']:.3f}/{e['yaw']:.3f} {r['wall_seconds']:7.2f}")
+              f"{e['roll']:6.3f}/{e['pitch']:.3f}/{e['yaw']:.3f} {r['wall_seconds']:7.2f} "
+              f"{_margin_cell(r['margins']):>15}")
         for alert in r["alerts"]:
             print(f"  alert: {alert}")
     return 0
+
+
+def _margin_cell(margins: dict | None) -> str:
+    """The worst roll/pitch airframe delay margin of a run, or UNSTABLE (``gustguard margins`` has the rest)."""
+    if not margins:
+        return "—"
+    w = margins["worst_roll_pitch"]
+    return f"{1e3 * w['delay_margin_s']:.1f}" if w["stable"] else "UNSTABLE"
 
 
 def build_parser() -> argparse.ArgumentParser:

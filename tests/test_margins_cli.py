@@ -70,3 +70,12 @@ def test_fly_json_reports_each_runs_margins_on_the_plant_as_flown(capsys):
     assert off["margins"]["roll"]["stable"] and not on["margins"]["roll"]["stable"]
     assert on["attitude_rms_deg"] > 2 * off["attitude_rms_deg"]  # and indeed it wobbles
     assert doc["config"]["plant"]["motor_tau_s"] == 0.05
+
+
+def test_fly_table_shows_each_runs_delay_margin(capsys):
+    assert main(["fly", "--duration", "6", "--compensation", "off", "--plant-sensor-delay-ms", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "delay margin ms" in out and "plant sensor-delay-ms 10" in out
+    row = next(line for line in out.splitlines() if "off (PID)" in line)
+    # the PID's 39.8 ms on the nominal airframe, less the 10 ms already in it
+    assert float(row.split()[-1]) == pytest.approx(29.8, abs=0.5)
