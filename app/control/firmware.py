@@ -37,7 +37,7 @@ POS_ESTIMATE_LIMIT_M_S2 = 30.0
 # the translational observer for each attitude observer (``pos_observer`` overrides it): the plain
 # DHGO's sign() chatters on the nav solution's noise, so it becomes the boundary-layer DHGO there
 # (app/control/translational.py, POS_EPS_M)
-POS_OBSERVER_FOR = {"dhgo": "dhgo-sat", "dhgo-sat": "dhgo-sat", "eso": "eso"}
+POS_OBSERVER_FOR = {"dhgo": "dhgo-sat", "dhgo-sat": "dhgo-sat", "dhgo-lag": "dhgo-sat", "eso": "eso"}
 
 
 @dataclass(frozen=True)
