@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from typing import Mapping
 
 from sim.airframe import Airframe
@@ -18,7 +19,7 @@ from sim.plant_mismatch import PlantMismatch
 from app.control.margins import (AXES, LINEARISATIONS, OBSERVER_MODELS, PlantView, controller_margins,
                                  margins_summary)
 from app.control.nominal import NominalModel
-from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
+from app.control.params import SPEC_BY_NAME, default_gains, outside_operator_range, study_gains
 from app.plant_options import add_plant_arguments, plant_from_args, plant_summary
 
 COMPENSATION_RUNS = {"on": (True,), "off": (False,), "both": (False, True)}
@@ -94,7 +95,9 @@ def run_margins_command(args) -> int:
         changes["obs_h"] = args.h
     if args.c is not None:
         changes["obs_c"] = args.c
-    gains = updated_gains(default_gains(), changes)  # ParamError (a ValueError) → one line, exit 2
+    gains = study_gains(default_gains(), changes)  # ParamError (a ValueError) → one line, exit 2
+    for reason in outside_operator_range(changes):  # a study may look past what an operator may set
+        print(f"gustguard margins: note: {reason} (the operator's range; computed anyway)", file=sys.stderr)
     plant = plant_from_args(args)
     if args.plant_model == "nominal" and not plant.is_nominal:
         raise ValueError("--plant-model nominal takes no --plant-* options (they change the simulated airframe)")

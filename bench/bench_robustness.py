@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sim.plant_mismatch import PlantMismatch  # noqa: E402
 
 from app.control.firmware import FlightController  # noqa: E402
-from app.control.params import default_gains, updated_gains  # noqa: E402
+from app.control.params import default_gains, study_gains  # noqa: E402
 from app.headless import FlyConfig, fly_hover  # noqa: E402
 from app.margins_cli import margins_report, sim_plant_view  # noqa: E402
 
@@ -52,7 +52,7 @@ class _Config(FlyConfig):
         object.__setattr__(self, "_changes", changes)
 
     def flight_controller(self, compensation: bool) -> FlightController:
-        gains = updated_gains(default_gains(), {**self._changes, "comp_en": float(compensation)})
+        gains = study_gains(default_gains(), {**self._changes, "comp_en": float(compensation)})
         return FlightController(gains=gains, observer=self.observer)
 
 
@@ -67,7 +67,7 @@ def _fly(job: tuple) -> dict:
 
 
 def _delay_margin_ms(observer: str, compensation: bool, changes: dict, lag_ms: float | None = None) -> float:
-    gains = updated_gains(default_gains(), changes)
+    gains = study_gains(default_gains(), changes)
     plant = PlantMismatch(motor_tau_s=None if lag_ms is None else lag_ms / 1000.0)
     w = margins_report(gains, observer, compensation, sim_plant_view(plant))["worst_roll_pitch"]
     return 1e3 * w["delay_margin_s"] if w["stable"] else 0.0

@@ -126,3 +126,39 @@ def updated_gains(current: Gains, changes: Mapping[str, object]) -> Gains:
     merged = dict(current)
     merged.update(accepted)
     return MappingProxyType(merged)
+
+
+def outside_operator_range(changes: Mapping[str, float]) -> list[str]:
+    """The changes that lie outside the operator's range (each as the spec's reason), for a
+    study that explores past it on purpose."""
+    out = []
+    for name, value in changes.items():
+        try:
+            SPEC_BY_NAME[name].check(value)
+        except (KeyError, ValueError) as exc:
+            out.append(str(exc))
+    return out
+
+
+def study_gains(current: Gains, changes: Mapping[str, object]) -> Gains:
+    """Gains for an analysis or benchmark study (``gustguard margins``, ``bench/``): names, types
+    and finiteness are checked as in ``updated_gains``, but a value may lie outside the operator's
+    range (never sent to a vehicle: the operator routes use ``updated_gains``). Negative values
+    are still refused."""
+    reasons: list[str] = []
+    accepted: dict[str, float] = {}
+    for name, value in changes.items():
+        if name not in SPEC_BY_NAME:
+            reasons.append(f"{name}: unknown parameter (known: {', '.join(SPEC_BY_NAME)})")
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+            reasons.append(f"{name}: expected a finite number, got {value!r}")
+        elif float(value) < 0.0:
+            reasons.append(f"{name}: must not be negative, got {float(value):g}")
+        else:
+            accepted[name] = float(value)
+    if reasons:
+        raise ParamError(reasons)
+    merged = dict(current)
+    merged.update(accepted)
+    return MappingProxyType(merged)
