@@ -140,11 +140,14 @@ def outside_operator_range(changes: Mapping[str, float]) -> list[str]:
     return out
 
 
+STUDY_RANGE_FACTOR = 10.0  # how far past the operator's maximum a study may look
+
+
 def study_gains(current: Gains, changes: Mapping[str, object]) -> Gains:
     """Gains for an analysis or benchmark study (``gustguard margins``, ``bench/``): names, types
     and finiteness are checked as in ``updated_gains``, but a value may lie outside the operator's
-    range (never sent to a vehicle: the operator routes use ``updated_gains``). Negative values
-    are still refused."""
+    range (never sent to a vehicle: the operator routes use ``updated_gains``), up to
+    STUDY_RANGE_FACTOR times its maximum. Negative values are still refused."""
     reasons: list[str] = []
     accepted: dict[str, float] = {}
     for name, value in changes.items():
@@ -155,6 +158,9 @@ def study_gains(current: Gains, changes: Mapping[str, object]) -> Gains:
             reasons.append(f"{name}: expected a finite number, got {value!r}")
         elif float(value) < 0.0:
             reasons.append(f"{name}: must not be negative, got {float(value):g}")
+        elif float(value) > STUDY_RANGE_FACTOR * SPEC_BY_NAME[name].max:
+            reasons.append(f"{name}: {float(value):g} is beyond {STUDY_RANGE_FACTOR:g}× the operator's maximum "
+                           f"{SPEC_BY_NAME[name].max:g}")
         else:
             accepted[name] = float(value)
     if reasons:
