@@ -19,8 +19,10 @@ def test_position_switch_is_named_for_a_screen_reader_and_flips_comp_pos_live(da
         switch.dispatch_event("click")  # the page's own handler; a real click starves behind software WebGL here
         _wait(lambda: api_state(server)["position_compensation"] is True, 30)
         assert api_state(server)["gains"]["comp_pos"] == 1.0 and api_state(server)["compensation"] is True
-        page.wait_for_function("() => document.querySelector('#comp-pos-switch').getAttribute('aria-checked') "
-                               "=== 'true'", timeout=90_000)
+        # the stream's render (not the click handler) shows it: only then is a second click an "off"
+        page.wait_for_function("() => document.querySelector('#comp-pos-switch').textContent.includes('ON') && "
+                               "document.querySelector('#comp-pos-switch').getAttribute('aria-checked') === 'true' && "
+                               "!document.querySelector('#comp-pos-switch').disabled", timeout=120_000)
         switch.dispatch_event("click")  # as the Pause test does: software WebGL can starve a second real click
         _wait(lambda: api_state(server)["position_compensation"] is False, 60)
     finally:
@@ -32,7 +34,7 @@ def test_wind_estimate_shows_in_km_h_beside_the_true_wind_and_in_the_3d_view(das
     page = dashboard
     _wait(lambda: (api_state(server).get("wind_estimate") or {}).get("valid") is True, 60)
     page.wait_for_function("() => /^\\d+$/.test(document.querySelector('#wind-est-now').textContent)",
-                           timeout=90_000)
+                           timeout=120_000)
     shown_kmh = float(page.locator("#wind-est-now").inner_text())
     est = api_state(server)["wind_estimate"]
     assert abs(shown_kmh - est["speed_m_s"] * 3.6) < 8.0  # the gusty seed wind moves on between the two reads
