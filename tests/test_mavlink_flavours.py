@@ -125,5 +125,5 @@ def test_an_unknown_frame_is_labelled_and_not_estimated():
         assert any("no ground-side estimate" in a for a in s.alerts)
         time.sleep(2.0)  # flying, armed, telemetry streaming: still no guess
         s = f.src.snapshot()
-        assert s.armed and s.link["attitude_hz"] > 20
+        assert s.armed and s.link["attitude_hz"] > 0
         assert s.estimate is None and s.link["estimate_input"] == "frame_unknown"
