@@ -96,8 +96,6 @@ def run_margins_command(args) -> int:
     if args.c is not None:
         changes["obs_c"] = args.c
     gains = study_gains(default_gains(), changes)  # ParamError (a ValueError) → one line, exit 2
-    for reason in outside_operator_range(changes):  # a study may look past what an operator may set
-        print(f"gustguard margins: note: {reason} (the operator's range; computed anyway)", file=sys.stderr)
     plant = plant_from_args(args)
     if args.plant_model == "nominal" and not plant.is_nominal:
         raise ValueError("--plant-model nominal takes no --plant-* options (they change the simulated airframe)")
@@ -105,6 +103,8 @@ def run_margins_command(args) -> int:
     runs = [{"compensation": comp, "observer": args.observer,
              "margins": margins_report(gains, args.observer, comp, view, linearisation=args.linearisation)}
             for comp in COMPENSATION_RUNS[args.compensation]]
+    for reason in outside_operator_range(changes):  # a study may look past what an operator may set
+        print(f"gustguard margins: note: {reason} (the operator's range; computed anyway)", file=sys.stderr)
     if args.json:
         print(json.dumps({"config": {"gains": dict(gains), "observer": args.observer, "plant_model": args.plant_model,
                                      "plant": dataclasses.asdict(plant), "linearisation": args.linearisation},
