@@ -156,8 +156,9 @@ def study_gains(current: Gains, changes: Mapping[str, object]) -> Gains:
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
             reasons.append(f"{name}: expected a finite number, got {value!r}")
-        elif float(value) < 0.0:
-            reasons.append(f"{name}: must not be negative, got {float(value):g}")
+        elif float(value) < 0.0 or (float(value) == 0.0 and SPEC_BY_NAME[name].min > 0.0):
+            reasons.append(f"{name}: must be {'positive' if SPEC_BY_NAME[name].min > 0.0 else 'zero or more'}, "
+                           f"got {float(value):g}")
         elif float(value) > STUDY_RANGE_FACTOR * SPEC_BY_NAME[name].max:
             reasons.append(f"{name}: {float(value):g} is beyond {STUDY_RANGE_FACTOR:g}× the operator's maximum "
                            f"{SPEC_BY_NAME[name].max:g}")
