@@ -196,7 +196,7 @@ def gustguard(*args, timeout=120):
 
 
 def test_cli_json_contract_both_runs():
-    r = gustguard("survey", *SMALL, "--compensation", "both", "--json")
+    r = gustguard("survey", *SMALL, "--compensation", "both", "--pipeline", "direct", "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert PLAN_KEYS <= set(doc["plan"])
@@ -213,12 +213,12 @@ def test_cli_json_contract_both_runs():
         bd = run["dem_breakdown"]
         assert bd["as_logged"]["dem_rmse_m"] == run["dem_rmse_m"]
         assert bd["true_pose"]["dem_rmse_m"] < bd["true_position"]["dem_rmse_m"]
-    off, on = doc["runs"][0]["dem_rmse_m"], doc["runs"][1]["dem_rmse_m"]
+    off, on = doc["runs"][0]["dem_vertical_rmse_m"], doc["runs"][1]["dem_vertical_rmse_m"]
     assert doc["improvement_pct"] == pytest.approx(100 * (off - on) / off)
     # the two processes of 'both' give what one process gives
     seq = run_survey(SurveyConfig(area_north_m=20, area_east_m=10, altitude_m=40, check_points=40, seed=1,
-                                  compensation="on", parallel=False))
-    assert seq["runs"][0]["dem_rmse_m"] == on
+                                  compensation="on", parallel=False, pipeline="direct"))
+    assert seq["runs"][0]["dem_vertical_rmse_m"] == on
     assert seq["improvement_pct"] is None
 
 

@@ -27,7 +27,7 @@ object with ``ray_intersect_many(origins (N,3), directions (N,3)) -> (points
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -83,10 +83,16 @@ class Camera:
     image_height_px: int = 3648
     exposure_s: float = 1.0 / 1000.0
     mount: str = "fixed"
+    #: rolling-shutter readout (first row to last row), s; 0 = global shutter.  Only the
+    #: rolling-shutter projection (``app.survey.rolling_shutter``) uses it.
+    readout_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("sensor_width_mm", "sensor_height_mm", "focal_mm", "exposure_s"):
             _positive(name, getattr(self, name))
+        r = float(self.readout_s)
+        if not math.isfinite(r) or r < 0.0 or r > 0.5:
+            raise ValueError(f"readout must be within 0..500 ms, got {self.readout_s!r} s")
         for name in ("image_width_px", "image_height_px"):
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v <= 0:
@@ -192,6 +198,9 @@ class Photo:
     velocity_ned_m_s: tuple[float, float, float] | None = None
     line_index: int = -1
     index: int = -1
+    #: optional TRUE motion samples from the exposure on, one row per physics tick, columns
+    #: ``rolling_shutter.MOTION_COLUMNS`` (for the rolling shutter); None = not recorded
+    motion: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         s = object.__setattr__

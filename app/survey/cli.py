@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 
 
 def _number(text: str) -> float:
@@ -36,6 +37,9 @@ def parse_overlap(text: str) -> tuple[float, float]:
     for name, v in (("front", f), ("side", s)):
         if not (math.isfinite(v) and 0.0 <= v <= 95.0):
             raise ValueError(f"{name} overlap must be within 0..95 %, got {v:g}")
+        if 0.0 < v <= 1.0:   # 0.75 meant as a fraction would be planned as 0.75 %: refuse it
+            raise ValueError(f"overlap is in percent: {name} {v:g} % looks like a fraction; "
+                             f"write e.g. 75/65, got {text!r}")
     return f / 100.0, s / 100.0
 
 
@@ -96,6 +100,17 @@ def add_survey_command(sub) -> None:
     p.add_argument("--nav-sigma", type=_number, default=1.0, metavar="M",
                    help="σ of the navigation position error (GNSS/EKF), horizontal, m; vertical half of it "
                         "(default 1.0 = standard GNSS; about 0.02 for RTK)")
+    p.add_argument("--pipeline", choices=("sfm", "direct"), default="sfm",
+                   help="DEM pipeline: sfm = OpenDroneMap-like structure from motion (tie points, COLMAP bundle "
+                        "adjustment with GPS priors, dense DEM); direct = rays from the logged poses (default sfm)")
+    p.add_argument("--readout-ms", type=_number, default=33.0, metavar="MS",
+                   help="rolling-shutter readout, ms (default 33 = Phantom 4 Pro; 0 = global shutter)")
+    p.add_argument("--fixed-camera-params", action="store_true",
+                   help="sfm: keep focal length and k1 fixed (ODM's --use-fixed-camera-params); default self-calibrates")
+    p.add_argument("--rs-correction", choices=("none", "translation"), default="none",
+                   help="sfm: rolling-shutter correction, none or translation-only as ODM >= 2.8.6 (default none)")
+    p.add_argument("--tie-points-per-m2", type=_number, default=0.04, metavar="N",
+                   help="sfm: tie-point density on the ground, per m² (default 0.04)")
     p.add_argument("--check-points", type=int, default=224, metavar="N", help="DEM check points (default 224)")
     p.add_argument("--sequential", action="store_true", help="fly the two runs of 'both' one after the other")
     p.add_argument("--plan-only", action="store_true", help="print the plan, fly nothing")
@@ -117,7 +132,9 @@ def config_from_args(args):
         mount=args.mount, front_overlap=front, side_overlap=side, speed_m_s=args.speed,
         **flight_options_from(args), rate_hz=args.rate,
         trigger_lag_min_s=lag_lo, trigger_lag_max_s=lag_hi, check_points=args.check_points,
-        nav_sigma_m=args.nav_sigma, parallel=not args.sequential)
+        nav_sigma_m=args.nav_sigma, parallel=not args.sequential,
+        pipeline=args.pipeline, readout_ms=args.readout_ms, fixed_camera_params=args.fixed_camera_params,
+        rs_correction=args.rs_correction, tie_point_density_per_m2=args.tie_points_per_m2)
 
 
 def _f(v, fmt: str = ".3f", width: int = 0) -> str:
@@ -136,6 +153,12 @@ def print_table(result: dict) -> None:
     print(f"wind {cfg['wind_speed_m_s']:g} m/s from {cfg['wind_from_deg']:g}°, gust {cfg['gust_m_s']:g} m/s "
           f"({cfg['turbulence']}); {cfg['mount']} camera; shutter lag {lag}; {cfg['check_points']} check points; "
           f"nav σ {cfg['nav_sigma_m']:g} m; seed {cfg['seed']}; {cfg['rate_hz']:g} Hz")
+    if cfg.get("pipeline") == "sfm":
+        print(f"pipeline sfm: rolling shutter {cfg['readout_ms']:g} ms, "
+              f"{'fixed camera parameters' if cfg['fixed_camera_params'] else 'focal + k1 self-calibrated'}, "
+              f"rs correction {cfg['rs_correction']}, {cfg['tie_point_density_per_m2']:g} tie points/m²")
+    else:
+        print("pipeline direct: rays from the logged poses (direct georeferencing)")
     if not result["runs"]:
         return
     print(f"{'compensation':>12} {'DEM RMSE m':>10} {'vert m':>7} {'horiz m':>7} {'tilt RMS°':>9} "
@@ -148,12 +171,21 @@ def print_table(result: dict) -> None:
               f"{r['wall_seconds']:7.1f}")
         for alert in r["alerts"]:
             print(f"  alert: {alert}")
+        if r.get("pipeline") == "sfm":
+            print(f"  sfm: relative vertical {_f(r.get('dem_relative_vertical_rmse_m'))} m, "
+                  f"bias {_f(r.get('dem_vertical_bias_m'), '+.3f')} m, reprojection {_f(r.get('reprojection_px'), '.2f')} px, "
+                  f"focal error {_f(r.get('focal_error_pct'), '+.2f')} %, camera rate RMS "
+                  f"{_f(r.get('camera_rate_rms_deg_s'), '.2f')} °/s, RS distortion p95 "
+                  f"{_f(r.get('rs_distortion_px_p95'), '.1f')} px, {r.get('tie_points')} tie points")
         if r.get("lost_control"):
             print(f"  lost control: {r['cross_track_max_m']:.0f} m off the line at worst, "
                   f"tilt up to {r['flight_tilt_max_deg']:.0f}°, {r['missed_triggers']} photos missed")
     if result.get("improvement_pct") is not None:
-        print(f"DEM improvement with compensation: {result['improvement_pct']:+.1f} % "
-              f"(vertical {_f(result['improvement_vertical_pct'], '+.1f')} %)")
+        print(f"DEM improvement with compensation (vertical RMSE): {result['improvement_pct']:+.1f} % "
+              f"(3-D {_f(result.get('improvement_3d_pct'), '+.1f')} %, relative vertical "
+              f"{_f(result.get('improvement_relative_pct'), '+.1f')} %)")
+        if not result.get("improvement_breakdown_pct"):
+            return
         runs = {r["compensation"]: r for r in result["runs"]}
         print("where the error comes from (DEM RMSE m, off -> on):")
         labels = {"as_logged": "logged poses (as flown)", "true_position": "true position, logged attitude",
@@ -170,11 +202,15 @@ def run_survey_command(args) -> int:
     from app.survey.run import plan_summary, run_survey
 
     config = config_from_args(args)
-    if args.plan_only:
-        result = {"plan": plan_summary(config.plan()), "runs": [], "improvement_pct": None,
-                  "config": config.as_dict()}
-    else:
-        result = run_survey(config)
+    try:
+        if args.plan_only:
+            result = {"plan": plan_summary(config.plan()), "runs": [], "improvement_pct": None,
+                      "config": config.as_dict()}
+        else:
+            result = run_survey(config)
+    except KeyboardInterrupt:   # Ctrl-C: stop cleanly, no traceback
+        print("gustguard survey: interrupted", file=sys.stderr)
+        return 130
     if args.json:
         print(json.dumps(result))
     else:

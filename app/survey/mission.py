@@ -110,8 +110,16 @@ class MissionConfig:
     trigger_lag_max_s: float = 0.020
     track_hz: float = 10.0            # rate of the recorded track (path for display and metrics)
     seed: int = 0                     # seeds the shutter-lag draws
+    #: TRUE state recorded every tick for this long from each exposure on (``Photo.motion``,
+    #: for the rolling shutter); 0 = not recorded
+    motion_window_s: float = 0.0
+    #: the gimbal's roll/pitch stabilisation bandwidth: its residual tilt e obeys
+    #: ė = (p, q) − 2π·f·e, integrated every tick and recorded with the motion
+    gimbal_bandwidth_hz: float = 10.0
 
     def __post_init__(self) -> None:
+        _check("motion_window_s", self.motion_window_s, 0.0, 1.0)
+        _check("gimbal_bandwidth_hz", self.gimbal_bandwidth_hz, 0.0, 1000.0, lo_open=True)
         _check("accel_m_s2", self.accel_m_s2, 0.0, 10.0, lo_open=True)
         _check("run_in_s", self.run_in_s, 0.0, 60.0)
         _check("settle_s", self.settle_s, 0.0, 600.0)
@@ -373,7 +381,7 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
 
     segs = traj.segments
     n_seg = len(segs)
-    end_s = traj.end_s + config.trigger_lag_max_s + 2.0 * dt
+    end_s = traj.end_s + config.trigger_lag_max_s + config.motion_window_s + 2.0 * dt
     n_ticks = int(math.ceil(end_s * rate - 1e-9))
     track_every = max(1, int(round(rate / config.track_hz)))
     track = np.empty((n_ticks // track_every + 2, len(TRACK_COLUMNS)))
@@ -404,6 +412,12 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
 
     measure, update, step = sim.measure, fc.update, sim.step
     state = sim.state
+    # motion windows of exposures being recorded: [photo kwargs, samples, last tick]
+    n_window = int(math.ceil(config.motion_window_s * rate - 1e-9)) if config.motion_window_s > 0 else -1
+    recording: list[list] = []
+    g_roll = g_pitch = 0.0
+    g_decay = math.exp(-2.0 * math.pi * config.gimbal_bandwidth_hz * dt)
+    g_gain = (1.0 - g_decay) / (2.0 * math.pi * config.gimbal_bandwidth_hz)
     wall0 = time.perf_counter()
     for k in range(n_ticks):
         t = k * dt
@@ -469,15 +483,31 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
             _, (idx, li, p_plan, t_trig, lag, s_nav, nav_pos, nav_att, _a, u2) = pending.pop(0)
             st = state.tolist()
             euler = quat_to_euler(st[6], st[7], st[8], st[9])
-            photos.append(Photo(true_position_ned=(st[0], st[1], st[2]),
-                                true_euler_rad=(float(euler[0]), float(euler[1]), float(euler[2])),
-                                logged_position_ned=nav_pos, logged_euler_rad=nav_att,
-                                body_rate_rad_s=(st[10], st[11], st[12]), time_s=t,
-                                velocity_ned_m_s=(st[3], st[4], st[5]), line_index=li, index=idx))
+            kw = dict(true_position_ned=(st[0], st[1], st[2]),
+                      true_euler_rad=(float(euler[0]), float(euler[1]), float(euler[2])),
+                      logged_position_ned=nav_pos, logged_euler_rad=nav_att,
+                      body_rate_rad_s=(st[10], st[11], st[12]), time_s=t,
+                      velocity_ned_m_s=(st[3], st[4], st[5]), line_index=li, index=idx)
+            if n_window >= 0:
+                recording.append([kw, [], k + n_window])
+            else:
+                photos.append(Photo(**kw))
             dn, de = st[0] - p_plan[0], st[1] - p_plan[1]
             exposures.append(ExposureRecord(
                 idx, li, tuple(p_plan), t_trig, t, t - t_trig, s_nav,
                 dn * u2[0] + de * u2[1], -dn * u2[1] + de * u2[0]))
+        # --- the gimbal's residual tilt; motion windows ----------------------------------
+        if n_window >= 0:
+            g_roll = g_decay * g_roll + g_gain * state[10]
+            g_pitch = g_decay * g_pitch + g_gain * state[11]
+            if recording:
+                st = state.tolist()
+                row = (t, st[0], st[1], st[2], st[6], st[7], st[8], st[9], st[10], st[11], st[12], g_roll, g_pitch)
+                for rec in recording:
+                    rec[1].append(row)
+                while recording and recording[0][2] <= k:
+                    kw, rows, _ = recording.pop(0)
+                    photos.append(Photo(**kw, motion=np.array(rows)))
         # --- track ---------------------------------------------------------------------
         if k % track_every == 0:
             st = state.tolist()
@@ -491,6 +521,8 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
         # --- control and physics --------------------------------------------------------
         step(update(m, dt))
     wall = time.perf_counter() - wall0
+    for kw, rows, _ in recording:          # windows cut short by the end of the flight
+        photos.append(Photo(**kw, motion=np.array(rows)))
     if cam_line >= 0:
         missed.extend(idx for idx, _s, _p in cam_list[cam_next:])
     # lines never reached (a truncated flight) miss all their triggers

@@ -84,13 +84,20 @@ from app.vehicles.sim_vehicle import SimVehicle
 
 from .camera import MOUNTS, Camera, Photo, footprint_corners
 from .mission import MissionConfig, MissionResult, build_trajectory, fly_mission
+from .dem import DemConfig, apply_similarity, similarity_fit
+from .pipeline import SfmOptions, assess_sfm, camera_motion_fields, photo_motions
 from .planner import SurveyArea, SurveyPlan, plan_survey
 from .quality import assess_survey
+from .rolling_shutter import GimbalModel
+from .sfm import RS_CORRECTIONS, SfmConfig
+from .tie_points import TiePointConfig
 from .triangulate import PixelNoise, check_points, dem_check
 
 __all__ = ["SurveyConfig", "SurveyRun", "run_survey", "fly_survey", "fly_runs", "summarize", "plan_summary",
            "run_detail", "survey_terrain",
-           "improvement_pct", "BREAKDOWN"]
+           "improvement_pct", "BREAKDOWN", "PIPELINES"]
+
+PIPELINES = ("sfm", "direct")
 
 BREAKDOWN = ("as_logged", "true_position", "true_attitude", "true_pose", "true_pose_no_blur")
 TERRAIN_MARGIN_M = 150.0
@@ -136,8 +143,26 @@ class SurveyConfig(FlightOptions):
     nav_sigma_m: float = 1.0            # σ of the navigation position error, horizontal (GNSS/EKF)
     nav_vertical_sigma_m: float | None = None   # None: half the horizontal σ (the simulator's ratio)
     parallel: bool = False              # "both": fly the two runs in two processes (spawned)
+    # --- the DEM pipeline (issue 11) ---------------------------------------------------
+    pipeline: str = "sfm"               # sfm (OpenDroneMap-like) | direct (direct georeferencing)
+    readout_ms: float = 33.0            # rolling-shutter readout (Phantom 4 Pro); 0 = global shutter
+    fixed_camera_params: bool = False   # ODM --use-fixed-camera-params (default: f and k1 self-calibrated)
+    rs_correction: str = "none"         # none | translation (ODM >= 2.8.6)
+    tie_point_density_per_m2: float = 0.04
+    outlier_fraction: float = 0.02      # wrong matches among the tie-point observations
+    gimbal_bandwidth_hz: float = 10.0
+    gimbal_residual_deg: float = 0.02
+    dem_cell_m: float = 2.0
 
     def __post_init__(self) -> None:
+        if self.pipeline not in PIPELINES:
+            raise ValueError(f"pipeline must be one of {', '.join(PIPELINES)}, got {self.pipeline!r}")
+        r = self.readout_ms
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or not 0 <= r <= 500:
+            raise ValueError(f"readout must be within 0..500 ms, got {r!r}")
+        if self.rs_correction not in RS_CORRECTIONS:
+            raise ValueError(f"rs correction must be one of {', '.join(RS_CORRECTIONS)}, got {self.rs_correction!r}")
+        self.sfm_options()
         self.check_flight_options()
         for name in ("altitude_m", "area_north_m", "area_east_m", "speed_m_s", "rate_hz", "front_overlap",
                      "side_overlap", "trigger_lag_min_s", "trigger_lag_max_s", "pixel_noise_px",
@@ -174,7 +199,17 @@ class SurveyConfig(FlightOptions):
     # --- the parts -------------------------------------------------------------------
     def camera(self) -> Camera:
         return Camera(self.sensor_width_mm, self.sensor_height_mm, self.focal_mm, self.image_width_px,
-                      self.image_height_px, self.exposure_s, self.mount)
+                      self.image_height_px, self.exposure_s, self.mount, self.readout_ms / 1000.0)
+
+    def sfm_options(self) -> SfmOptions:
+        v = 0.5 * self.nav_sigma_m if self.nav_vertical_sigma_m is None else self.nav_vertical_sigma_m
+        return SfmOptions(
+            ties=TiePointConfig(self.tie_point_density_per_m2, 3, self.outlier_fraction, self.pixel_noise_px,
+                                self.blur_gain),
+            sfm=SfmConfig(self.fixed_camera_params, self.rs_correction, gps_sigma_m=max(self.nav_sigma_m, 1e-3),
+                          gps_vertical_sigma_m=max(v, 1e-3), seed=self.seed),
+            dem=DemConfig(self.dem_cell_m, self.pixel_noise_px, self.blur_gain),
+            gimbal=GimbalModel(self.gimbal_bandwidth_hz, self.gimbal_residual_deg), seed=self.seed)
 
     def area(self) -> SurveyArea:
         n, e = 0.5 * self.area_north_m, 0.5 * self.area_east_m
@@ -185,8 +220,10 @@ class SurveyConfig(FlightOptions):
                            self.side_overlap, self.speed_m_s)
 
     def mission(self) -> MissionConfig:
+        window = self.readout_ms / 1000.0 + self.exposure_s + 4.0 / self.rate_hz if self.pipeline == "sfm" else 0.0
         return MissionConfig(trigger_lag_min_s=self.trigger_lag_min_s,
-                             trigger_lag_max_s=self.trigger_lag_max_s, seed=self.seed)
+                             trigger_lag_max_s=self.trigger_lag_max_s, seed=self.seed,
+                             motion_window_s=min(window, 1.0), gimbal_bandwidth_hz=self.gimbal_bandwidth_hz)
 
     def pixel_noise(self) -> PixelNoise:
         return PixelNoise(self.pixel_noise_px, self.blur_gain)
@@ -224,8 +261,9 @@ class SurveyRun:
     compensation: bool
     mission: MissionResult
     fields: dict          # the run dict of the JSON
-    dem: Any              # triangulate.DemCheck of the as-logged photos
+    dem: Any              # triangulate.DemCheck of the as-logged photos (direct georeferencing)
     per_photo: tuple      # quality.PhotoQuality per photo
+    sfm: Any = None       # pipeline.SfmAssessment (pipeline "sfm")
 
 
 def _with_pose(photos: list[Photo], position: bool, attitude: bool) -> list[Photo]:
@@ -279,10 +317,22 @@ def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None
     fields["check_points"] = int(len(checks))
     fields["dem_vertical_bias_m"] = None if dem is None else dem.vertical_bias_m
     fields["degenerate"] = 0 if dem is None else int(dem.degenerate)
+    fields["pipeline"] = config.pipeline
+    a = plan.area
+    bounds = (a.north_min_m, a.north_max_m, a.east_min_m, a.east_max_m)
+    sfm = None
+    if config.pipeline == "sfm" and len(photos) >= 2:
+        sfm = assess_sfm(photos, camera, terrain, bounds, checks, config.sfm_options())
+        fields.update(sfm.fields)
+    else:
+        fields.update({k: None for k in ("reprojection_px", "focal_error_pct", "focal_error_px", "k1")})
+        fields["dem_relative_vertical_rmse_m"] = _direct_relative_rmse(dem, checks)
+        fields.update(camera_motion_fields(photo_motions(photos, camera, config.sfm_options().gimbal, config.seed),
+                                           camera, terrain) if photos else camera_motion_fields([], camera, terrain))
 
-    # --- where the DEM error comes from ---------------------------------------------------
+    # --- where the DEM error comes from (direct georeferencing only) ------------------------
     bd: dict[str, dict] = {}
-    if photos:
+    if photos and config.pipeline == "direct":
         bd["as_logged"] = {"dem_rmse_m": fields["dem_rmse_m"], "dem_vertical_rmse_m": fields["dem_vertical_rmse_m"]}
         variants = {"true_position": (_with_pose(photos, True, False), noise),
                     "true_attitude": (_with_pose(photos, False, True), noise),
@@ -325,7 +375,16 @@ def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None
     fields["sim_seconds"] = mission.sim_seconds
     fields["wall_seconds"] = mission.wall_seconds
     fields["real_time_factor"] = mission.sim_seconds / mission.wall_seconds if mission.wall_seconds > 0 else None
-    return SurveyRun(compensation, mission, fields, dem, tuple(per))
+    return SurveyRun(compensation, mission, fields, dem, tuple(per), sfm)
+
+
+def _direct_relative_rmse(dem, checks: np.ndarray) -> float | None:
+    """Vertical RMSE of the triangulated check points after their best-fit similarity onto the truth."""
+    if dem is None or int(np.sum(dem.valid)) < 4:
+        return None
+    est, true = dem.estimated_ned[dem.valid], np.asarray(checks)[dem.valid]
+    fit = apply_similarity(similarity_fit(est, true), est)
+    return _rms((fit - true)[:, 2])
 
 
 def improvement_pct(off: float | None, on: float | None) -> float | None:
@@ -347,6 +406,12 @@ def plan_summary(plan: SurveyPlan) -> dict:
 
 
 
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the parent, which terminates them (no tracebacks)."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _fly_worker(args) -> SurveyRun:
     config, comp = args
     return fly_survey(config, comp)
@@ -362,11 +427,28 @@ def fly_runs(config: SurveyConfig) -> tuple[SurveyPlan, Terrain, np.ndarray, lis
     if len(modes) > 1 and config.parallel and (os.cpu_count() or 1) >= 2:
         try:
             import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-            with ProcessPoolExecutor(max_workers=len(modes), mp_context=mp.get_context("spawn")) as ex:
-                runs = list(ex.map(_fly_worker, [(config, m) for m in modes]))
+            import signal
+            import threading
+            # the workers are born ignoring Ctrl-C (an ignored signal stays ignored across exec),
+            # so a Ctrl-C while they start cannot print their tracebacks; the parent handles it
+            main = threading.current_thread() is threading.main_thread()
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+            try:
+                pool = mp.get_context("spawn").Pool(len(modes), initializer=_ignore_sigint)
+            finally:
+                if main:
+                    signal.signal(signal.SIGINT, old)
         except (OSError, RuntimeError, ImportError):   # no subprocesses here: fly one after the other
-            runs = None
+            pool = None
+        if pool is not None:
+            try:
+                runs = pool.map(_fly_worker, [(config, m) for m in modes])
+                pool.close()
+            except BaseException:       # Ctrl-C (the workers ignore it) or a worker's error: stop them
+                pool.terminate()
+                raise
+            finally:
+                pool.join()
     if runs is None:
         runs = [fly_survey(config, m, plan, terrain, checks) for m in modes]
     return plan, terrain, checks, runs
@@ -378,12 +460,16 @@ def summarize(config: SurveyConfig, plan: SurveyPlan, runs: list[SurveyRun]) -> 
     by = {r.compensation: r.fields for r in runs}
     if True in by and False in by:
         off, on = by[False], by[True]
-        out["improvement_pct"] = improvement_pct(off["dem_rmse_m"], on["dem_rmse_m"])
+        out["improvement_pct"] = improvement_pct(off["dem_vertical_rmse_m"], on["dem_vertical_rmse_m"])
+        out["improvement_3d_pct"] = improvement_pct(off["dem_rmse_m"], on["dem_rmse_m"])
+        out["improvement_relative_pct"] = improvement_pct(off.get("dem_relative_vertical_rmse_m"),
+                                                          on.get("dem_relative_vertical_rmse_m"))
         out["improvement_vertical_pct"] = improvement_pct(off["dem_vertical_rmse_m"], on["dem_vertical_rmse_m"])
-        out["improvement_breakdown_pct"] = {
-            k: improvement_pct(off["dem_breakdown"].get(k, {}).get("dem_rmse_m"),
-                               on["dem_breakdown"].get(k, {}).get("dem_rmse_m"))
-            for k in BREAKDOWN}
+        if off.get("dem_breakdown"):
+            out["improvement_breakdown_pct"] = {
+                k: improvement_pct(off["dem_breakdown"].get(k, {}).get("dem_rmse_m"),
+                                   on["dem_breakdown"].get(k, {}).get("dem_rmse_m"))
+                for k in BREAKDOWN}
     out["config"] = config.as_dict()
     return out
 

@@ -1,0 +1,113 @@
+"""Study (issue 11): the DEM with and without compensation, both pipelines, fixed vs gimbal
+mount, rolling-shutter readout 0 / 33 / 74 ms, in the seed's wind with standard GNSS.
+
+Each (seed, compensation) is flown ONCE (the default survey, 189 photos) with the camera's
+true motion recorded over 80 ms from every exposure; the variants are then assessed on the
+same photos (the mount and the readout do not change the flight):
+
+* direct: rays from the logged poses (``triangulate.dem_check``), as ``--pipeline direct``;
+* sfm: tie points → COLMAP bundle adjustment with GPS priors → dense DEM, per mount and
+  readout, focal + k1 self-calibrated (ODM's default); at 33 ms also with fixed camera
+  parameters and with the translation-only rolling-shutter correction.
+
+    python bench/study_survey_sfm.py --seed 0 --out /tmp/study_seed0.jsonl
+
+One JSON line per variant (appended as it finishes).  ``--summary FILE...`` prints the tables.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import replace
+
+from app.survey.camera import Camera
+from app.survey.mission import build_trajectory, fly_mission
+from app.survey.pipeline import assess_sfm
+from app.survey.run import SurveyConfig, _build_vehicle, survey_terrain
+from app.survey.triangulate import check_points, dem_check
+
+VARIANTS = [("fixed", 0.0, False, "none"), ("fixed", 33.0, False, "none"), ("fixed", 74.0, False, "none"),
+            ("gimbal", 0.0, False, "none"), ("gimbal", 33.0, False, "none"), ("gimbal", 74.0, False, "none"),
+            ("fixed", 33.0, True, "none"), ("fixed", 33.0, False, "translation"),
+            ("gimbal", 33.0, True, "none")]
+
+
+def run(seed: int, out: str, comps=(False, True)) -> None:
+    base = SurveyConfig(seed=seed, readout_ms=74.0)
+    plan = base.plan()
+    terrain = survey_terrain(base, plan)
+    checks = check_points(terrain, plan.area, n=base.check_points, seed=seed)
+    a = plan.area
+    bounds = (a.north_min_m, a.north_max_m, a.east_min_m, a.east_max_m)
+    mcfg = replace(base.mission(), motion_window_s=0.080)
+    for comp in comps:
+        t0 = time.perf_counter()
+        traj = build_trajectory(plan, mcfg)
+        mission = fly_mission(plan, _build_vehicle(base, comp, traj.start_ned), mcfg, traj)
+        photos = mission.photos
+        fly_s = time.perf_counter() - t0
+        common = {"seed": seed, "compensation": comp, "photos": len(photos), "flight_wall_s": fly_s}
+        for mount in ("fixed", "gimbal"):
+            cam = replace(plan.camera, mount=mount)
+            d = dem_check(photos, cam, checks, seed=seed, noise=base.pixel_noise(), terrain=terrain)
+            _write(out, {**common, "pipeline": "direct", "mount": mount, "readout_ms": None,
+                         "dem_vertical_rmse_m": d.vertical_rmse_m, "dem_horizontal_rmse_m": d.horizontal_rmse_m,
+                         "dem_vertical_bias_m": d.vertical_bias_m})
+        for mount, ro, fixed, rsc in VARIANTS:
+            cfg = replace(base, mount=mount, readout_ms=ro, fixed_camera_params=fixed, rs_correction=rsc)
+            cam: Camera = cfg.camera()
+            t1 = time.perf_counter()
+            s = assess_sfm(photos, cam, terrain, bounds, checks, cfg.sfm_options())
+            _write(out, {**common, "pipeline": "sfm", "mount": mount, "readout_ms": ro, "fixed_camera_params": fixed,
+                         "rs_correction": rsc, "assess_wall_s": time.perf_counter() - t1, **s.fields})
+
+
+def _write(path: str, row: dict) -> None:
+    with open(path, "a") as f:
+        f.write(json.dumps(row) + "\n")
+    print(json.dumps({k: row.get(k) for k in ("seed", "compensation", "pipeline", "mount", "readout_ms",
+                                               "fixed_camera_params", "rs_correction", "dem_vertical_rmse_m",
+                                               "dem_relative_vertical_rmse_m", "focal_error_pct")}), flush=True)
+
+
+def summary(paths: list[str]) -> None:
+    rows = [json.loads(line) for p in paths for line in open(p) if line.strip()]
+    key = lambda r: (r["pipeline"], r["mount"], r.get("readout_ms"), r.get("fixed_camera_params", False),
+                     r.get("rs_correction", "none"))
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(key(r), {}).setdefault(r["seed"], {})[r["compensation"]] = r
+    print("| pipeline | mount | readout | camera | seed | vertical RMSE off → on | improvement | relative vertical off → on "
+          "| focal error off / on | camera rate RMS off → on |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for k in sorted(groups, key=lambda k: (k[0] != "sfm", k[1], k[2] or 0, k[3], k[4])):
+        for seed in sorted(groups[k]):
+            g = groups[k][seed]
+            if False not in g or True not in g:
+                continue
+            off, on = g[False], g[True]
+            imp = 100 * (off["dem_vertical_rmse_m"] - on["dem_vertical_rmse_m"]) / off["dem_vertical_rmse_m"]
+            cam = "—" if k[0] == "direct" else ("fixed f,k1" if k[3] else "self-cal") + (" +RS-t" if k[4] != "none" else "")
+            rel = (f"{off['dem_relative_vertical_rmse_m']:.3f} → {on['dem_relative_vertical_rmse_m']:.3f} m"
+                   if off.get("dem_relative_vertical_rmse_m") is not None else "—")
+            foc = (f"{off['focal_error_pct']:+.2f} / {on['focal_error_pct']:+.2f} %" if off.get("focal_error_pct") is not None
+                   else "—")
+            rate = (f"{off['camera_rate_rms_deg_s']:.2f} → {on['camera_rate_rms_deg_s']:.2f} °/s"
+                    if off.get("camera_rate_rms_deg_s") is not None else "—")
+            ro = "—" if k[2] is None else f"{k[2]:g} ms"
+            print(f"| {k[0]} | {k[1]} | {ro} | {cam} | {seed} | {off['dem_vertical_rmse_m']:.3f} → "
+                  f"{on['dem_vertical_rmse_m']:.3f} m | {imp:+.1f} % | {rel} | {foc} | {rate} |")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="study_survey_sfm.jsonl")
+    ap.add_argument("--summary", nargs="+", metavar="FILE")
+    args = ap.parse_args()
+    if args.summary:
+        summary(args.summary)
+        sys.exit(0)
+    run(args.seed, args.out)
