@@ -28,40 +28,60 @@ from app.survey.pipeline import assess_sfm
 from app.survey.run import SurveyConfig, _build_vehicle, survey_terrain
 from app.survey.triangulate import check_points, dem_check
 
-VARIANTS = [("fixed", 0.0, False, "none"), ("fixed", 33.0, False, "none"), ("fixed", 74.0, False, "none"),
-            ("gimbal", 0.0, False, "none"), ("gimbal", 33.0, False, "none"), ("gimbal", 74.0, False, "none"),
-            ("fixed", 33.0, True, "none"), ("fixed", 33.0, False, "translation"),
-            ("gimbal", 33.0, True, "none")]
+#: (mount, readout ms, fixed camera parameters, rs correction), in the order they are run
+#: (most important first: a run cut short still has the default)
+VARIANTS = [("fixed", 33.0, False, "none"), ("fixed", 33.0, True, "none"), ("gimbal", 33.0, False, "none"),
+            ("fixed", 0.0, False, "none"), ("fixed", 74.0, False, "none"), ("gimbal", 33.0, True, "none"),
+            ("gimbal", 0.0, False, "none"), ("gimbal", 74.0, False, "none"), ("fixed", 33.0, False, "translation"),
+            ("fixed", 74.0, True, "none"), ("fixed", 0.0, True, "none")]
 
 
-def run(seed: int, out: str, comps=(False, True)) -> None:
+def fly(seed: int, comp: bool, cache: str | None = None):
+    """Fly the default survey once (camera motion recorded over 80 ms per exposure); the
+    photos are pickled to ``cache`` so more variants can be assessed later without flying."""
+    import os
+    import pickle
+    if cache and os.path.exists(cache):
+        with open(cache, "rb") as f:
+            return pickle.load(f)
+    base = SurveyConfig(seed=seed, readout_ms=74.0)
+    plan = base.plan()
+    mcfg = replace(base.mission(), motion_window_s=0.080)
+    t0 = time.perf_counter()
+    traj = build_trajectory(plan, mcfg)
+    mission = fly_mission(plan, _build_vehicle(base, comp, traj.start_ned), mcfg, traj)
+    out = (mission.photos, time.perf_counter() - t0)
+    if cache:
+        with open(cache, "wb") as f:
+            pickle.dump(out, f)
+    return out
+
+
+def run(seed: int, out: str, comps=(False, True), cache_dir: str | None = None) -> None:
     base = SurveyConfig(seed=seed, readout_ms=74.0)
     plan = base.plan()
     terrain = survey_terrain(base, plan)
     checks = check_points(terrain, plan.area, n=base.check_points, seed=seed)
     a = plan.area
     bounds = (a.north_min_m, a.north_max_m, a.east_min_m, a.east_max_m)
-    mcfg = replace(base.mission(), motion_window_s=0.080)
     for comp in comps:
-        t0 = time.perf_counter()
-        traj = build_trajectory(plan, mcfg)
-        mission = fly_mission(plan, _build_vehicle(base, comp, traj.start_ned), mcfg, traj)
-        photos = mission.photos
-        fly_s = time.perf_counter() - t0
+        cache = None if cache_dir is None else f"{cache_dir}/photos_seed{seed}_{'on' if comp else 'off'}.pkl"
+        photos, fly_s = fly(seed, comp, cache)
         common = {"seed": seed, "compensation": comp, "photos": len(photos), "flight_wall_s": fly_s}
-        for mount in ("fixed", "gimbal"):
-            cam = replace(plan.camera, mount=mount)
-            d = dem_check(photos, cam, checks, seed=seed, noise=base.pixel_noise(), terrain=terrain)
-            _write(out, {**common, "pipeline": "direct", "mount": mount, "readout_ms": None,
-                         "dem_vertical_rmse_m": d.vertical_rmse_m, "dem_horizontal_rmse_m": d.horizontal_rmse_m,
-                         "dem_vertical_bias_m": d.vertical_bias_m})
-        for mount, ro, fixed, rsc in VARIANTS:
+        for i, (mount, ro, fixed, rsc) in enumerate(VARIANTS):
             cfg = replace(base, mount=mount, readout_ms=ro, fixed_camera_params=fixed, rs_correction=rsc)
             cam: Camera = cfg.camera()
             t1 = time.perf_counter()
             s = assess_sfm(photos, cam, terrain, bounds, checks, cfg.sfm_options())
             _write(out, {**common, "pipeline": "sfm", "mount": mount, "readout_ms": ro, "fixed_camera_params": fixed,
                          "rs_correction": rsc, "assess_wall_s": time.perf_counter() - t1, **s.fields})
+            if i == 0:
+                for m in ("fixed", "gimbal"):
+                    d = dem_check(photos, replace(plan.camera, mount=m), checks, seed=seed, noise=base.pixel_noise(),
+                                  terrain=terrain)
+                    _write(out, {**common, "pipeline": "direct", "mount": m, "readout_ms": None,
+                                 "dem_vertical_rmse_m": d.vertical_rmse_m, "dem_horizontal_rmse_m": d.horizontal_rmse_m,
+                                 "dem_vertical_bias_m": d.vertical_bias_m})
 
 
 def _write(path: str, row: dict) -> None:
@@ -106,8 +126,11 @@ if __name__ == "__main__":
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="study_survey_sfm.jsonl")
     ap.add_argument("--summary", nargs="+", metavar="FILE")
+    ap.add_argument("--compensation", choices=("on", "off", "both"), default="both")
+    ap.add_argument("--cache-dir", default=None, help="pickle the flown photos here (and reuse them)")
     args = ap.parse_args()
     if args.summary:
         summary(args.summary)
         sys.exit(0)
-    run(args.seed, args.out)
+    comps = {"on": (True,), "off": (False,), "both": (False, True)}[args.compensation]
+    run(args.seed, args.out, comps, args.cache_dir)

@@ -42,15 +42,33 @@ wall time, 500 Hz half of that; the hover metrics of ``gustguard fly`` agree bet
 two rates (attitude RMS 2.96° / 0.80° at 500 Hz vs 2.96° / 0.82° at 1 kHz, off / on).
 ``rate_hz=1000`` (``--rate 1000``) flies at the dashboard's rate.
 
+Pipelines (``pipeline``, issue 11)
+----------------------------------
+* ``"sfm"`` (default): the DEM as OpenDroneMap makes it — tie points seen through the
+  rolling shutter (``readout_ms``, default 33) from the camera's TRUE motion (recorded every
+  tick over the readout; ``mount`` fixed or a finite-bandwidth gimbal), COLMAP's bundle
+  adjustment via pycolmap with the LOGGED positions as GPS priors (σ = ``nav_sigma_m``) and
+  focal + k1 self-calibrated unless ``fixed_camera_params``, optional ``rs_correction``
+  ``"translation"``, then a dense cloud triangulated with the adjusted cameras, gridded into
+  a DEM and checked at the check points (``app.survey.pipeline``).  Extra run keys:
+  ``dem_relative_vertical_rmse_m`` (after a best-fit similarity), ``reprojection_px``,
+  ``focal_error_pct`` / ``focal_error_px`` / ``k1`` (self-calibration), ``tie_points``,
+  ``tie_observations``, ``sfm_seconds``, ``dem_seconds``, ``dense_points``.
+* ``"direct"``: the rays from the logged poses below, with the mechanism breakdown.
+Both report ``pipeline``, ``camera_rate_rms_deg_s`` and ``rs_distortion_px_p95``
+(``app.survey.pipeline.camera_motion_fields``); the photo-quality keys are the same.
+
 Improvement
 -----------
-``improvement_pct = 100 · (rmse_off − rmse_on) / rmse_off`` on ``dem_rmse_m`` (3-D RMSE over
-the triangulated check points): positive when compensation made the DEM better, negative
-when worse; ``None`` unless both runs were flown and both have an RMSE.
-``improvement_vertical_pct`` is the same on ``dem_vertical_rmse_m``.
+``improvement_pct = 100 · (rmse_off − rmse_on) / rmse_off`` on ``dem_vertical_rmse_m`` (the
+DEM's vertical RMSE at the check points): positive when compensation made the DEM better,
+negative when worse; ``None`` unless both runs were flown and both have an RMSE.
+``improvement_vertical_pct`` is the same number (kept for older readers),
+``improvement_3d_pct`` the same on ``dem_rmse_m``, ``improvement_relative_pct`` on
+``dem_relative_vertical_rmse_m``.
 
-Mechanism breakdown (``run["dem_breakdown"]``)
-----------------------------------------------
+Mechanism breakdown (``run["dem_breakdown"]``, direct pipeline only; ``{}`` for sfm)
+---------------------------------------------------------------------------------
 The same photos, the same pixel-noise draws, re-triangulated with parts of the logged pose
 replaced by the truth, to show where the DEM error comes from:
 
