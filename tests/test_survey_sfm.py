@@ -267,3 +267,38 @@ def test_ctrl_c_during_survey_exits_cleanly():
     assert out == ""
     for c in children:
         assert not os.path.exists(f"/proc/{c}") or open(f"/proc/{c}/stat").read().split()[2] == "Z"
+
+
+def test_flight_records_the_readout_motion_and_the_gimbal_attenuates_it():
+    """A short survey flight in the seed's wind records the true motion over each readout;
+    the gimbal's camera tilts (turns about axes across its optical axis) much less than the
+    hard-mounted one, but not zero (finite bandwidth), and a stiffer gimbal less still.
+    (It follows yaw, so rotation about the optical axis passes: not compared here.)"""
+    from app.survey.mission import build_trajectory, fly_mission
+    from app.survey.rolling_shutter import MOTION_COLUMNS
+    from app.survey.run import SurveyConfig, _build_vehicle
+
+    def tilt_rate_rms(photos, cam, gimbal):
+        w = np.array([m.mean_rate_rad_s(cam.readout_s + cam.exposure_s) for m in photo_motions(photos, cam, gimbal)])
+        return float(np.degrees(np.sqrt(np.mean(w[:, 0] ** 2 + w[:, 1] ** 2))))
+
+    rates = {}
+    for bw in (5.0, 40.0):
+        cfg = SurveyConfig(area_north_m=60, area_east_m=20, altitude_m=40, check_points=20, seed=2,
+                           gimbal_bandwidth_hz=bw, readout_ms=33.0)
+        plan = cfg.plan()
+        mcfg = cfg.mission()
+        traj = build_trajectory(plan, mcfg)
+        mission = fly_mission(plan, _build_vehicle(cfg, False, traj.start_ned), mcfg, traj)
+        photos = mission.photos
+        assert photos and all(p.motion is not None for p in photos)
+        m = photos[0].motion
+        assert m.shape[1] == len(MOTION_COLUMNS)
+        assert m[0, 0] == pytest.approx(photos[0].time_s)
+        assert m[-1, 0] - m[0, 0] >= 0.033 + cfg.exposure_s
+        for mount in ("fixed", "gimbal"):
+            rates[bw, mount] = tilt_rate_rms(photos, replace(cfg.camera(), mount=mount), GimbalModel(bw, 0.0))
+    for bw in (5.0, 40.0):
+        assert rates[bw, "fixed"] > 1.0                      # PID in the seed's wind: degrees per second
+        assert 0.0 < rates[bw, "gimbal"] < 0.5 * rates[bw, "fixed"]
+    assert rates[40.0, "gimbal"] < 0.5 * rates[5.0, "gimbal"]
