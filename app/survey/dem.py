@@ -141,7 +141,8 @@ def apply_similarity(sim: tuple[float, np.ndarray, np.ndarray], pts: np.ndarray)
 def _triangulate(obs: dict, sfm: SfmResult, camera: Camera, n_points: int) -> tuple[np.ndarray, np.ndarray]:
     ph, pt = obs["photo"], obs["point"]
     d = rays(obs["uv"], sfm.r_wc[ph], camera, sfm.focal_px, sfm.k1)
-    return triangulate_linear(pt, sfm.centre_ned[ph], d, n_points, min_views=2)
+    # with the translation-only rolling-shutter correction, each row from its own camera centre
+    return triangulate_linear(pt, sfm.observation_origins(ph, obs["uv"], camera), d, n_points, min_views=2)
 
 
 def dense_cloud(nodes_ned: np.ndarray, motions: Sequence[CameraMotion], camera: Camera, sfm: SfmResult,

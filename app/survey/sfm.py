@@ -87,6 +87,17 @@ class SfmResult:
     iterations: int
     wall_seconds: float
     passes: list = field(default_factory=list)
+    #: per photo, the velocity the translation-only rolling-shutter correction used (None: no correction);
+    #: row v of photo i was taken from ``centre_ned[i] + velocity·readout·(v − H/2)/H``
+    rs_velocity_ned: np.ndarray | None = None
+
+    def observation_origins(self, photo: np.ndarray, uv: np.ndarray, camera: Camera) -> np.ndarray:
+        """Camera centres of observations (row-dependent with the translation correction)."""
+        C = self.centre_ned[photo]
+        if self.rs_velocity_ned is None or camera.readout_s <= 0:
+            return C
+        H = float(camera.image_height_px)
+        return C + self.rs_velocity_ned[photo] * (camera.readout_s * (uv[:, 1] - 0.5 * H) / H)[:, None]
 
 
 def distort(xn: np.ndarray, k1: float) -> np.ndarray:
@@ -288,6 +299,7 @@ def adjust_block(photos: Sequence[Photo], camera: Camera, ties: TiePoints, confi
     C, R, f, k1, X = C0, R0, f0, k10, X0
     ok = ok0
     uv_used = uv
+    vel = None
     passes = []
     iters = 0
     n_pass = 3 if cfg.rs_correction == "translation" else 2
@@ -310,4 +322,6 @@ def adjust_block(photos: Sequence[Photo], camera: Camera, ties: TiePoints, confi
     err[~ok[point]] = np.inf
     final_in = inlier & np.isfinite(err) & (err <= cfg.outlier_px)
     rep = float(np.mean(err[final_in])) if final_in.any() else math.nan
-    return SfmResult(C, R, f, k1, X, ok, final_in, rep, iters, time.perf_counter() - wall0, passes)
+    if vel is not None:
+        vel = _line_velocities(photos, C)
+    return SfmResult(C, R, f, k1, X, ok, final_in, rep, iters, time.perf_counter() - wall0, passes, vel)
