@@ -1,29 +1,39 @@
 # gustguard dashboard, demo mode: the built-in simulator hovering in the seed's wind.
 #   docker build -t gustguard .
-#   docker run --rm -p 8000:8000 -p 8080:8080 gustguard
-# then open the login URL it prints (http://127.0.0.1:8000/?token=…; viewers open it without the token;
-# fix the token with -e GUSTGUARD_TOKEN=…). The 3D view is served on port 8080 and embedded in the page.
-# Flight logs go to /home/gustguard/logs: keep them with -v gustguard-logs:/home/gustguard/logs.
-FROM python:3.11-slim
+#   docker run --rm -p 8000:8000 -v gustguard-logs:/home/gustguard/logs gustguard
+# then open the login URL it prints (http://127.0.0.1:8000/?token=…, with your host port if you
+# mapped another one; viewers open it without the token; fix the token with -e GUSTGUARD_TOKEN=…).
+# One public port: the page, the API and the 3D view (proxied at /viser/), so any host port works.
+#
+# Reproducible: a dated Debian base image and Debian's own Python (CI rebuilds that base from
+# Debian's packages: .ci/docker-base), and every Python package pinned by docker/constraints.txt
+# (written by docker/lock.py from the environment the tests passed in).
+FROM debian:bookworm-20250520-slim
+
+RUN apt-get update \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends python3 python3-venv \
+ && rm -rf /var/lib/apt/lists/*
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
-    PIP_DISABLE_PIP_VERSION_CHECK=1
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    PATH=/opt/venv/bin:$PATH
 WORKDIR /opt/gustguard
 
-# Dependencies first: this layer is rebuilt only when pyproject.toml changes.
-COPY pyproject.toml ./
-RUN python -c "import subprocess, sys, tomllib; \
-deps = tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']; \
-subprocess.check_call([sys.executable, '-m', 'pip', 'install', *deps])"
+# Dependencies first, exactly as locked: this layer is rebuilt only when they change.
+COPY pyproject.toml docker/constraints.txt ./
+RUN python3 -m venv /opt/venv \
+ && python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" \
+      > requirements.txt \
+ && pip install -c constraints.txt -r requirements.txt setuptools
 
 # Then the code (static/ is found next to app/, hence the editable install).
 COPY README.md ./
 COPY sim ./sim
 COPY app ./app
 COPY static ./static
-RUN pip install --no-deps -e . \
+RUN pip install --no-deps --no-build-isolation -e . \
  && useradd --create-home --uid 1000 gustguard
 USER gustguard
 
@@ -31,12 +41,16 @@ USER gustguard
 ENV NUMBA_CACHE_DIR=/home/gustguard/.numba-cache
 RUN python -c "from app.flight import SimFlightLoop; v = SimFlightLoop().vehicle; [v.tick() for _ in range(20)]"
 
-# The flight recorder's folder (gustguard serve --log-dir / $GUSTGUARD_LOG_DIR)
-ENV GUSTGUARD_LOG_DIR=/home/gustguard/logs
+# The flight recorder's folder (gustguard serve --log-dir / $GUSTGUARD_LOG_DIR): a volume, so
+# that a named volume (-v gustguard-logs:/home/gustguard/logs) keeps the flights across --rm.
+ENV GUSTGUARD_LOG_DIR=/home/gustguard/logs \
+    GUSTGUARD_PORT=8000
 RUN mkdir -p /home/gustguard/logs
 VOLUME ["/home/gustguard/logs"]
 
-EXPOSE 8000 8080
+# 8000: page + API + 3D view (/viser/). The viser server itself listens on 8080 inside the
+# container only; publishing it is not needed.
+EXPOSE 8000
 HEALTHCHECK --interval=15s --timeout=5s --start-period=30s \
-  CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/health', timeout=4)"
-CMD ["gustguard", "serve", "--host", "0.0.0.0", "--port", "8000", "--viser-port", "8080"]
+  CMD python -c "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:%s/api/health' % os.environ['GUSTGUARD_PORT'], timeout=4)"
+CMD ["sh", "-c", "exec gustguard serve --host 0.0.0.0 --port \"$GUSTGUARD_PORT\" --viser-port 8080"]

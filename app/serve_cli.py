@@ -96,8 +96,10 @@ def run_serve(args: argparse.Namespace) -> int:
 
     app = create_app(source, viser_port=args.viser_port, viser_host=args.host, policy=policy, log_dir=log_dir,
                      record=not args.no_record, fault_injection=args.fault_injection)
-    print(f"gustguard: dashboard on http://{args.host}:{args.port}/  3D view on http://{args.host}:{args.viser_port}/  "
-          f"API docs on http://{args.host}:{args.port}/docs", file=sys.stderr, flush=True)
+    shown = policy.login_url(args.host, args.port).split("?")[0]  # 0.0.0.0 is no address to open
+    print(f"gustguard: dashboard on {shown}  3D view on {shown}viser/ (also port {args.viser_port})  "
+          f"API docs on {shown}docs" + (f"  (listening on all interfaces, {args.host})"
+                                        if args.host in ("0.0.0.0", "::") else ""), file=sys.stderr, flush=True)
     if not policy.enabled:
         print("gustguard: --no-auth: anyone who can reach this loopback address may act", file=sys.stderr, flush=True)
     elif policy.generated:

@@ -93,6 +93,9 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.include_router(stream.router)
     app.include_router(vehicle_routes.router)
     app.include_router(survey_router(survey))  # before the static mount at "/", which would shadow it
+    if viser_port is not None:  # the 3D view behind this port too (/viser/…), before the static mount
+        from app.view.proxy import viser_proxy_router
+        app.include_router(viser_proxy_router())
     app.add_middleware(OperatorOnly, policy=policy, on_refused=_refusal_logger(source))
     document_security(app, policy)
     if static_dir is not None:

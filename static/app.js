@@ -39,7 +39,9 @@ function askForToken(why) {
 async function refreshRole() {
   try {
     const a = await api("GET", "/api/auth");
+    const was = page.operator;
     page.operator = !!a.operator;
+    if (page.viewReady && was !== page.operator) showView(); // the 3D panel follows the page's login
     setText("st-role", !a.auth ? "operator (no auth)" : a.operator ? "operator" : "viewer",
       a.operator ? "operator" : "");
     $("btn-login").textContent = a.operator && a.auth ? "log out" : "operator login";
@@ -99,7 +101,10 @@ async function api(method, path, body, retried = false) {
   if (!res.ok) {
     const detail = data && data.detail;
     const reason = Array.isArray(detail) ? detail.map((d) => d.msg).join("; ") : (detail || res.statusText);
-    throw new Error(`${res.status}: ${reason}`);
+    const err = new Error(`${res.status}: ${reason}`);
+    err.status = res.status;
+    err.detail = Array.isArray(detail) ? detail : []; // FastAPI's [{loc: [..., field], msg}]: showFieldErrors
+    throw err;
   }
   return data;
 }
@@ -136,6 +141,8 @@ function render() {
   setText("st-source", s.source === "sim" ? "SIMULATOR" : String(s.source).toUpperCase());
   setText("st-link", linkText(s.link), linkClass(s.link));
   setText("st-time", fmtTime(s.t));
+  // a replay's frames carry the loop rate recorded in that flight, not this server's
+  setText("st-loop-label", s.source === "replay" ? "recorded loop" : "loop");
   setText("st-loop", Number.isFinite(s.loop_hz) ? `${Math.round(s.loop_hz)} Hz` : "—",
     s.source === "sim" && s.loop_hz < 900 ? "bad" : "");
   $("st-paused").hidden = !s.paused;
@@ -249,11 +256,13 @@ async function refreshLogs() {
       a.href = `/api/logs/${encodeURIComponent(sess.name)}/${file}`;
       a.textContent = file.split(".")[1];
       a.setAttribute("download", "");
+      a.setAttribute("aria-label", `download ${file} of ${sess.name}`);
       links.append(a, " ");
     }
     const act = document.createElement("td");
     const b = document.createElement("button");
     b.type = "button"; b.className = "small replay-btn"; b.textContent = "replay"; b.dataset.name = sess.name;
+    b.setAttribute("aria-label", `replay ${sess.name}`);
     b.addEventListener("click", () => startReplay(sess.name));
     act.append(b);
     tr.append(name, links, act);
@@ -300,16 +309,34 @@ function linkClass(link) {
 }
 
 // ---------- gain fields from /api/params ----------
+// Readable names for the gains (the parameter name stays beside it, as the API and the logs spell it);
+// a gain not listed here is named by its description.
+const GAIN_LABELS = {
+  obs_h: "Observer gain h", obs_c: "Observer switching gain c", obs_eps: "Observer boundary layer ε",
+  att_kp: "Roll/pitch angle Kp", rate_kd: "Roll/pitch rate Kd", rate_ki: "Roll/pitch rate Ki",
+  yaw_kp: "Yaw angle Kp", yaw_kd: "Yaw rate Kd", yaw_ki: "Yaw rate Ki",
+  pos_kp: "Position Kp", pos_kd: "Velocity Kd", pos_ki: "Position Ki", tilt_max: "Max tilt",
+};
+function gainLabel(p) {
+  return GAIN_LABELS[p.name] || String(p.description || p.name).split(/[(:—]/)[0].trim() || p.name;
+}
 function buildGainFields(params) {
   page.params = params.filter((p) => p.name !== "comp_en"); // the switch above is comp_en
   const box = $("gain-fields");
   box.replaceChildren();
   for (const p of page.params) {
+    const row = document.createElement("div");
+    row.className = "gain-row";
+    row.title = `${p.description} — range ${p.min}…${p.max} ${p.unit}, default ${p.default}`;
     const label = document.createElement("label");
-    label.title = `${p.description} — range ${p.min}…${p.max} ${p.unit}, default ${p.default}`;
-    const name = document.createElement("span");
+    label.htmlFor = `gain-${p.name}`;
+    const text = document.createElement("span");
+    text.className = "gtext";
+    text.textContent = gainLabel(p) + (p.unit ? ` (${p.unit})` : "");
+    const name = document.createElement("code");
     name.className = "gname";
     name.textContent = p.name;
+    label.append(text, " ", name);
     const input = document.createElement("input");
     input.type = "number";
     input.id = `gain-${p.name}`;
@@ -319,31 +346,42 @@ function buildGainFields(params) {
     input.step = p.integer ? "1" : "any";
     input.required = true;
     input.addEventListener("input", () => { page.editedGains.add(p.name); input.classList.add("edited"); });
-    const unit = document.createElement("span");
-    unit.className = "unit";
-    unit.textContent = p.unit || "";
-    label.append(name, input, unit);
-    box.append(label);
+    const range = document.createElement("span");
+    range.className = "range";
+    range.id = `gain-${p.name}-range`;
+    range.textContent = `${p.min}–${p.max}${p.unit ? " " + p.unit : ""}`;
+    const err = document.createElement("span");
+    err.className = "field-msg";
+    err.id = `gain-${p.name}-err`;
+    err.setAttribute("aria-live", "polite");
+    input.setAttribute("aria-describedby", `${range.id} ${err.id}`);
+    row.append(label, input, range, err);
+    box.append(row);
   }
 }
 
 async function applyGains(ev) {
   ev.preventDefault();
   const changes = {};
+  let bad = 0;
+  clearFieldErrors($("gain-fields"));
   for (const name of page.editedGains) {
-    const v = Number($(`gain-${name}`).value);
-    changes[name] = v;
+    const v = readNumber($(`gain-${name}`));
+    if (v === null) bad += 1; else changes[name] = v;
   }
+  if (bad) { say("gains-msg", "not sent: fix the field marked beside it", false); return; }
   if (!Object.keys(changes).length) { say("gains-msg", "no gain was edited", false); return; }
   try {
     await api("PUT", "/api/gains", changes);
     clearGainEdits();
     say("gains-msg", `applied: ${Object.entries(changes).map(([k, v]) => `${k} = ${v}`).join(", ")}`, true);
   } catch (err) {
+    showFieldErrors(err, (field) => $(`gain-${field}`));
     say("gains-msg", `refused, nothing changed — ${err.message}`, false);
   }
 }
 function clearGainEdits() {
+  clearFieldErrors($("gain-fields"));
   for (const name of page.editedGains) $(`gain-${name}`).classList.remove("edited");
   page.editedGains.clear();
   page.dirty = true;
@@ -364,10 +402,13 @@ function syncWindForm(s) {
 async function applyWind(ev) {
   ev.preventDefault();
   const f = $("wind-form");
+  clearFieldErrors(f);
+  const speed = readNumber(f.speed_kmh), gust = readNumber(f.gust_kmh), from = readNumber(f.from_deg);
+  if (speed === null || gust === null || from === null) { say("wind-msg", "not sent: fix the field marked beside it", false); return; }
   const body = {
-    speed_m_s: Math.round(Number(f.speed_kmh.value) / KMH_PER_M_S * 1000) / 1000,
-    gust_m_s: Math.round(Number(f.gust_kmh.value) / KMH_PER_M_S * 1000) / 1000,
-    from_deg: Number(f.from_deg.value),
+    speed_m_s: Math.round(speed / KMH_PER_M_S * 1000) / 1000,
+    gust_m_s: Math.round(gust / KMH_PER_M_S * 1000) / 1000,
+    from_deg: from,
     model: f.model.value,
   };
   try {
@@ -375,7 +416,9 @@ async function applyWind(ev) {
     windFormEdited = false;
     say("wind-msg", "wind set", true);
   } catch (err) {
-    say("wind-msg", `refused — ${err.message}`, false);
+    const byField = { speed_m_s: f.speed_kmh, gust_m_s: f.gust_kmh, from_deg: f.from_deg, model: f.model };
+    showFieldErrors(err, (field) => byField[field] || null);
+    say("wind-msg", `refused, nothing changed — ${err.message}`, false);
   }
 }
 
@@ -397,12 +440,30 @@ async function toggleCompensation() {
 
 
 // ---------- survey ----------
-function surveyBody() {
-  return {
-    altitude_m: Number($("sv-alt").value), area_north_m: Number($("sv-n").value),
-    area_east_m: Number($("sv-e").value), speed_m_s: Number($("sv-speed").value),
-    front_overlap: Number($("sv-front").value) / 100, side_overlap: Number($("sv-side").value) / 100,
-  };
+const SURVEY_FIELDS = { // API field → [input id, factor from the field's unit to the API's]
+  altitude_m: ["sv-alt", 1], area_north_m: ["sv-n", 1], area_east_m: ["sv-e", 1], speed_m_s: ["sv-speed", 1],
+  front_overlap: ["sv-front", 0.01], side_overlap: ["sv-side", 0.01],
+};
+function surveyBody() { // null (and the reason beside each field) when a field is blank or not a number
+  clearFieldErrors($("survey-form"));
+  const body = {};
+  let bad = 0;
+  for (const [field, [id, factor]] of Object.entries(SURVEY_FIELDS)) {
+    const v = readNumber($(id));
+    if (v === null) bad += 1; else body[field] = v * factor;
+  }
+  if (bad) { say("survey-msg", "not sent: fix the field marked beside it", false); return null; }
+  return body;
+}
+function surveyInput(field, prefix) {
+  if (SURVEY_FIELDS[field]) return $(SURVEY_FIELDS[field][0]);
+  if (!prefix) return null; // a message's first word ("altitude must be …") names altitude_m
+  const hit = Object.keys(SURVEY_FIELDS).find((k) => k === field || k.split("_")[0] === field);
+  return hit ? $(SURVEY_FIELDS[hit][0]) : null;
+}
+function surveyRefused(err) {
+  showFieldErrors(err, surveyInput);
+  say("survey-msg", `refused — ${err.message}`, false);
 }
 function showPlan(plan) {
   $("survey-plan").textContent = `GSD ${plan.gsd_cm.toFixed(2)} cm · ${plan.photos} photos on ${plan.lines} lines · ` +
@@ -410,18 +471,22 @@ function showPlan(plan) {
     `${(plan.flight_time_s / 60).toFixed(1)} min`;
 }
 async function planSurvey() {
+  const body = surveyBody();
+  if (!body) return;
   try {
-    const p = await api("POST", "/api/survey/plan", surveyBody());
+    const p = await api("POST", "/api/survey/plan", body);
     showPlan(p.plan || p);
     say("survey-msg", "planned (nothing flown)", true);
-  } catch (err) { say("survey-msg", err.message, false); }
+  } catch (err) { surveyRefused(err); }
 }
 async function flySurvey(ev) {
   ev.preventDefault();
+  const body = surveyBody();
+  if (!body) return;
   try {
-    await api("POST", "/api/survey", { ...surveyBody(), compensation: "both" });
+    await api("POST", "/api/survey", { ...body, compensation: "both" });
     say("survey-msg", "flying both runs in the background…", true);
-  } catch (err) { say("survey-msg", err.message, false); }
+  } catch (err) { surveyRefused(err); }
 }
 const SURVEY_ROWS = [
   ["DEM RMSE", "dem_rmse_m", 3, "m"], ["DEM vertical RMSE", "dem_vertical_rmse_m", 3, "m"],
@@ -431,10 +496,17 @@ const SURVEY_ROWS = [
 async function refreshSurvey() {
   let st;
   try { st = await api("GET", "/api/survey"); } catch (_) { return; }
+  // The poll shows a job's state once, when it changes: a plan or an error the operator got
+  // since then is newer than the job's old result and must stay (the 2 s poll overwrote it).
+  const key = JSON.stringify([st.state, st.state === "running" ? null : st.elapsed_s, st.error, st.config]);
+  const changed = key !== page.surveyKey;
+  page.surveyKey = key;
   if (st.state === "running") {
-    say("survey-msg", `flying… ${st.elapsed_s.toFixed(0)} s`, true);
+    setText("survey-progress", `flying both runs… ${Number(st.elapsed_s || 0).toFixed(0)} s`);
     return;
   }
+  setText("survey-progress", "");
+  if (!changed) return;
   if (st.state === "failed") { say("survey-msg", `survey failed — ${st.error}`, false); return; }
   if (st.state !== "done" || !st.result) return;
   const res = st.result;
@@ -464,7 +536,7 @@ async function refreshSurvey() {
 
 async function init() {
   $("btn-login").addEventListener("click", () => {
-    if (page.operator) { sessionStorage.removeItem(TOKEN_KEY); refreshRole(); return; }
+    if (page.operator) { endViewSession().finally(() => { sessionStorage.removeItem(TOKEN_KEY); refreshRole(); }); return; }
     if (askForToken("Log in as the operator.")) refreshRole();
   });
   $("btn-rec").addEventListener("click", () =>
@@ -506,16 +578,87 @@ async function init() {
   const params = await api("GET", "/api/params");
   buildGainFields(params);
   const health = await api("GET", "/api/health");
-  const showView = new URLSearchParams(location.search).get("view") !== "0";
-  if (showView && health.viser_port) {
-    const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
-    $("viser").src = `${location.protocol}//${host}:${health.viser_port}/?hideViserLogo`;
+  const wantView = new URLSearchParams(location.search).get("view") !== "0";
+  if (wantView && health.viser_port) {
+    page.viewReady = true;
+    await showView();
   } else {
     $("viser").hidden = true;
     $("view-off").hidden = false;
   }
   connectStream();
   setInterval(render, RENDER_INTERVAL_MS);
+}
+
+// ---------- the embedded 3D view: behind this page's own port (/viser/…, app/view/proxy.py) ----------
+// Each tab has a random id; its iframe loads /viser/t/<id>/. Logged in, the tab first asks the
+// server for a view session (POST /api/view/session, with the token): an HttpOnly cookie scoped
+// to that path, which the iframe's WebSocket then carries, so its panel opens unlocked — no
+// second login. Logged out (or a viewer), the same path without the cookie: a read-only panel.
+const TAB_KEY = "gustguard.tabId";
+function tabId() {
+  let id = sessionStorage.getItem(TAB_KEY);
+  if (!id) {
+    const bytes = crypto.getRandomValues(new Uint8Array(12));
+    id = Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
+    sessionStorage.setItem(TAB_KEY, id);
+  }
+  return id;
+}
+async function showView() {
+  const tab = tabId();
+  page.viewOperator = false;
+  if (page.operator !== false && operatorToken()) {
+    try {
+      await api("POST", "/api/view/session", { tab }, true); // no token prompt from here
+      page.viewOperator = true;
+    } catch (_) { /* a viewer's panel */ }
+  }
+  const src = `/viser/t/${tab}/?hideViserLogo`;
+  const frame = $("viser");
+  frame.src = "about:blank"; // a fresh WebSocket (and so a fresh panel) for the new login state
+  frame.src = src;
+}
+async function endViewSession() {
+  if (!page.viewReady) return;
+  try { await api("DELETE", "/api/view/session", { tab: tabId() }, true); } catch (_) { /* it ends with the tab */ }
+}
+
+// ---------- form fields: refuse a blank or non-number here, show the server's reason beside its field ----------
+// A blank <input type=number> reads as "" and Number("") is 0: it must never be sent as 0. Text
+// the browser cannot parse (e.g. "1e") also reads as ""; validity.badInput tells the two apart.
+function fieldError(input, text) {
+  const box = $(`${input.id}-err`);
+  input.setAttribute("aria-invalid", text ? "true" : "false");
+  if (box) box.textContent = text || "";
+}
+function clearFieldErrors(root) {
+  for (const input of root.querySelectorAll("input, select")) if (input.id) fieldError(input, "");
+}
+function readNumber(input) { // a finite number, or null with the reason beside the field
+  if (input.validity && input.validity.badInput) { fieldError(input, "not a number"); return null; }
+  const text = input.value.trim();
+  if (text === "") { fieldError(input, "required: enter a number (blank is not 0)"); return null; }
+  const v = Number(text);
+  if (!Number.isFinite(v)) { fieldError(input, "not a number"); return null; }
+  fieldError(input, "");
+  return v;
+}
+function showFieldErrors(err, inputFor, fallbackId) {
+  // FastAPI-shaped 422s name the field as the last element of detail[].loc; the reason goes beside it.
+  // A detail without a known field (loc ["body"]) is matched by a field name its message starts with.
+  let placed = 0;
+  for (const d of err.detail || []) {
+    const loc = Array.isArray(d.loc) ? d.loc : [];
+    let input = inputFor(String(loc[loc.length - 1]));
+    if (!input && typeof d.msg === "string") {
+      const m = /^[A-Za-z_]+/.exec(d.msg);
+      input = m ? inputFor(m[0], true) : null;
+    }
+    if (input) { fieldError(input, d.msg); placed += 1; }
+  }
+  if (!placed && fallbackId) say(fallbackId, `refused — ${err.message}`, false);
+  return placed;
 }
 
 function fillWindModels() {

@@ -61,13 +61,20 @@ def api_state(server) -> dict:
 
 
 def viser_frame(page, server):
+    """The embedded 3D view: served behind the page's own port (/viser/t/<tab>/, app/view/proxy.py)."""
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         for frame in page.frames:
-            if f":{server.viser_port}/" in frame.url:
+            if frame.url.startswith(server.base + "/viser/t/"):
                 return frame
-        time.sleep(0.2)
+        page.wait_for_timeout(200)
     raise AssertionError(f"no viser iframe among {[f.url for f in page.frames]}")
+
+
+PANEL_UNLOCKED = ("() => { const b = [...document.querySelectorAll('button')]"
+                  ".find((x) => x.textContent.trim() === 'Pause'); return b && !b.disabled; }")
+PANEL_LOCKED = ("() => { const b = [...document.querySelectorAll('button')]"
+                ".find((x) => x.textContent.trim() === 'Pause'); return b && b.disabled; }")
 
 
 def test_page_shows_live_numbers(dashboard, server):
@@ -88,7 +95,7 @@ def test_page_shows_live_numbers(dashboard, server):
     assert page.locator("#gain-fields input").count() == len(PARAM_SPECS) - 1
     assert page.locator("#gain-obs_h").get_attribute("max") == "60"
     src = page.locator("#viser").get_attribute("src")
-    assert src.startswith(f"http://127.0.0.1:{server.viser_port}/"), src
+    assert src.startswith("/viser/t/"), src  # same origin: any published port works, no viser port in it
     assert not page.errors, page.errors
 
 
@@ -200,3 +207,34 @@ def _wait(predicate, timeout_s: float) -> None:
             return
         time.sleep(0.1)
     raise AssertionError("condition not met in time")
+
+
+def test_embedded_panel_shares_the_page_login(dashboard, server, browser):
+    """A logged-in page's 3D panel opens unlocked (no second token); a viewer's stays read-only."""
+    if not dashboard.url.startswith(server.base):  # an earlier test left it blank
+        dashboard.goto(server.base + "/", timeout=60_000)  # the token is still in this tab's sessionStorage
+    frame = viser_frame(dashboard, server)
+    frame.wait_for_function(PANEL_UNLOCKED, timeout=90_000)
+    assert frame.get_by_text("logged in on the page").count() >= 1
+    assert frame.locator("label", has_text="operator token").count() == 0  # not asked again
+    # the operator acts from the embedded panel, with no token typed into it
+    frame.get_by_role("button", name="Pause").dispatch_event("click")
+    try:
+        _wait(lambda: api_state(server)["paused"] is True, 30)
+    finally:
+        httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10, headers=server.auth)
+    dashboard.goto("about:blank")  # one software-WebGL client at a time
+    viewer = browser.new_page(viewport={"width": 1400, "height": 900})
+    try:
+        viewer.goto(server.base + "/", timeout=60_000)  # no token: a viewer
+        vf = viser_frame(viewer, server)
+        vf.wait_for_function(PANEL_LOCKED, timeout=90_000)
+        assert vf.locator("label", has_text="operator token").count() == 1
+        # the view-session cookie is the tab's alone: a viewer cannot open one without the token
+        r = httpx.post(server.base + "/api/view/session", json={"tab": "abcdefgh12345678"}, timeout=10)
+        assert r.status_code == 401
+    finally:
+        viewer.close()
+        dashboard.goto(server.base + "/", timeout=60_000)  # the module's page again (token in sessionStorage)
+        dashboard.wait_for_function("() => window.__gustguard && window.__gustguard.streamFrames > 3",
+                                    timeout=60_000)

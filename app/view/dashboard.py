@@ -15,6 +15,7 @@ import viser
 from app.source import FlightSource
 from app.view.charts import SAMPLE_HZ, LiveCharts
 from app.view.panel import ControlPanel
+from app.view.proxy import FORWARDED_HEADER, OPERATOR_HEADER
 from app.view.scene import TRAIL_HZ, QuadScene
 
 log = logging.getLogger(__name__)
@@ -80,14 +81,28 @@ class DashboardView:
     def _client_who(self, client) -> str:
         try:  # viser keeps the websocket per client id; its peer address names the operator
             conn = self.server._websock_server._live_connections[client.client_id]
+            forwarded = conn.request.headers.get(FORWARDED_HEADER)
+            if forwarded and conn.remote_address[0] in ("127.0.0.1", "::1"):  # through the page's relay
+                return f"operator@viser:{forwarded}"
             return f"operator@viser:{conn.remote_address[0]}"
         except Exception:
             return f"operator@viser-client-{client.client_id}"
 
+    def _handshake_header(self, client, name: str) -> str | None:
+        try:  # the headers of this client's WebSocket handshake (websockets' ServerConnection.request)
+            conn = self.server._websock_server._live_connections[client.client_id]
+            return conn.request.headers.get(name)
+        except Exception:
+            return None
+
     def _on_connect(self, client) -> None:
         policy = self.policy
         check = policy.allows if policy is not None and policy.enabled else None
-        panel = ControlPanel(client.gui, self.source, check_token=check, who=self._client_who(client))
+        # the page's relay (app/view/proxy.py) vouches for a tab logged in on the page by sending
+        # the token; a direct connection would have to know the token just the same
+        page_login = check is not None and check(self._handshake_header(client, OPERATOR_HEADER) or "")
+        panel = ControlPanel(client.gui, self.source, check_token=check, who=self._client_who(client),
+                             logged_in=page_login)
         with self._panels_lock:
             if client.client_id in self._gone:  # it left while its panel was being built
                 self._gone.discard(client.client_id)

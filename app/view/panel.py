@@ -45,13 +45,16 @@ def slider_label(spec: ParamSpec) -> str:
 
 class ControlPanel:
     def __init__(self, gui, source: FlightSource, *, check_token: Optional[Callable[[str], bool]] = None,
-                 who: str = "operator@viser") -> None:
+                 who: str = "operator@viser", logged_in: bool = False) -> None:
         """``gui``: a tab's ``client.gui`` (or ``server.gui`` for a shared panel). ``check_token``:
-        the access policy's token check; None = no access control (every tab may act)."""
+        the access policy's token check; None = no access control (every tab may act).
+        ``logged_in``: the tab is the page's embedded panel of a logged-in operator (its relay
+        presented the token, app/view/proxy.py): it starts unlocked, without asking again."""
         self.source = source
         self.who = who
         self._check_token = check_token
-        self.unlocked = check_token is None
+        self.logged_in = bool(logged_in and check_token is not None)
+        self.unlocked = check_token is None or self.logged_in
         self._last_try = 0.0
         self._last_refusal_noted = -1e9
         self._lock = threading.Lock()
@@ -117,9 +120,16 @@ class ControlPanel:
             self.inputs.append(h)
         self._wind_seen = self._wind_tuple(snap)
         self._status_seen = ""
+        if self.logged_in:
+            self._set_unlocked(True)  # hides the token field; the role line says why
+            note = getattr(source, "note", None)  # the SourceHolder's journal
+            if note is not None:
+                note("viser_unlock", None, {"by": "page login"}, who=self.who)
 
     # -- operator / viewer -----------------------------------------------------------
     def _role_text(self) -> str:
+        if self.unlocked and self.logged_in:
+            return "**operator** (logged in on the page): controls unlocked"
         if self.unlocked:
             return "**operator**: controls unlocked in this tab"
         return "**viewer** (read-only): type the operator token to act"
@@ -164,6 +174,7 @@ class ControlPanel:
 
     def _on_lock(self, event: viser.GuiEvent) -> None:
         if event.client is not None and self._check_token is not None:
+            self.logged_in = False
             self._set_unlocked(False)
 
     def _refuse_viewer(self, event: viser.GuiEvent, what: str) -> None:
@@ -266,7 +277,8 @@ class ControlPanel:
         at = snap.session_t_s  # a replay: where in the recording, which goes on across a reset while t restarts
         lines = [f"source **{snap.source}** · t {snap.t_s:.0f} s"
                  + (f" (recording {at:.0f} s)" if at is not None and abs(at - snap.t_s) > 0.05 else "")
-                 + f" · loop {snap.loop_hz:.0f} Hz" + (" · **PAUSED**" if snap.paused else ""),
+                 + (f" · recorded loop {snap.loop_hz:.0f} Hz" if snap.source == "replay"  # the record's, not ours
+                    else f" · loop {snap.loop_hz:.0f} Hz") + (" · **PAUSED**" if snap.paused else ""),
                  f"compensation {comp}"]
         if snap.source == "replay":  # recorded gains; a control whose gain the record lacks is not updated
             missing = [p.name for p in PARAM_SPECS if p.name not in snap.gains]
