@@ -46,6 +46,7 @@ def dashboard(server, browser):
     """The operator page, with the viser view embedded, loaded once for the module."""
     ARTIFACTS.mkdir(exist_ok=True)
     page = browser.new_page(viewport={"width": 1500, "height": 950})
+    page.set_default_timeout(120_000)  # the page shares its main thread with the software-WebGL 3D view
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     page.goto(server.base + f"/?token={server.token}", timeout=60_000)  # the login URL serve prints

@@ -30,7 +30,7 @@ INTERACTIVE_ROLES = {"button", "switch", "checkbox", "textbox", "spinbutton", "c
 
 @pytest.fixture(scope="module")
 def server():
-    srv = ServerProcess("--no-record").start()
+    srv = ServerProcess().start()  # recording: the last test replays the session
     yield srv
     srv.stop()
 
@@ -261,3 +261,23 @@ def test_the_survey_poll_does_not_overwrite_a_newer_plan(page, server):
         page.unroute("**/api/survey")
         page.locator("#sv-alt").fill("80")
     assert not page.errors, page.errors
+
+
+def test_a_replay_shows_the_recorded_loop_rate(page, server):
+    """Last (it switches the page to a replay and back): the status bar names the loop rate as the
+    record's, and the replay card (with "Back to live") fits its column."""
+    auth = server.auth
+    assert page.locator("#st-loop-label").inner_text() == "loop"
+    assert httpx.put(server.base + "/api/recording", json={"enabled": False}, headers=auth, timeout=10).status_code == 200
+    name = httpx.get(server.base + "/api/logs", timeout=10).json()["sessions"][-1]["name"]
+    r = httpx.post(server.base + "/api/replay", json={"name": name, "speed": 1}, headers=auth, timeout=60)
+    assert r.status_code == 200, r.text
+    try:
+        wait_text(page, "#st-loop-label", "recorded loop")
+        assert page.locator("#st-loop").inner_text().endswith("Hz")
+        page.wait_for_function("() => !document.querySelector('#card-replay').hidden", timeout=30_000)
+        assert page.evaluate(OVERFLOW) == []
+        page.locator("#card-replay").screenshot(path=str(ARTIFACTS / "replay_card.png"))
+    finally:
+        httpx.post(server.base + "/api/replay/stop", headers=auth, timeout=30)
+    page.wait_for_function("() => document.querySelector('#st-loop-label').textContent === 'loop'", timeout=30_000)  # live
