@@ -41,7 +41,7 @@ async function refreshRole() {
     const a = await api("GET", "/api/auth");
     const was = page.operator;
     page.operator = !!a.operator;
-    if (page.viewReady && was !== page.operator) showView(); // the 3D panel follows the page's login
+    if (page.viewReady && was !== undefined && was !== page.operator) showView(); // the 3D panel follows the login
     setText("st-role", !a.auth ? "operator (no auth)" : a.operator ? "operator" : "viewer",
       a.operator ? "operator" : "");
     $("btn-login").textContent = a.operator && a.auth ? "log out" : "operator login";

@@ -33,6 +33,8 @@ VALID = {
     ("PUT", "/api/replay"): {"speed": 2.0},
     ("POST", "/api/replay/stop"): None,
     ("POST", "/api/debug/inject"): {"sensor": "roll", "value": "nan"},
+    ("POST", "/api/view/session"): {"tab": "authtest-tab-0001"},  # the 3D panel shares the page's login
+    ("DELETE", "/api/view/session"): {"tab": "authtest-tab-0001"},
 }
 # Operator routes other features may add; refused without a token like all others, but too
 # slow to run here with it (a survey flies for tens of seconds).

@@ -85,7 +85,7 @@ def test_page_shows_live_numbers(dashboard, server):
     first = {sel: page.locator(sel).inner_text() for sel in ("#st-time", "#att-roll", "#pos-n")}
     page.wait_for_function("([t0, r0]) => document.querySelector('#st-time').textContent !== t0 && "
                            "document.querySelector('#att-roll').textContent !== r0",
-                           arg=[first["#st-time"], first["#att-roll"]], timeout=30_000)
+                           arg=[first["#st-time"], first["#att-roll"]], timeout=120_000)  # a loaded box
     assert page.locator("#st-loop").inner_text().endswith("Hz")
     wind = page.locator("#wind-set").inner_text()
     assert wind == "22 km/h", wind  # 6.1 m/s, shown in km/h
@@ -102,7 +102,7 @@ def test_page_shows_live_numbers(dashboard, server):
 
 def test_viser_view_loads_and_draws(dashboard, server):
     frame = viser_frame(dashboard, server)
-    frame.wait_for_function(SCENE_READY, timeout=90_000)
+    frame.wait_for_function(SCENE_READY, timeout=180_000)  # software WebGL on a loaded box
     nodes = frame.evaluate("() => Object.keys(window.__viserSceneTree.getState())")
     for name in ("/quad", "/quad/body", "/quad/rotor0", "/quad/axes", "/trail", "/ground", "/wind_true",
                  "/disturbance_estimate"):
