@@ -48,8 +48,8 @@ ENV GUSTGUARD_LOG_DIR=/home/gustguard/logs \
 RUN mkdir -p /home/gustguard/logs
 VOLUME ["/home/gustguard/logs"]
 
-# 8000: page + API + 3D view (/viser/). The viser server itself listens on 8080 inside the
-# container only; publishing it is not needed.
+# 8000: page + API + 3D view (/viser/, relayed by the app to the viser server on 8080, which
+# need not be published).
 EXPOSE 8000
 HEALTHCHECK --interval=15s --timeout=5s --start-period=30s \
   CMD python -c "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:%s/api/health' % os.environ['GUSTGUARD_PORT'], timeout=4)"

@@ -161,11 +161,12 @@ def test_viser_panel_and_api_stay_in_sync(server, browser, dashboard):
     """Panel → source → API, and API → source → panel (without the callback echoing back)."""
     dashboard.goto("about:blank")  # one software-WebGL client at a time: the box has 2 cores
     page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.set_default_timeout(120_000)  # the panel is built on a pool thread of a loaded box
     try:
         page.goto(server.viser_url, timeout=60_000)
         page.wait_for_function(SCENE_READY, timeout=90_000)
         # a new tab is a viewer: its controls are disabled until the operator token is entered
-        assert page.get_by_role("button", name="Pause").is_disabled(timeout=30_000)
+        assert page.get_by_role("button", name="Pause").is_disabled(timeout=120_000)
         token_row = page.locator("label", has_text="operator token").locator(
             "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]")
         token_row.locator("input").fill(server.token, timeout=30_000)  # a pasted token unlocks this tab
