@@ -46,6 +46,7 @@ def dashboard(server, browser):
     """The operator page, with the viser view embedded, loaded once for the module."""
     ARTIFACTS.mkdir(exist_ok=True)
     page = browser.new_page(viewport={"width": 1500, "height": 950})
+    page.set_default_timeout(120_000)  # the page shares its main thread with the software-WebGL 3D view
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     page.goto(server.base + f"/?token={server.token}", timeout=60_000)  # the login URL serve prints
@@ -61,13 +62,20 @@ def api_state(server) -> dict:
 
 
 def viser_frame(page, server):
+    """The embedded 3D view: served behind the page's own port (/viser/t/<tab>/, app/view/proxy.py)."""
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         for frame in page.frames:
-            if f":{server.viser_port}/" in frame.url:
+            if frame.url.startswith(server.base + "/viser/t/"):
                 return frame
-        time.sleep(0.2)
+        page.wait_for_timeout(200)
     raise AssertionError(f"no viser iframe among {[f.url for f in page.frames]}")
+
+
+PANEL_UNLOCKED = ("() => { const b = [...document.querySelectorAll('button')]"
+                  ".find((x) => x.textContent.trim() === 'Pause'); return b && !b.disabled; }")
+PANEL_LOCKED = ("() => { const b = [...document.querySelectorAll('button')]"
+                ".find((x) => x.textContent.trim() === 'Pause'); return b && b.disabled; }")
 
 
 def test_page_shows_live_numbers(dashboard, server):
@@ -77,7 +85,7 @@ def test_page_shows_live_numbers(dashboard, server):
     first = {sel: page.locator(sel).inner_text() for sel in ("#st-time", "#att-roll", "#pos-n")}
     page.wait_for_function("([t0, r0]) => document.querySelector('#st-time').textContent !== t0 && "
                            "document.querySelector('#att-roll').textContent !== r0",
-                           arg=[first["#st-time"], first["#att-roll"]], timeout=30_000)
+                           arg=[first["#st-time"], first["#att-roll"]], timeout=120_000)  # a loaded box
     assert page.locator("#st-loop").inner_text().endswith("Hz")
     wind = page.locator("#wind-set").inner_text()
     assert wind == "22 km/h", wind  # 6.1 m/s, shown in km/h
@@ -88,13 +96,13 @@ def test_page_shows_live_numbers(dashboard, server):
     assert page.locator("#gain-fields input").count() == len(PARAM_SPECS) - 2
     assert page.locator("#gain-obs_h").get_attribute("max") == "60"
     src = page.locator("#viser").get_attribute("src")
-    assert src.startswith(f"http://127.0.0.1:{server.viser_port}/"), src
+    assert src.startswith("/viser/t/"), src  # same origin: any published port works, no viser port in it
     assert not page.errors, page.errors
 
 
 def test_viser_view_loads_and_draws(dashboard, server):
     frame = viser_frame(dashboard, server)
-    frame.wait_for_function(SCENE_READY, timeout=90_000)
+    frame.wait_for_function(SCENE_READY, timeout=180_000)  # software WebGL on a loaded box
     nodes = frame.evaluate("() => Object.keys(window.__viserSceneTree.getState())")
     for name in ("/quad", "/quad/body", "/quad/rotor0", "/quad/axes", "/trail", "/ground", "/wind_true",
                  "/disturbance_estimate"):
@@ -153,11 +161,12 @@ def test_viser_panel_and_api_stay_in_sync(server, browser, dashboard):
     """Panel → source → API, and API → source → panel (without the callback echoing back)."""
     dashboard.goto("about:blank")  # one software-WebGL client at a time: the box has 2 cores
     page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.set_default_timeout(120_000)  # the panel is built on a pool thread of a loaded box
     try:
         page.goto(server.viser_url, timeout=60_000)
         page.wait_for_function(SCENE_READY, timeout=90_000)
         # a new tab is a viewer: its controls are disabled until the operator token is entered
-        assert page.get_by_role("button", name="Pause").is_disabled(timeout=30_000)
+        assert page.get_by_role("button", name="Pause").is_disabled(timeout=120_000)
         token_row = page.locator("label", has_text="operator token").locator(
             "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]")
         token_row.locator("input").fill(server.token, timeout=30_000)  # a pasted token unlocks this tab
@@ -224,3 +233,34 @@ def test_page_says_when_compensation_is_re_engaging_after_an_observer_gain_chang
         page.wait_for_function(no_hint, timeout=60_000)  # and takes it away once settled
     finally:
         httpx.put(server.base + "/api/gains", json={"obs_h": 30.0}, timeout=10, headers=server.auth)
+
+
+def test_embedded_panel_shares_the_page_login(dashboard, server, browser):
+    """A logged-in page's 3D panel opens unlocked (no second token); a viewer's stays read-only."""
+    if not dashboard.url.startswith(server.base):  # an earlier test left it blank
+        dashboard.goto(server.base + "/", timeout=60_000)  # the token is still in this tab's sessionStorage
+    frame = viser_frame(dashboard, server)
+    frame.wait_for_function(PANEL_UNLOCKED, timeout=90_000)
+    assert frame.get_by_text("logged in on the page").count() >= 1
+    assert frame.locator("label", has_text="operator token").count() == 0  # not asked again
+    # the operator acts from the embedded panel, with no token typed into it
+    frame.get_by_role("button", name="Pause").dispatch_event("click")
+    try:
+        _wait(lambda: api_state(server)["paused"] is True, 30)
+    finally:
+        httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10, headers=server.auth)
+    dashboard.goto("about:blank")  # one software-WebGL client at a time
+    viewer = browser.new_page(viewport={"width": 1400, "height": 900})
+    try:
+        viewer.goto(server.base + "/", timeout=60_000)  # no token: a viewer
+        vf = viser_frame(viewer, server)
+        vf.wait_for_function(PANEL_LOCKED, timeout=90_000)
+        assert vf.locator("label", has_text="operator token").count() == 1
+        # the view-session cookie is the tab's alone: a viewer cannot open one without the token
+        r = httpx.post(server.base + "/api/view/session", json={"tab": "abcdefgh12345678"}, timeout=10)
+        assert r.status_code == 401
+    finally:
+        viewer.close()
+        dashboard.goto(server.base + "/", timeout=60_000)  # the module's page again (token in sessionStorage)
+        dashboard.wait_for_function("() => window.__gustguard && window.__gustguard.streamFrames > 3",
+                                    timeout=60_000)
