@@ -6,8 +6,8 @@
 # One public port: the page, the API and the 3D view (proxied at /viser/), so any host port works.
 #
 # Reproducible: a dated Debian base image and Debian's own Python (CI rebuilds that base from
-# Debian's packages: .ci/docker-base), and every Python package pinned by docker/constraints.txt
-# (written by docker/lock.py from the environment the tests passed in).
+# Debian's packages: .ci/docker-base), and every Python package pinned by .ci/docker-constraints.txt
+# (written by .ci/docker-lock.py from the environment the tests passed in).
 FROM debian:bookworm-20250520-slim
 
 RUN apt-get update \
@@ -22,7 +22,8 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 WORKDIR /opt/gustguard
 
 # Dependencies first, exactly as locked: this layer is rebuilt only when they change.
-COPY pyproject.toml docker/constraints.txt ./
+COPY pyproject.toml ./
+COPY .ci/docker-constraints.txt ./constraints.txt
 RUN python3 -m venv /opt/venv \
  && python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" \
       > requirements.txt \

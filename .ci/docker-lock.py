@@ -1,8 +1,8 @@
-"""Write docker/constraints.txt: the exact versions of gustguard's runtime dependencies (and of
+"""Write .ci/docker-constraints.txt: the exact versions of gustguard's runtime dependencies (and of
 everything they pull in), taken from an environment where the tests pass, for the image's pip
-install (`pip install -c docker/constraints.txt ...`). Re-run it after changing a dependency:
+install (`pip install -c .ci/docker-constraints.txt ...`). Re-run it after changing a dependency:
 
-    /path/to/venv/bin/python docker/lock.py
+    /path/to/venv/bin/python .ci/docker-lock.py
 
 It walks the installed distributions' metadata from pyproject.toml's [project] dependencies
 (extras included, markers evaluated for Linux / this Python), so test-only packages stay out.
@@ -18,7 +18,7 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 REPO = Path(__file__).resolve().parent.parent
-OUT = REPO / "docker" / "constraints.txt"
+OUT = REPO / ".ci" / "docker-constraints.txt"
 BUILD_TOOLS = {"setuptools": "80.9.0"}  # builds gustguard itself (--no-build-isolation); pyproject needs >= 68
 
 
@@ -49,7 +49,7 @@ def main() -> int:
     pinned = closure(deps)
     pinned.update(BUILD_TOOLS)
     lines = [f"{name}=={version}\n" for name, version in sorted(pinned.items())]
-    OUT.write_text("# gustguard image: pinned runtime dependencies (written by docker/lock.py; do not edit by hand)\n"
+    OUT.write_text("# gustguard image: pinned runtime dependencies (written by .ci/docker-lock.py; do not edit by hand)\n"
                    f"# from Python {sys.version.split()[0]}\n" + "".join(lines))
     print(f"{OUT.relative_to(REPO)}: {len(lines)} packages")
     return 0
