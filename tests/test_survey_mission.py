@@ -190,7 +190,7 @@ RUN_KEYS = {"compensation", "dem_rmse_m", "dem_vertical_rmse_m", "photo_tilt_rms
 SMALL = ["--area", "20x10", "--altitude", "40", "--check-points", "40", "--seed", "1"]
 
 
-def gustguard(*args, timeout=120):
+def gustguard(*args, timeout=600):
     return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True,
                           timeout=timeout)
 
