@@ -12,6 +12,7 @@ import sys
 import tempfile
 import time
 import urllib.request
+from contextlib import contextmanager
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -22,6 +23,24 @@ GENERATE = object()  # ServerProcess(token=GENERATE): give --token a fresh rando
 # trying the closed network, which slows every page on this machine
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+CHROMIUM = Path("/usr/bin/chromium")  # Debian's package (never a browser a tool downloads)
+
+
+@contextmanager
+def launched_chromium():
+    """Debian's Chromium, headless, driven through playwright (the test is skipped where
+    playwright is not installed)."""
+    import pytest
+
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        try:
+            yield browser
+        finally:
+            browser.close()
 
 
 def free_port() -> int:

@@ -136,3 +136,15 @@ class Gcs:
 
 
 NAN = math.nan
+
+
+def poll(predicate, timeout_s: float, step_s: float = 0.02):
+    """Poll ``predicate`` until it returns something truthy or ``timeout_s`` passes; returns its
+    last value either way (the caller asserts on it, with its own message)."""
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(step_s)
+    return predicate()

@@ -14,7 +14,7 @@ import httpx
 import pytest
 
 from app.control.params import PARAM_SPECS
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess
+from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, launched_chromium
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
@@ -34,11 +34,8 @@ def server():
 
 @pytest.fixture(scope="module")
 def browser():
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+    with launched_chromium() as b:
         yield b
-        b.close()
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess
+from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, launched_chromium
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -49,11 +49,8 @@ def flight():
 
 @pytest.fixture(scope="module")
 def browser():
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+    with launched_chromium() as b:
         yield b
-        b.close()
 
 
 def open_page(browser, url: str):

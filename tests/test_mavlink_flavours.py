@@ -14,17 +14,11 @@ from app.vehicles import frames, modes
 from app.vehicles.mavlink_link.source import MavlinkSource
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
-from tests.mavlink_support import free_udp_port
+from tests.mavlink_support import free_udp_port, poll
 
 
 def _wait(pred, timeout: float, step: float = 0.02):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    return pred()
+    return poll(pred, timeout, step)
 
 
 class Flight:

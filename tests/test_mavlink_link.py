@@ -14,19 +14,13 @@ from app.source import NotSupported, SourceUnavailable, WindSettings
 from app.vehicles.mavlink_link.source import MavlinkSource
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
-from tests.mavlink_support import VehicleProcess, free_udp_port
+from tests.mavlink_support import VehicleProcess, free_udp_port, poll
 
 TAKEOFF_ALT_M = 5.0
 
 
 def _wait(pred, timeout: float, step: float = 0.01):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    return pred()
+    return poll(pred, timeout, step)
 
 
 def _attitude_error_rms_deg(src: MavlinkSource, seconds: float) -> float:

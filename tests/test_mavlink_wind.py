@@ -9,19 +9,13 @@ import time
 import pytest
 
 from app.vehicles.mavlink_link.source import MavlinkSource
-from tests.mavlink_support import VehicleProcess, free_udp_port
+from tests.mavlink_support import VehicleProcess, free_udp_port, poll
 
 WIND_M_S, WIND_FROM_DEG = 8.0, 60.0
 
 
 def _wait(pred, timeout: float, step: float = 0.05):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    return pred()
+    return poll(pred, timeout, step)
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess
+from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, launched_chromium
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
@@ -37,11 +37,8 @@ def server():
 
 @pytest.fixture(scope="module")
 def browser():
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+    with launched_chromium() as b:
         yield b
-        b.close()
 
 
 def open_page(browser, server, width: int, height: int = 900):
