@@ -35,6 +35,7 @@ VALID = {
     ("POST", "/api/debug/inject"): {"sensor": "roll", "value": "nan"},
     ("POST", "/api/view/session"): {"tab": "authtest-tab-0001"},  # the 3D panel shares the page's login
     ("DELETE", "/api/view/session"): {"tab": "authtest-tab-0001"},
+    ("POST", "/api/margins"): {"gains": {"obs_h": 20.0}},  # changes nothing, but operator only
 }
 # Operator routes other features may add; refused without a token like all others, but too
 # slow to run here with it (a survey flies for tens of seconds).
@@ -269,7 +270,7 @@ def test_policy_options():
 
 
 def test_generated_token_is_printed_in_the_login_url():
-    srv = ServerProcess(token=None).start()
+    srv = ServerProcess("--access-log", token=None).start()  # the access log is off by default
     try:
         m = re.search(r"http://127\.0\.0\.1:(\d+)/\?token=(\S+)", srv.log())
         assert m and int(m.group(1)) == srv.port, srv.log()

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from app.control.params import PARAM_SPECS
+
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
@@ -89,7 +91,7 @@ def test_mavproxy_connects_reads_parameters_and_arms(tmp_path):
         mp.expect(r"Detected vehicle 1:1", 30.0)
         # the MAVFTP NAK makes MAVProxy fall back to PARAM_REQUEST_LIST at once
         t0 = time.monotonic()
-        mp.expect(r"Received 14 parameters", 15.0)
+        mp.expect(rf"Received {len(PARAM_SPECS)} parameters", 15.0)  # the GG_* parameters of the one spec
         assert time.monotonic() - t0 < 8.0
         mp.command("status HEARTBEAT", r"HEARTBEAT \{type : 2, autopilot : 12")  # a PX4 quadrotor
         mp.command("param show GG_COMP_EN", r"GG_COMP_EN\s+1\.0")
