@@ -211,6 +211,9 @@ def _wait(predicate, timeout_s: float) -> None:
 def test_page_says_when_compensation_is_re_engaging_after_an_observer_gain_change(dashboard, server):
     """A change of obs_h fades the compensation in (5/h s); the compensation card says so meanwhile."""
     page = dashboard
+    if not page.url.startswith(server.base):  # an earlier test left the tab blank (one WebGL client at a time)
+        page.goto(server.base + "/", timeout=60_000)  # the token is still in this tab's sessionStorage
+        page.wait_for_function("() => window.__gustguard && window.__gustguard.streamFrames > 3", timeout=60_000)
     hint = "() => !document.querySelector('#comp-settling').hidden"
     no_hint = "() => document.querySelector('#comp-settling').hidden"
     assert page.locator("#comp-settling").is_hidden()

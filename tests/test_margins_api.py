@@ -70,7 +70,9 @@ def test_gain_card_shows_margins_and_warns_before_applying_a_risky_change(server
             page.wait_for_function("() => document.querySelector('#gains-margins').textContent.includes('delay')",
                                    timeout=120_000)
             assert "WARNING" not in page.locator("#gains-margins").inner_text()
-            page.locator("#gain-rate_ki").fill("500")  # with 45 ms motors a 500 s⁻² integrator leaves < 5 ms
+            # with 45 ms motors a stiff angle loop and the strongest integrator in range leave ~3 ms
+            page.locator("#gain-att_kp").fill("12")
+            page.locator("#gain-rate_ki").fill("150")
             page.wait_for_function("() => document.querySelector('#gains-margins').textContent.includes('WARNING')",
                                    timeout=120_000)
             submit = page.locator("#gains-form button[type=submit]")
@@ -79,7 +81,7 @@ def test_gain_card_shows_margins_and_warns_before_applying_a_risky_change(server
                                    timeout=30_000)
             assert http.get("/api/gains").json()["rate_ki"] == 30.0  # warned, not applied
             submit.dispatch_event("click")  # the operator insists
-            wait_for(lambda: http.get("/api/gains").json()["rate_ki"] == 500.0, timeout_s=30)
+            wait_for(lambda: http.get("/api/gains").json()["rate_ki"] == 150.0, timeout_s=30)
         finally:
             browser.close()
-            http.put("/api/gains", json={"rate_ki": 30.0, "rate_kd": 20.0, "comp_en": 1})
+            http.put("/api/gains", json={"att_kp": 6.0, "rate_ki": 30.0, "rate_kd": 20.0, "comp_en": 1})
