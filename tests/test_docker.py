@@ -103,8 +103,10 @@ def container(image):
 
 def test_the_log_offers_a_url_to_open(container):
     log = container["log"]
-    first = log.strip().splitlines()[0]
-    assert "gustguard: dashboard on http://127.0.0.1:8000/" in first, first
+    # gustguard's first line (docker logs gives stdout and stderr apart, so viser's stdout banner
+    # may come before it in the captured text)
+    first = next((line for line in log.splitlines() if line.startswith("gustguard:")), "")
+    assert "gustguard: dashboard on http://127.0.0.1:8000/" in first, log
     assert "http://0.0.0.0" not in log, log
     assert len(container["token"]) >= 16
 
