@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from app.control.handover import hand_over
 from app.control.observers import wrap_pi
 from app.control.params import Gains
 
@@ -44,13 +45,8 @@ class AttitudeController:
         """Switch between compensation and the PID baseline without a bump in u."""
         if enabled == self.compensation:
             return
-        if enabled:
-            self.transfer = [self.integral[i] + estimate[i] for i in range(3)]
-            self.integral = [0.0, 0.0, 0.0]
-        else:
-            lim = INTEGRATOR_LIMIT_RAD_S2
-            self.integral = [min(lim[i], max(-lim[i], -estimate[i] + self.transfer[i])) for i in range(3)]
-            self.transfer = [0.0, 0.0, 0.0]
+        self.integral, self.transfer = hand_over(enabled, self.integral, self.transfer, estimate,
+                                                 INTEGRATOR_LIMIT_RAD_S2)
         self.compensation = enabled
 
     def update(self, eta, eta_dot, eta_ref, estimate, dt_s: float):

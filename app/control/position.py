@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+from app.control.handover import hand_over
 from app.control.nominal import GRAVITY_M_S2
 from app.control.params import Gains
 
@@ -47,13 +48,8 @@ class PositionController:
         """Switch between −δ̂_p and the integrator without a bump in the acceleration command."""
         if enabled == self.compensation:
             return
-        if enabled:
-            self.transfer = [self.integral[i] + estimate[i] for i in range(3)]
-            self.integral = [0.0, 0.0, 0.0]
-        else:
-            lim = POS_INTEGRATOR_LIMIT_M_S2
-            self.integral = [min(lim, max(-lim, -estimate[i] + self.transfer[i])) for i in range(3)]
-            self.transfer = [0.0, 0.0, 0.0]
+        self.integral, self.transfer = hand_over(enabled, self.integral, self.transfer, estimate,
+                                                 (POS_INTEGRATOR_LIMIT_M_S2,) * 3)
         self.compensation = enabled
 
     def update(self, pos, vel, pos_sp, vel_ff, yaw_sp: float, eta, dt_s: float, estimate=(0.0, 0.0, 0.0)):
