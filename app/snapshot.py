@@ -5,6 +5,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping, Optional
 
+from app.survey.live_status import MissionStatus
+
 Vec3 = tuple[float, float, float]
 AXES = ("roll", "pitch", "yaw")
 
@@ -76,6 +78,7 @@ class Snapshot:
     position_compensation: bool = False  # comp_pos: a = PD − δ̂_p (the translational switch)
     wind_estimate: Optional[WindEstimateInfo] = None  # ours (onboard or ground-side)
     vehicle_wind: Optional[WindEstimateInfo] = None  # the autopilot's own, where it sends one
+    mission: Optional[MissionStatus] = None  # the live survey (app/survey/live_status.py); None = never started
 
     def to_api(self) -> dict:
         """The ``GET /api/state`` object (angles in degrees, disturbances in rad/s²)."""
@@ -116,4 +119,5 @@ class Snapshot:
             "position_compensation": self.position_compensation,
             "wind_estimate": None if self.wind_estimate is None else self.wind_estimate.to_api(),
             "vehicle_wind": None if self.vehicle_wind is None else self.vehicle_wind.to_api(),
+            "mission": (MissionStatus() if self.mission is None else self.mission).to_api(),
         }

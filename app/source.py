@@ -2,10 +2,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, Protocol
+from typing import Mapping, Optional, Protocol
 
 from app.control.params import Gains
 from app.snapshot import Snapshot
+from app.survey.live_status import MissionPhoto, MissionStatus
 
 
 class NotSupported(RuntimeError):
@@ -35,3 +36,8 @@ class FlightSource(Protocol):
     def set_wind(self, wind: WindSettings) -> None: ...  # NotSupported unless simulator
     def reset(self) -> None: ...
     def set_paused(self, paused: bool) -> None: ...
+    # the live survey (app/survey/live_status.py): MissionBusy while one is active, NotSupported
+    # where the source cannot fly one; ``plan`` is an ``app.survey.planner.SurveyPlan``
+    def start_mission(self, plan: object, end_action: str = "hold") -> MissionStatus: ...
+    def abort_mission(self) -> MissionStatus: ...  # hold where it is
+    def mission_photos(self, since_index: int = 0) -> list[MissionPhoto]: ...
