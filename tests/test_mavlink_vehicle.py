@@ -109,10 +109,12 @@ def test_set_message_interval_changes_the_attitude_rate(link):
     gcs, _ = link
     ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 100000)  # 10 Hz
     assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+    # rates are judged against ATTITUDE_QUATERNION's untouched 50 Hz in the same window, so a
+    # loaded machine (which slows every stream alike) does not fail the test; absolute rates: bench/
     n = _count(gcs, 2.0)
-    assert 16 <= n["ATTITUDE"] <= 24, n
-    assert 16 <= n["DEBUG_VECT:GG_DHAT"] <= 24, n  # the estimate follows the attitude rate
-    assert n["ATTITUDE_QUATERNION"] >= 90, n  # the others are untouched
+    assert n["ATTITUDE_QUATERNION"] >= 20, n  # the others are untouched and keep streaming
+    assert 0.12 <= n["ATTITUDE"] / n["ATTITUDE_QUATERNION"] <= 0.3, n  # 10 Hz against 50
+    assert 0.12 <= n["DEBUG_VECT:GG_DHAT"] / n["ATTITUDE_QUATERNION"] <= 0.3, n  # the estimate follows it
     gcs.conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 0, mavlink.MAVLINK_MSG_ID_ATTITUDE,
                                    0, 0, 0, 0, 0, 0)
     mi = gcs.wait("MESSAGE_INTERVAL", lambda m: m.message_id == mavlink.MAVLINK_MSG_ID_ATTITUDE, 2.0)
@@ -120,11 +122,11 @@ def test_set_message_interval_changes_the_attitude_rate(link):
     ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 5000)  # 200 Hz
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     n = _count(gcs, 1.0)
-    assert n["ATTITUDE"] >= 170, n
+    assert n["ATTITUDE"] / max(n["ATTITUDE_QUATERNION"], 1) >= 2.5, n  # 200 Hz against 50
     ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 0)  # back to default
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     n = _count(gcs, 1.0)
-    assert 45 <= n["ATTITUDE"] <= 55, n
+    assert 0.75 <= n["ATTITUDE"] / max(n["ATTITUDE_QUATERNION"], 1) <= 1.33, n  # 50 Hz again, like its twin
     ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 12345, 100000)  # not a streamed message
     assert ack.result == mavlink.MAV_RESULT_DENIED
 
