@@ -57,12 +57,13 @@ MODE_TAKEOFF = Px4Mode(AUTO, AUTO_TAKEOFF)
 MODE_LOITER = Px4Mode(AUTO, AUTO_LOITER)
 MODE_RTL = Px4Mode(AUTO, AUTO_RTL)
 MODE_LAND = Px4Mode(AUTO, AUTO_LAND)
+MODE_MISSION = Px4Mode(AUTO, AUTO_MISSION)
 
-# what the simulated vehicle can fly (no RC, so no manual modes; no missions)
-SUPPORTED = (MODE_POSCTL, MODE_OFFBOARD, MODE_TAKEOFF, MODE_LOITER, MODE_RTL, MODE_LAND)
+# what the simulated vehicle can fly (no RC, so no manual modes; AUTO.MISSION with a mission loaded)
+SUPPORTED = (MODE_POSCTL, MODE_OFFBOARD, MODE_TAKEOFF, MODE_LOITER, MODE_RTL, MODE_LAND, MODE_MISSION)
 BY_NAME = {m.name: m for m in SUPPORTED}
 BY_NAME.update({"POSITION": MODE_POSCTL, "HOLD": MODE_LOITER, "LOITER": MODE_LOITER, "TAKEOFF": MODE_TAKEOFF,
-                "LAND": MODE_LAND, "RTL": MODE_RTL, "RETURN": MODE_RTL})
+                "LAND": MODE_LAND, "RTL": MODE_RTL, "RETURN": MODE_RTL, "MISSION": MODE_MISSION})
 
 
 def decode_custom_mode(custom_mode: int) -> Px4Mode:

@@ -47,6 +47,8 @@ def add_vehicle_command(subparsers) -> None:
     p.add_argument("--sysid", type=SYSTEM_ID.arg_type(), default=1, help="MAVLink system id, 1..254 (default 1)")
     p.add_argument("--duration", type=DURATION.arg_type(), default=0.0, metavar="S",
                    help=f"stop after S seconds, at most {DURATION_MAX_S:g} (0 = run until killed)")
+    p.add_argument("--no-missions", action="store_true",
+                   help="refuse mission uploads (MISSION_ACK UNSUPPORTED), as an autopilot without mission support")
     p.add_argument("--stock", action="store_true",
                    help="behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline "
                         "(the dashboard then runs its ground-side estimate)")
@@ -71,7 +73,7 @@ def run_vehicle_command(args) -> int:
                       seed=args.seed)
     config = VehicleConfig(connection=args.mavlink, rate_hz=args.rate, wind=wind, seed=args.seed,
                            observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
-                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock,
+                           gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock, missions=not args.no_missions,
                            autopilot=args.autopilot, frame=args.frame, prearm_delay_s=args.prearm_delay,
                            plant=plant_from_args(args))
     held: list[str] = []  # the vehicle's events until its connection opened (else the error is the one line)

@@ -3,7 +3,8 @@ COMMAND_ACK; a refusal also says why in a STATUSTEXT. What a command sends (MESS
 a requested message, STATUSTEXTs of the mode change) goes out after its COMMAND_ACK.
 
 ``HANDLERS`` lists the supported commands: arm/disarm, takeoff, land, RTL, loiter, set mode,
-reposition, set/get message interval, request message, autopilot capabilities. Each handler
+reposition, set/get message interval, request message, autopilot capabilities, mission start and
+set-current (``mission``). Each handler
 returns (MAV_RESULT, reason or None).
 """
 from __future__ import annotations
@@ -132,7 +133,9 @@ def do_set_mode(v: MavlinkVehicle, base_mode: float, custom_mode: int):
         mode = px4.MODE_LOITER
     if mode not in px4.SUPPORTED:
         names = ", ".join(m.name for m in px4.SUPPORTED)
-        return RESULT_DENIED, f"mode {mode.name} not available (no RC, no missions); use {names}"
+        return RESULT_DENIED, f"mode {mode.name} not available (no RC); use {names}"
+    if mode == px4.MODE_MISSION and not v.mission.has_mission(v):
+        return RESULT_DENIED, "AUTO.MISSION denied: no mission loaded"
     if mode == px4.MODE_OFFBOARD and time.monotonic() - v.offboard_last_s > OFFBOARD_LOSS_S:
         return RESULT_DENIED, "OFFBOARD denied: stream SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET first"
     if mode == px4.MODE_TAKEOFF:
@@ -208,6 +211,28 @@ def _cmd_request_message(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
+def _cmd_mission_start(v: MavlinkVehicle, p, frame):
+    """MAV_CMD_MISSION_START: the mission mode, from item param1 (0 or out of range: where it is)."""
+    mission = v.mission
+    if not mission.has_mission(v):
+        return RESULT_DENIED, "mission start denied: no mission loaded"
+    if v.mode != px4.MODE_MISSION:
+        result, reason = flavour.set_mode(v, flavour.AP["AUTO"]) if flavour.is_ardupilot(v) else \
+            do_set_mode(v, float(px4.FLAG_CUSTOM_MODE_ENABLED), px4.MODE_MISSION.custom_mode)
+        if result != RESULT_ACCEPTED:
+            return result, reason
+    if finite(p[0]) and mission.first(v) < int(p[0]) < len(mission.items):
+        mission.set_current(v, int(p[0]))
+    if v.armed and not v.flying:
+        v.start_mission_flight()
+    return RESULT_ACCEPTED, None
+
+
+def _cmd_set_mission_current(v: MavlinkVehicle, p, frame):
+    ok, reason = v.mission.set_current(v, p[0])
+    return (RESULT_ACCEPTED, None) if ok else (RESULT_DENIED, reason)
+
+
 def _cmd_capabilities(v: MavlinkVehicle, p, frame):
     v.queue_out([autopilot_version(v)])
     return RESULT_ACCEPTED, None
@@ -225,4 +250,6 @@ HANDLERS = {
     mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: _cmd_get_interval,
     mavlink.MAV_CMD_REQUEST_MESSAGE: _cmd_request_message,
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _cmd_capabilities,
+    mavlink.MAV_CMD_MISSION_START: _cmd_mission_start,
+    mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: _cmd_set_mission_current,
 }

@@ -43,6 +43,7 @@ class VehicleConfig:
     frame: str = "x"  # "x" | "plus" | "h" | "y4" (frame.py)
     prearm_delay_s: Optional[float] = None  # arming refused this long after boot; None: 0 (PX4), 20 s (ArduPilot)
     plant: PlantMismatch = dataclasses.field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
+    missions: bool = True  # False (--no-missions): refuses mission uploads, as an autopilot without mission support
 
     def __post_init__(self) -> None:
         check_connection_string(self.connection)

@@ -2,7 +2,9 @@
 
 - GCS link: no ground-station HEARTBEAT for ``VehicleConfig.gcs_timeout_s``. In the air in
   POSCTL, OFFBOARD, AUTO.TAKEOFF or AUTO.LOITER the vehicle holds position (AUTO.LOITER);
-  otherwise it only says so. When heartbeats come back it says that too; the mode stays.
+  otherwise it only says so: a mission (AUTO.MISSION / AUTO) flies on, as PX4 with its default
+  NAV_DLL_ACT = 0 and ArduCopter with FS_GCS_ENABLE = 0 (or 2, "continue the mission in AUTO").
+  When heartbeats come back it says that too; the mode stays.
 - Offboard: OFFBOARD without a setpoint for OFFBOARD_LOSS_S holds position (AUTO.LOITER in
   the air, POSCTL on the ground).
 """
@@ -53,6 +55,9 @@ def check_link_losses(v: MavlinkVehicle, now_s: float) -> None:
             v.set_mode(px4.MODE_LOITER, announce=False)
             v.statustext(f"GCS link lost: holding position ({flavour.mode_label(v)})", SEV_CRITICAL, key="gcslost",
                          force=True)
+        elif v.flying and v.mode == px4.MODE_MISSION:
+            v.statustext(f"GCS link lost: the mission continues ({flavour.mode_label(v)})", SEV_WARNING,
+                         key="gcslost", force=True)
         else:
             v.statustext(f"GCS link lost (no heartbeat for {v.config.gcs_timeout_s:g} s)",
                          SEV_WARNING, key="gcslost", force=True)

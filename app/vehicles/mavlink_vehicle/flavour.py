@@ -7,7 +7,9 @@ and accepts on top of them (as seen on ArduCopter 4.7-dev SITL, /work/shared/not
 - HEARTBEAT autopilot ARDUPILOTMEGA (3), custom_mode = the ArduCopter mode number (``v.ap_mode``),
   base_mode 81 / 89 (GUIDED-like) disarmed, +128 armed;
 - the modes it flies and the behaviour behind each (``AP_BEHAVIOUR``); STABILIZE (its boot mode)
-  only on the ground (no RC here); AUTO refused (no missions); others refused with the reason;
+  only on the ground (no RC here); AUTO flies the uploaded mission (refused without one; arming in
+  AUTO allowed and the mission starts at once, as with AUTO_OPTIONS bits 0 and 1 set: no RC to raise
+  the throttle); others refused with the reason;
 - GUIDED holds position until position/attitude setpoints arrive, then flies them (OFFBOARD behaviour);
 - MAV_CMD_NAV_TAKEOFF only in GUIDED, armed, on the ground, with param7 = a finite altitude above
   home (NaN / 0 / out of range is refused, never obeyed);
@@ -31,6 +33,7 @@ AP_BEHAVIOUR: dict[int, px4.Px4Mode] = {
     AP["STABILIZE"]: px4.MODE_POSCTL, AP["ALT_HOLD"]: px4.MODE_LOITER, AP["LOITER"]: px4.MODE_LOITER,
     AP["POSHOLD"]: px4.MODE_LOITER, AP["BRAKE"]: px4.MODE_LOITER, AP["GUIDED"]: px4.MODE_LOITER,
     AP["RTL"]: px4.MODE_RTL, AP["SMART_RTL"]: px4.MODE_RTL, AP["LAND"]: px4.MODE_LAND,
+    AP["AUTO"]: px4.MODE_MISSION,  # with a mission loaded (mavlink_vehicle/mission.py)
 }
 GROUND_ONLY = (AP["STABILIZE"],)  # needs RC sticks in the air; this vehicle has none
 HOLD_LIKE = (AP["STABILIZE"], AP["ALT_HOLD"], AP["LOITER"], AP["POSHOLD"], AP["BRAKE"], AP["GUIDED"])
@@ -71,6 +74,8 @@ def reported_mode_after(v: MavlinkVehicle, behaviour: px4.Px4Mode) -> int:
         return v.ap_mode if v.ap_mode in (AP["RTL"], AP["SMART_RTL"]) else AP["RTL"]
     if behaviour in (px4.MODE_TAKEOFF, px4.MODE_OFFBOARD):
         return AP["GUIDED"]
+    if behaviour == px4.MODE_MISSION:
+        return AP["AUTO"]
     return v.ap_mode if v.ap_mode in HOLD_LIKE else AP["LOITER"]
 
 
@@ -81,8 +86,8 @@ def set_mode(v: MavlinkVehicle, number: int) -> tuple[int, Optional[str]]:
     name = modes.ARDUCOPTER_NAMES.get(number)
     if name is None:
         return RESULT_DENIED, f"set mode denied: {number} is no ArduCopter mode"
-    if number == AP["AUTO"]:
-        return RESULT_DENIED, "mode AUTO denied: no mission loaded (this vehicle flies none)"
+    if number == AP["AUTO"] and not v.mission.has_mission(v):
+        return RESULT_DENIED, "mode AUTO denied: no mission loaded"
     behaviour = AP_BEHAVIOUR.get(number)
     if behaviour is None:
         flyable = ", ".join(modes.ARDUCOPTER_NAMES[n] for n in AP_BEHAVIOUR)

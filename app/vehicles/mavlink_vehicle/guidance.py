@@ -2,7 +2,7 @@
 
 AUTO.TAKEOFF climbs at TAKEOFF_CLIMB_M_S to the target altitude, then holds (AUTO.LOITER);
 AUTO.LAND descends at LAND_DESCENT_M_S; AUTO.RTL returns at RTL_SPEED_M_S at its altitude,
-then descends; OFFBOARD flies the offboard setpoint; POSCTL and AUTO.LOITER hold position.
+then descends; AUTO.MISSION flies the mission (``mission``); OFFBOARD flies the offboard setpoint; POSCTL and AUTO.LOITER hold position.
 """
 from __future__ import annotations
 
@@ -67,6 +67,8 @@ def guide(v: MavlinkVehicle, m: Measurement) -> None:
             vel = (RTL_SPEED_M_S * dn / dist, RTL_SPEED_M_S * de / dist, 0.0)
             v.hold = ((pos[0] + vel[0] * dt, pos[1] + vel[1] * dt, pos[2]), yaw)
         fc.setpoint = Setpoint(position_ned_m=v.hold[0], velocity_ned_m_s=vel, yaw_rad=yaw)
+    elif mode == px4.MODE_MISSION:
+        v.mission.guide(v, m)
     elif mode == px4.MODE_OFFBOARD and v.offboard_sp is not None:
         sp = v.offboard_sp
         if sp[0] == "position":

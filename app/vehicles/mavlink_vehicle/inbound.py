@@ -1,6 +1,6 @@
 """Incoming messages, on the flight thread: which handler each goes to (``handle_message``),
-and the small services answered right here: the mission protocol (this vehicle flies no
-missions), MAVFTP (none: a NAK), TIMESYNC and PING.
+and the small services answered right here: MAVFTP (none: a NAK), TIMESYNC and PING. The mission
+protocol is ``mission``'s.
 """
 from __future__ import annotations
 
@@ -15,6 +15,9 @@ from app.vehicles.mavlink_vehicle.offboard import SetpointRefused, attitude_setp
 from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.params import handle_param_read, handle_param_set, param_id
 from app.vehicles.mavlink_vehicle.statustext import SEV_WARNING
+
+MISSION_MESSAGES = ("MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_COUNT",
+                    "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_ACK")
 
 if TYPE_CHECKING:
     from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
@@ -61,18 +64,9 @@ def handle_message(v: MavlinkVehicle, msg) -> None:
     elif t == "FILE_TRANSFER_PROTOCOL":
         if _for_me(v, msg.target_system, msg.target_component):
             _ftp_nak(v, msg, src_sys, src_comp)
-    elif t == "MISSION_REQUEST_LIST":
+    elif t in MISSION_MESSAGES:
         if _for_me(v, msg.target_system, msg.target_component):
-            v.queue_out([mavlink.MAVLink_mission_count_message(src_sys, src_comp, 0, msg.mission_type)])
-    elif t == "MISSION_COUNT":
-        if _for_me(v, msg.target_system, msg.target_component):
-            v.queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_UNSUPPORTED,
-                                                               msg.mission_type)])
-            v.statustext("mission upload refused: this vehicle flies no missions", SEV_WARNING, key="mission")
-    elif t == "MISSION_CLEAR_ALL":
-        if _for_me(v, msg.target_system, msg.target_component):
-            v.queue_out([mavlink.MAVLink_mission_ack_message(src_sys, src_comp, mavlink.MAV_MISSION_ACCEPTED,
-                                                               msg.mission_type)])
+            v.mission.handle(v, msg, (src_sys, src_comp))
     elif t == "TIMESYNC":
         if msg.tc1 == 0:
             v.queue_out([mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1)])

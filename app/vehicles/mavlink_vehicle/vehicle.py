@@ -33,6 +33,7 @@ from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, chec
 from app.vehicles.mavlink_vehicle.frame import FrameMixer
 from app.vehicles.mavlink_vehicle.guidance import guide
 from app.vehicles.mavlink_vehicle.inbound import handle_message
+from app.vehicles.mavlink_vehicle.mission import VehicleMission
 from app.vehicles.mavlink_vehicle.params import ParamList, param_value_message
 from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING, StatusTexts
 from app.vehicles.mavlink_vehicle.streams import StreamSchedule
@@ -77,6 +78,7 @@ class MavlinkVehicle:
         self._statustexts = StatusTexts()
         self._held_out: Optional[list] = None  # see hold_output
         self.param_list = ParamList()
+        self.mission = VehicleMission()  # kept across a simulation rebuild
         self.heartbeat_sent_s = -1e9  # monotonic s (telemetry.messages_for_tick)
         self._build()
 
@@ -233,6 +235,7 @@ class MavlinkVehicle:
         t = self.t_s
         if self.armed and self.flying:
             guide(self, m)
+            self.mission.camera_tick(self, m)
             cmd = fc.update(m, self.dt_s)
         elif self.armed:
             idle = IDLE_THRUST_FRACTION * self.t_max_n
@@ -273,7 +276,7 @@ class MavlinkVehicle:
             # 40 % contact is a landing, otherwise 80 %.
             self.contact += (float(on_ground) - self.contact) * dt / 0.5
             descending = self.mode == px4.MODE_LAND or (self.mode == px4.MODE_RTL and self.rtl_phase == "descend")
-            if self.mode != px4.MODE_TAKEOFF and t - self.arm_time_s > 2.0 \
+            if self.mode != px4.MODE_TAKEOFF and not self.mission.taking_off(self) and t - self.arm_time_s > 2.0 \
                     and self.contact > (0.4 if descending else 0.8):
                 self._landed_now(t)
         elif self.armed:
@@ -282,6 +285,7 @@ class MavlinkVehicle:
             elif self.landed_since_s is None and t - self.arm_time_s >= AUTO_DISARM_PREFLIGHT_S:
                 self.disarm(f"auto-disarmed: no takeoff within {AUTO_DISARM_PREFLIGHT_S:g} s")
         check_link_losses(self, now)
+        self.mission.supervise(self, now)
 
     def _discharge_battery(self, dt: float) -> None:
         warning = self.battery.discharge(self.sim.motor_thrust_n, dt)
@@ -327,6 +331,10 @@ class MavlinkVehicle:
             self.carrot = None
             if self.armed and not self.flying:
                 self._start_flying()
+        elif mode == px4.MODE_MISSION:
+            self.mission.enter(self)
+            if self.armed and not self.flying:
+                self._start_flying()
         label = flavour.mode_label(self)
         if announce and (old != mode or old_label != label):
             self.statustext(f"mode {label}", SEV_INFO)
@@ -340,6 +348,11 @@ class MavlinkVehicle:
         self.contact = 0.0
         self.arm_time_s = self.t_s
 
+    def start_mission_flight(self) -> None:
+        """Armed on the ground in the mission mode (MAV_CMD_MISSION_START): lift off into the mission."""
+        self.mission.enter(self)
+        self._start_flying()
+
     def _landed_now(self, t: float) -> None:
         self.flying = False
         self.landed_since_s = t
@@ -347,7 +360,7 @@ class MavlinkVehicle:
         self.statustext("landing detected", SEV_INFO)
         if flavour.is_ardupilot(self):
             pass  # ArduCopter stays in LAND / RTL on the ground (and disarms)
-        elif self.mode in (px4.MODE_LAND, px4.MODE_RTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF):
+        elif self.mode in (px4.MODE_LAND, px4.MODE_RTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF, px4.MODE_MISSION):
             self.set_mode(px4.MODE_LOITER, announce=False)
         self._hold_here()
 
@@ -369,7 +382,7 @@ class MavlinkVehicle:
         self.landed_since_s = None
         self.fc.reset()
         self.statustext("armed", SEV_INFO)
-        if self.mode in (px4.MODE_TAKEOFF, px4.MODE_OFFBOARD):
+        if self.mode in (px4.MODE_TAKEOFF, px4.MODE_OFFBOARD, px4.MODE_MISSION):
             self.set_mode(self.mode, announce=False)
             self._start_flying()
         return RESULT_ACCEPTED, None

@@ -1,0 +1,509 @@
+"""Missions on the simulated vehicle: the MAVLink mission protocol, flying the mission in the
+mission mode (PX4 AUTO.MISSION, ArduCopter AUTO) and the distance-triggered camera.
+
+Protocol (https://mavlink.io/en/services/mission.html), plan missions only (fence and rally: none):
+
+- upload: MISSION_COUNT → the vehicle asks MISSION_REQUEST_INT 0, 1, … → MISSION_ITEM_INT (MISSION_ITEM
+  too) → MISSION_ACK. A request is repeated every REQUEST_TIMEOUT_S up to REQUEST_RETRIES times, then
+  the upload is cancelled (MISSION_ACK OPERATION_CANCELLED) and the old mission stays. An item the vehicle
+  cannot fly ends the upload with the matching MISSION_ACK error (UNSUPPORTED, UNSUPPORTED_FRAME,
+  INVALID_PARAMn, NO_SPACE) and a STATUSTEXT saying why; an item out of order is answered with a new
+  request for the one expected. A vehicle started with ``missions=False`` (``--no-missions``) answers
+  every upload with MISSION_ACK UNSUPPORTED, as an autopilot without mission support.
+- download: MISSION_REQUEST_LIST → MISSION_COUNT; MISSION_REQUEST_INT / MISSION_REQUEST n → the item.
+- MISSION_CLEAR_ALL (a flying mission stops: position hold), MISSION_SET_CURRENT,
+  MAV_CMD_MISSION_START, MAV_CMD_DO_SET_MISSION_CURRENT (``commands``).
+- item 0: on ArduPilot it is home (whatever is uploaded there is replaced by the vehicle's home, and the
+  mission starts at 1); on PX4 it is the first item flown.
+- MISSION_CURRENT at 1 Hz and on every change (mission_state ACTIVE while items are left, COMPLETE once
+  the last is reached), MISSION_ITEM_REACHED for every item completed.
+
+Flying (``guide``, every physics tick in the mission mode): NAV_TAKEOFF climbs where the vehicle is;
+NAV_WAYPOINT flies the straight leg from the previous waypoint at the mission's speed
+(DO_CHANGE_SPEED; DEFAULT_SPEED_M_S) and is reached when the vehicle passes the plane through the
+waypoint across the leg within ACCEPT_RADIUS_M of it (a fly-through waypoint, so a line's last photo
+is taken at speed; one passed wider, as at the corner before a line, is flown back to first);
+NAV_LOITER_UNLIM slows to its position and holds there (reached within LOITER_RADIUS_M);
+NAV_LAND / NAV_RETURN_TO_LAUNCH switch to the vehicle's land / return behaviour. After the last item
+the vehicle holds where it is, still in the mission mode. Yaw turns towards each leg's heading at
+YAW_RATE_RAD_S.
+
+Camera: DO_SET_CAM_TRIGG_DIST d (param3 = 1: one photo at once) fires a photo whenever the vehicle's
+horizontal position is d from the last photo's, in any mode while in the air, until d = 0 (ArduPilot's
+behaviour). Each photo sends CAMERA_TRIGGER and CAMERA_FEEDBACK (position, attitude estimate,
+img_idx counted from 1 since the mission was uploaded).
+
+Link loss: the mission goes on (``failsafe``: the GCS-loss hold applies to the manual/guided modes
+only), as ArduPilot with its default FS_GCS_ENABLE = 0 (and with 2, "continue in AUTO") and PX4 with
+its default NAV_DLL_ACT = 0.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from typing import TYPE_CHECKING, Optional
+
+from app.control.firmware import Setpoint
+from app.control.observers import wrap_pi
+from app.vehicles import mission_items as mi
+from app.vehicles import px4_modes as px4
+from app.vehicles.coordinates import latlon_from_ne
+from app.vehicles.mavlink_common import mavlink
+from app.vehicles.mavlink_vehicle import flavour
+from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, finite
+from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
+
+if TYPE_CHECKING:
+    from sim.sensors import Measurement
+
+    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
+
+MAX_ITEMS = 1000
+REQUEST_TIMEOUT_S = 0.5
+REQUEST_RETRIES = 6
+CURRENT_PERIOD_S = 1.0
+DEFAULT_SPEED_M_S = 5.0  # PX4 MPC_XY_CRUISE
+SPEED_LIMITS_M_S = (0.5, 15.0)
+TAKEOFF_CLIMB_M_S = 1.5
+TAKEOFF_ACCEPT_M = 0.3
+LOITER_RADIUS_M = 1.0
+ACCEPT_RADIUS_M = 1.0  # a waypoint passed farther than this is flown back to
+LOITER_DECEL_M_S2 = 1.5
+YAW_RATE_RAD_S = math.radians(60.0)
+MAX_DO_ITEMS_PER_TICK = 20
+SUPPORTED_COMMANDS = (mi.NAV_WAYPOINT, mi.NAV_LOITER_UNLIM, mi.NAV_RETURN_TO_LAUNCH, mi.NAV_LAND, mi.NAV_TAKEOFF,
+                      mi.DO_CHANGE_SPEED, mi.DO_SET_CAM_TRIGG_DIST)
+POSITION_COMMANDS = (mi.NAV_WAYPOINT, mi.NAV_LOITER_UNLIM)
+PLAN = 0  # MAV_MISSION_TYPE_MISSION
+MISSION_TYPE_ALL = 255
+MODE_MISSION = px4.Px4Mode(px4.AUTO, px4.AUTO_MISSION)
+
+
+class ItemRefused(ValueError):
+    def __init__(self, result: int, reason: str) -> None:
+        super().__init__(reason)
+        self.result = result
+
+
+class _Upload:
+    def __init__(self, partner: tuple[int, int], count: int, now: float) -> None:
+        self.partner = partner
+        self.items: list[mi.MissionItem] = []
+        self.count = count
+        self.requested_at = now
+        self.retries = 0
+
+
+class VehicleMission:
+    """The vehicle's mission, its upload in progress, the executor's progress and the camera."""
+
+    def __init__(self) -> None:
+        self.items: tuple[mi.MissionItem, ...] = ()
+        self.upload: Optional[_Upload] = None
+        self.current = 0
+        self.finished = False
+        self.leg_start: Optional[tuple[float, float, float]] = None
+        self.speed_m_s = DEFAULT_SPEED_M_S
+        self.yaw_sp: Optional[float] = None
+        self.hold_ned: Optional[tuple[float, float, float]] = None
+        self.takeoff_sp_d: Optional[float] = None
+        self.loiter_reached = False
+        self.trigger_distance_m = 0.0
+        self.last_photo_ne: Optional[tuple[float, float]] = None
+        self.img_idx = 0
+        self.current_sent_at = -1e9
+        self.current_sent: Optional[tuple[int, int]] = None
+
+    # -- state ------------------------------------------------------------------------------
+    def first(self, v: MavlinkVehicle) -> int:
+        return mi.first_item("ardupilot" if flavour.is_ardupilot(v) else "px4")
+
+    def has_mission(self, v: MavlinkVehicle) -> bool:
+        return len(self.items) > self.first(v)
+
+    def taking_off(self, v: MavlinkVehicle) -> bool:
+        return (v.mode == MODE_MISSION and not self.finished and self.current < len(self.items)
+                and self.items[self.current].command == mi.NAV_TAKEOFF)
+
+    def restart(self, v: MavlinkVehicle, seq: Optional[int] = None) -> None:
+        """Fly from item ``seq`` (default the first) on, from where the vehicle is."""
+        self.current = self.first(v) if seq is None else seq
+        self.finished = not self.has_mission(v)
+        self._leg_from_here(v)
+        self.send_current(v)
+
+    def _leg_from_here(self, v: MavlinkVehicle) -> None:
+        m = v.measurement
+        self.leg_start = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
+        self.hold_ned = None
+        self.takeoff_sp_d = None
+        self.loiter_reached = False
+        self.yaw_sp = None
+
+    def enter(self, v: MavlinkVehicle) -> None:
+        """The vehicle switched into the mission mode: continue from the current item, from here."""
+        if self.current < self.first(v) or self.current >= len(self.items):
+            self.current = self.first(v)
+        self.finished = not self.has_mission(v)
+        self._leg_from_here(v)
+        self.send_current(v)
+
+    # -- protocol ---------------------------------------------------------------------------
+    def handle(self, v: MavlinkVehicle, msg, src: tuple[int, int]) -> None:
+        t = msg.get_type()
+        mission_type = getattr(msg, "mission_type", PLAN)
+        if t == "MISSION_REQUEST_LIST":
+            count = len(self.items) if mission_type == PLAN else 0
+            v.queue_out([mavlink.MAVLink_mission_count_message(src[0], src[1], count, mission_type)])
+        elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            if mission_type != PLAN or not 0 <= msg.seq < len(self.items):
+                self._ack(v, src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
+                return
+            v.queue_out([item_message(self.items[msg.seq], src, t == "MISSION_REQUEST_INT",
+                                      current=msg.seq == self.current)])
+        elif t == "MISSION_COUNT":
+            self._count(v, msg, src, mission_type)
+        elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            self._item(v, msg, src, mission_type)
+        elif t == "MISSION_CLEAR_ALL":
+            if mission_type in (PLAN, MISSION_TYPE_ALL):
+                self.clear(v)
+            self._ack(v, src, mavlink.MAV_MISSION_ACCEPTED, mission_type)
+        elif t == "MISSION_SET_CURRENT":
+            ok, reason = self.set_current(v, msg.seq)
+            if not ok:
+                v.statustext(reason, SEV_WARNING, key="mission:setcurrent")
+                self.send_current(v, force=True)
+        # MISSION_ACK from a ground station (end of a download): nothing to do
+
+    def _ack(self, v: MavlinkVehicle, dst: tuple[int, int], result: int, mission_type: int = PLAN) -> None:
+        v.queue_out([mavlink.MAVLink_mission_ack_message(dst[0], dst[1], result, mission_type)])
+
+    def _count(self, v: MavlinkVehicle, msg, src: tuple[int, int], mission_type: int) -> None:
+        now = time.monotonic()
+        if mission_type != PLAN:
+            self._ack(v, src, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            return
+        if not v.config.missions:
+            self._ack(v, src, mavlink.MAV_MISSION_UNSUPPORTED)
+            v.statustext("mission upload refused: this vehicle flies no missions", SEV_WARNING, key="mission")
+            return
+        if self.upload is not None and self.upload.partner != src:
+            self._ack(v, src, mavlink.MAV_MISSION_DENIED)
+            v.statustext("mission upload refused: another upload is in progress", SEV_WARNING, key="mission:busy")
+            return
+        if msg.count > MAX_ITEMS:
+            self._ack(v, src, mavlink.MAV_MISSION_NO_SPACE)
+            v.statustext(f"mission upload refused: {msg.count} items, at most {MAX_ITEMS}", SEV_WARNING, key="mission")
+            return
+        if msg.count == 0:
+            self.upload = None
+            self.clear(v)
+            self._ack(v, src, mavlink.MAV_MISSION_ACCEPTED)
+            return
+        self.upload = _Upload(src, msg.count, now)
+        self._request(v)
+
+    def _request(self, v: MavlinkVehicle) -> None:
+        up = self.upload
+        up.requested_at = time.monotonic()
+        v.queue_out([mavlink.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], len(up.items), PLAN)])
+
+    def _item(self, v: MavlinkVehicle, msg, src: tuple[int, int], mission_type: int) -> None:
+        up = self.upload
+        if up is None or src != up.partner or mission_type != PLAN:
+            return  # not asked for (a late duplicate): ignored, as the protocol says
+        expected = len(up.items)
+        if msg.seq != expected:
+            if msg.seq > expected:
+                self._request(v)  # ask again for the one expected
+            return
+        try:
+            item = checked_item(v, msg)
+        except ItemRefused as exc:
+            self.upload = None
+            self._ack(v, src, exc.result)
+            v.statustext(f"mission item {msg.seq} refused: {exc}", SEV_WARNING, key=f"mission:item:{exc}"[:60])
+            return
+        up.items.append(item)
+        up.retries = 0
+        if len(up.items) < up.count:
+            self._request(v)
+            return
+        self.upload = None
+        items = up.items
+        if flavour.is_ardupilot(v):
+            items[0] = home_item(v)
+        self.items = tuple(items)
+        self.img_idx = 0
+        self.trigger_distance_m = 0.0
+        self._ack(v, src, mavlink.MAV_MISSION_ACCEPTED)
+        v.log(f"mission of {len(self.items)} items accepted")
+        self.restart(v)
+
+    def supervise(self, v: MavlinkVehicle, now: float) -> None:
+        """Every 10 ms: upload time-outs, MISSION_CURRENT at 1 Hz."""
+        up = self.upload
+        if up is not None and now - up.requested_at > REQUEST_TIMEOUT_S:
+            up.retries += 1
+            if up.retries > REQUEST_RETRIES:
+                self.upload = None
+                self._ack(v, up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+                v.statustext(f"mission upload timed out at item {len(up.items)} of {up.count}", SEV_WARNING,
+                             key="mission:timeout")
+            else:
+                self._request(v)
+        if now - self.current_sent_at >= CURRENT_PERIOD_S:
+            self.send_current(v, force=True)
+
+    def send_current(self, v: MavlinkVehicle, force: bool = False) -> None:
+        state = self.mission_state(v)
+        key = (self.current, state)
+        if not force and key == self.current_sent:
+            return
+        self.current_sent = key
+        self.current_sent_at = time.monotonic()
+        v.queue_out([mavlink.MAVLink_mission_current_message(self.current, len(self.items), state,
+                                                             1 if v.mode == MODE_MISSION else 2)])
+
+    def mission_state(self, v: MavlinkVehicle) -> int:
+        if not self.has_mission(v):
+            return mavlink.MISSION_STATE_NO_MISSION
+        if self.finished:
+            return mavlink.MISSION_STATE_COMPLETE
+        if v.mode != MODE_MISSION:
+            return mavlink.MISSION_STATE_NOT_STARTED if self.current == self.first(v) else mavlink.MISSION_STATE_PAUSED
+        return mavlink.MISSION_STATE_ACTIVE
+
+    def clear(self, v: MavlinkVehicle) -> None:
+        self.items = ()
+        self.current = 0
+        self.finished = True
+        self.trigger_distance_m = 0.0
+        if v.mode == MODE_MISSION:
+            v.set_mode(px4.MODE_LOITER if v.flying else px4.MODE_POSCTL, announce=False,
+                       ap_mode=flavour.AP["LOITER"] if v.flying else None)
+            v.statustext("mission cleared: holding position", SEV_WARNING, force=True)
+        self.send_current(v, force=True)
+
+    def set_current(self, v: MavlinkVehicle, seq) -> tuple[bool, str]:
+        if not finite(seq) or not self.first(v) <= int(seq) < len(self.items):
+            return False, f"mission: no item {seq!r} to make current (items {self.first(v)}..{len(self.items) - 1})"
+        self.restart(v, int(seq))
+        return True, ""
+
+    # -- flying -----------------------------------------------------------------------------
+    def _reached(self, v: MavlinkVehicle) -> None:
+        v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
+        self.current += 1
+        if self.current >= len(self.items):
+            self.current = len(self.items) - 1
+            self.finished = True
+            v.statustext("mission complete: holding position", SEV_INFO)
+        self.send_current(v)
+
+    def guide(self, v: MavlinkVehicle, m: Measurement) -> None:
+        """The firmware's setpoint for this tick in the mission mode."""
+        pos = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
+        for _ in range(MAX_DO_ITEMS_PER_TICK):
+            if self.finished or self.current >= len(self.items):
+                break
+            it = self.items[self.current]
+            if it.command in mi.NAV_COMMANDS:
+                break
+            self._do(v, it, pos)
+            self._reached(v)
+        if self.finished or self.current >= len(self.items):
+            self._hold(v, m)
+            return
+        it = self.items[self.current]
+        home = mi.Home(v.config.home_lat_deg, v.config.home_lon_deg, v.config.home_alt_amsl_m)
+        if it.command == mi.NAV_TAKEOFF:
+            self._takeoff(v, m, it)
+        elif it.command == mi.NAV_WAYPOINT:
+            target = mi.item_ned(it, home) or pos
+            self._leg(v, m, pos, target, loiter=False)
+        elif it.command == mi.NAV_LOITER_UNLIM:
+            target = mi.item_ned(it, home) or self.leg_start or pos
+            self._leg(v, m, pos, target, loiter=True)
+        elif it.command == mi.NAV_LAND:
+            self._reached(v)
+            v.set_mode(px4.MODE_LAND, announce=False)
+        elif it.command == mi.NAV_RETURN_TO_LAUNCH:
+            self._reached(v)
+            v.set_mode(px4.MODE_RTL, announce=False)
+
+    def _do(self, v: MavlinkVehicle, it: mi.MissionItem, pos) -> None:
+        if it.command == mi.DO_CHANGE_SPEED and finite(it.param2) and it.param2 > 0:
+            self.speed_m_s = min(max(it.param2, SPEED_LIMITS_M_S[0]), SPEED_LIMITS_M_S[1])
+        elif it.command == mi.DO_SET_CAM_TRIGG_DIST:
+            self.trigger_distance_m = it.param1
+            self.last_photo_ne = None
+            if it.param3 == 1.0 and v.flying:
+                self.photo(v, v.measurement)
+            elif it.param1 > 0:
+                self.last_photo_ne = (pos[0], pos[1])
+
+    def _hold(self, v: MavlinkVehicle, m: Measurement) -> None:
+        if self.hold_ned is None:
+            self.hold_ned = (m.pos_n_m, m.pos_e_m, min(m.pos_d_m, -0.5))
+        self._setpoint(v, self.hold_ned, (0.0, 0.0, 0.0), None)
+
+    def _takeoff(self, v: MavlinkVehicle, m: Measurement, it: mi.MissionItem) -> None:
+        alt = it.z if it.frame in mi.RELATIVE_FRAMES else it.z - v.config.home_alt_amsl_m
+        target_d = -alt
+        if self.takeoff_sp_d is None:
+            self.takeoff_sp_d = m.pos_d_m
+            self.leg_start = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
+            if m.pos_d_m <= target_d + TAKEOFF_ACCEPT_M:  # already up there
+                self.leg_start = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
+                self.takeoff_sp_d = None
+                self._reached(v)
+                return
+        step = TAKEOFF_CLIMB_M_S * v.dt_s
+        vd = 0.0
+        if self.takeoff_sp_d > target_d + step:
+            self.takeoff_sp_d -= step
+            vd = -TAKEOFF_CLIMB_M_S
+        else:
+            self.takeoff_sp_d = target_d
+        n0, e0, _ = self.leg_start
+        self._setpoint(v, (n0, e0, self.takeoff_sp_d), (0.0, 0.0, vd), None)
+        if self.takeoff_sp_d == target_d and abs(m.pos_d_m - target_d) < TAKEOFF_ACCEPT_M:
+            self.leg_start = (n0, e0, target_d)
+            self.takeoff_sp_d = None
+            self._reached(v)
+
+    def _leg(self, v: MavlinkVehicle, m: Measurement, pos, target, loiter: bool) -> None:
+        if loiter and self.hold_ned is not None:  # at the loiter point: hold there (for ever)
+            self._setpoint(v, self.hold_ned, (0.0, 0.0, 0.0), None)
+            if not self.loiter_reached and math.dist(pos, self.hold_ned) < LOITER_RADIUS_M:
+                self.loiter_reached = True
+                v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
+                self.finished = True  # a NAV_LOITER_UNLIM never completes: the mission ends here
+                v.statustext("mission complete: loitering", SEV_INFO)
+                self.send_current(v)
+            return
+        start = self.leg_start or pos
+        vec = (target[0] - start[0], target[1] - start[1], target[2] - start[2])
+        length = math.sqrt(vec[0] ** 2 + vec[1] ** 2 + vec[2] ** 2)
+        u = (vec[0] / length, vec[1] / length, vec[2] / length) if length > 1e-3 else (0.0, 0.0, 0.0)
+        s = (pos[0] - start[0]) * u[0] + (pos[1] - start[1]) * u[1] + (pos[2] - start[2]) * u[2]
+        if length <= 1e-3 or s >= length:  # passed the plane through the target, across the leg
+            if loiter:
+                self.hold_ned = target
+                self._setpoint(v, target, (0.0, 0.0, 0.0), None)
+                return
+            if math.dist(pos, target) > ACCEPT_RADIUS_M:  # passed it wide (a corner cut): go back to it
+                self._setpoint(v, target, (0.0, 0.0, 0.0), None)
+                return
+            self.leg_start = target  # the next leg is the planned straight line from this waypoint
+            self._reached(v)
+            return
+        speed = self.speed_m_s
+        if loiter:
+            speed = min(speed, math.sqrt(2.0 * LOITER_DECEL_M_S2 * max(0.0, length - s)))
+        c = max(0.0, s)
+        sp = (start[0] + c * u[0], start[1] + c * u[1], start[2] + c * u[2])
+        horiz = math.hypot(vec[0], vec[1])
+        heading = math.atan2(vec[1], vec[0]) if horiz > 1.0 else None
+        self._setpoint(v, sp, (speed * u[0], speed * u[1], speed * u[2]), heading)
+
+    def _setpoint(self, v: MavlinkVehicle, pos, vel, heading: Optional[float]) -> None:
+        if self.yaw_sp is None:
+            self.yaw_sp = v.measurement.yaw_rad
+        if heading is not None:
+            step = YAW_RATE_RAD_S * v.dt_s
+            self.yaw_sp = wrap_pi(self.yaw_sp + max(-step, min(step, wrap_pi(heading - self.yaw_sp))))
+        v.hold = (pos, self.yaw_sp)
+        v.fc.setpoint = Setpoint(position_ned_m=pos, velocity_ned_m_s=vel, yaw_rad=self.yaw_sp)
+
+    # -- camera -----------------------------------------------------------------------------
+    def camera_tick(self, v: MavlinkVehicle, m: Measurement) -> None:
+        d = self.trigger_distance_m
+        if d <= 0.0:
+            return
+        last = self.last_photo_ne
+        if last is None:
+            self.last_photo_ne = (m.pos_n_m, m.pos_e_m)
+            return
+        if math.hypot(m.pos_n_m - last[0], m.pos_e_m - last[1]) >= d:
+            self.photo(v, m)
+
+    def photo(self, v: MavlinkVehicle, m: Measurement) -> None:
+        self.img_idx += 1
+        self.last_photo_ne = (m.pos_n_m, m.pos_e_m)
+        c = v.config
+        lat, lon = latlon_from_ne(m.pos_n_m, m.pos_e_m, c.home_lat_deg, c.home_lon_deg)
+        us = v.time_usec
+        v.queue_out([
+            mavlink.MAVLink_camera_trigger_message(us, self.img_idx),
+            mavlink.MAVLink_camera_feedback_message(
+                us, 0, 0, self.img_idx, int(round(lat * 1e7)), int(round(lon * 1e7)),
+                c.home_alt_amsl_m - m.pos_d_m, -m.pos_d_m, math.degrees(m.roll_rad), math.degrees(m.pitch_rad),
+                math.degrees(m.yaw_rad), 0.0, mavlink.CAMERA_FEEDBACK_PHOTO, self.img_idx),
+        ])
+
+
+def home_item(v: MavlinkVehicle) -> mi.MissionItem:
+    c = v.config
+    return mi.MissionItem(0, mi.NAV_WAYPOINT, mi.FRAME_GLOBAL, x=int(round(c.home_lat_deg * 1e7)),
+                          y=int(round(c.home_lon_deg * 1e7)), z=float(c.home_alt_amsl_m))
+
+
+def item_message(it: mi.MissionItem, dst: tuple[int, int], as_int: bool = True, current: bool = False):
+    if as_int:
+        return mavlink.MAVLink_mission_item_int_message(dst[0], dst[1], it.seq, it.frame, it.command, int(current),
+                                                        it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                                        it.x, it.y, it.z, PLAN)
+    return mavlink.MAVLink_mission_item_message(dst[0], dst[1], it.seq, it.frame, it.command, int(current),
+                                                it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                                it.x * 1e-7, it.y * 1e-7, it.z, PLAN)
+
+
+def checked_item(v: MavlinkVehicle, msg) -> mi.MissionItem:
+    """The uploaded item as the vehicle stores it; ItemRefused (MAV_MISSION_RESULT, reason) if it cannot fly it."""
+    cmd = msg.command
+    if cmd not in SUPPORTED_COMMANDS:
+        entry = mavlink.enums["MAV_CMD"].get(cmd)
+        name = entry.name if entry is not None else str(cmd)
+        raise ItemRefused(mavlink.MAV_MISSION_UNSUPPORTED, f"command {name} ({cmd}) not supported")
+    if msg.get_type() == "MISSION_ITEM":
+        if not finite(msg.x, msg.y):
+            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM5_X, "latitude/longitude not finite")
+        x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
+    else:
+        x, y = int(msg.x), int(msg.y)
+    frame = msg.frame
+    item = mi.MissionItem(msg.seq, cmd, frame, msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z,
+                          0, msg.autocontinue)
+    ardupilot_home = flavour.is_ardupilot(v) and msg.seq == 0
+    if cmd in mi.NAV_COMMANDS and cmd not in (mi.NAV_LAND, mi.NAV_RETURN_TO_LAUNCH):
+        if frame not in mi.GLOBAL_FRAMES:
+            raise ItemRefused(mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                              f"frame {frame} (use GLOBAL_RELATIVE_ALT_INT, GLOBAL_INT or their float variants)")
+        if not finite(msg.z):
+            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM7, "altitude not finite")
+        if ardupilot_home:
+            return item
+        if not (abs(x) <= 900_000_000 and abs(y) <= 1_800_000_000):
+            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM5_X, "latitude/longitude out of range")
+        home = mi.Home(v.config.home_lat_deg, v.config.home_lon_deg, v.config.home_alt_amsl_m)
+        ned = mi.item_ned(item, home)
+        if ned is not None and math.hypot(ned[0], ned[1]) > POSITION_SETPOINT_LIMIT_M:
+            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM5_X,
+                              f"position {math.hypot(ned[0], ned[1]):.0f} m from home (at most {POSITION_SETPOINT_LIMIT_M:g} m)")
+        alt = msg.z if frame in mi.RELATIVE_FRAMES else msg.z - v.config.home_alt_amsl_m
+        low = 1.0 if cmd == mi.NAV_TAKEOFF else 0.5
+        if not low <= alt <= ALTITUDE_LIMIT_M:
+            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM7,
+                              f"altitude {alt:g} m above home (need {low:g}..{ALTITUDE_LIMIT_M:g} m)")
+    elif cmd == mi.DO_SET_CAM_TRIGG_DIST:
+        if not (finite(msg.param1) and 0.0 <= msg.param1 <= 1000.0):
+            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM1, f"trigger distance {msg.param1!r} m (need 0..1000 m)")
+    elif cmd == mi.DO_CHANGE_SPEED:
+        if not (finite(msg.param2) and (msg.param2 == -1.0 or SPEED_LIMITS_M_S[0] <= msg.param2 <= SPEED_LIMITS_M_S[1])):
+            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM2,
+                              f"speed {msg.param2!r} m/s (need {SPEED_LIMITS_M_S[0]:g}..{SPEED_LIMITS_M_S[1]:g}, -1 = unchanged)")
+    return replace(item, current=0)
