@@ -108,6 +108,7 @@ def make_snapshot(src: MavlinkSource, now: float) -> Snapshot:
         alerts=tuple(src.alerts),
         link=MappingProxyType(link),
         position_compensation=bool(gains.get("comp_pos", 0.0)),
+        mission=src.mission.status(pos),
         **_winds(src, now),
     )
 

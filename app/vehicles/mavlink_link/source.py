@@ -18,11 +18,13 @@ from typing import Mapping, Optional
 from app.control.params import PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
 from app.snapshot import Snapshot
 from app.source import NotSupported, SourceUnavailable, WindSettings
+from app.survey.live_status import MissionPhoto, MissionStatus
 from app.vehicles import frames, modes
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
 from app.vehicles.mavlink_link import actions
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
 from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
+from app.vehicles.mavlink_link.mission import FOLLOWED_MESSAGES, MissionClient
 from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
 from app.vehicles.mavlink_link.replies import Replies
 from app.vehicles.mavlink_link.snapshot import make_snapshot
@@ -63,6 +65,7 @@ class MavlinkSource:
         self._alert_count = 0  # alerts ever raised (``alert_mark`` / ``alerts_since``)
         self._started = False
         self._pending_ground_gains: Optional[Gains] = None  # set by set_gains() on a stock vehicle
+        self.mission = MissionClient(self)  # the live survey (mavlink_link/mission.py)
         self._init_state()
         self._snapshot = make_snapshot(self, time.monotonic())
 
@@ -151,6 +154,20 @@ class MavlinkSource:
 
     def set_paused(self, paused: bool) -> None:
         raise NotSupported("a MAVLink vehicle cannot be paused")
+
+    # the live survey as a MAVLink mission (mavlink_link/mission.py)
+    def start_mission(self, plan, end_action: str = "hold") -> MissionStatus:
+        """Upload ``plan`` as a mission, read it back, arm and fly it in the mission mode (blocks until it
+        flies, a few seconds); MissionBusy while one is active, NotSupported / SourceUnavailable when the
+        vehicle cannot or will not."""
+        return self.mission.start(plan, end_action)
+
+    def abort_mission(self) -> MissionStatus:
+        """The vehicle's position hold; the mission ``aborted``."""
+        return self.mission.abort()
+
+    def mission_photos(self, since_index: int = 0) -> list[MissionPhoto]:
+        return self.mission.photos_since(since_index)
 
     # -- extras for ground stations and tests -----------------------------------------------------
     def wait_connected(self, timeout_s: float = 10.0) -> bool:
@@ -307,6 +324,7 @@ class MavlinkSource:
                 self._home_requested = now
                 sys_, comp = self.link.target
                 self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, 512, 0, 242, 0, 0, 0, 0, 0, 0))
+        self.mission.tick(now)
         if now - self._last_snapshot >= SNAPSHOT_IDLE_S:
             self._publish(now)
 
@@ -426,6 +444,8 @@ class MavlinkSource:
         elif t == "SYSTEM_TIME":
             if msg.time_unix_usec > 0:
                 self.epoch_unix_s = msg.time_unix_usec * 1e-6 - msg.time_boot_ms * 1e-3
+        elif t in FOLLOWED_MESSAGES:
+            self.mission.on_message(msg, now)
         elif t == "HOME_POSITION":
             self.home_latlon = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
             self.home_from_vehicle = True

@@ -15,7 +15,7 @@ Protocol (https://mavlink.io/en/services/mission.html), plan missions only (fenc
   MAV_CMD_MISSION_START, MAV_CMD_DO_SET_MISSION_CURRENT (``commands``).
 - item 0: on ArduPilot it is home (whatever is uploaded there is replaced by the vehicle's home, and the
   mission starts at 1); on PX4 it is the first item flown.
-- MISSION_CURRENT at 1 Hz and on every change (mission_state ACTIVE while items are left, COMPLETE once
+- MISSION_CURRENT at 1 Hz (ArduPilot flavour: only with a mission loaded) and on every change (mission_state ACTIVE while items are left, COMPLETE once
   the last is reached), MISSION_ITEM_REACHED for every item completed.
 
 Flying (``guide``, every physics tick in the mission mode): NAV_TAKEOFF climbs where the vehicle is;
@@ -254,7 +254,9 @@ class VehicleMission:
                              key="mission:timeout")
             else:
                 self._request(v)
-        if now - self.current_sent_at >= CURRENT_PERIOD_S:
+        # ArduPilot streams nothing unasked (flavour.py): its MISSION_CURRENT at 1 Hz only with a mission loaded
+        periodic = not flavour.is_ardupilot(v) or self.has_mission(v)
+        if periodic and now - self.current_sent_at >= CURRENT_PERIOD_S:
             self.send_current(v, force=True)
 
     def send_current(self, v: MavlinkVehicle, force: bool = False) -> None:

@@ -1,0 +1,441 @@
+"""The live survey on a MAVLink vehicle, ground side: ``MavlinkSource.start_mission`` /
+``abort_mission`` / ``mission_photos`` and the ``MissionStatus`` in its snapshot.
+
+start (``MissionClient.start``, on the caller's thread; MissionBusy while a mission is active):
+
+1. the plan as mission items about the vehicle's home (``app.vehicles.mission_items``; item 0 = home on
+   ArduPilot), state ``uploading``;
+2. upload (MISSION_COUNT → MISSION_REQUEST_INT n → MISSION_ITEM_INT n … → MISSION_ACK; a missing answer is
+   sent again up to RETRIES times), then read back (MISSION_REQUEST_LIST → MISSION_COUNT →
+   MISSION_REQUEST_INT → MISSION_ITEM_INT) and compared item by item (ArduPilot's item 0 is its home:
+   not compared);
+3. fly it with the safe action routes (``actions``): PX4 arm, then AUTO.MISSION (PX4 takes off with the
+   mission's NAV_TAKEOFF); ArduPilot GUIDED (if disarmed in a mode it cannot arm in), arm, AUTO, then
+   MAV_CMD_MISSION_START (what a ground station sends ArduCopter instead of raising the throttle).
+   State ``flying``.
+
+A vehicle that answers the upload with MISSION_ACK UNSUPPORTED (no mission support) → NotSupported;
+one that refuses an item, does not answer, reads back something else or refuses to arm / switch →
+SourceUnavailable with the reason (the vehicle's STATUSTEXT when it gave one); the state goes back to
+what it was.
+
+Following (the I/O thread): MISSION_CURRENT → the current item → line k of n (``MissionLayout``),
+time left = path left / the plan's speed, progress = path flown / path length; MISSION_ITEM_REACHED of
+the last item, or MISSION_CURRENT saying COMPLETE → ``done``; CAMERA_FEEDBACK → one ``MissionPhoto``
+(position from its lat/lon/alt_rel about home, attitude and tilt from its roll/pitch/yaw,
+rotation_deg None: a stock camera feedback does not tell); photos_taken from the feedback's img_idx,
+so photos whose feedback was lost on the link still count. The vehicle leaving the mission mode for
+LEFT_MODE_S (an operator, a failsafe) → ``aborted``.
+
+abort (``MissionClient.abort``): the vehicle's position hold (PX4 AUTO.LOITER, ArduPilot LOITER) →
+``aborted``.
+
+Link loss: the status keeps its last values (the link alert shows on the dashboard); when the link
+comes back the mission is read back again: the same → followed on from MISSION_CURRENT; another one
+→ ``aborted`` with an alert.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import struct
+import threading
+import time
+from typing import TYPE_CHECKING, Optional
+
+from app.source import NotSupported, SourceUnavailable
+from app.survey.live_status import END_ACTIONS, MissionBusy, MissionPhoto, MissionStatus
+from app.vehicles import mission_items as mi
+from app.vehicles import modes
+from app.vehicles.coordinates import ne_from_latlon
+from app.vehicles.mavlink_common import mavlink
+from app.vehicles.mavlink_link import actions
+
+if TYPE_CHECKING:
+    from app.vehicles.mavlink_link.source import MavlinkSource
+
+REPLY_TIMEOUT_S = 1.0
+RETRIES = 5
+LEFT_MODE_S = 2.0
+PROTOCOL_MESSAGES = ("MISSION_COUNT", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ITEM_INT", "MISSION_ACK")
+FOLLOWED_MESSAGES = PROTOCOL_MESSAGES + ("MISSION_CURRENT", "MISSION_ITEM_REACHED", "CAMERA_FEEDBACK")
+MISSION_MODE = {modes.PX4: "AUTO.MISSION", modes.ARDUPILOT: "AUTO"}
+HOLD_MODE = {modes.PX4: "AUTO.LOITER", modes.ARDUPILOT: "LOITER"}
+ARDUPILOT_ARMABLE = ("STABILIZE", "ALT_HOLD", "LOITER", "POSHOLD", "GUIDED", "AUTO")
+MISSION_RESULT_NAMES = {0: "accepted", 1: "error", 2: "unsupported frame", 3: "unsupported", 4: "no space",
+                        5: "invalid", 6: "invalid param1", 7: "invalid param2", 8: "invalid param3",
+                        9: "invalid param4", 10: "invalid x / latitude", 11: "invalid y / longitude",
+                        12: "invalid z / altitude", 13: "invalid sequence", 14: "denied", 15: "cancelled"}
+
+
+def _f32(x: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def same_item(a: mi.MissionItem, b: mi.MissionItem) -> bool:
+    """Equal as MAVLink carries them (float32 parameters and altitude; NaN equals NaN)."""
+    fa, fb = a.fields(), b.fields()
+    for x, y in zip(fa, fb):
+        if isinstance(x, float) or isinstance(y, float):
+            x, y = _f32(float(x)), _f32(float(y))
+            if not (x == y or (math.isnan(x) and math.isnan(y))):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def item_from_message(m) -> mi.MissionItem:
+    return mi.MissionItem(m.seq, m.command, m.frame, m.param1, m.param2, m.param3, m.param4, int(m.x), int(m.y),
+                          m.z, 0, m.autocontinue)
+
+
+class MissionClient:
+    """One source's live mission: its items, what the vehicle reported of it, its photos."""
+
+    def __init__(self, src: MavlinkSource) -> None:
+        self.src = src
+        self._inbox: collections.deque = collections.deque(maxlen=500)
+        self._cond = threading.Condition()
+        self._start_lock = threading.Lock()
+        self._state = "idle"
+        self._started_once = False
+        self.plan = None
+        self.end_action = "hold"
+        self.items: tuple[mi.MissionItem, ...] = ()
+        self.layout: Optional[mi.MissionLayout] = None
+        self.home: Optional[mi.Home] = None
+        self.kind: Optional[str] = None
+        self.current_seq: Optional[int] = None
+        self.photos: list[MissionPhoto] = []
+        self._img_seen: set[int] = set()
+        self._img_max = 0
+        self._img_base = 0
+        self._flown_m = 0.0
+        self._eta_s: Optional[float] = None
+        self._left_mode_since: Optional[float] = None
+        self._seen_mission_mode = False
+        self._abort_requested = False
+        self._reconnects_seen = 0
+        self._resyncing = False
+        self._cached: Optional[MissionStatus] = None
+
+    # -- status ------------------------------------------------------------------------------
+    @property
+    def active(self) -> bool:
+        return self._state in ("uploading", "flying")
+
+    def status(self, position_ned=None) -> Optional[MissionStatus]:
+        """The MissionStatus now (None before any mission); while the link is down, the last one."""
+        if not self._started_once:
+            return None
+        if self.src.link.state == "lost" and self._cached is not None:
+            return self._cached
+        lay = self.layout
+        line = 0
+        progress = 0.0
+        if lay is not None and self.current_seq is not None and 0 <= self.current_seq < len(lay.line_of_item):
+            line = lay.line_of_item[self.current_seq]
+            if self._state == "flying" and position_ned is not None:
+                remaining = lay.remaining_m(self.current_seq, position_ned)
+                flown = max(0.0, min(lay.path_length_m, lay.path_length_m - remaining))
+                if line >= 1 or self.current_seq > self._first_line_seq():
+                    self._flown_m = max(self._flown_m, flown)
+                self._eta_s = remaining / max(lay.speed_m_s, 0.1)
+        if lay is not None and lay.path_length_m > 0:
+            progress = min(1.0, self._flown_m / lay.path_length_m)
+        if self._state == "done":
+            progress, self._eta_s, line = 1.0, None, lay.lines if lay is not None else line
+            self._flown_m = lay.path_length_m if lay is not None else self._flown_m
+        elif self._state != "flying":
+            self._eta_s = None
+        st = MissionStatus(state=self._state, line=line, lines=lay.lines if lay is not None else 0,
+                           photos_taken=max(0, self._img_max - self._img_base),
+                           photos_planned=self.plan.photo_count if self.plan is not None else 0,
+                           eta_s=self._eta_s, progress=progress, distance_flown_m=self._flown_m,
+                           end_action=self.end_action)
+        self._cached = st
+        return st
+
+    def _first_line_seq(self) -> int:
+        lay = self.layout
+        return next((s for s, n in enumerate(lay.ned_of_item) if n is not None), 0) if lay is not None else 0
+
+    def photos_since(self, since_index: int = 0) -> list[MissionPhoto]:
+        return [p for p in list(self.photos) if p.index >= since_index]
+
+    # -- the I/O thread ----------------------------------------------------------------------
+    def on_message(self, msg, now: float) -> None:
+        t = msg.get_type()
+        if t in PROTOCOL_MESSAGES:
+            with self._cond:
+                self._inbox.append(msg)
+                self._cond.notify_all()
+            return
+        if t == "MISSION_CURRENT":
+            if self._state == "flying":
+                self.current_seq = msg.seq
+                if self.layout is not None and (getattr(msg, "mission_state", 0) == mavlink.MISSION_STATE_COMPLETE
+                                                and msg.seq == self.layout.final_seq):
+                    self._finish("the vehicle reports the mission complete")
+        elif t == "MISSION_ITEM_REACHED":
+            if self._state == "flying" and self.layout is not None and msg.seq == self.layout.final_seq:
+                self.current_seq = msg.seq
+                self._finish("the last item reached")
+        elif t == "CAMERA_FEEDBACK":
+            if self._state in ("flying", "uploading") or (self._state == "done" and msg.img_idx > self._img_max):
+                self._photo(msg)
+
+    def tick(self, now: float) -> None:
+        """From the source's I/O tick: the vehicle leaving the mission mode; a reconnection to pick up."""
+        src = self.src
+        if self._state == "flying" and src.link.state == "connected" and self.kind is not None:
+            mode = actions._mode_now(src)
+            if mode == MISSION_MODE[self.kind]:
+                self._seen_mission_mode = True
+                self._left_mode_since = None
+            elif self._seen_mission_mode:
+                if self._left_mode_since is None:
+                    self._left_mode_since = now
+                elif now - self._left_mode_since > LEFT_MODE_S:
+                    self._state = "aborted"
+                    src._alert(f"mission aborted: the vehicle left {MISSION_MODE[self.kind]} (now {mode})")
+        if src.link.reconnect_count != self._reconnects_seen:
+            self._reconnects_seen = src.link.reconnect_count
+            if self._state == "flying" and not self._resyncing:
+                self._resyncing = True
+                threading.Thread(target=self._resync, name="gustguard-mission-resync", daemon=True).start()
+
+    def _finish(self, why: str) -> None:
+        if self._state != "done":
+            self._state = "done"
+            self.src._alert(f"mission done: {why}")
+
+    def _photo(self, fb) -> None:
+        idx = int(fb.img_idx)
+        if not self._img_seen and idx <= self._img_base:
+            self._img_base = self._img_max = 0  # the vehicle counts from 1 again for this mission
+        if idx in self._img_seen:
+            return
+        self._img_seen.add(idx)
+        self._img_max = max(self._img_max, idx)
+        home = self.home
+        if home is None:
+            return
+        n, e = ne_from_latlon(fb.lat * 1e-7, fb.lng * 1e-7, home.lat_deg, home.lon_deg)
+        roll, pitch, yaw = (math.radians(fb.roll), math.radians(fb.pitch), math.radians(fb.yaw))
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch)))))
+        line = 0
+        if self.layout is not None and self.current_seq is not None and self.current_seq < len(self.layout.line_of_item):
+            line = self.layout.line_of_item[self.current_seq]
+        snap = self.src.snapshot()
+        self.photos.append(MissionPhoto(index=idx - self._img_base - 1, line=line, t_s=fb.time_usec * 1e-6,
+                                        position_ned_m=(n, e, -float(fb.alt_rel)), attitude_rad=(roll, pitch, yaw),
+                                        tilt_deg=tilt, rotation_deg=None, compensation=bool(snap.compensation)))
+
+    # -- the protocol (caller's thread) -------------------------------------------------------
+    def _target(self) -> tuple[int, int]:
+        target = self.src.link.target
+        if target is None or self.src.link.state == "lost":
+            raise SourceUnavailable(f"vehicle not connected ({self.src.connection})")
+        return target
+
+    def _send(self, msg) -> None:
+        self.src.io.send(msg)
+
+    def _clear_inbox(self) -> None:
+        with self._cond:
+            self._inbox.clear()
+
+    def _wait(self, types: tuple[str, ...], timeout_s: float, pred=lambda m: True):
+        t_end = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                for m in list(self._inbox):
+                    if m.get_type() in types and getattr(m, "mission_type", 0) == 0 and pred(m):
+                        self._inbox.remove(m)
+                        return m
+                left = t_end - time.monotonic()
+                if left <= 0 or not self.src._started:
+                    return None
+                self._cond.wait(min(left, 0.1))
+
+    def _vehicle_reason(self, mark: int) -> str:
+        said = [t for t in self.src.alerts_since(mark) if t.startswith("vehicle ")]
+        return f": {said[-1]}" if said else ""
+
+    def upload(self, items: tuple[mi.MissionItem, ...]) -> None:
+        sys_, comp = self._target()
+        self._clear_inbox()
+        mark = self.src.alert_mark()
+        last = mavlink.MAVLink_mission_count_message(sys_, comp, len(items), 0)
+        self._send(last)
+        requested = False
+        misses = 0
+        while True:
+            m = self._wait(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), REPLY_TIMEOUT_S)
+            if m is None:
+                misses += 1
+                if misses > RETRIES:
+                    raise SourceUnavailable(f"the vehicle did not answer the mission upload "
+                                            f"({'an item request' if requested else 'MISSION_COUNT'} unanswered "
+                                            f"{RETRIES + 1} times): does it support missions?")
+                self._send(last)
+                continue
+            misses = 0
+            if m.get_type() == "MISSION_ACK":
+                if m.type == mavlink.MAV_MISSION_ACCEPTED and requested:
+                    return
+                time.sleep(actions.REASON_GRACE_S)
+                reason = self._vehicle_reason(mark)
+                name = MISSION_RESULT_NAMES.get(m.type, str(m.type))
+                if m.type == mavlink.MAV_MISSION_UNSUPPORTED and not requested:
+                    raise NotSupported(f"the vehicle does not take missions (MISSION_ACK {name}){reason}")
+                raise SourceUnavailable(f"the vehicle refused the mission (MISSION_ACK {name}){reason}")
+            if not 0 <= m.seq < len(items):
+                continue
+            requested = True
+            it = items[m.seq]
+            last = mavlink.MAVLink_mission_item_int_message(sys_, comp, it.seq, it.frame, it.command, 0,
+                                                            it.autocontinue, it.param1, it.param2, it.param3,
+                                                            it.param4, it.x, it.y, it.z, 0)
+            self._send(last)
+
+    def download(self) -> list[mi.MissionItem]:
+        sys_, comp = self._target()
+        self._clear_inbox()
+        count = None
+        for _ in range(RETRIES + 1):
+            self._send(mavlink.MAVLink_mission_request_list_message(sys_, comp, 0))
+            count = self._wait(("MISSION_COUNT",), REPLY_TIMEOUT_S)
+            if count is not None:
+                break
+        if count is None:
+            raise SourceUnavailable("the vehicle did not answer MISSION_REQUEST_LIST")
+        out = []
+        for seq in range(count.count):
+            for _ in range(RETRIES + 1):
+                self._send(mavlink.MAVLink_mission_request_int_message(sys_, comp, seq, 0))
+                m = self._wait(("MISSION_ITEM_INT",), REPLY_TIMEOUT_S, lambda m, s=seq: m.seq == s)
+                if m is not None:
+                    out.append(item_from_message(m))
+                    break
+            else:
+                raise SourceUnavailable(f"the vehicle did not send mission item {seq} of {count.count}")
+        self._send(mavlink.MAVLink_mission_ack_message(sys_, comp, mavlink.MAV_MISSION_ACCEPTED, 0))
+        return out
+
+    def verify(self, back: list[mi.MissionItem]) -> None:
+        items = self.items
+        if len(back) != len(items):
+            raise SourceUnavailable(f"the mission read back has {len(back)} items, {len(items)} were uploaded")
+        skip = mi.first_item(self.kind)
+        for a, b in zip(items[skip:], back[skip:]):
+            if not same_item(a, b):
+                raise SourceUnavailable(f"the mission read back differs at item {a.seq}: sent {a}, read {b}")
+
+    # -- start / abort ---------------------------------------------------------------------------
+    def start(self, plan, end_action: str = "hold") -> MissionStatus:
+        if end_action not in END_ACTIONS:
+            raise ValueError(f"end_action must be one of {', '.join(END_ACTIONS)}, got {end_action!r}")
+        if not getattr(plan, "lines", None):
+            raise ValueError("plan must be a survey plan with at least one line")
+        if not self._start_lock.acquire(blocking=False):
+            raise MissionBusy("a mission is being started on this vehicle")
+        if self.active:
+            self._start_lock.release()
+            raise MissionBusy(f"a mission is {self._state} on this vehicle")
+        before = (self._state, self._started_once)
+        try:
+            src = self.src
+            self._target()
+            kind = src.autopilot_kind
+            if kind is None:
+                raise NotSupported("the vehicle is neither PX4 nor ArduPilot: gustguard does not know its missions")
+            if src.home_latlon is None or not src.home_from_vehicle:
+                raise SourceUnavailable("the vehicle's home position is not known yet (no HOME_POSITION): "
+                                        "the survey is planned about home")
+            lat, lon, alt = src.home_latlon
+            home = mi.Home(lat, lon, alt)
+            items = mi.survey_mission(plan, end_action, home, kind)
+            self.plan, self.end_action, self.items, self.home, self.kind = plan, end_action, items, home, kind
+            self.layout = mi.mission_layout(items, home, plan.speed_m_s)
+            self.current_seq = mi.first_item(kind)
+            self.photos = []
+            self._img_seen = set()
+            self._img_base = self._img_max
+            self._flown_m = 0.0
+            self._eta_s = None
+            self._seen_mission_mode = False
+            self._left_mode_since = None
+            self._abort_requested = False
+            self._reconnects_seen = src.link.reconnect_count
+            self._state, self._started_once = "uploading", True
+            self.upload(items)
+            self.verify(self.download())
+            self._check_abort()
+            self._fly(kind)
+            self._state = "flying"
+            src._alert(f"mission started: {self.layout.lines} lines, {plan.photo_count} photos planned, "
+                       f"{len(items)} items")
+            return self.status()
+        except actions.Refused as exc:
+            self._state, self._started_once = before
+            raise SourceUnavailable(str(exc)) from None
+        except BaseException:
+            self._state, self._started_once = before
+            raise
+        finally:
+            self._start_lock.release()
+
+    def _check_abort(self) -> None:
+        if self._abort_requested:
+            raise SourceUnavailable("mission start cancelled by an abort")
+
+    def _fly(self, kind: str) -> None:
+        src = self.src
+        armed = actions._heartbeat_armed(src)
+        if kind == modes.PX4:
+            if not armed:
+                actions.arm(src, True)
+            self._check_abort()
+            if not actions.set_mode(src, MISSION_MODE[kind]).confirmed:
+                raise SourceUnavailable("the vehicle accepted AUTO.MISSION but its heartbeat does not show it")
+            return
+        if not armed:
+            if actions._mode_now(src) not in ARDUPILOT_ARMABLE:
+                actions.set_mode(src, "GUIDED")
+            actions.arm(src, True)
+        self._check_abort()
+        if not actions.set_mode(src, MISSION_MODE[kind]).confirmed:
+            raise SourceUnavailable("the vehicle accepted AUTO but its heartbeat does not show it")
+        actions._command(src, "to start the mission", mavlink.MAV_CMD_MISSION_START, (0.0, 0.0))
+
+    def abort(self) -> MissionStatus:
+        if self._state == "uploading":
+            self._abort_requested = True
+        if self._state != "flying":
+            return self.status() or MissionStatus()
+        kind = self.kind or self.src.autopilot_kind
+        try:
+            actions.set_mode(self.src, HOLD_MODE[kind])
+        except actions.Refused as exc:
+            raise SourceUnavailable(f"could not stop the mission: {exc}") from None
+        self._state = "aborted"
+        self.src._alert(f"mission aborted: holding position ({HOLD_MODE[kind]})")
+        return self.status()
+
+    # -- reconnect --------------------------------------------------------------------------------
+    def _resync(self) -> None:
+        try:
+            time.sleep(0.2)
+            back = self.download()
+            self.verify(back)
+            self.src._alert(f"link back: mission picked up again at item {self.current_seq}")
+        except (SourceUnavailable, NotSupported) as exc:
+            if self.src.link.state != "lost":  # (lost again: the next reconnection tries again)
+                self._state = "aborted"
+                self.src._alert(f"mission aborted: after the link came back, {exc}")
+        finally:
+            self._resyncing = False
+
