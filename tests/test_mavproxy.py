@@ -22,6 +22,9 @@ import pytest
 
 from app.control.params import PARAM_SPECS
 
+from app.survey.planner import SurveyArea, plan_survey
+from app.vehicles import mission_items as mi
+from app.vehicles.mavlink_vehicle.config import HOME_ALT_AMSL_M, HOME_LAT_DEG, HOME_LON_DEG
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
@@ -33,13 +36,13 @@ ANSI = re.compile(rb"\x1b\[[0-9;?]*[A-Za-z]")
 class MavproxyTerminal:
     """mavproxy.py on a pty: send command lines, wait for text in its output."""
 
-    def __init__(self, port: int, workdir: Path) -> None:
+    def __init__(self, port: int, workdir: Path, modules: str = "link,param,cmdlong,arm,mode") -> None:
         env = dict(os.environ, HOME=str(workdir), TERM="dumb")
         master, slave = pty.openpty()
         self.master = master
         self.proc = subprocess.Popen(
             [sys.executable, MAVPROXY, f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={workdir}",
-             "--default-modules=link,param,cmdlong,arm,mode"],
+             f"--default-modules={modules}"],
             stdin=slave, stdout=slave, stderr=slave, cwd=workdir, env=env, close_fds=True, start_new_session=True)
         os.close(slave)
         self.out = b""
@@ -109,3 +112,37 @@ def test_mavproxy_connects_reads_parameters_and_arms(tmp_path):
     finally:
         mp.close()
         vehicle.kill()
+
+
+def test_mavproxy_uploads_a_mission_file_and_flies_it(tmp_path):
+    """``wp load`` of a QGC WPL 110 file (a small survey, ArduPilot numbering: item 0 = home), ``wp list``
+    reads it back, ``mode auto`` + ``arm throttle`` fly it; the camera's CAMERA_FEEDBACK counts the photos."""
+    plan = plan_survey(SurveyArea(-10.0, 10.0, -2.5, 2.5), altitude_m=10.0, speed_m_s=4.0)
+    items = mi.survey_mission(plan, "hold", mi.Home(HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_AMSL_M), "ardupilot")
+    wpl = tmp_path / "survey.txt"
+    wpl.write_text(mi.to_qgc_wpl(items))
+    port = free_udp_port()
+    vehicle = VehicleProcess(port, "--autopilot", "ardupilot", "--prearm-delay", "0", "--seed", "6",
+                             log_dir=tmp_path).start()
+    mp = MavproxyTerminal(port, tmp_path, modules="link,param,cmdlong,arm,mode,wp")
+    try:
+        mp.expect(r"Detected vehicle 1:1", 30.0)
+        mp.read(2.0)  # let it learn the vehicle type before mode names are used
+        mp.command(f"wp load {wpl}", rf"Sent all {len(items)} waypoints", 20.0)
+        assert "mission of %d items accepted" % len(items) in _wait_log(vehicle, "items accepted")
+        mp.command("wp list", rf"Saved {len(items)} waypoints", 20.0)  # downloaded (and written to way.txt)
+        mp.command("mode auto", r"AUTO>", 10.0)
+        mp.command("arm throttle", r"ARMED", 10.0)
+        mp.expect(r"mission complete", 90.0)
+        m = mp.command("status CAMERA_FEEDBACK", r"img_idx : (\d+)", 5.0)
+        assert abs(int(m.group(1)) - plan.photo_count) <= 1, (m.group(0), plan.photo_count)
+    finally:
+        mp.close()
+        vehicle.kill()
+
+
+def _wait_log(vehicle: VehicleProcess, text: str, timeout_s: float = 5.0) -> str:
+    t_end = time.monotonic() + timeout_s
+    while text not in vehicle.log() and time.monotonic() < t_end:
+        time.sleep(0.1)
+    return vehicle.log()
