@@ -28,6 +28,7 @@ Modules:
 - ``replies``: callers waiting for PARAM_VALUE / COMMAND_ACK
 - ``actions``: arm, mode, takeoff, land, RTL done the way the followed autopilot (PX4 / ArduPilot,
   ``app.vehicles.modes``) needs them, each confirmed by the vehicle's heartbeat
+- ``mission``: the live survey as a MAVLink mission (start_mission / abort_mission / mission_photos)
 - ``ground_estimator``: the ground-side DHGO for stock vehicles
 - ``telemetry``: message fields → values (estimator inputs, texts, STATUSTEXT chunks)
 - ``snapshot``: the ``Snapshot`` assembled from all of the above

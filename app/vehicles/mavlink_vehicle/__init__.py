@@ -17,7 +17,8 @@ Modules:
 - ``flavour``: what it shows and accepts as an ArduPilot (ArduCopter) vehicle rather than PX4
 - ``frame``: the motor layout it reports (FRAME_* / CA_ROTOR*) and mixes for
 - ``guidance``: the flight mode → the firmware's setpoint, every tick
-- ``inbound``: where each incoming message goes; mission, MAVFTP, TIMESYNC and PING replies
+- ``inbound``: where each incoming message goes; MAVFTP, TIMESYNC and PING replies
+- ``mission``: the mission protocol, flying it in AUTO.MISSION / AUTO, the distance-triggered camera
 - ``commands``: COMMAND_LONG / COMMAND_INT (and SET_MODE) → COMMAND_ACK
 - ``params``: the GG_* parameter protocol
 - ``offboard``: SET_POSITION_TARGET_LOCAL_NED / SET_ATTITUDE_TARGET checked → offboard setpoint
