@@ -100,6 +100,10 @@ def test_survey_mission_uploads_and_reads_back_identical(link):
                                                             if not same(m, it)]
     cur = gcs.wait("MISSION_CURRENT", lambda m: m.total == len(items), 3.0)
     assert cur is not None and cur.seq == 0 and cur.mission_state == mavlink.MISSION_STATE_NOT_STARTED
+    # the home the items are about, asked for the way MAVProxy's wp module does
+    assert gcs.command(mavlink.MAV_CMD_GET_HOME_POSITION).result == mavlink.MAV_RESULT_ACCEPTED
+    home = gcs.wait("HOME_POSITION", timeout=3.0)
+    assert home is not None and (home.latitude, home.longitude) == (round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7))
 
 
 def test_bad_items_are_acked_with_the_error_and_the_old_mission_stays(link):

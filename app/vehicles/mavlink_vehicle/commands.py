@@ -21,7 +21,7 @@ from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPO
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S
 from app.vehicles.mavlink_vehicle.params import param_value_message
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
-from app.vehicles.mavlink_vehicle.streams import AUTOPILOT_VERSION, HEARTBEAT, MESSAGE_INTERVAL, STREAMS
+from app.vehicles.mavlink_vehicle.streams import AUTOPILOT_VERSION, HEARTBEAT, HOME_POSITION, MESSAGE_INTERVAL, STREAMS
 from app.vehicles.mavlink_vehicle.telemetry import autopilot_version, heartbeat, stream_messages
 
 if TYPE_CHECKING:
@@ -228,6 +228,15 @@ def _cmd_mission_start(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
+def _cmd_get_home(v: MavlinkVehicle, p, frame):
+    """MAV_CMD_GET_HOME_POSITION (deprecated for REQUEST_MESSAGE 242, still sent by MAVProxy)."""
+    msgs = stream_messages(v, HOME_POSITION)
+    if not msgs:
+        return RESULT_TEMP_REJECTED, "home position not set yet"
+    v.queue_out(msgs)
+    return RESULT_ACCEPTED, None
+
+
 def _cmd_set_mission_current(v: MavlinkVehicle, p, frame):
     ok, reason = v.mission.set_current(v, p[0])
     return (RESULT_ACCEPTED, None) if ok else (RESULT_DENIED, reason)
@@ -252,4 +261,5 @@ HANDLERS = {
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _cmd_capabilities,
     mavlink.MAV_CMD_MISSION_START: _cmd_mission_start,
     mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: _cmd_set_mission_current,
+    mavlink.MAV_CMD_GET_HOME_POSITION: _cmd_get_home,
 }
