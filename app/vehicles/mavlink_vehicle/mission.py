@@ -20,9 +20,11 @@ Protocol (https://mavlink.io/en/services/mission.html), plan missions only (fenc
 
 Flying (``guide``, every physics tick in the mission mode): NAV_TAKEOFF climbs where the vehicle is;
 NAV_WAYPOINT flies the straight leg from the previous waypoint at the mission's speed
-(DO_CHANGE_SPEED; DEFAULT_SPEED_M_S) and is reached when the vehicle passes the plane through the
-waypoint across the leg within ACCEPT_RADIUS_M of it (a fly-through waypoint, so a line's last photo
-is taken at speed; one passed wider, as at the corner before a line, is flown back to first);
+(DO_CHANGE_SPEED; DEFAULT_SPEED_M_S), accelerating out of the last waypoint and braking into the next
+at LEG_ACCEL_M_S2 (to CORNER_SPEED_M_S: a survey's turns are 90° or more), and is reached when the vehicle passes the plane through the
+waypoint across the leg within ACCEPT_RADIUS_M of it (with the distance camera on, half a trigger
+distance past it: the run-out that takes a line's last photo even when its first came a little late;
+one passed wider, as at the corner before a line, is flown back to first);
 NAV_LOITER_UNLIM slows to its position and holds there (reached within LOITER_RADIUS_M);
 NAV_LAND / NAV_RETURN_TO_LAUNCH switch to the vehicle's land / return behaviour. After the last item
 the vehicle holds where it is, still in the mission mode. Yaw turns towards each leg's heading at
@@ -69,7 +71,8 @@ TAKEOFF_CLIMB_M_S = 1.5
 TAKEOFF_ACCEPT_M = 0.3
 LOITER_RADIUS_M = 1.0
 ACCEPT_RADIUS_M = 1.0  # a waypoint passed farther than this is flown back to
-LOITER_DECEL_M_S2 = 1.5
+LEG_ACCEL_M_S2 = 1.5  # along a leg: out of the last waypoint, into the next
+CORNER_SPEED_M_S = 0.5
 YAW_RATE_RAD_S = math.radians(60.0)
 MAX_DO_ITEMS_PER_TICK = 20
 SUPPORTED_COMMANDS = (mi.NAV_WAYPOINT, mi.NAV_LOITER_UNLIM, mi.NAV_RETURN_TO_LAUNCH, mi.NAV_LAND, mi.NAV_TAKEOFF,
@@ -392,20 +395,27 @@ class VehicleMission:
         length = math.sqrt(vec[0] ** 2 + vec[1] ** 2 + vec[2] ** 2)
         u = (vec[0] / length, vec[1] / length, vec[2] / length) if length > 1e-3 else (0.0, 0.0, 0.0)
         s = (pos[0] - start[0]) * u[0] + (pos[1] - start[1]) * u[1] + (pos[2] - start[2]) * u[2]
-        if length <= 1e-3 or s >= length:  # passed the plane through the target, across the leg
+        # with the distance camera on (along a survey line), run out half a trigger distance past the
+        # waypoint: the line's last photo is taken even when its first came up to that much late
+        run_out = 0.5 * self.trigger_distance_m if not loiter and length > 1e-3 else 0.0
+        passed = (start[0] + (length + run_out) * u[0], start[1] + (length + run_out) * u[1],
+                  start[2] + (length + run_out) * u[2])
+        if length <= 1e-3 or s >= length + run_out:  # passed the plane through the target, across the leg
             if loiter:
                 self.hold_ned = target
                 self._setpoint(v, target, (0.0, 0.0, 0.0), None)
                 return
-            if math.dist(pos, target) > ACCEPT_RADIUS_M:  # passed it wide (a corner cut): go back to it
-                self._setpoint(v, target, (0.0, 0.0, 0.0), None)
+            if math.dist(pos, passed) > ACCEPT_RADIUS_M:  # passed it wide (a corner cut): go back to it
+                self._setpoint(v, passed, (0.0, 0.0, 0.0), None)
                 return
             self.leg_start = target  # the next leg is the planned straight line from this waypoint
             self._reached(v)
             return
-        speed = self.speed_m_s
-        if loiter:
-            speed = min(speed, math.sqrt(2.0 * LOITER_DECEL_M_S2 * max(0.0, length - s)))
+        # accelerate out of the last waypoint and brake into this one (every turn of a survey is ~90°
+        # or more), down to CORNER_SPEED_M_S at the waypoint (0 for a loiter point)
+        v_end = 0.0 if loiter else CORNER_SPEED_M_S
+        speed = min(self.speed_m_s, v_end + math.sqrt(2.0 * LEG_ACCEL_M_S2 * max(0.0, length + run_out - s)),
+                    CORNER_SPEED_M_S + math.sqrt(2.0 * LEG_ACCEL_M_S2 * max(0.0, s)))
         c = max(0.0, s)
         sp = (start[0] + c * u[0], start[1] + c * u[1], start[2] + c * u[2])
         horiz = math.hypot(vec[0], vec[1])
