@@ -10,6 +10,10 @@ One folder per session under the log directory (``gustguard-YYYYmmdd-HHMMSS/``):
   first ones reads a format-3 file as before) is the session time: the flight time made to
   increase across those restarts — ``t_s`` itself until the first one, then on from the time
   already recorded (``SessionClock`` has the rule). It orders the session's rows and events.
+  After it, the wind estimates: ``wind_estimate_*`` (ours: on board or ground-side) and
+  ``vehicle_wind_*`` (the autopilot's own), each speed (m/s), ``from_deg``, ``valid`` (0/1) and
+  ``origin``; all empty when there is none. Sessions recorded before these columns replay
+  without a wind estimate.
 - ``events.jsonl`` — one JSON object per line:
   ``{"wall_time", "t_s", "session_t_s", "who", "what", "old", "new"}`` for every operator
   action and every alert. ``t_s`` is the flight time (of the snapshot the operator's request
@@ -75,7 +79,7 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator, Mapping
 
-from app.snapshot import Snapshot, WindInfo
+from app.snapshot import Snapshot, WindEstimateInfo, WindInfo
 
 FORMAT_VERSION = 3  # 2: session_start and gains_in_force events; 3: session time, flight_restart, alerts_cleared
 FLUSH_INTERVAL_S = 0.25
@@ -115,7 +119,24 @@ COLUMN_GETTERS: list[tuple[str, Callable[[Snapshot], object]]] = [
     ("wind_from_deg", lambda s: s.wind.from_deg),
     *_vec("motor_thrust_n", 4, lambda s: s.motor_thrust_n if len(s.motor_thrust_n) == 4 else None),
 ]
-COLUMNS = [name for name, _ in COLUMN_GETTERS] + ["session_t_s"]  # format 3 appended session_t_s
+
+
+def _wind_estimate_columns(name: str, get: Callable[[Snapshot], object]) -> list[tuple[str, Callable[[Snapshot], object]]]:
+    """A WindEstimateInfo as four cells (speed m/s, bearing FROM °, valid 0/1, origin); all empty when None."""
+    def field(attr: str, conv=lambda v: v):
+        return lambda s: None if get(s) is None else conv(getattr(get(s), attr))
+    return [(f"{name}_speed_m_s", field("speed_m_s")), (f"{name}_from_deg", field("from_deg")),
+            (f"{name}_valid", field("valid", int)), (f"{name}_origin", field("origin"))]
+
+
+# after session_t_s (so a reader taking the first columns reads the file as before); absent in older
+# sessions, whose replay has no wind estimate
+WIND_ESTIMATE_COLUMN_GETTERS: list[tuple[str, Callable[[Snapshot], object]]] = [
+    *_wind_estimate_columns("wind_estimate", lambda s: s.wind_estimate),
+    *_wind_estimate_columns("vehicle_wind", lambda s: s.vehicle_wind),
+]
+COLUMNS = ([name for name, _ in COLUMN_GETTERS] + ["session_t_s"]  # format 3 appended session_t_s
+           + [name for name, _ in WIND_ESTIMATE_COLUMN_GETTERS])
 
 
 def _cell(v: object) -> object:
@@ -124,7 +145,8 @@ def _cell(v: object) -> object:
 
 def snapshot_row(s: Snapshot, session_t_s: float | None = None) -> list[object]:
     """The CSV row of a snapshot (``COLUMNS``); ``session_t_s`` from the recorder's SessionClock."""
-    return [_cell(get(s)) for _, get in COLUMN_GETTERS] + [_cell(session_t_s)]
+    return ([_cell(get(s)) for _, get in COLUMN_GETTERS] + [_cell(session_t_s)]
+            + [_cell(get(s)) for _, get in WIND_ESTIMATE_COLUMN_GETTERS])
 
 
 class SessionClock:
@@ -470,7 +492,18 @@ def _snapshot_from(r: dict[str, str]) -> Snapshot:
                       from_deg=_num(r["wind_from_deg"]), true_ned_m_s=vec("wind_true_ned_m_s", 3)),
         motor_thrust_n=vec("motor_thrust_n", 4) or (),
         session_t_s=_num(r.get("session_t_s") or ""),  # None before format 3 (no such column)
+        wind_estimate=_wind_estimate_from(r, "wind_estimate"),
+        vehicle_wind=_wind_estimate_from(r, "vehicle_wind"),
     )
+
+
+def _wind_estimate_from(r: dict[str, str], name: str) -> WindEstimateInfo | None:
+    """The WindEstimateInfo of a row's four cells; None when not recorded (empty, or an older session)."""
+    speed, from_deg = r.get(f"{name}_speed_m_s") or "", r.get(f"{name}_from_deg") or ""
+    if speed == "" or from_deg == "":
+        return None
+    return WindEstimateInfo(float(speed), float(from_deg), r.get(f"{name}_valid") == "1",
+                            origin=r.get(f"{name}_origin") or "onboard")
 
 
 def read_events(path: Path | str) -> list[dict]:

@@ -295,9 +295,10 @@ class ReplaySource:
             t = self._replay_time()
         i = max(0, bisect.bisect_right(self._times, t) - 1)
         frame = self.frames[i]  # shows its flight time as recorded; frame.session_t_s is where it is
-        return dataclasses.replace(frame, source="replay", paused=self._paused,
-                                   gains=self.settings.gains_at(frame.session_t_s, frame.compensation),
-                                   alerts=self.settings.alerts_at(frame.session_t_s))
+        gains = self.settings.gains_at(frame.session_t_s, frame.compensation)
+        return dataclasses.replace(frame, source="replay", paused=self._paused, gains=gains,
+                                   alerts=self.settings.alerts_at(frame.session_t_s),
+                                   position_compensation=bool(gains.get("comp_pos", 0.0)))
 
     def set_gains(self, changes: Mapping[str, object]) -> Gains:
         raise NotSupported("a replay is read-only: gains are what was recorded")
@@ -312,6 +313,12 @@ class ReplaySource:
         """Back to the start of the recording."""
         with self._lock:
             self._anchor_t = self._times[0]
+            self._anchor_wall = time.monotonic()
+
+    def seek(self, session_t_s: float) -> None:
+        """Go to this session time (clamped to the recording), paused or playing as before."""
+        with self._lock:
+            self._anchor_t = min(max(float(session_t_s), self._times[0]), self._times[-1])
             self._anchor_wall = time.monotonic()
 
     def set_paused(self, paused: bool) -> None:

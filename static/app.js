@@ -456,7 +456,8 @@ function renderWindEstimate(s) {
   setText("wind-est-now", w ? windText(w) : "—", live ? "" : "stale");
   setText("wind-est-from", w ? fmtBearing(w.from_deg) : "—");
   const whose = !w ? "no estimate" : w.origin === "ground" ? "estimated ground-side from telemetry" : "estimated on board";
-  setText("wind-est-hint", `${whose} (translational observer, nominal drag model)${w && !w.valid ? " — not valid now" : ""}`);
+  const how = w && w.origin === "ground" ? "tilt and velocity" : "translational observer";
+  setText("wind-est-hint", `${whose} (${how}, nominal drag model)${w && !w.valid ? " — not valid now" : ""}`);
   $("wind-now").parentElement.hidden = s.source !== "sim"; // a vehicle: ours alone
   const v = s.vehicle_wind;
   $("wind-vehicle").hidden = !v;

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     from app.vehicles.mavlink_link.source import MavlinkSource
 
 ONBOARD_FRESH_S = 1.0  # GG_DHAT / GG_DTRUE older than this: the estimate is the ground-side one
+GROUND_WIND_FRESH_S = 1.0  # no velocity sample into the ground-side wind estimate for this long: no reading
 AUTOPILOTS = {mavlink.MAV_AUTOPILOT_PX4: "PX4", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot",
               mavlink.MAV_AUTOPILOT_GENERIC: "generic"}
 LANDED_STATES = {0: "undefined", 1: "on_ground", 2: "in_air", 3: "takeoff", 4: "landing"}  # MAV_LANDED_STATE
@@ -113,8 +114,9 @@ def make_snapshot(src: MavlinkSource, now: float) -> Snapshot:
 
 
 def _winds(src: MavlinkSource, now: float) -> dict:
-    """A gustguard vehicle's WIND_COV is our estimate (on board); a stock vehicle's WIND_COV (PX4)
-    or WIND (ArduPilot) is the autopilot's own, shown beside ours."""
+    """A gustguard vehicle's WIND_COV is our estimate (on board); for a stock vehicle ours is the
+    server's (``ground_wind``, from its telemetry), and its WIND_COV (PX4) or WIND (ArduPilot) is the
+    autopilot's own, shown beside ours."""
     cov = wind_cov_reading(src.msg, src.msg_time, now)
     own = ardupilot_wind_reading(src.msg, src.msg_time, now)
     ours = None
@@ -122,6 +124,10 @@ def _winds(src: MavlinkSource, now: float) -> dict:
         ours = WindEstimateInfo(*cov, origin="onboard")
     elif cov is not None and own is None:
         own = cov
+    if ours is None and src.gustguard_onboard is False and src.ground_wind.estimate is not None \
+            and now - src.ground_wind_time < GROUND_WIND_FRESH_S:
+        g = src.ground_wind.estimate
+        ours = WindEstimateInfo(g.speed_m_s, g.from_deg, g.valid, origin="ground")
     return {"wind_estimate": ours, "vehicle_wind": None if own is None else WindEstimateInfo(*own, origin="vehicle")}
 
 

@@ -22,6 +22,7 @@ from app.vehicles import frames, modes
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
 from app.vehicles.mavlink_link import actions
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
+from app.vehicles.mavlink_link.ground_wind import GroundWindEstimator
 from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
 from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
 from app.vehicles.mavlink_link.replies import Replies
@@ -59,6 +60,7 @@ class MavlinkSource:
         self._cond = threading.Condition()
         self._acks = Replies(self._cond)  # COMMAND_ACK by command
         self.ground_estimator = GroundEstimator(observer=observer)
+        self.ground_wind = GroundWindEstimator(self.ground_estimator.model)  # a stock vehicle's wind, ground-side
         self.alerts: collections.deque[str] = collections.deque(maxlen=20)
         self._alert_count = 0  # alerts ever raised (``alert_mark`` / ``alerts_since``)
         self._started = False
@@ -81,6 +83,7 @@ class MavlinkSource:
         self.dhat_time = -1e9
         self.dtrue = None
         self.dtrue_time = -1e9
+        self.ground_wind_time = -1e9  # monotonic s of the last sample into ground_wind
         self.epoch_unix_s: Optional[float] = None
         self.last_boot_ms: Optional[int] = None
         self.home_latlon: Optional[tuple[float, float, float]] = None
@@ -297,6 +300,7 @@ class MavlinkSource:
             self._alert(f"link lost: no heartbeat from vehicle {self.link.target[0]}:{self.link.target[1]} "
                         f"for {self.lost_after_s:g} s")
             self.ground_estimator.reset()
+            self.ground_wind.reset()
             with self._cond:
                 self._cond.notify_all()
         if self.link.state == "reconnecting":
@@ -373,6 +377,7 @@ class MavlinkSource:
             self.gustguard_onboard = None
             self.packets.restart_sequences()
             self.ground_estimator.reset()
+            self.ground_wind.reset()
             self.last_boot_ms = None
             self.frame_values = {}
             self.frame = None
@@ -409,8 +414,11 @@ class MavlinkSource:
             if self.last_boot_ms is not None and boot_ms + 5000 < self.last_boot_ms:
                 self._alert("vehicle rebooted (its clock went back)")
                 self.ground_estimator.reset()
+                self.ground_wind.reset()
             self.last_boot_ms = boot_ms
             self._ground_update(msg, now)
+        elif t == "LOCAL_POSITION_NED" or (t == "GLOBAL_POSITION_INT" and not self._local_position_fresh(now)):
+            self._ground_wind_update(msg, now)
         elif t == "DEBUG_VECT":
             name = mavlink_text(msg.name)
             if name == "GG_DHAT":
@@ -467,6 +475,30 @@ class MavlinkSource:
         thrust = motor_thrust_n(self.msg, self.msg_time, now, self.ground_estimator.model.motor_thrust_max_n)
         ref = attitude_ref_rad(self.msg, self.msg_time, now)
         self.ground_estimator.update(att.time_boot_ms * 1e-3, eta, rates, thrust, ref)
+
+    def _local_position_fresh(self, now: float) -> bool:
+        return "LOCAL_POSITION_NED" in self.msg and now - self.msg_time["LOCAL_POSITION_NED"] < 1.0
+
+    def _ground_wind_update(self, pos, now: float) -> None:
+        """One velocity sample (LOCAL_POSITION_NED, else GLOBAL_POSITION_INT) into the ground-side wind
+        estimate, with the latest attitude; in the air only (armed, and not landed where the vehicle says)."""
+        att = self.msg.get("ATTITUDE")
+        if att is None or now - self.msg_time["ATTITUDE"] > 0.5:
+            self.ground_wind.reset()
+            return
+        if pos.get_type() == "LOCAL_POSITION_NED":
+            vel = (pos.vx, pos.vy, pos.vz)
+        else:
+            vel = (pos.vx * 0.01, pos.vy * 0.01, pos.vz * 0.01)
+        hb = self.link.heartbeat
+        armed = hb is not None and bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        ext = self.msg.get("EXTENDED_SYS_STATE")
+        landed = ext is not None and now - self.msg_time["EXTENDED_SYS_STATE"] < 3.0 and ext.landed_state in (
+            mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_TAKEOFF)
+        thrust = motor_thrust_n(self.msg, self.msg_time, now, self.ground_wind.model.motor_thrust_max_n)
+        self.ground_wind.update(pos.time_boot_ms * 1e-3, (att.roll, att.pitch, att.yaw), vel,
+                                in_air=armed and not landed, motor_thrust_n=thrust)
+        self.ground_wind_time = now
 
     # -- snapshot ----------------------------------------------------------------------------------
     def _publish(self, now: float) -> None:
