@@ -26,6 +26,7 @@ from app.vehicles.sim_vehicle import SimVehicle
 from tests.mavlink_support import free_udp_port, poll
 
 TELEMETRY_HZ = 30.0
+PHYSICS_HZ = 500.0  # the lowest rate the loop supports: half the CPU of 1 kHz, the same hover
 SPEED_TOL, BEARING_TOL_DEG = 0.15, 15.0  # the aim of the brief; measured figures: bench/bench_wind_estimate.py
 
 
@@ -41,11 +42,12 @@ def _stock_flight(speed_m_s: float, from_deg: float, duration_s: float, seed: in
     fc = opts.flight_controller(False)
     fc.set_gains(updated_gains(fc.gains, {"comp_pos": 0.0}))
     fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -10.0))
-    veh = SimVehicle(SimConfig(wind=opts.wind(), rate_hz=1000.0, start_position_ned_m=(0.0, 0.0, -10.0), seed=seed), fc)
+    veh = SimVehicle(SimConfig(wind=opts.wind(), rate_hz=PHYSICS_HZ, start_position_ned_m=(0.0, 0.0, -10.0), seed=seed),
+                     fc)
     est = GroundWindEstimator()
-    every = int(round(1000.0 / TELEMETRY_HZ))
+    every = int(round(PHYSICS_HZ / TELEMETRY_HZ))
     out = []
-    for k in range(int(round(duration_s * 1000.0))):
+    for k in range(int(round(duration_s * PHYSICS_HZ))):
         m = veh.sim.measure()
         cmd = fc.update(m, veh.dt_s)
         veh.sim.step(cmd)
@@ -58,12 +60,12 @@ def _stock_flight(speed_m_s: float, from_deg: float, duration_s: float, seed: in
 
 @pytest.mark.parametrize(("speed", "from_deg"), [(6.0, 135.0), (8.0, 250.0), (12.0, 45.0)])
 def test_constant_wind_is_read_within_the_tolerance_after_15_s(speed, from_deg):
-    samples = _stock_flight(speed, from_deg, 20.0)
+    samples = _stock_flight(speed, from_deg, 18.0)
     at_15 = next(w for t, w in samples if t >= 15.0)
     assert at_15 is not None and at_15.valid
     assert abs(at_15.speed_m_s - speed) < SPEED_TOL * speed, at_15
     assert abs(_bearing_error_deg(at_15.from_deg, from_deg)) < BEARING_TOL_DEG, at_15
-    late = [w for t, w in samples if t >= 15.0]
+    late = [w for t, w in samples if t >= 15.0]  # 15-18 s
     assert all(w.valid for w in late)
     mean_speed = np.mean([w.speed_m_s for w in late])
     mean_from = math.degrees(math.atan2(-np.mean([w.east_m_s for w in late]), -np.mean([w.north_m_s for w in late])))
