@@ -108,7 +108,8 @@ def csv_rows(session_dir) -> tuple[list[str], list[dict]]:
 def test_the_recorder_keeps_a_session_time_that_goes_on_across_a_reset(tmp_path):
     session = record(tmp_path, flight_with_a_reset())
     header, rows = csv_rows(session)
-    assert header[:len(LEGACY_COLUMNS)] == LEGACY_COLUMNS and header[-1] == "session_t_s"  # appended
+    # appended after the older columns (the wind estimates' come after it: app/recorder.py)
+    assert header[:len(LEGACY_COLUMNS)] == LEGACY_COLUMNS and header[len(LEGACY_COLUMNS)] == "session_t_s"
     t = [float(r["t_s"]) for r in rows]
     st = [float(r["session_t_s"]) for r in rows]
     assert len(rows) == 301
