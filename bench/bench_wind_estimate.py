@@ -111,21 +111,25 @@ def gusty_table(seeds, duration_s):
             cells = []
             for onboard in (True, False):
                 r = fly(6.1, 0.0, model=model, seed=seed, duration_s=duration_s, onboard=onboard)
-                r = r[(r[:, 0] >= READ_AT_S) & (r[:, 3] > 0.5)]
+                after = r[r[:, 0] >= READ_AT_S]
+                r = after[after[:, 3] > 0.5]
                 if len(r) == 0:
                     cells.append("never valid")
                     continue
                 errs = np.array([_errors(x[1:3], x[4:6]) for x in r])
                 cells.append(f"{math.sqrt(np.mean(errs[:, 0] ** 2)):.2f} / {math.sqrt(np.mean(errs[:, 1] ** 2)):.1f}"
-                             f" ({100.0 * len(r) / max(1, (duration_s - READ_AT_S) * TELEMETRY_HZ):.0f} % valid)")
+                             f" ({100.0 * len(r) / len(after):.0f} % valid)")
             print(f"| {model} {seed} | {cells[0]} | {cells[1]} |", flush=True)
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="fewer cases")
+    p.add_argument("--gusty-only", action="store_true", help="only the gusty seed wind")
     args = p.parse_args(argv)
-    if args.quick:
+    if args.gusty_only:
+        gusty_table((0, 1), 35.0)
+    elif args.quick:
         constant_table((8.0,), (45.0, 250.0))
         gusty_table((0,), 30.0)
     else:

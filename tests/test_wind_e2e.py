@@ -11,6 +11,7 @@ and a real ``gustguard vehicle`` (subprocesses, UDP on loopback), both hovering 
 from __future__ import annotations
 
 import concurrent.futures
+import math
 import re
 import time
 from pathlib import Path
@@ -82,13 +83,22 @@ def flights():
 
 
 def _settled_estimate(server, origin: str) -> dict:
-    """/api/state once the estimate is valid and the vehicle has flown 15 s (its own clock)."""
+    """/api/state once the estimate is valid and the vehicle has flown 15 s (its own clock); the
+    estimate's mean over the next 3 s of readings must be right (one reading wanders by several %)."""
     s = wait_api(server, lambda s: (s["wind_estimate"] or {}).get("valid") is True and s["t"] >= 15.0, 120)
-    w = s["wind_estimate"]
-    assert w is not None and w["valid"], s
-    assert w["origin"] == origin
-    assert abs(w["speed_m_s"] - WIND_M_S) < SPEED_TOL * WIND_M_S, w
-    assert abs(_bearing_error_deg(w["from_deg"], WIND_FROM_DEG)) < BEARING_TOL_DEG, w
+    assert (s["wind_estimate"] or {}).get("valid"), s
+    t_end, readings = s["t"] + 3.0, []
+    while s["t"] < t_end:
+        w = s["wind_estimate"]
+        assert w is not None and w["valid"] and w["origin"] == origin, w
+        readings.append(w)
+        time.sleep(0.2)
+        s = api_state(server)
+    north = sum(-w["speed_m_s"] * math.cos(math.radians(w["from_deg"])) for w in readings) / len(readings)
+    east = sum(-w["speed_m_s"] * math.sin(math.radians(w["from_deg"])) for w in readings) / len(readings)
+    speed, from_deg = math.hypot(north, east), math.degrees(math.atan2(-east, -north)) % 360.0
+    assert abs(speed - WIND_M_S) < SPEED_TOL * WIND_M_S, (speed, readings)
+    assert abs(_bearing_error_deg(from_deg, WIND_FROM_DEG)) < BEARING_TOL_DEG, (from_deg, readings)
     return s
 
 
