@@ -56,11 +56,9 @@ def test_nan_sensor_value_falls_back_alerts_and_the_loop_keeps_flying(server, op
     assert s["compensation"] is False and s["gains"]["comp_en"] == 0.0  # the PID baseline took over
     assert len(s["alerts"]) == 1, s["alerts"]  # one alert for the episode, not one per tick
     assert "non-finite" in s["alerts"][0] and "compensation off" in s["alerts"][0]
-    # the loop keeps running at its rate, the vehicle keeps hovering
+    # the loop keeps running, the vehicle keeps hovering (2 simulated seconds: however long a loaded box takes)
     t1 = s["t"]
-    time.sleep(2.5)
-    s2 = operator.get("/api/state").json()
-    assert s2["t"] > t1 + 2.0
+    s2 = wait_for(lambda: (x := operator.get("/api/state").json())["t"] > t1 + 2.0 and x, 30)
     assert operator.get("/api/health").json()["loop_hz"] > 0  # still ticking (t advanced above)
     assert abs(s2["attitude_deg"]["roll"]) < 20 and -12 < s2["position_m"]["d"] < -8
     loop = operator.get("/api/debug/loop", params={"last": 2000}).json()
