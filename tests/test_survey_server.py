@@ -7,7 +7,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from dashboard_proc import ServerProcess
+from dashboard_proc import ServerProcess, wait_for
 
 SMALL = {"area_north_m": 120.0, "area_east_m": 80.0, "altitude_m": 60.0, "check_points": 40}
 
@@ -49,17 +49,7 @@ def test_survey_flies_both_runs_and_reports_the_comparison(server):
     detail = httpx.get(f"{base}/api/survey/detail/on", timeout=10).json()
     assert len(detail["photos"]) == st["result"]["plan"]["photos"]
     t1 = httpx.get(f"{base}/api/state", timeout=10).json()["t"]  # the live loop kept running (its rate: bench/)
-    assert wait_for_state_time(base, t1 + 0.5)
-
-
-def wait_for_state_time(base: str, t_s: float, timeout_s: float = 20.0) -> bool:
-    """True once the live loop's simulated time has passed ``t_s``."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if httpx.get(f"{base}/api/state", timeout=10).json()["t"] > t_s:
-            return True
-        time.sleep(0.1)
-    return False
+    wait_for(lambda: httpx.get(f"{base}/api/state", timeout=10).json()["t"] > t1 + 0.5, 20)
 
 
 def children_of(pid: int) -> set[int]:
