@@ -9,22 +9,23 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from app.control.attitude import AttitudeController
-from app.control.gain_change import CONTROLLER_SLEW_S, CompensationBlend, GainSlew, reinitialise, settling_time_s
-from app.control.mixer import Mixer
+import numpy as np
+
+from app.control.gain_change import CONTROLLER_SLEW_S, settling_time_s
+from app.control.kernels import layout as L
+from app.control.kernels import loops as K
+from app.control.kernels import observer as KO
+from app.control.kernels import tick as KT
 from app.control.nominal import GRAVITY_M_S2, NominalModel
-from app.control.observers import make_observer
 from app.control.params import PARAM_SPECS, Gains, default_gains
-from app.control.position import PositionController
-from app.control.translational import TranslationalObserver, applied_specific_force
-from app.control.wind_estimate import (WIND_FILTER_TAU_S, WIND_MAX_ACCEL_M_S2, WIND_SETTLE_S, WindEstimate,
-                                      wind_from_air_force)
+from app.control.translational import POS_EPS_M
+from app.control.wind_estimate import WindEstimate
 
 # an estimate beyond this is no physical disturbance of a 1.5 kg quad: the observer diverged
-ESTIMATE_LIMIT_RAD_S2 = 400.0
-ATTITUDE_LIMIT_RAD = math.radians(80.0)
-RATE_LIMIT_RAD_S = 35.0
-POSITION_LIMIT_M = 1.0e5
+ESTIMATE_LIMIT_RAD_S2 = KT.ESTIMATE_LIMIT_RAD_S2
+ATTITUDE_LIMIT_RAD = KT.ATTITUDE_LIMIT_RAD
+RATE_LIMIT_RAD_S = KT.RATE_LIMIT_RAD_S
+POSITION_LIMIT_M = KT.POSITION_LIMIT_M
 OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")  # a change of any re-initialises the observers
 # a change of either re-initialises the translational observer (δ̂_p carried over)
 TRANSLATIONAL_OBSERVER_GAINS = ("obs_hp", "obs_cp")
@@ -33,7 +34,7 @@ SWITCHES = ("comp_en", "comp_pos")  # applied at once: each switch is bumpless b
 CONTROLLER_GAINS = tuple(p.name for p in PARAM_SPECS
                          if p.name not in (*OBSERVER_GAINS, *TRANSLATIONAL_OBSERVER_GAINS, *SWITCHES))
 # a translational estimate beyond 3 g is no wind: the observer diverged
-POS_ESTIMATE_LIMIT_M_S2 = 30.0
+POS_ESTIMATE_LIMIT_M_S2 = KT.POS_ESTIMATE_LIMIT_M_S2
 # the translational observer for each attitude observer (``pos_observer`` overrides it): the plain
 # DHGO's sign() chatters on the nav solution's noise, so it becomes the boundary-layer DHGO there
 # (app/control/translational.py, POS_EPS_M)
@@ -54,20 +55,124 @@ class Setpoint:
 
 def euler_rates(roll: float, pitch: float, p: float, q: float, r: float) -> tuple[float, float, float]:
     """η̇ = W⁻¹ω (ZYX)."""
-    sr, cr = math.sin(roll), math.cos(roll)
-    cp = math.cos(pitch)
-    tp = math.tan(pitch)
-    return (p + sr * tp * q + cr * tp * r, cr * q - sr * r, (sr * q + cr * r) / cp)
+    return K.euler_rates(roll, pitch, p, q, r)
 
 
 def body_to_euler_accel(roll: float, pitch: float, a0: float, a1: float, a2: float) -> tuple[float, float, float]:
     """W⁻¹·a (maps a body angular acceleration J⁻¹τ into Euler-angle space)."""
-    sr, cr = math.sin(roll), math.cos(roll)
-    cp, tp = math.cos(pitch), math.tan(pitch)
-    return (a0 + sr * tp * a1 + cr * tp * a2, cr * a1 - sr * a2, (sr * a1 + cr * a2) / cp)
+    return K.body_to_euler_accel(roll, pitch, a0, a1, a2)
+
+
+assert set(L.SLEW_GAINS) == set(CONTROLLER_GAINS), "kernels/layout.py SLEW_GAINS must list CONTROLLER_GAINS"
+
+
+def _check_observer_gains(h: float, c: float, eps: float) -> None:
+    if not (h > 0 and c > 0 and eps > 0):
+        raise ValueError(f"observer gains must be positive (h={h}, c={c}, eps={eps})")
+
+
+class _AxisView:
+    """One axis observer of a FlightController, read from (and written into) its state vector."""
+
+    def __init__(self, fc: "FlightController", base: int, translational: bool) -> None:
+        self._fc, self._b, self._translational = fc, base, translational
+
+    def _get(self, slot: int) -> float:
+        return float(self._fc.x[self._b + slot])
+
+    def _set(self, slot: int, value: float) -> None:
+        self._fc.x[self._b + slot] = value
+
+    estimate = property(lambda self: self._get(L.O_EST), lambda self, v: self._set(L.O_EST, v))
+    angle_hat = property(lambda self: self._get(L.O_ANGLE), lambda self, v: self._set(L.O_ANGLE, v))
+    rate_hat = property(lambda self: self._get(L.O_RATE), lambda self, v: self._set(L.O_RATE, v))
+    tau_hat_s = property(lambda self: self._get(L.O_TAU), lambda self, v: self._set(L.O_TAU, v))
+
+    @property
+    def h(self) -> float:
+        return float(self._fc.p[L.P_POS_H if self._translational else L.P_OBS_H])
+
+    def set_gains(self, h: float, c: float, eps: float) -> None:
+        """The gains of this observer family (all three axes share them), applied at once."""
+        _check_observer_gains(h, c, eps)
+        p = self._fc.p
+        if self._translational:
+            p[L.P_POS_H], p[L.P_POS_C], p[L.P_POS_EPS] = h, c, eps
+        else:
+            p[L.P_OBS_H], p[L.P_OBS_C], p[L.P_OBS_EPS] = h, c, eps
+
+
+class _TranslationalView:
+    """The translational observer of a FlightController (three axis views)."""
+
+    def __init__(self, fc: "FlightController", kind: str) -> None:
+        self._fc = fc
+        self.kind = kind
+        self.axes = [_AxisView(fc, L.X_POS_OBS + i * L.OBS_N, True) for i in range(3)]
+
+    @property
+    def h(self) -> float:
+        return self.axes[0].h
+
+    @property
+    def running_s(self) -> float:
+        return float(self._fc.x[L.X_POS_RUNNING])
+
+    @property
+    def estimate(self) -> tuple[float, float, float]:
+        return self._fc.pos_estimate
+
+
+class _AttitudeView:
+    """The attitude loop's state as the rest of the app reads it (kp, u, error, saturation)."""
+
+    def __init__(self, fc: "FlightController") -> None:
+        self._x = fc.x
+
+    def _triple(self, i: int) -> tuple[float, float, float]:
+        return tuple(self._x[i:i + 3].tolist())
+
+    @property
+    def compensation(self) -> bool:
+        return bool(self._x[L.X_ATT_COMP])
+
+    @property
+    def kp(self):
+        g = self._x[L.X_GAINS:L.X_GAINS + L.N_GAINS].tolist()
+        return (g[L.G_ATT_KP], g[L.G_ATT_KP], g[L.G_YAW_KP])
+
+    @property
+    def kd(self):
+        g = self._x[L.X_GAINS:L.X_GAINS + L.N_GAINS].tolist()
+        return (g[L.G_RATE_KD], g[L.G_RATE_KD], g[L.G_YAW_KD])
+
+    @property
+    def ki(self):
+        g = self._x[L.X_GAINS:L.X_GAINS + L.N_GAINS].tolist()
+        return (g[L.G_RATE_KI], g[L.G_RATE_KI], g[L.G_YAW_KI])
+
+    u = property(lambda self: self._triple(L.X_ATT_U))
+    error_rad = property(lambda self: self._triple(L.X_ATT_ERR))
+    integral = property(lambda self: list(self._triple(L.X_ATT_INT)))
+    saturated = property(lambda self: [bool(v) for v in self._triple(L.X_ATT_SAT)])
+
+
+class _PositionView:
+    def __init__(self, fc: "FlightController") -> None:
+        self._x = fc.x
+
+    compensation = property(lambda self: bool(self._x[L.X_POS_COMP]))
+    acc_cmd = property(lambda self: tuple(self._x[L.X_ACC_CMD:L.X_ACC_CMD + 3].tolist()))
+    saturated = property(lambda self: bool(self._x[L.X_POS_SAT]))
+    integral = property(lambda self: self._x[L.X_POS_INT:L.X_POS_INT + 3].tolist())
 
 
 class FlightController:
+    """The configuration, parameter and fault boundary around the compiled tick (kernels/tick.py).
+
+    State lives in ``x`` (float64, kernels/layout.py), parameters in ``p``, the setpoint in ``s``;
+    ``update`` runs one ``kernels.tick.tick`` and turns its fault flags into alerts."""
+
     def __init__(self, model: NominalModel | None = None, gains: Gains | None = None,
                  observer: str = "dhgo", observer_input: str = "lagged", pos_observer_input: str = "applied",
                  pos_observer: str | None = None) -> None:
@@ -81,25 +186,86 @@ class FlightController:
             raise ValueError(f"observer_input must be 'lagged' or 'raw', got {observer_input!r}")
         if pos_observer_input not in ("applied", "commanded"):
             raise ValueError(f"pos_observer_input must be 'applied' or 'commanded', got {pos_observer_input!r}")
-        self.observer_input = observer_input
-        self.pos_observer_input = pos_observer_input
+        pos_kind = pos_observer or POS_OBSERVER_FOR.get(observer, observer)
+        for name, kind in (("observer", observer), ("pos_observer", pos_kind)):
+            if kind not in L.KIND_CODES:
+                raise ValueError(f"unknown {name} {kind!r} (choose from {', '.join(L.KIND_CODES)})")
         self.model = model or NominalModel()
         self.gains = gains or default_gains()
         self.observer_kind = observer
-        g = self.gains
-        self.observers = [make_observer(observer, g["obs_h"], g["obs_c"], g["obs_eps"], wrap=(i == 2))
-                          for i in range(3)]
-        self.attitude = AttitudeController(g, compensation=bool(g["comp_en"]))
-        self.pos_observer = TranslationalObserver(pos_observer or POS_OBSERVER_FOR[observer], g["obs_hp"], g["obs_cp"])
-        self.position = PositionController(g, self.model.mass_kg, observer=self.pos_observer)
-        self.mixer = Mixer(self.model)
+        g, mdl = self.gains, self.model
+        _check_observer_gains(g["obs_h"], g["obs_c"], g["obs_eps"])
+        _check_observer_gains(g["obs_hp"], g["obs_cp"], POS_EPS_M)
+        if not mdl.motor_tau_s > 0:
+            raise ValueError(f"model_tau_s must be > 0, got {mdl.motor_tau_s}")
+        self.x = np.zeros(L.N_X)
+        self.p = p = np.zeros(L.N_P)
+        self.s = np.zeros(L.N_S)
+        self._m = np.zeros(L.N_M)
+        p[L.P_MASS] = mdl.mass_kg
+        p[L.P_JX], p[L.P_JY], p[L.P_JZ] = mdl.inertia_kg_m2
+        p[L.P_ARM_AXIS], p[L.P_YAW_K] = mdl.arm_m / math.sqrt(2.0), mdl.yaw_per_thrust_m
+        p[L.P_TMIN], p[L.P_TMAX], p[L.P_MOTOR_TAU] = mdl.motor_thrust_min_n, mdl.motor_thrust_max_n, mdl.motor_tau_s
+        p[L.P_OBS_KIND], p[L.P_POS_KIND] = L.KIND_CODES[observer], L.KIND_CODES[pos_kind]
+        p[L.P_OBS_H], p[L.P_OBS_C], p[L.P_OBS_EPS] = g["obs_h"], g["obs_c"], g["obs_eps"]
+        p[L.P_POS_H], p[L.P_POS_C], p[L.P_POS_EPS] = g["obs_hp"], g["obs_cp"], POS_EPS_M
+        p[L.P_LAG_MODEL_TAU] = mdl.motor_tau_s  # the lag-learning DHGO starts from (and inverts) the nominal lag
+        p[L.P_DRAG_LXY], p[L.P_DRAG_QXY] = mdl.drag_lin_xy_n_per_m_s, mdl.drag_quad_xy_n_per_m2_s2
+        p[L.P_DRAG_LZ], p[L.P_DRAG_QZ] = mdl.drag_lin_z_n_per_m_s, mdl.drag_quad_z_n_per_m2_s2
+        self.observer_input = observer_input
+        self.pos_observer_input = pos_observer_input
+        x = self.x
+        x[L.X_ATT_COMP] = float(bool(g["comp_en"]))
+        x[L.X_POS_COMP] = float(bool(g.get("comp_pos", 0.0)))
+        gains_now = [float(g[k]) for k in L.SLEW_GAINS]
+        x[L.X_GAINS:L.X_GAINS + L.N_GAINS] = gains_now
+        x[L.X_SLEW_FROM:L.X_SLEW_FROM + L.N_GAINS] = gains_now
+        x[L.X_SLEW_TO:L.X_SLEW_TO + L.N_GAINS] = gains_now
+        x[L.X_SLEW_FRACTION], x[L.X_SLEW_DURATION] = 1.0, 1.0
+        K.blend_cancel(x)
+        for i in range(3):  # the lag-learning DHGO's τ̂ starts at the nominal lag (kept over resets)
+            x[L.X_OBS + i * L.OBS_N + L.O_TAU] = mdl.motor_tau_s
+            x[L.X_POS_OBS + i * L.OBS_N + L.O_TAU] = mdl.motor_tau_s
+        self.observers = [_AxisView(self, L.X_OBS + i * L.OBS_N, False) for i in range(3)]
+        self.pos_observer = _TranslationalView(self, pos_kind)
+        self.attitude = _AttitudeView(self)
+        self.position = _PositionView(self)
         self.setpoint = Setpoint()
         self.alerts: list[str] = []  # appended on faults; the owner drains it
-        self.blend = CompensationBlend()  # fades compensation back in after an observer-gain change
-        self.slew = GainSlew({k: g[k] for k in CONTROLLER_GAINS})  # what the controllers use while slewing
         self.reset()
 
     # -- configuration (between ticks) ------------------------------------
+    @property
+    def observer_input(self) -> str:
+        return "raw" if self.p[L.P_RAW_INPUT] else "lagged"
+
+    @observer_input.setter
+    def observer_input(self, value: str) -> None:
+        self.p[L.P_RAW_INPUT] = float(value == "raw")
+
+    @property
+    def pos_observer_input(self) -> str:
+        return "commanded" if self.p[L.P_COMMANDED_INPUT] else "applied"
+
+    @pos_observer_input.setter
+    def pos_observer_input(self, value: str) -> None:
+        self.p[L.P_COMMANDED_INPUT] = float(value == "commanded")
+
+    @property
+    def setpoint(self) -> Setpoint:
+        return self._setpoint
+
+    @setpoint.setter
+    def setpoint(self, sp: Setpoint) -> None:
+        s = self.s
+        s[L.S_MODE] = 1.0 if sp.mode == "attitude" else 0.0
+        s[L.S_POS:L.S_POS + 3] = sp.position_ned_m
+        s[L.S_VEL:L.S_VEL + 3] = sp.velocity_ned_m_s
+        s[L.S_YAW] = sp.yaw_rad
+        s[L.S_ATT:L.S_ATT + 3] = sp.attitude_rad
+        s[L.S_THRUST_FRACTION] = sp.thrust_fraction
+        self._setpoint = sp
+
     def set_gains(self, gains: Gains) -> None:
         """New gains from the next tick on, made safe (gain_change.py): after an observer-gain
         change the observers are re-initialised on the next measurement with δ̂ carried over and
@@ -107,234 +273,109 @@ class FlightController:
         time; controller gains slew to their new values over CONTROLLER_SLEW_S."""
         observer_changed = any(gains[k] != self.gains[k] for k in OBSERVER_GAINS)
         translational_changed = any(gains[k] != self.gains[k] for k in TRANSLATIONAL_OBSERVER_GAINS)
-        self.gains = gains
-        for obs in self.observers:
-            obs.set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
-        if observer_changed:
-            self._reinit_pending = True
-            self.blend.start(self.applied_estimate, settling_time_s(gains["obs_h"]))
+        self.observers[0].set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
         if translational_changed:
-            self.pos_observer.set_gains(gains["obs_hp"], gains["obs_cp"])
-            self._translational_reinit_pending = True
-        self.slew.start(gains, CONTROLLER_SLEW_S)
-        self.attitude.set_compensation(bool(gains["comp_en"]), self.applied_estimate)
-        self.position.set_compensation(bool(gains["comp_pos"]), self.pos_estimate)
+            self.pos_observer.axes[0].set_gains(gains["obs_hp"], gains["obs_cp"], POS_EPS_M)
+        self.gains = gains
+        x = self.x
+        if observer_changed:
+            x[L.X_REINIT] = 1.0
+            K.blend_start(x, settling_time_s(gains["obs_h"]))
+        if translational_changed:
+            x[L.X_TRANS_REINIT] = 1.0
+        K.slew_start(x, np.array([float(gains[k]) for k in L.SLEW_GAINS]), CONTROLLER_SLEW_S)
+        K.set_attitude_compensation(x, bool(gains["comp_en"]))
+        K.set_position_compensation(x, bool(gains["comp_pos"]))
 
     @property
     def compensation_settling(self) -> bool:
         """Compensation is on but still fading in after an observer-gain change."""
-        return self.attitude.compensation and self.blend.settling
+        return self.compensation and bool(self.x[L.X_BLEND_WEIGHT] < 1.0)
 
     @property
     def compensation(self) -> bool:
-        return self.attitude.compensation
+        return bool(self.x[L.X_ATT_COMP])
 
-    def reset(self) -> None:
-        self.attitude.reset()
-        self.position.reset()
-        for obs in self.observers:
-            obs.reset(0.0, 0.0)
-        self.estimate = (0.0, 0.0, 0.0)
-        self.applied_estimate = (0.0, 0.0, 0.0)  # what the compensation cancels (= estimate unless settling)
-        self.eta = (0.0, 0.0, 0.0)
-        self.eta_dot = (0.0, 0.0, 0.0)
-        self.eta_ref = (0.0, 0.0, 0.0)
-        self.thrust_n = self.model.mass_kg * GRAVITY_M_S2
-        hover = self.thrust_n / 4.0
-        self.motor_cmd_n = (hover, hover, hover, hover)
-        self.torque_lag_n_m = [0.0, 0.0, 0.0]  # applied torque as the nominal motor lag predicts it
-        self._observer_fresh = True
-        self._reinit_pending = False
-        self._translational_reinit_pending = False
-        self._translational_fresh = True
-        self._last_good = None
-        self._reset_translational()
-
-    # -- the translational axes (position compensation, wind estimate) -----
     @property
     def position_compensation(self) -> bool:
-        return self.position.compensation
+        return bool(self.x[L.X_POS_COMP])
 
-    def _reset_translational(self, m=None) -> None:
-        pos = (0.0, 0.0, 0.0) if m is None else (m.pos_n_m, m.pos_e_m, m.pos_d_m)
-        vel = (0.0, 0.0, 0.0) if m is None else (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s)
-        self.pos_observer.reset(pos, vel)
-        self.pos_estimate = (0.0, 0.0, 0.0)
-        self.thrust_lag_n = self.thrust_n  # collective as the nominal motor lag predicts it
-        self.accel_applied = (0.0, 0.0, 0.0)
-        self._wind_cache = None
-        self._wind_guess = (0.0, 0.0)
-        self._air_accel_lp = [0.0, 0.0]  # δ̂_p,h through the wind reading's low-pass (m/s²)
+    def reset(self) -> None:
+        x = self.x
+        for i in (L.X_ATT_INT, L.X_ATT_TRANSFER, L.X_ATT_SAT, L.X_ATT_U, L.X_ATT_ERR,
+                  L.X_POS_INT, L.X_POS_TRANSFER, L.X_ACC_CMD, L.X_EST, L.X_APPLIED, L.X_ETA, L.X_ETA_DOT,
+                  L.X_ETA_REF, L.X_TORQUE_LAG):
+            x[i:i + 3] = 0.0
+        x[L.X_POS_SAT] = 0.0
+        for i in range(3):
+            KO.axis_reset(x, L.X_OBS + i * L.OBS_N, int(self.p[L.P_OBS_KIND]), 0.0, 0.0, 0.0)
+        x[L.X_THRUST] = self.model.mass_kg * GRAVITY_M_S2
+        x[L.X_CMD:L.X_CMD + 4] = x[L.X_THRUST] / 4.0
+        x[L.X_OBS_FRESH], x[L.X_REINIT], x[L.X_TRANS_REINIT], x[L.X_TRANS_FRESH] = 1.0, 0.0, 0.0, 1.0
+        x[L.X_HAS_GOOD] = 0.0
+        KT.reset_translational(x, self.p, np.zeros(L.N_M))
 
-    def _update_translational(self, m, eta, dt_s: float) -> None:
-        pos = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
-        vel = (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s)
-        if self.pos_observer_input == "commanded":
-            a = self.position.acc_cmd
-        else:
-            a = applied_specific_force(self.thrust_lag_n, self.model.mass_kg, eta[0], eta[1], eta[2])
-        self.accel_applied = a
-        est = self.pos_observer.update(pos, vel, a, dt_s)
-        if not all(math.isfinite(x) and abs(x) < POS_ESTIMATE_LIMIT_M_S2 for x in est):
-            self._fall_back_position(f"translational observer diverged (|δ̂_p| ≥ {POS_ESTIMATE_LIMIT_M_S2:g} m/s² "
-                                     "or non-finite); estimator reset")
-            self.pos_observer.reset(pos, vel)
-            self.pos_estimate = (0.0, 0.0, 0.0)
-            self._air_accel_lp = [0.0, 0.0]
-        else:
-            self.pos_estimate = est
-            k = dt_s / (WIND_FILTER_TAU_S + dt_s)
-            lp = self._air_accel_lp
-            lp[0] += k * (est[0] - lp[0])
-            lp[1] += k * (est[1] - lp[1])
+    # -- what the rest of the app reads ---------------------------------------
+    def _triple(self, i: int) -> tuple[float, float, float]:
+        return tuple(self.x[i:i + 3].tolist())
 
-    def _fall_back_position(self, reason: str) -> None:
-        if self.position.compensation:
-            self.position.set_compensation(False, self.pos_estimate)
-            self.gains = {**self.gains, "comp_pos": 0.0}
-            reason += "; position compensation off (position PID)"
-        self.alerts.append(reason)
+    estimate = property(lambda self: self._triple(L.X_EST))  # δ̂ (rad/s²)
+    applied_estimate = property(lambda self: self._triple(L.X_APPLIED))  # what the compensation cancels
+    eta = property(lambda self: self._triple(L.X_ETA))
+    eta_dot = property(lambda self: self._triple(L.X_ETA_DOT))
+    eta_ref = property(lambda self: self._triple(L.X_ETA_REF))
+    pos_estimate = property(lambda self: self._triple(L.X_POS_EST))  # δ̂_p (m/s²)
+    accel_applied = property(lambda self: self._triple(L.X_ACCEL_APPLIED))
+    thrust_n = property(lambda self: float(self.x[L.X_THRUST]))
+    thrust_lag_n = property(lambda self: float(self.x[L.X_THRUST_LAG]))
+    motor_cmd_n = property(lambda self: tuple(self.x[L.X_CMD:L.X_CMD + 4].tolist()))
 
     def wind_estimate(self) -> WindEstimate:
         """The horizontal wind from δ̂_p and the nominal drag model (computed on demand, once per tick)."""
-        if self._wind_cache is not None:
-            return self._wind_cache
-        m = self._last_good
-        if m is None:
-            self._wind_cache = WindEstimate()
-            return self._wind_cache
-        mass = self.model.mass_kg
-        force = (mass * self._air_accel_lp[0], mass * self._air_accel_lp[1])
-        vel = (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s)
-        wn, we = wind_from_air_force(self.model, force, vel, self.eta, self._wind_guess)
-        if not (math.isfinite(wn) and math.isfinite(we)):
-            wn, we = 0.0, 0.0
-        self._wind_guess = (wn, we)
-        a, d = self.accel_applied, self.pos_estimate
-        accel_h = math.hypot(a[0] + d[0], a[1] + d[1])  # the observer's idea of the ground acceleration
-        valid = (self.pos_observer.running_s >= WIND_SETTLE_S and self.setpoint.mode == "position"
-                 and accel_h < WIND_MAX_ACCEL_M_S2 and not self.position.saturated
-                 and not any(self.attitude.saturated))
-        self._wind_cache = WindEstimate(wn, we, valid)
-        return self._wind_cache
-
-    def _reset_observers(self, eta, eta_dot) -> None:
-        for i, obs in enumerate(self.observers):
-            obs.reset(eta[i], eta_dot[i])
-        self.estimate = (0.0, 0.0, 0.0)
-        self._reinit_pending = False
-        self.blend.cancel()
+        wn, we, valid = KT.wind_estimate(self.x, self.p, self.s)
+        return WindEstimate(wn, we, valid)
 
     # -- one tick ----------------------------------------------------------
     def update(self, m, dt_s: float):
         """Four motor thrust commands (N) from one Measurement."""
-        if not self._plausible(m):
-            return self._fault_tick("sensor value non-finite or out of range", dt_s)
-        self._last_good = m
-        eta = (m.roll_rad, m.pitch_rad, m.yaw_rad)
-        eta_dot = euler_rates(m.roll_rad, m.pitch_rad, m.rate_p_rad_s, m.rate_q_rad_s, m.rate_r_rad_s)
-        self.eta, self.eta_dot = eta, eta_dot
-        jx, jy, jz = self.model.inertia_kg_m2
-        if self._observer_fresh:
-            self._reset_observers(eta, eta_dot)
-            self._observer_fresh = False
-        else:
-            if self._reinit_pending:  # first tick with new observer gains
-                for i, obs in enumerate(self.observers):
-                    reinitialise(obs, eta[i], eta_dot[i])
-                self._reinit_pending = False
-            tl = self.torque_lag_n_m
-            u_obs = body_to_euler_accel(eta[0], eta[1], tl[0] / jx, tl[1] / jy, tl[2] / jz)
-            est = tuple(self.observers[i].update(eta[i], eta_dot[i], u_obs[i], dt_s) for i in range(3))
-            if not all(math.isfinite(x) and abs(x) < ESTIMATE_LIMIT_RAD_S2 for x in est):
-                self._observer_diverged(eta, eta_dot)
-            else:
-                self.estimate = est
-        if self.slew.slewing:
-            g = self.slew.step(dt_s)
-            self.attitude.set_gains(g)
-            self.position.set_gains(g)
-        self._wind_cache = None
-        if self._translational_fresh:
-            self._reset_translational(m)
-            self._translational_fresh = False
-        else:
-            if self._translational_reinit_pending:  # first tick with new translational gains
-                self.pos_observer.reset((m.pos_n_m, m.pos_e_m, m.pos_d_m), (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s),
-                                        self.pos_estimate)
-                self._translational_reinit_pending = False
-            self._update_translational(m, eta, dt_s)
-        sp = self.setpoint
-        if sp.mode == "attitude":
-            thrust = sp.thrust_fraction * 2.0 * self.model.mass_kg * GRAVITY_M_S2
-            self.eta_ref = sp.attitude_rad
-        else:
-            thrust, rr, pr, yr = self.position.update(
-                (m.pos_n_m, m.pos_e_m, m.pos_d_m), (m.vel_n_m_s, m.vel_e_m_s, m.vel_d_m_s),
-                sp.position_ned_m, sp.velocity_ned_m_s, sp.yaw_rad, eta, dt_s, self.pos_estimate)
-            self.eta_ref = (rr, pr, yr)
-        self.applied_estimate = self.blend.apply(self.estimate, dt_s)
-        u = self.attitude.update(eta, eta_dot, self.eta_ref, self.applied_estimate, dt_s)
-        return self._apply(eta, u, thrust, dt_s)
-
-    def _apply(self, eta, u, thrust: float, dt_s: float):
-        # τ_b = J_nom W(η) u   (Coriolis is lumped into δ, as in the paper's eq. 5)
-        sr, cr = math.sin(eta[0]), math.cos(eta[0])
-        sp, cp = math.sin(eta[1]), math.cos(eta[1])
-        jx, jy, jz = self.model.inertia_kg_m2
-        tx = jx * (u[0] - sp * u[2])
-        ty = jy * (cr * u[1] + sr * cp * u[2])
-        tz = jz * (-sr * u[1] + cr * cp * u[2])
-        cmd, achieved = self.mixer.mix(thrust, tx, ty, tz)
-        sat = self.attitude.saturated
-        sat[0] = abs(achieved[1] - tx) > 1e-6
-        sat[1] = abs(achieved[2] - ty) > 1e-6
-        sat[2] = abs(achieved[3] - tz) > 1e-6
-        alpha = 1.0 if self.observer_input == "raw" else 1.0 - math.exp(-dt_s / self.model.motor_tau_s)
-        tl = self.torque_lag_n_m
-        tl[0] += alpha * (achieved[1] - tl[0])
-        tl[1] += alpha * (achieved[2] - tl[1])
-        tl[2] += alpha * (achieved[3] - tl[2])
-        # the translational observer's collective, always through the nominal lag (observer_input is the attitude's)
-        self.thrust_lag_n += (1.0 - math.exp(-dt_s / self.model.motor_tau_s)) * (achieved[0] - self.thrust_lag_n)
-        self.thrust_n = achieved[0]
-        self.motor_cmd_n = cmd
-        return cmd
+        buf = self._m
+        buf[:] = m
+        repeat = bool(self.alerts) and self.alerts[-1].startswith(SENSOR_FAULT)
+        flags = KT.tick(self.x, self.p, self.s, buf, dt_s, repeat)
+        if flags:
+            self._alert(flags)
+        return tuple(self.x[L.X_CMD:L.X_CMD + 4].tolist())
 
     # -- faults ------------------------------------------------------------
-    def _plausible(self, m) -> bool:
-        if not math.isfinite(sum(m)):  # any NaN or inf makes the sum non-finite
-            return False
-        return (abs(m.roll_rad) < ATTITUDE_LIMIT_RAD and abs(m.pitch_rad) < ATTITUDE_LIMIT_RAD
-                and abs(m.rate_p_rad_s) < RATE_LIMIT_RAD_S and abs(m.rate_q_rad_s) < RATE_LIMIT_RAD_S
-                and abs(m.rate_r_rad_s) < RATE_LIMIT_RAD_S and abs(m.pos_n_m) < POSITION_LIMIT_M
-                and abs(m.pos_e_m) < POSITION_LIMIT_M and abs(m.pos_d_m) < POSITION_LIMIT_M)
-
-    def _fall_back(self, reason: str) -> None:
-        if self.attitude.compensation:
-            self.attitude.set_compensation(False, self.applied_estimate)
+    def _alert(self, flags: int) -> None:
+        """Alerts and the gains' switches after a tick that reported faults."""
+        self.alerts.extend(alert_texts(flags, self.alerts))
+        if flags & L.F_ATT_COMP_OFF:
             self.gains = {**self.gains, "comp_en": 0.0}
-            reason += "; compensation off (PID baseline)"
-        if self.position.compensation:
-            self.position.set_compensation(False, self.pos_estimate)
+        if flags & (L.F_POS_COMP_OFF | L.F_POS_COMP_OFF_TRANS):
             self.gains = {**self.gains, "comp_pos": 0.0}
-            reason += "; position compensation off (position PID)"
-        self.alerts.append(reason)
 
-    def _observer_diverged(self, eta, eta_dot) -> None:
-        self._fall_back(f"observer diverged (|δ̂| ≥ {ESTIMATE_LIMIT_RAD_S2:g} rad/s² or non-finite); estimator reset")
-        self._reset_observers(eta, eta_dot)
 
-    def _fault_tick(self, reason: str, dt_s: float):
-        """A bad measurement: baseline control on the last good one, estimator reset."""
-        if not self.alerts or not self.alerts[-1].startswith(reason):
-            self._fall_back(reason)
-        self._observer_fresh = True
-        self._translational_fresh = True
-        self.pos_estimate = (0.0, 0.0, 0.0)
-        if self._last_good is None:
-            return self.motor_cmd_n
-        last = self._last_good
-        eta = (last.roll_rad, last.pitch_rad, last.yaw_rad)
-        u = self.attitude.update(eta, self.eta_dot, self.eta_ref, (0.0, 0.0, 0.0), dt_s)
-        return self._apply(eta, u, self.thrust_n, dt_s)
+SENSOR_FAULT = "sensor value non-finite or out of range"
+ATTITUDE_DIVERGED = f"observer diverged (|δ̂| ≥ {ESTIMATE_LIMIT_RAD_S2:g} rad/s² or non-finite); estimator reset"
+POSITION_DIVERGED = (f"translational observer diverged (|δ̂_p| ≥ {POS_ESTIMATE_LIMIT_M_S2:g} m/s² "
+                     "or non-finite); estimator reset")
+ATT_OFF = "; compensation off (PID baseline)"
+POS_OFF = "; position compensation off (position PID)"
+
+
+def alert_texts(flags: int, alerts_so_far: list[str]) -> list[str]:
+    """The operator's alert lines for one tick's fault flags (kernels/layout.py F_*), in the order
+    the faults happened; a sensor fault repeated tick after tick is reported once."""
+    out = []
+    if flags & L.F_SENSOR:
+        if not (alerts_so_far and alerts_so_far[-1].startswith(SENSOR_FAULT)):
+            out.append(SENSOR_FAULT + (ATT_OFF if flags & L.F_ATT_COMP_OFF else "")
+                       + (POS_OFF if flags & L.F_POS_COMP_OFF else ""))
+        return out
+    if flags & L.F_ATT_DIVERGED:
+        out.append(ATTITUDE_DIVERGED + (ATT_OFF if flags & L.F_ATT_COMP_OFF else "")
+                   + (POS_OFF if flags & L.F_POS_COMP_OFF else ""))
+    if flags & L.F_POS_DIVERGED:
+        out.append(POSITION_DIVERGED + (POS_OFF if flags & L.F_POS_COMP_OFF_TRANS else ""))
+    return out

@@ -18,10 +18,16 @@ The remedy for observer gains, in two generic pieces any observer can use:
 Controller gains (angle, rate, integral, position, tilt limit) do not step either: ``GainSlew``
 takes them linearly to the new values over CONTROLLER_SLEW_S (a stiffer gain applied at once to
 the error a softer one left multiplies that error).
+
+The firmware runs the blend and the slew in its compiled tick (``app.control.kernels.loops``);
+``CompensationBlend`` and ``GainSlew`` here are stand-alone handles on the same kernels' steps
+(``lerp``, ``advance_fraction``) for any number of named values.
 """
 from __future__ import annotations
 
 from typing import Mapping, Protocol, Sequence
+
+from app.control.kernels.loops import advance_fraction, lerp
 
 # the observer's error dynamics have their poles at about −h (double for the DHGO, triple for
 # the ESO): this many time constants 1/h let the new estimate settle before it is fully trusted
@@ -78,9 +84,9 @@ class CompensationBlend:
         """Advance the fade by dt_s and return the estimate to cancel this tick."""
         if not self.settling:
             return tuple(estimate)
-        self.weight = min(1.0, self.weight + dt_s / self.duration_s)
+        self.weight = advance_fraction(self.weight, dt_s, self.duration_s)
         w = self.weight
-        return tuple(f + w * (e - f) for f, e in zip(self._from, estimate))
+        return tuple(lerp(f, float(e), w) for f, e in zip(self._from, estimate))
 
 
 # measured in the demo wind, a soft PID baseline (rate_kd 15, rate_ki 0) stiffened to att_kp 12 and
@@ -104,7 +110,7 @@ class GainSlew:
 
     def current(self) -> dict[str, float]:
         f = self.fraction
-        return {k: v + f * (self._to[k] - v) for k, v in self._from.items()}
+        return {k: lerp(v, self._to[k], f) for k, v in self._from.items()}
 
     def start(self, target: Mapping[str, float], duration_s: float) -> None:
         if not duration_s > 0.0:
@@ -117,5 +123,5 @@ class GainSlew:
     def step(self, dt_s: float) -> dict[str, float]:
         """Advance by dt_s; the gains to use this tick."""
         if self.slewing:
-            self.fraction = min(1.0, self.fraction + dt_s / self.duration_s)
+            self.fraction = advance_fraction(self.fraction, dt_s, self.duration_s)
         return self.current()

@@ -20,91 +20,36 @@ What this observer does, per axis:
 
 Same interface as the other observers (``observers.AxisObserver``); selected as ``dhgo-lag``.
 ``tau_hat_s`` is the learnt lag; ``reset`` keeps it (it is a property of the airframe, not of the
-flight) unless ``forget_lag()`` is called.
+flight) unless ``forget_lag()`` is called. The maths is ``app.control.kernels.observer.lag_update``.
 """
 from __future__ import annotations
 
-import math
-
+from app.control.kernels import layout as L
+from app.control.kernels.observer import (ADAPT_TAU_S, AVERAGE_TAU_S, BAND_HIGH_RAD_S,  # noqa: F401 (re-exported)
+                                          BAND_LOW_RAD_S, EXCITATION_FLOOR, TAU_HAT_MAX_S, TAU_HAT_MIN_S)
 from app.control.nominal import NominalModel
 from app.control.observers import Dhgo
 
-TAU_HAT_RANGE_S = (0.005, 0.15)
-BAND_LOW_RAD_S = 10.0  # high-pass corner: below it the wind dominates η̈
-BAND_HIGH_RAD_S = 80.0  # dirty-derivative corner: above it the gyro noise dominates
-AVERAGE_TAU_S = 1.0  # averaging of φ², the gradient's normalisation
-ADAPT_TAU_S = 4.0  # τ̂ converges with about this time constant (1/γ of the gradient law)
-EXCITATION_FLOOR = 0.25  # rad²/s⁶: ⟨φ²⟩ below this, the command is too quiet to learn from
-
-
-class _FirstOrder:
-    """y' = (x − y)/τ, discretised exactly for a held input."""
-
-    __slots__ = ("y",)
-
-    def __init__(self) -> None:
-        self.y = 0.0
-
-    def step(self, x: float, a: float) -> float:
-        self.y += a * (x - self.y)
-        return self.y
+TAU_HAT_RANGE_S = (TAU_HAT_MIN_S, TAU_HAT_MAX_S)
 
 
 class LagDhgo(Dhgo):
     """The DHGO on an input passed through a learnt motor lag (see the module docstring)."""
 
+    KIND = L.KIND_LAG
+
     def __init__(self, h: float = 30.0, c: float = 1.0, eps: float = 0.002, wrap: bool = False,
                  model_tau_s: float | None = None) -> None:
-        self.model_tau_s = NominalModel().motor_tau_s if model_tau_s is None else float(model_tau_s)
-        if not self.model_tau_s > 0:
+        self._model_tau_s = NominalModel().motor_tau_s if model_tau_s is None else float(model_tau_s)
+        if not self._model_tau_s > 0:
             raise ValueError(f"model_tau_s must be > 0, got {model_tau_s}")
-        self.forget_lag()
         super().__init__(h, c, eps, wrap)
 
+    @property
+    def model_tau_s(self) -> float:
+        return self._model_tau_s
+
+    tau_hat_s = property(lambda self: float(self._o[L.O_TAU]), lambda self, v: self._o.__setitem__(L.O_TAU, v))
+
     def forget_lag(self) -> None:
-        self.tau_hat_s = self.model_tau_s
-
-    def reset(self, angle_rad: float, rate_rad_s: float, estimate: float = 0.0) -> None:
-        super().reset(angle_rad, rate_rad_s, estimate)
-        self._u_model_prev: float | None = None  # the firmware's lagged input, last tick
-        self._u_hat = 0.0
-        self._rate_lp, self._u_lp = _FirstOrder(), _FirstOrder()
-        self._y_hp, self._phi_hp = _FirstOrder(), _FirstOrder()  # the slow parts, subtracted
-        self._phi2 = 0.0
-        self._since_reset_s = 0.0  # adaptation waits one averaging time after a reset (⟨φ²⟩ builds up)
-
-    def update(self, angle_rad: float, rate_rad_s: float, u_applied: float, dt_s: float) -> float:
-        # 1. the achieved command, then through the learnt lag
-        a_model = 1.0 - math.exp(-dt_s / self.model_tau_s)
-        if self._u_model_prev is None:
-            u_raw = u_applied
-            self._u_hat = u_applied
-            self._rate_lp.y = rate_rad_s
-            self._u_lp.y = u_applied
-        else:
-            u_raw = self._u_model_prev + (u_applied - self._u_model_prev) / a_model
-        self._u_model_prev = u_applied
-        self._u_hat += (1.0 - math.exp(-dt_s / self.tau_hat_s)) * (u_raw - self._u_hat)
-        u_hat = self._u_hat
-        # 2. the DHGO on û (the parent's sub-stepping)
-        estimate = super().update(angle_rad, rate_rad_s, u_hat, dt_s)
-        # 3. learn the lag: y = BP[η̈ − û], φ = BP[dû/dt], lag error = −⟨yφ⟩/⟨φ²⟩
-        a_lp = 1.0 - math.exp(-dt_s * BAND_HIGH_RAD_S)
-        accel = BAND_HIGH_RAD_S * (rate_rad_s - self._rate_lp.y)  # s·LP[η̇] (before the update)
-        du = BAND_HIGH_RAD_S * (u_hat - self._u_lp.y)  # s·LP[û]
-        u_lp = self._u_lp.y
-        self._rate_lp.step(rate_rad_s, a_lp)
-        self._u_lp.step(u_hat, a_lp)
-        a_hp = 1.0 - math.exp(-dt_s * BAND_LOW_RAD_S)
-        y_raw = accel - u_lp
-        y = y_raw - self._y_hp.step(y_raw, a_hp)
-        phi = du - self._phi_hp.step(du, a_hp)
-        # normalised gradient on y² (∂y/∂τ̂ ≈ φ): τ̂' = −γ·y·φ/⟨φ²⟩, paused when the command is quiet
-        a_avg = 1.0 - math.exp(-dt_s / AVERAGE_TAU_S)
-        self._phi2 += a_avg * (phi * phi - self._phi2)
-        self._since_reset_s += dt_s
-        if self._since_reset_s > AVERAGE_TAU_S and self._phi2 > EXCITATION_FLOOR:
-            tau = self.tau_hat_s - dt_s / ADAPT_TAU_S * y * phi / self._phi2
-            self.tau_hat_s = min(TAU_HAT_RANGE_S[1], max(TAU_HAT_RANGE_S[0], tau))
-        return estimate
-
+        self.tau_hat_s = self._model_tau_s

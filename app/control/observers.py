@@ -7,20 +7,23 @@
 
 All are fed the input that was actually applied *as the model predicts it* (the command
 through the nominal motor lag) and measure the angle and its rate (paper assumption 3).
-Plain floats: these run once per axis per control tick.
+The maths is the numba kernels' (app/control/kernels/observer.py); these classes are Python
+handles on one axis's state for code that runs an observer by itself (the ground-side estimator,
+studies, tests). The firmware runs the same kernels on its own state vector.
 """
 from __future__ import annotations
 
-import math
 from typing import Protocol
 
-TWO_PI = 2.0 * math.pi
-# keep each Euler sub-step's h·dt small; the discrete loop goes unstable near h·dt ≈ 0.3
-MAX_H_DT = 0.05
+import numpy as np
+
+from app.control.kernels import layout as L
+from app.control.kernels import observer as KO
+from app.control.kernels.observer import MAX_H_DT, TWO_PI  # noqa: F401  (re-exported)
 
 
 def wrap_pi(angle: float) -> float:
-    return (angle + math.pi) % TWO_PI - math.pi
+    return KO.wrap_pi(angle)
 
 
 class AxisObserver(Protocol):
@@ -34,10 +37,15 @@ class AxisObserver(Protocol):
 
 
 class _HighGainBase:
-    """Shared state and sub-stepping of the three observers."""
+    """One axis's state (kernels/layout.py O_* slots) and the kernel that advances it."""
+
+    KIND = L.KIND_DHGO
 
     def __init__(self, h: float = 30.0, c: float = 1.0, eps: float = 0.002, wrap: bool = False) -> None:
-        self.wrap = wrap
+        self.wrap = bool(wrap)
+        self._o = np.zeros(L.OBS_N)
+        self._model_tau_s = getattr(self, "_model_tau_s", 0.02)
+        self._o[L.O_TAU] = self._model_tau_s
         self.set_gains(h, c, eps)
         self.reset(0.0, 0.0)
 
@@ -46,59 +54,38 @@ class _HighGainBase:
             raise ValueError(f"observer gains must be positive (h={h}, c={c}, eps={eps})")
         self.h, self.c, self.eps = float(h), float(c), float(eps)
 
+    estimate = property(lambda self: float(self._o[L.O_EST]),
+                        lambda self, v: self._o.__setitem__(L.O_EST, v))
+    angle_hat = property(lambda self: float(self._o[L.O_ANGLE]),
+                         lambda self, v: self._o.__setitem__(L.O_ANGLE, v))
+    rate_hat = property(lambda self: float(self._o[L.O_RATE]),
+                        lambda self, v: self._o.__setitem__(L.O_RATE, v))
+
     def reset(self, angle_rad: float, rate_rad_s: float, estimate: float = 0.0) -> None:
-        self.angle_hat = angle_rad
-        self.rate_hat = rate_rad_s
-        self.estimate = estimate
+        KO.axis_reset(self._o, 0, self.KIND, angle_rad, rate_rad_s, estimate)
 
     def update(self, angle_rad: float, rate_rad_s: float, u_applied: float, dt_s: float) -> float:
         """Advance by dt_s with the measured angle/rate and the applied input; returns δ̂."""
-        n = max(1, math.ceil(self.h * dt_s / MAX_H_DT))
-        sub = dt_s / n
-        for _ in range(n):
-            e1 = self.angle_hat - angle_rad
-            if self.wrap:
-                e1 = wrap_pi(e1)
-            self._advance(e1, self.rate_hat - rate_rad_s, u_applied, sub)
-        if self.wrap:
-            self.angle_hat = wrap_pi(self.angle_hat)
-        return self.estimate
-
-    def _advance(self, e1: float, e2: float, u: float, dt: float) -> None:
-        raise NotImplementedError
+        return KO.axis_update(self._o, 0, self.KIND, self.h, self.c, self.eps, self.wrap, self._model_tau_s,
+                              angle_rad, rate_rad_s, u_applied, dt_s)
 
 
 class Dhgo(_HighGainBase):
     """The paper's DHGO (eq. 11), degree-2 f(h) = c·h²."""
 
-    def _switch(self, e1: float) -> float:
-        return 1.0 if e1 > 0.0 else (-1.0 if e1 < 0.0 else 0.0)
-
-    def _advance(self, e1: float, e2: float, u: float, dt: float) -> None:
-        h = self.h
-        omega = self.c * h * h * math.sqrt(e1 * e1 + e2 * e2)
-        d = self.estimate
-        self.angle_hat += dt * (self.rate_hat - 2.0 * h * e1)
-        self.rate_hat += dt * (u + d - h * h * e1)
-        self.estimate = d - dt * omega * self._switch(e1)
+    KIND = L.KIND_DHGO
 
 
 class DhgoSat(Dhgo):
     """DHGO with a boundary layer: sat(e₁/ε) replaces sign(e₁)."""
 
-    def _switch(self, e1: float) -> float:
-        return max(-1.0, min(1.0, e1 / self.eps))
+    KIND = L.KIND_SAT
 
 
 class Eso(_HighGainBase):
     """Linear ESO (Han/Gao bandwidth form): z = (η̂, η̂̇, δ̂), gains (3h, 3h², h³); uses the angle only."""
 
-    def _advance(self, e1: float, e2: float, u: float, dt: float) -> None:
-        h = self.h
-        d = self.estimate
-        self.angle_hat += dt * (self.rate_hat - 3.0 * h * e1)
-        self.rate_hat += dt * (u + d - 3.0 * h * h * e1)
-        self.estimate = d - dt * h * h * h * e1
+    KIND = L.KIND_ESO
 
 
 OBSERVERS = {"dhgo": Dhgo, "dhgo-sat": DhgoSat, "eso": Eso}

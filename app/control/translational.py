@@ -12,9 +12,7 @@ its own gains ``obs_hp`` / ``obs_cp``; δ̂_p is in m/s².
 """
 from __future__ import annotations
 
-import math
-
-from app.control.nominal import GRAVITY_M_S2
+from app.control.kernels.loops import applied_specific_force as _applied_specific_force
 from app.control.observers import make_observer
 
 # boundary-layer width of the saturated DHGO on position (m). The nav solution's error moves by
@@ -27,15 +25,12 @@ POS_EPS_M = 0.03
 
 def applied_specific_force(thrust_n: float, mass_kg: float, roll: float, pitch: float, yaw: float):
     """a = g·e₃ − (T/m)·R(η)·e₃ in NED (m/s²); R maps body FRD to NED (ZYX Euler)."""
-    sr, cr = math.sin(roll), math.cos(roll)
-    sp, cp = math.sin(pitch), math.cos(pitch)
-    sy, cy = math.sin(yaw), math.cos(yaw)
-    k = thrust_n / mass_kg
-    return (-k * (cr * sp * cy + sr * sy), -k * (cr * sp * sy - sr * cy), GRAVITY_M_S2 - k * cr * cp)
+    return _applied_specific_force(thrust_n, mass_kg, roll, pitch, yaw)
 
 
 class TranslationalObserver:
-    """Three axis observers on (north, east, down); ``estimate`` = δ̂_p (m/s²)."""
+    """Three axis observers on (north, east, down); ``estimate`` = δ̂_p (m/s²). A stand-alone handle on
+    the observer kernels; the firmware runs the same kernels on its own state (kernels/tick.py)."""
 
     def __init__(self, kind: str = "dhgo", h: float = 5.0, c: float = 1.0) -> None:
         self.kind = kind

@@ -1,0 +1,348 @@
+"""The control loops as numba kernels over the controller state ``x`` (layout.py).
+
+Attitude (paper eq. 26–27, app/control/attitude.py), position (app/control/position.py), the
+mixer (app/control/mixer.py), the bumpless hand-over (app/control/handover.py), the compensation
+blend and the gain slew (app/control/gain_change.py), the applied specific force
+(app/control/translational.py) and the wind estimate's drag inversion
+(app/control/wind_estimate.py). Those modules document the maths; this is its one copy.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from app.control.kernels.layout import (G_ATT_KP, G_POS_KD, G_POS_KI, G_POS_KP, G_RATE_KD, G_RATE_KI, G_TILT,
+                                        G_YAW_KD, G_YAW_KI, G_YAW_KP, N_GAINS, P_ARM_AXIS, P_TMAX, P_TMIN, P_YAW_K,
+                                        X_ACC_CMD, X_APPLIED, X_ATT_COMP, X_ATT_ERR, X_ATT_INT, X_ATT_SAT,
+                                        X_ATT_TRANSFER, X_ATT_U, X_BLEND_DURATION, X_BLEND_FROM, X_BLEND_WEIGHT,
+                                        X_GAINS, X_POS_COMP, X_POS_EST, X_POS_INT, X_POS_SAT, X_POS_TRANSFER,
+                                        X_SLEW_DURATION, X_SLEW_FRACTION, X_SLEW_FROM, X_SLEW_TO)
+from app.control.kernels.observer import wrap_pi
+
+GRAVITY_M_S2 = 9.81
+# attitude loop (app/control/attitude.py)
+BUMPLESS_TAU_S = 0.3
+RATE_LIMIT_ROLL_PITCH_RAD_S = math.radians(220.0)
+RATE_LIMIT_YAW_RAD_S = math.radians(90.0)
+INTEGRATOR_LIMIT_ROLL_PITCH_RAD_S2 = 150.0
+INTEGRATOR_LIMIT_YAW_RAD_S2 = 10.0
+# position loop (app/control/position.py)
+POS_INTEGRATOR_LIMIT_M_S2 = 3.0
+POS_BUMPLESS_TAU_S = 1.0
+# wind estimate (app/control/wind_estimate.py)
+NEWTON_STEPS = 6
+DEG_TO_RAD = math.pi / 180.0
+
+
+@njit(cache=True)
+def euler_rates(roll, pitch, p, q, r):
+    """η̇ = W⁻¹ω (ZYX)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    cp = math.cos(pitch)
+    tp = math.tan(pitch)
+    return (p + sr * tp * q + cr * tp * r, cr * q - sr * r, (sr * q + cr * r) / cp)
+
+
+@njit(cache=True)
+def body_to_euler_accel(roll, pitch, a0, a1, a2):
+    """W⁻¹·a (maps a body angular acceleration J⁻¹τ into Euler-angle space)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    cp, tp = math.cos(pitch), math.tan(pitch)
+    return (a0 + sr * tp * a1 + cr * tp * a2, cr * a1 - sr * a2, (sr * a1 + cr * a2) / cp)
+
+
+@njit(cache=True)
+def _integrator_limit(i):
+    return INTEGRATOR_LIMIT_YAW_RAD_S2 if i == 2 else INTEGRATOR_LIMIT_ROLL_PITCH_RAD_S2
+
+
+# -- the bumpless hand-over ---------------------------------------------------------------------
+@njit(cache=True)
+def hand_over(x, i_int, i_transfer, estimate, limits, enabled):
+    """Switch a loop's compensation: on, integrator + estimate become a decaying transfer term and
+    the integrator empties; off, the integrator takes over −estimate + transfer (clamped)."""
+    for i in range(3):
+        if enabled:
+            x[i_transfer + i] = x[i_int + i] + estimate[i]
+            x[i_int + i] = 0.0
+        else:
+            lim = limits[i]
+            x[i_int + i] = min(lim, max(-lim, -estimate[i] + x[i_transfer + i]))
+            x[i_transfer + i] = 0.0
+
+
+@njit(cache=True)
+def set_attitude_compensation(x, enabled):
+    """Attitude loop: compensation (−δ̂) or the PID baseline, bumpless (from the applied δ̂)."""
+    if (x[X_ATT_COMP] != 0.0) == enabled:
+        return
+    limits = (INTEGRATOR_LIMIT_ROLL_PITCH_RAD_S2, INTEGRATOR_LIMIT_ROLL_PITCH_RAD_S2, INTEGRATOR_LIMIT_YAW_RAD_S2)
+    est = (x[X_APPLIED], x[X_APPLIED + 1], x[X_APPLIED + 2])
+    hand_over(x, X_ATT_INT, X_ATT_TRANSFER, est, limits, enabled)
+    x[X_ATT_COMP] = 1.0 if enabled else 0.0
+
+
+@njit(cache=True)
+def set_position_compensation(x, enabled):
+    """Position loop: −δ̂_p or the integrator, bumpless (from δ̂_p)."""
+    if (x[X_POS_COMP] != 0.0) == enabled:
+        return
+    lim = POS_INTEGRATOR_LIMIT_M_S2
+    est = (x[X_POS_EST], x[X_POS_EST + 1], x[X_POS_EST + 2])
+    hand_over(x, X_POS_INT, X_POS_TRANSFER, est, (lim, lim, lim), enabled)
+    x[X_POS_COMP] = 1.0 if enabled else 0.0
+
+
+# -- attitude ---------------------------------------------------------------------------------
+@njit(cache=True)
+def attitude_update(x, eta0, eta1, eta2, deta0, deta1, deta2, ref0, ref1, ref2, est0, est1, est2, dt_s):
+    """The virtual input u = commanded η̈ (rad/s²), written to x[X_ATT_U:+3] and returned."""
+    g = X_GAINS
+    kp0, kp2 = x[g + G_ATT_KP], x[g + G_YAW_KP]
+    kd0, kd2 = x[g + G_RATE_KD], x[g + G_YAW_KD]
+    e0 = ref0 - eta0
+    e1 = ref1 - eta1
+    e2 = wrap_pi(ref2 - eta2)
+    x[X_ATT_ERR], x[X_ATT_ERR + 1], x[X_ATT_ERR + 2] = e0, e1, e2
+    lim0, lim2 = RATE_LIMIT_ROLL_PITCH_RAD_S, RATE_LIMIT_YAW_RAD_S
+    r0 = min(lim0, max(-lim0, kp0 * e0))
+    r1 = min(lim0, max(-lim0, kp0 * e1))
+    r2 = min(lim2, max(-lim2, kp2 * e2))
+    ec0, ec1, ec2 = r0 - deta0, r1 - deta1, r2 - deta2
+    if x[X_ATT_COMP] != 0.0:
+        decay = math.exp(-dt_s / BUMPLESS_TAU_S)
+        tr = X_ATT_TRANSFER
+        x[tr] *= decay
+        x[tr + 1] *= decay
+        x[tr + 2] *= decay
+        u0 = kd0 * ec0 - est0 + x[tr]
+        u1 = kd0 * ec1 - est1 + x[tr + 1]
+        u2 = kd2 * ec2 - est2 + x[tr + 2]
+    else:
+        ki0, ki2 = x[g + G_RATE_KI], x[g + G_YAW_KI]
+        ec = (ec0, ec1, ec2)
+        ki = (ki0, ki0, ki2)
+        for i in range(3):
+            step = ki[i] * ec[i] * dt_s
+            it = x[X_ATT_INT + i]
+            if x[X_ATT_SAT + i] != 0.0 and step * it > 0:  # anti-windup: don't push further into saturation
+                step = 0.0
+            lim = _integrator_limit(i)
+            x[X_ATT_INT + i] = min(lim, max(-lim, it + step))
+        u0 = kd0 * ec0 + x[X_ATT_INT]
+        u1 = kd0 * ec1 + x[X_ATT_INT + 1]
+        u2 = kd2 * ec2 + x[X_ATT_INT + 2]
+    x[X_ATT_U], x[X_ATT_U + 1], x[X_ATT_U + 2] = u0, u1, u2
+    return u0, u1, u2
+
+
+# -- position ---------------------------------------------------------------------------------
+@njit(cache=True)
+def position_update(x, mass_kg, pos, vel, pos_sp, vel_ff, yaw_sp, eta0, eta1, eta2, est, dt_s):
+    """(thrust_n, roll_ref, pitch_ref, yaw_ref) from NED position/velocity, a setpoint and δ̂_p."""
+    g = X_GAINS
+    kp, kd, ki = x[g + G_POS_KP], x[g + G_POS_KD], x[g + G_POS_KI]
+    acc0 = acc1 = acc2 = 0.0
+    if x[X_POS_COMP] != 0.0:
+        decay = math.exp(-dt_s / POS_BUMPLESS_TAU_S)
+        tr = X_POS_TRANSFER
+        for i in range(3):
+            x[tr + i] *= decay
+            a = kp * (pos_sp[i] - pos[i]) + kd * (vel_ff[i] - vel[i]) - est[i] + x[tr + i]
+            if i == 0:
+                acc0 = a
+            elif i == 1:
+                acc1 = a
+            else:
+                acc2 = a
+    else:
+        lim = POS_INTEGRATOR_LIMIT_M_S2
+        for i in range(3):
+            e = pos_sp[i] - pos[i]
+            it = min(lim, max(-lim, x[X_POS_INT + i] + ki * e * dt_s))
+            x[X_POS_INT + i] = it
+            a = kp * e + kd * (vel_ff[i] - vel[i]) + it
+            if i == 0:
+                acc0 = a
+            elif i == 1:
+                acc1 = a
+            else:
+                acc2 = a
+    x[X_ACC_CMD], x[X_ACC_CMD + 1], x[X_ACC_CMD + 2] = acc0, acc1, acc2
+    # vertical: never ask for less than 30 % of g upward specific force
+    up = max(0.3 * GRAVITY_M_S2, GRAVITY_M_S2 - acc2)
+    horiz = math.hypot(acc0, acc1)
+    horiz_max = up * math.tan(x[g + G_TILT] * DEG_TO_RAD)
+    x[X_POS_SAT] = 1.0 if horiz > horiz_max else 0.0
+    if horiz > horiz_max:
+        s = horiz_max / horiz
+        acc0 *= s
+        acc1 *= s
+    # desired body z axis b3 ∝ (g e3 − a) = (−a_n, −a_e, up)
+    zx, zy, zz = -acc0, -acc1, up
+    norm = math.sqrt(zx * zx + zy * zy + zz * zz)
+    zx, zy, zz = zx / norm, zy / norm, zz / norm
+    cy, sy = math.cos(yaw_sp), math.sin(yaw_sp)
+    xr = cy * zx + sy * zy
+    yr = -sy * zx + cy * zy
+    roll_ref = math.asin(max(-1.0, min(1.0, -yr)))
+    pitch_ref = math.atan2(xr, zz)
+    # collective: the thrust whose projection on the current body axis gives the wanted force
+    sr, cr = math.sin(eta0), math.cos(eta0)
+    sp, cp = math.sin(eta1), math.cos(eta1)
+    cyaw, syaw = math.cos(eta2), math.sin(eta2)
+    b3x = cr * sp * cyaw + sr * syaw
+    b3y = cr * sp * syaw - sr * cyaw
+    b3z = cr * cp
+    proj = b3x * zx + b3y * zy + b3z * zz
+    thrust = mass_kg * norm * max(proj, 0.5)
+    return thrust, roll_ref, pitch_ref, yaw_sp
+
+
+# -- mixer ------------------------------------------------------------------------------------
+@njit(cache=True)
+def mix(p, thrust_n, tx, ty, tz, cmd_out):
+    """Motor thrusts (N, PX4 X order) into ``cmd_out``; returns the achieved (thrust, tx, ty, tz).
+    Priority: roll/pitch, then collective thrust, then yaw."""
+    a, k = p[P_ARM_AXIS], p[P_YAW_K]
+    lo, hi = p[P_TMIN], p[P_TMAX]
+    rx, ry, rz = tx / (4.0 * a), ty / (4.0 * a), tz / (4.0 * k)
+    rp0, rp1, rp2, rp3 = -rx + ry, rx - ry, rx + ry, -rx - ry
+    span = max(rp0, rp1, rp2, rp3) - min(rp0, rp1, rp2, rp3)
+    if span > hi - lo:  # not even roll/pitch fits: scale it down
+        s = (hi - lo) / span
+        rp0, rp1, rp2, rp3 = rp0 * s, rp1 * s, rp2 * s, rp3 * s
+    base = min(max(thrust_n / 4.0, lo - min(rp0, rp1, rp2, rp3)), hi - max(rp0, rp1, rp2, rp3))
+    rp = (rp0, rp1, rp2, rp3)
+    yaw = (rz, rz, -rz, -rz)
+    scale = 1.0
+    for i in range(4):
+        t = base + rp[i]
+        y = yaw[i]
+        if y > 0 and t + y > hi:
+            scale = min(scale, (hi - t) / y)
+        elif y < 0 and t + y < lo:
+            scale = min(scale, (lo - t) / y)
+    scale = max(0.0, scale)
+    t0 = base + rp0 + scale * yaw[0]
+    t1 = base + rp1 + scale * yaw[1]
+    t2 = base + rp2 + scale * yaw[2]
+    t3 = base + rp3 + scale * yaw[3]
+    cmd_out[0], cmd_out[1], cmd_out[2], cmd_out[3] = t0, t1, t2, t3
+    return t0 + t1 + t2 + t3, a * (-t0 + t1 + t2 - t3), a * (t0 - t1 + t2 - t3), k * (t0 + t1 - t2 - t3)
+
+
+# -- blend and slew ---------------------------------------------------------------------------
+@njit(cache=True)
+def lerp(start, end, fraction):
+    """start + fraction·(end − start): where a fade or slew is at ``fraction`` of the way."""
+    return start + fraction * (end - start)
+
+
+@njit(cache=True)
+def advance_fraction(fraction, dt_s, duration_s):
+    """A fade's or slew's fraction after dt_s more of duration_s (at most 1)."""
+    return min(1.0, fraction + dt_s / duration_s)
+
+
+@njit(cache=True)
+def blend_start(x, duration_s):
+    """Fade what is cancelled from its value now (x[X_APPLIED]) to the live δ̂ over duration_s."""
+    for i in range(3):
+        x[X_BLEND_FROM + i] = x[X_APPLIED + i]
+    x[X_BLEND_DURATION] = duration_s
+    x[X_BLEND_WEIGHT] = 0.0
+
+
+@njit(cache=True)
+def blend_cancel(x):
+    x[X_BLEND_WEIGHT] = 1.0
+    x[X_BLEND_DURATION] = 0.0
+
+
+@njit(cache=True)
+def blend_apply(x, e0, e1, e2, dt_s):
+    """Advance the fade by dt_s; the estimate to cancel this tick, into x[X_APPLIED:+3]."""
+    if x[X_BLEND_WEIGHT] < 1.0:
+        w = advance_fraction(x[X_BLEND_WEIGHT], dt_s, x[X_BLEND_DURATION])
+        x[X_BLEND_WEIGHT] = w
+        f = X_BLEND_FROM
+        e0 = lerp(x[f], e0, w)
+        e1 = lerp(x[f + 1], e1, w)
+        e2 = lerp(x[f + 2], e2, w)
+    x[X_APPLIED], x[X_APPLIED + 1], x[X_APPLIED + 2] = e0, e1, e2
+    return e0, e1, e2
+
+
+@njit(cache=True)
+def slew_start(x, target, duration_s):
+    """Controller gains go linearly from their value now to ``target`` over duration_s."""
+    same = True
+    f = x[X_SLEW_FRACTION]
+    for i in range(N_GAINS):
+        cur = lerp(x[X_SLEW_FROM + i], x[X_SLEW_TO + i], f)
+        x[X_SLEW_FROM + i] = cur
+        x[X_SLEW_TO + i] = target[i]
+        if cur != target[i]:
+            same = False
+    x[X_SLEW_DURATION] = duration_s
+    x[X_SLEW_FRACTION] = 1.0 if same else 0.0
+
+
+@njit(cache=True)
+def slew_step(x, dt_s):
+    """Advance a running slew by dt_s and put the gains of this tick in use (x[X_GAINS])."""
+    f = advance_fraction(x[X_SLEW_FRACTION], dt_s, x[X_SLEW_DURATION])
+    x[X_SLEW_FRACTION] = f
+    for i in range(N_GAINS):
+        x[X_GAINS + i] = lerp(x[X_SLEW_FROM + i], x[X_SLEW_TO + i], f)
+
+
+# -- translational helpers --------------------------------------------------------------------
+@njit(cache=True)
+def applied_specific_force(thrust_n, mass_kg, roll, pitch, yaw):
+    """a = g·e₃ − (T/m)·R(η)·e₃ in NED (m/s²); R maps body FRD to NED (ZYX Euler)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    sy, cy = math.sin(yaw), math.cos(yaw)
+    k = thrust_n / mass_kg
+    return (-k * (cr * sp * cy + sr * sy), -k * (cr * sp * sy - sr * cy), GRAVITY_M_S2 - k * cr * cp)
+
+
+@njit(cache=True)
+def wind_from_air_force(kl0, kq0, kl2, kq2, fn_want, fe_want, vn, ve, vd, roll, pitch, yaw, wn, we):
+    """The horizontal wind (north, east; m/s) whose nominal drag gives this horizontal air force (N);
+    (wn, we) is the first guess (Newton from last tick's answer)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    sy, cy = math.sin(yaw), math.cos(yaw)
+    r00, r01, r02 = cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy
+    r10, r11, r12 = cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy
+    r20, r21, r22 = -sp, sr * cp, cr * cp
+    kl1, kq1 = kl0, kq0
+    for _ in range(NEWTON_STEPS):
+        an, ae = vn - wn, ve - we
+        # air-relative velocity in body axes, v_b = Rᵀ v_rel
+        b0 = r00 * an + r10 * ae + r20 * vd
+        b1 = r01 * an + r11 * ae + r21 * vd
+        b2 = r02 * an + r12 * ae + r22 * vd
+        f0 = -(kl0 + kq0 * abs(b0)) * b0
+        f1 = -(kl1 + kq1 * abs(b1)) * b1
+        f2 = -(kl2 + kq2 * abs(b2)) * b2
+        s0, s1, s2 = kl0 + 2.0 * kq0 * abs(b0), kl1 + 2.0 * kq1 * abs(b1), kl2 + 2.0 * kq2 * abs(b2)
+        rn = r00 * f0 + r01 * f1 + r02 * f2 - fn_want
+        re = r10 * f0 + r11 * f1 + r12 * f2 - fe_want
+        # dF/dw = R·diag(s)·Rᵀ (its horizontal block): positive definite
+        a = r00 * r00 * s0 + r01 * r01 * s1 + r02 * r02 * s2
+        b = r00 * r10 * s0 + r01 * r11 * s1 + r02 * r12 * s2
+        d = r10 * r10 * s0 + r11 * r11 * s1 + r12 * r12 * s2
+        det = a * d - b * b
+        if det <= 1e-12:
+            break
+        dn, de = (d * rn - b * re) / det, (a * re - b * rn) / det
+        wn -= dn
+        we -= de
+        if abs(dn) + abs(de) < 1e-4:  # converged (from last tick's answer this takes 1–2 steps)
+            break
+    return wn, we

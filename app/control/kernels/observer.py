@@ -1,0 +1,126 @@
+"""One attitude/translational axis observer as numba kernels over ``OBS_N`` slots of an array.
+
+The maths of ``app.control.observers`` (DHGO eq. 11, boundary-layer DHGO, bandwidth ESO) and
+``app.control.lag_observer`` (the DHGO on an input through a learnt lag); those modules' classes
+are thin Python handles on these kernels.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from app.control.kernels.layout import (KIND_ESO, KIND_LAG, KIND_SAT, O_ANGLE, O_EST, O_HAS_PREV, O_PHI2, O_PHI_HP,
+                                        O_RATE, O_RATE_LP, O_SINCE, O_TAU, O_U_HAT, O_U_LP, O_U_PREV, O_Y_HP)
+
+TWO_PI = 2.0 * math.pi
+# keep each Euler sub-step's h·dt small; the discrete loop goes unstable near h·dt ≈ 0.3
+MAX_H_DT = 0.05
+# the lag-learning DHGO (app/control/lag_observer.py explains them)
+TAU_HAT_MIN_S, TAU_HAT_MAX_S = 0.005, 0.15
+BAND_LOW_RAD_S = 10.0
+BAND_HIGH_RAD_S = 80.0
+AVERAGE_TAU_S = 1.0
+ADAPT_TAU_S = 4.0
+EXCITATION_FLOOR = 0.25
+
+
+@njit(cache=True)
+def wrap_pi(angle):
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+@njit(cache=True)
+def axis_reset(o, b, kind, angle_rad, rate_rad_s, estimate):
+    """State on (angle, rate), δ̂ = ``estimate``; the lag observer's filters restart (τ̂ kept)."""
+    o[b + O_ANGLE] = angle_rad
+    o[b + O_RATE] = rate_rad_s
+    o[b + O_EST] = estimate
+    if kind == KIND_LAG:
+        o[b + O_HAS_PREV] = 0.0
+        o[b + O_U_PREV] = 0.0
+        o[b + O_U_HAT] = 0.0
+        o[b + O_RATE_LP] = 0.0
+        o[b + O_U_LP] = 0.0
+        o[b + O_Y_HP] = 0.0
+        o[b + O_PHI_HP] = 0.0
+        o[b + O_PHI2] = 0.0
+        o[b + O_SINCE] = 0.0
+
+
+@njit(cache=True)
+def high_gain_update(o, b, kind, h, c, eps, wrap, angle_rad, rate_rad_s, u, dt_s):
+    """Advance a DHGO / boundary-layer DHGO / ESO by dt_s (Euler sub-steps of h·dt ≤ MAX_H_DT); δ̂."""
+    n = max(1, math.ceil(h * dt_s / MAX_H_DT))
+    sub = dt_s / n
+    for _ in range(n):
+        e1 = o[b + O_ANGLE] - angle_rad
+        if wrap:
+            e1 = wrap_pi(e1)
+        e2 = o[b + O_RATE] - rate_rad_s
+        d = o[b + O_EST]
+        if kind == KIND_ESO:  # gains (3h, 3h², h³); uses the angle only
+            o[b + O_ANGLE] += sub * (o[b + O_RATE] - 3.0 * h * e1)
+            o[b + O_RATE] += sub * (u + d - 3.0 * h * h * e1)
+            o[b + O_EST] = d - sub * h * h * h * e1
+        else:  # DHGO: δ̂̇ = −c·h²·‖e‖·sign(e₁) (or sat(e₁/ε))
+            omega = c * h * h * math.sqrt(e1 * e1 + e2 * e2)
+            o[b + O_ANGLE] += sub * (o[b + O_RATE] - 2.0 * h * e1)
+            o[b + O_RATE] += sub * (u + d - h * h * e1)
+            if kind == KIND_SAT:
+                sw = max(-1.0, min(1.0, e1 / eps))
+            else:
+                sw = 1.0 if e1 > 0.0 else (-1.0 if e1 < 0.0 else 0.0)
+            o[b + O_EST] = d - sub * omega * sw
+    if wrap:
+        o[b + O_ANGLE] = wrap_pi(o[b + O_ANGLE])
+    return o[b + O_EST]
+
+
+@njit(cache=True)
+def lag_update(o, b, h, c, eps, wrap, model_tau_s, angle_rad, rate_rad_s, u_applied, dt_s):
+    """The lag-learning DHGO (app/control/lag_observer.py): û through τ̂, the DHGO on û, τ̂ learnt."""
+    # 1. the achieved command, then through the learnt lag
+    a_model = 1.0 - math.exp(-dt_s / model_tau_s)
+    if o[b + O_HAS_PREV] == 0.0:
+        u_raw = u_applied
+        o[b + O_U_HAT] = u_applied
+        o[b + O_RATE_LP] = rate_rad_s
+        o[b + O_U_LP] = u_applied
+    else:
+        prev = o[b + O_U_PREV]
+        u_raw = prev + (u_applied - prev) / a_model
+    o[b + O_U_PREV] = u_applied
+    o[b + O_HAS_PREV] = 1.0
+    o[b + O_U_HAT] += (1.0 - math.exp(-dt_s / o[b + O_TAU])) * (u_raw - o[b + O_U_HAT])
+    u_hat = o[b + O_U_HAT]
+    # 2. the DHGO on û
+    estimate = high_gain_update(o, b, 0, h, c, eps, wrap, angle_rad, rate_rad_s, u_hat, dt_s)
+    # 3. learn the lag: y = BP[η̈ − û], φ = BP[dû/dt], lag error = −⟨yφ⟩/⟨φ²⟩
+    a_lp = 1.0 - math.exp(-dt_s * BAND_HIGH_RAD_S)
+    accel = BAND_HIGH_RAD_S * (rate_rad_s - o[b + O_RATE_LP])
+    du = BAND_HIGH_RAD_S * (u_hat - o[b + O_U_LP])
+    u_lp = o[b + O_U_LP]
+    o[b + O_RATE_LP] += a_lp * (rate_rad_s - o[b + O_RATE_LP])
+    o[b + O_U_LP] += a_lp * (u_hat - o[b + O_U_LP])
+    a_hp = 1.0 - math.exp(-dt_s * BAND_LOW_RAD_S)
+    y_raw = accel - u_lp
+    o[b + O_Y_HP] += a_hp * (y_raw - o[b + O_Y_HP])
+    y = y_raw - o[b + O_Y_HP]
+    o[b + O_PHI_HP] += a_hp * (du - o[b + O_PHI_HP])
+    phi = du - o[b + O_PHI_HP]
+    a_avg = 1.0 - math.exp(-dt_s / AVERAGE_TAU_S)
+    o[b + O_PHI2] += a_avg * (phi * phi - o[b + O_PHI2])
+    o[b + O_SINCE] += dt_s
+    if o[b + O_SINCE] > AVERAGE_TAU_S and o[b + O_PHI2] > EXCITATION_FLOOR:
+        tau = o[b + O_TAU] - dt_s / ADAPT_TAU_S * y * phi / o[b + O_PHI2]
+        o[b + O_TAU] = min(TAU_HAT_MAX_S, max(TAU_HAT_MIN_S, tau))
+    return estimate
+
+
+@njit(cache=True)
+def axis_update(o, b, kind, h, c, eps, wrap, model_tau_s, angle_rad, rate_rad_s, u_applied, dt_s):
+    """Advance one axis observer of any kind by dt_s; returns δ̂."""
+    if kind == KIND_LAG:
+        return lag_update(o, b, h, c, eps, wrap, model_tau_s, angle_rad, rate_rad_s, u_applied, dt_s)
+    return high_gain_update(o, b, kind, h, c, eps, wrap, angle_rad, rate_rad_s, u_applied, dt_s)

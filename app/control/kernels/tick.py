@@ -1,0 +1,260 @@
+"""One control tick of the firmware as a numba kernel (app/control/firmware.py is its Python owner).
+
+``tick(x, p, s, m, dt_s, sensor_alert_repeat)`` advances the controller state ``x`` by one tick on
+the measurement ``m`` with setpoint ``s`` and parameters ``p`` (layout.py), writes the motor
+commands into x[X_CMD:+4] and returns the fault flags (F_*). ``sensor_alert_repeat``: the last
+alert was already this sensor fault (the fallback is not repeated).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from app.control.kernels.layout import (F_ATT_COMP_OFF, F_ATT_DIVERGED, F_POS_COMP_OFF, F_POS_COMP_OFF_TRANS,
+                                        F_POS_DIVERGED, F_SENSOR, OBS_N, O_EST, P_COMMANDED_INPUT, P_DRAG_LXY,
+                                        P_DRAG_LZ, P_DRAG_QXY, P_DRAG_QZ, P_JX, P_JY, P_JZ, P_LAG_MODEL_TAU, P_MASS,
+                                        P_MOTOR_TAU, P_OBS_C, P_OBS_EPS, P_OBS_H, P_OBS_KIND, P_POS_C, P_POS_EPS,
+                                        P_POS_H, P_POS_KIND, P_RAW_INPUT, S_ATT, S_MODE, S_POS, S_THRUST_FRACTION,
+                                        S_VEL, S_YAW, X_ACC_CMD, X_ACCEL_APPLIED, X_AIR_LP, X_APPLIED, X_ATT_COMP,
+                                        X_ATT_SAT, X_CMD, X_EST, X_ETA, X_ETA_DOT, X_ETA_REF, X_GOOD, X_HAS_GOOD,
+                                        X_OBS, X_OBS_FRESH, X_POS_COMP, X_POS_EST, X_POS_OBS, X_POS_RUNNING,
+                                        X_POS_SAT, X_REINIT, X_SLEW_FRACTION, X_THRUST, X_THRUST_LAG, X_TORQUE_LAG,
+                                        X_TRANS_FRESH, X_TRANS_REINIT, X_WIND, X_WIND_CACHED, X_WIND_GUESS)
+from app.control.kernels.loops import (GRAVITY_M_S2, applied_specific_force, attitude_update, blend_apply,
+                                       blend_cancel, body_to_euler_accel, euler_rates, mix, position_update,
+                                       set_attitude_compensation, set_position_compensation, slew_step,
+                                       wind_from_air_force)
+from app.control.kernels.observer import axis_reset, axis_update
+
+# an estimate beyond this is no physical disturbance of a 1.5 kg quad: the observer diverged
+ESTIMATE_LIMIT_RAD_S2 = 400.0
+ATTITUDE_LIMIT_RAD = math.radians(80.0)
+RATE_LIMIT_RAD_S = 35.0
+POSITION_LIMIT_M = 1.0e5
+# a translational estimate beyond 3 g is no wind: the observer diverged
+POS_ESTIMATE_LIMIT_M_S2 = 30.0
+# the wind reading (app/control/wind_estimate.py)
+WIND_SETTLE_S = 5.0
+WIND_MAX_ACCEL_M_S2 = 2.0
+WIND_FILTER_TAU_S = 2.0
+
+
+@njit(cache=True)
+def plausible(m):
+    total = 0.0
+    for i in range(13):  # any NaN or inf makes the sum non-finite
+        total += m[i]
+    if not math.isfinite(total):
+        return False
+    return (abs(m[1]) < ATTITUDE_LIMIT_RAD and abs(m[2]) < ATTITUDE_LIMIT_RAD
+            and abs(m[4]) < RATE_LIMIT_RAD_S and abs(m[5]) < RATE_LIMIT_RAD_S
+            and abs(m[6]) < RATE_LIMIT_RAD_S and abs(m[7]) < POSITION_LIMIT_M
+            and abs(m[8]) < POSITION_LIMIT_M and abs(m[9]) < POSITION_LIMIT_M)
+
+
+@njit(cache=True)
+def reset_observers(x, p, eta0, eta1, eta2, deta0, deta1, deta2):
+    kind = int(p[P_OBS_KIND])
+    axis_reset(x, X_OBS, kind, eta0, deta0, 0.0)
+    axis_reset(x, X_OBS + OBS_N, kind, eta1, deta1, 0.0)
+    axis_reset(x, X_OBS + 2 * OBS_N, kind, eta2, deta2, 0.0)
+    x[X_EST] = x[X_EST + 1] = x[X_EST + 2] = 0.0
+    x[X_REINIT] = 0.0
+    blend_cancel(x)
+
+
+@njit(cache=True)
+def reset_translational(x, p, m):
+    """The translational observer on the measured position/velocity (δ̂_p = 0), its filters cleared."""
+    kind = int(p[P_POS_KIND])
+    for i in range(3):
+        axis_reset(x, X_POS_OBS + i * OBS_N, kind, m[7 + i], m[10 + i], 0.0)
+        x[X_POS_EST + i] = 0.0
+        x[X_ACCEL_APPLIED + i] = 0.0
+    x[X_POS_RUNNING] = 0.0
+    x[X_THRUST_LAG] = x[X_THRUST]
+    x[X_WIND_CACHED] = 0.0
+    x[X_WIND_GUESS] = x[X_WIND_GUESS + 1] = 0.0
+    x[X_AIR_LP] = x[X_AIR_LP + 1] = 0.0
+
+
+@njit(cache=True)
+def fall_back(x):
+    """Compensation off on both loops (bumpless); the flags of what was switched off."""
+    flags = 0
+    if x[X_ATT_COMP] != 0.0:
+        set_attitude_compensation(x, False)
+        flags |= F_ATT_COMP_OFF
+    if x[X_POS_COMP] != 0.0:
+        set_position_compensation(x, False)
+        flags |= F_POS_COMP_OFF
+    return flags
+
+
+@njit(cache=True)
+def update_translational(x, p, m, eta0, eta1, eta2, dt_s):
+    kind = int(p[P_POS_KIND])
+    h, c, eps = p[P_POS_H], p[P_POS_C], p[P_POS_EPS]
+    if p[P_COMMANDED_INPUT] != 0.0:
+        a0, a1, a2 = x[X_ACC_CMD], x[X_ACC_CMD + 1], x[X_ACC_CMD + 2]
+    else:
+        a0, a1, a2 = applied_specific_force(x[X_THRUST_LAG], p[P_MASS], eta0, eta1, eta2)
+    x[X_ACCEL_APPLIED], x[X_ACCEL_APPLIED + 1], x[X_ACCEL_APPLIED + 2] = a0, a1, a2
+    x[X_POS_RUNNING] += dt_s
+    tau = p[P_LAG_MODEL_TAU]
+    d0 = axis_update(x, X_POS_OBS, kind, h, c, eps, False, tau, m[7], m[10], a0, dt_s)
+    d1 = axis_update(x, X_POS_OBS + OBS_N, kind, h, c, eps, False, tau, m[8], m[11], a1, dt_s)
+    d2 = axis_update(x, X_POS_OBS + 2 * OBS_N, kind, h, c, eps, False, tau, m[9], m[12], a2, dt_s)
+    lim = POS_ESTIMATE_LIMIT_M_S2
+    if not (math.isfinite(d0) and abs(d0) < lim and math.isfinite(d1) and abs(d1) < lim
+            and math.isfinite(d2) and abs(d2) < lim):
+        flags = F_POS_DIVERGED
+        if x[X_POS_COMP] != 0.0:
+            set_position_compensation(x, False)
+            flags |= F_POS_COMP_OFF_TRANS
+        for i in range(3):
+            axis_reset(x, X_POS_OBS + i * OBS_N, kind, m[7 + i], m[10 + i], 0.0)
+            x[X_POS_EST + i] = 0.0
+        x[X_POS_RUNNING] = 0.0
+        x[X_AIR_LP] = x[X_AIR_LP + 1] = 0.0
+        return flags
+    x[X_POS_EST], x[X_POS_EST + 1], x[X_POS_EST + 2] = d0, d1, d2
+    k = dt_s / (WIND_FILTER_TAU_S + dt_s)
+    x[X_AIR_LP] += k * (d0 - x[X_AIR_LP])
+    x[X_AIR_LP + 1] += k * (d1 - x[X_AIR_LP + 1])
+    return 0
+
+
+@njit(cache=True)
+def apply_command(x, p, eta0, eta1, u0, u1, u2, thrust, dt_s):
+    """τ_b = J_nom W(η) u (Coriolis lumped into δ, paper eq. 5), mixed; the lag models advanced."""
+    sr, cr = math.sin(eta0), math.cos(eta0)
+    sp, cp = math.sin(eta1), math.cos(eta1)
+    jx, jy, jz = p[P_JX], p[P_JY], p[P_JZ]
+    tx = jx * (u0 - sp * u2)
+    ty = jy * (cr * u1 + sr * cp * u2)
+    tz = jz * (-sr * u1 + cr * cp * u2)
+    cmd = x[X_CMD:X_CMD + 4]
+    a_thrust, a_tx, a_ty, a_tz = mix(p, thrust, tx, ty, tz, cmd)
+    x[X_ATT_SAT] = 1.0 if abs(a_tx - tx) > 1e-6 else 0.0
+    x[X_ATT_SAT + 1] = 1.0 if abs(a_ty - ty) > 1e-6 else 0.0
+    x[X_ATT_SAT + 2] = 1.0 if abs(a_tz - tz) > 1e-6 else 0.0
+    alpha = 1.0 if p[P_RAW_INPUT] != 0.0 else 1.0 - math.exp(-dt_s / p[P_MOTOR_TAU])
+    tl = X_TORQUE_LAG
+    x[tl] += alpha * (a_tx - x[tl])
+    x[tl + 1] += alpha * (a_ty - x[tl + 1])
+    x[tl + 2] += alpha * (a_tz - x[tl + 2])
+    # the translational observer's collective, always through the nominal lag
+    x[X_THRUST_LAG] += (1.0 - math.exp(-dt_s / p[P_MOTOR_TAU])) * (a_thrust - x[X_THRUST_LAG])
+    x[X_THRUST] = a_thrust
+
+
+@njit(cache=True)
+def fault_tick(x, p, dt_s, sensor_alert_repeat):
+    """A bad measurement: baseline control on the last good one, estimators reset."""
+    flags = F_SENSOR
+    if not sensor_alert_repeat:
+        flags |= fall_back(x)
+    x[X_OBS_FRESH] = 1.0
+    x[X_TRANS_FRESH] = 1.0
+    x[X_POS_EST] = x[X_POS_EST + 1] = x[X_POS_EST + 2] = 0.0
+    if x[X_HAS_GOOD] == 0.0:
+        return flags
+    g = X_GOOD
+    eta0, eta1, eta2 = x[g + 1], x[g + 2], x[g + 3]
+    u0, u1, u2 = attitude_update(x, eta0, eta1, eta2, x[X_ETA_DOT], x[X_ETA_DOT + 1], x[X_ETA_DOT + 2],
+                                 x[X_ETA_REF], x[X_ETA_REF + 1], x[X_ETA_REF + 2], 0.0, 0.0, 0.0, dt_s)
+    apply_command(x, p, eta0, eta1, u0, u1, u2, x[X_THRUST], dt_s)
+    return flags
+
+
+@njit(cache=True)
+def tick(x, p, s, m, dt_s, sensor_alert_repeat):
+    """One control tick (see the module docstring); returns the fault flags."""
+    if not plausible(m):
+        return fault_tick(x, p, dt_s, sensor_alert_repeat)
+    flags = 0
+    for i in range(13):
+        x[X_GOOD + i] = m[i]
+    x[X_HAS_GOOD] = 1.0
+    eta0, eta1, eta2 = m[1], m[2], m[3]
+    deta0, deta1, deta2 = euler_rates(eta0, eta1, m[4], m[5], m[6])
+    x[X_ETA], x[X_ETA + 1], x[X_ETA + 2] = eta0, eta1, eta2
+    x[X_ETA_DOT], x[X_ETA_DOT + 1], x[X_ETA_DOT + 2] = deta0, deta1, deta2
+    kind = int(p[P_OBS_KIND])
+    if x[X_OBS_FRESH] != 0.0:
+        reset_observers(x, p, eta0, eta1, eta2, deta0, deta1, deta2)
+        x[X_OBS_FRESH] = 0.0
+    else:
+        if x[X_REINIT] != 0.0:  # first tick with new observer gains: state on the measurement, δ̂ kept
+            axis_reset(x, X_OBS, kind, eta0, deta0, x[X_OBS + O_EST])
+            axis_reset(x, X_OBS + OBS_N, kind, eta1, deta1, x[X_OBS + OBS_N + O_EST])
+            axis_reset(x, X_OBS + 2 * OBS_N, kind, eta2, deta2, x[X_OBS + 2 * OBS_N + O_EST])
+            x[X_REINIT] = 0.0
+        tl = X_TORQUE_LAG
+        u_obs0, u_obs1, u_obs2 = body_to_euler_accel(eta0, eta1, x[tl] / p[P_JX], x[tl + 1] / p[P_JY],
+                                                     x[tl + 2] / p[P_JZ])
+        h, c, eps, tau = p[P_OBS_H], p[P_OBS_C], p[P_OBS_EPS], p[P_LAG_MODEL_TAU]
+        d0 = axis_update(x, X_OBS, kind, h, c, eps, False, tau, eta0, deta0, u_obs0, dt_s)
+        d1 = axis_update(x, X_OBS + OBS_N, kind, h, c, eps, False, tau, eta1, deta1, u_obs1, dt_s)
+        d2 = axis_update(x, X_OBS + 2 * OBS_N, kind, h, c, eps, True, tau, eta2, deta2, u_obs2, dt_s)
+        lim = ESTIMATE_LIMIT_RAD_S2
+        if not (math.isfinite(d0) and abs(d0) < lim and math.isfinite(d1) and abs(d1) < lim
+                and math.isfinite(d2) and abs(d2) < lim):
+            flags |= F_ATT_DIVERGED | fall_back(x)
+            reset_observers(x, p, eta0, eta1, eta2, deta0, deta1, deta2)
+        else:
+            x[X_EST], x[X_EST + 1], x[X_EST + 2] = d0, d1, d2
+    if x[X_SLEW_FRACTION] < 1.0:
+        slew_step(x, dt_s)
+    x[X_WIND_CACHED] = 0.0
+    if x[X_TRANS_FRESH] != 0.0:
+        reset_translational(x, p, m)
+        x[X_TRANS_FRESH] = 0.0
+    else:
+        if x[X_TRANS_REINIT] != 0.0:  # first tick with new translational gains (δ̂_p carried over)
+            pk = int(p[P_POS_KIND])
+            for i in range(3):
+                axis_reset(x, X_POS_OBS + i * OBS_N, pk, m[7 + i], m[10 + i], x[X_POS_EST + i])
+            x[X_POS_RUNNING] = 0.0
+            x[X_TRANS_REINIT] = 0.0
+        flags |= update_translational(x, p, m, eta0, eta1, eta2, dt_s)
+    if s[S_MODE] != 0.0:
+        thrust = s[S_THRUST_FRACTION] * 2.0 * p[P_MASS] * GRAVITY_M_S2
+        x[X_ETA_REF], x[X_ETA_REF + 1], x[X_ETA_REF + 2] = s[S_ATT], s[S_ATT + 1], s[S_ATT + 2]
+    else:
+        thrust, rr, pr, yr = position_update(x, p[P_MASS], m[7:10], m[10:13], s[S_POS:S_POS + 3],
+                                             s[S_VEL:S_VEL + 3], s[S_YAW], eta0, eta1, eta2,
+                                             x[X_POS_EST:X_POS_EST + 3], dt_s)
+        x[X_ETA_REF], x[X_ETA_REF + 1], x[X_ETA_REF + 2] = rr, pr, yr
+    a0, a1, a2 = blend_apply(x, x[X_EST], x[X_EST + 1], x[X_EST + 2], dt_s)
+    u0, u1, u2 = attitude_update(x, eta0, eta1, eta2, deta0, deta1, deta2, x[X_ETA_REF], x[X_ETA_REF + 1],
+                                 x[X_ETA_REF + 2], a0, a1, a2, dt_s)
+    apply_command(x, p, eta0, eta1, u0, u1, u2, thrust, dt_s)
+    return flags
+
+
+@njit(cache=True)
+def wind_estimate(x, p, s):
+    """The operator's wind reading (north, east, valid) from δ̂_p and the nominal drag; computed once
+    per tick (cached in x) from the last good measurement."""
+    if x[X_WIND_CACHED] != 0.0:
+        return x[X_WIND], x[X_WIND + 1], x[X_WIND + 2] != 0.0
+    x[X_WIND_CACHED] = 1.0
+    if x[X_HAS_GOOD] == 0.0:
+        x[X_WIND] = x[X_WIND + 1] = x[X_WIND + 2] = 0.0
+        return 0.0, 0.0, False
+    mass = p[P_MASS]
+    g = X_GOOD
+    wn, we = wind_from_air_force(p[P_DRAG_LXY], p[P_DRAG_QXY], p[P_DRAG_LZ], p[P_DRAG_QZ],
+                                 mass * x[X_AIR_LP], mass * x[X_AIR_LP + 1], x[g + 10], x[g + 11], x[g + 12],
+                                 x[X_ETA], x[X_ETA + 1], x[X_ETA + 2], x[X_WIND_GUESS], x[X_WIND_GUESS + 1])
+    if not (math.isfinite(wn) and math.isfinite(we)):
+        wn, we = 0.0, 0.0
+    x[X_WIND_GUESS], x[X_WIND_GUESS + 1] = wn, we
+    ah = math.hypot(x[X_ACCEL_APPLIED] + x[X_POS_EST], x[X_ACCEL_APPLIED + 1] + x[X_POS_EST + 1])
+    valid = (x[X_POS_RUNNING] >= WIND_SETTLE_S and s[S_MODE] == 0.0 and ah < WIND_MAX_ACCEL_M_S2
+             and x[X_POS_SAT] == 0.0 and x[X_ATT_SAT] == 0.0 and x[X_ATT_SAT + 1] == 0.0 and x[X_ATT_SAT + 2] == 0.0)
+    x[X_WIND], x[X_WIND + 1], x[X_WIND + 2] = wn, we, 1.0 if valid else 0.0
+    return wn, we, valid
