@@ -2,15 +2,18 @@
 from __future__ import annotations
 
 import math
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
+from typing import Sequence
 
 import numpy as np
 from sim.plant_mismatch import PlantMismatch
 from sim.rigid_body import N_TRUTH
 from sim.simulator import SimConfig, true_disturbance_series
 
-from app import metrics
+from app import hover_loop, metrics
 from app.control.firmware import Setpoint
 from app.control.params import updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
@@ -90,25 +93,37 @@ def wind_estimate_error(samples: np.ndarray) -> dict:
             "final_bearing_error_deg": float(np.mean(d_bearing[-last:]))}
 
 
-def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool = False,
-              with_margins: bool = True) -> dict:
-    """One hover flight; the metrics dict of ``gustguard fly --json`` for one run (``with_margins``:
-    the linearised loop's margins too, ~1 s of numpy)."""
+@dataclass
+class _Flight:
+    """One hover flight's recording (the rows fly_hover's metrics are computed from)."""
+
+    vehicle: SimVehicle
+    rec: np.ndarray  # (n, 12): η_ref roll/pitch, nav north/east, true north/east, δ̂, body rates
+    truth: np.ndarray  # (n, N_TRUTH)
+    wind: np.ndarray  # (samples, 5): estimated north/east, true north/east, valid
+    wall_s: float = 0.0
+
+
+def _start(config: FlyConfig, compensation: bool, position_compensation: bool) -> _Flight:
     vehicle = build_vehicle(config, compensation, position_compensation)
     steps = int(round(config.duration_s * config.rate_hz))
-    settle = int(round(SETTLE_S * config.rate_hz))
-    n = steps - settle
-    rec = np.empty((n, 12))
-    truth = np.empty((n, N_TRUTH))
+    n = steps - int(round(SETTLE_S * config.rate_hz))
     every = max(1, int(round(config.rate_hz / WIND_SAMPLE_HZ)))
-    wind = np.empty((n // every + 1, 5))
+    return _Flight(vehicle, np.empty((n, 12)), np.empty((n, N_TRUTH)), np.empty((n // every + 1, 5)))
+
+
+def _fly_per_tick(config: FlyConfig, f: _Flight) -> None:
+    """The flight tick by tick from Python (SimVehicle.tick): any plant, any wind."""
+    vehicle, rec, truth, wind = f.vehicle, f.rec, f.truth, f.wind
+    settle = int(round(SETTLE_S * config.rate_hz))
+    every = max(1, int(round(config.rate_hz / WIND_SAMPLE_HZ)))
     fc, sim = vehicle.fc, vehicle.sim
     tick, tv = vehicle.tick, sim.truth_vector
     wall0 = time.perf_counter()
     for _ in range(settle):
         tick()
     j = 0
-    for k in range(n):
+    for k in range(len(rec)):
         tick()
         m = vehicle.measurement
         est, ref = fc.estimate, fc.eta_ref
@@ -119,7 +134,49 @@ def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool
             w, tw = fc.wind_estimate(), sim.wind_ned_m_s
             wind[j] = (w.north_m_s, w.east_m_s, tw[0], tw[1], float(w.valid))
             j += 1
-    wall = time.perf_counter() - wall0
+    f.wind = wind[:j]
+    f.wall_s = time.perf_counter() - wall0
+
+
+def _compiled_job(config: FlyConfig, f: _Flight):
+    """The compiled loop's inputs and call for this flight, or None (then fly it per tick)."""
+    settle = int(round(SETTLE_S * config.rate_hz))
+    inputs = hover_loop.prepare(f.vehicle.sim, settle + len(f.rec))
+    if inputs is None:
+        return None
+    fc = f.vehicle.fc
+    alerts = np.zeros((hover_loop.MAX_ALERT_EVENTS, 2), dtype=np.int64)
+    every = max(1, int(round(config.rate_hz / WIND_SAMPLE_HZ)))
+    x = fc.x.copy()
+
+    def run():
+        wall0 = time.perf_counter()
+        out = hover_loop.fly_loop(x, fc.p, fc.s, inputs.state, inputs.motors, inputs.airframe, inputs.sensor_config,
+                                  inputs.sensor_state, inputs.nav_noise, inputs.meas_noise, inputs.wind,
+                                  inputs.thrust_gain, inputs.dt_s, settle, len(f.rec), every, f.rec, f.truth, f.wind,
+                                  alerts, np.array(inputs.altitude_band_m))
+        return out, alerts, x, time.perf_counter() - wall0
+
+    return run
+
+
+def _finish_compiled(config: FlyConfig, f: _Flight, result) -> bool:
+    """Take the compiled loop's result into ``f`` (False: it does not hold, fly per tick instead)."""
+    (j, n_alerts, in_band), alerts, x, wall = result
+    if not in_band or n_alerts > len(alerts):
+        return False
+    fc = f.vehicle.fc
+    fc.x[:] = x
+    for k in range(n_alerts):
+        fc._alert(int(alerts[k, 1]))
+    f.wind = f.wind[:j]
+    f.wall_s = wall
+    return True
+
+
+def _metrics(config: FlyConfig, f: _Flight, compensation: bool, position_compensation: bool,
+             with_margins: bool) -> dict:
+    rec, truth, fc = f.rec, f.truth, f.vehicle.fc
     # true position after the step is one step later than the nav sample: negligible at 1 kHz
     d = true_disturbance_series(truth, fc.model.inertia_kg_m2)
     nav = metrics.horizontal_error(rec[:, 2], rec[:, 3], 0.0, 0.0)
@@ -136,13 +193,51 @@ def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool
         "estimate_nrmse": {axis: metrics.nrmse(rec[:, 6 + i], d[:, i]) for i, axis in enumerate(metrics.AXES)},
         "tilt_rms_deg": math.degrees(metrics.rms(tilt)),
         "body_rate_rms_deg_s": math.degrees(metrics.rms(np.linalg.norm(rec[:, 9:12], axis=1))),
-        "wind_estimate_error": wind_estimate_error(wind[:j]),
+        "wind_estimate_error": wind_estimate_error(f.wind),
         "alerts": list(fc.alerts),
         "margins": run_margins(config, config.flight_controller(compensation).gains, compensation)
         if with_margins else None,
         "sim_seconds": config.duration_s,
-        "wall_seconds": wall,
+        "wall_seconds": f.wall_s,
     }
+
+
+def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool = False,
+              with_margins: bool = True, per_tick: bool = False) -> dict:
+    """One hover flight; the metrics dict of ``gustguard fly --json`` for one run (``with_margins``:
+    the linearised loop's margins too, ~1 s of numpy). The flight runs in one compiled loop
+    (app/hover_loop.py) unless the plant or wind needs the per-tick path; ``per_tick`` forces that
+    path (the same numbers, slower: for the benchmark and the equality test)."""
+    f = _start(config, compensation, position_compensation)
+    job = None if per_tick else _compiled_job(config, f)
+    if job is None or not _finish_compiled(config, f, job()):
+        if job is not None:
+            f = _start(config, compensation, position_compensation)
+        _fly_per_tick(config, f)
+    return _metrics(config, f, compensation, position_compensation, with_margins)
+
+
+def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int | None = None,
+                    with_margins: bool = True) -> list[dict]:
+    """``[fly_hover(c, comp, poscomp) for c, comp, poscomp in runs]`` (the same dicts, the same
+    numbers), the compiled flights run side by side on ``workers`` threads (default: the CPUs;
+    the loop releases the GIL)."""
+    flights = [_start(c, comp, pos) for c, comp, pos in runs]
+    jobs = [_compiled_job(c, f) for (c, _, _), f in zip(runs, flights)]
+    workers = workers or os.cpu_count() or 1
+    todo = [i for i, j in enumerate(jobs) if j is not None]
+    results: dict[int, object] = {}
+    if todo:
+        with ThreadPoolExecutor(max_workers=min(workers, len(todo))) as pool:
+            for i, r in zip(todo, pool.map(lambda i: jobs[i](), todo)):
+                results[i] = r
+    out = []
+    for i, ((c, comp, pos), f) in enumerate(zip(runs, flights)):
+        if i not in results or not _finish_compiled(c, f, results[i]):
+            f = _start(c, comp, pos)
+            _fly_per_tick(c, f)
+        out.append(_metrics(c, f, comp, pos, with_margins))
+    return out
 
 
 def run_margins(config: FlyConfig, gains, compensation: bool) -> dict:

@@ -16,7 +16,9 @@ class GaussianStream:
     def reset(self) -> None:
         self._rng = np.random.default_rng(self._seed)
         self._rows: list[list[float]] = []
+        self._block = np.empty((0, self.width))
         self._i = 0
+        self._j = 0
 
     def row(self) -> list[float]:
         """``width`` fresh samples."""
@@ -26,3 +28,21 @@ class GaussianStream:
         r = self._rows[self._i]
         self._i += 1
         return r
+
+    def row_array(self) -> np.ndarray:
+        """The next ``width`` samples as a numpy row (for compiled code); the same stream as ``row``
+        (use one or the other on a stream)."""
+        if self._j >= len(self._block):
+            self._block = self._rng.standard_normal((self._block_rows, self.width))
+            self._j = 0
+        r = self._block[self._j]
+        self._j += 1
+        return r
+
+    @staticmethod
+    def rows_for(seed: int, width: int, n_rows: int, block_rows: int = 2048) -> np.ndarray:
+        """The first ``n_rows`` rows a fresh ``GaussianStream(seed, width, block_rows)`` hands out,
+        drawn block by block exactly as the stream draws them."""
+        rng = np.random.default_rng(seed)
+        blocks = -(-n_rows // block_rows)
+        return np.concatenate([rng.standard_normal((block_rows, width)) for _ in range(max(1, blocks))])[:n_rows]

@@ -8,6 +8,9 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+from numba import njit
+
 from sim.noise import GaussianStream
 
 
@@ -54,76 +57,110 @@ class Measurement(NamedTuple):
     vel_d_m_s: float
 
 
+# the sensor state vector (float64): nav error, its Gauss–Markov driver, its drift, velocity error
+SS_NAV, SS_GM, SS_DRIFT, SS_VEL = 0, 3, 6, 9
+N_SENSOR_STATE = 12
+# the sensor configuration vector (pack_sensors)
+SC_ATT, SC_RATE, SC_NAV_H, SC_NAV_V, SC_NAV_TAU, SC_SMOOTH_TAU, SC_VEL_SIGMA, SC_VEL_TAU = range(8)
+N_SENSOR_CONFIG = 8
+
+
+def pack_sensors(c: SensorConfig) -> np.ndarray:
+    """The sensor configuration as the flat float vector the compiled code reads."""
+    return np.array([c.attitude_noise_rad, c.rate_noise_rad_s, c.nav_horizontal_sigma_m, c.nav_vertical_sigma_m,
+                     c.nav_tau_s, c.nav_smoothing_tau_s, c.nav_velocity_sigma_m_s, c.nav_velocity_tau_s])
+
+
+@njit(cache=True)
+def sensors_reset(st, c, w):
+    """Start the navigation errors in the stationary distribution (w: one row of 6 normals)."""
+    sh, sv, svel = c[SC_NAV_H], c[SC_NAV_V], c[SC_VEL_SIGMA]
+    st[SS_NAV], st[SS_NAV + 1], st[SS_NAV + 2] = sh * w[0], sh * w[1], sv * w[2]
+    for i in range(3):
+        st[SS_GM + i] = st[SS_NAV + i]
+        st[SS_DRIFT + i] = 0.0
+    st[SS_VEL], st[SS_VEL + 1], st[SS_VEL + 2] = svel * w[3], svel * w[4], svel * w[5]
+
+
+@njit(cache=True)
+def sensors_advance(st, c, w, dt_s):
+    """Move the correlated navigation error on by dt_s (w: one row of 6 normals)."""
+    phi = math.exp(-dt_s / c[SC_NAV_TAU])
+    k = math.sqrt(1.0 - phi * phi)
+    g = SS_GM
+    st[g] = phi * st[g] + c[SC_NAV_H] * k * w[0]
+    st[g + 1] = phi * st[g + 1] + c[SC_NAV_H] * k * w[1]
+    st[g + 2] = phi * st[g + 2] + c[SC_NAV_V] * k * w[2]
+    a = 1.0 - math.exp(-dt_s / c[SC_SMOOTH_TAU])
+    e = SS_NAV
+    for i in range(3):
+        st[e + i] += a * (st[g + i] - st[e + i])
+    # a consistent solution: the position error moves with the velocity error
+    inv = 1.0 / c[SC_SMOOTH_TAU]
+    for i in range(3):
+        st[SS_DRIFT + i] = (st[g + i] - st[e + i]) * inv
+    phi = math.exp(-dt_s / c[SC_VEL_TAU])
+    k = c[SC_VEL_SIGMA] * math.sqrt(1.0 - phi * phi)
+    for i in range(3):
+        st[SS_VEL + i] = phi * st[SS_VEL + i] + k * w[3 + i]
+
+
+@njit(cache=True)
+def sensors_measure(st, c, w, t_s, roll, pitch, yaw, p, q, r, pn, pe, pd, vn, ve, vd, out):
+    """The Measurement fields (sim.sensors.Measurement order) into ``out`` (w: one row of 6 normals)."""
+    sa, sr = c[SC_ATT], c[SC_RATE]
+    yaw = yaw + sa * w[2]
+    if yaw > math.pi or yaw < -math.pi:
+        yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+    out[0] = t_s
+    out[1] = roll + sa * w[0]
+    out[2] = pitch + sa * w[1]
+    out[3] = yaw
+    out[4] = p + sr * w[3]
+    out[5] = q + sr * w[4]
+    out[6] = r + sr * w[5]
+    out[7] = pn + st[SS_NAV]
+    out[8] = pe + st[SS_NAV + 1]
+    out[9] = pd + st[SS_NAV + 2]
+    out[10] = vn + st[SS_VEL] + st[SS_DRIFT]
+    out[11] = ve + st[SS_VEL + 1] + st[SS_DRIFT + 1]
+    out[12] = vd + st[SS_VEL + 2] + st[SS_DRIFT + 2]
+
+
 class Sensors:
-    """Turns the true state into a Measurement; one seeded noise stream of its own."""
+    """Turns the true state into a Measurement; one seeded noise stream of its own (the maths:
+    the compiled ``sensors_*`` kernels above, which the headless flight loop calls directly)."""
 
     def __init__(self, config: SensorConfig, seed: int) -> None:
         self.config = config
+        self._c = pack_sensors(config)
+        self._st = np.zeros(N_SENSOR_STATE)
+        self._out = np.zeros(13)
         self._nav_noise = GaussianStream(seed, width=6)
         self._noise = GaussianStream(seed + 1, width=6)
         self.reset()
 
+    @property
+    def nav_error_m(self) -> list[float]:
+        return self._st[SS_NAV:SS_NAV + 3].tolist()
+
+    @property
+    def nav_velocity_error_m_s(self) -> list[float]:
+        return self._st[SS_VEL:SS_VEL + 3].tolist()
+
     def reset(self) -> None:
         self._noise.reset()
         self._nav_noise.reset()
-        c = self.config
-        w = self._nav_noise.row()
-        # start in the stationary distribution of the Gauss–Markov process
-        self.nav_error_m = [c.nav_horizontal_sigma_m * w[0], c.nav_horizontal_sigma_m * w[1],
-                            c.nav_vertical_sigma_m * w[2]]
-        self._nav_gm_m = list(self.nav_error_m)
-        self._nav_drift_m_s = [0.0, 0.0, 0.0]
-        self.nav_velocity_error_m_s = [c.nav_velocity_sigma_m_s * w[3], c.nav_velocity_sigma_m_s * w[4],
-                                       c.nav_velocity_sigma_m_s * w[5]]
+        sensors_reset(self._st, self._c, self._nav_noise.row_array())
 
     def advance(self, dt_s: float) -> None:
         """Move the correlated navigation error on by dt_s."""
-        c = self.config
-        phi = math.exp(-dt_s / c.nav_tau_s)
-        k = math.sqrt(1.0 - phi * phi)
-        w = self._nav_noise.row()
-        g = self._nav_gm_m
-        g[0] = phi * g[0] + c.nav_horizontal_sigma_m * k * w[0]
-        g[1] = phi * g[1] + c.nav_horizontal_sigma_m * k * w[1]
-        g[2] = phi * g[2] + c.nav_vertical_sigma_m * k * w[2]
-        a = 1.0 - math.exp(-dt_s / c.nav_smoothing_tau_s)
-        e = self.nav_error_m
-        e[0] += a * (g[0] - e[0])
-        e[1] += a * (g[1] - e[1])
-        e[2] += a * (g[2] - e[2])
-        # a consistent solution: the position error moves with the velocity error
-        inv = 1.0 / c.nav_smoothing_tau_s
-        d = self._nav_drift_m_s
-        d[0], d[1], d[2] = (g[0] - e[0]) * inv, (g[1] - e[1]) * inv, (g[2] - e[2]) * inv
-        phi = math.exp(-dt_s / c.nav_velocity_tau_s)
-        k = c.nav_velocity_sigma_m_s * math.sqrt(1.0 - phi * phi)
-        ev = self.nav_velocity_error_m_s
-        ev[0] = phi * ev[0] + k * w[3]
-        ev[1] = phi * ev[1] + k * w[4]
-        ev[2] = phi * ev[2] + k * w[5]
+        sensors_advance(self._st, self._c, self._nav_noise.row_array(), dt_s)
 
     def measure(self, t_s: float, euler_rad, body_rate_rad_s, position_ned_m, velocity_ned_m_s) -> Measurement:
-        c = self.config
-        w = self._noise.row()
-        e = self.nav_error_m
-        sa, sr = c.attitude_noise_rad, c.rate_noise_rad_s
-        ev = self.nav_velocity_error_m_s
-        dr = self._nav_drift_m_s
-        yaw = euler_rad[2] + sa * w[2]
-        if yaw > math.pi or yaw < -math.pi:
-            yaw = math.atan2(math.sin(yaw), math.cos(yaw))
-        return Measurement(
-            t_s,
-            euler_rad[0] + sa * w[0],
-            euler_rad[1] + sa * w[1],
-            yaw,
-            body_rate_rad_s[0] + sr * w[3],
-            body_rate_rad_s[1] + sr * w[4],
-            body_rate_rad_s[2] + sr * w[5],
-            position_ned_m[0] + e[0],
-            position_ned_m[1] + e[1],
-            position_ned_m[2] + e[2],
-            velocity_ned_m_s[0] + ev[0] + dr[0],
-            velocity_ned_m_s[1] + ev[1] + dr[1],
-            velocity_ned_m_s[2] + ev[2] + dr[2],
-        )
+        out = self._out
+        sensors_measure(self._st, self._c, self._noise.row_array(), t_s, euler_rad[0], euler_rad[1], euler_rad[2],
+                        body_rate_rad_s[0], body_rate_rad_s[1], body_rate_rad_s[2], position_ned_m[0],
+                        position_ned_m[1], position_ned_m[2], velocity_ned_m_s[0], velocity_ned_m_s[1],
+                        velocity_ned_m_s[2], out)
+        return Measurement(*out.tolist())

@@ -1,0 +1,137 @@
+"""A whole headless hover flight in one compiled loop: sensors, wind, physics, the firmware's tick
+and the recording, with no Python between the ticks (issue 14).
+
+The same kernels as the per-tick path (``SimVehicle.tick``): ``sim.sensors.sensors_*``,
+``sim.rigid_body.step`` and ``app.control.kernels.tick.tick``; the noise streams and the wind are
+drawn beforehand, in numpy, from the very generators and wind model the ``Simulator`` would use,
+so a flight is the per-tick flight to the bit. ``prepare`` says when that cannot hold (a sensor
+delay, a wind model whose output depends on where the vehicle is beyond what is checked): the
+caller then flies the per-tick path.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from sim import rigid_body as rb
+from sim.noise import GaussianStream
+from sim.sensors import N_SENSOR_STATE, pack_sensors, sensors_advance, sensors_measure, sensors_reset
+from sim.simulator import Simulator
+from sim import wind_series
+from sim.dryden import ALT_MAX_M, ALT_MIN_M
+from sim.wind import ConstantWind, DrydenWind, GustWind, SinesWind
+
+from app.control.kernels.layout import F_ATT_DIVERGED, F_POS_DIVERGED, F_SENSOR, N_M, X_CMD, X_EST, X_ETA_REF
+from app.control.kernels.tick import tick, wind_estimate
+
+# wind models whose output is a function of time alone (their ``step`` ignores the position)
+POSITION_FREE_WINDS = (ConstantWind, SinesWind, GustWind)
+REC_COLUMNS = 12  # fly_hover's per-tick record (app/headless.py)
+MAX_ALERT_EVENTS = 256
+
+
+@dataclass
+class HoverInputs:
+    """Everything one compiled flight reads, drawn in advance."""
+
+    state: np.ndarray  # rigid-body state (13)
+    motors: np.ndarray  # motor thrusts (4)
+    airframe: np.ndarray  # rb.pack_airframe
+    sensor_config: np.ndarray
+    sensor_state: np.ndarray
+    nav_noise: np.ndarray  # rows for advance (row k after step k)
+    meas_noise: np.ndarray  # rows for measure (row 0 = the vehicle's first measurement)
+    wind: np.ndarray  # (steps + 1, 3): wind at the start of each step
+    thrust_gain: float
+    dt_s: float
+    # the Dryden tuning (altitude, tolerance, clamp range) holds while the true altitude stays within it
+    altitude_band_m: tuple[float, float, float, float]
+
+
+def prepare(sim: Simulator, steps: int) -> HoverInputs | None:
+    """The inputs for ``steps`` ticks of a freshly built ``sim`` (None: fly the per-tick path)."""
+    cfg = sim.config
+    if cfg.plant.delay_steps(cfg.dt_s):
+        return None
+    model = type(sim._wind)
+    if model not in (*POSITION_FREE_WINDS, DrydenWind):
+        return None
+    dt = cfg.dt_s
+    seed = cfg.seed * 7919 + 1
+    nav = GaussianStream.rows_for(seed, 6, steps + 1)
+    meas = GaussianStream.rows_for(seed + 1, 6, steps + 1)
+    sensor_config = pack_sensors(cfg.true_sensors)
+    sensor_state = np.zeros(N_SENSOR_STATE)
+    sensors_reset(sensor_state, sensor_config, nav[0])
+    # the wind as Simulator.step draws it: at the hover point (checked after the flight for Dryden)
+    wind_model = type(sim._wind)(cfg.wind)
+    wind = wind_series.series(wind_model, dt, steps, cfg.start_position_ned_m)
+    band = (0.0, np.inf, -np.inf, np.inf)
+    if isinstance(wind_model, DrydenWind):
+        band = (wind_model._h, wind_model._h_tol, ALT_MIN_M, ALT_MAX_M)
+    return HoverInputs(sim.state.copy(), sim.motor_thrust_n.copy(), sim._params.copy(), sensor_config, sensor_state,
+                       nav, meas, wind, float(cfg.plant.thrust_gain), dt, band)
+
+
+@njit(cache=True, nogil=True)
+def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, thrust_gain,
+             dt, settle, n, every, rec, truth, wind_rec, alerts, band):
+    """``settle`` + ``n`` ticks; the last n recorded (rows as app/headless.py fly_hover). Returns
+    (wind samples, alert events, whether the altitude stayed in the wind's tuning band)."""
+    m = np.empty(N_M)
+    cmd = np.empty(4)
+    k1, k2, k3, k4, tmp = np.empty(13), np.empty(13), np.empty(13), np.empty(13), np.empty(13)
+    tv = np.empty(rb.N_TRUTH)
+    t = 0.0
+    n_alerts = 0
+    sensor_repeat = False
+    in_band = True
+    j = 0
+    for k in range(settle + n):
+        # measure (Simulator.measure: the true state through the sensors)
+        roll, pitch, yaw = rb.quat_to_euler(state[6], state[7], state[8], state[9])
+        sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t, roll, pitch, yaw, state[10], state[11],
+                        state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
+        flags = tick(x, p, s, m, dt, sensor_repeat)
+        if flags & (F_SENSOR | F_ATT_DIVERGED | F_POS_DIVERGED):
+            if flags & F_SENSOR:
+                if not sensor_repeat:
+                    sensor_repeat = True
+                    if n_alerts < alerts.shape[0]:
+                        alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
+                    n_alerts += 1
+            else:
+                sensor_repeat = False
+                if n_alerts < alerts.shape[0]:
+                    alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
+                n_alerts += 1
+        # Simulator.step
+        for i in range(4):
+            cmd[i] = x[X_CMD + i]
+            if thrust_gain != 1.0:
+                cmd[i] *= thrust_gain
+        w = wind[k]
+        rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp, tv)
+        t += dt
+        sensors_advance(sensor_state, sensor_config, nav_noise[k + 1], dt)
+        h = min(max(-state[2], band[2]), band[3])
+        if abs(h - band[0]) > band[1]:
+            in_band = False
+        if k >= settle:
+            r = k - settle
+            rec[r, 0], rec[r, 1] = x[X_ETA_REF], x[X_ETA_REF + 1]
+            rec[r, 2], rec[r, 3] = m[7], m[8]
+            rec[r, 4], rec[r, 5] = state[0], state[1]
+            rec[r, 6], rec[r, 7], rec[r, 8] = x[X_EST], x[X_EST + 1], x[X_EST + 2]
+            rec[r, 9], rec[r, 10], rec[r, 11] = state[10], state[11], state[12]
+            for i in range(rb.N_TRUTH):
+                truth[r, i] = tv[i]
+            if r % every == 0:
+                wn, we, valid = wind_estimate(x, p, s)
+                tw = wind[k + 1]
+                wind_rec[j, 0], wind_rec[j, 1], wind_rec[j, 2], wind_rec[j, 3] = wn, we, tw[0], tw[1]
+                wind_rec[j, 4] = 1.0 if valid else 0.0
+                j += 1
+    return j, n_alerts, in_band
