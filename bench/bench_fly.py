@@ -1,60 +1,63 @@
-"""Benchmark: a headless 60 s hover at 1 kHz (observer, controllers, physics) on one core.
+"""Benchmark: a headless hover at 1 kHz (observer, controllers, physics, recording) — issue 14.
 
-Prints the real-time factor and µs per step for DHGO with compensation, the PID baseline and
-the ESO, and — as the same-process baseline — the per-step cost with the physics step run as
-plain Python (numba's ``py_func``) instead of compiled. Target (issue 2): ≥ 20× real time.
+Prints, side by side in one run, for DHGO with compensation, the PID baseline and the ESO:
+- the compiled loop (app/hover_loop.py, what ``gustguard fly`` runs): the loop alone and the whole
+  ``fly_hover`` (wind/noise drawn beforehand, metrics after; margins off), × real time, µs/step;
+- the per-tick path (``fly_hover(per_tick=True)``: ``SimVehicle.tick`` from Python per tick, the
+  same compiled tick kernel), the baseline the compiled loop is measured against;
+- ``fly_hover_batch``: vehicle-steps per second with the flights on all cores.
+Wall and CPU time are both printed: on a shared box the wall time is the CPU time stretched by
+the other jobs. Target (issue 14): ≥ 100× real time; the batch ≥ 5 M vehicle-steps/s.
 
-    python bench/bench_fly.py [--duration 60]
+    python bench/bench_fly.py [--duration 60] [--batch 8] [--batch-duration 20]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
-from sim import rigid_body
-
-from app.headless import FlyConfig, build_vehicle, fly_hover
+from app.headless import FlyConfig, fly_hover, fly_hover_batch
 
 
-COMPILED = ("step", "derivative", "rotor_wrench", "quat_to_euler", "euler_rates_and_accel")
-
-
-def us_per_tick(config: FlyConfig, ticks: int) -> float:
-    v = build_vehicle(config, True)
-    for _ in range(200):
-        v.tick()
-    t0 = time.perf_counter()
-    for _ in range(ticks):
-        v.tick()
-    return (time.perf_counter() - t0) / ticks * 1e6
+def timed(fn):
+    w0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - w0, time.process_time() - c0
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("--per-tick-duration", type=float, default=10.0, help="simulated s of the per-tick baseline")
+    ap.add_argument("--batch", type=int, default=8, help="flights in the batch")
+    ap.add_argument("--batch-duration", type=float, default=20.0)
     args = ap.parse_args()
-    fly_hover(FlyConfig(duration_s=6.0), True)  # warm up: numba cache load, imports
-    print(f"headless hover, {args.duration:g} s simulated at 1 kHz (metrics recorded at every step)")
-    print(f"{'case':<28}{'wall s':>8}{'× real time':>13}{'µs/step':>9}")
+    fly_hover(FlyConfig(duration_s=6.0), True, with_margins=False)  # warm up: numba cache load, imports
+    fly_hover(FlyConfig(duration_s=6.0), True, with_margins=False, per_tick=True)
+    steps = args.duration * 1000.0
+    print(f"headless hover at 1 kHz, {args.duration:g} s simulated (per-tick baseline: {args.per_tick_duration:g} s)")
+    print(f"{'case':<24}{'path':<22}{'wall s':>8}{'cpu s':>8}{'× real (wall)':>15}{'× real (cpu)':>14}"
+          f"{'µs/step cpu':>13}")
     for label, observer, comp in (("DHGO, compensation on", "dhgo", True), ("PID baseline", "dhgo", False),
                                   ("ESO, compensation on", "eso", True)):
         cfg = FlyConfig(duration_s=args.duration, observer=observer)
-        run = fly_hover(cfg, comp)
-        recorded = args.duration - 5.0  # fly_hover times the recorded part after settling
-        wall = run["wall_seconds"] * args.duration / recorded
-        print(f"{label:<28}{wall:8.2f}{args.duration / wall:13.1f}{wall / args.duration * 1e3:9.1f}")
-    cfg = FlyConfig(duration_s=10.0)
-    compiled = us_per_tick(cfg, 5000)
-    compiled_fns = {name: getattr(rigid_body, name) for name in COMPILED}
-    for name, fn in compiled_fns.items():
-        setattr(rigid_body, name, fn.py_func)  # the same physics, interpreted
-    try:
-        interpreted = us_per_tick(cfg, 1000)
-    finally:
-        for name, fn in compiled_fns.items():
-            setattr(rigid_body, name, fn)
-    print(f"tick loop only: compiled physics {compiled:.1f} µs/step, interpreted physics {interpreted:.1f} µs/step "
-          f"(compiling the physics is {interpreted / compiled:.1f}× faster)")
+        run, wall, cpu = timed(lambda: fly_hover(cfg, comp, with_margins=False))
+        loop = run["wall_seconds"]
+        print(f"{label:<24}{'compiled, fly_hover':<22}{wall:8.2f}{cpu:8.2f}{args.duration / wall:15.1f}"
+              f"{args.duration / cpu:14.1f}{cpu / steps * 1e6:13.2f}")
+        print(f"{'':<24}{'compiled, loop only':<22}{loop:8.2f}{'':>8}{args.duration / loop:15.1f}")
+        ptc = FlyConfig(duration_s=args.per_tick_duration, observer=observer)
+        _, pwall, pcpu = timed(lambda: fly_hover(ptc, comp, with_margins=False, per_tick=True))
+        psteps = args.per_tick_duration * 1000.0
+        print(f"{'':<24}{'per tick (baseline)':<22}{pwall:8.2f}{pcpu:8.2f}{args.per_tick_duration / pwall:15.1f}"
+              f"{args.per_tick_duration / pcpu:14.1f}{pcpu / psteps * 1e6:13.2f}"
+              f"   compiled is {(pcpu / psteps) / (cpu / steps):.1f}× faster (cpu)")
+    runs = [(FlyConfig(duration_s=args.batch_duration, seed=s), s % 2 == 0, False) for s in range(args.batch)]
+    _, wall, cpu = timed(lambda: fly_hover_batch(runs, with_margins=False))
+    vsteps = args.batch * args.batch_duration * 1000.0
+    print(f"fly_hover_batch: {args.batch} flights × {args.batch_duration:g} s on {os.cpu_count()} CPUs: "
+          f"{vsteps / wall / 1e6:.2f} M vehicle-steps/s wall, {vsteps / cpu / 1e6:.2f} M per CPU-second")
 
 
 if __name__ == "__main__":

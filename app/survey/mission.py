@@ -357,9 +357,11 @@ class MissionResult:
 
 
 def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | None = None,
-                trajectory: Trajectory | None = None) -> MissionResult:
+                trajectory: Trajectory | None = None, per_tick: bool = False) -> MissionResult:
     """Fly ``plan`` with ``vehicle`` (a fresh ``SimVehicle`` started at
-    ``start_position_ned(plan, config)``) and photograph it; see the module docstring."""
+    ``start_position_ned(plan, config)``) and photograph it; see the module docstring. The flight
+    runs in one compiled loop unless the plant or wind needs this per-tick loop (``per_tick``
+    forces it: the same result, slower)."""
     config = config or MissionConfig()
     traj = trajectory or build_trajectory(plan, config)
     sim, fc = vehicle.sim, vehicle.fc
@@ -378,6 +380,14 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
         per_line[tp.line_index].append((tp.index, s, tp.position_ned))
     for lst in per_line:
         lst.sort(key=lambda x: x[1])
+    if not per_tick:  # the same flight in one compiled loop (app/survey/mission_loop.py) when it can
+        from app.survey.mission_loop import fly_compiled
+
+        fc.setpoint = Setpoint(mode="position", position_ned_m=tuple(traj.start_ned),
+                               velocity_ned_m_s=(0.0, 0.0, 0.0), yaw_rad=traj.start_yaw_rad)
+        result = fly_compiled(plan, vehicle, config, traj, per_line, lags)
+        if result is not None:
+            return result
 
     segs = traj.segments
     n_seg = len(segs)

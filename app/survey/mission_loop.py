@@ -1,0 +1,283 @@
+"""A whole survey flight in one compiled loop: the reference trajectory, the camera triggers on the
+navigation solution, the exposures with their shutter lag, the gimbal and motion windows, the
+track, the firmware's tick and the physics (issue 14: the survey back on 1 kHz).
+
+The per-tick loop of ``app.survey.mission.fly_mission`` step for step, on the same kernels as
+``app.hover_loop`` (sensors, rigid body, ``app.control.kernels.tick``), with the wind and the
+noise drawn beforehand; the Photos, ExposureRecords and missed triggers are built in Python from
+what the loop records. ``fly_compiled`` returns None when the plant or the wind needs the per-tick
+loop (sensor delay, a wind model that depends on the position beyond the Dryden altitude band).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+from sim import rigid_body as rb
+from sim.sensors import sensors_advance, sensors_measure
+
+from app import hover_loop
+from app.control.kernels.layout import (F_ATT_DIVERGED, F_POS_DIVERGED, F_SENSOR, N_M, S_MODE, S_POS, S_VEL, S_YAW,
+                                        X_CMD)
+from app.control.kernels.tick import tick
+
+TWO_PI = 2.0 * math.pi
+# segment columns
+(SG_T0, SG_T1, SG_P0N, SG_P0E, SG_P0D, SG_UN, SG_UE, SG_UD, SG_L, SG_ACC, SG_VPK, SG_TACC, SG_T, SG_YAW0, SG_DYAW,
+ SG_IS_LINE, SG_LINE) = range(17)
+N_SG = 17
+# trigger record columns: tick, trigger index, line, t, s_nav, nav pos (3), nav att (3), due tick
+TR_K, TR_IDX, TR_LINE, TR_T, TR_SNAV, TR_POS, TR_ATT, TR_DUE = 0, 1, 2, 3, 4, 5, 8, 11
+N_TR = 12
+# exposure record columns: trigger record row, tick, t, state (13)
+EX_TRIGGER, EX_K, EX_T, EX_STATE = 0, 1, 2, 3
+N_EX = 16
+
+
+@njit(cache=True, nogil=True)
+def mission_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
+                 thrust_gain, dt, n_ticks, band, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
+                 track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out):
+    """Fly n_ticks (see the module docstring). ``out`` receives the counts: tracks, triggers,
+    exposures, motion rows, missed, alert events, the last camera line and its next trigger, in band."""
+    m = np.empty(N_M)
+    cmd = np.empty(4)
+    k1, k2, k3, k4, tmp = np.empty(13), np.empty(13), np.empty(13), np.empty(13), np.empty(13)
+    tv = np.empty(rb.N_TRUTH)
+    n_seg = segs.shape[0]
+    t_sim = 0.0
+    n_alerts = 0
+    sensor_repeat = False
+    in_band = True
+    si = -1
+    seg_t1 = start_s
+    have_seg = False
+    sg = segs[0]
+    cam_line = -1
+    cam_next = 0
+    cam_n = 0
+    cam_s_next = math.inf
+    n_track = n_trig = n_exp = n_motion = n_missed = 0
+    pend_head = 0  # triggers[pend_head:n_trig] are pending, in order
+    recording_until = -1  # the last tick of the motion windows open now
+    g_roll = g_pitch = 0.0
+    for k in range(n_ticks):
+        t = k * dt
+        # --- the reference ---------------------------------------------------------------
+        if t >= seg_t1 and si + 1 < n_seg:
+            while si + 1 < n_seg and t >= segs[si + 1, SG_T0]:
+                si += 1
+            sg = segs[si] if si >= 0 else segs[n_seg - 1]
+            have_seg = True
+            seg_t1 = sg[SG_T1]
+            line = int(sg[SG_LINE])
+            if sg[SG_IS_LINE] != 0.0 and line != cam_line:
+                if cam_line >= 0:  # a new line: what the previous one did not fire is missed
+                    for i in range(cam_next, cam_n):
+                        missed[n_missed] = cam_idx[cam_off[cam_line] + i]
+                        n_missed += 1
+                cam_line = line
+                cam_n = cam_off[line + 1] - cam_off[line]
+                cam_next = 0
+                cam_s_next = cam_s[cam_off[line]] if cam_n > 0 else math.inf
+        if have_seg:
+            tau = t - sg[SG_T0]
+            L, a_acc, v_pk, t_acc, T = sg[SG_L], sg[SG_ACC], sg[SG_VPK], sg[SG_TACC], sg[SG_T]
+            if tau >= T:
+                sd, v = L, 0.0
+            elif tau < t_acc:
+                sd, v = 0.5 * a_acc * tau * tau, a_acc * tau
+            elif tau > T - t_acc:
+                r = T - tau
+                sd, v = L - 0.5 * a_acc * r * r, a_acc * r
+            else:
+                sd, v = 0.5 * v_pk * t_acc + v_pk * (tau - t_acc), v_pk
+            dyaw = sg[SG_DYAW]
+            if dyaw != 0.0:
+                yaw = sg[SG_YAW0] + dyaw * (sd / L if L > 0 else 1.0)
+                yaw = (yaw + math.pi) % TWO_PI - math.pi
+            else:
+                yaw = sg[SG_YAW0]
+            s[S_MODE] = 0.0
+            s[S_POS], s[S_POS + 1], s[S_POS + 2] = sg[SG_P0N] + sd * sg[SG_UN], sg[SG_P0E] + sd * sg[SG_UE], \
+                sg[SG_P0D] + sd * sg[SG_UD]
+            s[S_VEL], s[S_VEL + 1], s[S_VEL + 2] = v * sg[SG_UN], v * sg[SG_UE], v * sg[SG_UD]
+            s[S_YAW] = yaw
+        # --- measure; camera trigger on the navigation solution ----------------------------
+        roll, pitch, yw = rb.quat_to_euler(state[6], state[7], state[8], state[9])
+        sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t_sim, roll, pitch, yw, state[10], state[11],
+                        state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
+        if cam_s_next != math.inf:
+            s_nav = (m[7] - line_a[cam_line, 0]) * line_u[cam_line, 0] + (m[8] - line_a[cam_line, 1]) * \
+                line_u[cam_line, 1]
+            if s_nav >= cam_s_next:
+                j = cam_off[cam_line] + cam_next
+                tr = triggers[n_trig]
+                tr[TR_K], tr[TR_IDX], tr[TR_LINE], tr[TR_T], tr[TR_SNAV] = k, cam_idx[j], cam_line, t, s_nav
+                tr[TR_POS], tr[TR_POS + 1], tr[TR_POS + 2] = m[7], m[8], m[9]
+                tr[TR_ATT], tr[TR_ATT + 1], tr[TR_ATT + 2] = m[1], m[2], m[3]
+                tr[TR_DUE] = k + cam_lag[j]
+                n_trig += 1
+                cam_next += 1
+                cam_s_next = cam_s[cam_off[cam_line] + cam_next] if cam_next < cam_n else math.inf
+        # --- exposures due now: the TRUE state of this instant -----------------------------
+        while pend_head < n_trig and triggers[pend_head, TR_DUE] <= k:
+            ex = exposures[n_exp]
+            ex[EX_TRIGGER], ex[EX_K], ex[EX_T] = pend_head, k, t
+            for i in range(13):
+                ex[EX_STATE + i] = state[i]
+            n_exp += 1
+            pend_head += 1
+            if n_window >= 0:
+                recording_until = k + n_window
+        # --- the gimbal's residual tilt; motion windows ------------------------------------
+        if n_window >= 0:
+            g_roll = g_decay * g_roll + g_gain * state[10]
+            g_pitch = g_decay * g_pitch + g_gain * state[11]
+            if k <= recording_until:
+                row = motion[n_motion]
+                row[0], row[1] = k, t
+                row[2], row[3], row[4] = state[0], state[1], state[2]
+                for i in range(7):
+                    row[5 + i] = state[6 + i]
+                row[12], row[13] = g_roll, g_pitch
+                n_motion += 1
+        # --- track -------------------------------------------------------------------------
+        if k % track_every == 0:
+            tr = track[n_track]
+            tr[0], tr[1], tr[2], tr[3] = t, state[0], state[1], state[2]
+            tr[4], tr[5], tr[6] = m[7], m[8], m[9]
+            tr[7], tr[8], tr[9] = roll, pitch, yw
+            tr[10], tr[11], tr[12] = state[10], state[11], state[12]
+            w = wind[k]
+            tr[13], tr[14], tr[15] = w[0], w[1], w[2]
+            tr[16], tr[17], tr[18] = s[S_POS], s[S_POS + 1], s[S_POS + 2]
+            tr[19] = si
+            n_track += 1
+        # --- control and physics -----------------------------------------------------------
+        flags = tick(x, p, s, m, dt, sensor_repeat)
+        if flags & (F_SENSOR | F_ATT_DIVERGED | F_POS_DIVERGED):
+            if flags & F_SENSOR:
+                if not sensor_repeat:
+                    sensor_repeat = True
+                    if n_alerts < alerts.shape[0]:
+                        alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
+                    n_alerts += 1
+            else:
+                sensor_repeat = False
+                if n_alerts < alerts.shape[0]:
+                    alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
+                n_alerts += 1
+        for i in range(4):
+            cmd[i] = x[X_CMD + i]
+            if thrust_gain != 1.0:
+                cmd[i] *= thrust_gain
+        w = wind[k]
+        rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp, tv)
+        t_sim += dt
+        sensors_advance(sensor_state, sensor_config, nav_noise[k + 1], dt)
+        h = min(max(-state[2], band[2]), band[3])
+        if abs(h - band[0]) > band[1]:
+            in_band = False
+    out[0], out[1], out[2], out[3], out[4], out[5] = n_track, n_trig, n_exp, n_motion, n_missed, n_alerts
+    out[6], out[7], out[8] = cam_line, cam_next, 1 if in_band else 0
+
+
+def fly_compiled(plan, vehicle, config, traj, per_line, lags):
+    """``fly_mission``'s flight in the compiled loop; a MissionResult, or None (fly it per tick).
+
+    ``per_line``: the planned triggers of each line, sorted along it ((index, along distance,
+    planned point)); ``lags``: the shutter lag of each trigger index (s)."""
+    from app.survey.camera import Photo
+    from app.survey.mission import TRACK_COLUMNS, ExposureRecord, MissionResult, _line_unit
+
+    sim, fc = vehicle.sim, vehicle.fc
+    dt = vehicle.dt_s
+    rate = 1.0 / dt
+    segs = traj.segments
+    if not segs:
+        return None
+    end_s = traj.end_s + config.trigger_lag_max_s + config.motion_window_s + 2.0 * dt
+    n_ticks = int(math.ceil(end_s * rate - 1e-9))
+    inputs = hover_loop.prepare(sim, n_ticks)
+    if inputs is None:
+        return None
+    track_every = max(1, int(round(rate / config.track_hz)))
+    n_window = int(math.ceil(config.motion_window_s * rate - 1e-9)) if config.motion_window_s > 0 else -1
+    g_decay = math.exp(-2.0 * math.pi * config.gimbal_bandwidth_hz * dt)
+    g_gain = (1.0 - g_decay) / (2.0 * math.pi * config.gimbal_bandwidth_hz)
+    seg_rows = np.array([(sg.t0_s, sg.t1_s, *sg.start_ned, *sg.unit_ned, sg.length_m, sg.accel_m_s2, sg.v_peak_m_s,
+                          sg.t_acc_s, sg.duration_s, sg.yaw0_rad, sg.dyaw_rad, float(sg.kind == "line"),
+                          float(sg.line_index)) for sg in segs])
+    n_lines = len(plan.lines)
+    cam_off = np.zeros(n_lines + 1, dtype=np.int64)
+    cam_s, cam_idx, cam_lag = [], [], []
+    for li, lst in enumerate(per_line):
+        for idx, s_plan, _p in lst:
+            lag = lags[idx] if idx < len(lags) else config.trigger_lag_max_s
+            cam_s.append(s_plan)
+            cam_idx.append(idx)
+            cam_lag.append(int(round(lag / dt)))
+        cam_off[li + 1] = len(cam_s)
+    n_cam = len(cam_s)
+    line_a = np.array([(a[0], a[1]) for a, _b in plan.lines]).reshape(-1, 2)
+    line_u = np.array([_line_unit(plan, li)[:2] for li in range(n_lines)]).reshape(-1, 2)
+    track = np.empty((n_ticks // track_every + 2, len(TRACK_COLUMNS)))
+    # a line visited twice fires its triggers again: room for a few visits
+    cap = 4 * n_cam + 4
+    triggers = np.empty((cap, N_TR))
+    exposures = np.empty((cap, N_EX))
+    motion = np.empty((cap * (n_window + 1) + 1 if n_window >= 0 else 1, 14))
+    missed = np.empty(cap, dtype=np.int64)
+    alerts = np.zeros((hover_loop.MAX_ALERT_EVENTS, 2), dtype=np.int64)
+    out = np.zeros(9, dtype=np.int64)
+    x = fc.x.copy()
+    s = fc.s.copy()
+    wall0 = time.perf_counter()
+    mission_loop(x, fc.p, s, inputs.state, inputs.motors, inputs.airframe, inputs.sensor_config, inputs.sensor_state,
+                 inputs.nav_noise, inputs.meas_noise, inputs.wind, inputs.thrust_gain, dt, n_ticks,
+                 np.array(inputs.altitude_band_m), seg_rows, traj.start_s, cam_off, np.array(cam_s, dtype=float),
+                 np.array(cam_idx, dtype=np.int64), np.array(cam_lag, dtype=np.int64), line_a, line_u, track_every,
+                 n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out)
+    wall = time.perf_counter() - wall0
+    n_track, n_trig, n_exp, n_motion, n_missed, n_alerts, cam_line, cam_next, in_band = (int(v) for v in out)
+    if not in_band or n_alerts > len(alerts) or n_trig > cap:
+        return None
+    fc.x[:] = x
+    fc.s[:] = s
+    for k in range(n_alerts):
+        fc._alert(int(alerts[k, 1]))
+    photos, records = [], []
+    mk = motion[:n_motion, 0]
+    for e in range(n_exp):
+        ex = exposures[e]
+        tr = triggers[int(ex[EX_TRIGGER])]
+        idx, li, k_exp, t = int(tr[TR_IDX]), int(tr[TR_LINE]), int(ex[EX_K]), float(ex[EX_T])
+        st = ex[EX_STATE:EX_STATE + 13].tolist()
+        euler = rb.quat_to_euler(st[6], st[7], st[8], st[9])
+        kw = dict(true_position_ned=(st[0], st[1], st[2]),
+                  true_euler_rad=(float(euler[0]), float(euler[1]), float(euler[2])),
+                  logged_position_ned=tuple(tr[TR_POS:TR_POS + 3].tolist()),
+                  logged_euler_rad=tuple(tr[TR_ATT:TR_ATT + 3].tolist()),
+                  body_rate_rad_s=(st[10], st[11], st[12]), time_s=t,
+                  velocity_ned_m_s=(st[3], st[4], st[5]), line_index=li, index=idx)
+        if n_window >= 0:
+            lo, hi = np.searchsorted(mk, k_exp), np.searchsorted(mk, k_exp + n_window, side="right")
+            photos.append(Photo(**kw, motion=motion[lo:hi, 1:].copy()))
+        else:
+            photos.append(Photo(**kw))
+        p_plan = next(pp for i, _s, pp in per_line[li] if i == idx)
+        u2 = tuple(line_u[li].tolist())
+        dn, de = st[0] - p_plan[0], st[1] - p_plan[1]
+        t_trig = float(tr[TR_T])
+        records.append(ExposureRecord(idx, li, tuple(p_plan), t_trig, t, t - t_trig, float(tr[TR_SNAV]),
+                                      dn * u2[0] + de * u2[1], -dn * u2[1] + de * u2[0]))
+    missed_list = missed[:n_missed].tolist()
+    if cam_line >= 0:
+        missed_list.extend(idx for idx, _s, _p in per_line[cam_line][cam_next:])
+    for li in range(cam_line + 1, len(per_line)):
+        missed_list.extend(idx for idx, _s, _p in per_line[li])
+    return MissionResult(photos, records, sorted(missed_list), track[:n_track].copy(), traj,
+                         n_ticks * dt, wall, n_ticks, rate, list(fc.alerts))

@@ -1,0 +1,42 @@
+"""The compiled survey flight (app/survey/mission_loop.py) is the per-tick flight, to the bit:
+the same photos (poses, times, motion windows), exposure records, missed triggers, track and alerts."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.simulator import SimConfig
+from sim.wind import WindConfig
+
+from app.control.firmware import FlightController
+from app.control.params import default_gains, updated_gains
+from app.survey.mission import MissionConfig, build_trajectory, fly_mission, start_position_ned
+from app.survey.planner import SurveyArea, plan_survey
+from app.vehicles.sim_vehicle import SimVehicle
+
+
+def _fly(plan, mission, wind, compensation, per_tick):
+    traj = build_trajectory(plan, mission)
+    cfg = SimConfig(wind=wind, rate_hz=1000.0, start_position_ned_m=start_position_ned(plan, mission), seed=2)
+    gains = updated_gains(default_gains(), {"comp_en": float(compensation)})
+    return fly_mission(plan, SimVehicle(cfg, FlightController(gains=gains)), mission, traj, per_tick=per_tick)
+
+
+@pytest.mark.parametrize("window_s, wind, compensation", [
+    (0.0, WindConfig(model="sines", speed_m_s=6.1, gust_m_s=5.6, seed=2), True),
+    (0.03, WindConfig(model="gust", speed_m_s=4.0, gust_m_s=3.0, seed=1), False),
+])
+def test_the_compiled_survey_flight_equals_the_per_tick_flight(window_s, wind, compensation):
+    plan = plan_survey(SurveyArea(-10, 10, -5, 5), altitude_m=40.0)  # 2 lines x 3 photos
+    mission = MissionConfig(motion_window_s=window_s, run_in_s=2.0, settle_s=2.0)
+    fast = _fly(plan, mission, wind, compensation, per_tick=False)
+    slow = _fly(plan, mission, wind, compensation, per_tick=True)
+    assert len(slow.photos) >= 3 and fast.photos == slow.photos  # poses (motion is compare=False)
+    if window_s:
+        for a, b in zip(fast.photos, slow.photos):
+            assert a.motion.shape == b.motion.shape and a.motion.shape[0] > 10
+            np.testing.assert_array_equal(a.motion, b.motion)
+    assert fast.exposures == slow.exposures
+    assert fast.missed_triggers == slow.missed_triggers
+    np.testing.assert_array_equal(fast.track, slow.track)
+    assert fast.alerts == slow.alerts and fast.ticks == slow.ticks
