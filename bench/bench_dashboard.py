@@ -139,9 +139,10 @@ def main() -> int:
     ap.add_argument("--clients", type=int, default=5, help="WebSocket stream clients in phase B")
     ap.add_argument("--raw-viser", action="store_true", help="a raw viser WebSocket client instead of Chromium")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--start-timeout", type=float, default=60.0, help="s to wait for the server (a loaded box)")
     args = ap.parse_args()
 
-    srv = ServerProcess().start()
+    srv = ServerProcess().start(timeout_s=args.start_timeout)
     results: dict = {}
     try:
         time.sleep(3.0)  # past start-up

@@ -3,12 +3,12 @@ PID baseline and compensation, in the paper's wind.
 
 Prints, per run, the simulated seconds, the wall time of the flight, the real-time factor and
 µs per tick, and the wall time of the assessment (photo quality, DEM at 224 check points and
-its four-way breakdown).  Target (issue 5): each run under a minute.
+its four-way breakdown).  Target (issue 5): each run under a minute; issue 14: the flight ≤ 10 s at 1 kHz.
 
     python bench/bench_survey.py [--rate 500] [--rate 1000] [--parallel]
 
 Each run is flown in this process, one after the other (nothing else competes for the core),
-at every ``--rate`` given (default: 500 Hz, the survey's default, and 1000 Hz), with the direct
+at every ``--rate`` given (default: 1000 Hz, the survey's default since issue 14, and 500 Hz), with the direct
 pipeline.  ``--parallel`` also times ``run_survey`` with the two runs in two processes, as
 ``gustguard survey`` does.
 
@@ -63,25 +63,25 @@ def main() -> None:
         bench_sfm(args.seed)
         if args.sfm_only:
             return
-    rates = args.rate or [500.0, 1000.0]
+    rates = args.rate or [1000.0, 500.0]
     # warm up: numba cache load, imports
     fly_survey(SurveyConfig(area_north_m=20, area_east_m=10, altitude_m=40, check_points=20), True)
     print("default survey: 400 x 300 m at 80 m, 189 photos on 9 lines, planned 787 s; "
           "wind 6.1 m/s + 5.6 m/s gusts (sines); 224 check points")
     print(f"{'rate Hz':>8} {'run':<12}{'sim s':>7}{'flight s':>9}{'× real time':>12}{'µs/tick':>9}"
-          f"{'assess s':>9}{'total s':>8}")
+          f"{'assess s':>9}{'total s':>8}{'total cpu s':>12}")
     for rate in rates:
         print(f"{rate:8.0f} bare SimVehicle.tick() (hover): {bare_tick_us(rate):.1f} µs/tick")
         cfg = SurveyConfig(rate_hz=rate, seed=args.seed, pipeline="direct")
         for comp in (False, True):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             run = fly_survey(cfg, comp)
-            total = time.perf_counter() - t0
+            total, cpu = time.perf_counter() - t0, time.process_time() - c0
             m = run.mission
             label = "on" if comp else "off (PID)"
             print(f"{rate:8.0f} {label:<12}{m.sim_seconds:7.0f}{m.wall_seconds:9.1f}"
                   f"{m.sim_seconds / m.wall_seconds:12.1f}{m.wall_seconds / m.ticks * 1e6:9.1f}"
-                  f"{total - m.wall_seconds:9.1f}{total:8.1f}")
+                  f"{total - m.wall_seconds:9.1f}{total:8.1f}{cpu:12.1f}")
     if args.parallel:
         for rate in rates:
             t0 = time.perf_counter()

@@ -97,7 +97,7 @@ def add_survey_command(sub) -> None:
     from app.plant_options import add_plant_arguments
 
     add_plant_arguments(p)
-    p.add_argument("--rate", type=_number, default=500.0, metavar="HZ", help="physics/control rate (default 500)")
+    p.add_argument("--rate", type=_number, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
     p.add_argument("--trigger-lag-ms", default="10-20", metavar="MIN-MAX",
                    help="shutter lag after the logged trigger, uniform, ms (default 10-20; 0 = none)")
     p.add_argument("--nav-sigma", type=_number, default=1.0, metavar="M",

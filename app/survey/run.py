@@ -36,11 +36,10 @@ Scenario
 
 Rate
 ----
-The survey flies the physics and the controller at 500 Hz by default (SimConfig allows
-500..10000): a 1 kHz flight of the default plan costs ~45 µs/tick × ~1 M ticks ≈ 45 s of
-wall time, 500 Hz half of that; the hover metrics of ``gustguard fly`` agree between the
-two rates (attitude RMS 2.96° / 0.80° at 500 Hz vs 2.96° / 0.82° at 1 kHz, off / on).
-``rate_hz=1000`` (``--rate 1000``) flies at the dashboard's rate.
+The survey flies the physics and the controller at 1 kHz, the dashboard's rate (SimConfig allows
+500..10000). The flight runs in one compiled loop (app/survey/mission_loop.py, issue 14): a few
+µs per tick, so the default plan's ~1 M ticks take seconds (it was ~45 µs/tick, ≈ 45 s, in the
+per-tick Python loop, which is why the default had been dropped to 500 Hz).
 
 Pipelines (``pipeline``, issue 11)
 ----------------------------------
@@ -153,7 +152,7 @@ class SurveyConfig(FlightOptions):
     front_overlap: float = 0.75
     side_overlap: float = 0.65
     speed_m_s: float = 5.0
-    rate_hz: float = 500.0              # physics/control rate; see the module docstring
+    rate_hz: float = 1000.0             # physics/control rate; see the module docstring
     trigger_lag_min_s: float = 0.010
     trigger_lag_max_s: float = 0.020
     check_points: int = 224
