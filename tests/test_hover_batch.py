@@ -46,3 +46,18 @@ def test_a_batch_with_margins_matches_fly():
     cfg = FlyConfig(duration_s=5.5)
     (got,) = fly_hover_batch([(cfg, True, False)])
     _same(got, fly_hover(cfg, True, False))
+
+
+@pytest.mark.parametrize("model", ["sines", "dryden", "gust", "constant"])
+def test_the_wind_series_is_the_models_own_steps(model):
+    """The compiled wind series (sines, Dryden) gives what the model's step gives, step for step."""
+    import numpy as np
+
+    from sim import wind_series
+    from sim.wind import WindConfig, make_wind
+
+    cfg = WindConfig(model=model, speed_m_s=6.1, gust_m_s=5.6, seed=4)
+    got = wind_series.series(make_wind(cfg), 0.001, 25000, (0.0, 0.0, -10.0))  # > one Dryden noise block
+    want = wind_series._stepped(make_wind(cfg), 0.001, 25000, (0.0, 0.0, -10.0))
+    np.testing.assert_array_equal(got, want)
+    assert np.std(got[:, 0]) > 0.1 or model == "constant"  # a live wind, not zeros
