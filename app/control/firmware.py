@@ -3,6 +3,11 @@
 One ``update(measurement, dt)`` per control tick returns four motor thrust commands.
 The same object runs in-process against the simulator and on board the simulated
 MAVLink vehicle. Gains change only through ``set_gains`` (between ticks).
+
+The tick's maths is compiled (``app.control.kernels``, numba): this class holds the state and
+parameter vectors the kernels work on, checks gains, and turns the kernels' fault flags into the
+operator's alerts. The headless loops (``app.hover_loop``, ``app.survey.mission_loop``) call the
+same ``kernels.tick.tick`` on a copy of its state.
 """
 from __future__ import annotations
 
