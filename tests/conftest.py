@@ -1,0 +1,25 @@
+"""Session set-up shared by every test file.
+
+Numba compiles the firmware's tick and the headless loops on first use and caches the machine code
+(``cache=True``). From a clean checkout that first compile costs tens of CPU-seconds; it is paid here,
+once, in the pytest process, so a test that starts a server or a vehicle subprocess (with its own
+start-up timeout) loads the cache instead of compiling under that timeout.
+"""
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _numba_cache_warm() -> None:
+    from sim.simulator import SimConfig
+
+    from app.control.firmware import FlightController
+    from app.headless import FlyConfig, fly_hover
+    from app.vehicles.sim_vehicle import SimVehicle
+
+    vehicle = SimVehicle(SimConfig(), FlightController())
+    for _ in range(3):
+        vehicle.tick()
+    vehicle.fc.wind_estimate()
+    fly_hover(FlyConfig(duration_s=5.01), True, with_margins=False)  # the compiled hover loop
