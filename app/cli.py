@@ -1,4 +1,4 @@
-"""``gustguard`` command line: fly (headless hover), serve (dashboard), vehicle (MAVLink), survey."""
+"""``gustguard`` command line: fly (headless hover), serve (dashboard), vehicle (MAVLink), survey, sweep."""
 from __future__ import annotations
 
 import argparse
@@ -10,6 +10,7 @@ from app.margins_cli import add_margins_command
 from app.plant_options import add_plant_arguments, plant_from_args, plant_summary
 from app.serve_cli import add_serve_command
 from app.survey.cli import add_survey_command
+from app.sweep.cli import add_sweep_command
 from app.vehicles.mavlink_vehicle.cli import add_vehicle_command
 
 
@@ -87,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_survey_command(sub)
     add_vehicle_command(sub)
     add_margins_command(sub)
+    add_sweep_command(sub)
     return parser
 
 

@@ -17,6 +17,8 @@ from app.vehicles.mavlink_address import check_cli_connection
 
 LOG_DIR_ENV = "GUSTGUARD_LOG_DIR"
 DEFAULT_LOG_DIR = "gustguard-logs"
+SWEEP_DIR_ENV = "GUSTGUARD_SWEEP_DIR"
+DEFAULT_SWEEP_DIR = "gustguard-sweep"  # where `gustguard sweep --out gustguard-sweep` writes
 WS_PING_S = 5.0
 SWITCH_INTERVAL_ENV = "GUSTGUARD_SWITCH_INTERVAL_S"
 DEFAULT_SWITCH_INTERVAL_S: float | None = None  # None: Python's own (5 ms)
@@ -52,6 +54,9 @@ def add_serve_command(sub) -> None:
                    help="close telemetry.csv, gzip it and start a new one every MB megabytes (default 32, ~7 min)")
     r.add_argument("--no-record", action="store_true", help="do not start recording at start-up "
                    "(logs stay listable; PUT /api/recording starts one)")
+    p.add_argument("--sweep-dir", metavar="DIR", default=None,
+                   help=f"the folder of a `gustguard sweep --out DIR` whose pictures the page's sweep card shows "
+                        f"(default: ${SWEEP_DIR_ENV}, else ./{DEFAULT_SWEEP_DIR}; it need not exist yet)")
     p.add_argument("--access-log", action="store_true",
                    help="log every HTTP request (off by default: the page polls several routes every 2 s)")
     p.add_argument("--fault-injection", action="store_true",
@@ -150,7 +155,8 @@ def run_serve(args: argparse.Namespace) -> int:
 
     app = create_app(source, viser_port=args.viser_port, viser_host=args.host, policy=policy, log_dir=log_dir,
                      record=not args.no_record, fault_injection=args.fault_injection,
-                     log_segment_bytes=int(args.log_segment_mb * 2**20))
+                     log_segment_bytes=int(args.log_segment_mb * 2**20),
+                     sweep_dir=Path(args.sweep_dir or os.environ.get(SWEEP_DIR_ENV) or DEFAULT_SWEEP_DIR))
     shown = policy.login_url(args.host, args.port).split("?")[0]  # 0.0.0.0 is no address to open
     print(f"gustguard: dashboard on {shown}  3D view on {shown}viser/ (also port {args.viser_port})  "
           f"API docs on {shown}docs" + (f"  (listening on all interfaces, {args.host})"

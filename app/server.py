@@ -14,7 +14,7 @@ from fastapi import FastAPI
 from fastapi.concurrency import run_in_threadpool
 from fastapi.staticfiles import StaticFiles
 
-from app.api import margins_route, ops, routes, stream, vehicle_routes
+from app.api import margins_route, ops, routes, stream, sweep_routes, vehicle_routes
 from app.api.errors import RejectNonFiniteJson, install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
@@ -30,14 +30,16 @@ STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: str = "127.0.0.1",
                stream_hz: float = STREAM_HZ, static_dir: Path | None = STATIC_DIR, *,
                policy: AccessPolicy | None = None, log_dir: Path | None = None, record: bool = True,
-               fault_injection: bool = False, log_segment_bytes: int | None = None) -> FastAPI:
+               fault_injection: bool = False, log_segment_bytes: int | None = None,
+               sweep_dir: Path | None = None) -> FastAPI:
     """The ASGI app. ``viser_port=None`` runs without the 3D view; 0 picks a free port.
 
     ``policy``: who may act (app/auth.py). Without one, a random token nobody knows is made:
     fail-closed, every operator action is refused. ``log_dir``: the flight recorder's folder
     (None: no recorder, no /api/logs); ``record``: start writing a session at start-up.
     ``fault_injection``: enable POST /api/debug/inject (drills and tests only).
-    ``log_segment_bytes``: rotate and gzip the telemetry at this size (None: app.recorder.SEGMENT_BYTES)."""
+    ``log_segment_bytes``: rotate and gzip the telemetry at this size (None: app.recorder.SEGMENT_BYTES).
+    ``sweep_dir``: the folder of the latest ``gustguard sweep --out`` the page's sweep card shows."""
     if policy is None:
         policy = AccessPolicy.from_options("127.0.0.1", None, False, environ={})
     live = source
@@ -86,6 +88,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.state.policy = policy
     app.state.recording = recording
     app.state.viser_port = None
+    app.state.sweep_dir = sweep_dir
     app.state.hub = StreamHub(source, stream_hz)
     install_error_handlers(app)
     app.include_router(routes.router)
@@ -95,6 +98,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.include_router(stream.router)
     app.include_router(vehicle_routes.router)
     app.include_router(margins_route.router)
+    app.include_router(sweep_routes.router)
     app.include_router(survey_router(survey))  # before the static mount at "/", which would shadow it
     if viser_port is not None:  # the 3D view behind this port too (/viser/…), before the static mount
         from app.view.proxy import viser_proxy_router
