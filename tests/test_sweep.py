@@ -123,7 +123,8 @@ def test_slow_motors_make_a_step_overshoot_and_an_unstable_gain_set_is_flagged()
     assert lagged["step_overshoot_pct"] > calm["step_overshoot_pct"]
     assert lagged["delay_margin_ms"] < calm["delay_margin_ms"]
     unstable = pid_robustness((("att_kp", 12.0), ("rate_kd", 20.0), ("rate_ki", 1500.0)), slow, 1000.0)
-    assert not unstable["stable"] and unstable["step_overshoot_pct"] is None  # the linear step runs away
+    assert not unstable["stable"]
+    assert unstable["step_overshoot_pct"] > 100.0  # the rate and integrator clamps bound it: a limit cycle
 
 
 def test_grid_reductions():

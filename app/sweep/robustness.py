@@ -8,7 +8,9 @@ can be read off the sweep.
 * **Step overshoot**: the firmware's own ``AttitudeController`` (rate limit, integrator clamp)
   closing the roll loop around the margins' linearised airframe (``AxisLoop``: η̈ = k·u through
   the plant's first-order motor lag, plus its sensor delay) for a 10° step; overshoot = the peak
-  past the step, in % of the step. No wind, no mixer saturation: the loop's shape only.
+  past the step, in % of the step. No wind, no mixer saturation: the loop's shape only. A gain
+  set whose linearised loop is unstable usually shows a large but finite overshoot (the rate and
+  integrator clamps bound the oscillation): read ``stable`` beside it. None: the step ran away.
 
 Both depend only on the gains and the plant, not on the wind or the seed: computed once per
 distinct gain set.
