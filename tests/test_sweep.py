@@ -54,7 +54,9 @@ def test_json_is_one_object_with_the_contract(swept):
         assert set(case["attitude_rms_deg"]) == {"median", "p90"} == set(case["position_rms_m"])
     pid, _, dhgo = doc["cases"]
     assert pid["h"] is None and dhgo["h"] == 30.0 and dhgo["c"] == 1.0
-    assert pid["robustness"]["delay_margin_ms"] > 0 and dhgo["robustness"] is None
+    # margins.py: the compensated loop's airframe delay margin is far smaller (its input model is not delayed)
+    assert pid["robustness"]["delay_margin_ms"] > 3 * dhgo["robustness"]["delay_margin_ms"] > 0
+    assert pid["robustness"]["step_overshoot_pct"] is not None and dhgo["robustness"]["step_overshoot_pct"] is None
 
 
 def test_a_sweep_case_reproduces_fly_for_the_same_seed(swept):

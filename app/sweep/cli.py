@@ -172,6 +172,17 @@ def write_out(result: dict, out_dir: Path, options) -> list[str]:
     return [SWEEP_JSON, *written]
 
 
+def redraw(out_dir: Path, options) -> list[str]:
+    """Recompute the robustness entries and the pictures of an existing ``out_dir/sweep.json``
+    (after a change to the pictures, without flying again)."""
+    from app.sweep.names import SWEEP_JSON
+    from app.sweep.robustness import add_robustness
+
+    result = json.loads((out_dir / SWEEP_JSON).read_text())
+    add_robustness(result["cases"], options)
+    return write_out(result, out_dir, options)
+
+
 def _fmt(x, f: str) -> str:
     return "—" if x is None else format(x, f)
 
@@ -192,11 +203,14 @@ def run_sweep_command(args) -> int:
           f"{'att RMS° med/p90':>17} {'pos RMS m med/p90':>18} {'div':>4} {'overshoot %':>11} {'delay mgn ms':>12}")
     for c in result["cases"]:
         g, r = c["gains"], c.get("robustness") or {}
+        gains = f"{g['att_kp']:g}/{g['rate_kd']:g}/{g['rate_ki']:g}"
+        att = f"{_fmt(c['attitude_rms_deg']['median'], '.2f')}/{_fmt(c['attitude_rms_deg']['p90'], '.2f')}"
+        pos = f"{_fmt(c['position_rms_m']['median'], '.2f')}/{_fmt(c['position_rms_m']['p90'], '.2f')}"
+        if c["compensation"] == "on":
+            r = {}  # the table keeps the PID's robustness columns; sweep.json has both
         print(f"{c['wind_speed_m_s']:5g} {c['gust_m_s']:5g} {c['turbulence']:>7} {c['compensation']:>4} "
-              f"{_fmt(c['h'], 'g'):>5} {_fmt(c['c'], 'g'):>5} {g['att_kp']:g}/{g['rate_kd']:g}/{g['rate_ki']:g}".ljust(52)
-              + f" {_fmt(c['attitude_rms_deg']['median'], '.2f'):>8}/{_fmt(c['attitude_rms_deg']['p90'], '.2f'):<8}"
-              f" {_fmt(c['position_rms_m']['median'], '.2f'):>9}/{_fmt(c['position_rms_m']['p90'], '.2f'):<8}"
-              f" {c['diverged']:>4} {_fmt(r.get('step_overshoot_pct'), '.1f'):>11} {_fmt(r.get('delay_margin_ms'), '.1f'):>12}")
+              f"{_fmt(c['h'], 'g'):>5} {_fmt(c['c'], 'g'):>5} {gains:>14} {att:>17} {pos:>18} {c['diverged']:>4} "
+              f"{_fmt(r.get('step_overshoot_pct'), '.1f'):>11} {_fmt(r.get('delay_margin_ms'), '.1f'):>12}")
     if written:
         print(f"wrote {', '.join(written)} to {args.out}")
     return 0

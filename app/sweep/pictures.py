@@ -8,8 +8,9 @@
   gusts, turbulences and gains pooled), the 50 % boundary as a contour, and the (h, c) where the
   linearised compensated roll loop (app/control/margins.py) is unstable marked ×.
 * ``pid_robustness.png`` (only when the baseline gains were swept): each PID gain set's median
-  attitude RMS at the highest wind against its airframe delay margin — read "the best PID at
-  equal robustness" as the lowest point at or right of a given margin.
+  attitude RMS at the highest wind against its airframe delay margin, with the compensated cases
+  that did not diverge beside them — read "the best PID at equal robustness" as the lowest PID
+  point at or right of a given margin, and compare it with the lowest DHGO point there.
 """
 from __future__ import annotations
 
@@ -130,11 +131,14 @@ def pid_robustness(cases: list[dict], path: Path) -> bool:
             g = c["gains"]
             ax.annotate(f"kp{g['att_kp']:g} kd{g['rate_kd']:g} ki{g['rate_ki']:g}",
                         (c["robustness"]["delay_margin_ms"], c["attitude_rms_deg"]["median"]), fontsize=6)
-    dhgo = [c for c in cases if c["compensation"] == "on" and c["wind_speed_m_s"] == wind
-            and c["attitude_rms_deg"]["median"] is not None]
+    dhgo = [c for c in cases if c["compensation"] == "on" and c["wind_speed_m_s"] == wind and c.get("robustness")
+            and c["diverged"] == 0 and c["attitude_rms_deg"]["median"] is not None]
     if dhgo:
-        best = min(c["attitude_rms_deg"]["median"] for c in dhgo)
-        ax.axhline(best, color="tab:blue", ls="--", label="best DHGO case (any h, c)")
+        ax.scatter([c["robustness"]["delay_margin_ms"] for c in dhgo], [c["attitude_rms_deg"]["median"] for c in dhgo],
+                   marker="x", color="tab:blue", label="DHGO (no seed diverged)")
+        for c in dhgo:
+            ax.annotate(f"h{c['h']:g} c{c['c']:g}", (c["robustness"]["delay_margin_ms"],
+                                                      c["attitude_rms_deg"]["median"]), fontsize=6, color="tab:blue")
     ax.set_xlabel("airframe delay margin, ms (more = more robust)")
     ax.set_ylabel(f"median attitude RMS at {wind:g} m/s, °")
     ax.set_title("PID gains: performance against robustness")

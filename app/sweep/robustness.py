@@ -1,5 +1,5 @@
-"""Each PID case's step overshoot and robustness margins, so "the best PID at equal robustness"
-can be read off the sweep.
+"""Each PID case's step overshoot and robustness margins (and each compensated case's margins), so
+"the best PID at equal robustness" can be read off the sweep.
 
 * **Margins**: ``app.control.margins`` via ``margins_report`` (the same numbers as
   ``gustguard margins`` and the fly table), for the case's gains on the simulator's airframe as
@@ -71,8 +71,27 @@ def pid_robustness(gains: tuple[tuple[str, float], ...], plant, rate_hz: float) 
             "step_overshoot_pct": overshoot if math.isfinite(overshoot) else None}
 
 
+@functools.lru_cache(maxsize=256)
+def compensated_robustness(gains: tuple[tuple[str, float], ...], h: float, c: float, observer: str, plant,
+                           rate_hz: float) -> dict:
+    """The same margins for a compensated case (its observer, h and c in the loop); no step."""
+    g = study_gains(default_gains(), {**dict(gains), "obs_h": h, "obs_c": c})
+    report = margins_report(g, observer, True, sim_plant_view(plant, rate_hz=rate_hz))
+    worst = report["worst_roll_pitch"]
+    lags = [report[a]["motor_lag_limit_s"] for a in ("roll", "pitch")]
+    return {"stable": worst["stable"], "delay_margin_ms": 1e3 * worst["delay_margin_s"],
+            "motor_lag_limit_ms": None if any(x is None for x in lags) else 1e3 * min(lags),
+            "disk_alpha": worst["disk_alpha"], "step_overshoot_pct": None}
+
+
 def add_robustness(cases: list[dict], options: SweepOptions) -> None:
-    """Put ``robustness`` on every PID case entry (compensation off); None on the others."""
+    """Put ``robustness`` on every case entry: the PID's with its step overshoot, the compensated
+    cases' margins with their observer (step_overshoot_pct None), so both can be compared at equal
+    delay margin."""
     for entry in cases:
-        entry["robustness"] = (pid_robustness(tuple(sorted(entry["gains"].items())), options.plant, options.rate_hz)
-                               if entry["compensation"] == "off" else None)
+        gains = tuple(sorted(entry["gains"].items()))
+        if entry["compensation"] == "off":
+            entry["robustness"] = pid_robustness(gains, options.plant, options.rate_hz)
+        else:
+            entry["robustness"] = compensated_robustness(gains, entry["h"], entry["c"], options.observer,
+                                                         options.plant, options.rate_hz)
