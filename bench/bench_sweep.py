@@ -1,0 +1,42 @@
+"""Benchmark: sweep throughput in vehicle-steps per second, measured side by side in one run —
+one process, the local pool on all cores, and (with --ray) a local Ray — on the same grid, and
+whether the three give the same cases. Target (issue 14): ≥ 5 M vehicle-steps/s on a 2-core
+machine (needs the compiled, batched tick; the per-tick Python path gives thousands).
+
+    python bench/bench_sweep.py [--seeds 4] [--duration 10] [--ray]
+"""
+from __future__ import annotations
+
+import argparse
+
+from app.sweep.cli import sweep_result
+from app.sweep.grid import SweepOptions
+from app.sweep.runner import default_workers
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=4, help="seeds per case; 2 cases (PID, DHGO), so 2×seeds runs")
+    p.add_argument("--duration", type=float, default=10.0)
+    p.add_argument("--ray", action="store_true", help="also on a local Ray started for the benchmark")
+    args = p.parse_args()
+    options = SweepOptions(wind_speeds_m_s=(6.0,), turbulences=("sines",), seeds=args.seeds, hs=(30.0,), cs=(1.0,),
+                           duration_s=args.duration)
+    modes = [("1 process", dict(workers=1, ray=None)),
+             (f"pool, {default_workers()} workers", dict(workers=default_workers(), ray=None))]
+    if args.ray:
+        modes.append(("Ray (local)", dict(workers=None, ray="local")))
+    results = []
+    for label, kw in modes:
+        r = sweep_result(options, **kw)
+        results.append((label, r))
+        rate = r["vehicle_steps"] / r["wall_seconds"]
+        print(f"{label:>22}: {r['vehicle_steps']:,} vehicle-steps in {r['wall_seconds']:.1f} s = {rate:,.0f}/s")
+    base = results[0][1]["vehicle_steps"] / results[0][1]["wall_seconds"]
+    for label, r in results[1:]:
+        same = r["cases"] == results[0][1]["cases"]
+        print(f"{label:>22}: {r['vehicle_steps'] / r['wall_seconds'] / base:.2f}× one process; cases identical: {same}")
+
+
+if __name__ == "__main__":
+    main()
