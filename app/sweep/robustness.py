@@ -5,7 +5,8 @@
   ``gustguard margins`` and the fly table), for the case's gains on the simulator's airframe as
   flown; reported: the worst roll/pitch airframe delay margin (the extra sensor/ESC latency that
   destabilises the loop), the motor lag that does, and the disk margin α.
-* **Step overshoot**: the firmware's own ``AttitudeController`` (rate limit, integrator clamp)
+* **Step overshoot**: the firmware's own compiled attitude loop (``kernels.loops.attitude_update``:
+  rate limit, integrator clamp, on a ``FlightController``'s state vector)
   closing the roll loop around the margins' linearised airframe (``AxisLoop``: η̈ = k·u through
   the plant's first-order motor lag, plus its sensor delay) for a 10° step; overshoot = the peak
   past the step, in % of the step. No wind, no mixer saturation: the loop's shape only. A gain
@@ -21,7 +22,8 @@ import functools
 import math
 from collections import deque
 
-from app.control.attitude import AttitudeController
+from app.control.firmware import FlightController
+from app.control.kernels.loops import attitude_update
 from app.control.margins import axis_loops
 from app.control.nominal import NominalModel
 from app.control.params import default_gains, study_gains
@@ -36,17 +38,16 @@ def step_overshoot_pct(gains, plant_view, rate_hz: float) -> float:
     """Roll step overshoot (%) of the PID baseline with ``gains`` on ``plant_view``."""
     m = NominalModel()
     loop = axis_loops(gains, "dhgo", False, plant_view, m.inertia_kg_m2, m.motor_tau_s)["roll"]
-    ctrl = AttitudeController(gains, compensation=False)
+    x = FlightController(gains={**gains, "comp_en": 0.0}).x  # the PID baseline's state, gains loaded
     dt = 1.0 / rate_hz
     alpha = 1.0 - math.exp(-dt / loop.plant_motor_tau_s)
     delay = deque([(0.0, 0.0)] * int(round(loop.delay_s * rate_hz)))
     eta = eta_dot = applied = 0.0
     peak = 0.0
-    ref = (STEP_RAD, 0.0, 0.0)
     for _ in range(int(round(STEP_S * rate_hz))):
         delay.append((eta, eta_dot))
         seen, seen_dot = delay.popleft()
-        u = ctrl.update((seen, 0.0, 0.0), (seen_dot, 0.0, 0.0), ref, (0.0, 0.0, 0.0), dt)[0]
+        u = attitude_update(x, seen, 0.0, 0.0, seen_dot, 0.0, 0.0, STEP_RAD, 0.0, 0.0, 0.0, 0.0, 0.0, dt)[0]
         applied += alpha * (u - applied)
         eta_dot += loop.plant_gain * applied * dt
         eta += eta_dot * dt

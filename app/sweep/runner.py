@@ -15,7 +15,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-from app.headless import FlyConfig, fly_hover
+from app.headless import FlyConfig, fly_hover_batch
 from app.sweep.grid import Case, SweepOptions, case_grid
 
 Run = tuple[FlyConfig, bool, bool]
@@ -32,7 +32,8 @@ def run_summary(metrics: dict) -> dict:
 def _fly_chunk(runs: Sequence[Run]) -> list[dict]:
     """Fly ``runs`` in order; one summary each. The margins are computed once per case elsewhere
     (app/sweep/robustness.py), not once per seed."""
-    return [run_summary(m) for m in [fly_hover(c, comp, pos, with_margins=False) for c, comp, pos in runs]]
+    # one thread: the chunks are already spread over the worker processes (or Ray tasks)
+    return [run_summary(m) for m in fly_hover_batch(runs, workers=1, with_margins=False)]
 
 
 @dataclass(frozen=True)
