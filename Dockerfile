@@ -54,4 +54,5 @@ VOLUME ["/home/gustguard/logs"]
 EXPOSE 8000
 HEALTHCHECK --interval=15s --timeout=5s --start-period=30s \
   CMD python -c "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:%s/api/health' % os.environ['GUSTGUARD_PORT'], timeout=4)"
-CMD ["sh", "-c", "exec gustguard serve --host 0.0.0.0 --port \"$GUSTGUARD_PORT\" --viser-port 8080"]
+# the demo: a small survey flown over and over (README: Docker); an operator's abort ends it
+CMD ["sh", "-c", "exec gustguard serve --host 0.0.0.0 --port \"$GUSTGUARD_PORT\" --viser-port 8080 --demo-survey"]

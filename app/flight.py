@@ -23,6 +23,7 @@ from app.control.firmware import FlightController, Setpoint
 from app.control.params import Gains, default_gains, updated_gains
 from app.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.source import WindSettings
+from app.survey.live_status import END_ACTIONS, MissionBusy, MissionPhoto, MissionStatus
 from app.vehicles.sim_vehicle import SimVehicle
 
 MAX_CATCH_UP_S = 0.1  # further behind than this, the loop slips time instead of racing
@@ -65,6 +66,7 @@ class SimFlightLoop:
         self._listeners: list[Callable[[Snapshot], None]] = []
         self._fault: tuple[str, float, int] | None = None  # test hook: (measurement field, value, ticks left)
         self._last_alert: tuple[str, float] | None = None  # (fault text, sim time last seen)
+        self._mission = None  # app.survey.live_mission.LiveMission: the live survey, the latest one flown
         self._snapshot = self._make_snapshot(0.0)
 
     # -- construction -------------------------------------------------------
@@ -121,7 +123,65 @@ class SimFlightLoop:
             self._alerts.clear()
             self._last_alert = None
             self._fault = None
+            if self._mission is not None:  # a reset ends a mission
+                self._mission.ended_by_reset()
         self._call(apply)
+
+    # -- the live survey (app/survey/live_mission.py) -----------------------------------
+    def start_mission(self, plan, end_action: str = "hold", config=None) -> MissionStatus:
+        """Fly ``plan`` (a SurveyPlan) from where the vehicle holds now; ``config`` the
+        ``SurveyConfig`` it was planned from (shutter lag, seed, pixel noise, check points;
+        default: SurveyConfig's defaults). The flight's wind and gains stay the dashboard's.
+        MissionBusy while one flies."""
+        from app.survey.live_mission import LiveMission
+        from app.survey.run import SurveyConfig, survey_terrain
+        from app.survey.triangulate import check_points
+        if end_action not in END_ACTIONS:
+            raise ValueError(f"end_action must be one of {', '.join(END_ACTIONS)}, got {end_action!r}")
+        if self._mission is not None and self._mission.state == "flying":
+            raise MissionBusy("a survey is being flown; abort it first")
+        config = config or SurveyConfig()
+        terrain = survey_terrain(config, plan)  # outside the loop thread: ~0.5 s
+        checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
+
+        def apply() -> None:
+            if self._mission is not None and self._mission.state == "flying":
+                raise MissionBusy("a survey is being flown; abort it first")
+            sp = self.vehicle.fc.setpoint  # from where it holds: no jump of the reference
+            self._mission = LiveMission(config, plan, end_action, tuple(sp.position_ned_m), sp.yaw_rad,
+                                        self.vehicle.dt_s, terrain, checks)
+        self._call(apply)
+        return self._mission.status()
+
+    def abort_mission(self) -> MissionStatus:
+        """Hold where it is; a mission that is not flying is left as it is."""
+        def apply() -> None:
+            if self._mission is not None:
+                self._mission.abort(self.vehicle)
+        self._call(apply)
+        return self.mission_status()
+
+    def mission_photos(self, since_index: int = 0) -> list[MissionPhoto]:
+        m = self._mission
+        return [] if m is None else m.photos_since(since_index)
+
+    def mission_status(self) -> MissionStatus:
+        m = self._mission
+        return MissionStatus() if m is None else m.status()
+
+    def mission_detail(self) -> dict:
+        """Beyond the status: the per-line summary, the quality report once done (None before),
+        the mission time flown and the time the trajectory takes (approach, lines, turns)."""
+        m = self._mission
+        if m is None:
+            return {"lines_summary": [], "report": None, "elapsed_s": None, "planned_time_s": None}
+        return {"lines_summary": m.lines_summary(), "report": m.report() if m.state == "done" else None,
+                "elapsed_s": m.elapsed_s(), "planned_time_s": m.survey_end_s}
+
+    @property
+    def live_mission(self):
+        """The LiveMission flown last (None: never): its plan, track, photos, summary, report."""
+        return self._mission
 
     def inject_sensor_fault(self, field: str, value: float, duration_s: float = 0.05) -> None:
         """Test/drill hook: replace one measurement field (e.g. ``roll_rad``) with ``value`` (NaN,
@@ -198,13 +258,18 @@ class SimFlightLoop:
             for _ in range(due):
                 if not self._paused:
                     try:
-                        if self._fault is None:
+                        mission = self._mission
+                        if self._fault is None and mission is not None and mission.steering:
+                            mission.tick(self.vehicle)
+                        elif self._fault is None:
                             self.vehicle.tick()
                         else:
                             self._faulty_tick()
                     except Exception as exc:  # the loop never dies: report, rebuild, go on
                         self._alert(f"simulation error: {exc!r}; vehicle reset")
                         self.vehicle = self._build_vehicle()
+                        if self._mission is not None:
+                            self._mission.ended_by_reset()
                     self._collect_alerts()
                 k += 1
                 self.ticks += 1
@@ -299,6 +364,7 @@ class SimFlightLoop:
             link=None,
             position_compensation=fc.position_compensation,
             wind_estimate=WindEstimateInfo(speed_m_s=west.speed_m_s, from_deg=west.from_deg, valid=west.valid),
+            mission=None if self._mission is None else self._mission.status(),
         )
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import dataclasses
+import inspect
 import logging
 import threading
 from typing import Any, Callable, Iterator, Mapping, Optional
@@ -147,3 +148,45 @@ class SourceHolder:
         before = src.snapshot().paused
         src.set_paused(paused)
         self.note("pause" if src is self.live else "replay_pause", bool(before), bool(paused))
+
+    # -- the live survey (app/survey/live_status.py) ------------------------------------------
+    def _mission_source(self, action: str) -> FlightSource:
+        if self.replay is not None:
+            raise NotSupported(f"a replay is read-only: stop it to {action} a live survey")
+        if not callable(getattr(self.live, "start_mission", None)):
+            raise NotSupported(f"this flight source ({self.live.source}) cannot fly a survey")
+        return self.live
+
+    def start_mission(self, plan, end_action: str = "hold", config=None):
+        """Start the live survey on the live source (MissionBusy while one is active);
+        ``config`` (the plan's SurveyConfig) goes to a source that takes it."""
+        src = self._mission_source("start")
+        before = self.mission_status().to_api()["state"]
+        kwargs = {}
+        if config is not None and "config" in inspect.signature(src.start_mission).parameters:
+            kwargs["config"] = config
+        status = src.start_mission(plan, end_action, **kwargs)
+        self.note("mission_start", {"state": before},
+                  {"state": status.state, "lines": status.lines, "photos_planned": status.photos_planned,
+                   "end_action": status.end_action})
+        return status
+
+    def abort_mission(self):
+        src = self._mission_source("abort")
+        before = self.mission_status()
+        status = src.abort_mission()
+        self.note("mission_abort", before.to_api(), status.to_api())
+        return status
+
+    def mission_photos(self, since_index: int = 0):
+        fn = getattr(self.live, "mission_photos", None)
+        return [] if fn is None else fn(since_index)
+
+    def mission_status(self):
+        """The live source's mission (now where it can tell, else its snapshot's; idle if it never flew one)."""
+        from app.survey.live_status import MissionStatus
+        now = getattr(self.live, "mission_status", None)
+        if callable(now):
+            return now()
+        m = self.live.snapshot().mission
+        return MissionStatus() if m is None else m

@@ -76,6 +76,7 @@ from pathlib import Path
 from typing import Callable, Iterator, Mapping
 
 from app.snapshot import Snapshot, WindInfo
+from app.survey.live_status import MissionStatus
 
 FORMAT_VERSION = 3  # 2: session_start and gains_in_force events; 3: session time, flight_restart, alerts_cleared
 FLUSH_INTERVAL_S = 0.25
@@ -115,7 +116,20 @@ COLUMN_GETTERS: list[tuple[str, Callable[[Snapshot], object]]] = [
     ("wind_from_deg", lambda s: s.wind.from_deg),
     *_vec("motor_thrust_n", 4, lambda s: s.motor_thrust_n if len(s.motor_thrust_n) == 4 else None),
 ]
-COLUMNS = [name for name, _ in COLUMN_GETTERS] + ["session_t_s"]  # format 3 appended session_t_s
+# the live survey (issue 12): appended after session_t_s; a recording without them replays with no mission
+MISSION_GETTERS: list[tuple[str, Callable[[Snapshot], object]]] = [
+    ("mission_state", lambda s: None if s.mission is None else s.mission.state),
+    ("mission_line", lambda s: None if s.mission is None else s.mission.line),
+    ("mission_lines", lambda s: None if s.mission is None else s.mission.lines),
+    ("mission_photos_taken", lambda s: None if s.mission is None else s.mission.photos_taken),
+    ("mission_photos_planned", lambda s: None if s.mission is None else s.mission.photos_planned),
+    ("mission_eta_s", lambda s: None if s.mission is None else s.mission.eta_s),
+    ("mission_progress", lambda s: None if s.mission is None else s.mission.progress),
+    ("mission_distance_flown_m", lambda s: None if s.mission is None else s.mission.distance_flown_m),
+    ("mission_end_action", lambda s: None if s.mission is None else s.mission.end_action),
+]
+COLUMNS = ([name for name, _ in COLUMN_GETTERS] + ["session_t_s"]  # format 3 appended session_t_s
+           + [name for name, _ in MISSION_GETTERS])
 
 
 def _cell(v: object) -> object:
@@ -124,7 +138,8 @@ def _cell(v: object) -> object:
 
 def snapshot_row(s: Snapshot, session_t_s: float | None = None) -> list[object]:
     """The CSV row of a snapshot (``COLUMNS``); ``session_t_s`` from the recorder's SessionClock."""
-    return [_cell(get(s)) for _, get in COLUMN_GETTERS] + [_cell(session_t_s)]
+    return ([_cell(get(s)) for _, get in COLUMN_GETTERS] + [_cell(session_t_s)]
+            + [_cell(get(s)) for _, get in MISSION_GETTERS])
 
 
 class SessionClock:
@@ -470,7 +485,24 @@ def _snapshot_from(r: dict[str, str]) -> Snapshot:
                       from_deg=_num(r["wind_from_deg"]), true_ned_m_s=vec("wind_true_ned_m_s", 3)),
         motor_thrust_n=vec("motor_thrust_n", 4) or (),
         session_t_s=_num(r.get("session_t_s") or ""),  # None before format 3 (no such column)
+        mission=_mission_from(r),
     )
+
+
+def _mission_from(r: dict[str, str]) -> "MissionStatus | None":
+    """The recorded mission status; None where there was none (or the recording predates it)."""
+    state = r.get("mission_state") or ""
+    if not state:
+        return None
+    try:
+        return MissionStatus(state=state, line=int(float(r["mission_line"])), lines=int(float(r["mission_lines"])),
+                             photos_taken=int(float(r["mission_photos_taken"])),
+                             photos_planned=int(float(r["mission_photos_planned"])),
+                             eta_s=_num(r["mission_eta_s"]), progress=_num(r["mission_progress"]) or 0.0,
+                             distance_flown_m=_num(r["mission_distance_flown_m"]) or 0.0,
+                             end_action=r["mission_end_action"] or "hold")
+    except (KeyError, ValueError):
+        return None
 
 
 def read_events(path: Path | str) -> list[dict]:

@@ -308,6 +308,15 @@ class ReplaySource:
     def set_wind(self, wind: WindSettings) -> None:
         raise NotSupported("a replay is read-only: the wind is what was recorded")
 
+    def start_mission(self, plan, end_action: str = "hold") -> None:
+        raise NotSupported("a replay is read-only: the survey is what was recorded")
+
+    def abort_mission(self) -> None:
+        raise NotSupported("a replay is read-only: the survey is what was recorded")
+
+    def mission_photos(self, since_index: int = 0) -> list:
+        return []  # the recording holds the mission's progress, not its photos
+
     def reset(self) -> None:
         """Back to the start of the recording."""
         with self._lock:

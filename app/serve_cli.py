@@ -54,6 +54,8 @@ def add_serve_command(sub) -> None:
                    "(logs stay listable; PUT /api/recording starts one)")
     p.add_argument("--access-log", action="store_true",
                    help="log every HTTP request (off by default: the page polls several routes every 2 s)")
+    p.add_argument("--demo-survey", action="store_true",
+                   help="fly a small survey on the simulator, over and over (the Docker demo); an abort ends it")
     p.add_argument("--fault-injection", action="store_true",
                    help="enable POST /api/debug/inject (operator only) to break a simulated sensor: drills and tests")
     p.set_defaults(func=run_serve)
@@ -119,6 +121,8 @@ def check_port_free(host: str, port: int, option: str) -> None:
 def run_serve(args: argparse.Namespace) -> int:
     if args.port == args.viser_port:
         raise ValueError("--port and --viser-port must differ")
+    if getattr(args, "demo_survey", False) and args.source != "sim":
+        raise ValueError("--demo-survey flies the built-in simulator (--source sim)")
     from app.auth import AccessPolicy, RedactTokenFilter
 
     policy = AccessPolicy.from_options(args.host, args.token, args.no_auth)  # AuthConfigError → one line, exit 2
@@ -151,6 +155,11 @@ def run_serve(args: argparse.Namespace) -> int:
     app = create_app(source, viser_port=args.viser_port, viser_host=args.host, policy=policy, log_dir=log_dir,
                      record=not args.no_record, fault_injection=args.fault_injection,
                      log_segment_bytes=int(args.log_segment_mb * 2**20))
+    if getattr(args, "demo_survey", False):
+        from app.demo_survey import DemoSurvey
+        DemoSurvey(app.state.source).start()
+        print("gustguard: demo survey: a small survey is flown over and over (an abort ends it)",
+              file=sys.stderr, flush=True)
     shown = policy.login_url(args.host, args.port).split("?")[0]  # 0.0.0.0 is no address to open
     print(f"gustguard: dashboard on {shown}  3D view on {shown}viser/ (also port {args.viser_port})  "
           f"API docs on {shown}docs" + (f"  (listening on all interfaces, {args.host})"

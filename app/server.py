@@ -14,7 +14,7 @@ from fastapi import FastAPI
 from fastapi.concurrency import run_in_threadpool
 from fastapi.staticfiles import StaticFiles
 
-from app.api import margins_route, ops, routes, stream, vehicle_routes
+from app.api import margins_route, mission_routes, ops, routes, stream, vehicle_routes
 from app.api.errors import RejectNonFiniteJson, install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
@@ -95,6 +95,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.include_router(stream.router)
     app.include_router(vehicle_routes.router)
     app.include_router(margins_route.router)
+    app.include_router(mission_routes.router)  # the live survey (issue 12)
     app.include_router(survey_router(survey))  # before the static mount at "/", which would shadow it
     if viser_port is not None:  # the 3D view behind this port too (/viser/…), before the static mount
         from app.view.proxy import viser_proxy_router

@@ -28,6 +28,7 @@ ROUTES = {
     "PUT /api/replay": ({"speed": 2.0}, "speed", None, None),
     "POST /api/survey/plan": (SURVEY, "altitude_m", None, None),
     "POST /api/survey": (SURVEY, "altitude_m", None, "mount"),
+    "POST /api/mission": ({**SURVEY, "end_action": "hold"}, "altitude_m", None, "end_action"),
     "POST /api/debug/inject": ({"sensor": "roll", "value": 1.0, "duration_s": 0.05}, "duration_s", None, "sensor"),
     "POST /api/vehicle/arm": ({"armed": True}, None, "armed", None),
     "PUT /api/vehicle/mode": ({"mode": "POSCTL"}, None, None, "mode"),

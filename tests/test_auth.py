@@ -36,12 +36,14 @@ VALID = {
     ("POST", "/api/view/session"): {"tab": "authtest-tab-0001"},  # the 3D panel shares the page's login
     ("DELETE", "/api/view/session"): {"tab": "authtest-tab-0001"},
     ("POST", "/api/margins"): {"gains": {"obs_h": 20.0}},  # changes nothing, but operator only
+    ("POST", "/api/mission/abort"): None,  # no mission flying: answers the (idle) status
 }
 # Operator routes other features may add; refused without a token like all others, but too
-# slow to run here with it (a survey flies for tens of seconds).
+# slow to run here with it (a survey flies for tens of seconds; the live survey's POST is run with
+# the token in tests/test_live_mission.py).
 # The vehicle actions answer 409 on the simulator; they are run with the token against a MAVLink
 # vehicle in tests/test_vehicle_routes.py.
-NOT_RUN_WITH_TOKEN = {("POST", "/api/survey"), ("POST", "/api/vehicle/arm"), ("PUT", "/api/vehicle/mode"),
+NOT_RUN_WITH_TOKEN = {("POST", "/api/survey"), ("POST", "/api/mission"), ("POST", "/api/vehicle/arm"), ("PUT", "/api/vehicle/mode"),
                       ("POST", "/api/vehicle/takeoff"), ("POST", "/api/vehicle/land"), ("POST", "/api/vehicle/rtl")}
 
 

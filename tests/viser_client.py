@@ -30,6 +30,8 @@ class RawViserClient:
         self.notifications: list[dict] = []
         self.positions: dict[str, tuple[float, float, float]] = {}  # scene node → latest SetPosition
         self.position_updates = 0
+        self.scene: dict[str, str] = {}  # scene node name → the message type that made it
+        self.scene_visible: dict[str, bool] = {}  # scene node name → latest visibility set
         self.bytes = 0
         self.windows = 0
         self.messages = 0
@@ -87,6 +89,16 @@ class RawViserClient:
             self.position_updates += 1
             return
         with self._lock:
+            name = m.get("name")
+            if isinstance(name, str) and not kind.startswith("Gui"):  # the scene's nodes, by name
+                if kind == "RemoveSceneNodeMessage":
+                    self.scene.pop(name, None)
+                    self.scene_visible.pop(name, None)
+                elif kind == "SetSceneNodeVisibilityMessage":
+                    self.scene_visible[name] = bool(m.get("visible"))
+                elif kind.endswith("Message") and not kind.startswith("Set"):
+                    self.scene[name] = kind
+                return
             if kind.startswith("Gui") and kind.endswith("Message") and "uuid" in m and "props" in m:
                 self.gui[m["uuid"]] = {"type": kind, "label": m["props"].get("label"), "value": m.get("value"),
                                        "props": dict(m["props"])}

@@ -79,7 +79,7 @@ from .camera import Photo
 from .planner import SurveyPlan
 
 __all__ = ["MissionConfig", "Segment", "Trajectory", "build_trajectory", "ExposureRecord",
-           "MissionResult", "fly_mission", "TRACK_COLUMNS", "start_position_ned"]
+           "MissionResult", "fly_mission", "SurveyCamera", "TRACK_COLUMNS", "start_position_ned"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -356,6 +356,98 @@ class MissionResult:
                 "altitude_rms_m": float(np.sqrt(np.mean(alt * alt)))}
 
 
+class SurveyCamera:
+    """The distance trigger and the shutter of the module docstring, tick by tick.
+
+    ``fly_mission`` and the live survey (``app/survey/live_mission.py``) both fly their camera
+    with it.  Per tick: ``begin_line`` when a line segment starts, ``trigger`` while
+    ``s_next`` is finite (the navigation solution of the tick), and ``expose`` when
+    ``pending`` holds an exposure due at this tick (the TRUE state of the tick); ``finish``
+    at the end gives the missed triggers."""
+
+    def __init__(self, plan: SurveyPlan, config: MissionConfig, dt_s: float) -> None:
+        self.plan = plan
+        self.config = config
+        self.dt_s = dt_s
+        lag_rng = np.random.default_rng([config.seed, 0x5EED])
+        self._lags = lag_rng.uniform(config.trigger_lag_min_s, config.trigger_lag_max_s,
+                                     size=max(1, plan.photo_count)).tolist()
+        # planned triggers per line: (index, along distance from the line start, planned point)
+        per_line: list[list[tuple[int, float, tuple]]] = [[] for _ in plan.lines]
+        for tp in plan.triggers:
+            a, _b = plan.lines[tp.line_index]
+            u = _line_unit(plan, tp.line_index)
+            s = (tp.position_ned[0] - a[0]) * u[0] + (tp.position_ned[1] - a[1]) * u[1]
+            per_line[tp.line_index].append((tp.index, s, tp.position_ned))
+        for lst in per_line:
+            lst.sort(key=lambda x: x[1])
+        self.per_line = per_line
+        self.line = -1                 # the active camera line (-1: none yet)
+        self._list: list = []
+        self._next = 0
+        self.s_next = math.inf         # along distance of the next trigger on the active line
+        self._a = (0.0, 0.0)
+        self._u = (1.0, 0.0)
+        self.pending: list[tuple] = []   # (exposure tick, trigger record) in tick order
+        self.missed: list[int] = []
+
+    def begin_line(self, line_index: int) -> None:
+        """A new line: what the previous one did not fire is missed."""
+        if line_index == self.line:
+            return
+        if self.line >= 0:
+            self.missed.extend(idx for idx, _s, _p in self._list[self._next:])
+        self.line = line_index
+        self._list = self.per_line[line_index]
+        self._next = 0
+        self.s_next = self._list[0][1] if self._list else math.inf
+        a, _b = self.plan.lines[line_index]
+        self._a = (a[0], a[1])
+        u = _line_unit(self.plan, line_index)
+        self._u = (u[0], u[1])
+
+    def trigger(self, k: int, t: float, m) -> bool:
+        """Fire the next trigger if the navigation solution ``m`` has passed it (tick ``k``, time ``t``)."""
+        s_nav = (m.pos_n_m - self._a[0]) * self._u[0] + (m.pos_e_m - self._a[1]) * self._u[1]
+        if s_nav < self.s_next:
+            return False
+        idx, _s_plan, p_plan = self._list[self._next]
+        lag = self._lags[idx] if idx < len(self._lags) else self.config.trigger_lag_max_s
+        n_lag = int(round(lag / self.dt_s))
+        trig = (idx, self.line, p_plan, t, lag, s_nav,
+                (m.pos_n_m, m.pos_e_m, m.pos_d_m), (m.roll_rad, m.pitch_rad, m.yaw_rad), self._u)
+        self.pending.append((k + n_lag, trig))
+        self._next += 1
+        self.s_next = self._list[self._next][1] if self._next < len(self._list) else math.inf
+        return True
+
+    def expose(self, k: int, t: float, st: list) -> list[tuple[dict, ExposureRecord]]:
+        """The exposures due at tick ``k``: (``Photo`` keyword arguments, record) from the TRUE
+        state ``st`` (``sim.state.tolist()``) of this instant."""
+        out = []
+        while self.pending and self.pending[0][0] <= k:
+            _, (idx, li, p_plan, t_trig, lag, s_nav, nav_pos, nav_att, u2) = self.pending.pop(0)
+            euler = quat_to_euler(st[6], st[7], st[8], st[9])
+            kw = dict(true_position_ned=(st[0], st[1], st[2]),
+                      true_euler_rad=(float(euler[0]), float(euler[1]), float(euler[2])),
+                      logged_position_ned=nav_pos, logged_euler_rad=nav_att,
+                      body_rate_rad_s=(st[10], st[11], st[12]), time_s=t,
+                      velocity_ned_m_s=(st[3], st[4], st[5]), line_index=li, index=idx)
+            dn, de = st[0] - p_plan[0], st[1] - p_plan[1]
+            out.append((kw, ExposureRecord(idx, li, tuple(p_plan), t_trig, t, t - t_trig, s_nav,
+                                           dn * u2[0] + de * u2[1], -dn * u2[1] + de * u2[0])))
+        return out
+
+    def finish(self) -> list[int]:
+        """The missed triggers (sorted): the rest of the active line and the lines never reached."""
+        missed = list(self.missed)
+        if self.line >= 0:
+            missed.extend(idx for idx, _s, _p in self._list[self._next:])
+        for li in range(self.line + 1, len(self.per_line)):
+            missed.extend(idx for idx, _s, _p in self.per_line[li])
+        return sorted(missed)
+
+
 def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | None = None,
                 trajectory: Trajectory | None = None) -> MissionResult:
     """Fly ``plan`` with ``vehicle`` (a fresh ``SimVehicle`` started at
@@ -365,19 +457,7 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
     sim, fc = vehicle.sim, vehicle.fc
     dt = vehicle.dt_s
     rate = 1.0 / dt
-    lag_rng = np.random.default_rng([config.seed, 0x5EED])
-    lags = lag_rng.uniform(config.trigger_lag_min_s, config.trigger_lag_max_s,
-                           size=max(1, plan.photo_count)).tolist()
-
-    # planned triggers per line: (index, along distance from the line start, planned point)
-    per_line: list[list[tuple[int, float, tuple]]] = [[] for _ in plan.lines]
-    for tp in plan.triggers:
-        a, _b = plan.lines[tp.line_index]
-        u = _line_unit(plan, tp.line_index)
-        s = (tp.position_ned[0] - a[0]) * u[0] + (tp.position_ned[1] - a[1]) * u[1]
-        per_line[tp.line_index].append((tp.index, s, tp.position_ned))
-    for lst in per_line:
-        lst.sort(key=lambda x: x[1])
+    cam = SurveyCamera(plan, config, dt)
 
     segs = traj.segments
     n_seg = len(segs)
@@ -389,8 +469,6 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
 
     photos: list[Photo] = []
     exposures: list[ExposureRecord] = []
-    missed: list[int] = []
-    pending: list[tuple] = []   # (exposure tick, trigger record) in tick order
 
     # active segment state (plain floats)
     si = -1
@@ -399,13 +477,6 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
     hold = Setpoint(mode="position", position_ned_m=tuple(sp_pos), velocity_ned_m_s=(0.0, 0.0, 0.0),
                     yaw_rad=sp_yaw)
     fc.setpoint = hold
-    # active camera line
-    cam_line = -1
-    cam_list: list = []
-    cam_next = 0
-    cam_s_next = math.inf
-    cam_a = (0.0, 0.0)
-    cam_u = (1.0, 0.0)
     seg = None
     p0n = p0e = p0d = un = ue = ud = 0.0
     L = a_acc = v_pk = t_acc = T = t0 = yaw0 = dyaw = 0.0
@@ -432,18 +503,8 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
             L, a_acc, v_pk = seg.length_m, seg.accel_m_s2, seg.v_peak_m_s
             t_acc, T, t0 = seg.t_acc_s, seg.duration_s, seg.t0_s
             yaw0, dyaw = seg.yaw0_rad, seg.dyaw_rad
-            if seg.kind == "line" and seg.line_index != cam_line:
-                # a new line: what the previous one did not fire is missed
-                if cam_line >= 0:
-                    missed.extend(idx for idx, _s, _p in cam_list[cam_next:])
-                cam_line = seg.line_index
-                cam_list = per_line[cam_line]
-                cam_next = 0
-                cam_s_next = cam_list[0][1] if cam_list else math.inf
-                a, _b = plan.lines[cam_line]
-                cam_a = (a[0], a[1])
-                u = _line_unit(plan, cam_line)
-                cam_u = (u[0], u[1])
+            if seg.kind == "line":
+                cam.begin_line(seg.line_index)
         if seg is not None:
             tau = t - t0
             if tau >= T:
@@ -466,36 +527,16 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
         # --- measure; camera trigger on the navigation solution ------------------------
         m = measure()
         vehicle.measurement = m
-        if cam_s_next != math.inf:
-            s_nav = (m.pos_n_m - cam_a[0]) * cam_u[0] + (m.pos_e_m - cam_a[1]) * cam_u[1]
-            if s_nav >= cam_s_next:
-                idx, _s_plan, p_plan = cam_list[cam_next]
-                lag = lags[idx] if idx < len(lags) else config.trigger_lag_max_s
-                n_lag = int(round(lag / dt))
-                trig = (idx, cam_line, p_plan, t, lag, s_nav,
-                        (m.pos_n_m, m.pos_e_m, m.pos_d_m), (m.roll_rad, m.pitch_rad, m.yaw_rad),
-                        cam_a, cam_u)
-                pending.append((k + n_lag, trig))
-                cam_next += 1
-                cam_s_next = cam_list[cam_next][1] if cam_next < len(cam_list) else math.inf
+        if cam.s_next != math.inf:
+            cam.trigger(k, t, m)
         # --- exposures due now: the TRUE state of this instant ---------------------------
-        while pending and pending[0][0] <= k:
-            _, (idx, li, p_plan, t_trig, lag, s_nav, nav_pos, nav_att, _a, u2) = pending.pop(0)
-            st = state.tolist()
-            euler = quat_to_euler(st[6], st[7], st[8], st[9])
-            kw = dict(true_position_ned=(st[0], st[1], st[2]),
-                      true_euler_rad=(float(euler[0]), float(euler[1]), float(euler[2])),
-                      logged_position_ned=nav_pos, logged_euler_rad=nav_att,
-                      body_rate_rad_s=(st[10], st[11], st[12]), time_s=t,
-                      velocity_ned_m_s=(st[3], st[4], st[5]), line_index=li, index=idx)
-            if n_window >= 0:
-                recording.append([kw, [], k + n_window])
-            else:
-                photos.append(Photo(**kw))
-            dn, de = st[0] - p_plan[0], st[1] - p_plan[1]
-            exposures.append(ExposureRecord(
-                idx, li, tuple(p_plan), t_trig, t, t - t_trig, s_nav,
-                dn * u2[0] + de * u2[1], -dn * u2[1] + de * u2[0]))
+        if cam.pending and cam.pending[0][0] <= k:
+            for kw, rec in cam.expose(k, t, state.tolist()):
+                if n_window >= 0:
+                    recording.append([kw, [], k + n_window])
+                else:
+                    photos.append(Photo(**kw))
+                exposures.append(rec)
         # --- the gimbal's residual tilt; motion windows ----------------------------------
         if n_window >= 0:
             g_roll = g_decay * g_roll + g_gain * state[10]
@@ -523,10 +564,36 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
     wall = time.perf_counter() - wall0
     for kw, rows, _ in recording:          # windows cut short by the end of the flight
         photos.append(Photo(**kw, motion=np.array(rows)))
-    if cam_line >= 0:
-        missed.extend(idx for idx, _s, _p in cam_list[cam_next:])
-    # lines never reached (a truncated flight) miss all their triggers
-    for li in range(cam_line + 1, len(per_line)):
-        missed.extend(idx for idx, _s, _p in per_line[li])
-    return MissionResult(photos, exposures, sorted(missed), track[:n_track].copy(), traj,
+    return MissionResult(photos, exposures, cam.finish(), track[:n_track].copy(), traj,
                          n_ticks * dt, wall, n_ticks, rate, list(fc.alerts))
+
+
+# --- the live survey's additions: flying to the start from where the vehicle is, and back ----------
+
+def _shifted(seg: Segment, dt_s: float) -> Segment:
+    return Segment(seg.kind, seg.line_index, seg.t0_s + dt_s, seg.start_ned, seg.unit_ned, seg.length_m,
+                   seg.v_peak_m_s, seg.accel_m_s2, seg.yaw0_rad, seg.dyaw_rad)
+
+
+def with_approach(traj: Trajectory, from_ned: tuple[float, float, float], from_yaw_rad: float,
+                  speed_m_s: float, accel_m_s2: float, settle_s: float) -> Trajectory:
+    """``traj`` flown from where a vehicle already is: a straight rest-to-rest move (``"transit"``,
+    ``line_index`` -1) from ``from_ned`` to the first run-in point, turning to the first line's
+    heading, then a hover of ``settle_s`` there before the first line (instead of the batch
+    mission's start in the air at the run-in point)."""
+    app = _segment("transit", -1, 0.0, tuple(from_ned), traj.start_ned, speed_m_s, accel_m_s2, from_yaw_rad,
+                   _wrap(traj.start_yaw_rad - from_yaw_rad))
+    shift = app.t1_s + settle_s - traj.start_s
+    return Trajectory((app,) + tuple(_shifted(s, shift) for s in traj.segments), 0.0, tuple(from_ned),
+                      from_yaw_rad, traj.run_in_m)
+
+
+def with_return(traj: Trajectory, to_ned: tuple[float, float, float], speed_m_s: float,
+                accel_m_s2: float) -> Trajectory:
+    """``traj`` followed by a straight move from its end back to ``to_ned`` (``"transit"``, the
+    last line's index), keeping the last heading."""
+    last = traj.segments[-1]
+    yaw = _wrap(last.yaw0_rad + last.dyaw_rad)
+    back = _segment("transit", last.line_index, traj.end_s, last.end_ned, tuple(to_ned), speed_m_s, accel_m_s2,
+                    yaw, 0.0)
+    return Trajectory(traj.segments + (back,), traj.start_s, traj.start_ned, traj.start_yaw_rad, traj.run_in_m)

@@ -36,6 +36,7 @@ class DashboardView:
         self.source = source
         self.survey = survey  # app.survey.dashboard.SurveyService, drawn by a SurveyLayer when given
         self.survey_layer = None
+        self.mission_layer = None
         self.policy = policy  # app.auth.AccessPolicy; None or a disabled one: every tab may act
         self.panels: dict[int, ControlPanel] = {}  # client id → that tab's panel
         self._panels_lock = threading.Lock()
@@ -73,6 +74,8 @@ class DashboardView:
         if self.survey is not None:
             from app.survey.dashboard import SurveyLayer
             self.survey_layer = SurveyLayer(server)
+        from app.view.mission_layer import MissionLayer
+        self.mission_layer = MissionLayer(server, self.survey_layer)  # the live survey (issue 12)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="gustguard-view", daemon=True)
         self._thread.start()
@@ -161,6 +164,8 @@ class DashboardView:
                         panel.sync(snap)
                     if self.survey_layer is not None:
                         self.survey_layer.sync(self.survey)
+                    if self.mission_layer is not None:
+                        self.mission_layer.sync(self.source)
                     self.scene.update_labels(snap)
                 self.updates += 1
             except Exception:  # the view must never die silently, nor take the server down

@@ -1,0 +1,101 @@
+"""The live survey's HTTP routes (issue 12): fly the planned survey on the live source.
+
+* ``POST /api/mission``  body: the body of ``POST /api/survey/plan`` (``SurveyConfig`` fields)
+  plus ``"end_action": "hold" | "return"`` → 202 and the mission status; 409 while one is
+  being flown (or where the source cannot fly one, e.g. a replay); 422 naming the field.
+* ``GET /api/mission``  → the status (``MissionStatus.to_api``) plus ``lines_summary`` (per
+  line: photos, tilt RMS, body-rate RMS, cross-track error), ``report`` (the quality report,
+  once done), ``elapsed_s`` / ``planned_time_s`` where the source knows them.
+* ``GET /api/mission/photos?since=N``  → ``{"photos": [...], "next": M}`` from photo index N.
+* ``POST /api/mission/abort``  → the status; the vehicle holds where it is.
+
+Operator routes like every other POST (``app/auth.py``: any unsafe method is).
+"""
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, Body, HTTPException, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from pydantic import ConfigDict, create_model
+
+from app.survey.dashboard import SurveySettings, config_from_mapping
+from app.survey.live_status import END_ACTIONS, MissionBusy, MissionStatus
+from app.survey.run import SurveyConfig
+
+router = APIRouter(prefix="/api/mission", tags=["mission"])
+
+MissionSettings = create_model("MissionSettings", __base__=SurveySettings,
+                               end_action=(Literal[END_ACTIONS], "hold"))  # type: ignore[valid-type]
+
+
+def _holder(request: Request):
+    return request.app.state.source
+
+
+def _unprocessable(field: str | None, msg: str) -> HTTPException:
+    loc = ["body"] if field is None else ["body", field]
+    return HTTPException(status_code=422, detail=[{"loc": loc, "msg": f"{field}: {msg}" if field else msg,
+                                                   "type": "value_error"}])
+
+
+def _culprit(fields: dict) -> str | None:
+    """The setting that is bad by itself (SurveyConfig's messages say it in words), or None when
+    only the combination is (e.g. a plan with too many photos)."""
+    for name, value in fields.items():
+        try:
+            config_from_mapping({name: value})
+        except (ValueError, TypeError):
+            return name
+    return None
+
+
+def config_from_body(fields: dict) -> SurveyConfig:
+    try:
+        return config_from_mapping(fields)
+    except (ValueError, TypeError) as exc:
+        raise _unprocessable(_culprit(fields), str(exc)) from None
+
+
+def _status_dict(holder) -> dict:
+    out = holder.mission_status().to_api()
+    detail = getattr(holder.live, "mission_detail", None)
+    if callable(detail):
+        out.update(detail())
+    else:
+        out.update({"lines_summary": [], "report": None})
+    return out
+
+
+@router.post("", status_code=202, summary="Fly the planned survey live (409 while one is flying)")
+async def start(request: Request, body: MissionSettings | None = Body(default=None)) -> dict:  # type: ignore[valid-type]
+    fields = body.model_dump(exclude_unset=True) if body is not None else {}
+    end_action = fields.pop("end_action", "hold")
+    config = config_from_body(fields)
+    holder = _holder(request)
+    try:
+        await run_in_threadpool(holder.start_mission, config.plan(), end_action, config)
+    except MissionBusy as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from None
+    return _status_dict(holder)
+
+
+@router.get("", summary="The live survey: progress, per-line summary, and the quality report once done")
+def status(request: Request) -> dict:
+    return _status_dict(_holder(request))
+
+
+@router.get("/photos", summary="The photos the live survey took, from index `since` on")
+def photos(request: Request, since: int = Query(0, ge=0, le=1_000_000)) -> dict:
+    got = _holder(request).mission_photos(since)
+    return {"photos": [p.to_api() for p in got], "next": since + len(got)}
+
+
+@router.post("/abort", summary="Abort the live survey: hold where it is")
+async def abort(request: Request) -> dict:
+    holder = _holder(request)
+    await run_in_threadpool(holder.abort_mission)
+    return _status_dict(holder)
+
+
+__all__ = ["router", "MissionSettings", "MissionStatus", "config_from_body"]
