@@ -155,11 +155,6 @@ def run_serve(args: argparse.Namespace) -> int:
     app = create_app(source, viser_port=args.viser_port, viser_host=args.host, policy=policy, log_dir=log_dir,
                      record=not args.no_record, fault_injection=args.fault_injection,
                      log_segment_bytes=int(args.log_segment_mb * 2**20))
-    if getattr(args, "demo_survey", False):
-        from app.demo_survey import DemoSurvey
-        DemoSurvey(app.state.source).start()
-        print("gustguard: demo survey: a small survey is flown over and over (an abort ends it)",
-              file=sys.stderr, flush=True)
     shown = policy.login_url(args.host, args.port).split("?")[0]  # 0.0.0.0 is no address to open
     print(f"gustguard: dashboard on {shown}  3D view on {shown}viser/ (also port {args.viser_port})  "
           f"API docs on {shown}docs" + (f"  (listening on all interfaces, {args.host})"
@@ -176,6 +171,11 @@ def run_serve(args: argparse.Namespace) -> int:
           f"logs in {log_dir.resolve()}", file=sys.stderr, flush=True)
     if args.fault_injection:
         print("gustguard: FAULT INJECTION ENABLED (POST /api/debug/inject)", file=sys.stderr, flush=True)
+    if getattr(args, "demo_survey", False):
+        from app.demo_survey import DemoSurvey
+        DemoSurvey(app.state.source).start()
+        print("gustguard: demo survey: a small survey is flown over and over (an abort ends it)",
+              file=sys.stderr, flush=True)
     # ws ping every 5 s, 5 s to answer: a stream client that stopped reading (its kernel buffers
     # absorb megabytes before a send would block) is disconnected within ~10 s (app/api/stream.py)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="info", timeout_graceful_shutdown=5,

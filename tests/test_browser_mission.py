@@ -1,7 +1,11 @@
 """The live survey flown from the operator page (issue 12), in headless Debian Chromium: "Fly it
 live" in the survey card starts it, the Live survey card's progress advances, the photos'
-footprints appear in the 3D view (the viser scene tree in the page's iframe, and the scene a
-viser client receives), the layer checkboxes hide them, and "Abort" holds.
+footprints appear in the 3D view, the layer checkboxes hide them, and "Abort" holds.
+
+The page is opened with ``?view=0`` (software WebGL on this box would make the page crawl for
+the minute the survey flies); the 3D view is checked in the scene the viser server sends to
+every client (tests/viser_client.py: the nodes by name and their visibility), which is what the
+embedded view draws.
 """
 from __future__ import annotations
 
@@ -16,8 +20,6 @@ from viser_client import RawViserClient
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
-FOOTPRINTS = ("() => { const t = window.__viserSceneTree; if (!t) return 0;"
-              " return Object.keys(t.getState()).filter((k) => k.startsWith('/mission/footprints/ph_')).length; }")
 
 
 @pytest.fixture(scope="module")
@@ -27,23 +29,13 @@ def server():
     srv.stop()
 
 
-def _viser_frame(page, server):
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline:
-        for frame in page.frames:
-            if frame.url.startswith(server.base + "/viser/t/"):
-                return frame
-        page.wait_for_timeout(200)
-    raise AssertionError(f"no viser iframe among {[f.url for f in page.frames]}")
-
-
 def test_fly_it_live_from_the_page(server):
     with launched_chromium() as browser:
         page = browser.new_page(viewport={"width": 1500, "height": 950})
         page.set_default_timeout(120_000)
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
-        page.goto(server.base + f"/?token={server.token}", timeout=60_000)
+        page.goto(server.base + f"/?view=0&token={server.token}", timeout=60_000)
         page.wait_for_function("() => window.__gustguard && window.__gustguard.streamFrames > 3", timeout=60_000)
 
         # every control of the live survey has an accessible name
@@ -59,6 +51,10 @@ def test_fly_it_live_from_the_page(server):
         page.fill("#sv-e", "10")
         end.select_option("return")
         fly.click()
+        page.wait_for_function("() => document.getElementById('ms-msg').textContent"
+                               " || document.getElementById('survey-msg').textContent")
+        assert page.locator("#ms-msg").inner_text().startswith("flying 2 lines live"), \
+            page.locator("#survey-msg").inner_text()
         page.wait_for_function("() => document.getElementById('ms-state').textContent.startsWith('flying')")
         assert page.locator("#ms-photos").inner_text().endswith("of 8")
         assert not abort.is_disabled()
@@ -72,17 +68,14 @@ def test_fly_it_live_from_the_page(server):
         page.wait_for_function("() => !document.getElementById('ms-lines').hidden", timeout=30_000)
         assert page.locator("#ms-line-rows tr").count() >= 1
 
-        # the footprints appear in the 3D view of the page
-        frame = _viser_frame(page, server)
-        frame.wait_for_function(FOOTPRINTS, timeout=120_000)
-        taken = httpx.get(server.base + "/api/mission", timeout=10).json()["photos_taken"]
-        assert taken >= 1
-
-        # ... and in the scene every viser client gets; the layer checkbox hides them
+        # the footprints appear in the 3D view, one per photo; the layer checkbox hides them
         client = RawViserClient(f"ws://127.0.0.1:{server.viser_port}")
         try:
-            wait_for(lambda: any(n.startswith("/mission/footprints/ph_") for n in list(client.scene)), timeout_s=30)
-            assert "/mission/plan" in client.scene and "/mission/terrain" in client.scene
+            wait_for(lambda: any(n.startswith("/mission/footprints/ph_") for n in list(client.scene)), timeout_s=60)
+            taken = httpx.get(server.base + "/api/mission", timeout=10).json()["photos_taken"]
+            shown = [n for n in list(client.scene) if n.startswith("/mission/footprints/ph_")]
+            assert 1 <= len(shown) <= taken
+            assert {"/mission/plan", "/mission/terrain", "/mission/track", "/mission/check_points"} <= set(client.scene)
             box = client.find("Show footprints")
             client.set_value(box, False)
             names = [n for n in list(client.scene) if n.startswith("/mission/footprints/ph_")]

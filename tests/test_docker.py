@@ -135,6 +135,21 @@ def test_3d_view_through_the_remapped_port(container):
         assert isinstance(first, bytes) and len(first) > 0
 
 
+def test_the_default_command_flies_a_survey(container):
+    """The image's CMD runs ``serve --demo-survey``: a survey is being flown, photos are taken."""
+    base = container["base"]
+    deadline = time.monotonic() + 180
+    photos = []
+    while time.monotonic() < deadline:
+        m = httpx.get(base + "/api/state", timeout=10).json()["mission"]
+        if m["state"] == "flying":
+            photos.append(m["photos_taken"])
+            if photos[-1] > photos[0]:
+                break
+        time.sleep(1.0)
+    assert photos and photos[-1] > photos[0], photos
+
+
 def test_an_operator_action_and_a_refused_viewer(container):
     base, auth = container["base"], {"Authorization": f"Bearer {container['token']}"}
     assert httpx.put(base + "/api/compensation", json={"enabled": False}, timeout=10).status_code == 401
