@@ -67,6 +67,7 @@ class SimFlightLoop:
         self._fault: tuple[str, float, int] | None = None  # test hook: (measurement field, value, ticks left)
         self._last_alert: tuple[str, float] | None = None  # (fault text, sim time last seen)
         self._mission = None  # app.survey.live_mission.LiveMission: the live survey, the latest one flown
+        self._mission_ground = None  # (key, terrain, check points) of the latest mission's plan
         self._snapshot = self._make_snapshot(0.0)
 
     # -- construction -------------------------------------------------------
@@ -141,8 +142,12 @@ class SimFlightLoop:
         if self._mission is not None and self._mission.state == "flying":
             raise MissionBusy("a survey is being flown; abort it first")
         config = config or SurveyConfig()
-        terrain = survey_terrain(config, plan)  # outside the loop thread: ~0.5 s
-        checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
+        key = (config.seed, config.check_points, plan.area, plan.footprint_across_m, plan.footprint_along_m)
+        if self._mission_ground is None or self._mission_ground[0] != key:  # the demo repeats its plan
+            terrain = survey_terrain(config, plan)  # outside the loop thread: ~0.7 s
+            checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
+            self._mission_ground = (key, terrain, checks)
+        _key, terrain, checks = self._mission_ground
 
         def apply() -> None:
             if self._mission is not None and self._mission.state == "flying":
