@@ -31,7 +31,7 @@ def server():
 
 def test_fly_it_live_from_the_page(server):
     with launched_chromium() as browser:
-        page = browser.new_page(viewport={"width": 1500, "height": 950})
+        page = browser.new_page(viewport={"width": 1280, "height": 950})
         page.set_default_timeout(120_000)
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -67,6 +67,8 @@ def test_fly_it_live_from_the_page(server):
                                timeout=180_000)
         page.wait_for_function("() => !document.getElementById('ms-lines').hidden", timeout=30_000)
         assert page.locator("#ms-line-rows tr").count() >= 1
+        assert page.evaluate("() => { const c = document.getElementById('card-mission');"
+                             " return c.scrollWidth <= c.clientWidth; }"), "the per-line table overflows its card"
 
         # the footprints appear in the 3D view, one per photo; the layer checkbox hides them
         client = RawViserClient(f"ws://127.0.0.1:{server.viser_port}")
