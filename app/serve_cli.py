@@ -59,6 +59,8 @@ def add_serve_command(sub) -> None:
                         f"(default: ${SWEEP_DIR_ENV}, else ./{DEFAULT_SWEEP_DIR}; it need not exist yet)")
     p.add_argument("--access-log", action="store_true",
                    help="log every HTTP request (off by default: the page polls several routes every 2 s)")
+    p.add_argument("--demo-survey", action="store_true",
+                   help="fly a small survey on the simulator, over and over (the Docker demo); an abort ends it")
     p.add_argument("--fault-injection", action="store_true",
                    help="enable POST /api/debug/inject (operator only) to break a simulated sensor: drills and tests")
     p.set_defaults(func=run_serve)
@@ -124,6 +126,8 @@ def check_port_free(host: str, port: int, option: str) -> None:
 def run_serve(args: argparse.Namespace) -> int:
     if args.port == args.viser_port:
         raise ValueError("--port and --viser-port must differ")
+    if getattr(args, "demo_survey", False) and args.source != "sim":
+        raise ValueError("--demo-survey flies the built-in simulator (--source sim)")
     from app.auth import AccessPolicy, RedactTokenFilter
 
     policy = AccessPolicy.from_options(args.host, args.token, args.no_auth)  # AuthConfigError → one line, exit 2
@@ -173,6 +177,11 @@ def run_serve(args: argparse.Namespace) -> int:
           f"logs in {log_dir.resolve()}", file=sys.stderr, flush=True)
     if args.fault_injection:
         print("gustguard: FAULT INJECTION ENABLED (POST /api/debug/inject)", file=sys.stderr, flush=True)
+    if getattr(args, "demo_survey", False):
+        from app.demo_survey import DemoSurvey
+        DemoSurvey(app.state.source).start()
+        print("gustguard: demo survey: a small survey is flown over and over (an abort ends it)",
+              file=sys.stderr, flush=True)
     # ws ping every 5 s, 5 s to answer: a stream client that stopped reading (its kernel buffers
     # absorb megabytes before a send would block) is disconnected within ~10 s (app/api/stream.py)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="info", timeout_graceful_shutdown=5,
