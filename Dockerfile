@@ -1,4 +1,4 @@
-# gustguard dashboard, demo mode: the built-in simulator hovering in the seed's wind.
+# gustguard dashboard, demo mode: the built-in simulator flying a small survey, over and over, in the seed's wind.
 #   docker build -t gustguard .
 #   docker run --rm -p 8000:8000 -v gustguard-logs:/home/gustguard/logs gustguard
 # then open the login URL it prints (http://127.0.0.1:8000/?token=…, with your host port if you
@@ -38,9 +38,11 @@ RUN pip install --no-deps --no-build-isolation -e . \
  && useradd --create-home --uid 1000 gustguard
 USER gustguard
 
-# Compile the simulator's numba kernels once at build time, not at every start.
 ENV NUMBA_CACHE_DIR=/home/gustguard/.numba-cache
-RUN python -c "from app.flight import SimFlightLoop; v = SimFlightLoop().vehicle; [v.tick() for _ in range(20)]"
+# Compile the numba kernels once at build time, not at every start: the live loop's tick, and the
+# compiled hover loop behind `gustguard fly` / `sweep` (about a minute of CPU from cold).
+RUN python -c "from app.flight import SimFlightLoop; v = SimFlightLoop().vehicle; [v.tick() for _ in range(20)]" \
+ && gustguard fly --duration 5.5 --compensation on > /dev/null
 
 # The flight recorder's folder (gustguard serve --log-dir / $GUSTGUARD_LOG_DIR): a volume, so
 # that a named volume (-v gustguard-logs:/home/gustguard/logs) keeps the flights across --rm.

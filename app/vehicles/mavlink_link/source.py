@@ -169,6 +169,10 @@ class MavlinkSource:
         """The vehicle's position hold; the mission ``aborted``."""
         return self.mission.abort()
 
+    def mission_status(self) -> MissionStatus:
+        """The mission now (not the last published snapshot's): what a route answers right after a start."""
+        return self.mission.status(self._snapshot.position_ned_m) or MissionStatus()
+
     def mission_photos(self, since_index: int = 0) -> list[MissionPhoto]:
         return self.mission.photos_since(since_index)
 
