@@ -26,13 +26,29 @@ HTTP (prefix ``/api/survey``)
   "error", "result"}``; ``result`` is the ``gustguard survey --json`` dict once done.
 * ``GET /api/survey/detail/{on|off}``  → the run's path, photo footprints with their quality
   numbers and the check-point errors (``run.run_detail``); 404 until that run exists.
+* ``GET /api/survey/checkpoints.png?run=on|off``  → a PNG of that run's check-point errors,
+  one map per pipeline (``checkpoint_plot``; rendered once, in the worker); 404 until a job
+  has finished with that run.
+
+Both pipelines
+--------------
+The job flies with the config's pipeline (sfm by default) and, on the same flights, also
+reports direct georeferencing (every run computes it: ``run.SurveyRun.dem``), so the card can
+show them side by side: ``result["pipelines"]`` is ``{"sfm"|"direct": {"off": numbers | None,
+"on": numbers | None, "improvement_pct", "improvement_relative_pct"}}`` with ``numbers`` =
+``dem_vertical_rmse_m``, ``dem_horizontal_rmse_m``, ``dem_relative_vertical_rmse_m``,
+``dem_vertical_bias_m``, ``dem_rmse_m`` (``pipeline_numbers``); the sfm entry's runs are None
+when the job flew ``pipeline="direct"``.
 
 The 3D layer
 ------------
 Under ``/survey`` in the viser scene: the terrain mesh, the planned lines, and per run
 (``/survey/off``, ``/survey/on``) the flown path, the photo footprints coloured by tilt
 (green 0° → red ≥ 10°) and the check points coloured by their 3-D error (green 0 → red
-≥ 2 m).  A "Survey" GUI folder shows the numbers side by side and switches between the runs.
+≥ 2 m); with the sfm pipeline also the ADJUSTED tie-point cloud (``/survey/{run}/cloud``,
+where the bundle adjustment put the points, coloured by height), shown with the run when the
+"Point cloud" checkbox is on.  A "Survey" GUI folder shows the numbers side by side and
+switches between the runs.
 """
 from __future__ import annotations
 
@@ -48,15 +64,16 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import ConfigDict, create_model
 
-from .run import SurveyConfig, fly_runs, plan_summary, run_detail, summarize
+from .run import SurveyConfig, _direct_relative_rmse, fly_runs, improvement_pct, plan_summary, run_detail, summarize
 
 __all__ = ["SurveyBusy", "SurveyService", "survey_router", "SurveyLayer", "survey_job", "plan_preview",
-           "config_from_mapping"]
+           "config_from_mapping", "pipeline_numbers", "compare_pipelines", "adjusted_cloud"]
 
 TILT_RED_DEG = 10.0
 ERROR_RED_M = 2.0
 TERRAIN_STRIDE = 5
 TRACK_STRIDE = 5          # 10 Hz track -> 2 Hz path for display
+CLOUD_MAX_POINTS = 50_000  # adjusted tie points drawn per run (the default survey has ~8000)
 
 
 class SurveyBusy(RuntimeError):
@@ -94,17 +111,77 @@ def plan_preview(config: SurveyConfig) -> dict:
                          for t in plan.triggers]}
 
 
+PIPELINE_NUMBERS = ("dem_vertical_rmse_m", "dem_horizontal_rmse_m", "dem_relative_vertical_rmse_m",
+                    "dem_vertical_bias_m", "dem_rmse_m")
+
+
+def pipeline_numbers(run, checks: np.ndarray) -> dict[str, dict | None]:
+    """One flown run's DEM numbers per pipeline: ``sfm`` from its structure-from-motion
+    assessment (None when it was not assessed that way), ``direct`` from the direct
+    georeferencing every run computes (None without photos)."""
+    sfm = None if run.sfm is None else {k: run.sfm.fields.get(k) for k in PIPELINE_NUMBERS}
+    d = run.dem
+    direct = None if d is None else {
+        "dem_vertical_rmse_m": d.vertical_rmse_m, "dem_horizontal_rmse_m": d.horizontal_rmse_m,
+        "dem_relative_vertical_rmse_m": _direct_relative_rmse(d, checks), "dem_vertical_bias_m": d.vertical_bias_m,
+        "dem_rmse_m": d.rmse_m}
+    return {"sfm": sfm, "direct": direct}
+
+
+def compare_pipelines(runs, checks: np.ndarray) -> dict:
+    """``result["pipelines"]`` (module docstring): per pipeline the off/on numbers and the improvements."""
+    per = {("on" if r.compensation else "off"): pipeline_numbers(r, checks) for r in runs}
+    out = {}
+    for name in ("sfm", "direct"):
+        off, on = (per.get(m, {}).get(name) for m in ("off", "on"))
+        out[name] = {"off": off, "on": on,
+                     "improvement_pct": improvement_pct(off and off["dem_vertical_rmse_m"],
+                                                        on and on["dem_vertical_rmse_m"]),
+                     "improvement_relative_pct": improvement_pct(off and off["dem_relative_vertical_rmse_m"],
+                                                                 on and on["dem_relative_vertical_rmse_m"])}
+    return out
+
+
+def adjusted_cloud(run, max_points: int = CLOUD_MAX_POINTS) -> dict | None:
+    """The run's adjusted tie points (NED, float32) and their vertical error (m, up positive:
+    adjusted − true height), evenly thinned to ``max_points``; None without an sfm assessment."""
+    if run.sfm is None:
+        return None
+    adj = run.sfm.sfm
+    ok = np.asarray(adj.point_valid, dtype=bool) & np.all(np.isfinite(adj.points_ned), axis=1)
+    est, true = np.asarray(adj.points_ned)[ok], np.asarray(run.sfm.ties.points_ned)[ok]
+    step = max(1, math.ceil(len(est) / max_points))
+    est, true = est[::step], true[::step]
+    return {"points_ned": est.astype(np.float32), "vertical_error_m": (true[:, 2] - est[:, 2]).astype(np.float32)}
+
+
+def _checkpoint_pngs(config: SurveyConfig, runs, checks: np.ndarray) -> dict[str, bytes]:
+    from .checkpoint_plot import checkpoint_errors, render_checkpoints_png
+    out = {}
+    for r in runs:
+        mode = "on" if r.compensation else "off"
+        label = "compensation on (DHGO)" if r.compensation else "compensation off (PID)"
+        out[mode] = render_checkpoints_png(checkpoint_errors(r, checks),
+                                           f"check-point errors, {label}, {len(checks)} check points, seed {config.seed}")
+    return out
+
+
 def survey_job(config: SurveyConfig) -> dict:
-    """What the worker process computes: the JSON result plus per-run detail and the terrain mesh."""
+    """What the worker process computes: the JSON result plus per-run detail, the terrain mesh,
+    the check-point pictures (PNG bytes per run) and the adjusted point clouds."""
     config = dataclasses.replace(config, parallel=False)
     wall0 = time.perf_counter()
-    plan, terrain, _checks, runs = fly_runs(config)
+    plan, terrain, checks, runs = fly_runs(config)
     result = summarize(config, plan, runs)
+    result["pipelines"] = compare_pipelines(runs, checks)
     result["wall_seconds"] = time.perf_counter() - wall0
     detail = {("on" if r.compensation else "off"): run_detail(r, plan, terrain, TRACK_STRIDE) for r in runs}
     V, F = terrain.mesh(stride=TERRAIN_STRIDE)
+    clouds = {("on" if r.compensation else "off"): adjusted_cloud(r) for r in runs}
     return {"result": result, "detail": detail, "preview": plan_preview(config),
-            "terrain": {"vertices_ned": V, "faces": F}}
+            "terrain": {"vertices_ned": V, "faces": F},
+            "checkpoints_png": _checkpoint_pngs(config, runs, checks),
+            "clouds": {m: c for m, c in clouds.items() if c is not None}}
 
 
 class SurveyService:
@@ -183,6 +260,11 @@ class SurveyService:
         out = self.output()
         return None if out is None else out["detail"].get(mode)
 
+    def checkpoints_png(self, mode: str) -> bytes | None:
+        """The finished job's check-point picture of run ``mode`` (on|off), or None."""
+        out = self.output()
+        return None if out is None else out.get("checkpoints_png", {}).get(mode)
+
     def close(self) -> None:
         """Stop the worker, and with it a survey in flight (its job then stays "running").
 
@@ -227,8 +309,9 @@ def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
 
 def survey_router(service: SurveyService):
     """FastAPI router for ``/api/survey`` (see the module docstring)."""
-    from fastapi import APIRouter, Body, HTTPException
+    from fastapi import APIRouter, Body, HTTPException, Query
     from fastapi.concurrency import run_in_threadpool
+    from fastapi.responses import Response
 
     router = APIRouter(prefix="/api/survey", tags=["survey"])
 
@@ -262,6 +345,14 @@ def survey_router(service: SurveyService):
             raise HTTPException(status_code=404, detail=f"no finished survey run with compensation {mode}")
         return d
 
+    @router.get("/checkpoints.png", summary="Picture of one run's check-point errors, both pipelines (PNG)",
+                response_class=Response, responses={200: {"content": {"image/png": {}}}})
+    def checkpoints_png(run: Literal["on", "off"] = Query(..., description="the run: compensation on or off")):
+        png = service.checkpoints_png(run)
+        if png is None:
+            raise HTTPException(status_code=404, detail=f"no finished survey run with compensation {run}")
+        return Response(content=png, media_type="image/png", headers={"Cache-Control": "no-store"})
+
     return router
 
 
@@ -288,15 +379,21 @@ class SurveyLayer:
         self._version = -1
         self._handles: list = []
         self._run_nodes: dict[str, list] = {"off": [], "on": []}
+        self._cloud_nodes: dict = {}      # run -> the adjusted point cloud's handle (sfm runs)
         self.shown = "on"
+        self.cloud_shown = True
         self.gui_text = None
         self.gui_show = None
+        self.gui_cloud = None
         if gui:
             with server.gui.add_folder("Survey", order=5, expand_by_default=False):
                 self.gui_text = server.gui.add_markdown("No survey flown yet (POST /api/survey or "
                                                         "`gustguard survey`).")
                 self.gui_show = server.gui.add_dropdown("Show run", ("on", "off"), initial_value="on")
                 self.gui_show.on_update(lambda _e: self.show_run(self.gui_show.value))
+                self.gui_cloud = server.gui.add_checkbox("Point cloud", initial_value=True,
+                                                         hint="the adjusted tie points (sfm), coloured by height")
+                self.gui_cloud.on_update(lambda _e: self.show_cloud(self.gui_cloud.value))
 
     def sync(self, service: SurveyService) -> bool:
         """Redraw if the service has a newer result; True if it redrew."""
@@ -313,6 +410,7 @@ class SurveyLayer:
             h.remove()
         self._handles = []
         self._run_nodes = {"off": [], "on": []}
+        self._cloud_nodes = {}
 
     def draw(self, output: dict) -> None:
         """Draw a ``survey_job`` output."""
@@ -332,6 +430,11 @@ class SurveyLayer:
                 nodes = self._draw_run(mode, det)
                 self._run_nodes[mode] = nodes
                 self._handles.extend(nodes)
+            for mode, cloud in output.get("clouds", {}).items():
+                h = self._draw_cloud(mode, cloud)
+                if h is not None:
+                    self._cloud_nodes[mode] = h
+                    self._handles.append(h)
         self.show_run(self.shown if self.shown in output["detail"] else next(iter(output["detail"]), "on"))
         if self.gui_text is not None:
             self.gui_text.content = self.summary_markdown(output["result"])
@@ -368,11 +471,49 @@ class SurveyLayer:
                                             precision="float32"))
         return nodes
 
+    def _draw_cloud(self, mode: str, cloud: dict):
+        """The adjusted tie points of one run, coloured by height (blue low → red high)."""
+        pts = np.asarray(cloud["points_ned"], dtype=float)
+        if not len(pts):
+            return None
+        up = -pts[:, 2]
+        lo, hi = np.percentile(up, [2, 98])
+        f = np.clip((up - lo) / max(hi - lo, 1e-6), 0.0, 1.0)
+        rgb = np.stack([f, 1.0 - np.abs(2.0 * f - 1.0), 1.0 - f], axis=1) * 215.0 + 40.0
+        return self.server.scene.add_point_cloud(f"/survey/{mode}/cloud", self._to_viser(pts).astype(np.float32),
+                                                 rgb.astype(np.uint8), point_size=1.2, point_shape="circle",
+                                                 precision="float32")
+
     def show_run(self, mode: str) -> None:
         self.shown = mode
         for m, nodes in self._run_nodes.items():
             for h in nodes:
                 h.visible = m == mode
+        self.show_cloud(self.cloud_shown)
+
+    def show_cloud(self, on: bool) -> None:
+        """The adjusted point cloud of the shown run on or off (the GUI's "Point cloud")."""
+        self.cloud_shown = bool(on)
+        for m, h in self._cloud_nodes.items():
+            h.visible = self.cloud_shown and m == self.shown
+
+    @staticmethod
+    def pipelines_markdown(pipelines: dict | None) -> list[str]:
+        """Markdown lines: the vertical RMSE (off → on) and improvement of each pipeline."""
+        if not pipelines:
+            return []
+
+        def v(x):
+            return "—" if x is None or x.get("dem_vertical_rmse_m") is None else f"{x['dem_vertical_rmse_m']:.3f}"
+        out = ["", "| pipeline | vertical RMSE off → on m | improvement |", "|---|---|---|"]
+        for name in ("sfm", "direct"):
+            p = pipelines.get(name) or {}
+            if p.get("off") is None and p.get("on") is None:
+                continue
+            imp = p.get("improvement_pct")
+            out.append(f"| {name} | {v(p.get('off'))} → {v(p.get('on'))} | "
+                       f"{'—' if imp is None else format(imp, '+.1f') + ' %'} |")
+        return out
 
     @staticmethod
     def summary_markdown(result: dict) -> str:
@@ -388,5 +529,6 @@ class SurveyLayer:
                          f"{f(r['photo_tilt_rms_deg'], '.2f')} | {f(r['blur_px_p95'], '.2f')} | {r['gaps']} |")
         if result.get("improvement_pct") is not None:
             lines += ["", f"DEM improvement with compensation: **{result['improvement_pct']:+.1f} %**"]
+        lines += SurveyLayer.pipelines_markdown(result.get("pipelines"))
         lines += ["", "footprints: green 0° → red ≥ 10° tilt; check points: green 0 → red ≥ 2 m error"]
         return "\n".join(lines)
