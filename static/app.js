@@ -584,9 +584,51 @@ async function refreshSurvey() {
     body.append(tr);
   }
   $("survey-result").hidden = false;
+  showSurveyPipelines(res, st.elapsed_s);
   const imp = res.improvement_pct;
   say("survey-msg", imp === null || imp === undefined ? "done" :
     `DEM ${imp >= 0 ? "improved" : "worse"} by ${Math.abs(imp).toFixed(1)} % with compensation`, imp >= 0);
+}
+
+// Both pipelines' DEM numbers side by side (result.pipelines) and the check-point error picture.
+const PIPELINE_LABELS = { sfm: "SfM (ODM-like)", direct: "direct georef." };
+const PIPELINE_ROWS = [
+  ["vertical RMSE", "dem_vertical_rmse_m", "improvement_pct"],
+  ["horizontal RMSE", "dem_horizontal_rmse_m", null],
+  ["relative vertical", "dem_relative_vertical_rmse_m", "improvement_relative_pct"],
+];
+function showSurveyPipelines(res, jobKey) {
+  const pl = res.pipelines;
+  const box = $("survey-pipelines");
+  if (!pl) { box.hidden = true; return; }
+  const body = $("survey-pipeline-rows");
+  body.replaceChildren();
+  const cell = (tag, text) => { const c = document.createElement(tag); c.textContent = text; return c; };
+  const m = (x) => (x === null || x === undefined ? "—" : `${Number(x).toFixed(3)} m`);
+  for (const name of ["sfm", "direct"]) {
+    const p = pl[name];
+    if (!p || (!p.off && !p.on)) continue;
+    for (const [label, key, impKey] of PIPELINE_ROWS) {
+      const tr = document.createElement("tr");
+      tr.dataset.pipeline = name;
+      tr.append(cell("th", `${PIPELINE_LABELS[name] || name} · ${label}`));
+      tr.append(cell("td", m(p.off && p.off[key])), cell("td", m(p.on && p.on[key])));
+      const imp = impKey ? p[impKey] : null;
+      tr.append(cell("td", imp === null || imp === undefined ? "—" : `${imp >= 0 ? "+" : ""}${imp.toFixed(1)} %`));
+      body.append(tr);
+    }
+  }
+  page.surveyPictureKey = String(jobKey);
+  const runs = (res.runs || []).map((r) => (r.compensation ? "on" : "off"));
+  for (const mode of ["off", "on"]) $(`btn-survey-cp-${mode}`).disabled = !runs.includes(mode);
+  showSurveyPicture(runs.includes(page.surveyPicture || "on") ? (page.surveyPicture || "on") : runs[0]);
+  box.hidden = false;
+}
+function showSurveyPicture(mode) {
+  if (!mode) return;
+  page.surveyPicture = mode;
+  for (const m of ["off", "on"]) $(`btn-survey-cp-${m}`).setAttribute("aria-pressed", String(m === mode));
+  $("survey-checkpoints").src = `/api/survey/checkpoints.png?run=${mode}&job=${encodeURIComponent(page.surveyPictureKey || "")}`;
 }
 
 async function init() {
@@ -613,6 +655,7 @@ async function init() {
   setInterval(refreshLogs, 2000);
   $("btn-survey-plan").addEventListener("click", planSurvey);
   $("survey-form").addEventListener("submit", flySurvey);
+  for (const m of ["off", "on"]) $(`btn-survey-cp-${m}`).addEventListener("click", () => showSurveyPicture(m));
   refreshSurvey();
   setInterval(refreshSurvey, 2000);
   $("comp-switch").addEventListener("click", toggleCompensation);
