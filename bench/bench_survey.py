@@ -13,9 +13,9 @@ pipeline.  ``--parallel`` also times ``run_survey`` with the two runs in two pro
 ``gustguard survey`` does.
 
 ``--sfm`` times one run of the structure-from-motion pipeline (issue 11's goal: flight + tie
-points + bundle adjustment + DEM ≤ 60 s) and prints its parts; ``--sfm-only`` skips the rest.
-The process's CPU time is printed next to the wall time: on a shared machine the wall time
-is the CPU time stretched by the other jobs.
+points + bundle adjustment + DEM ≤ 60 s) stage by stage; ``--sfm-only`` skips the rest.
+The process's CPU time is printed next to the wall time, and the load average beside them:
+on a shared machine the wall time is the CPU time stretched by the other jobs.
 """
 from __future__ import annotations
 
@@ -37,18 +37,63 @@ def bare_tick_us(rate_hz: float, ticks: int = 20000) -> float:
     return (time.perf_counter() - t0) / ticks * 1e6
 
 
-def bench_sfm(seed: int) -> None:
-    """One default sfm run (compensation on): the flight, tie points + adjustment, DEM."""
-    fly_survey(SurveyConfig(area_north_m=20, area_east_m=10, altitude_m=40, check_points=20, pipeline="direct"), True)
-    cfg = SurveyConfig(seed=seed, pipeline="sfm")
+def _stage(name: str, fn, rows: list):
+    """Run ``fn()``; record its wall and CPU (this process) seconds under ``name``."""
     w0, c0 = time.perf_counter(), time.process_time()
-    run = fly_survey(cfg, True)
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    f = run.fields
-    print(f"sfm survey run (default survey, 189 photos, readout {cfg.readout_ms:g} ms, compensation on, seed {seed}):")
-    print(f"  flight {run.mission.wall_seconds:.1f} s, tie points + bundle adjustment {f['sfm_seconds']:.1f} s "
-          f"({f['tie_points']} points, {f['tie_observations']} observations), dense DEM + check {f['dem_seconds']:.1f} s")
-    print(f"  total {wall:.1f} s wall, {cpu:.1f} s CPU of this process (goal: <= 60 s)")
+    out = fn()
+    rows.append((name, time.perf_counter() - w0, time.process_time() - c0))
+    return out
+
+
+def bench_sfm(seed: int) -> None:
+    """One default sfm run (compensation on), stage by stage, as ``fly_survey`` chains them:
+    the flight, the photo quality + direct DEM every run computes, the camera motion, the tie
+    points, COLMAP's bundle adjustment, the dense DEM + check.  The 1-minute load average is
+    printed before and after (on a shared machine the wall time is the CPU time stretched by
+    the other jobs)."""
+    import os
+
+    from app.survey.mission import build_trajectory, fly_mission
+    from app.survey.pipeline import photo_motions
+    from app.survey.quality import assess_survey
+    from app.survey.run import _build_vehicle, survey_terrain
+    from app.survey.dem import sfm_dem_check
+    from app.survey.sfm import adjust_block
+    from app.survey.tie_points import make_tie_points
+    from app.survey.triangulate import check_points
+
+    fly_survey(SurveyConfig(area_north_m=20, area_east_m=10, altitude_m=40, check_points=20, pipeline="direct"), True)
+    load0 = os.getloadavg()
+    cfg = SurveyConfig(seed=seed, pipeline="sfm")
+    rows: list = []
+    plan = cfg.plan()
+    terrain = _stage("terrain + check points", lambda: survey_terrain(cfg, plan), rows)
+    checks = check_points(terrain, plan.area, n=cfg.check_points, seed=seed)
+    mcfg = cfg.mission()
+    traj = build_trajectory(plan, mcfg)
+    mission = _stage("flight (simulator + controller, 500 Hz)",
+                     lambda: fly_mission(plan, _build_vehicle(cfg, True, traj.start_ned), mcfg, traj), rows)
+    photos, cam, opt = mission.photos, plan.camera, cfg.sfm_options()
+    _stage("photo quality + direct DEM", lambda: assess_survey(photos, terrain, cam, checks, seed=seed,
+                                                               noise=cfg.pixel_noise()), rows)
+    motions = _stage("camera motion (rolling shutter)", lambda: photo_motions(photos, cam, opt.gimbal, seed), rows)
+    ties = _stage("tie points", lambda: make_tie_points(motions, cam, terrain, opt.ties, seed=seed), rows)
+    adj = _stage("bundle adjustment (pycolmap)", lambda: adjust_block(photos, cam, ties, opt.sfm), rows)
+    a = plan.area
+    bounds = (a.north_min_m, a.north_max_m, a.east_min_m, a.east_max_m)
+    dem = _stage("dense DEM + check", lambda: sfm_dem_check(motions, cam, adj, terrain, bounds, checks, opt.dem,
+                                                           seed=seed), rows)
+    load1 = os.getloadavg()
+    print(f"sfm survey run (default survey, {len(photos)} photos, readout {cfg.readout_ms:g} ms, compensation on, "
+          f"seed {seed}; {len(ties.points_ned)} tie points, {ties.n_observations} observations, "
+          f"{adj.iterations} adjustment iterations; DEM vertical RMSE {dem.vertical_rmse_m:.3f} m)")
+    print(f"  {'stage':<42}{'wall s':>9}{'CPU s':>9}")
+    for name, w, c in rows:
+        print(f"  {name:<42}{w:9.1f}{c:9.1f}")
+    tw, tc = sum(r[1] for r in rows), sum(r[2] for r in rows)
+    print(f"  {'total (goal: <= 60 s on a quiet box)':<42}{tw:9.1f}{tc:9.1f}")
+    print(f"  load average (1, 5, 15 min) before {load0[0]:.1f} {load0[1]:.1f} {load0[2]:.1f}, "
+          f"after {load1[0]:.1f} {load1[1]:.1f} {load1[2]:.1f} on {os.cpu_count()} cores")
 
 
 def main() -> None:
