@@ -64,7 +64,7 @@ def render_checkpoints_png(errors: dict[str, dict], title: str = "", dpi: int = 
     from matplotlib.figure import Figure
 
     names = [k for k in ("sfm", "direct") if k in errors] or ["direct"]
-    fig = Figure(figsize=(4.2 * len(names) + 0.8, 4.4), dpi=dpi)
+    fig = Figure(figsize=(4.0 * len(names) + 1.2, 4.6), dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
     allv = np.concatenate([np.asarray(errors[k]["vertical_error_m"], dtype=float) for k in names if k in errors]
                           or [np.zeros(1)])
@@ -73,18 +73,20 @@ def render_checkpoints_png(errors: dict[str, dict], title: str = "", dpi: int = 
     norm = TwoSlopeNorm(vcenter=0.0, vmin=-lim, vmax=lim)
     axes = fig.subplots(1, len(names), squeeze=False)[0]
     sc = None
-    for ax, name in zip(axes, names):
+    for k, (ax, name) in enumerate(zip(axes, names)):
         e = errors.get(name)
         ax.set_aspect("equal")
         ax.set_xlabel("east (m)")
-        ax.set_ylabel("north (m)")
+        if k == 0:
+            ax.set_ylabel("north (m)")
         if e is None:
             ax.set_title(f"{PIPELINE_LABELS[name]}\nnot computed", fontsize=9)
             continue
         n, ea = np.asarray(e["north_m"], float), np.asarray(e["east_m"], float)
         v = np.asarray(e["vertical_error_m"], float)
         ok = np.isfinite(v)
-        sc = ax.scatter(ea[ok], n[ok], c=v[ok], cmap="RdBu_r", norm=norm, s=18, edgecolors="none")
+        sc = ax.scatter(ea[ok], n[ok], c=v[ok], cmap="RdBu_r", norm=norm, s=20, edgecolors="0.55",
+                        linewidths=0.4)
         if (~ok).any():
             ax.scatter(ea[~ok], n[~ok], marker="x", color="0.5", s=14, linewidths=1)
         ax.set_title(f"{PIPELINE_LABELS[name]}\nvertical RMSE {_fmt(_rms(v))} · "
