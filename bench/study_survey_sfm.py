@@ -125,22 +125,25 @@ def summary(paths: list[str]) -> None:
     for k in sorted(groups, key=lambda k: (k[5], k[0] != "sfm", k[1], k[2] or 0, k[3], k[4])):
         for seed in sorted(groups[k]):
             g = groups[k][seed]
-            if False not in g or True not in g:
+            if False not in g:
                 continue
-            off, on = g[False], g[True]
-            imp = 100 * (off["dem_vertical_rmse_m"] - on["dem_vertical_rmse_m"]) / off["dem_vertical_rmse_m"]
+            off = g[False]
+            on = g.get(True, {key: None for key in off})          # a row whose DHGO run did not finish: "—"
+            imp = (100 * (off["dem_vertical_rmse_m"] - on["dem_vertical_rmse_m"]) / off["dem_vertical_rmse_m"]
+                   if on["dem_vertical_rmse_m"] is not None else None)
             cam = "—" if k[0] == "direct" else ("fixed f,k1" if k[3] else "self-cal") + (" +RS-t" if k[4] != "none" else "")
-            rel = (f"{off['dem_relative_vertical_rmse_m']:.3f} → {on['dem_relative_vertical_rmse_m']:.3f} m"
-                   if off.get("dem_relative_vertical_rmse_m") is not None else "—")
-            foc = (f"{off['focal_error_pct']:+.2f} / {on['focal_error_pct']:+.2f} %" if off.get("focal_error_pct") is not None
-                   else "—")
-            rate = (f"{off['camera_rate_rms_deg_s']:.2f} → {on['camera_rate_rms_deg_s']:.2f} °/s"
-                    if off.get("camera_rate_rms_deg_s") is not None else "—")
+            def pair(key, fmt, sep=" → ", unit=" m"):
+                a, b = off.get(key), on.get(key)
+                if a is None:
+                    return "—"
+                return f"{a:{fmt}}{sep}{'—' if b is None else format(b, fmt)}{unit}"
+            rel = pair("dem_relative_vertical_rmse_m", ".3f")
+            foc = pair("focal_error_pct", "+.2f", " / ", " %")
+            rate = pair("camera_rate_rms_deg_s", ".2f", unit=" °/s")
             ro = "—" if k[2] is None else f"{k[2]:g} ms"
-            hor = (f"{off['dem_horizontal_rmse_m']:.3f} → {on['dem_horizontal_rmse_m']:.3f} m"
-                   if off.get("dem_horizontal_rmse_m") is not None and on.get("dem_horizontal_rmse_m") is not None else "—")
-            print(f"| {k[5]} | {k[0]} | {k[1]} | {ro} | {cam} | {seed} | {off['dem_vertical_rmse_m']:.3f} → "
-                  f"{on['dem_vertical_rmse_m']:.3f} m | {imp:+.1f} % | {hor} | {rel} | {foc} | {rate} |")
+            hor = pair("dem_horizontal_rmse_m", ".3f")
+            print(f"| {k[5]} | {k[0]} | {k[1]} | {ro} | {cam} | {seed} | {pair('dem_vertical_rmse_m', '.3f')} | "
+                  f"{'—' if imp is None else format(imp, '+.1f') + ' %'} | {hor} | {rel} | {foc} | {rate} |")
 
 
 if __name__ == "__main__":
