@@ -71,7 +71,7 @@ def bench_sfm(seed: int) -> None:
     checks = check_points(terrain, plan.area, n=cfg.check_points, seed=seed)
     mcfg = cfg.mission()
     traj = build_trajectory(plan, mcfg)
-    mission = _stage("flight (simulator + controller, 500 Hz)",
+    mission = _stage(f"flight (simulator + controller, {cfg.rate_hz:g} Hz)",
                      lambda: fly_mission(plan, _build_vehicle(cfg, True, traj.start_ned), mcfg, traj), rows)
     photos, cam, opt = mission.photos, plan.camera, cfg.sfm_options()
     _stage("photo quality + direct DEM", lambda: assess_survey(photos, terrain, cam, checks, seed=seed,
