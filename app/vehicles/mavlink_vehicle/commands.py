@@ -20,6 +20,7 @@ from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, finite
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S
 from app.vehicles.mavlink_vehicle.params import param_value_message
+from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_DENIED, RESULT_TEMP_REJECTED, RESULT_UNSUPPORTED
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
 from app.vehicles.mavlink_vehicle.streams import AUTOPILOT_VERSION, HEARTBEAT, HOME_POSITION, MESSAGE_INTERVAL, STREAMS
 from app.vehicles.mavlink_vehicle.telemetry import autopilot_version, heartbeat, stream_messages
@@ -27,7 +28,6 @@ from app.vehicles.mavlink_vehicle.telemetry import autopilot_version, heartbeat,
 if TYPE_CHECKING:
     from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
-RESULT_ACCEPTED, RESULT_TEMP_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4  # MAV_RESULT
 FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPilot convention)
 
 

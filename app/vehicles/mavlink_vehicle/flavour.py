@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING, Optional
 
 from app.vehicles import modes
 from app.vehicles import px4_modes as px4
+from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, finite
+from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED
 
 if TYPE_CHECKING:
     from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
@@ -81,8 +83,6 @@ def reported_mode_after(v: MavlinkVehicle, behaviour: px4.Px4Mode) -> int:
 
 def set_mode(v: MavlinkVehicle, number: int) -> tuple[int, Optional[str]]:
     """DO_SET_MODE / SET_MODE with an ArduCopter mode number: (MAV_RESULT, reason)."""
-    from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED
-
     name = modes.ARDUCOPTER_NAMES.get(number)
     if name is None:
         return RESULT_DENIED, f"set mode denied: {number} is no ArduCopter mode"
@@ -100,8 +100,6 @@ def set_mode(v: MavlinkVehicle, number: int) -> tuple[int, Optional[str]]:
 
 def takeoff_refusal(v: MavlinkVehicle, altitude_param: float) -> tuple[Optional[str], float]:
     """(reason to refuse, altitude above home) for MAV_CMD_NAV_TAKEOFF as ArduCopter reads it."""
-    from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, finite
-
     if v.ap_mode != AP["GUIDED"]:
         return f"takeoff denied in {mode_label(v)}: ArduCopter takes off only in GUIDED", 0.0
     if not v.armed:

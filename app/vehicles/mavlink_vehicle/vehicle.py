@@ -27,7 +27,7 @@ from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_common import MavlinkIO
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
 from app.vehicles.mavlink_vehicle import flavour
-from app.vehicles.mavlink_vehicle.commands import RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED
+from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S, GcsLink, check_link_losses
 from app.vehicles.mavlink_vehicle.frame import FrameMixer
