@@ -15,6 +15,8 @@ import urllib.request
 from contextlib import contextmanager
 from pathlib import Path
 
+import httpx
+
 REPO = Path(__file__).resolve().parent.parent
 GENERATE = object()  # ServerProcess(token=GENERATE): give --token a fresh random one (the default)
 
@@ -145,3 +147,19 @@ def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05):
             return value
         time.sleep(interval_s)
     raise AssertionError("condition not met in time")
+
+
+def api_state(server) -> dict:
+    """``GET /api/state`` of a ServerProcess (no login: what any viewer sees)."""
+    return httpx.get(server.base + "/api/state", timeout=10).json()
+
+
+def wait_api(server, pred, timeout_s: float) -> dict:
+    """Poll ``/api/state`` until ``pred(state)`` holds or ``timeout_s`` passes; the last state either way
+    (the caller asserts on it, so a failure shows what the state was)."""
+    deadline = time.monotonic() + timeout_s
+    s = api_state(server)
+    while time.monotonic() < deadline and not pred(s):
+        time.sleep(0.25)
+        s = api_state(server)
+    return s

@@ -14,7 +14,7 @@ import httpx
 import pytest
 
 from app.control.params import PARAM_SPECS
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, launched_chromium
+from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, api_state, launched_chromium
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
@@ -52,10 +52,6 @@ def dashboard(server, browser):
     page.errors = errors
     yield page
     page.close()
-
-
-def api_state(server) -> dict:
-    return httpx.get(server.base + "/api/state", timeout=10).json()
 
 
 def viser_frame(page, server):

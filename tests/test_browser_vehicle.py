@@ -7,29 +7,15 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import httpx
 import pytest
 
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, launched_chromium
+from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, api_state, launched_chromium, wait_api
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
 ARTIFACTS = REPO / "test-artifacts"
 TAKEOFF_ALT_M = 4.0
-
-
-def api_state(server) -> dict:
-    return httpx.get(server.base + "/api/state", timeout=10).json()
-
-
-def wait_api(server, pred, timeout_s: float) -> dict:
-    deadline = time.monotonic() + timeout_s
-    s = api_state(server)
-    while time.monotonic() < deadline and not pred(s):
-        time.sleep(0.25)
-        s = api_state(server)
-    return s
 
 
 @pytest.fixture(scope="module")

@@ -19,25 +19,12 @@ from pathlib import Path
 import httpx
 import pytest
 
-from dashboard_proc import ServerProcess, launched_chromium
+from dashboard_proc import ServerProcess, api_state, launched_chromium, wait_api
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 CHROMIUM = Path("/usr/bin/chromium")
 WIND_M_S, WIND_FROM_DEG = 8.0, 60.0
 SPEED_TOL, BEARING_TOL_DEG = 0.15, 15.0
-
-
-def api_state(server) -> dict:
-    return httpx.get(server.base + "/api/state", timeout=10).json()
-
-
-def wait_api(server, pred, timeout_s: float) -> dict:
-    deadline = time.monotonic() + timeout_s
-    s = api_state(server)
-    while time.monotonic() < deadline and not pred(s):
-        time.sleep(0.25)
-        s = api_state(server)
-    return s
 
 
 def _bearing_error_deg(a: float, b: float) -> float:
