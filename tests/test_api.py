@@ -59,7 +59,6 @@ def test_health_reports_the_simulator_at_its_real_time_rate(http):
     # the loop's rate is measured over its last ~2 s of ticks: give it that long after start-up. Only
     # that it runs is asserted here (a loaded machine slows it); its real-time rate is bench/bench_dashboard.py's
     h = wait_for(lambda: (r := http.get("/api/health").json())["loop_hz"] > 0 and r, timeout_s=15)
-    assert h["loop_hz"] < 1100  # never faster than its 1 kHz clock
     assert h["status"] == "ok"
     assert h["source"] == "sim"
     assert isinstance(h["viser_port"], int)
