@@ -246,8 +246,11 @@ def test_ctrl_c_during_survey_exits_cleanly():
     import subprocess
     import sys
     import time
+    # as from a terminal: Ctrl-C's default action, even where this test runs in a background job that
+    # ignores SIGINT (an ignored signal stays ignored across exec, and Python then never raises it)
     p = subprocess.Popen([sys.executable, "-m", "app.cli", "survey", "--area", "200x100", "--json"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     children: list[str] = []
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and p.poll() is None:      # wait until the workers exist
