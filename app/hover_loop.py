@@ -76,42 +76,6 @@ def prepare(sim: Simulator, steps: int) -> HoverInputs | None:
 
 
 @njit(cache=True, nogil=True)
-def record_faults(flags, k, sensor_repeat, alerts, n_alerts):
-    """Log tick ``k``'s fault flags as the Python firmware alerts them: one event per episode of
-    bad sensor data, every divergence. Returns (sensor_repeat, n_alerts)."""
-    if flags & (F_SENSOR | F_ATT_DIVERGED | F_POS_DIVERGED):
-        if flags & F_SENSOR:
-            if not sensor_repeat:
-                sensor_repeat = True
-                if n_alerts < alerts.shape[0]:
-                    alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
-                n_alerts += 1
-        else:
-            sensor_repeat = False
-            if n_alerts < alerts.shape[0]:
-                alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
-            n_alerts += 1
-    return sensor_repeat, n_alerts
-
-
-@njit(cache=True, nogil=True)
-def physics_step(x, thrust_gain, cmd, state, motors, wind_ned_m_s, dt, airframe, k1, k2, k3, k4, tmp, tv,
-                 sensor_state, sensor_config, nav_noise_row, band):
-    """Simulator.step: the tick's motor commands (× the plant's thrust gain) through the rigid body in
-    this tick's wind, then the sensors' slow states. True while the altitude stays in the wind's
-    tuning band (``band``: centre, tolerance, clamp low, clamp high)."""
-    for i in range(4):
-        cmd[i] = x[X_CMD + i]
-        if thrust_gain != 1.0:
-            cmd[i] *= thrust_gain
-    rb.step(state, motors, cmd, wind_ned_m_s[0], wind_ned_m_s[1], wind_ned_m_s[2], dt, airframe, k1, k2, k3, k4,
-            tmp, tv)
-    sensors_advance(sensor_state, sensor_config, nav_noise_row, dt)
-    h = min(max(-state[2], band[2]), band[3])
-    return abs(h - band[0]) <= band[1]
-
-
-@njit(cache=True, nogil=True)
 def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, thrust_gain,
              dt, settle, n, every, rec, truth, wind_rec, alerts, band):
     """``settle`` + ``n`` ticks; the last n recorded (rows as app/headless.py fly_hover). Returns
@@ -131,11 +95,30 @@ def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_
         sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t, roll, pitch, yaw, state[10], state[11],
                         state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
         flags = tick(x, p, s, m, dt, sensor_repeat)
-        sensor_repeat, n_alerts = record_faults(flags, k, sensor_repeat, alerts, n_alerts)
-        if not physics_step(x, thrust_gain, cmd, state, motors, wind[k], dt, airframe, k1, k2, k3, k4, tmp, tv,
-                            sensor_state, sensor_config, nav_noise[k + 1], band):
-            in_band = False
+        if flags & (F_SENSOR | F_ATT_DIVERGED | F_POS_DIVERGED):
+            if flags & F_SENSOR:
+                if not sensor_repeat:
+                    sensor_repeat = True
+                    if n_alerts < alerts.shape[0]:
+                        alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
+                    n_alerts += 1
+            else:
+                sensor_repeat = False
+                if n_alerts < alerts.shape[0]:
+                    alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
+                n_alerts += 1
+        # Simulator.step
+        for i in range(4):
+            cmd[i] = x[X_CMD + i]
+            if thrust_gain != 1.0:
+                cmd[i] *= thrust_gain
+        w = wind[k]
+        rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp, tv)
         t += dt
+        sensors_advance(sensor_state, sensor_config, nav_noise[k + 1], dt)
+        h = min(max(-state[2], band[2]), band[3])
+        if abs(h - band[0]) > band[1]:
+            in_band = False
         if k >= settle:
             r = k - settle
             rec[r, 0], rec[r, 1] = x[X_ETA_REF], x[X_ETA_REF + 1]
