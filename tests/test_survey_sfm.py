@@ -268,8 +268,18 @@ def test_ctrl_c_during_survey_exits_cleanly():
     assert p.returncode == 130, err
     assert "Traceback" not in err and err.strip().splitlines() == ["gustguard survey: interrupted"]
     assert out == ""
-    for c in children:
-        assert not os.path.exists(f"/proc/{c}") or open(f"/proc/{c}/stat").read().split()[2] == "Z"
+    def gone(pid: str) -> bool:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().split()[2] == "Z"
+        except OSError:
+            return True
+    # the pool's workers are joined before exit; multiprocessing's resource tracker leaves a moment
+    # after the parent, when it reads the end of its pipe
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not all(gone(c) for c in children):
+        time.sleep(0.1)
+    assert all(gone(c) for c in children), [c for c in children if not gone(c)]
 
 
 def test_flight_records_the_readout_motion_and_the_gimbal_attenuates_it():

@@ -431,6 +431,15 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _start_pool(processes: int):
+    """A pool of spawned worker processes, or None where this machine cannot start subprocesses."""
+    import multiprocessing as mp
+    try:
+        return mp.get_context("spawn").Pool(processes, initializer=_ignore_sigint)
+    except (OSError, RuntimeError, ImportError):
+        return None
+
+
 def _fly_worker(args) -> SurveyRun:
     config, comp = args
     return fly_survey(config, comp)
@@ -444,29 +453,33 @@ def fly_runs(config: SurveyConfig) -> tuple[SurveyPlan, Terrain, np.ndarray, lis
     modes = config.runs()
     runs: list[SurveyRun] | None = None
     if len(modes) > 1 and config.parallel and (os.cpu_count() or 1) >= 2:
+        import signal
+        import threading
+        # while the workers start, SIGINT is ignored, so they are born ignoring it (an ignored signal
+        # stays ignored across exec) and cannot print a traceback; it is also blocked, so a Ctrl-C in
+        # that moment stays pending (Linux keeps a blocked signal pending even while it is ignored) and
+        # is raised here as soon as the handler is back, and the pool is then terminated
+        main = threading.current_thread() is threading.main_thread()
+        pool = None
         try:
-            import multiprocessing as mp
-            import signal
-            import threading
-            # the workers are born ignoring Ctrl-C (an ignored signal stays ignored across exec),
-            # so a Ctrl-C while they start cannot print their tracebacks; the parent handles it
-            main = threading.current_thread() is threading.main_thread()
-            old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+            if main:
+                signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
             try:
-                pool = mp.get_context("spawn").Pool(len(modes), initializer=_ignore_sigint)
+                pool = _start_pool(len(modes))
             finally:
                 if main:
-                    signal.signal(signal.SIGINT, old)
-        except (OSError, RuntimeError, ImportError):   # no subprocesses here: fly one after the other
-            pool = None
-        if pool is not None:
-            try:
+                    signal.signal(signal.SIGINT, handler)
+                    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+            if pool is not None:
                 runs = pool.map(_fly_worker, [(config, m) for m in modes])
                 pool.close()
-            except BaseException:       # Ctrl-C (the workers ignore it) or a worker's error: stop them
+        except BaseException:       # Ctrl-C (the workers ignore it) or a worker's error: stop them
+            if pool is not None:
                 pool.terminate()
-                raise
-            finally:
+            raise
+        finally:
+            if pool is not None:
                 pool.join()
     if runs is None:
         runs = [fly_survey(config, m, plan, terrain, checks) for m in modes]
