@@ -1,7 +1,7 @@
 """The operator page and the viser view in headless Debian Chromium (Python playwright with
 ``executable_path``; no browser download). Software WebGL on a small box is slow: generous timeouts.
 
-Screenshots go to test-artifacts/; one page screenshot is copied to docs/dashboard.png for the README.
+Screenshots go to test-artifacts/; one page screenshot is copied to static/guide/dashboard.png for the README.
 """
 from __future__ import annotations
 
@@ -117,7 +117,7 @@ def test_viser_view_loads_and_draws(dashboard, server):
     dashboard.screenshot(path=str(shot))
     assert shot.stat().st_size > 20_000  # a rendered page, not a blank one
     if os.environ.get("GUSTGUARD_UPDATE_SCREENSHOT") == "1":  # refresh the README's picture on purpose only
-        shutil.copyfile(shot, REPO / "docs" / "dashboard.png")
+        shutil.copyfile(shot, REPO / "static" / "guide" / "dashboard.png")
 
 
 def test_page_switch_flips_compensation_in_the_api(dashboard, server):
