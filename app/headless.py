@@ -102,12 +102,16 @@ class _Flight:
     truth: np.ndarray  # (n, N_TRUTH)
     wind: np.ndarray  # (samples, 5): estimated north/east, true north/east, valid
     wall_s: float = 0.0
+    lean: bool = False  # rec holds hover_loop.LEAN_COLUMNS only (no truth, no wind): the sweep's flight
 
 
-def _start(config: FlyConfig, compensation: bool, position_compensation: bool) -> _Flight:
+def _start(config: FlyConfig, compensation: bool, position_compensation: bool, lean: bool = False) -> _Flight:
     vehicle = build_vehicle(config, compensation, position_compensation)
     steps = int(round(config.duration_s * config.rate_hz))
     n = steps - int(round(SETTLE_S * config.rate_hz))
+    if lean:
+        return _Flight(vehicle, np.empty((n, hover_loop.LEAN_COLUMNS)), np.empty((1, N_TRUTH)), np.empty((1, 5)),
+                       lean=True)
     every = max(1, int(round(config.rate_hz / WIND_SAMPLE_HZ)))
     return _Flight(vehicle, np.empty((n, 12)), np.empty((n, N_TRUTH)), np.empty((n // every + 1, 5)))
 
@@ -154,7 +158,7 @@ def _compiled_job(config: FlyConfig, f: _Flight):
         out = hover_loop.fly_loop(x, fc.p, fc.s, inputs.state, inputs.motors, inputs.airframe, inputs.sensor_config,
                                   inputs.sensor_state, inputs.nav_noise, inputs.meas_noise, inputs.wind,
                                   inputs.thrust_gain, inputs.dt_s, settle, len(f.rec), every, f.rec, f.truth, f.wind,
-                                  alerts, np.array(inputs.altitude_band_m))
+                                  alerts, np.array(inputs.altitude_band_m), f.lean)
         return out, alerts, x, time.perf_counter() - wall0
 
     return run
@@ -172,6 +176,14 @@ def _finish_compiled(config: FlyConfig, f: _Flight, result) -> bool:
     f.wind = f.wind[:j]
     f.wall_s = wall
     return True
+
+
+def _summary(f: _Flight) -> dict:
+    """What the sweep keeps of a flight, from its lean record: the same numbers as ``_metrics``."""
+    rec = f.rec
+    return {"attitude_rms_deg": metrics.attitude_rms_deg(rec[:, 0], rec[:, 1]),
+            "position_rms_m": metrics.rms(metrics.horizontal_error(rec[:, 2], rec[:, 3], 0.0, 0.0)),
+            "alerts": list(f.vehicle.fc.alerts), "wall_seconds": f.wall_s}
 
 
 def _metrics(config: FlyConfig, f: _Flight, compensation: bool, position_compensation: bool,
@@ -218,11 +230,12 @@ def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool
 
 
 def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int | None = None,
-                    with_margins: bool = True) -> list[dict]:
+                    with_margins: bool = True, summary_only: bool = False) -> list[dict]:
     """``[fly_hover(c, comp, poscomp) for c, comp, poscomp in runs]`` (the same dicts, the same
     numbers), the compiled flights run side by side on ``workers`` threads (default: the CPUs;
-    the loop releases the GIL)."""
-    flights = [_start(c, comp, pos) for c, comp, pos in runs]
+    the loop releases the GIL). ``summary_only``: each dict only the sweep's keys (attitude and
+    position RMS, alerts, wall seconds; the same numbers), from flights that record only those."""
+    flights = [_start(c, comp, pos, lean=summary_only) for c, comp, pos in runs]
     jobs = [_compiled_job(c, f) for (c, _, _), f in zip(runs, flights)]
     workers = workers or os.cpu_count() or 1
     todo = [i for i, j in enumerate(jobs) if j is not None]
@@ -233,10 +246,16 @@ def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int |
                 results[i] = r
     out = []
     for i, ((c, comp, pos), f) in enumerate(zip(runs, flights)):
-        if i not in results or not _finish_compiled(c, f, results[i]):
+        if i in results and _finish_compiled(c, f, results[i]):
+            if f.lean:
+                out.append(_summary(f))
+                continue
+        else:
             f = _start(c, comp, pos)
             _fly_per_tick(c, f)
-        out.append(_metrics(c, f, comp, pos, with_margins))
+        m = _metrics(c, f, comp, pos, with_margins)
+        out.append({k: m[k] for k in ("attitude_rms_deg", "position_rms_m", "alerts", "wall_seconds")}
+                   if summary_only else m)
     return out
 
 

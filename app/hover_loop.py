@@ -29,6 +29,8 @@ from app.control.kernels.tick import tick, wind_estimate
 # wind models whose output is a function of time alone (their ``step`` ignores the position)
 POSITION_FREE_WINDS = (ConstantWind, SinesWind, GustWind)
 REC_COLUMNS = 12  # fly_hover's per-tick record (app/headless.py)
+# the lean record: attitude error roll, pitch (η_ref − true η, rad), nav position north, east (m)
+LEAN_COLUMNS = 4
 MAX_ALERT_EVENTS = 256
 
 
@@ -77,9 +79,10 @@ def prepare(sim: Simulator, steps: int) -> HoverInputs | None:
 
 @njit(cache=True, nogil=True)
 def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, thrust_gain,
-             dt, settle, n, every, rec, truth, wind_rec, alerts, band):
+             dt, settle, n, every, rec, truth, wind_rec, alerts, band, lean):
     """``settle`` + ``n`` ticks; the last n recorded (rows as app/headless.py fly_hover). Returns
-    (wind samples, alert events, whether the altitude stayed in the wind's tuning band)."""
+    (wind samples, alert events, whether the altitude stayed in the wind's tuning band).
+    ``lean``: record only what the sweep keeps (LEAN_COLUMNS), no truth and no wind samples."""
     m = np.empty(N_M)
     cmd = np.empty(4)
     k1, k2, k3, k4, tmp = np.empty(13), np.empty(13), np.empty(13), np.empty(13), np.empty(13)
@@ -113,13 +116,20 @@ def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_
             if thrust_gain != 1.0:
                 cmd[i] *= thrust_gain
         w = wind[k]
-        rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp, tv)
+        if lean:
+            rb.step_untracked(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp)
+        else:
+            rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp, tv)
         t += dt
         sensors_advance(sensor_state, sensor_config, nav_noise[k + 1], dt)
         h = min(max(-state[2], band[2]), band[3])
         if abs(h - band[0]) > band[1]:
             in_band = False
-        if k >= settle:
+        if k >= settle and lean:
+            r = k - settle
+            rec[r, 0], rec[r, 1] = x[X_ETA_REF] - roll, x[X_ETA_REF + 1] - pitch
+            rec[r, 2], rec[r, 3] = m[7], m[8]
+        elif k >= settle:
             r = k - settle
             rec[r, 0], rec[r, 1] = x[X_ETA_REF], x[X_ETA_REF + 1]
             rec[r, 2], rec[r, 3] = m[7], m[8]

@@ -44,5 +44,6 @@ class GaussianStream:
         """The first ``n_rows`` rows a fresh ``GaussianStream(seed, width, block_rows)`` hands out,
         drawn block by block exactly as the stream draws them."""
         rng = np.random.default_rng(seed)
-        blocks = -(-n_rows // block_rows)
-        return np.concatenate([rng.standard_normal((block_rows, width)) for _ in range(max(1, blocks))])[:n_rows]
+        blocks = max(1, -(-n_rows // block_rows))
+        # one draw of all the blocks: the generator fills it in the order the blocks would come
+        return rng.standard_normal((blocks * block_rows, width))[:n_rows]

@@ -109,14 +109,9 @@ N_TRUTH = 12
 
 
 @njit(cache=True)
-def step(s, thrust_n, thrust_cmd_n, wind_n, wind_e, wind_d, dt, p, k1, k2, k3, k4, tmp, truth):
-    """Advance state ``s`` and motor thrusts by one RK4 step of ``dt`` seconds (in place).
-
-    The motors move first (exact first-order lag toward the clipped command; a non-finite
-    command idles the motor), then the rigid body is integrated with that rotor wrench held
-    over the step. ``truth`` receives, for the state at the start of the step: ZYX Euler
-    angles, their rates and accelerations (from the exact ds/dt) and the rotor torque.
-    """
+def motors_step(thrust_n, thrust_cmd_n, dt, p):
+    """Move the motor thrusts one step (exact first-order lag toward the clipped command; a
+    non-finite command idles the motor); returns their wrench (rotor_wrench) for the step."""
     alpha = 1.0 - math.exp(-dt / p[P_TAU])
     for i in range(4):
         c = thrust_cmd_n[i]
@@ -124,14 +119,12 @@ def step(s, thrust_n, thrust_cmd_n, wind_n, wind_e, wind_d, dt, p, k1, k2, k3, k
             c = p[P_TMIN]
         c = min(max(c, p[P_TMIN]), p[P_TMAX])
         thrust_n[i] += alpha * (c - thrust_n[i])
-    total, tx, ty, tz = rotor_wrench(thrust_n, p)
-    derivative(s, k1, total, tx, ty, tz, wind_n, wind_e, wind_d, p)
-    roll, pitch, yaw = quat_to_euler(s[6], s[7], s[8], s[9])
-    deta, ddeta = euler_rates_and_accel(roll, pitch, (s[10], s[11], s[12]), (k1[10], k1[11], k1[12]))
-    truth[0], truth[1], truth[2] = roll, pitch, yaw
-    truth[3], truth[4], truth[5] = deta
-    truth[6], truth[7], truth[8] = ddeta
-    truth[9], truth[10], truth[11] = tx, ty, tz
+    return rotor_wrench(thrust_n, p)
+
+
+@njit(cache=True)
+def body_step(s, k1, total, tx, ty, tz, wind_n, wind_e, wind_d, dt, p, k2, k3, k4, tmp):
+    """The RK4 step of the rigid body from k1 = ds/dt at the start, the rotor wrench held over it."""
     for i in range(N_STATE):
         tmp[i] = s[i] + 0.5 * dt * k1[i]
     derivative(tmp, k2, total, tx, ty, tz, wind_n, wind_e, wind_d, p)
@@ -146,6 +139,33 @@ def step(s, thrust_n, thrust_cmd_n, wind_n, wind_e, wind_d, dt, p, k1, k2, k3, k
     norm = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
     for i in range(6, 10):
         s[i] /= norm
+
+
+@njit(cache=True)
+def step(s, thrust_n, thrust_cmd_n, wind_n, wind_e, wind_d, dt, p, k1, k2, k3, k4, tmp, truth):
+    """Advance state ``s`` and motor thrusts by one RK4 step of ``dt`` seconds (in place).
+
+    The motors move first (motors_step), then the rigid body is integrated with that rotor wrench
+    held over the step. ``truth`` receives, for the state at the start of the step: ZYX Euler
+    angles, their rates and accelerations (from the exact ds/dt) and the rotor torque.
+    """
+    total, tx, ty, tz = motors_step(thrust_n, thrust_cmd_n, dt, p)
+    derivative(s, k1, total, tx, ty, tz, wind_n, wind_e, wind_d, p)
+    roll, pitch, yaw = quat_to_euler(s[6], s[7], s[8], s[9])
+    deta, ddeta = euler_rates_and_accel(roll, pitch, (s[10], s[11], s[12]), (k1[10], k1[11], k1[12]))
+    truth[0], truth[1], truth[2] = roll, pitch, yaw
+    truth[3], truth[4], truth[5] = deta
+    truth[6], truth[7], truth[8] = ddeta
+    truth[9], truth[10], truth[11] = tx, ty, tz
+    body_step(s, k1, total, tx, ty, tz, wind_n, wind_e, wind_d, dt, p, k2, k3, k4, tmp)
+
+
+@njit(cache=True)
+def step_untracked(s, thrust_n, thrust_cmd_n, wind_n, wind_e, wind_d, dt, p, k1, k2, k3, k4, tmp):
+    """``step`` without the truth vector (for a flight that records none: the sweep)."""
+    total, tx, ty, tz = motors_step(thrust_n, thrust_cmd_n, dt, p)
+    derivative(s, k1, total, tx, ty, tz, wind_n, wind_e, wind_d, p)
+    body_step(s, k1, total, tx, ty, tz, wind_n, wind_e, wind_d, dt, p, k2, k3, k4, tmp)
 
 
 @njit(cache=True)

@@ -33,7 +33,7 @@ def _fly_chunk(runs: Sequence[Run]) -> list[dict]:
     """Fly ``runs`` in order; one summary each. The margins are computed once per case elsewhere
     (app/sweep/robustness.py), not once per seed."""
     # one thread: the chunks are already spread over the worker processes (or Ray tasks)
-    return [run_summary(m) for m in fly_hover_batch(runs, workers=1, with_margins=False)]
+    return [run_summary(m) for m in fly_hover_batch(runs, workers=1, with_margins=False, summary_only=True)]
 
 
 @dataclass(frozen=True)
