@@ -3,7 +3,9 @@ one process, the local pool on all cores, and (with --ray) a local Ray — on th
 whether the three give the same cases. Target (issue 14): ≥ 5 M vehicle-steps/s on a 2-core
 machine (needs the compiled, batched tick; the per-tick Python path gives thousands).
 
-    python bench/bench_sweep.py [--seeds 4] [--duration 10] [--ray]
+    python bench/bench_sweep.py [--seeds 8] [--duration 30] [--ray]
+
+(A short sweep measures the pool's start-up more than the flights: 8 seeds of 30 s are 480 k steps.)
 """
 from __future__ import annotations
 
@@ -13,11 +15,13 @@ from app.sweep.cli import sweep_result
 from app.sweep.grid import SweepOptions
 from app.sweep.runner import default_workers
 
+TARGET_STEPS_PER_S = 5.0e6  # issue 14's goal on this 2-core machine
+
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=4, help="seeds per case; 2 cases (PID, DHGO), so 2×seeds runs")
-    p.add_argument("--duration", type=float, default=10.0)
+    p.add_argument("--seeds", type=int, default=8, help="seeds per case; 2 cases (PID, DHGO), so 2×seeds runs")
+    p.add_argument("--duration", type=float, default=30.0)
     p.add_argument("--ray", action="store_true", help="also on a local Ray started for the benchmark")
     args = p.parse_args()
     options = SweepOptions(wind_speeds_m_s=(6.0,), turbulences=("sines",), seeds=args.seeds, hs=(30.0,), cs=(1.0,),
@@ -33,6 +37,8 @@ def main() -> None:
         rate = r["vehicle_steps"] / r["wall_seconds"]
         print(f"{label:>22}: {r['vehicle_steps']:,} vehicle-steps in {r['wall_seconds']:.1f} s = {rate:,.0f}/s")
     base = results[0][1]["vehicle_steps"] / results[0][1]["wall_seconds"]
+    best = max(r["vehicle_steps"] / r["wall_seconds"] for _, r in results)
+    print(f"{'goal':>22}: 5,000,000/s; the fastest mode here reaches {100 * best / TARGET_STEPS_PER_S:.1f} % of it")
     for label, r in results[1:]:
         same = r["cases"] == results[0][1]["cases"]
         print(f"{label:>22}: {r['vehicle_steps'] / r['wall_seconds'] / base:.2f}× one process; cases identical: {same}")

@@ -1,0 +1,114 @@
+"""Benchmark: where one vehicle-step's time goes in a compiled hover flight, measured side by side
+in one run — the whole loop (app/hover_loop.fly_loop, full record and the sweep's lean record),
+and each part alone in a compiled loop of the same length: the sensors, the firmware's tick, the
+rigid-body step, and the inputs drawn beforehand (noise rows, wind series). Printed in µs per
+step and against the budget of the sweep goal (5 M vehicle-steps/s on 2 cores = 0.4 µs per step
+per core).
+
+    python bench/bench_step_cost.py [--duration 30] [--turbulence sines|dryden]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from numba import njit
+
+from app import hover_loop
+from app.control.kernels.layout import N_M
+from app.control.kernels.tick import tick
+from app.headless import FlyConfig, _compiled_job, _start
+from sim import rigid_body as rb
+from sim import wind_series
+from sim.noise import GaussianStream
+from sim.sensors import sensors_advance, sensors_measure
+
+BUDGET_US = 2 / 5.0e6 * 1e6  # µs per step per core at 5 M steps/s on 2 cores
+
+
+@njit(cache=True)
+def _physics_only(state, motors, airframe, wind, dt, n):
+    k1, k2, k3, k4, tmp = np.empty(13), np.empty(13), np.empty(13), np.empty(13), np.empty(13)
+    cmd = motors.copy()
+    for k in range(n):
+        w = wind[k]
+        rb.step_untracked(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp)
+    return state[0]
+
+
+@njit(cache=True)
+def _sensors_only(sensor_state, sensor_config, meas, nav, state, dt, n):
+    m = np.empty(N_M)
+    t = 0.0
+    for k in range(n):
+        roll, pitch, yaw = rb.quat_to_euler(state[6], state[7], state[8], state[9])
+        sensors_measure(sensor_state, sensor_config, meas[k + 1], t, roll, pitch, yaw, state[10], state[11],
+                        state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
+        sensors_advance(sensor_state, sensor_config, nav[k + 1], dt)
+        t += dt
+    return m
+
+
+@njit(cache=True)
+def _tick_only(x, p, s, m, dt, n):
+    flags = 0
+    for _ in range(n):
+        flags |= tick(x, p, s, m, dt, False)
+    return flags
+
+
+def _per_step_us(fn, steps: int) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return (time.perf_counter() - t0) / steps * 1e6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--turbulence", default="sines", choices=("sines", "dryden"))
+    args = ap.parse_args()
+    config = FlyConfig(duration_s=args.duration, turbulence=args.turbulence)
+    steps = int(round(config.duration_s * config.rate_hz))
+
+    def whole_loop(lean: bool) -> float:
+        for _ in range(2):  # the first call compiles or loads the cache
+            f = _start(config, True, False, lean=lean)
+            _, _, _, wall = _compiled_job(config, f)()
+        return wall / steps * 1e6
+
+    full, lean = whole_loop(False), whole_loop(True)
+    sim = _start(config, True, False).vehicle.sim
+    inputs = hover_loop.prepare(sim, steps)
+    fc = _start(config, True, False).vehicle.fc
+    hover = sim.state.copy()
+    m = _sensors_only(inputs.sensor_state.copy(), inputs.sensor_config, inputs.meas_noise, inputs.nav_noise, hover,
+                      inputs.dt_s, 1)
+    _physics_only(hover.copy(), inputs.motors.copy(), inputs.airframe, inputs.wind, inputs.dt_s, 1)
+    _tick_only(fc.x.copy(), fc.p, fc.s, m, inputs.dt_s, 1)
+    n = steps - 1
+    parts = {
+        "sensors (measure + advance)": _per_step_us(lambda: _sensors_only(
+            inputs.sensor_state.copy(), inputs.sensor_config, inputs.meas_noise, inputs.nav_noise, hover.copy(),
+            inputs.dt_s, n), n),
+        "firmware tick": _per_step_us(lambda: _tick_only(fc.x.copy(), fc.p, fc.s, m, inputs.dt_s, n), n),
+        "rigid body + motors (RK4)": _per_step_us(lambda: _physics_only(
+            hover.copy(), inputs.motors.copy(), inputs.airframe, inputs.wind, inputs.dt_s, n), n),
+        "noise rows (drawn before)": _per_step_us(lambda: (GaussianStream.rows_for(1, 6, steps + 1),
+                                                           GaussianStream.rows_for(2, 6, steps + 1)), steps),
+        f"wind series ({args.turbulence}, drawn before)": _per_step_us(lambda: wind_series.series(
+            type(sim._wind)(sim.config.wind), inputs.dt_s, steps, sim.config.start_position_ned_m), steps),
+    }
+    print(f"{steps:,} steps of a {args.turbulence} hover at 1 kHz, µs per vehicle-step (one core):")
+    print(f"  {'whole loop, full record':<38} {full:6.2f}")
+    print(f"  {'whole loop, the sweep record':<38} {lean:6.2f}")
+    for label, us in parts.items():
+        print(f"  {label:<38} {us:6.2f}")
+    total = lean + parts["noise rows (drawn before)"] + parts[f"wind series ({args.turbulence}, drawn before)"]
+    print(f"  {'a sweep flight (loop + inputs)':<38} {total:6.2f}  = {2 / total:.2f} M steps/s on 2 cores at best")
+    print(f"  {'goal budget (5 M/s on 2 cores)':<38} {BUDGET_US:6.2f}  ({total / BUDGET_US:.1f}× over)")
+
+
+if __name__ == "__main__":
+    main()
