@@ -143,33 +143,20 @@ def position_update(x, mass_kg, pos, vel, pos_sp, vel_ff, yaw_sp, eta0, eta1, et
     """(thrust_n, roll_ref, pitch_ref, yaw_ref) from NED position/velocity, a setpoint and δ̂_p."""
     g = X_GAINS
     kp, kd, ki = x[g + G_POS_KP], x[g + G_POS_KD], x[g + G_POS_KI]
-    acc0 = acc1 = acc2 = 0.0
     if x[X_POS_COMP] != 0.0:
         decay = math.exp(-dt_s / POS_BUMPLESS_TAU_S)
         tr = X_POS_TRANSFER
         for i in range(3):
             x[tr + i] *= decay
-            a = kp * (pos_sp[i] - pos[i]) + kd * (vel_ff[i] - vel[i]) - est[i] + x[tr + i]
-            if i == 0:
-                acc0 = a
-            elif i == 1:
-                acc1 = a
-            else:
-                acc2 = a
+            x[X_ACC_CMD + i] = kp * (pos_sp[i] - pos[i]) + kd * (vel_ff[i] - vel[i]) - est[i] + x[tr + i]
     else:
         lim = POS_INTEGRATOR_LIMIT_M_S2
         for i in range(3):
             e = pos_sp[i] - pos[i]
             it = min(lim, max(-lim, x[X_POS_INT + i] + ki * e * dt_s))
             x[X_POS_INT + i] = it
-            a = kp * e + kd * (vel_ff[i] - vel[i]) + it
-            if i == 0:
-                acc0 = a
-            elif i == 1:
-                acc1 = a
-            else:
-                acc2 = a
-    x[X_ACC_CMD], x[X_ACC_CMD + 1], x[X_ACC_CMD + 2] = acc0, acc1, acc2
+            x[X_ACC_CMD + i] = kp * e + kd * (vel_ff[i] - vel[i]) + it
+    acc0, acc1, acc2 = x[X_ACC_CMD], x[X_ACC_CMD + 1], x[X_ACC_CMD + 2]
     # vertical: never ask for less than 30 % of g upward specific force
     up = max(0.3 * GRAVITY_M_S2, GRAVITY_M_S2 - acc2)
     horiz = math.hypot(acc0, acc1)
