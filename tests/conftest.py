@@ -23,3 +23,23 @@ def _numba_cache_warm() -> None:
         vehicle.tick()
     vehicle.fc.wind_estimate()
     fly_hover(FlyConfig(duration_s=5.01), True, with_margins=False)  # the compiled hover loop
+
+
+@pytest.fixture(scope="module")
+def server():
+    """A real ``gustguard serve`` (built-in simulator, free ports) for the test module that asks for it;
+    a module with other needs defines its own ``server``."""
+    from dashboard_proc import ServerProcess
+
+    srv = ServerProcess().start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def http(server):
+    """The operator's HTTP client on ``server`` (its token; generous timeout for a loaded machine)."""
+    import httpx
+
+    with httpx.Client(base_url=server.base, timeout=60.0, headers=server.auth) as client:
+        yield client

@@ -24,19 +24,6 @@ from dashboard_proc import ServerProcess, free_port, wait_for
 AXES = ("roll", "pitch", "yaw")
 
 
-@pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess().start()
-    yield srv
-    srv.stop()
-
-
-@pytest.fixture(scope="module")
-def http(server):
-    with httpx.Client(base_url=server.base, timeout=15.0, headers=server.auth) as client:  # the operator
-        yield client
-
-
 def state(http) -> dict:
     r = http.get("/api/state")
     assert r.status_code == 200

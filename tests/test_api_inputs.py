@@ -59,12 +59,6 @@ def server():
 
 
 @pytest.fixture(scope="module")
-def http(server):
-    with httpx.Client(base_url=server.base, timeout=15.0, headers=server.auth) as client:
-        yield client
-
-
-@pytest.fixture(scope="module")
 def session(http):
     name = http.get("/api/recording").json()["session"]
     assert name, "the server records from start-up"

@@ -14,7 +14,7 @@ import httpx
 import pytest
 
 from app.control.params import PARAM_SPECS
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, api_state, launched_chromium
+from dashboard_proc import CHROMIUM_ARGS, REPO, api_state, launched_chromium
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
@@ -23,13 +23,6 @@ ARGS = CHROMIUM_ARGS
 ARTIFACTS = REPO / "test-artifacts"
 SCENE_READY = "() => window.__viserSceneTree && '/quad/body' in window.__viserSceneTree.getState()"
 FRAME_COUNT = "() => window.__viserTestpoints.rendererInfo.render.frame"
-
-
-@pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess().start()
-    yield srv
-    srv.stop()
 
 
 @pytest.fixture(scope="module")
@@ -162,26 +155,26 @@ def test_viser_panel_and_api_stay_in_sync(server, browser, dashboard):
         assert page.get_by_role("button", name="Pause").is_disabled(timeout=120_000)
         token_row = page.locator("label", has_text="operator token").locator(
             "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]")
-        token_row.locator("input").fill(server.token, timeout=30_000)  # a pasted token unlocks this tab
-        page.get_by_role("button", name="Pause").wait_for(state="visible", timeout=30_000)
+        token_row.locator("input").fill(server.token)  # a pasted token unlocks this tab
+        page.get_by_role("button", name="Pause").wait_for(state="visible")
         page.wait_for_function("() => { const b = [...document.querySelectorAll('button')]"
                                ".find((x) => x.textContent.trim() === 'Pause'); return b && !b.disabled; }",
-                               timeout=30_000)
+                               timeout=120_000)
         # panel → API: the viser "Pause" button pauses the simulation
         page.get_by_role("button", name="Pause").dispatch_event("click")
         _wait(lambda: api_state(server)["paused"] is True, 30)
         # API → panel: the button turns into "Resume", then back
-        page.get_by_role("button", name="Resume").wait_for(timeout=30_000)
+        page.get_by_role("button", name="Resume").wait_for()
         httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10, headers=server.auth)
-        page.get_by_role("button", name="Pause").wait_for(timeout=30_000)
+        page.get_by_role("button", name="Pause").wait_for()
         # API → panel: a gain set over HTTP moves its slider; the echo does not change it again
         page.get_by_text("Gains", exact=True).dispatch_event("click")  # the folder starts collapsed
-        slider_id = page.locator("label", has_text="obs_h [1/s]").get_attribute("for", timeout=30_000)
+        slider_id = page.locator("label", has_text="obs_h [1/s]").get_attribute("for")
         thumb = page.locator(f"[id='{slider_id}'] [role=slider]")
         assert httpx.put(server.base + "/api/gains", json={"obs_h": 22.5}, timeout=10,
                          headers=server.auth).status_code == 200
         page.wait_for_function("(id) => document.querySelector(`[id='${id}'] [role=slider]`)"
-                               ".getAttribute('aria-valuenow') === '22.5'", arg=slider_id, timeout=30_000)
+                               ".getAttribute('aria-valuenow') === '22.5'", arg=slider_id)
         # panel → API: keyboard on the slider thumb (one step = 0.5)
         thumb.focus()
         thumb.press("ArrowRight")

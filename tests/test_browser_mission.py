@@ -9,24 +9,16 @@ embedded view draws.
 """
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import httpx
 import pytest
 
-from dashboard_proc import ServerProcess, launched_chromium, wait_for
+from dashboard_proc import launched_chromium, wait_for
 from viser_client import RawViserClient
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
-
-
-@pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess().start()
-    yield srv
-    srv.stop()
 
 
 def test_fly_it_live_from_the_page(server):

@@ -7,7 +7,7 @@ import re
 import httpx
 
 from tests.test_browser import (SCENE_READY, _wait, api_state, browser, dashboard, pytestmark,  # noqa: F401
-                                server, viser_frame)
+                                viser_frame)
 
 
 def test_position_switch_is_named_for_a_screen_reader_and_flips_comp_pos_live(dashboard, server):

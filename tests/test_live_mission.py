@@ -15,28 +15,12 @@ from __future__ import annotations
 import math
 import time
 
-import httpx
-import pytest
-
-from dashboard_proc import ServerProcess, wait_for
+from dashboard_proc import wait_for
 
 SMALL = {"altitude_m": 30.0, "area_north_m": 20.0, "area_east_m": 10.0}
 CROSS_TRACK_LIMIT_M = 2.0  # the simulator's navigation error is ~1 m (GNSS/EKF); the tracking adds little
 BUMP_TILT_DEG = 4.0        # largest change of roll/pitch between two 0.1-s samples around a switch
 BUMP_POSITION_M = 1.5      # largest tracking error (setpoint vs navigation) around a switch
-
-
-@pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess().start()
-    yield srv
-    srv.stop()
-
-
-@pytest.fixture(scope="module")
-def http(server):
-    with httpx.Client(base_url=server.base, timeout=30.0, headers=server.auth) as client:
-        yield client
 
 
 def _tilt_deg(s: dict) -> tuple[float, float]:

@@ -2,10 +2,9 @@
 import threading
 
 import httpx
-import pytest
 
 from app.api.log_download import CHUNK_BYTES, log_snapshot
-from dashboard_proc import ServerProcess, wait_for
+from dashboard_proc import wait_for
 
 
 def test_the_snapshot_ignores_what_is_appended_while_it_is_read(tmp_path):
@@ -28,13 +27,6 @@ def test_binary_logs_are_cut_at_their_size_not_at_a_newline(tmp_path):
     with path.open("ab") as f:
         f.write(b"more")
     assert size == 6 and b"".join(chunks) == b"\xfd\x09\n\x00\x01\x02"
-
-
-@pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess().start()
-    yield srv
-    srv.stop()
 
 
 def test_live_logs_download_whole_while_the_recorder_writes(server):

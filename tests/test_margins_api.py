@@ -19,12 +19,6 @@ def server():
     srv.stop()
 
 
-@pytest.fixture(scope="module")
-def http(server):
-    with httpx.Client(base_url=server.base, timeout=60.0, headers=server.auth) as client:
-        yield client
-
-
 def test_margins_of_candidates_on_the_airframe_as_flown_change_nothing(http):
     before = http.get("/api/gains").json()
     dhgo = http.post("/api/margins", json={}).json()  # the current gains: the paper's DHGO, compensating

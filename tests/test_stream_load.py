@@ -10,21 +10,12 @@ import threading
 import time
 
 import httpx
-import pytest
 from websockets.sync.client import connect
 
-from dashboard_proc import ServerProcess
 from viser_client import RawViserClient
 
 FAST_CLIENTS = 6
 SECONDS = 4.0
-
-
-@pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess().start()
-    yield srv
-    srv.stop()
 
 
 def stalled_stream_client(port: int) -> socket.socket:

@@ -12,13 +12,6 @@ from dashboard_proc import ServerProcess, wait_for
 SMALL = {"area_north_m": 120.0, "area_east_m": 80.0, "altitude_m": 60.0, "check_points": 40}
 
 
-@pytest.fixture(scope="module")
-def server():
-    proc = ServerProcess().start()
-    yield proc
-    proc.stop()
-
-
 def test_plan_is_instant_and_flying_needs_the_operator(server):
     base = server.base
     plan = httpx.post(f"{base}/api/survey/plan", json=SMALL, timeout=10).json()["plan"]
