@@ -13,6 +13,7 @@ handling failed.
 Modules:
 - ``vehicle``: ``MavlinkVehicle`` — the flight and I/O threads, one control tick, flight
   modes, arming, the land detector and auto-disarm
+- ``host``: ``VehicleHost``, the vehicle as the modules below see it (a Protocol: they never import ``vehicle``)
 - ``config``: ``VehicleConfig``; home and the envelope (altitude and range limits)
 - ``flavour``: what it shows and accepts as an ArduPilot (ArduCopter) vehicle rather than PX4
 - ``frame``: the motor layout it reports (FRAME_* / CA_ROTOR*) and mixes for

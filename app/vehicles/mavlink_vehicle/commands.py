@@ -10,7 +10,7 @@ returns (MAV_RESULT, reason or None).
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Optional
+from typing import Optional
 
 from app.control.params import PARAM_SPECS
 from app.vehicles import px4_modes as px4
@@ -19,26 +19,24 @@ from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, finite
 from app.vehicles.mavlink_vehicle.failsafe import OFFBOARD_LOSS_S
+from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.params import param_value_message
 from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_DENIED, RESULT_TEMP_REJECTED, RESULT_UNSUPPORTED
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
 from app.vehicles.mavlink_vehicle.streams import AUTOPILOT_VERSION, HEARTBEAT, HOME_POSITION, MESSAGE_INTERVAL, STREAMS
 from app.vehicles.mavlink_vehicle.telemetry import autopilot_version, heartbeat, stream_messages
 
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
-
 FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPilot convention)
 
 
-def ack(v: MavlinkVehicle, command: int, result: int, reason: Optional[str], src_sys: int, src_comp: int,
+def ack(v: VehicleHost, command: int, result: int, reason: Optional[str], src_sys: int, src_comp: int,
          severity: int = SEV_WARNING) -> None:
     v.queue_out([mavlink.MAVLink_command_ack_message(command, result, 0, 0, src_sys, src_comp)])
     if reason:
         v.statustext(reason, severity if result != RESULT_ACCEPTED else SEV_INFO, key=f"ack:{command}:{reason[:30]}")
 
 
-def handle_command(v: MavlinkVehicle, msg, src_sys: int, src_comp: int) -> None:
+def handle_command(v: VehicleHost, msg, src_sys: int, src_comp: int) -> None:
     cmd = msg.command
     if msg.get_type() == "COMMAND_INT":
         p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
@@ -61,7 +59,7 @@ def handle_command(v: MavlinkVehicle, msg, src_sys: int, src_comp: int) -> None:
     v.queue_out(held)
 
 
-def _cmd_arm(v: MavlinkVehicle, p, frame):
+def _cmd_arm(v: VehicleHost, p, frame):
     if p[0] == 1.0:
         return v.arm()
     if p[0] == 0.0:
@@ -70,7 +68,7 @@ def _cmd_arm(v: MavlinkVehicle, p, frame):
     return RESULT_DENIED, f"arm/disarm: param1 must be 1 or 0, got {p[0]!r}"
 
 
-def _cmd_takeoff(v: MavlinkVehicle, p, frame):
+def _cmd_takeoff(v: VehicleHost, p, frame):
     if flavour.is_ardupilot(v):
         reason, rel = flavour.takeoff_refusal(v, p[6])
         if reason is not None:
@@ -98,22 +96,22 @@ def _cmd_takeoff(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
-def _cmd_land(v: MavlinkVehicle, p, frame):
+def _cmd_land(v: VehicleHost, p, frame):
     v.set_mode(px4.MODE_LAND)
     return RESULT_ACCEPTED, None
 
 
-def _cmd_rtl(v: MavlinkVehicle, p, frame):
+def _cmd_rtl(v: VehicleHost, p, frame):
     v.set_mode(px4.MODE_RTL)
     return RESULT_ACCEPTED, None
 
 
-def _cmd_loiter(v: MavlinkVehicle, p, frame):
+def _cmd_loiter(v: VehicleHost, p, frame):
     v.set_mode(px4.MODE_LOITER, ap_mode=flavour.AP["LOITER"])
     return RESULT_ACCEPTED, None
 
 
-def _cmd_set_mode(v: MavlinkVehicle, p, frame):
+def _cmd_set_mode(v: VehicleHost, p, frame):
     if not finite(p[0], p[1], p[2] if finite(p[2]) else 0.0):
         return RESULT_DENIED, "set mode: non-finite mode numbers"
     if flavour.is_ardupilot(v):  # param2 = the ArduCopter mode number
@@ -123,7 +121,7 @@ def _cmd_set_mode(v: MavlinkVehicle, p, frame):
     return do_set_mode(v, p[0], custom)
 
 
-def do_set_mode(v: MavlinkVehicle, base_mode: float, custom_mode: int):
+def do_set_mode(v: VehicleHost, base_mode: float, custom_mode: int):
     if not int(base_mode) & px4.FLAG_CUSTOM_MODE_ENABLED:
         return RESULT_DENIED, "set mode denied: only custom modes (base_mode bit 1) are supported"
     if flavour.is_ardupilot(v):
@@ -144,7 +142,7 @@ def do_set_mode(v: MavlinkVehicle, base_mode: float, custom_mode: int):
     return RESULT_ACCEPTED, None
 
 
-def _cmd_reposition(v: MavlinkVehicle, p, frame):
+def _cmd_reposition(v: VehicleHost, p, frame):
     if not v.flying:
         return RESULT_DENIED, "reposition denied: not flying"
     lat, lon, alt = p[4], p[5], p[6]
@@ -165,7 +163,7 @@ def _cmd_reposition(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
-def _cmd_set_interval(v: MavlinkVehicle, p, frame):
+def _cmd_set_interval(v: VehicleHost, p, frame):
     msg_id, interval = p[0], p[1]
     if not finite(msg_id, interval):
         return RESULT_DENIED, "set message interval: non-finite parameters"
@@ -178,7 +176,7 @@ def _cmd_set_interval(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
-def _cmd_get_interval(v: MavlinkVehicle, p, frame):
+def _cmd_get_interval(v: VehicleHost, p, frame):
     if not finite(p[0]) or int(p[0]) not in STREAMS and int(p[0]) != HEARTBEAT:
         return RESULT_DENIED, f"get message interval: message {p[0]!r} is not streamed"
     msg_id = int(p[0])
@@ -187,7 +185,7 @@ def _cmd_get_interval(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
-def _cmd_request_message(v: MavlinkVehicle, p, frame):
+def _cmd_request_message(v: VehicleHost, p, frame):
     if not finite(p[0]):
         return RESULT_DENIED, "request message: non-finite message id"
     msg_id = int(p[0])
@@ -211,7 +209,7 @@ def _cmd_request_message(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
-def _cmd_mission_start(v: MavlinkVehicle, p, frame):
+def _cmd_mission_start(v: VehicleHost, p, frame):
     """MAV_CMD_MISSION_START: the mission mode, from item param1 (0 or out of range: where it is)."""
     mission = v.mission
     if not mission.has_mission(v):
@@ -228,7 +226,7 @@ def _cmd_mission_start(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
-def _cmd_get_home(v: MavlinkVehicle, p, frame):
+def _cmd_get_home(v: VehicleHost, p, frame):
     """MAV_CMD_GET_HOME_POSITION (deprecated for REQUEST_MESSAGE 242, still sent by MAVProxy)."""
     msgs = stream_messages(v, HOME_POSITION)
     if not msgs:
@@ -237,12 +235,12 @@ def _cmd_get_home(v: MavlinkVehicle, p, frame):
     return RESULT_ACCEPTED, None
 
 
-def _cmd_set_mission_current(v: MavlinkVehicle, p, frame):
+def _cmd_set_mission_current(v: VehicleHost, p, frame):
     ok, reason = v.mission.set_current(v, p[0])
     return (RESULT_ACCEPTED, None) if ok else (RESULT_DENIED, reason)
 
 
-def _cmd_capabilities(v: MavlinkVehicle, p, frame):
+def _cmd_capabilities(v: VehicleHost, p, frame):
     v.queue_out([autopilot_version(v)])
     return RESULT_ACCEPTED, None
 

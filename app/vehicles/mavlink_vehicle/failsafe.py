@@ -12,14 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import TYPE_CHECKING
 
 from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_vehicle import flavour
+from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_INFO, SEV_WARNING
-
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
 OFFBOARD_LOSS_S = 1.0  # PX4 COM_OF_LOSS_T
 HOLD_ON_GCS_LOSS = (px4.MODE_POSCTL, px4.MODE_OFFBOARD, px4.MODE_TAKEOFF, px4.MODE_LOITER)
@@ -34,7 +31,7 @@ class GcsLink:
     lost: bool = False
 
 
-def gcs_heartbeat(v: MavlinkVehicle, src_sys: int, src_comp: int) -> None:
+def gcs_heartbeat(v: VehicleHost, src_sys: int, src_comp: int) -> None:
     """A HEARTBEAT from a ground station (MAV_TYPE_GCS) arrived."""
     gcs = v.gcs
     gcs.last_heartbeat_s = time.monotonic()
@@ -46,7 +43,7 @@ def gcs_heartbeat(v: MavlinkVehicle, src_sys: int, src_comp: int) -> None:
         v.log(f"GCS {src_sys}:{src_comp} connected")
 
 
-def check_link_losses(v: MavlinkVehicle, now_s: float) -> None:
+def check_link_losses(v: VehicleHost, now_s: float) -> None:
     """The GCS link and the offboard setpoint stream at ``now_s`` (monotonic)."""
     gcs = v.gcs
     if gcs.seen and not gcs.lost and now_s - gcs.last_heartbeat_s > v.config.gcs_timeout_s:

@@ -19,15 +19,13 @@ and accepts on top of them (as seen on ArduCopter 4.7-dev SITL, /work/shared/not
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Optional
+from typing import Optional
 
 from app.vehicles import modes
 from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, finite
+from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED
-
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
 AP = modes.ARDUCOPTER_MODES
 # ArduCopter mode number -> the behaviour the simulated vehicle flies in it
@@ -44,7 +42,7 @@ ARMING_REFUSED = (AP["LAND"], AP["RTL"], AP["SMART_RTL"])
 BASE_DISARMED = px4.FLAG_CUSTOM_MODE_ENABLED | px4.FLAG_STABILIZE_ENABLED | px4.FLAG_MANUAL_INPUT_ENABLED  # 81
 
 
-def is_ardupilot(v: MavlinkVehicle) -> bool:
+def is_ardupilot(v: VehicleHost) -> bool:
     return v.config.autopilot == modes.ARDUPILOT
 
 
@@ -52,7 +50,7 @@ def boot_mode(hover: bool) -> int:
     return AP["LOITER"] if hover else AP["STABILIZE"]
 
 
-def heartbeat_mode(v: MavlinkVehicle) -> tuple[int, int, int]:
+def heartbeat_mode(v: VehicleHost) -> tuple[int, int, int]:
     """(autopilot, base_mode, custom_mode) for the HEARTBEAT."""
     if not is_ardupilot(v):
         return modes.MAV_AUTOPILOT_PX4, px4.base_mode_flags(v.mode, v.armed), v.mode.custom_mode
@@ -62,12 +60,12 @@ def heartbeat_mode(v: MavlinkVehicle) -> tuple[int, int, int]:
     return modes.MAV_AUTOPILOT_ARDUPILOTMEGA, base, v.ap_mode
 
 
-def mode_label(v: MavlinkVehicle) -> str:
+def mode_label(v: VehicleHost) -> str:
     """The mode name the vehicle reports (its STATUSTEXTs use it)."""
     return modes.ARDUCOPTER_NAMES.get(v.ap_mode, str(v.ap_mode)) if is_ardupilot(v) else v.mode.name
 
 
-def reported_mode_after(v: MavlinkVehicle, behaviour: px4.Px4Mode) -> int:
+def reported_mode_after(v: VehicleHost, behaviour: px4.Px4Mode) -> int:
     """The ArduCopter mode shown when the vehicle itself changes behaviour (takeoff done, failsafe,
     landing): a hold keeps a hold-like mode (GUIDED stays GUIDED), land / return show LAND / RTL."""
     if behaviour == px4.MODE_LAND:
@@ -81,7 +79,7 @@ def reported_mode_after(v: MavlinkVehicle, behaviour: px4.Px4Mode) -> int:
     return v.ap_mode if v.ap_mode in HOLD_LIKE else AP["LOITER"]
 
 
-def set_mode(v: MavlinkVehicle, number: int) -> tuple[int, Optional[str]]:
+def set_mode(v: VehicleHost, number: int) -> tuple[int, Optional[str]]:
     """DO_SET_MODE / SET_MODE with an ArduCopter mode number: (MAV_RESULT, reason)."""
     name = modes.ARDUCOPTER_NAMES.get(number)
     if name is None:
@@ -98,7 +96,7 @@ def set_mode(v: MavlinkVehicle, number: int) -> tuple[int, Optional[str]]:
     return RESULT_ACCEPTED, None
 
 
-def takeoff_refusal(v: MavlinkVehicle, altitude_param: float) -> tuple[Optional[str], float]:
+def takeoff_refusal(v: VehicleHost, altitude_param: float) -> tuple[Optional[str], float]:
     """(reason to refuse, altitude above home) for MAV_CMD_NAV_TAKEOFF as ArduCopter reads it."""
     if v.ap_mode != AP["GUIDED"]:
         return f"takeoff denied in {mode_label(v)}: ArduCopter takes off only in GUIDED", 0.0
@@ -113,7 +111,7 @@ def takeoff_refusal(v: MavlinkVehicle, altitude_param: float) -> tuple[Optional[
     return None, float(altitude_param)
 
 
-def prearm_refusal(v: MavlinkVehicle) -> Optional[str]:
+def prearm_refusal(v: VehicleHost) -> Optional[str]:
     """Why arming is refused now (ArduCopter's pre-arm checks as the simulated vehicle has them)."""
     if not v.ekf_ready:
         return "PreArm: Need Position Estimate"

@@ -7,23 +7,20 @@ then descends; AUTO.MISSION flies the mission (``mission``); OFFBOARD flies the 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+
+from sim.sensors import Measurement
 
 from app.control.firmware import Setpoint
 from app.vehicles import px4_modes as px4
+from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO
-
-if TYPE_CHECKING:
-    from sim.sensors import Measurement
-
-    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
 TAKEOFF_CLIMB_M_S = 1.5
 LAND_DESCENT_M_S = 0.7
 RTL_SPEED_M_S = 3.0
 
 
-def guide(v: MavlinkVehicle, m: Measurement) -> None:
+def guide(v: VehicleHost, m: Measurement) -> None:
     """Set the firmware's setpoint for this tick from the mode (and the mode's progress)."""
     mode, dt = v.mode, v.dt_s
     fc = v.fc

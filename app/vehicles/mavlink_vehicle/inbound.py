@@ -5,12 +5,13 @@ protocol is ``mission``'s.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Optional
+from typing import Optional
 
 from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle.commands import ack, do_set_mode, handle_command
 from app.vehicles.mavlink_vehicle.failsafe import gcs_heartbeat
+from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.offboard import SetpointRefused, attitude_setpoint, position_setpoint
 from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.params import handle_param_read, handle_param_set, param_id
@@ -19,17 +20,14 @@ from app.vehicles.mavlink_vehicle.statustext import SEV_WARNING
 MISSION_MESSAGES = ("MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_COUNT",
                     "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_ACK")
 
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
-
-def _for_me(v: MavlinkVehicle, target_system: int, target_component: Optional[int] = None) -> bool:
+def _for_me(v: VehicleHost, target_system: int, target_component: Optional[int] = None) -> bool:
     if target_system not in (0, v.sysid):
         return False
     return target_component is None or target_component in (0, v.compid)
 
 
-def handle_message(v: MavlinkVehicle, msg) -> None:
+def handle_message(v: VehicleHost, msg) -> None:
     """One incoming message, on the flight thread."""
     t = msg.get_type()
     src_sys, src_comp = msg.get_srcSystem(), msg.get_srcComponent()
@@ -76,7 +74,7 @@ def handle_message(v: MavlinkVehicle, msg) -> None:
     # everything else (REQUEST_DATA_STREAM, MANUAL_CONTROL, RADIO_STATUS, ...) is ignored, as PX4 does
 
 
-def _frame_param(v: MavlinkVehicle, msg) -> bool:
+def _frame_param(v: VehicleHost, msg) -> bool:
     """Answer PARAM_REQUEST_READ of a frame parameter (by name); False if it is not one."""
     if not _for_me(v, msg.target_system, msg.target_component) or msg.param_index >= 0:
         return False
@@ -87,7 +85,7 @@ def _frame_param(v: MavlinkVehicle, msg) -> bool:
     return True
 
 
-def _offboard_setpoint(v: MavlinkVehicle, msg) -> None:
+def _offboard_setpoint(v: VehicleHost, msg) -> None:
     try:
         if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
             setpoint = position_setpoint(msg, v.measurement, v.hold[1])
@@ -102,7 +100,7 @@ def _offboard_setpoint(v: MavlinkVehicle, msg) -> None:
         v.set_mode(px4.MODE_OFFBOARD, announce=False, ap_mode=flavour.AP["GUIDED"])  # GUIDED flies setpoints
 
 
-def _ftp_nak(v: MavlinkVehicle, msg, src_sys: int, src_comp: int) -> None:
+def _ftp_nak(v: VehicleHost, msg, src_sys: int, src_comp: int) -> None:
     """MAVFTP: none here; an immediate NAK makes ground stations fall back to PARAM_REQUEST_LIST."""
     payload = list(msg.payload)
     if len(payload) < 12:

@@ -44,7 +44,9 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
-from typing import TYPE_CHECKING, Optional
+from typing import Optional
+
+from sim.sensors import Measurement
 
 from app.control.firmware import Setpoint
 from app.control.observers import wrap_pi
@@ -54,12 +56,8 @@ from app.vehicles.coordinates import latlon_from_ne
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, finite
+from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
-
-if TYPE_CHECKING:
-    from sim.sensors import Measurement
-
-    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
 MAX_ITEMS = 1000
 REQUEST_TIMEOUT_S = 0.5
@@ -119,24 +117,24 @@ class VehicleMission:
         self.current_sent: Optional[tuple[int, int]] = None
 
     # -- state ------------------------------------------------------------------------------
-    def first(self, v: MavlinkVehicle) -> int:
+    def first(self, v: VehicleHost) -> int:
         return mi.first_item("ardupilot" if flavour.is_ardupilot(v) else "px4")
 
-    def has_mission(self, v: MavlinkVehicle) -> bool:
+    def has_mission(self, v: VehicleHost) -> bool:
         return len(self.items) > self.first(v)
 
-    def taking_off(self, v: MavlinkVehicle) -> bool:
+    def taking_off(self, v: VehicleHost) -> bool:
         return (v.mode == MODE_MISSION and not self.finished and self.current < len(self.items)
                 and self.items[self.current].command == mi.NAV_TAKEOFF)
 
-    def restart(self, v: MavlinkVehicle, seq: Optional[int] = None) -> None:
+    def restart(self, v: VehicleHost, seq: Optional[int] = None) -> None:
         """Fly from item ``seq`` (default the first) on, from where the vehicle is."""
         self.current = self.first(v) if seq is None else seq
         self.finished = not self.has_mission(v)
         self._leg_from_here(v)
         self.send_current(v)
 
-    def _leg_from_here(self, v: MavlinkVehicle) -> None:
+    def _leg_from_here(self, v: VehicleHost) -> None:
         m = v.measurement
         self.leg_start = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
         self.hold_ned = None
@@ -144,7 +142,7 @@ class VehicleMission:
         self.loiter_reached = False
         self.yaw_sp = None
 
-    def enter(self, v: MavlinkVehicle) -> None:
+    def enter(self, v: VehicleHost) -> None:
         """The vehicle switched into the mission mode: continue from the current item, from here."""
         if self.current < self.first(v) or self.current >= len(self.items):
             self.current = self.first(v)
@@ -153,7 +151,7 @@ class VehicleMission:
         self.send_current(v)
 
     # -- protocol ---------------------------------------------------------------------------
-    def handle(self, v: MavlinkVehicle, msg, src: tuple[int, int]) -> None:
+    def handle(self, v: VehicleHost, msg, src: tuple[int, int]) -> None:
         t = msg.get_type()
         mission_type = getattr(msg, "mission_type", PLAN)
         if t == "MISSION_REQUEST_LIST":
@@ -180,10 +178,10 @@ class VehicleMission:
                 self.send_current(v, force=True)
         # MISSION_ACK from a ground station (end of a download): nothing to do
 
-    def _ack(self, v: MavlinkVehicle, dst: tuple[int, int], result: int, mission_type: int = PLAN) -> None:
+    def _ack(self, v: VehicleHost, dst: tuple[int, int], result: int, mission_type: int = PLAN) -> None:
         v.queue_out([mavlink.MAVLink_mission_ack_message(dst[0], dst[1], result, mission_type)])
 
-    def _count(self, v: MavlinkVehicle, msg, src: tuple[int, int], mission_type: int) -> None:
+    def _count(self, v: VehicleHost, msg, src: tuple[int, int], mission_type: int) -> None:
         now = time.monotonic()
         if mission_type != PLAN:
             self._ack(v, src, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
@@ -208,12 +206,12 @@ class VehicleMission:
         self.upload = _Upload(src, msg.count, now)
         self._request(v)
 
-    def _request(self, v: MavlinkVehicle) -> None:
+    def _request(self, v: VehicleHost) -> None:
         up = self.upload
         up.requested_at = time.monotonic()
         v.queue_out([mavlink.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], len(up.items), PLAN)])
 
-    def _item(self, v: MavlinkVehicle, msg, src: tuple[int, int], mission_type: int) -> None:
+    def _item(self, v: VehicleHost, msg, src: tuple[int, int], mission_type: int) -> None:
         up = self.upload
         if up is None or src != up.partner or mission_type != PLAN:
             return  # not asked for (a late duplicate): ignored, as the protocol says
@@ -245,7 +243,7 @@ class VehicleMission:
         v.log(f"mission of {len(self.items)} items accepted")
         self.restart(v)
 
-    def supervise(self, v: MavlinkVehicle, now: float) -> None:
+    def supervise(self, v: VehicleHost, now: float) -> None:
         """Every 10 ms: upload time-outs, MISSION_CURRENT at 1 Hz."""
         up = self.upload
         if up is not None and now - up.requested_at > REQUEST_TIMEOUT_S:
@@ -262,7 +260,7 @@ class VehicleMission:
         if periodic and now - self.current_sent_at >= CURRENT_PERIOD_S:
             self.send_current(v, force=True)
 
-    def send_current(self, v: MavlinkVehicle, force: bool = False) -> None:
+    def send_current(self, v: VehicleHost, force: bool = False) -> None:
         state = self.mission_state(v)
         key = (self.current, state)
         if not force and key == self.current_sent:
@@ -272,7 +270,7 @@ class VehicleMission:
         v.queue_out([mavlink.MAVLink_mission_current_message(self.current, len(self.items), state,
                                                              1 if v.mode == MODE_MISSION else 2)])
 
-    def mission_state(self, v: MavlinkVehicle) -> int:
+    def mission_state(self, v: VehicleHost) -> int:
         if not self.has_mission(v):
             return mavlink.MISSION_STATE_NO_MISSION
         if self.finished:
@@ -281,7 +279,7 @@ class VehicleMission:
             return mavlink.MISSION_STATE_NOT_STARTED if self.current == self.first(v) else mavlink.MISSION_STATE_PAUSED
         return mavlink.MISSION_STATE_ACTIVE
 
-    def clear(self, v: MavlinkVehicle) -> None:
+    def clear(self, v: VehicleHost) -> None:
         self.items = ()
         self.current = 0
         self.finished = True
@@ -292,14 +290,14 @@ class VehicleMission:
             v.statustext("mission cleared: holding position", SEV_WARNING, force=True)
         self.send_current(v, force=True)
 
-    def set_current(self, v: MavlinkVehicle, seq) -> tuple[bool, str]:
+    def set_current(self, v: VehicleHost, seq) -> tuple[bool, str]:
         if not finite(seq) or not self.first(v) <= int(seq) < len(self.items):
             return False, f"mission: no item {seq!r} to make current (items {self.first(v)}..{len(self.items) - 1})"
         self.restart(v, int(seq))
         return True, ""
 
     # -- flying -----------------------------------------------------------------------------
-    def _reached(self, v: MavlinkVehicle) -> None:
+    def _reached(self, v: VehicleHost) -> None:
         v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
         self.current += 1
         if self.current >= len(self.items):
@@ -308,7 +306,7 @@ class VehicleMission:
             v.statustext("mission complete: holding position", SEV_INFO)
         self.send_current(v)
 
-    def guide(self, v: MavlinkVehicle, m: Measurement) -> None:
+    def guide(self, v: VehicleHost, m: Measurement) -> None:
         """The firmware's setpoint for this tick in the mission mode."""
         pos = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
         for _ in range(MAX_DO_ITEMS_PER_TICK):
@@ -339,7 +337,7 @@ class VehicleMission:
             self._reached(v)
             v.set_mode(px4.MODE_RTL, announce=False)
 
-    def _do(self, v: MavlinkVehicle, it: mi.MissionItem, pos) -> None:
+    def _do(self, v: VehicleHost, it: mi.MissionItem, pos) -> None:
         if it.command == mi.DO_CHANGE_SPEED and finite(it.param2) and it.param2 > 0:
             self.speed_m_s = min(max(it.param2, SPEED_LIMITS_M_S[0]), SPEED_LIMITS_M_S[1])
         elif it.command == mi.DO_SET_CAM_TRIGG_DIST:
@@ -350,12 +348,12 @@ class VehicleMission:
             elif it.param1 > 0:
                 self.last_photo_ne = (pos[0], pos[1])
 
-    def _hold(self, v: MavlinkVehicle, m: Measurement) -> None:
+    def _hold(self, v: VehicleHost, m: Measurement) -> None:
         if self.hold_ned is None:
             self.hold_ned = (m.pos_n_m, m.pos_e_m, min(m.pos_d_m, -0.5))
         self._setpoint(v, self.hold_ned, (0.0, 0.0, 0.0), None)
 
-    def _takeoff(self, v: MavlinkVehicle, m: Measurement, it: mi.MissionItem) -> None:
+    def _takeoff(self, v: VehicleHost, m: Measurement, it: mi.MissionItem) -> None:
         alt = it.z if it.frame in mi.RELATIVE_FRAMES else it.z - v.config.home_alt_amsl_m
         target_d = -alt
         if self.takeoff_sp_d is None:
@@ -380,7 +378,7 @@ class VehicleMission:
             self.takeoff_sp_d = None
             self._reached(v)
 
-    def _leg(self, v: MavlinkVehicle, m: Measurement, pos, target, loiter: bool) -> None:
+    def _leg(self, v: VehicleHost, m: Measurement, pos, target, loiter: bool) -> None:
         if loiter and self.hold_ned is not None:  # at the loiter point: hold there (for ever)
             self._setpoint(v, self.hold_ned, (0.0, 0.0, 0.0), None)
             if not self.loiter_reached and math.dist(pos, self.hold_ned) < LOITER_RADIUS_M:
@@ -422,7 +420,7 @@ class VehicleMission:
         heading = math.atan2(vec[1], vec[0]) if horiz > 1.0 else None
         self._setpoint(v, sp, (speed * u[0], speed * u[1], speed * u[2]), heading)
 
-    def _setpoint(self, v: MavlinkVehicle, pos, vel, heading: Optional[float]) -> None:
+    def _setpoint(self, v: VehicleHost, pos, vel, heading: Optional[float]) -> None:
         if self.yaw_sp is None:
             self.yaw_sp = v.measurement.yaw_rad
         if heading is not None:
@@ -432,7 +430,7 @@ class VehicleMission:
         v.fc.setpoint = Setpoint(position_ned_m=pos, velocity_ned_m_s=vel, yaw_rad=self.yaw_sp)
 
     # -- camera -----------------------------------------------------------------------------
-    def camera_tick(self, v: MavlinkVehicle, m: Measurement) -> None:
+    def camera_tick(self, v: VehicleHost, m: Measurement) -> None:
         d = self.trigger_distance_m
         if d <= 0.0:
             return
@@ -443,7 +441,7 @@ class VehicleMission:
         if math.hypot(m.pos_n_m - last[0], m.pos_e_m - last[1]) >= d:
             self.photo(v, m)
 
-    def photo(self, v: MavlinkVehicle, m: Measurement) -> None:
+    def photo(self, v: VehicleHost, m: Measurement) -> None:
         self.img_idx += 1
         self.last_photo_ne = (m.pos_n_m, m.pos_e_m)
         c = v.config
@@ -458,7 +456,7 @@ class VehicleMission:
         ])
 
 
-def home_item(v: MavlinkVehicle) -> mi.MissionItem:
+def home_item(v: VehicleHost) -> mi.MissionItem:
     c = v.config
     return mi.MissionItem(0, mi.NAV_WAYPOINT, mi.FRAME_GLOBAL, x=int(round(c.home_lat_deg * 1e7)),
                           y=int(round(c.home_lon_deg * 1e7)), z=float(c.home_alt_amsl_m))
@@ -474,7 +472,7 @@ def item_message(it: mi.MissionItem, dst: tuple[int, int], as_int: bool = True, 
                                                 it.x * 1e-7, it.y * 1e-7, it.z, PLAN)
 
 
-def checked_item(v: MavlinkVehicle, msg) -> mi.MissionItem:
+def checked_item(v: VehicleHost, msg) -> mi.MissionItem:
     """The uploaded item as the vehicle stores it; ItemRefused (MAV_MISSION_RESULT, reason) if it cannot fly it."""
     cmd = msg.command
     if cmd not in SUPPORTED_COMMANDS:

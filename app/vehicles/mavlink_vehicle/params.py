@@ -8,14 +8,12 @@ of these parameters.
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Optional
+from typing import Optional
 
 from app.control.params import PARAM_SPECS, SPEC_BY_MAVLINK_ID, Gains, ParamError, ParamSpec, updated_gains
 from app.vehicles.mavlink_common import mavlink
+from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.statustext import SEV_WARNING
-
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
 PARAMS_PER_10MS = 5
 
@@ -52,7 +50,7 @@ class ParamList:
         return batch
 
 
-def handle_param_read(v: MavlinkVehicle, msg) -> None:
+def handle_param_read(v: VehicleHost, msg) -> None:
     """PARAM_REQUEST_READ by index (param_index >= 0) or by id."""
     if msg.param_index >= 0:
         if msg.param_index < len(PARAM_SPECS):
@@ -68,7 +66,7 @@ def handle_param_read(v: MavlinkVehicle, msg) -> None:
     v.queue_out([param_value_message(spec, v.gains)])
 
 
-def handle_param_set(v: MavlinkVehicle, msg) -> None:
+def handle_param_set(v: VehicleHost, msg) -> None:
     pid = param_id(msg.param_id)
     spec = SPEC_BY_MAVLINK_ID.get(pid)
     if spec is None:

@@ -3,21 +3,18 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING
 
 from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import euler_to_quat, latlon_from_ne
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CAPACITY_MAH, BATTERY_CELLS, BATTERY_CRITICAL, BATTERY_LOW
+from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.streams import (ACTUATOR_OUTPUT_STATUS, ATTITUDE, ATTITUDE_QUATERNION,
                                                   ATTITUDE_TARGET, BATTERY_STATUS, DEBUG_VECT, EXTENDED_SYS_STATE,
                                                   GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION,
                                                   LOCAL_POSITION_NED, POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW,
                                                   STREAM_ORDER, SYS_STATUS, SYSTEM_TIME, VFR_HUD, WIND_COV)
-
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 
 HEARTBEAT_PERIOD_S = 1.0
 VERSION = (0, 1, 0)  # reported in AUTOPILOT_VERSION
@@ -27,7 +24,7 @@ PREARM_BIT = 1 << 28
 GEOFENCE_BIT = 1 << 20
 
 
-def messages_for_tick(v: MavlinkVehicle) -> list:
+def messages_for_tick(v: VehicleHost) -> list:
     """What goes out after physics tick ``v.ticks``: HEARTBEAT at 1 Hz, each stream at its period.
 
     HEARTBEAT keeps the wall clock, as an autopilot's does: a simulation starved of CPU (its time
@@ -46,7 +43,7 @@ def messages_for_tick(v: MavlinkVehicle) -> list:
     return out
 
 
-def heartbeat(v: MavlinkVehicle):
+def heartbeat(v: VehicleHost):
     """HEARTBEAT: a PX4 or ArduPilot quadrotor (``flavour``); CRITICAL with the GCS lost in flight or the
     battery critical."""
     if v.gcs.lost and v.flying or v.battery.soc < BATTERY_CRITICAL:
@@ -57,7 +54,7 @@ def heartbeat(v: MavlinkVehicle):
     return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, autopilot, base_mode, custom_mode, state, 3)
 
 
-def autopilot_version(v: MavlinkVehicle):
+def autopilot_version(v: VehicleHost):
     caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
             | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
             | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
@@ -68,7 +65,7 @@ def autopilot_version(v: MavlinkVehicle):
                                                      0, 0, 0x6767000000000000 | v.sysid, [0] * 18)
 
 
-def _pwm(v: MavlinkVehicle, thrust_n: float) -> int:
+def _pwm(v: VehicleHost, thrust_n: float) -> int:
     """The PWM (µs) a motor at this thrust shows on SERVO_OUTPUT_RAW: linear in thrust, 900 disarmed."""
     if not v.armed:
         return PWM_DISARMED
@@ -76,7 +73,7 @@ def _pwm(v: MavlinkVehicle, thrust_n: float) -> int:
     return int(round(PWM_MIN + (PWM_MAX - PWM_MIN) * min(1.0, max(0.0, f))))
 
 
-def stream_messages(v: MavlinkVehicle, msg_id: int) -> list:
+def stream_messages(v: VehicleHost, msg_id: int) -> list:
     """The message(s) of stream ``msg_id`` now (none when it has nothing to say, e.g. DEBUG_VECT when stock)."""
     m = v.measurement
     fc = v.fc
@@ -202,7 +199,7 @@ def stream_messages(v: MavlinkVehicle, msg_id: int) -> list:
     return []
 
 
-def wind_cov(v: MavlinkVehicle) -> list:
+def wind_cov(v: VehicleHost) -> list:
     """WIND_COV: the firmware's wind estimate (NED, the velocity of the air); NaN while it is not
     valid (on the ground, converging, manoeuvring hard, saturated). A stock vehicle sends none."""
     if v.config.stock:

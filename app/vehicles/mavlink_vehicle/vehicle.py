@@ -55,7 +55,8 @@ class MavlinkVehicle:
 
     All else runs on the flight thread. The protocol modules of this package read the
     vehicle's state and act through ``set_mode``, ``arm``, ``disarm``, ``statustext``,
-    ``queue_out`` and ``log``.
+    ``queue_out`` and ``log``; they see it as ``host.VehicleHost``, a Protocol this class satisfies
+    (every member they use is declared there).
     """
 
     def __init__(self, config: VehicleConfig | None = None, log=None) -> None:
@@ -108,9 +109,10 @@ class MavlinkVehicle:
         self.takeoff_ne = (0.0, 0.0)
         self.sp_d = start[2]
         self.rtl_phase = "return"
-        self.offboard_sp = None  # ("position", pos, vel, yaw) | ("velocity", vel, yaw) | ("attitude", eta, thrust)
+        # ("position", pos, vel, yaw) | ("velocity", vel, yaw) | ("attitude", eta, thrust)
+        self.offboard_sp: Optional[tuple] = None
         self.offboard_last_s = -1e9
-        self.carrot = None
+        self.carrot: Optional[tuple[float, float, float]] = None
         self.gcs = GcsLink()
         self.arm_time_s = 0.0
         self.contact = 0.0
