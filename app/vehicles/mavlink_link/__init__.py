@@ -23,6 +23,8 @@ from ATTITUDE_TARGET through a nominal attitude loop.
 Modules:
 - ``source``: ``MavlinkSource`` — the FlightSource API (what callers call) and the I/O
   thread's handling of each message, the reconnect handshake and the publishing
+- ``host``: ``SourceHost``, the source as ``actions``, ``mission`` and ``snapshot`` see it (a Protocol: they
+  never import ``source``)
 - ``link_state``: which vehicle is followed, lost/reconnecting/connected, packet loss and rates
 - ``params``: the vehicle's GG_* parameters, PARAM_SET until confirmed, the confirmed gains
 - ``replies``: callers waiting for PARAM_VALUE / COMMAND_ACK

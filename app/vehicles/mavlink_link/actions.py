@@ -21,13 +21,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import TYPE_CHECKING, Callable, Optional
+from typing import Callable, Optional
 
 from app.vehicles import modes
 from app.vehicles.mavlink_common import mavlink
-
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_link.source import MavlinkSource
+from app.vehicles.mavlink_link.host import SourceHost
 
 CONFIRM_TIMEOUT_S = 2.5  # how long an accepted action waits to see the new state
 REASON_GRACE_S = 0.3  # a refusal's STATUSTEXT may follow its COMMAND_ACK
@@ -61,7 +59,7 @@ def check_takeoff_altitude(altitude_m: float) -> float:
     return alt
 
 
-def _kind(src: MavlinkSource) -> str:
+def _kind(src: SourceHost) -> str:
     kind = src.autopilot_kind
     if kind is None:
         hb = src.link.heartbeat
@@ -70,12 +68,12 @@ def _kind(src: MavlinkSource) -> str:
     return kind
 
 
-def _heartbeat_armed(src: MavlinkSource) -> Optional[bool]:
+def _heartbeat_armed(src: SourceHost) -> Optional[bool]:
     hb = src.link.heartbeat
     return None if hb is None else bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
-def _mode_now(src: MavlinkSource) -> Optional[str]:
+def _mode_now(src: SourceHost) -> Optional[str]:
     hb = src.link.heartbeat
     return None if hb is None else modes.mode_name(src.autopilot_kind, hb.custom_mode)
 
@@ -89,7 +87,7 @@ def _wait(pred: Callable[[], bool], timeout_s: float = CONFIRM_TIMEOUT_S) -> boo
     return bool(pred())
 
 
-def _command(src: MavlinkSource, what: str, command: int, params) -> None:
+def _command(src: SourceHost, what: str, command: int, params) -> None:
     """COMMAND_LONG until its COMMAND_ACK; Refused with the vehicle's reason unless accepted."""
     mark = src.alert_mark()
     result = src.command_long(command, params)
@@ -101,20 +99,20 @@ def _command(src: MavlinkSource, what: str, command: int, params) -> None:
     raise Refused(f"the vehicle refused {what} ({MAV_RESULT_NAMES.get(result, result)}): {reason}")
 
 
-def arm(src: MavlinkSource, armed: bool, force: bool = False) -> ActionResult:
+def arm(src: SourceHost, armed: bool, force: bool = False) -> ActionResult:
     _kind(src)
     _command(src, "to arm" if armed else "to disarm", CMD_ARM, (1.0 if armed else 0.0, 21196.0 if force else 0.0))
     return ActionResult(_wait(lambda: _heartbeat_armed(src) is armed))
 
 
-def set_mode(src: MavlinkSource, name: str) -> ActionResult:
+def set_mode(src: SourceHost, name: str) -> ActionResult:
     kind = _kind(src)
     key = modes.canonical(kind, name)  # ValueError (422) for a name this autopilot does not have
     _command(src, f"mode {key}", CMD_SET_MODE, modes.set_mode_params(kind, key))
     return ActionResult(_wait(lambda: _mode_now(src) == key))
 
 
-def takeoff(src: MavlinkSource, altitude_m: float = TAKEOFF_DEFAULT_M) -> ActionResult:
+def takeoff(src: SourceHost, altitude_m: float = TAKEOFF_DEFAULT_M) -> ActionResult:
     alt = check_takeoff_altitude(altitude_m)
     kind = _kind(src)
     if not _heartbeat_armed(src):
@@ -141,7 +139,7 @@ def takeoff(src: MavlinkSource, altitude_m: float = TAKEOFF_DEFAULT_M) -> Action
     return ActionResult(climbing, note)
 
 
-def land(src: MavlinkSource) -> ActionResult:
+def land(src: SourceHost) -> ActionResult:
     kind = _kind(src)
     if kind == modes.ARDUPILOT:
         return set_mode(src, "LAND")
@@ -149,7 +147,7 @@ def land(src: MavlinkSource) -> ActionResult:
     return ActionResult(_wait(lambda: _mode_now(src) == modes.LAND_MODE[kind]))
 
 
-def return_to_launch(src: MavlinkSource) -> ActionResult:
+def return_to_launch(src: SourceHost) -> ActionResult:
     kind = _kind(src)
     if kind == modes.ARDUPILOT:
         return set_mode(src, "RTL")

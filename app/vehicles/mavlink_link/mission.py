@@ -41,7 +41,7 @@ import math
 import struct
 import threading
 import time
-from typing import TYPE_CHECKING, Optional
+from typing import Optional
 
 from app.source import NotSupported, SourceUnavailable
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionPhoto, MissionStatus
@@ -50,9 +50,7 @@ from app.vehicles import modes
 from app.vehicles.coordinates import ne_from_latlon
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_link import actions
-
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_link.source import MavlinkSource
+from app.vehicles.mavlink_link.host import SourceHost
 
 REPLY_TIMEOUT_S = 1.0
 RETRIES = 5
@@ -93,7 +91,7 @@ def item_from_message(m) -> mi.MissionItem:
 class MissionClient:
     """One source's live mission: its items, what the vehicle reported of it, its photos."""
 
-    def __init__(self, src: MavlinkSource) -> None:
+    def __init__(self, src: SourceHost) -> None:
         self.src = src
         self._inbox: collections.deque = collections.deque(maxlen=500)
         self._cond = threading.Condition()
@@ -199,7 +197,7 @@ class MissionClient:
                     self._left_mode_since = now
                 elif now - self._left_mode_since > LEFT_MODE_S:
                     self._state = "aborted"
-                    src._alert(f"mission aborted: the vehicle left {MISSION_MODE[self.kind]} (now {mode})")
+                    src.alert(f"mission aborted: the vehicle left {MISSION_MODE[self.kind]} (now {mode})")
         if src.link.reconnect_count != self._reconnects_seen:
             self._reconnects_seen = src.link.reconnect_count
             if self._state == "flying" and not self._resyncing:
@@ -209,7 +207,7 @@ class MissionClient:
     def _finish(self, why: str) -> None:
         if self._state != "done":
             self._state = "done"
-            self.src._alert(f"mission done: {why}")
+            self.src.alert(f"mission done: {why}")
 
     def _photo(self, fb) -> None:
         idx = int(fb.img_idx)
@@ -256,7 +254,7 @@ class MissionClient:
                         self._inbox.remove(m)
                         return m
                 left = t_end - time.monotonic()
-                if left <= 0 or not self.src._started:
+                if left <= 0 or not self.src.started:
                     return None
                 self._cond.wait(min(left, 0.1))
 
@@ -376,8 +374,8 @@ class MissionClient:
             self._check_abort()
             self._fly(kind)
             self._state = "flying"
-            src._alert(f"mission started: {self.layout.lines} lines, {plan.photo_count} photos planned, "
-                       f"{len(items)} items")
+            src.alert(f"mission started: {self.layout.lines} lines, {plan.photo_count} photos planned, "
+                      f"{len(items)} items")
             return self.status()
         except actions.Refused as exc:
             self._state, self._started_once = before
@@ -422,7 +420,7 @@ class MissionClient:
         except actions.Refused as exc:
             raise SourceUnavailable(f"could not stop the mission: {exc}") from None
         self._state = "aborted"
-        self.src._alert(f"mission aborted: holding position ({HOLD_MODE[kind]})")
+        self.src.alert(f"mission aborted: holding position ({HOLD_MODE[kind]})")
         return self.status()
 
     # -- reconnect --------------------------------------------------------------------------------
@@ -431,11 +429,11 @@ class MissionClient:
             time.sleep(0.2)
             back = self.download()
             self.verify(back)
-            self.src._alert(f"link back: mission picked up again at item {self.current_seq}")
+            self.src.alert(f"link back: mission picked up again at item {self.current_seq}")
         except (SourceUnavailable, NotSupported) as exc:
             if self.src.link.state != "lost":  # (lost again: the next reconnection tries again)
                 self._state = "aborted"
-                self.src._alert(f"mission aborted: after the link came back, {exc}")
+                self.src.alert(f"mission aborted: after the link came back, {exc}")
         finally:
             self._resyncing = False
 

@@ -4,18 +4,16 @@ real link has (state, heartbeat age, loss, battery, GPS, ...)."""
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Optional
+from typing import Optional
 
 from app.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.vehicles import frames, modes
 from app.vehicles.coordinates import euler_to_quat, ne_from_latlon
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS
+from app.vehicles.mavlink_link.host import SourceHost
 from app.vehicles.mavlink_link.telemetry import (ardupilot_wind_reading, attitude_ref_rad, motor_thrust_n,
                                                  wind_cov_reading)
-
-if TYPE_CHECKING:
-    from app.vehicles.mavlink_link.source import MavlinkSource
 
 ONBOARD_FRESH_S = 1.0  # GG_DHAT / GG_DTRUE older than this: the estimate is the ground-side one
 GROUND_WIND_FRESH_S = 1.0  # no velocity sample into the ground-side wind estimate for this long: no reading
@@ -24,7 +22,7 @@ AUTOPILOTS = {mavlink.MAV_AUTOPILOT_PX4: "PX4", mavlink.MAV_AUTOPILOT_ARDUPILOTM
 LANDED_STATES = {0: "undefined", 1: "on_ground", 2: "in_air", 3: "takeoff", 4: "landing"}  # MAV_LANDED_STATE
 
 
-def make_snapshot(src: MavlinkSource, now: float) -> Snapshot:
+def make_snapshot(src: SourceHost, now: float) -> Snapshot:
     """The source's state at ``now`` (monotonic s) as the dashboard sees it."""
     msg, received_at = src.msg, src.msg_time
     hb = src.link.heartbeat
@@ -114,7 +112,7 @@ def make_snapshot(src: MavlinkSource, now: float) -> Snapshot:
     )
 
 
-def _winds(src: MavlinkSource, now: float) -> dict:
+def _winds(src: SourceHost, now: float) -> dict:
     """A gustguard vehicle's WIND_COV is our estimate (on board); for a stock vehicle ours is the
     server's (``ground_wind``, from its telemetry), and its WIND_COV (PX4) or WIND (ArduPilot) is the
     autopilot's own, shown beside ours."""
@@ -132,7 +130,7 @@ def _winds(src: MavlinkSource, now: float) -> dict:
     return {"wind_estimate": ours, "vehicle_wind": None if own is None else WindEstimateInfo(*own, origin="vehicle")}
 
 
-def _position(src: MavlinkSource):
+def _position(src: SourceHost):
     """(position NED m, velocity NED m/s): LOCAL_POSITION_NED, else GLOBAL_POSITION_INT about home
     (without a HOME_POSITION, home is where the first GLOBAL_POSITION_INT was)."""
     lp = src.msg.get("LOCAL_POSITION_NED")

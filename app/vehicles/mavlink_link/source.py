@@ -249,6 +249,15 @@ class MavlinkSource:
             return (gp.alt - gp.relative_alt) * 1e-3
         return self.home_latlon[2] if self.home_latlon is not None and self.home_from_vehicle else None
 
+    @property
+    def started(self) -> bool:
+        """Between start() and stop(): the I/O thread runs."""
+        return self._started
+
+    def alert(self, text: str) -> None:
+        """Raise an alert on the dashboard (what the link's components report: the live mission's)."""
+        self._alert(text)
+
     def alert_mark(self) -> int:
         return self._alert_count
 
