@@ -120,9 +120,3 @@ def _opened(vehicle, timeout_s: float = OPEN_WAIT_S) -> bool:
             return False
     return vehicle.io.opened.is_set()
 
-
-def main(argv=None) -> int:  # `python -m app.vehicles.mavlink_vehicle` (see __main__.py)
-    from app.cli import main as gustguard_main
-
-    return gustguard_main(["vehicle", *(sys.argv[1:] if argv is None else argv)])
-
