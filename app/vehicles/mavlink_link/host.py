@@ -3,9 +3,9 @@
 ``actions`` (vehicle actions), ``mission`` (the live survey) and ``snapshot`` (the dashboard's
 Snapshot) take the source as an argument and annotate it with this Protocol, not with the concrete
 ``source.MavlinkSource`` (which imports them): they depend on an interface, and the import graph
-has no cycle (``tests/test_import_graph.py``). ``MavlinkSource`` satisfies it structurally (it does
-not subclass it); ``tests/test_vehicle_host.py`` checks that every member declared here exists on a
-real source and that the components use nothing on the source that is not declared here.
+has no cycle (``tests/test_import_graph.py``). ``MavlinkSource`` satisfies it structurally (it does not
+subclass it); ``tests/test_mavlink_hosts.py`` checks that the components use exactly the members
+declared here and that a real source has each of them, with the declared type or parameters.
 
 This module imports only leaf modules (none of them imports ``source`` or a component). The source's
 mission client belongs to the component ``mission``: it is declared here as a small Protocol of what

@@ -4,9 +4,12 @@ The component modules (``guidance``, ``params``, ``failsafe``, ``telemetry``, ``
 ``commands``, ``flavour``, ``inbound``) take the vehicle as an argument and annotate it with this
 Protocol, not with the concrete ``vehicle.MavlinkVehicle`` (which imports them): so they depend on
 an interface, and the import graph has no cycle (``tests/test_import_graph.py``).
-``MavlinkVehicle`` satisfies it structurally (it does not subclass it); ``tests/test_vehicle_host.py``
-checks that every member declared here exists on a real vehicle and that the components use
-nothing on the vehicle that is not declared here.
+``MavlinkVehicle`` satisfies it structurally (it does not subclass it); ``tests/test_mavlink_hosts.py``
+checks that the components use exactly the members declared here and that a real vehicle has each
+of them, with the declared type or parameters.
+
+What the components only read is a read-only property here, what they also set a plain attribute:
+so a type checker accepts the vehicle's own (narrower) types for the read-only ones.
 
 This module imports only leaf modules (none of them imports ``vehicle`` or a component). The parts
 of the vehicle that belong to a component module (its mission, the parameter list under way, the
