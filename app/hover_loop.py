@@ -78,6 +78,42 @@ def prepare(sim: Simulator, steps: int) -> HoverInputs | None:
 
 
 @njit(cache=True, nogil=True)
+def log_faults(flags, k, sensor_repeat, alerts, n_alerts):
+    """Log tick ``k``'s fault flags as the Python firmware alerts them: one event per episode of bad
+    sensor data, every divergence. Returns (sensor_repeat, n_alerts) for the next tick."""
+    if flags & F_SENSOR:
+        if sensor_repeat:
+            return True, n_alerts
+        sensor_repeat = True
+    elif flags & (F_ATT_DIVERGED | F_POS_DIVERGED):
+        sensor_repeat = False
+    else:
+        return sensor_repeat, n_alerts
+    if n_alerts < alerts.shape[0]:
+        alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
+    return sensor_repeat, n_alerts + 1
+
+
+@njit(cache=True, nogil=True)
+def plant_step(x, thrust_gain, state, motors, w, dt, airframe, sensor_state, sensor_config, nav_row, band, tracked,
+               cmd, k1, k2, k3, k4, tmp, tv):
+    """Simulator.step: the tick's motor commands (× the plant's thrust gain) through the rigid body in
+    the wind ``w`` (``tracked``: the truth vector into ``tv``), then the sensors' slow states. False
+    once the altitude leaves the wind's tuning band (``band``: centre, tolerance, clamp low, high)."""
+    for i in range(4):
+        cmd[i] = x[X_CMD + i]
+        if thrust_gain != 1.0:
+            cmd[i] *= thrust_gain
+    if tracked:
+        rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp, tv)
+    else:
+        rb.step_untracked(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp)
+    sensors_advance(sensor_state, sensor_config, nav_row, dt)
+    h = min(max(-state[2], band[2]), band[3])
+    return not abs(h - band[0]) > band[1]
+
+
+@njit(cache=True, nogil=True)
 def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, thrust_gain,
              dt, settle, n, every, rec, truth, wind_rec, alerts, band, lean):
     """``settle`` + ``n`` ticks; the last n recorded (rows as app/headless.py fly_hover). Returns
@@ -98,33 +134,11 @@ def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_
         sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t, roll, pitch, yaw, state[10], state[11],
                         state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
         flags = tick(x, p, s, m, dt, sensor_repeat)
-        if flags & (F_SENSOR | F_ATT_DIVERGED | F_POS_DIVERGED):
-            if flags & F_SENSOR:
-                if not sensor_repeat:
-                    sensor_repeat = True
-                    if n_alerts < alerts.shape[0]:
-                        alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
-                    n_alerts += 1
-            else:
-                sensor_repeat = False
-                if n_alerts < alerts.shape[0]:
-                    alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
-                n_alerts += 1
-        # Simulator.step
-        for i in range(4):
-            cmd[i] = x[X_CMD + i]
-            if thrust_gain != 1.0:
-                cmd[i] *= thrust_gain
-        w = wind[k]
-        if lean:
-            rb.step_untracked(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp)
-        else:
-            rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp, tv)
-        t += dt
-        sensors_advance(sensor_state, sensor_config, nav_noise[k + 1], dt)
-        h = min(max(-state[2], band[2]), band[3])
-        if abs(h - band[0]) > band[1]:
+        sensor_repeat, n_alerts = log_faults(flags, k, sensor_repeat, alerts, n_alerts)
+        if not plant_step(x, thrust_gain, state, motors, wind[k], dt, airframe, sensor_state, sensor_config,
+                          nav_noise[k + 1], band, not lean, cmd, k1, k2, k3, k4, tmp, tv):
             in_band = False
+        t += dt
         if k >= settle and lean:
             r = k - settle
             rec[r, 0], rec[r, 1] = x[X_ETA_REF] - roll, x[X_ETA_REF + 1] - pitch

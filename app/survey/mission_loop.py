@@ -16,11 +16,10 @@ import time
 import numpy as np
 from numba import njit
 from sim import rigid_body as rb
-from sim.sensors import sensors_advance, sensors_measure
+from sim.sensors import sensors_measure
 
 from app import hover_loop
-from app.control.kernels.layout import (F_ATT_DIVERGED, F_POS_DIVERGED, F_SENSOR, N_M, S_MODE, S_POS, S_VEL, S_YAW,
-                                        X_CMD)
+from app.control.kernels.layout import N_M, S_MODE, S_POS, S_VEL, S_YAW
 from app.control.kernels.tick import tick
 
 TWO_PI = 2.0 * math.pi
@@ -158,29 +157,11 @@ def mission_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, 
             n_track += 1
         # --- control and physics -----------------------------------------------------------
         flags = tick(x, p, s, m, dt, sensor_repeat)
-        if flags & (F_SENSOR | F_ATT_DIVERGED | F_POS_DIVERGED):
-            if flags & F_SENSOR:
-                if not sensor_repeat:
-                    sensor_repeat = True
-                    if n_alerts < alerts.shape[0]:
-                        alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
-                    n_alerts += 1
-            else:
-                sensor_repeat = False
-                if n_alerts < alerts.shape[0]:
-                    alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
-                n_alerts += 1
-        for i in range(4):
-            cmd[i] = x[X_CMD + i]
-            if thrust_gain != 1.0:
-                cmd[i] *= thrust_gain
-        w = wind[k]
-        rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, k1, k2, k3, k4, tmp, tv)
-        t_sim += dt
-        sensors_advance(sensor_state, sensor_config, nav_noise[k + 1], dt)
-        h = min(max(-state[2], band[2]), band[3])
-        if abs(h - band[0]) > band[1]:
+        sensor_repeat, n_alerts = hover_loop.log_faults(flags, k, sensor_repeat, alerts, n_alerts)
+        if not hover_loop.plant_step(x, thrust_gain, state, motors, wind[k], dt, airframe, sensor_state,
+                                     sensor_config, nav_noise[k + 1], band, True, cmd, k1, k2, k3, k4, tmp, tv):
             in_band = False
+        t_sim += dt
     out[0], out[1], out[2], out[3], out[4], out[5] = n_track, n_trig, n_exp, n_motion, n_missed, n_alerts
     out[6], out[7], out[8] = cam_line, cam_next, 1 if in_band else 0
 
