@@ -15,8 +15,6 @@ QGroundControl does) and says so in ``note``.
 """
 from __future__ import annotations
 
-import asyncio
-import time
 from typing import Optional
 
 from fastapi import APIRouter, HTTPException, Request
@@ -74,24 +72,7 @@ def _vehicle(request: Request):
     return holder, vehicle
 
 
-# after a confirmed action, how long the answer waits for the published state to show it (the state is
-# republished as telemetry comes in; the confirmation is read from the heartbeat a moment earlier)
-STATE_CATCH_UP_S = 2.0
-
-
-def _shows_mode(vehicle, name: str):
-    """Whether a snapshot shows the mode ``name`` (in the autopilot's own spelling)."""
-    def shows(snap) -> bool:
-        try:
-            return snap.mode == modes.canonical(vehicle.autopilot_kind, name)
-        except ValueError:  # no longer a known mode name: nothing to wait for
-            return True
-    return shows
-
-
-async def _act(request: Request, what: str, new, call, *args, shows=None) -> dict:
-    """Run the action ``call(*args)``; ``shows(snapshot)``: whether the state reflects it (the answer
-    waits up to STATE_CATCH_UP_S for that after a confirmation, so it never contradicts itself)."""
+async def _act(request: Request, what: str, new, call, *args) -> dict:
     holder, vehicle = _vehicle(request)
     try:
         result = await run_in_threadpool(call, *args)  # SourceUnavailable → 503
@@ -103,10 +84,6 @@ async def _act(request: Request, what: str, new, call, *args, shows=None) -> dic
         raise HTTPException(409, str(exc)) from None
     holder.note(what, None, {"requested": new, "accepted": True, "confirmed": result.confirmed})
     after = vehicle.snapshot()
-    deadline = time.monotonic() + STATE_CATCH_UP_S
-    while result.confirmed and shows is not None and not shows(after) and time.monotonic() < deadline:
-        await asyncio.sleep(0.02)
-        after = vehicle.snapshot()
     return {"accepted": True, "confirmed": result.confirmed, "armed": after.armed, "mode": after.mode,
             "note": result.note}
 
@@ -114,8 +91,7 @@ async def _act(request: Request, what: str, new, call, *args, shows=None) -> dic
 @router.post("/arm", response_model=ActionOut, summary="Arm or disarm the MAVLink vehicle")
 async def arm(body: ArmIn, request: Request) -> dict:
     _, vehicle = _vehicle(request)
-    return await _act(request, "armed", body.armed, vehicle.arm if body.armed else vehicle.disarm, body.force,
-                      shows=lambda s: s.armed is body.armed)
+    return await _act(request, "armed", body.armed, vehicle.arm if body.armed else vehicle.disarm, body.force)
 
 
 @router.get("/modes", response_model=ModesOut, summary="The flight modes of the vehicle's autopilot")
@@ -130,8 +106,7 @@ def get_modes(request: Request) -> dict:
 @router.put("/mode", response_model=ActionOut, summary="Set the flight mode (the autopilot's own names)")
 async def mode(body: ModeIn, request: Request) -> dict:
     _, vehicle = _vehicle(request)
-    return await _act(request, "mode", body.mode, vehicle.set_mode, body.mode,
-                      shows=_shows_mode(vehicle, body.mode))
+    return await _act(request, "mode", body.mode, vehicle.set_mode, body.mode)
 
 
 @router.post("/takeoff", response_model=ActionOut, summary="Take off to altitude_m above home (default 10 m)")

@@ -78,6 +78,17 @@ def _mode_now(src: SourceHost) -> Optional[str]:
     return None if hb is None else modes.mode_name(src.autopilot_kind, hb.custom_mode)
 
 
+def _shows_armed(src: SourceHost, armed: bool) -> bool:
+    """The vehicle's heartbeat says ``armed``, and so does the state the source publishes (which lags the
+    heartbeat by up to a frame): a confirmed action's answer and the dashboard never contradict it."""
+    return _heartbeat_armed(src) is armed and src.snapshot().armed is armed
+
+
+def _shows_mode(src: SourceHost, key: str) -> bool:
+    """The heartbeat says mode ``key``, and so does the published state."""
+    return _mode_now(src) == key and src.snapshot().mode == key
+
+
 def _wait(pred: Callable[[], bool], timeout_s: float = CONFIRM_TIMEOUT_S) -> bool:
     t_end = time.monotonic() + timeout_s
     while time.monotonic() < t_end:
@@ -102,14 +113,14 @@ def _command(src: SourceHost, what: str, command: int, params) -> None:
 def arm(src: SourceHost, armed: bool, force: bool = False) -> ActionResult:
     _kind(src)
     _command(src, "to arm" if armed else "to disarm", CMD_ARM, (1.0 if armed else 0.0, 21196.0 if force else 0.0))
-    return ActionResult(_wait(lambda: _heartbeat_armed(src) is armed))
+    return ActionResult(_wait(lambda: _shows_armed(src, armed)))
 
 
 def set_mode(src: SourceHost, name: str) -> ActionResult:
     kind = _kind(src)
     key = modes.canonical(kind, name)  # ValueError (422) for a name this autopilot does not have
     _command(src, f"mode {key}", CMD_SET_MODE, modes.set_mode_params(kind, key))
-    return ActionResult(_wait(lambda: _mode_now(src) == key))
+    return ActionResult(_wait(lambda: _shows_mode(src, key)))
 
 
 def takeoff(src: SourceHost, altitude_m: float = TAKEOFF_DEFAULT_M) -> ActionResult:
@@ -144,7 +155,7 @@ def land(src: SourceHost) -> ActionResult:
     if kind == modes.ARDUPILOT:
         return set_mode(src, "LAND")
     _command(src, "to land", CMD_LAND, (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, math.nan))
-    return ActionResult(_wait(lambda: _mode_now(src) == modes.LAND_MODE[kind]))
+    return ActionResult(_wait(lambda: _shows_mode(src, modes.LAND_MODE[kind])))
 
 
 def return_to_launch(src: SourceHost) -> ActionResult:
@@ -152,4 +163,4 @@ def return_to_launch(src: SourceHost) -> ActionResult:
     if kind == modes.ARDUPILOT:
         return set_mode(src, "RTL")
     _command(src, "to return", CMD_RTL, ())
-    return ActionResult(_wait(lambda: _mode_now(src) == modes.RTL_MODE[kind]))
+    return ActionResult(_wait(lambda: _shows_mode(src, modes.RTL_MODE[kind])))
