@@ -251,17 +251,24 @@ def test_ctrl_c_during_survey_exits_cleanly():
     p = subprocess.Popen([sys.executable, "-m", "app.cli", "survey", "--area", "200x100", "--json"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    def sigint_ignored() -> bool:
+        """The survey ignores SIGINT while it starts its workers (app/survey/run.py fly_runs)."""
+        with open(f"/proc/{p.pid}/status") as f:
+            mask = next(line.split()[1] for line in f if line.startswith("SigIgn:"))
+        return bool(int(mask, 16) & (1 << (signal.SIGINT - 1)))
+
     children: list[str] = []
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and p.poll() is None:      # wait until the workers exist
+    while time.monotonic() < deadline and p.poll() is None:      # wait until the workers fly
         try:
             with open(f"/proc/{p.pid}/task/{p.pid}/children") as f:
                 children = f.read().split()
-        except OSError:
-            children = []
-        if len(children) >= 2:
+            flying = len(children) >= 2 and not sigint_ignored()
+        except (OSError, StopIteration):
+            children, flying = [], False
+        if flying:
             break
-        time.sleep(0.2)
+        time.sleep(0.05)
     assert len(children) >= 2, "the survey's worker processes never started"
     os.killpg(p.pid, signal.SIGINT)
     out, err = p.communicate(timeout=120)

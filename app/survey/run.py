@@ -458,7 +458,9 @@ def fly_runs(config: SurveyConfig) -> tuple[SurveyPlan, Terrain, np.ndarray, lis
         # while the workers start, SIGINT is ignored, so they are born ignoring it (an ignored signal
         # stays ignored across exec) and cannot print a traceback; it is also blocked, so a Ctrl-C in
         # that moment stays pending (Linux keeps a blocked signal pending even while it is ignored) and
-        # is raised here as soon as the handler is back, and the pool is then terminated
+        # is raised here as soon as the handler is back, and the pool is then terminated. Only the calling
+        # thread blocks it: a Ctrl-C the kernel hands to another thread of this process (a native thread
+        # started at import) in that moment is still lost
         main = threading.current_thread() is threading.main_thread()
         pool = None
         try:
