@@ -150,33 +150,26 @@ def _compiled_job(config: FlyConfig, f: _Flight, cache: hover_loop.InputCache | 
     if inputs is None:
         return None
     fc = f.vehicle.fc
-    alerts = np.zeros((hover_loop.MAX_ALERT_EVENTS, 2), dtype=np.int64)
     every = max(1, int(round(config.rate_hz / WIND_SAMPLE_HZ)))
-    x = fc.x.copy()
+    x, s = fc.x.copy(), fc.s  # the setpoint the loop may write is the controller's own, as per tick
 
     def run():
         wall0 = time.perf_counter()
-        out = hover_loop.fly_loop(x, fc.p, fc.s, inputs.state, inputs.motors, inputs.airframe, inputs.sensor_config,
-                                  inputs.sensor_state, inputs.nav_noise, inputs.meas_noise, inputs.wind,
-                                  inputs.thrust_gain, inputs.dt_s, settle, len(f.rec), every, f.rec, f.truth, f.wind,
-                                  alerts, np.array(inputs.altitude_band_m), f.lean)
-        return out, alerts, x, time.perf_counter() - wall0
+        j, alerts = hover_loop.fly(inputs, x, fc.p, s, settle, len(f.rec), every, f.rec, f.truth, f.wind, f.lean)
+        return j, alerts, x, time.perf_counter() - wall0
 
     return run
 
 
-def _finish_compiled(config: FlyConfig, f: _Flight, result) -> bool:
-    """Take the compiled loop's result into ``f`` (False: it does not hold, fly per tick instead)."""
-    (j, n_alerts, in_band), alerts, x, wall = result
-    if not in_band or n_alerts > len(alerts):
-        return False
+def _finish_compiled(f: _Flight, result) -> None:
+    """Take the compiled loop's result into ``f``."""
+    j, alerts, x, wall = result
     fc = f.vehicle.fc
     fc.x[:] = x
-    for k in range(n_alerts):
+    for k in range(len(alerts)):
         fc._alert(int(alerts[k, 1]))
     f.wind = f.wind[:j]
     f.wall_s = wall
-    return True
 
 
 def _summary(f: _Flight) -> dict:
@@ -223,10 +216,10 @@ def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool
     path (the same numbers, slower: for the benchmark and the equality test)."""
     f = _start(config, compensation, position_compensation)
     job = None if per_tick else _compiled_job(config, f)
-    if job is None or not _finish_compiled(config, f, job()):
-        if job is not None:
-            f = _start(config, compensation, position_compensation)
+    if job is None:
         _fly_per_tick(config, f)
+    else:
+        _finish_compiled(f, job())
     return _metrics(config, f, compensation, position_compensation, with_margins)
 
 
@@ -258,7 +251,8 @@ def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int |
                 results[i] = r
     out = []
     for i, ((c, comp, pos), f) in enumerate(zip(runs, flights)):
-        if i in results and _finish_compiled(c, f, results[i]):
+        if i in results:
+            _finish_compiled(f, results[i])
             if f.lean:
                 out.append(_summary(f))
                 continue

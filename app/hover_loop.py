@@ -2,11 +2,11 @@
 and the recording, with no Python between the ticks (issue 14).
 
 The same kernels as the per-tick path (``SimVehicle.tick``): ``sim.sensors.sensors_*``,
-``sim.rigid_body.step`` and ``app.control.kernels.tick.tick``; the noise streams and the wind are
-drawn beforehand, in numpy, from the very generators and wind model the ``Simulator`` would use,
-so a flight is the per-tick flight to the bit. ``prepare`` says when that cannot hold (a sensor
-delay, a wind model whose output depends on where the vehicle is beyond what is checked): the
-caller then flies the per-tick path.
+``sim.rigid_body.step``, ``sim.dryden.advance`` and ``app.control.kernels.tick.tick``; the noise
+streams and the wind are drawn beforehand, in numpy, from the very generators and wind model the
+``Simulator`` would use (the Dryden wind's normals, its filter stepped in the loop at the altitude
+flown), so a flight is the per-tick flight to the bit. ``prepare`` says when that cannot hold (a
+sensor delay, a wind model the loop does not know): the caller then flies the per-tick path.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from sim.noise import GaussianStream
 from sim.sensors import N_SENSOR_STATE, pack_sensors, sensors_advance, sensors_measure, sensors_reset
 from sim.simulator import SimConfig, Simulator
 from sim import wind_series
-from sim.dryden import ALT_MAX_M, ALT_MIN_M
+from sim.dryden import N_DW, advance
 from sim.wind import ConstantWind, DrydenWind, GustWind, SinesWind
 
 from app.control.kernels.layout import F_ATT_DIVERGED, F_POS_DIVERGED, F_SENSOR, N_M, X_CMD, X_EST, X_ETA_REF
@@ -42,9 +42,9 @@ MAX_ALERT_EVENTS = 256
 class HoverInputs:
     """Everything one compiled flight reads, drawn in advance.
 
-    ``nav_noise``, ``meas_noise`` and ``wind`` are read-only (``writeable`` off): with an
-    ``InputCache`` they are shared by every flight whose key is equal. The rest is this flight's own:
-    ``state``, ``motors`` and ``sensor_state`` are written by the loop."""
+    ``nav_noise``, ``meas_noise``, ``wind`` and ``wind_noise`` are read-only (``writeable`` off):
+    with an ``InputCache`` they are shared by every flight whose key is equal. The rest is this
+    flight's own: ``state``, ``motors``, ``sensor_state`` and ``dryden`` are written by the loop."""
 
     state: np.ndarray  # rigid-body state (13)
     motors: np.ndarray  # motor thrusts (4)
@@ -53,11 +53,13 @@ class HoverInputs:
     sensor_state: np.ndarray
     nav_noise: np.ndarray  # rows for advance (row k after step k)
     meas_noise: np.ndarray  # rows for measure (row 0 = the vehicle's first measurement)
-    wind: np.ndarray  # (steps + 1, 3): wind at the start of each step
+    # (steps + 1, 3): the wind at the start of each step; Dryden: its first row only, the rest stepped
+    # in the loop (next_wind) from the filter ``dryden`` and the normals ``wind_noise``
+    wind: np.ndarray
+    wind_noise: np.ndarray  # Dryden: 5 normals a step (sim.wind.DrydenWind.hand_over); else empty
+    dryden: np.ndarray  # Dryden: the filter's state and tuning (sim.dryden's DW_* layout); else zeros
     thrust_gain: float
     dt_s: float
-    # the Dryden tuning (altitude, tolerance, clamp range) holds while the true altitude stays within it
-    altitude_band_m: tuple[float, float, float, float]
 
 
 def _exact(v) -> object:
@@ -103,21 +105,23 @@ def _draw_noise(seed: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return nav, meas
 
 
-def _draw_wind(model: type, config: SimConfig, steps: int) -> tuple[np.ndarray, tuple[float, float, float, float]]:
-    """The wind as Simulator.step draws it: at the hover point (checked after the flight for Dryden),
-    and the altitude band its tuning holds in."""
+def _draw_wind(model: type, config: SimConfig, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(wind, wind_noise, dryden) as HoverInputs holds them: a position-free wind's series, or the
+    Dryden wind's first sample, normals and filter (a template: each flight steps its own copy)."""
     wind_model = model(config.wind)
-    wind = wind_series.series(wind_model, config.dt_s, steps, config.start_position_ned_m)
-    _read_only(wind)
-    band = (0.0, np.inf, -np.inf, np.inf)
     if isinstance(wind_model, DrydenWind):
-        band = (wind_model._h, wind_model._h_tol, ALT_MIN_M, ALT_MAX_M)
-    return wind, band
+        wind, dryden, noise = wind_series.dryden_hand_over(wind_model, config.dt_s, steps,
+                                                           config.start_position_ned_m)
+    else:
+        wind = wind_series.series(wind_model, config.dt_s, steps, config.start_position_ned_m)
+        dryden, noise = np.zeros(N_DW), np.empty(0)
+    _read_only(wind, noise, dryden)
+    return wind, noise, dryden
 
 
 class InputCache:
     """What ``prepare`` drew that depends on the seed alone (the noise rows) or on the wind alone
-    (its series and tuning band), handed to the next ``prepare`` whose key is equal (``input_keys``
+    (its series, or the Dryden wind's normals and filter), handed to the next ``prepare`` whose key is equal (``input_keys``
     and the wind model's type): read-only arrays, shared by the flights that read them.
 
     Explicit and short-lived: the caller makes one for a batch of flights and drops it with them
@@ -158,21 +162,21 @@ def prepare(sim: Simulator, steps: int, cache: InputCache | None = None) -> Hove
     def noise():
         return _draw_noise(seed, steps)
 
-    def wind_and_band():
+    def wind():
         return _draw_wind(model, cfg, steps)
 
     if cache is None:
-        (nav, meas), (wind, band) = noise(), wind_and_band()
+        (nav, meas), (series, wind_noise, dryden) = noise(), wind()
     else:
         noise_key, wind_key = input_keys(cfg, steps)
         nav, meas = cache.get("noise", noise_key, noise)
-        wind, band = cache.get("wind", (model, wind_key), wind_and_band)
+        series, wind_noise, dryden = cache.get("wind", (model, wind_key), wind)
     # this flight's own: the loop writes the state, the motors and the sensors' state
     sensor_config = pack_sensors(cfg.true_sensors)
     sensor_state = np.zeros(N_SENSOR_STATE)
     sensors_reset(sensor_state, sensor_config, nav[0])
     return HoverInputs(sim.state.copy(), sim.motor_thrust_n.copy(), sim._params.copy(), sensor_config, sensor_state,
-                       nav, meas, wind, float(cfg.plant.thrust_gain), dt, band)
+                       nav, meas, series, wind_noise, dryden.copy(), float(cfg.plant.thrust_gain), dt)
 
 
 @kernel(nogil=True)
@@ -193,44 +197,70 @@ def log_faults(flags, k, sensor_repeat, alerts, n_alerts):
 
 
 @kernel(nogil=True)
-def plant_step(x, thrust_gain, state, motors, w, dt, airframe, sensor_state, sensor_config, nav_row, band, tracked,
-               cmd, tv):
-    """Simulator.step: the tick's motor commands (× the plant's thrust gain) through the rigid body in
-    the wind ``w`` (``tracked``: the truth vector into ``tv``), then the sensors' slow states. False
-    once the altitude leaves the wind's tuning band (``band``: centre, tolerance, clamp low, high)."""
+def plant_step(x, thrust_gain, state, motors, wn, we, wd, dt, airframe, sensor_state, sensor_config, nav_row,
+               tracked, cmd, tv):
+    """Simulator.step up to its wind: the tick's motor commands (× the plant's thrust gain) through the
+    rigid body in the wind (``wn, we, wd``, NED m/s; ``tracked``: the truth vector into ``tv``), then
+    the sensors' slow states."""
     for i in range(4):
         cmd[i] = x[X_CMD + i]
         if thrust_gain != 1.0:
             cmd[i] *= thrust_gain
     if tracked:
-        rb.step(state, motors, cmd, w[0], w[1], w[2], dt, airframe, tv)
+        rb.step(state, motors, cmd, wn, we, wd, dt, airframe, tv)
     else:
-        rb.step_untracked(state, motors, cmd, w[0], w[1], w[2], dt, airframe)
+        rb.step_untracked(state, motors, cmd, wn, we, wd, dt, airframe)
     sensors_advance(sensor_state, sensor_config, nav_row, dt)
-    h = min(max(-state[2], band[2]), band[3])
-    return not abs(h - band[0]) > band[1]
-
-
-@njit(cache=True, nogil=True)
-def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, thrust_gain,
-             dt, settle, n, every, rec, truth, wind_rec, alerts, band, lean):
-    """``settle`` + ``n`` ticks; the last n recorded (rows as app/headless.py fly_hover). Returns
-    (wind samples, alert events, whether the altitude stayed in the wind's tuning band).
-    ``lean``: record only what the sweep keeps (LEAN_COLUMNS), no truth and no wind samples."""
-    return _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
-                      thrust_gain, dt, settle, n, every, rec, truth, wind_rec, alerts, band, lean, np.empty(N_M),
-                      np.empty(4), np.empty(rb.N_TRUTH))
 
 
 @kernel(nogil=True)
-def _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, thrust_gain,
-               dt, settle, n, every, rec, truth, wind_rec, alerts, band, lean, m, cmd, tv):
+def next_wind(wind, wind_noise, dryden, k, altitude_m):
+    """Simulator.step's last line: the wind after step ``k`` (for step k + 1) at the altitude reached:
+    the drawn series' row k + 1, or the Dryden filter stepped (HoverInputs)."""
+    if wind_noise.shape[0] == 0:
+        return wind[k + 1, 0], wind[k + 1, 1], wind[k + 1, 2]
+    return advance(dryden, wind_noise, 5 * k, altitude_m)
+
+
+def fly(inputs: HoverInputs, x: np.ndarray, p: np.ndarray, s: np.ndarray, settle: int, n: int, every: int,
+        rec: np.ndarray, truth: np.ndarray, wind_rec: np.ndarray, lean: bool) -> tuple[int, np.ndarray]:
+    """One compiled flight (fly_loop) from ``inputs``: (wind samples, alert events (tick, flags) rows).
+    A flight with more alert events than MAX_ALERT_EVENTS (a diverging one logs one a tick) is flown
+    again from the same start with room for all of them: the same flight, still compiled."""
+    start = [a.copy() for a in (x, s, inputs.state, inputs.motors, inputs.sensor_state, inputs.dryden)]
+    alerts = np.zeros((MAX_ALERT_EVENTS, 2), dtype=np.int64)
+    while True:
+        j, n_alerts = fly_loop(x, p, s, inputs.state, inputs.motors, inputs.airframe, inputs.sensor_config,
+                               inputs.sensor_state, inputs.nav_noise, inputs.meas_noise, inputs.wind,
+                               inputs.wind_noise, inputs.dryden, inputs.thrust_gain, inputs.dt_s, settle, n, every,
+                               rec, truth, wind_rec, alerts, lean)
+        if n_alerts <= len(alerts):
+            return j, alerts[:n_alerts]
+        for a, a0 in zip((x, s, inputs.state, inputs.motors, inputs.sensor_state, inputs.dryden), start):
+            a[:] = a0
+        alerts = np.zeros((n_alerts, 2), dtype=np.int64)
+
+
+@njit(cache=True, nogil=True)
+def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, wind_noise,
+             dryden, thrust_gain, dt, settle, n, every, rec, truth, wind_rec, alerts, lean):
+    """``settle`` + ``n`` ticks; the last n recorded (rows as app/headless.py fly_hover). Returns
+    (wind samples, alert events: all of them, even those past the room in ``alerts``).
+    ``lean``: record only what the sweep keeps (LEAN_COLUMNS), no truth and no wind samples."""
+    return _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
+                      wind_noise, dryden, thrust_gain, dt, settle, n, every, rec, truth, wind_rec, alerts, lean,
+                      np.empty(N_M), np.empty(4), np.empty(rb.N_TRUTH))
+
+
+@kernel(nogil=True)
+def _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, wind_noise,
+               dryden, thrust_gain, dt, settle, n, every, rec, truth, wind_rec, alerts, lean, m, cmd, tv):
     """fly_loop's ticks on its scratch arrays (measurement ``m``, motor commands ``cmd``, truth ``tv``)."""
     t = 0.0
     n_alerts = 0
     sensor_repeat = False
-    in_band = True
     j = 0
+    wn, we, wd = wind[0, 0], wind[0, 1], wind[0, 2]
     for k in range(settle + n):
         # measure (Simulator.measure: the true state through the sensors)
         roll, pitch, yaw = rb.quat_to_euler(state[6], state[7], state[8], state[9])
@@ -238,9 +268,9 @@ def _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, na
                         state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
         flags = tick(x, p, s, m, dt, sensor_repeat)
         sensor_repeat, n_alerts = log_faults(flags, k, sensor_repeat, alerts, n_alerts)
-        if not plant_step(x, thrust_gain, state, motors, wind[k], dt, airframe, sensor_state, sensor_config,
-                          nav_noise[k + 1], band, not lean, cmd, tv):
-            in_band = False
+        plant_step(x, thrust_gain, state, motors, wn, we, wd, dt, airframe, sensor_state, sensor_config,
+                   nav_noise[k + 1], not lean, cmd, tv)
+        wn, we, wd = next_wind(wind, wind_noise, dryden, k, -state[2])
         t += dt
         if k >= settle and lean:
             r = k - settle
@@ -256,9 +286,8 @@ def _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, na
             for i in range(rb.N_TRUTH):
                 truth[r, i] = tv[i]
             if r % every == 0:
-                wn, we, valid = wind_estimate(x, p, s)
-                tw = wind[k + 1]
-                wind_rec[j, 0], wind_rec[j, 1], wind_rec[j, 2], wind_rec[j, 3] = wn, we, tw[0], tw[1]
+                est_n, est_e, valid = wind_estimate(x, p, s)
+                wind_rec[j, 0], wind_rec[j, 1], wind_rec[j, 2], wind_rec[j, 3] = est_n, est_e, wn, we
                 wind_rec[j, 4] = 1.0 if valid else 0.0
                 j += 1
-    return j, n_alerts, in_band
+    return j, n_alerts

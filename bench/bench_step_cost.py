@@ -1,9 +1,9 @@
 """Benchmark: where one vehicle-step's time goes in a compiled hover flight, measured side by side
 in one run — the whole loop (app/hover_loop.fly_loop, full record and the sweep's lean record),
 and each part alone in a compiled loop of the same length: the sensors, the firmware's tick, the
-rigid-body step, and the inputs drawn beforehand (noise rows, wind series). Printed in µs of CPU per
-step and against the budget of the sweep goal (5 M vehicle-steps/s on 2 cores = 0.4 µs per step
-per core).
+rigid-body step (with the wind), and the inputs drawn beforehand (noise rows; the wind's series, or
+the Dryden wind's normals). Printed in µs of CPU per step and against the budget of the sweep goal
+(5 M vehicle-steps/s on 2 cores = 0.4 µs per step per core).
 
     python bench/bench_step_cost.py [--duration 30] [--turbulence sines|dryden]
 """
@@ -20,7 +20,6 @@ from app.control.kernels.layout import N_M
 from app.control.kernels.tick import tick
 from app.headless import FlyConfig, _compiled_job, _start
 from sim import rigid_body as rb
-from sim import wind_series
 from sim.noise import GaussianStream
 from sim.sensors import sensors_advance, sensors_measure
 
@@ -28,11 +27,12 @@ BUDGET_US = 2 / 5.0e6 * 1e6  # µs per step per core at 5 M steps/s on 2 cores
 
 
 @njit(cache=True)
-def _physics_only(state, motors, airframe, wind, dt, n):
+def _physics_only(state, motors, airframe, wind, wind_noise, dryden, dt, n):
     cmd = motors.copy()
+    wn, we, wd = wind[0, 0], wind[0, 1], wind[0, 2]
     for k in range(n):
-        w = wind[k]
-        rb.step_untracked(state, motors, cmd, w[0], w[1], w[2], dt, airframe)
+        rb.step_untracked(state, motors, cmd, wn, we, wd, dt, airframe)
+        wn, we, wd = hover_loop.next_wind(wind, wind_noise, dryden, k, -state[2])
     return state[0]
 
 
@@ -92,7 +92,8 @@ def main() -> None:
     hover = sim.state.copy()
     m = _sensors_only(inputs.sensor_state.copy(), inputs.sensor_config, inputs.meas_noise, inputs.nav_noise, hover,
                       inputs.dt_s, 1)
-    _physics_only(hover.copy(), inputs.motors.copy(), inputs.airframe, inputs.wind, inputs.dt_s, 1)
+    _physics_only(hover.copy(), inputs.motors.copy(), inputs.airframe, inputs.wind, inputs.wind_noise,
+                  inputs.dryden.copy(), inputs.dt_s, 1)
     _tick_only(fc.x.copy(), fc.p, fc.s, m, inputs.dt_s, 1)
     n = steps - 1
     parts = {
@@ -100,19 +101,20 @@ def main() -> None:
             inputs.sensor_state.copy(), inputs.sensor_config, inputs.meas_noise, inputs.nav_noise, hover.copy(),
             inputs.dt_s, n), n),
         "firmware tick": _per_step_us(lambda: _tick_only(fc.x.copy(), fc.p, fc.s, m, inputs.dt_s, n), n),
-        "rigid body + motors (RK4)": _per_step_us(lambda: _physics_only(
-            hover.copy(), inputs.motors.copy(), inputs.airframe, inputs.wind, inputs.dt_s, n), n),
+        "rigid body + motors (RK4), wind": _per_step_us(lambda: _physics_only(
+            hover.copy(), inputs.motors.copy(), inputs.airframe, inputs.wind, inputs.wind_noise,
+            inputs.dryden.copy(), inputs.dt_s, n), n),
         "noise rows (drawn before)": _per_step_us(lambda: (GaussianStream.rows_for(1, 6, steps + 1),
                                                            GaussianStream.rows_for(2, 6, steps + 1)), steps),
-        f"wind series ({args.turbulence}, drawn before)": _per_step_us(lambda: wind_series.series(
-            type(sim._wind)(sim.config.wind), inputs.dt_s, steps, sim.config.start_position_ned_m), steps),
+        f"wind ({args.turbulence}, drawn before)": _per_step_us(lambda: hover_loop._draw_wind(
+            type(sim._wind), sim.config, steps), steps),
     }
     print(f"{steps:,} steps of a {args.turbulence} hover at 1 kHz, µs per vehicle-step (one core):")
     print(f"  {'whole loop, full record':<38} {full:6.2f}")
     print(f"  {'whole loop, the sweep record':<38} {lean:6.2f}")
     for label, us in parts.items():
         print(f"  {label:<38} {us:6.2f}")
-    total = lean + parts["noise rows (drawn before)"] + parts[f"wind series ({args.turbulence}, drawn before)"]
+    total = lean + parts["noise rows (drawn before)"] + parts[f"wind ({args.turbulence}, drawn before)"]
     print(f"  {'a sweep flight (loop + inputs)':<38} {total:6.2f}  = {2 / total:.2f} M steps/s on 2 cores at best")
     print(f"  {'goal budget (5 M/s on 2 cores)':<38} {BUDGET_US:6.2f}  ({total / BUDGET_US:.1f}× over)")
 

@@ -36,6 +36,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from sim.kernel import kernel
+
 FT_M = 0.3048
 """One foot in metres."""
 ALT_MIN_FT = 10.0
@@ -67,11 +69,29 @@ class DrydenParameters(NamedTuple):
 
 def clamp_altitude_m(altitude_m: float) -> float:
     """Clamp an altitude above ground to the low-altitude model's range, 10 ft .. 1000 ft."""
+    return _clamp(float(altitude_m))
+
+
+@kernel
+def _clamp(altitude_m):
     if altitude_m < ALT_MIN_M:
         return ALT_MIN_M
     if altitude_m > ALT_MAX_M:
         return ALT_MAX_M
-    return float(altitude_m)
+    return altitude_m
+
+
+@kernel
+def _parameters(altitude_m, w20_m_s):
+    """dryden_parameters' numbers, unchecked: (h_m, sigma_u, sigma_v, sigma_w, L_u, L_v, L_w)."""
+    h_m = _clamp(altitude_m)
+    h_ft = h_m / FT_M
+    k = 0.177 + 0.000823 * h_ft
+    length_w = h_m
+    length_uv = h_m / k**1.2  # the ratio is dimensionless, so metres in -> metres out
+    sigma_w = 0.1 * w20_m_s
+    sigma_uv = sigma_w / k**0.4
+    return h_m, sigma_uv, sigma_uv, sigma_w, length_uv, length_uv, length_w
 
 
 def dryden_parameters(altitude_m: float, w20_m_s: float) -> DrydenParameters:
@@ -84,14 +104,7 @@ def dryden_parameters(altitude_m: float, w20_m_s: float) -> DrydenParameters:
         raise ValueError(f"altitude must be finite, got {altitude_m!r}")
     if not (math.isfinite(w20_m_s) and w20_m_s >= 0.0):
         raise ValueError(f"W20 must be finite and >= 0, got {w20_m_s!r}")
-    h_m = clamp_altitude_m(altitude_m)
-    h_ft = h_m / FT_M
-    k = 0.177 + 0.000823 * h_ft
-    length_w = h_m
-    length_uv = h_m / k**1.2  # the ratio is dimensionless, so metres in -> metres out
-    sigma_w = 0.1 * w20_m_s
-    sigma_uv = sigma_w / k**0.4
-    return DrydenParameters(h_m, sigma_uv, sigma_uv, sigma_w, length_uv, length_uv, length_w)
+    return DrydenParameters(*_parameters(float(altitude_m), float(w20_m_s)))
 
 
 def dryden_psd(component: str, omega_rad_s, sigma: float, length_m: float, airspeed_m_s: float):
@@ -110,19 +123,29 @@ def dryden_psd(component: str, omega_rad_s, sigma: float, length_m: float, airsp
     raise ValueError(f"component must be 'u', 'v' or 'w', got {component!r}")
 
 
+def _check_delta(delta: float) -> float:
+    if delta < 0.0 or not math.isfinite(delta):
+        raise ValueError(f"normalised step must be finite and >= 0, got {delta!r}")
+    return float(delta)
+
+
 def first_order_coefficients(delta: float) -> tuple[float, float]:
     """Exact step of the unit-variance first-order process: ``x <- a x + b n``, ``n ~ N(0, 1)``.
 
     ``delta = dt / T``.  ``a = exp(-delta)``, ``b = sqrt(1 - a**2)`` keeps the variance at 1.
     """
-    if delta < 0.0 or not math.isfinite(delta):
-        raise ValueError(f"normalised step must be finite and >= 0, got {delta!r}")
+    return _first_order(_check_delta(delta))
+
+
+@kernel
+def _first_order(delta):
     a = math.exp(-delta)
     b = math.sqrt(-math.expm1(-2.0 * delta))
     return a, b
 
 
-def _exp_moments(delta: float) -> tuple[float, float, float]:
+@kernel
+def _exp_moments(delta):
     """``I_n = integral_0^delta tau**n exp(-2 tau) d tau`` for n = 0, 1, 2, accurate for any delta >= 0."""
     if delta < 0.05:
         # Power series: I_n = sum_k (-2)^k / k! * delta^(n+k+1) / (n+k+1).  Terms shrink by >= 10x.
@@ -133,7 +156,8 @@ def _exp_moments(delta: float) -> tuple[float, float, float]:
             i1 += term / (k + 2)
             i2 += term / (k + 3)
             term *= -2.0 * delta / (k + 1)
-        return i0 * delta, i1 * delta**2, i2 * delta**3
+        # products, not pow(): compiled code turns pow(x, 2) into x * x, which libm's pow is not always
+        return i0 * delta, i1 * (delta * delta), i2 * (delta * delta * delta)
     e = math.exp(-2.0 * delta)
     i0 = -math.expm1(-2.0 * delta) / 2.0
     i1 = (1.0 - e * (1.0 + 2.0 * delta)) / 4.0
@@ -153,8 +177,11 @@ def second_order_coefficients(delta: float) -> tuple[float, float, float, float,
     of the integrated noise covariance ``Q = integral_0^delta e^(A s) B B^T e^(A^T s) ds``,
     ``Q = [[I0, I1], [I1, I2]]``, ``I_n = integral_0^delta s**n e^(-2 s) ds``.
     """
-    if delta < 0.0 or not math.isfinite(delta):
-        raise ValueError(f"normalised step must be finite and >= 0, got {delta!r}")
+    return _second_order(_check_delta(delta))
+
+
+@kernel
+def _second_order(delta):
     a = math.exp(-delta)
     if delta == 0.0:
         return 1.0, 0.0, 0.0, 0.0, 0.0
@@ -163,3 +190,54 @@ def second_order_coefficients(delta: float) -> tuple[float, float, float, float,
     l21 = i1 / l11
     l22 = math.sqrt(max(i2 - l21 * l21, 0.0))
     return a, delta, l11, l21, l22
+
+
+# -- the stepping filter's state, one float64 array (DrydenWind's, and a compiled flight's copy) ----
+# DW_X: the five unit-variance states (x_u, v1, v2, w1, w2); DW_COEF: the 17 step coefficients
+# (au, bu, av, dv, v11, v21, v22, aw, dw, w11, w21, w22, sigma_u, sigma_v·V_OUT, sigma_w·V_OUT);
+# DW_H, DW_TOL: the altitude they are tuned for and how far it may move before a retune (m);
+# DW_W20, DW_V, DW_DT: W20 (m/s), the advection speed V (m/s), the step (s);
+# DW_MEAN: the mean wind north, east (m/s); DW_AXES: along north, along east, cross north, cross east.
+DW_X, DW_COEF, DW_H, DW_TOL, DW_W20, DW_V, DW_DT, DW_MEAN, DW_AXES = 0, 5, 22, 23, 24, 25, 26, 27, 29
+N_DW = 33
+
+
+@kernel
+def retune(dw, altitude_m):
+    """The step coefficients for ``altitude_m`` (clamped), W20, V and dt in ``dw``, written into ``dw``
+    with the tuned altitude and its tolerance, min(1 m, 5 % of it)."""
+    h_m, sigma_u, sigma_v, sigma_w, length_u, length_v, length_w = _parameters(altitude_m, dw[DW_W20])
+    step = dw[DW_DT] * dw[DW_V]
+    c = DW_COEF
+    dw[c], dw[c + 1] = _first_order(step / length_u)
+    dw[c + 2], dw[c + 3], dw[c + 4], dw[c + 5], dw[c + 6] = _second_order(step / length_v)
+    dw[c + 7], dw[c + 8], dw[c + 9], dw[c + 10], dw[c + 11] = _second_order(step / length_w)
+    dw[c + 12] = sigma_u
+    dw[c + 13], dw[c + 14] = sigma_v * V_OUT[0], sigma_v * V_OUT[1]
+    dw[c + 15], dw[c + 16] = sigma_w * V_OUT[0], sigma_w * V_OUT[1]
+    dw[DW_H] = h_m
+    dw[DW_TOL] = min(1.0, 0.05 * h_m)
+
+
+@kernel
+def advance(dw, noise, i, altitude_m):
+    """One step of the filter at ``altitude_m`` above the origin (retuned first when it has left the
+    tuned band) with the five normals ``noise[i:i + 5]``; returns the wind (north, east, down, m/s)."""
+    h = _clamp(altitude_m)
+    if abs(h - dw[DW_H]) > dw[DW_TOL]:
+        retune(dw, h)
+    c = DW_COEF
+    n1 = noise[i + 1]
+    n3 = noise[i + 3]
+    xu = dw[c] * dw[DW_X] + dw[c + 1] * noise[i]
+    v1, w1 = dw[DW_X + 1], dw[DW_X + 3]
+    v2 = dw[c + 2] * (dw[c + 3] * v1 + dw[DW_X + 2]) + dw[c + 5] * n1 + dw[c + 6] * noise[i + 2]
+    v1 = dw[c + 2] * v1 + dw[c + 4] * n1
+    w2 = dw[c + 7] * (dw[c + 8] * w1 + dw[DW_X + 4]) + dw[c + 10] * n3 + dw[c + 11] * noise[i + 4]
+    w1 = dw[c + 7] * w1 + dw[c + 9] * n3
+    dw[DW_X], dw[DW_X + 1], dw[DW_X + 2], dw[DW_X + 3], dw[DW_X + 4] = xu, v1, v2, w1, w2
+    u = dw[c + 12] * xu
+    v = dw[c + 13] * v1 + dw[c + 14] * v2
+    a = DW_AXES
+    return (dw[DW_MEAN] + u * dw[a] + v * dw[a + 2], dw[DW_MEAN + 1] + u * dw[a + 1] + v * dw[a + 3],
+            dw[c + 15] * w1 + dw[c + 16] * w2)

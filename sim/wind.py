@@ -19,7 +19,7 @@ Usage::
 
 Every model draws from its own ``numpy.random.Generator`` seeded with ``WindConfig.seed``; it never
 touches the global ``random``/``numpy.random`` state, and the caller's streams never touch it.
-``step()`` works in plain Python floats (no per-call numpy) and costs about 1-3 us.
+``step()`` costs about 1-3 us (Dryden: one compiled call, ``sim.dryden.advance``).
 """
 from __future__ import annotations
 
@@ -300,40 +300,46 @@ class DrydenWind(_Base):
         self._w20 = float(config.speed_m_s if config.dryden_w20_m_s is None else config.dryden_w20_m_s)
         self.airspeed_m_s = float(max(config.speed_m_s, config.dryden_min_airspeed_m_s))
         """Advection speed V used for the time constants L/V."""
-        self.parameters: _dr.DrydenParameters = _dr.dryden_parameters(_dr.ALT_MIN_M, self._w20)
-        """Intensities and lengths in use (at the last retuned altitude)."""
+        # the filter's state and tuning (sim.dryden's DW_* layout): the same numbers a compiled
+        # flight steps (sim.dryden.advance), so both give the same wind to the bit
+        self._dw = np.zeros(_dr.N_DW)
+        self._dw[_dr.DW_W20], self._dw[_dr.DW_V] = self._w20, self.airspeed_m_s
+        self._dw[_dr.DW_MEAN:_dr.DW_MEAN + 2] = self.mean_ned_m_s[:2]
+        self._dw[_dr.DW_AXES:_dr.DW_AXES + 4] = (self._an, self._ae, self._cn, self._ce)
         self._dt: float | None = None
-        self._h = _dr.ALT_MIN_M
-        self._h_tol = 0.0
-        self._coef: tuple[float, ...] = ()
         self.reset()
 
-    # -- coefficients ---------------------------------------------------------------------------
-    def _retune(self, h_m: float) -> None:
-        p = _dr.dryden_parameters(h_m, self._w20)
-        dt = self._dt
-        V = self.airspeed_m_s
-        au, bu = _dr.first_order_coefficients(dt * V / p.length_u)
-        av, dv, v11, v21, v22 = _dr.second_order_coefficients(dt * V / p.length_v)
-        aw, dw, w11, w21, w22 = _dr.second_order_coefficients(dt * V / p.length_w)
-        c1, c2 = _dr.V_OUT
-        self._coef = (
-            au, bu, av, dv, v11, v21, v22, aw, dw, w11, w21, w22,
-            p.sigma_u, p.sigma_v * c1, p.sigma_v * c2, p.sigma_w * c1, p.sigma_w * c2,
-        )
-        self.parameters = p
-        self._h = p.altitude_m
-        self._h_tol = min(1.0, 0.05 * p.altitude_m)
+    @property
+    def parameters(self) -> _dr.DrydenParameters:
+        """Intensities and lengths in use (at the last retuned altitude)."""
+        return _dr.dryden_parameters(float(self._dw[_dr.DW_H]), self._w20)
+
+    def hand_over(self, dt_s: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The filter's state and tuning for steps of ``dt_s`` (sim.dryden's DW_* layout) and the
+        ``5 * steps`` normals its next ``steps`` steps draw: stepping them with ``sim.dryden.advance``
+        (normals ``5 k`` on at step k) gives what this model's ``step`` would, to the bit. The model
+        gives its generator away with them: ``reset`` it before stepping it again."""
+        if dt_s != self._dt:
+            self._set_dt(dt_s)
+        need = self._NOISE_PER_STEP * steps
+        blocks = [self._noise[self._i:]]
+        have = len(blocks[0])
+        while have < need:
+            blocks.append(self._rng.standard_normal(self._BLOCK_STEPS * self._NOISE_PER_STEP))
+            have += len(blocks[-1])
+        self._noise, self._i = np.empty(0), 0
+        return self._dw.copy(), np.concatenate(blocks)[:need]
 
     def _set_dt(self, dt_s: float) -> None:
         if isinstance(dt_s, bool) or not isinstance(dt_s, numbers.Real) or not math.isfinite(dt_s) or dt_s < 0:
             raise ValueError(f"dt_s must be a finite number >= 0; got {dt_s!r}")
         self._dt = float(dt_s)
-        self._retune(self._h)
+        self._dw[_dr.DW_DT] = self._dt
+        _dr.retune(self._dw, self._dw[_dr.DW_H])
 
     # -- random stream --------------------------------------------------------------------------
-    def _refill(self) -> list[float]:
-        self._noise = self._rng.standard_normal(self._BLOCK_STEPS * self._NOISE_PER_STEP).tolist()
+    def _refill(self) -> np.ndarray:
+        self._noise = self._rng.standard_normal(self._BLOCK_STEPS * self._NOISE_PER_STEP)
         self._i = 0
         return self._noise
 
@@ -342,48 +348,24 @@ class DrydenWind(_Base):
         z = self._rng.standard_normal(5).tolist()
         l11, l21, l22 = _dr.P2_CHOL
         # Stationary start: x_u ~ N(0, 1), (x1, x2) ~ N(0, P2_STATIONARY) for v and w.
-        self._state = (z[0], l11 * z[1], l21 * z[1] + l22 * z[2], l11 * z[3], l21 * z[3] + l22 * z[4])
-        self._noise: list[float] = []
+        self._dw[_dr.DW_X:_dr.DW_X + 5] = (z[0], l11 * z[1], l21 * z[1] + l22 * z[2], l11 * z[3], l21 * z[3] + l22 * z[4])
+        self._noise = np.empty(0)
         self._i = 0
         # Forget the tuning too, so a replay retunes at exactly the altitudes the first run did.
         self._dt = None
-        self._h = _dr.ALT_MIN_M
+        self._dw[_dr.DW_H] = _dr.ALT_MIN_M
 
     # -- the per-step call ----------------------------------------------------------------------
     def step(self, t_s: float, dt_s: float, position_ned_m: Vec3) -> Vec3:
         if dt_s != self._dt:
             self._set_dt(dt_s)
-        h = -position_ned_m[2]
-        if h < _ALT_MIN_M:
-            h = _ALT_MIN_M
-        elif h > _ALT_MAX_M:
-            h = _ALT_MAX_M
-        if abs(h - self._h) > self._h_tol:
-            self._retune(h)
         i = self._i
-        n = self._noise
-        if i >= len(n):
-            n = self._refill()
+        if i >= len(self._noise):
+            self._refill()
             i = 0
-        self._i = i + 5
-        au, bu, av, dv, v11, v21, v22, aw, dw, w11, w21, w22, su, sv1, sv2, sw1, sw2 = self._coef
-        xu, v1, v2, w1, w2 = self._state
-        n1 = n[i + 1]
-        n3 = n[i + 3]
-        xu = au * xu + bu * n[i]
-        v2 = av * (dv * v1 + v2) + v21 * n1 + v22 * n[i + 2]
-        v1 = av * v1 + v11 * n1
-        w2 = aw * (dw * w1 + w2) + w21 * n3 + w22 * n[i + 4]
-        w1 = aw * w1 + w11 * n3
-        self._state = (xu, v1, v2, w1, w2)
-        u = su * xu
-        v = sv1 * v1 + sv2 * v2
-        m = self.mean_ned_m_s
-        return (m[0] + u * self._an + v * self._cn, m[1] + u * self._ae + v * self._ce, sw1 * w1 + sw2 * w2)
+        self._i = i + self._NOISE_PER_STEP
+        return _dr.advance(self._dw, self._noise, i, -float(position_ned_m[2]))
 
-
-_ALT_MIN_M = _dr.ALT_MIN_M
-_ALT_MAX_M = _dr.ALT_MAX_M
 
 _MODELS = {"sines": SinesWind, "dryden": DrydenWind, "constant": ConstantWind, "gust": GustWind}
 

@@ -48,19 +48,76 @@ def test_a_batch_with_margins_matches_fly():
     _same(got, fly_hover(cfg, True, False))
 
 
-@pytest.mark.parametrize("model", ["sines", "dryden", "gust", "constant"])
+@pytest.mark.parametrize("model", ["sines", "gust", "constant"])
 def test_the_wind_series_is_the_models_own_steps(model):
-    """The compiled wind series (sines, Dryden) gives what the model's step gives, step for step."""
+    """The compiled wind series (sines) gives what the model's step gives, step for step."""
     import numpy as np
 
     from sim import wind_series
     from sim.wind import WindConfig, make_wind
 
     cfg = WindConfig(model=model, speed_m_s=6.1, gust_m_s=5.6, seed=4)
-    got = wind_series.series(make_wind(cfg), 0.001, 25000, (0.0, 0.0, -10.0))  # > one Dryden noise block
+    got = wind_series.series(make_wind(cfg), 0.001, 25000, (0.0, 0.0, -10.0))
     want = wind_series._stepped(make_wind(cfg), 0.001, 25000, (0.0, 0.0, -10.0))
     np.testing.assert_array_equal(got, want)
     assert np.std(got[:, 0]) > 0.1 or model == "constant"  # a live wind, not zeros
+
+
+def test_the_dryden_filter_handed_over_steps_as_the_model_through_climbs_and_retunes():
+    """dryden_hand_over + sim.dryden.advance (what the compiled loops step) give the model's own
+    steps at every altitude flown, across noise blocks and the retunes a climb and descent cause."""
+    import math
+
+    import numpy as np
+
+    from sim import dryden, wind_series
+    from sim.wind import WindConfig, make_wind
+
+    cfg = WindConfig(model="dryden", speed_m_s=9.0, seed=6)
+    steps, dt = 25000, 0.001  # > one noise block of the model's (4096 steps)
+    heights = [10.0 + 25.0 * math.sin(k / 4000.0) + 0.02 * (k % 11) for k in range(steps)]
+    first, dw, noise = wind_series.dryden_hand_over(make_wind(cfg), dt, steps, (0.0, 0.0, -10.0))
+    got = [tuple(first[0])] + [dryden.advance(dw, noise, 5 * k, h) for k, h in enumerate(heights)]
+    model = make_wind(cfg)
+    want = [model.step(0.0, 0.0, (0.0, 0.0, -10.0))]
+    t = 0.0
+    for h in heights:
+        t += dt
+        want.append(model.step(t, dt, (0.0, 0.0, -h)))
+    np.testing.assert_array_equal(np.array(got), np.array(want))
+    assert abs(dw[dryden.DW_H] - heights[-1]) <= 1.0 and dw[dryden.DW_H] != 10.0  # it retuned on the way
+    assert np.std(np.array(got)[:, 2]) > 0.1
+
+
+def test_a_dryden_hover_that_leaves_the_winds_tuning_band_flies_compiled_as_per_tick():
+    """At 12 m/s the PID's hover moves more than the Dryden tuning's tolerance (min(1 m, 5 % of h)):
+    the compiled loop retunes the filter in flight, as the per-tick Simulator does."""
+    from sim.dryden import DW_H
+
+    from app import hover_loop
+    from app.headless import SETTLE_S, _start
+
+    cfg = FlyConfig(duration_s=8.0, turbulence="dryden", wind_speed_m_s=12.0, seed=3)
+    f = _start(cfg, False, False, lean=True)
+    inputs = hover_loop.prepare(f.vehicle.sim, int(round(cfg.duration_s * cfg.rate_hz)))
+    tuned_at = inputs.dryden[DW_H]
+    hover_loop.fly(inputs, f.vehicle.fc.x.copy(), f.vehicle.fc.p, f.vehicle.fc.s, int(SETTLE_S * cfg.rate_hz),
+                   len(f.rec), 100, f.rec, f.truth, f.wind, True)
+    assert inputs.dryden[DW_H] != tuned_at  # the flight left the band and the loop retuned
+    _same(fly_hover(cfg, False, False, with_margins=False),
+          fly_hover(cfg, False, False, with_margins=False, per_tick=True))
+
+
+def test_a_diverging_flight_with_thousands_of_alerts_flies_compiled_as_per_tick():
+    """An observer far past its stable gains diverges again and again: one alert event a tick, far more
+    than the loop's first room (MAX_ALERT_EVENTS); the compiled flight keeps every one, in order."""
+    from app import hover_loop
+    from app.sweep.grid import StudyFlyConfig
+
+    cfg = StudyFlyConfig(duration_s=8.0, h=600.0, c=3.0, turbulence="dryden", wind_speed_m_s=10.0)
+    fast = fly_hover(cfg, True, False, with_margins=False)
+    assert len(fast["alerts"]) > 4 * hover_loop.MAX_ALERT_EVENTS
+    _same(fast, fly_hover(cfg, True, False, with_margins=False, per_tick=True))
 
 
 def _summary_keys(d: dict) -> dict:

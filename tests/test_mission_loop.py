@@ -25,11 +25,24 @@ def _fly(plan, mission, wind, compensation, per_tick):
 @pytest.mark.parametrize("window_s, wind, compensation", [
     (0.0, WindConfig(model="sines", speed_m_s=6.1, gust_m_s=5.6, seed=2), True),
     (0.03, WindConfig(model="gust", speed_m_s=4.0, gust_m_s=3.0, seed=1), False),
+    # the Dryden wind retunes to the altitudes flown (the climb to the survey altitude): stepped in the loop
+    (0.02, WindConfig(model="dryden", speed_m_s=9.0, seed=3), False),
 ])
-def test_the_compiled_survey_flight_equals_the_per_tick_flight(window_s, wind, compensation):
+def test_the_compiled_survey_flight_equals_the_per_tick_flight(window_s, wind, compensation, monkeypatch):
+    from app.survey import mission_loop
+
+    compiled = []
+
+    def fly_compiled(*args):
+        compiled.append(mission_loop_fly(*args))
+        return compiled[-1]
+
+    mission_loop_fly = mission_loop.fly_compiled
+    monkeypatch.setattr(mission_loop, "fly_compiled", fly_compiled)
     plan = plan_survey(SurveyArea(-10, 10, -5, 5), altitude_m=40.0)  # 2 lines x 3 photos
     mission = MissionConfig(motion_window_s=window_s, run_in_s=2.0, settle_s=2.0)
     fast = _fly(plan, mission, wind, compensation, per_tick=False)
+    assert len(compiled) == 1 and compiled[0] is not None  # flown in the compiled loop, not handed back
     slow = _fly(plan, mission, wind, compensation, per_tick=True)
     assert len(slow.photos) >= 3 and fast.photos == slow.photos  # poses (motion is compare=False)
     if window_s:

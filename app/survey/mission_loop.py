@@ -6,7 +6,7 @@ The per-tick loop of ``app.survey.mission.fly_mission`` step for step, on the sa
 ``app.hover_loop`` (sensors, rigid body, ``app.control.kernels.tick``), with the wind and the
 noise drawn beforehand; the Photos, ExposureRecords and missed triggers are built in Python from
 what the loop records. ``fly_compiled`` returns None when the plant or the wind needs the per-tick
-loop (sensor delay, a wind model that depends on the position beyond the Dryden altitude band).
+loop (sensor delay, a wind model the loop does not know).
 """
 from __future__ import annotations
 
@@ -38,19 +38,20 @@ N_EX = 16
 
 @njit(cache=True, nogil=True)
 def mission_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
-                 thrust_gain, dt, n_ticks, band, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
+                 wind_noise, dryden, thrust_gain, dt, n_ticks, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
                  track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out):
     """Fly n_ticks (see the module docstring). ``out`` receives the counts: tracks, triggers,
-    exposures, motion rows, missed, alert events, the last camera line and its next trigger, in band."""
+    exposures, motion rows, missed, alert events (all of them, even past the room in ``alerts``), the
+    last camera line and its next trigger."""
     _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
-                   thrust_gain, dt, n_ticks, band, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
+                   wind_noise, dryden, thrust_gain, dt, n_ticks, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
                    track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out,
                    np.empty(N_M), np.empty(4), np.empty(rb.N_TRUTH))
 
 
 @kernel(nogil=True)
 def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
-                   thrust_gain, dt, n_ticks, band, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
+                   wind_noise, dryden, thrust_gain, dt, n_ticks, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
                    track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out,
                    m, cmd, tv):
     """mission_loop's ticks on its scratch arrays (measurement ``m``, motor commands ``cmd``, truth ``tv``)."""
@@ -58,7 +59,7 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
     t_sim = 0.0
     n_alerts = 0
     sensor_repeat = False
-    in_band = True
+    wn, we, wd = wind[0, 0], wind[0, 1], wind[0, 2]
     si = -1
     seg_t1 = start_s
     have_seg = False
@@ -159,20 +160,19 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
             tr[4], tr[5], tr[6] = m[7], m[8], m[9]
             tr[7], tr[8], tr[9] = roll, pitch, yw
             tr[10], tr[11], tr[12] = state[10], state[11], state[12]
-            w = wind[k]
-            tr[13], tr[14], tr[15] = w[0], w[1], w[2]
+            tr[13], tr[14], tr[15] = wn, we, wd
             tr[16], tr[17], tr[18] = s[S_POS], s[S_POS + 1], s[S_POS + 2]
             tr[19] = si
             n_track += 1
         # --- control and physics -----------------------------------------------------------
         flags = tick(x, p, s, m, dt, sensor_repeat)
         sensor_repeat, n_alerts = hover_loop.log_faults(flags, k, sensor_repeat, alerts, n_alerts)
-        if not hover_loop.plant_step(x, thrust_gain, state, motors, wind[k], dt, airframe, sensor_state,
-                                     sensor_config, nav_noise[k + 1], band, True, cmd, tv):
-            in_band = False
+        hover_loop.plant_step(x, thrust_gain, state, motors, wn, we, wd, dt, airframe, sensor_state, sensor_config,
+                              nav_noise[k + 1], True, cmd, tv)
+        wn, we, wd = hover_loop.next_wind(wind, wind_noise, dryden, k, -state[2])
         t_sim += dt
     out[0], out[1], out[2], out[3], out[4], out[5] = n_track, n_trig, n_exp, n_motion, n_missed, n_alerts
-    out[6], out[7], out[8] = cam_line, cam_next, 1 if in_band else 0
+    out[6], out[7] = cam_line, cam_next
 
 
 def fly_compiled(plan, vehicle, config, traj, per_line, lags):
@@ -222,18 +222,28 @@ def fly_compiled(plan, vehicle, config, traj, per_line, lags):
     motion = np.empty((cap * (n_window + 1) + 1 if n_window >= 0 else 1, 14))
     missed = np.empty(cap, dtype=np.int64)
     alerts = np.zeros((hover_loop.MAX_ALERT_EVENTS, 2), dtype=np.int64)
-    out = np.zeros(9, dtype=np.int64)
+    out = np.zeros(8, dtype=np.int64)
     x = fc.x.copy()
     s = fc.s.copy()
+    flown = (x, s, inputs.state, inputs.motors, inputs.sensor_state, inputs.dryden)
+    start = [a.copy() for a in flown]
     wall0 = time.perf_counter()
-    mission_loop(x, fc.p, s, inputs.state, inputs.motors, inputs.airframe, inputs.sensor_config, inputs.sensor_state,
-                 inputs.nav_noise, inputs.meas_noise, inputs.wind, inputs.thrust_gain, dt, n_ticks,
-                 np.array(inputs.altitude_band_m), seg_rows, traj.start_s, cam_off, np.array(cam_s, dtype=float),
-                 np.array(cam_idx, dtype=np.int64), np.array(cam_lag, dtype=np.int64), line_a, line_u, track_every,
-                 n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out)
+    while True:
+        mission_loop(x, fc.p, s, inputs.state, inputs.motors, inputs.airframe, inputs.sensor_config,
+                     inputs.sensor_state, inputs.nav_noise, inputs.meas_noise, inputs.wind, inputs.wind_noise,
+                     inputs.dryden, inputs.thrust_gain, dt, n_ticks, seg_rows, traj.start_s, cam_off,
+                     np.array(cam_s, dtype=float), np.array(cam_idx, dtype=np.int64), np.array(cam_lag, dtype=np.int64),
+                     line_a, line_u, track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed,
+                     alerts, out)
+        if out[5] <= len(alerts):
+            break
+        # more alert events than room (a diverging flight logs one a tick): the same flight again, with room
+        for arr, arr0 in zip(flown, start):
+            arr[:] = arr0
+        alerts = np.zeros((int(out[5]), 2), dtype=np.int64)
     wall = time.perf_counter() - wall0
-    n_track, n_trig, n_exp, n_motion, n_missed, n_alerts, cam_line, cam_next, in_band = (int(v) for v in out)
-    if not in_band or n_alerts > len(alerts) or n_trig > cap:
+    n_track, n_trig, n_exp, n_motion, n_missed, n_alerts, cam_line, cam_next = (int(v) for v in out)
+    if n_trig > cap:
         return None
     fc.x[:] = x
     fc.s[:] = s
