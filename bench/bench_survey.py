@@ -5,7 +5,7 @@ Prints, per run, the simulated seconds, the wall time of the flight, the real-ti
 µs per tick, and the wall time of the assessment (photo quality, DEM at 224 check points and
 its four-way breakdown).  Target (issue 5): each run under a minute; issue 14: the flight ≤ 10 s at 1 kHz.
 
-    python bench/bench_survey.py [--rate 500] [--rate 1000] [--parallel]
+    python bench/bench_survey.py [--rate 500] [--rate 1000] [--turbulence sines|dryden] [--parallel]
 
 Each run is flown in this process, one after the other (nothing else competes for the core),
 at every ``--rate`` given (default: 1000 Hz, the survey's default since issue 14, and 500 Hz), with the direct
@@ -100,6 +100,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rate", type=float, action="append", help="physics rate, Hz (repeatable)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--turbulence", default="sines", choices=("sines", "dryden"),
+                    help="wind model (dryden: the loop steps the filter at the altitude flown)")
     ap.add_argument("--parallel", action="store_true", help="also time run_survey with two processes")
     ap.add_argument("--sfm", action="store_true", help="also time one sfm survey run")
     ap.add_argument("--sfm-only", action="store_true", help="time only one sfm survey run")
@@ -112,12 +114,12 @@ def main() -> None:
     # warm up: numba cache load, imports
     fly_survey(SurveyConfig(area_north_m=20, area_east_m=10, altitude_m=40, check_points=20), True)
     print("default survey: 400 x 300 m at 80 m, 189 photos on 9 lines, planned 787 s; "
-          "wind 6.1 m/s + 5.6 m/s gusts (sines); 224 check points")
+          f"wind 6.1 m/s + 5.6 m/s gusts ({args.turbulence}); 224 check points")
     print(f"{'rate Hz':>8} {'run':<12}{'sim s':>7}{'flight s':>9}{'× real time':>12}{'µs/tick':>9}"
           f"{'assess s':>9}{'total s':>8}{'total cpu s':>12}")
     for rate in rates:
         print(f"{rate:8.0f} bare SimVehicle.tick() (hover): {bare_tick_us(rate):.1f} µs/tick")
-        cfg = SurveyConfig(rate_hz=rate, seed=args.seed, pipeline="direct")
+        cfg = SurveyConfig(rate_hz=rate, seed=args.seed, pipeline="direct", turbulence=args.turbulence)
         for comp in (False, True):
             t0, c0 = time.perf_counter(), time.process_time()
             run = fly_survey(cfg, comp)

@@ -190,3 +190,30 @@ def test_bad_mavlink_addresses_are_refused_with_the_reason(bad, reason):
     from app.vehicles.mavlink_address import check_cli_connection
     with pytest.raises(ValueError, match=reason):
         check_cli_connection(bad)
+
+
+def _importing_numpy(pid: int) -> bool:
+    """Whether the process has loaded numpy's core: the CLI's own imports are under way (Python's
+    start-up before them, the site module, takes a Ctrl-C as a fatal error no program can catch)."""
+    try:
+        with open(f"/proc/{pid}/maps") as maps:
+            return "_multiarray_umath" in maps.read()
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.parametrize("after_s", [0.0, 0.1, 0.4])
+def test_ctrl_c_while_the_cli_is_still_importing_is_one_line_and_exit_130(after_s):
+    """``gustguard`` takes about a second to import its modules (numpy, numba, FastAPI, ...) before a
+    command starts; a Ctrl-C then ends like one in a command: exit 130, one line, no traceback."""
+    proc = subprocess.Popen([*gustguard_command(), "fly", "--duration", "6"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=REPO)
+    try:
+        wait_for(lambda: _importing_numpy(proc.pid) or proc.poll() is not None, timeout_s=30, interval_s=0.002)
+        time.sleep(after_s)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip() in ("gustguard: interrupted", "gustguard fly: interrupted"), err

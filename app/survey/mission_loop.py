@@ -34,6 +34,7 @@ N_TR = 12
 # exposure record columns: trigger record row, tick, t, state (13)
 EX_TRIGGER, EX_K, EX_T, EX_STATE = 0, 1, 2, 3
 N_EX = 16
+TRIGGER_ROOM_VISITS = 4  # the trigger records have room for this many visits of every line
 
 
 @njit(cache=True, nogil=True)
@@ -42,7 +43,8 @@ def mission_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, 
                  track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out):
     """Fly n_ticks (see the module docstring). ``out`` receives the counts: tracks, triggers,
     exposures, motion rows, missed, alert events (all of them, even past the room in ``alerts``), the
-    last camera line and its next trigger."""
+    last camera line and its next trigger, and 1 if the triggers or the missed ones found no room (the
+    flight stopped there)."""
     _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
                    wind_noise, dryden, thrust_gain, dt, n_ticks, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
                    track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out,
@@ -72,6 +74,7 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
     pend_head = 0  # triggers[pend_head:n_trig] are pending, in order
     recording_until = -1  # the last tick of the motion windows open now
     g_roll = g_pitch = 0.0
+    full = False  # a trigger or missed record found no room: the flight stops there
     for k in range(n_ticks):
         t = k * dt
         # --- the reference ---------------------------------------------------------------
@@ -84,6 +87,9 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
             line = int(sg[SG_LINE])
             if sg[SG_IS_LINE] != 0.0 and line != cam_line:
                 if cam_line >= 0:  # a new line: what the previous one did not fire is missed
+                    if n_missed + cam_n - cam_next > missed.shape[0]:
+                        full = True
+                        break
                     for i in range(cam_next, cam_n):
                         missed[n_missed] = cam_idx[cam_off[cam_line] + i]
                         n_missed += 1
@@ -122,6 +128,9 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
             s_nav = (m[7] - line_a[cam_line, 0]) * line_u[cam_line, 0] + (m[8] - line_a[cam_line, 1]) * \
                 line_u[cam_line, 1]
             if s_nav >= cam_s_next:
+                if n_trig == triggers.shape[0]:
+                    full = True
+                    break
                 j = cam_off[cam_line] + cam_next
                 tr = triggers[n_trig]
                 tr[TR_K], tr[TR_IDX], tr[TR_LINE], tr[TR_T], tr[TR_SNAV] = k, cam_idx[j], cam_line, t, s_nav
@@ -172,7 +181,7 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
         wn, we, wd = hover_loop.next_wind(wind, wind_noise, dryden, k, -state[2])
         t_sim += dt
     out[0], out[1], out[2], out[3], out[4], out[5] = n_track, n_trig, n_exp, n_motion, n_missed, n_alerts
-    out[6], out[7] = cam_line, cam_next
+    out[6], out[7], out[8] = cam_line, cam_next, 1 if full else 0
 
 
 def fly_compiled(plan, vehicle, config, traj, per_line, lags):
@@ -216,13 +225,13 @@ def fly_compiled(plan, vehicle, config, traj, per_line, lags):
     line_u = np.array([_line_unit(plan, li)[:2] for li in range(n_lines)]).reshape(-1, 2)
     track = np.empty((n_ticks // track_every + 2, len(TRACK_COLUMNS)))
     # a line visited twice fires its triggers again: room for a few visits
-    cap = 4 * n_cam + 4
+    cap = TRIGGER_ROOM_VISITS * n_cam + 4
     triggers = np.empty((cap, N_TR))
     exposures = np.empty((cap, N_EX))
     motion = np.empty((cap * (n_window + 1) + 1 if n_window >= 0 else 1, 14))
     missed = np.empty(cap, dtype=np.int64)
     alerts = np.zeros((hover_loop.MAX_ALERT_EVENTS, 2), dtype=np.int64)
-    out = np.zeros(8, dtype=np.int64)
+    out = np.zeros(9, dtype=np.int64)
     x = fc.x.copy()
     s = fc.s.copy()
     flown = (x, s, inputs.state, inputs.motors, inputs.sensor_state, inputs.dryden)
@@ -235,6 +244,8 @@ def fly_compiled(plan, vehicle, config, traj, per_line, lags):
                      np.array(cam_s, dtype=float), np.array(cam_idx, dtype=np.int64), np.array(cam_lag, dtype=np.int64),
                      line_a, line_u, track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed,
                      alerts, out)
+        if out[8]:
+            return None  # more triggers than room: the per-tick loop flies it
         if out[5] <= len(alerts):
             break
         # more alert events than room (a diverging flight logs one a tick): the same flight again, with room
@@ -242,9 +253,7 @@ def fly_compiled(plan, vehicle, config, traj, per_line, lags):
             arr[:] = arr0
         alerts = np.zeros((int(out[5]), 2), dtype=np.int64)
     wall = time.perf_counter() - wall0
-    n_track, n_trig, n_exp, n_motion, n_missed, n_alerts, cam_line, cam_next = (int(v) for v in out)
-    if n_trig > cap:
-        return None
+    n_track, n_trig, n_exp, n_motion, n_missed, n_alerts, cam_line, cam_next, _full = (int(v) for v in out)
     fc.x[:] = x
     fc.s[:] = s
     for k in range(n_alerts):
