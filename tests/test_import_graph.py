@@ -31,11 +31,6 @@ EXEMPT = {
     # the observer classes (the paper's DHGO, DhgoSat, Eso and their base) out of observers.py into a leaf
     # module, in the algorithm's core and against every importer of observers: not a small change.
     frozenset({"app.control.observers", "app.control.lag_observer"}),
-    # app.survey.mission.fly_mission hands the flight to the compiled loop with a function-level import of
-    # app.survey.mission_loop, which builds mission's result types (MissionResult, ExposureRecord,
-    # TRACK_COLUMNS, _line_unit) with a function-level import back. Breaking it means moving those types and
-    # the Trajectory / Segment they refer to into a leaf module: not a small change.
-    frozenset({"app.survey.mission", "app.survey.mission_loop"}),
 }
 
 

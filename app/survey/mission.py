@@ -465,9 +465,12 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
 
         fc.setpoint = Setpoint(mode="position", position_ned_m=tuple(traj.start_ned),
                                velocity_ned_m_s=(0.0, 0.0, 0.0), yaw_rad=traj.start_yaw_rad)
-        result = fly_compiled(plan, vehicle, config, traj, cam.per_line, cam.lags)
-        if result is not None:
-            return result
+        flown = fly_compiled(plan.lines, [_line_unit(plan, k) for k in range(len(plan.lines))], vehicle, config,
+                             traj, cam.per_line, cam.lags, len(TRACK_COLUMNS))
+        if flown is not None:
+            return MissionResult(flown.photos, [ExposureRecord(*fields) for fields in flown.exposures], flown.missed,
+                                 flown.track, traj, flown.ticks * dt, flown.wall_s, flown.ticks, rate,
+                                 list(fc.alerts))
 
     segs = traj.segments
     n_seg = len(segs)

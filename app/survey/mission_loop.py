@@ -4,14 +4,16 @@ track, the firmware's tick and the physics (issue 14: the survey back on 1 kHz).
 
 The per-tick loop of ``app.survey.mission.fly_mission`` step for step, on the same kernels as
 ``app.hover_loop`` (sensors, rigid body, ``app.control.kernels.tick``), with the wind and the
-noise drawn beforehand; the Photos, ExposureRecords and missed triggers are built in Python from
-what the loop records. ``fly_compiled`` returns None when the plant or the wind needs the per-tick
-loop (sensor delay, a wind model the loop does not know).
+noise drawn beforehand; the Photos, the exposure records and the missed triggers are built in Python
+from what the loop records (``CompiledMission``, which ``fly_mission`` makes its result of: this
+module does not import ``mission``). ``fly_compiled`` returns None when the plant or the wind needs
+the per-tick loop (sensor delay, a wind model the loop does not know).
 """
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -184,13 +186,26 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
     out[6], out[7], out[8] = cam_line, cam_next, 1 if full else 0
 
 
-def fly_compiled(plan, vehicle, config, traj, per_line, lags):
-    """``fly_mission``'s flight in the compiled loop; a MissionResult, or None (fly it per tick).
+@dataclass
+class CompiledMission:
+    """What a compiled survey flight recorded, in the shapes ``fly_mission``'s result holds."""
 
-    ``per_line``: the planned triggers of each line, sorted along it ((index, along distance,
-    planned point)); ``lags``: the shutter lag of each trigger index (s)."""
+    photos: list  # camera.Photo, in the order they were exposed
+    exposures: list[tuple]  # the fields of each mission.ExposureRecord, in its field order
+    missed: list[int]  # the trigger indices not fired, sorted
+    track: np.ndarray  # rows of mission.TRACK_COLUMNS
+    ticks: int
+    wall_s: float
+
+
+def fly_compiled(lines, line_units, vehicle, config, traj, per_line, lags, track_columns: int):
+    """``fly_mission``'s flight in the compiled loop (a CompiledMission), or None (fly it per tick).
+
+    ``lines``: the plan's lines ((start, end) NED points); ``line_units``: each one's unit vector
+    (north, east, down); ``per_line``: the planned triggers of each line, sorted along it ((index,
+    along distance, planned point)); ``lags``: the shutter lag of each trigger index (s);
+    ``track_columns``: the track's width."""
     from app.survey.camera import Photo
-    from app.survey.mission import TRACK_COLUMNS, ExposureRecord, MissionResult, _line_unit
 
     sim, fc = vehicle.sim, vehicle.fc
     dt = vehicle.dt_s
@@ -210,7 +225,7 @@ def fly_compiled(plan, vehicle, config, traj, per_line, lags):
     seg_rows = np.array([(sg.t0_s, sg.t1_s, *sg.start_ned, *sg.unit_ned, sg.length_m, sg.accel_m_s2, sg.v_peak_m_s,
                           sg.t_acc_s, sg.duration_s, sg.yaw0_rad, sg.dyaw_rad, float(sg.kind == "line"),
                           float(sg.line_index)) for sg in segs])
-    n_lines = len(plan.lines)
+    n_lines = len(lines)
     cam_off = np.zeros(n_lines + 1, dtype=np.int64)
     cam_s, cam_idx, cam_lag = [], [], []
     for li, lst in enumerate(per_line):
@@ -221,9 +236,9 @@ def fly_compiled(plan, vehicle, config, traj, per_line, lags):
             cam_lag.append(int(round(lag / dt)))
         cam_off[li + 1] = len(cam_s)
     n_cam = len(cam_s)
-    line_a = np.array([(a[0], a[1]) for a, _b in plan.lines]).reshape(-1, 2)
-    line_u = np.array([_line_unit(plan, li)[:2] for li in range(n_lines)]).reshape(-1, 2)
-    track = np.empty((n_ticks // track_every + 2, len(TRACK_COLUMNS)))
+    line_a = np.array([(a[0], a[1]) for a, _b in lines]).reshape(-1, 2)
+    line_u = np.array([u[:2] for u in line_units]).reshape(-1, 2)
+    track = np.empty((n_ticks // track_every + 2, track_columns))
     # a line visited twice fires its triggers again: room for a few visits
     cap = TRIGGER_ROOM_VISITS * n_cam + 4
     triggers = np.empty((cap, N_TR))
@@ -281,12 +296,11 @@ def fly_compiled(plan, vehicle, config, traj, per_line, lags):
         u2 = tuple(line_u[li].tolist())
         dn, de = st[0] - p_plan[0], st[1] - p_plan[1]
         t_trig = float(tr[TR_T])
-        records.append(ExposureRecord(idx, li, tuple(p_plan), t_trig, t, t - t_trig, float(tr[TR_SNAV]),
-                                      dn * u2[0] + de * u2[1], -dn * u2[1] + de * u2[0]))
+        records.append((idx, li, tuple(p_plan), t_trig, t, t - t_trig, float(tr[TR_SNAV]),
+                        dn * u2[0] + de * u2[1], -dn * u2[1] + de * u2[0]))
     missed_list = missed[:n_missed].tolist()
     if cam_line >= 0:
         missed_list.extend(idx for idx, _s, _p in per_line[cam_line][cam_next:])
     for li in range(cam_line + 1, len(per_line)):
         missed_list.extend(idx for idx, _s, _p in per_line[li])
-    return MissionResult(photos, records, sorted(missed_list), track[:n_track].copy(), traj,
-                         n_ticks * dt, wall, n_ticks, rate, list(fc.alerts))
+    return CompiledMission(photos, records, sorted(missed_list), track[:n_track].copy(), n_ticks, wall)
