@@ -15,7 +15,7 @@ from sim.wind import WIND_MODELS, WindConfig
 
 from app import wind_spec
 from app.control.firmware import FlightController
-from app.control.observers import OBSERVERS
+from app.control.observer_registry import OBSERVERS
 from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
 from app.limits import SEED, Limit, param_arg_type
 

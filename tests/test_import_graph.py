@@ -3,8 +3,8 @@
 The graph is read from the source with ``ast`` (nothing is imported). Every import statement counts:
 at module level, under ``if TYPE_CHECKING:`` (an annotation-only import is still a dependency: the
 two modules cannot be understood, moved or tested apart) and inside functions. A function-level
-import that closes a cycle only defers the cycle to run time, so it counts too; the two such cycles
-that are too large to break here are exempted by name in ``EXEMPT`` (see there).
+import that closes a cycle only defers the cycle to run time, so it counts too. A cycle too large to
+break at once would be exempted by name in ``EXEMPT`` (see there); there is none.
 
 How an import becomes an edge: ``import a.b.c`` and ``from a.b import c`` (c a module) point at
 ``a.b.c``; ``from a.b import name`` points at ``a.b``; relative imports are resolved against the
@@ -25,13 +25,8 @@ PACKAGES = ("app", "sim")
 
 # Cycles known and accepted for now, by their exact set of modules: any other cycle fails the test, and
 # so does one of these growing (another module joining it) or disappearing (then delete its entry).
-EXEMPT = {
-    # app.control.observers' registry (OBSERVERS / make_observer) builds "dhgo-lag" with a function-level
-    # import of app.control.lag_observer, whose LagDhgo subclasses observers.Dhgo. Breaking it means moving
-    # the observer classes (the paper's DHGO, DhgoSat, Eso and their base) out of observers.py into a leaf
-    # module, in the algorithm's core and against every importer of observers: not a small change.
-    frozenset({"app.control.observers", "app.control.lag_observer"}),
-}
+# None today: the last two (the observer registry, the compiled survey flight's result types) are broken.
+EXEMPT: set[frozenset[str]] = set()
 
 
 @dataclass(frozen=True)

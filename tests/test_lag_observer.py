@@ -6,7 +6,8 @@ import pytest
 from sim.plant_mismatch import PlantMismatch
 
 from app.control.lag_observer import LagDhgo
-from app.control.observers import OBSERVERS, Dhgo, make_observer
+from app.control.observer_registry import OBSERVERS, make_observer
+from app.control.observers import Dhgo
 from app.headless import FlyConfig, build_vehicle, fly_hover
 
 

@@ -4,7 +4,7 @@ import random
 
 import pytest
 
-from app.control.observers import make_observer
+from app.control.observer_registry import make_observer
 
 
 def run_axis(kind, h, c, disturbance, seconds=6.0, dt=1e-3, noise_rad=0.0, eps=0.002):

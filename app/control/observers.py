@@ -86,24 +86,3 @@ class Eso(_HighGainBase):
     """Linear ESO (Han/Gao bandwidth form): z = (η̂, η̂̇, δ̂), gains (3h, 3h², h³); uses the angle only."""
 
     KIND = L.KIND_ESO
-
-
-OBSERVERS = {"dhgo": Dhgo, "dhgo-sat": DhgoSat, "eso": Eso}
-
-
-def make_observer(kind: str, h: float, c: float, eps: float, wrap: bool = False) -> AxisObserver:
-    try:
-        cls = OBSERVERS[kind]
-    except KeyError:
-        raise ValueError(f"unknown observer {kind!r} (choose from {', '.join(OBSERVERS)})") from None
-    return cls(h, c, eps, wrap)
-
-
-def _lag_dhgo(h: float, c: float, eps: float, wrap: bool = False) -> AxisObserver:
-    """Beyond the paper: the DHGO that learns the actuator lag (its own module, which subclasses Dhgo)."""
-    from app.control.lag_observer import LagDhgo
-
-    return LagDhgo(h, c, eps, wrap)
-
-
-OBSERVERS["dhgo-lag"] = _lag_dhgo

@@ -63,7 +63,7 @@ def _workers(text: str) -> int:
 
 
 def add_sweep_command(sub) -> None:
-    from app.control.observers import OBSERVERS
+    from app.control.observer_registry import OBSERVERS
     from app.sweep.grid import SEEDS
 
     p = sub.add_parser("sweep", help="Monte Carlo hover flights over wind, gust, turbulence, seeds, h, c, "

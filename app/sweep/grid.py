@@ -23,7 +23,7 @@ from sim.wind import WIND_MODELS
 
 from app import wind_spec
 from app.control.firmware import FlightController
-from app.control.observers import OBSERVERS
+from app.control.observer_registry import OBSERVERS
 from app.control.params import default_gains, study_gains, updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
 from app.headless import FLY_DURATION, TICKS_MAX, FlyConfig

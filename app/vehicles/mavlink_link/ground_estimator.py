@@ -7,7 +7,8 @@ from typing import Optional
 
 from app.control.firmware import body_to_euler_accel, euler_rates
 from app.control.nominal import NominalModel
-from app.control.observers import make_observer, wrap_pi
+from app.control.observer_registry import make_observer
+from app.control.observers import wrap_pi
 from app.control.params import Gains, default_gains
 from app.vehicles.frames import QUAD_X, Frame, FrameGeometry
 

@@ -24,7 +24,7 @@ OPEN_WAIT_S = 5.0  # how long the connection may take to open before the vehicle
 
 
 def add_vehicle_command(subparsers) -> None:
-    from app.control.observers import OBSERVERS
+    from app.control.observer_registry import OBSERVERS
 
     p = subparsers.add_parser(
         "vehicle", help="a simulated Pixhawk: sim plant + on-board DHGO firmware speaking MAVLink 2",
