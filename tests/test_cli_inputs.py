@@ -205,9 +205,12 @@ def _importing_numpy(pid: int) -> bool:
 @pytest.mark.parametrize("after_s", [0.0, 0.1, 0.4])
 def test_ctrl_c_while_the_cli_is_still_importing_is_one_line_and_exit_130(after_s):
     """``gustguard`` takes about a second to import its modules (numpy, numba, FastAPI, ...) before a
-    command starts; a Ctrl-C then ends like one in a command: exit 130, one line, no traceback."""
+    command starts; a Ctrl-C then ends like one in a command: exit 130, one line, no traceback.
+    SIGINT gets its default action as from a terminal: where this test runs in a background job, SIGINT
+    is ignored, an ignored signal stays ignored across exec, and Python then never raises it."""
     proc = subprocess.Popen([*gustguard_command(), "fly", "--duration", "6"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=REPO)
+                            stderr=subprocess.PIPE, text=True, cwd=REPO,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         wait_for(lambda: _importing_numpy(proc.pid) or proc.poll() is not None, timeout_s=30, interval_s=0.002)
         time.sleep(after_s)
