@@ -66,7 +66,21 @@ def add_serve_command(sub) -> None:
     p.set_defaults(func=run_serve)
 
 
-def build_source(args: argparse.Namespace):
+def sim_loop_config(args: argparse.Namespace):
+    """The built-in simulator's LoopConfig from the wind and plant options; ValueError (one line,
+    exit 2 in app.cli.main) on a bad one. Checked before any port is touched, so a bad option is
+    reported as such even when the default ports are busy."""
+    from sim.wind import WindConfig
+
+    from app.flight import LoopConfig
+    from app.plant_options import plant_from_args
+
+    wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
+                      seed=args.seed)
+    return LoopConfig(wind=wind, seed=args.seed, plant=plant_from_args(args))
+
+
+def build_source(args: argparse.Namespace, sim_config=None):
     if args.source == "mavlink":
         if not args.mavlink:
             raise ValueError("--source mavlink needs --mavlink CONN (e.g. udpin:0.0.0.0:14550)")
@@ -77,14 +91,9 @@ def build_source(args: argparse.Namespace):
                 raise SystemExit(f"gustguard serve: --source mavlink is not available here ({exc.name} is missing)")
             raise
         return MavlinkSource(args.mavlink)
-    from sim.wind import WindConfig
+    from app.flight import SimFlightLoop
 
-    from app.flight import LoopConfig, SimFlightLoop
-    from app.plant_options import plant_from_args
-
-    wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
-                      seed=args.seed)  # ValueError on bad options → exit 2 in app.cli.main
-    return SimFlightLoop(LoopConfig(wind=wind, seed=args.seed, plant=plant_from_args(args)))
+    return SimFlightLoop(sim_config or sim_loop_config(args))
 
 
 class _Stopped(Exception):
@@ -131,6 +140,7 @@ def run_serve(args: argparse.Namespace) -> int:
     from app.auth import AccessPolicy, RedactTokenFilter
 
     policy = AccessPolicy.from_options(args.host, args.token, args.no_auth)  # AuthConfigError → one line, exit 2
+    sim_config = sim_loop_config(args) if args.source == "sim" else None
     log_dir = Path(args.log_dir or os.environ.get(LOG_DIR_ENV) or DEFAULT_LOG_DIR)
     try:
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -148,7 +158,7 @@ def run_serve(args: argparse.Namespace) -> int:
     check_port_free(args.host, args.viser_port, "--viser-port")  # both ports before the login URL is printed
     http_socket = bind_http_socket(args.host, args.port)
     try:
-        source = build_source(args)
+        source = build_source(args, sim_config)
     except BaseException:
         http_socket.close()
         raise

@@ -1,6 +1,7 @@
 """Plant mismatch: the --plant-* options reach the simulated plant, never the controller's nominal model."""
 import dataclasses
 import math
+import socket
 
 import numpy as np
 import pytest
@@ -126,6 +127,27 @@ def test_bad_plant_values_are_one_line_errors(command, extra, option, value, cap
     assert len(err.splitlines()) == 1 and option in err, err
     spec = next(o for o in PLANT_OPTIONS if o.flag == option)
     assert f"{spec.lo:g}..{spec.hi:g}" in err or "finite" in err
+
+
+def test_serve_reports_a_bad_plant_value_even_while_its_default_ports_are_busy(capsys, tmp_path):
+    # the options are checked before serve binds its ports: a busy 8000/8080 (another dashboard
+    # on the machine) must not hide the bad option behind "port busy", exit 1
+    held = []
+    for port in (8000, 8080):
+        sock = socket.socket()
+        try:
+            sock.bind(("127.0.0.1", port))
+            sock.listen()
+            held.append(sock)
+        except OSError:  # busy already: what this test is about
+            sock.close()
+    try:
+        assert main(["serve", "--log-dir", str(tmp_path), "--plant-thrust-gain", "2"]) == 2
+    finally:
+        for sock in held:
+            sock.close()
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--plant-thrust-gain" in err, err
 
 
 def test_unparsable_plant_value_is_one_line_error(capsys):
