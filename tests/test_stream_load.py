@@ -10,6 +10,7 @@ import threading
 import time
 
 import httpx
+import numpy as np
 from websockets.sync.client import connect
 
 from viser_client import RawViserClient
@@ -37,28 +38,42 @@ def fast_client(url: str, seconds: float, out: list) -> None:
         out.append(frames / (time.monotonic() - t0))
 
 
+def fast_round(server, viser_tab: RawViserClient) -> tuple[list[float], float]:
+    """FAST_CLIENTS stream clients reading for SECONDS side by side: their frame rates (Hz) and
+    the reading viser tab's pose updates per second over the same window."""
+    rates: list[float] = []
+    threads = [threading.Thread(target=fast_client, args=(server.ws_base + "/api/stream", SECONDS, rates))
+               for _ in range(FAST_CLIENTS)]
+    n0, t0 = viser_tab.position_updates, time.monotonic()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(SECONDS + 20)
+    return rates, (viser_tab.position_updates - n0) / (time.monotonic() - t0)
+
+
 def test_stalled_clients_do_not_stall_the_others_and_are_dropped(server):
-    stalled = stalled_stream_client(server.port)
-    t_connect = time.monotonic()
-    stalled_viser = RawViserClient(f"ws://127.0.0.1:{server.viser_port}", read=False)
     viser_tab = RawViserClient(f"ws://127.0.0.1:{server.viser_port}")
+    stalled = stalled_viser = None
     try:
+        # the same clients without the stalled ones first: the rates this box gives now (a loaded
+        # box slows every client alike; a stall costs a client its frames for the 5 s ping timeout)
+        base_rates, base_viser = fast_round(server, viser_tab)
+        stalled = stalled_stream_client(server.port)
+        t_connect = time.monotonic()
+        stalled_viser = RawViserClient(f"ws://127.0.0.1:{server.viser_port}", read=False)
         time.sleep(1.0)  # both stalled clients are connected and piling up
-        rates: list[float] = []
-        threads = [threading.Thread(target=fast_client, args=(server.ws_base + "/api/stream", SECONDS, rates))
-                   for _ in range(FAST_CLIENTS)]
-        n0, t0 = viser_tab.position_updates, time.monotonic()
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join(SECONDS + 20)
-        viser_rate = (viser_tab.position_updates - n0) / (time.monotonic() - t0)
+        rates, viser_rate = fast_round(server, viser_tab)
         stats = httpx.get(server.base + "/api/debug/stream", timeout=10).json()
         loop = httpx.get(server.base + "/api/debug/loop", params={"last": int(SECONDS * 1000)}, timeout=10).json()
-        print(f"fast stream clients: {[round(r, 1) for r in rates]} Hz; viser tab pose updates {viser_rate:.0f}/s; "
+        print(f"fast stream clients: alone {[round(r, 1) for r in base_rates]} Hz, beside the stalled ones "
+              f"{[round(r, 1) for r in rates]} Hz; viser tab pose updates {base_viser:.0f}/s, {viser_rate:.0f}/s; "
               f"loop {loop['loop_hz']:.0f} Hz, lateness p99 {loop['lateness_ms']['p99']:.2f} ms; stream {stats}")
-        assert len(rates) == FAST_CLIENTS and min(rates) >= 20.0, rates
-        assert viser_rate >= 15.0  # the 3D view kept moving for the reading tab (pose at 40 Hz)
+        assert len(base_rates) == len(rates) == FAST_CLIENTS, (base_rates, rates)
+        assert min(base_rates) >= 5.0, base_rates  # the stream runs at all (30 Hz on a quiet box)
+        assert min(rates) >= 0.5 * np.median(base_rates), (base_rates, rates)
+        # the 3D view kept moving for the reading tab (pose at 40 Hz on a quiet box)
+        assert viser_rate >= 0.5 * base_viser and base_viser >= 5.0, (base_viser, viser_rate)
         assert loop["loop_hz"] > 0  # the loop kept running; its rate under load is bench/bench_load.py's
         # the stalled stream client is disconnected by the server (no pong within 5 s of a ping) ...
         deadline = time.monotonic() + 30
@@ -81,8 +96,8 @@ def test_stalled_clients_do_not_stall_the_others_and_are_dropped(server):
         stats = httpx.get(server.base + "/api/debug/stream", timeout=10).json()
         print(f"stalled client's socket closed after {time.monotonic() - t_connect:.1f} s: {stats}")
         assert stats["clients"] == 0
-        assert sum(stats["disconnects"].values()) == FAST_CLIENTS + 1
+        assert sum(stats["disconnects"].values()) == 2 * FAST_CLIENTS + 1
     finally:
-        stalled.close()
-        stalled_viser.close()
-        viser_tab.close()
+        for client in (stalled, stalled_viser, viser_tab):
+            if client is not None:
+                client.close()
