@@ -41,7 +41,7 @@ USER gustguard
 ENV NUMBA_CACHE_DIR=/home/gustguard/.numba-cache
 # Compile the numba kernels once at build time, not at every start: the live loop's tick, and the
 # compiled hover loop behind `gustguard fly` / `sweep` (about a minute of CPU from cold).
-RUN python -c "from app.flight import SimFlightLoop; v = SimFlightLoop().vehicle; [v.tick() for _ in range(20)]" \
+RUN python -c "from app.live.flight import SimFlightLoop; v = SimFlightLoop().vehicle; [v.tick() for _ in range(20)]" \
  && gustguard fly --duration 5.5 --compensation on > /dev/null
 
 # The flight recorder's folder (gustguard serve --log-dir / $GUSTGUARD_LOG_DIR): a volume, so

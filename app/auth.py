@@ -133,7 +133,7 @@ class OperatorOnly:
                     (b"content-length", str(len(UNAUTHORIZED_BODY)).encode())]})
                 await send({"type": "http.response.body", "body": UNAUTHORIZED_BODY})
                 return
-        from app.holder import actor  # who the journal names for this request's actions
+        from app.live.holder import actor  # who the journal names for this request's actions
 
         token = actor.set(f"operator@{ip}")
         try:

@@ -18,9 +18,9 @@ from app.api import margins_route, mission_routes, ops, routes, stream, sweep_ro
 from app.api.errors import RejectNonFiniteJson, install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
-from app.holder import SourceHolder
-from app.recording import RecordingService
-from app.source import FlightSource
+from app.live.holder import SourceHolder
+from app.recording.service import RecordingService
+from app.live.source import FlightSource
 from app.survey.dashboard import SurveyService, survey_router
 
 log = logging.getLogger(__name__)
@@ -38,7 +38,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     fail-closed, every operator action is refused. ``log_dir``: the flight recorder's folder
     (None: no recorder, no /api/logs); ``record``: start writing a session at start-up.
     ``fault_injection``: enable POST /api/debug/inject (drills and tests only).
-    ``log_segment_bytes``: rotate and gzip the telemetry at this size (None: app.recorder.SEGMENT_BYTES).
+    ``log_segment_bytes``: rotate and gzip the telemetry at this size (None: app.recording.recorder.SEGMENT_BYTES).
     ``sweep_dir``: the folder of the latest ``gustguard sweep --out`` the page's sweep card shows."""
     if policy is None:
         policy = AccessPolicy.from_options("127.0.0.1", None, False, environ={})

@@ -1,7 +1,7 @@
 """Benchmark: a headless hover at 1 kHz (observer, controllers, physics, recording) — issue 14.
 
 Prints, side by side in one run, for DHGO with compensation, the PID baseline and the ESO:
-- the compiled loop (app/hover_loop.py, what ``gustguard fly`` runs): the loop alone and the whole
+- the compiled loop (app/headless/hover_loop.py, what ``gustguard fly`` runs): the loop alone and the whole
   ``fly_hover`` (wind/noise drawn beforehand, metrics after; margins off), × real time, µs/step;
 - the per-tick path (``fly_hover(per_tick=True)``: ``SimVehicle.tick`` from Python per tick, the
   same compiled tick kernel), the baseline the compiled loop is measured against;
@@ -17,7 +17,7 @@ import argparse
 import os
 import time
 
-from app.headless import FlyConfig, fly_hover, fly_hover_batch
+from app.headless.fly import FlyConfig, fly_hover, fly_hover_batch
 
 
 def timed(fn):

@@ -11,7 +11,7 @@ import argparse
 import statistics
 import time
 
-from app.flight import SimFlightLoop
+from app.live.flight import SimFlightLoop
 from app.survey.run import SurveyConfig
 
 SMALL = SurveyConfig(altitude_m=30.0, area_north_m=40.0, area_east_m=20.0)

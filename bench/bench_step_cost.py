@@ -1,5 +1,5 @@
 """Benchmark: where one vehicle-step's time goes in a compiled hover flight, measured side by side
-in one run — the whole loop (app/hover_loop.fly_loop, full record and the sweep's lean record),
+in one run — the whole loop (app/headless/hover_loop.fly_loop, full record and the sweep's lean record),
 and each part alone in a compiled loop of the same length: the sensors, the firmware's tick, the
 rigid-body step (with the wind), and the inputs drawn beforehand (noise rows; the wind's series, or
 the Dryden wind's normals). Printed in µs of CPU per step and against the budget of the sweep goal
@@ -15,10 +15,10 @@ import time
 import numpy as np
 from numba import njit
 
-from app import hover_loop
 from app.control.kernels.layout import N_M
 from app.control.kernels.tick import tick
-from app.headless import FlyConfig, _compiled_job, _start
+from app.headless import hover_loop
+from app.headless.fly import FlyConfig, _compiled_job, _start
 from sim import rigid_body as rb
 from sim.noise import GaussianStream
 from sim.sensors import sensors_advance, sensors_measure

@@ -22,7 +22,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from app.headless import FlyConfig, build_vehicle
+from app.headless.fly import FlyConfig, build_vehicle
 from app.survey.run import SurveyConfig, fly_survey, run_survey
 
 

@@ -17,7 +17,7 @@ import random
 from app.control.firmware import FlightController, Setpoint
 from app.control.observer_registry import OBSERVERS
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
-from app.headless import FlyConfig
+from app.headless.fly import FlyConfig
 from app.vehicles.sim_vehicle import SimVehicle
 
 

@@ -11,7 +11,7 @@ def kernel(fn=None, *, nogil: bool = False):
     numba increments and decrements every array argument of every call atomically: in the compiled
     hover loop that was about a third of a step (NRT_incref/NRT_decref in a ``perf`` profile). So a
     kernel may read and write arrays but never allocate or return one; scratch arrays come from its
-    caller (an ordinary ``njit`` function or Python), as in ``app.hover_loop.fly_loop``.
+    caller (an ordinary ``njit`` function or Python), as in ``app.headless.hover_loop.fly_loop``.
     """
     decorate = njit(cache=True, nogil=nogil, _nrt=False)
     return decorate if fn is None else decorate(fn)

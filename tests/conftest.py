@@ -15,7 +15,7 @@ def _numba_cache_warm() -> None:
     from sim.simulator import SimConfig
 
     from app.control.firmware import FlightController
-    from app.headless import FlyConfig, fly_hover
+    from app.headless.fly import FlyConfig, fly_hover
     from app.vehicles.sim_vehicle import SimVehicle
 
     vehicle = SimVehicle(SimConfig(), FlightController())

@@ -53,7 +53,7 @@ def free_port() -> int:
 
 def gustguard_command() -> list[str]:
     script = Path(sys.executable).with_name("gustguard")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "app.console"]
+    return [str(script)] if script.exists() else [sys.executable, "-m", "app.cli.console"]
 
 
 class ServerProcess:

@@ -28,7 +28,7 @@ import numpy as np
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import updated_gains
-from app.headless import FlyConfig, build_vehicle
+from app.headless.fly import FlyConfig, build_vehicle
 from app.survey.mission import _segment
 from app.vehicles.sim_vehicle import SimVehicle
 

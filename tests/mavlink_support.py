@@ -24,7 +24,7 @@ def free_udp_port() -> int:
 
 def gustguard_command() -> list[str]:
     script = Path(sys.executable).with_name("gustguard")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "app.cli"]
+    return [str(script)] if script.exists() else [sys.executable, "-m", "app.cli.main"]
 
 
 class VehicleProcess:

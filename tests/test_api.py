@@ -17,8 +17,8 @@ from websockets.sync.client import connect
 from app.auth import AccessPolicy
 from app.control.params import PARAM_SPECS, default_gains
 from app.server import create_app
-from app.snapshot import Snapshot
-from app.source import NotSupported, SourceUnavailable
+from app.live.snapshot import Snapshot
+from app.live.source import NotSupported, SourceUnavailable
 from dashboard_proc import ServerProcess, free_port, wait_for
 
 AXES = ("roll", "pitch", "yaw")

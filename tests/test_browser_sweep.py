@@ -39,7 +39,7 @@ def test_the_card_shows_the_latest_sweep(server, sweep_dir):
         page.wait_for_function("() => document.getElementById('sweep-summary').textContent.includes('No sweep yet')")
         assert page.locator("#sweep-pictures img").count() == 0
 
-        r = subprocess.run([sys.executable, "-m", "app.cli", "sweep", "--wind-speed", "2,5", "--gust", "2",
+        r = subprocess.run([sys.executable, "-m", "app.cli.main", "sweep", "--wind-speed", "2,5", "--gust", "2",
                             "--turbulence", "sines", "--seeds", "1", "--h", "30", "--c", "1", "--duration", "6",
                             "--workers", "2", "--out", str(sweep_dir)], cwd=REPO, capture_output=True, text=True,
                            timeout=900)

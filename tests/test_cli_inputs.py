@@ -15,7 +15,7 @@ import time
 import httpx
 import pytest
 
-from app.cli import main
+from app.cli.main import main
 from dashboard_proc import REPO, ServerProcess, free_port, gustguard_command, wait_for
 
 # the cases of issue 9, each run as a user would (a subprocess of the real entry point)
@@ -29,7 +29,7 @@ ISSUE_CASES = [
     (["serve", "--wind-speed", "500"], "--wind-speed: 500 m/s is above the limit 25 m/s (90 km/h)"),
     (["fly", "--wind-from", "720"], "--wind-from: 720 deg is above the limit 360 deg"),
 ]
-# more of the same, through app.cli.main in this process (the same parser and checks, faster)
+# more of the same, through app.cli.main.main in this process (the same parser and checks, faster)
 BAD = [
     (["fly", "--duration", "3000", "--rate", "5000"], "ticks, more than the"),
     (["fly", "--duration", "nan"], "--duration: must be a finite number"),
@@ -58,7 +58,7 @@ BAD = [
 
 
 def gustguard(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout,
+    return subprocess.run([sys.executable, "-m", "app.cli.main", *args], capture_output=True, text=True, timeout=timeout,
                           cwd=REPO, stdin=subprocess.DEVNULL)
 
 

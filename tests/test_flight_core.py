@@ -5,7 +5,7 @@ import pytest
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import default_gains, updated_gains
-from app.headless import FlyConfig
+from app.headless.fly import FlyConfig
 from app.vehicles.sim_vehicle import SimVehicle
 
 

@@ -3,9 +3,9 @@ import dataclasses
 
 import pytest
 
-from app.cli import build_parser
+from app.cli.main import build_parser
 from app.flight_options import FlightOptions, flight_options_from
-from app.headless import FlyConfig
+from app.headless.fly import FlyConfig
 from app.survey.run import SurveyConfig
 
 BAD = [({"h": float("nan")}, "h must be finite"), ({"c": 9.0}, "obs_c"), ({"observer": "kalman"}, "unknown observer"),

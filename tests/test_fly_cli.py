@@ -10,7 +10,7 @@ RUN_KEYS = {"compensation", "attitude_rms_deg", "position_rms_m", "position_max_
 
 
 def gustguard(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "app.cli.main", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def test_json_is_exactly_one_object_with_the_contract_keys():

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from app.control.firmware import FlightController, Setpoint
 from app.control.gain_change import CONTROLLER_SLEW_S, CompensationBlend, GainSlew, settling_time_s
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
-from app.headless import FlyConfig
+from app.headless.fly import FlyConfig
 from app.vehicles.sim_vehicle import SimVehicle
 
 RATE_HZ = 1000

@@ -1,6 +1,6 @@
 """The compiled hover loop and ``fly_hover_batch`` fly exactly the per-tick flights.
 
-``fly_hover`` runs a hover in one compiled loop (app/hover_loop.py) with the wind and the noise
+``fly_hover`` runs a hover in one compiled loop (app/headless/hover_loop.py) with the wind and the noise
 drawn beforehand; ``per_tick=True`` flies the same flight tick by tick from Python
 (``SimVehicle.tick``). Both call the same kernels, so every metric must be equal, not close.
 """
@@ -10,7 +10,7 @@ import pytest
 
 from sim.plant_mismatch import PlantMismatch
 
-from app.headless import FlyConfig, fly_hover, fly_hover_batch
+from app.headless.fly import FlyConfig, fly_hover, fly_hover_batch
 
 
 def _same(a: dict, b: dict) -> None:
@@ -94,8 +94,8 @@ def test_a_dryden_hover_that_leaves_the_winds_tuning_band_flies_compiled_as_per_
     the compiled loop retunes the filter in flight, as the per-tick Simulator does."""
     from sim.dryden import DW_H
 
-    from app import hover_loop
-    from app.headless import SETTLE_S, _start
+    from app.headless import hover_loop
+    from app.headless.fly import SETTLE_S, _start
 
     cfg = FlyConfig(duration_s=8.0, turbulence="dryden", wind_speed_m_s=12.0, seed=3)
     f = _start(cfg, False, False, lean=True)
@@ -111,7 +111,7 @@ def test_a_dryden_hover_that_leaves_the_winds_tuning_band_flies_compiled_as_per_
 def test_a_diverging_flight_with_thousands_of_alerts_flies_compiled_as_per_tick():
     """An observer far past its stable gains diverges again and again: one alert event a tick, far more
     than the loop's first room (MAX_ALERT_EVENTS); the compiled flight keeps every one, in order."""
-    from app import hover_loop
+    from app.headless import hover_loop
     from app.sweep.grid import StudyFlyConfig
 
     cfg = StudyFlyConfig(duration_s=8.0, h=600.0, c=3.0, turbulence="dryden", wind_speed_m_s=10.0)
@@ -128,7 +128,7 @@ def test_runs_that_share_a_seed_share_its_draws_and_fly_as_each_alone():
     """A batch draws the noise once per seed and the wind once per wind (hover_loop.InputCache); each
     run's summary is still what it flies alone, from inputs drawn for it alone (fly_hover: no cache).
     One worker: a run that wrote into what it shares would change the next one's flight."""
-    from app import hover_loop
+    from app.headless import hover_loop
 
     runs = [(FlyConfig(duration_s=6.0, seed=2), False, False),
             (FlyConfig(duration_s=6.0, seed=2), True, False),
@@ -148,8 +148,8 @@ def test_runs_that_share_a_seed_share_its_draws_and_fly_as_each_alone():
 def test_equal_keys_share_read_only_inputs_that_a_flight_leaves_as_drawn():
     import numpy as np
 
-    from app import hover_loop
-    from app.headless import _start
+    from app.headless import hover_loop
+    from app.headless.fly import _start
 
     cfg = FlyConfig(duration_s=6.0, turbulence="dryden", seed=1)
     steps = int(round(cfg.duration_s * cfg.rate_hz))
@@ -173,7 +173,7 @@ def test_equal_keys_share_read_only_inputs_that_a_flight_leaves_as_drawn():
 def test_the_cache_keys_on_everything_the_draws_depend_on():
     import dataclasses
 
-    from app.headless import input_keys
+    from app.headless.fly import input_keys
 
     base = FlyConfig(duration_s=6.0)
 

@@ -8,7 +8,7 @@ from sim.plant_mismatch import PlantMismatch
 from app.control.lag_observer import LagDhgo
 from app.control.observer_registry import OBSERVERS, make_observer
 from app.control.observers import Dhgo
-from app.headless import FlyConfig, build_vehicle, fly_hover
+from app.headless.fly import FlyConfig, build_vehicle, fly_hover
 
 
 def test_selectable_as_an_observer():

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from app.cli import main
+from app.cli.main import main
 
 
 def _json(capsys, *args):

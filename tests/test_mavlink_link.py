@@ -10,7 +10,7 @@ import time
 import pytest
 
 from app.control.params import PARAM_SPECS, ParamError, default_gains
-from app.source import NotSupported, SourceUnavailable, WindSettings
+from app.live.source import NotSupported, SourceUnavailable, WindSettings
 from app.vehicles.mavlink_link.source import MavlinkSource
 from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
@@ -185,7 +185,7 @@ def test_stock_vehicle_gets_a_ground_side_estimate():
 def test_recorder_on_a_mavlink_link_writes_a_readable_tlog(tmp_path):
     from pymavlink import mavutil
 
-    from app.recording import RecordingService
+    from app.recording.service import RecordingService
 
     port = free_udp_port()
     src = MavlinkSource(f"udpin:127.0.0.1:{port}")

@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from app.source import NotSupported
+from app.live.source import NotSupported
 from app.survey.live_status import MissionBusy
 from app.survey.planner import SurveyArea, plan_survey
 from app.vehicles.mavlink_link.source import MavlinkSource

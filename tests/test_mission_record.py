@@ -6,10 +6,10 @@ from __future__ import annotations
 import csv
 import time
 
-from app.flight import SimFlightLoop
-from app.recorder import COLUMNS, MISSION_GETTERS, Recorder, read_telemetry
-from app.replay import ReplaySource
-from app.source import NotSupported
+from app.live.flight import SimFlightLoop
+from app.recording.recorder import COLUMNS, MISSION_GETTERS, Recorder, read_telemetry
+from app.recording.replay import ReplaySource
+from app.live.source import NotSupported
 from app.survey.run import SurveyConfig
 
 SMALL = SurveyConfig(altitude_m=30.0, area_north_m=20.0, area_east_m=10.0)

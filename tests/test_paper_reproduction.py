@@ -5,7 +5,7 @@ PID baseline, with roll/pitch estimate NRMSE ≤ 0.15 at h = 30.
 """
 import pytest
 
-from app.headless import FlyConfig, fly
+from app.headless.fly import FlyConfig, fly
 
 SEEDS = (0, 1, 2)
 

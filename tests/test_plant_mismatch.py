@@ -9,9 +9,9 @@ from sim.plant_mismatch import PlantMismatch
 from sim.simulator import SimConfig, Simulator
 from sim.wind import WindConfig
 
-from app.cli import build_parser, main
+from app.cli.main import build_parser, main
 from app.control.nominal import NominalModel
-from app.plant_options import PLANT_OPTIONS, plant_from_args
+from app.cli.plant_options import PLANT_OPTIONS, plant_from_args
 
 CALM = WindConfig(model="constant", speed_m_s=0.0, gust_m_s=0.0)
 NOMINAL = NominalModel()
@@ -97,8 +97,8 @@ def test_every_simulating_command_takes_the_plant_options(command):
 
 
 def test_the_plant_options_reach_the_plant_and_never_the_nominal_model():
-    from app.flight import LoopConfig, SimFlightLoop
-    from app.headless import FlyConfig, build_vehicle
+    from app.live.flight import LoopConfig, SimFlightLoop
+    from app.headless.fly import FlyConfig, build_vehicle
     from app.survey.run import SurveyConfig
     from app.vehicles.mavlink_vehicle.config import VehicleConfig
     from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle

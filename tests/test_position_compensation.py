@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from app.headless import FlyConfig, fly_hover
+from app.headless.fly import FlyConfig, fly_hover
 
 CASES = [("sines", 0), ("sines", 1), ("dryden", 0), ("dryden", 1)]
 REQUIRED_CUT = {"sines": 0.5, "dryden": 0.3}
@@ -44,7 +44,7 @@ def test_the_wind_estimate_is_valid_and_follows_the_gusty_wind(results, turbulen
 
 
 def gustguard(*args, timeout=180):
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "app.cli.main", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def test_fly_both_and_both_gives_the_four_combinations_with_their_metrics():

@@ -6,15 +6,15 @@ import time
 
 import pytest
 
-from app.flight import SimFlightLoop
+from app.live.flight import SimFlightLoop
 from app.api.schemas import State
 from app.api.state_json import state_dict
 from app.control.params import default_gains
-from app.recorder import (COLUMNS, FORMAT_VERSION, Recorder, changed_gains, list_sessions, read_events, read_telemetry,
+from app.recording.recorder import (COLUMNS, FORMAT_VERSION, Recorder, changed_gains, list_sessions, read_events, read_telemetry,
                           snapshot_row)
-from app.replay import ALERTS_KEPT, RecordedSettings, ReplaySource
-from app.snapshot import Snapshot
-from app.source import NotSupported
+from app.recording.replay import ALERTS_KEPT, RecordedSettings, ReplaySource
+from app.live.snapshot import Snapshot
+from app.live.source import NotSupported
 
 
 @pytest.fixture(scope="module")

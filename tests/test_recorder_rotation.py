@@ -12,9 +12,9 @@ import httpx
 import pytest
 
 from app.api.log_download import telemetry_snapshot
-from app.flight import SimFlightLoop
-from app.recorder import COLUMNS, Recorder, list_sessions, read_telemetry, telemetry_parts
-from app.replay import ReplaySource
+from app.live.flight import SimFlightLoop
+from app.recording.recorder import COLUMNS, Recorder, list_sessions, read_telemetry, telemetry_parts
+from app.recording.replay import ReplaySource
 from dashboard_proc import ServerProcess, wait_for
 
 SEGMENT_BYTES = 40_000  # ~0.8 s of the simulator's 100 Hz snapshots

@@ -19,7 +19,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from app.recorder import read_events
+from app.recording.recorder import read_events
 from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 from viser_client import RawViserClient
 

@@ -13,10 +13,10 @@ import json
 
 import pytest
 
-import app.replay
-from app.recorder import COLUMN_GETTERS, Recorder, read_events, snapshot_row
-from app.replay import ReplaySource
-from app.snapshot import Snapshot
+import app.recording.replay
+from app.recording.recorder import COLUMN_GETTERS, Recorder, read_events, snapshot_row
+from app.recording.replay import ReplaySource
+from app.live.snapshot import Snapshot
 
 G0 = {"comp_en": 1.0, "obs_h": 30.0, "att_kp": 6.0}
 G1 = {**G0, "obs_h": 22.0}
@@ -28,7 +28,7 @@ LEGACY_COLUMNS = [name for name, _ in COLUMN_GETTERS if name != "session_t_s"]
 
 
 class FakeTime:
-    """Stands in for the ``time`` module inside app.replay: the replay clock is ours to move.
+    """Stands in for the ``time`` module inside app.recording.replay: the replay clock is ours to move.
     ``seek(replay, t)``: the frame a replay started at speed 1 (at ``START``, from its first frame)
     shows once it has played up to session time ``t``."""
     START = 1000.0
@@ -53,7 +53,7 @@ class FakeTime:
 @pytest.fixture
 def clock(monkeypatch) -> FakeTime:
     fake = FakeTime()
-    monkeypatch.setattr(app.replay, "time", fake)
+    monkeypatch.setattr(app.recording.replay, "time", fake)
     return fake
 
 
@@ -108,7 +108,7 @@ def csv_rows(session_dir) -> tuple[list[str], list[dict]]:
 def test_the_recorder_keeps_a_session_time_that_goes_on_across_a_reset(tmp_path):
     session = record(tmp_path, flight_with_a_reset())
     header, rows = csv_rows(session)
-    # appended after the older columns (the wind estimates' come after it: app/recorder.py)
+    # appended after the older columns (the wind estimates' come after it: app/recording/recorder.py)
     assert header[:len(LEGACY_COLUMNS)] == LEGACY_COLUMNS and header[len(LEGACY_COLUMNS)] == "session_t_s"
     t = [float(r["t_s"]) for r in rows]
     st = [float(r["session_t_s"]) for r in rows]

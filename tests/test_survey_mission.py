@@ -191,7 +191,7 @@ SMALL = ["--area", "20x10", "--altitude", "40", "--check-points", "40", "--seed"
 
 
 def gustguard(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "app.cli.main", *args], capture_output=True, text=True,
                           timeout=timeout)
 
 
@@ -235,7 +235,7 @@ def test_cli_table_and_plan_only():
     ["--image-width-px", "0"], ["--nav-sigma", "-1"],
 ])
 def test_cli_invalid_options_one_line_reason(args, capsys):
-    from app.cli import main
+    from app.cli.main import main
     try:
         rc = main(["survey", *args, "--plan-only", "--json"])
     except SystemExit as exc:      # argparse's refusals

@@ -195,7 +195,7 @@ def test_bad_sfm_options_are_refused():
 def _gustguard(*args, timeout=300):
     import subprocess
     import sys
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "app.cli.main", *args], capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.mark.parametrize("args", [
@@ -203,7 +203,7 @@ def _gustguard(*args, timeout=300):
     ["--overlap", "0.75/0.65"], ["--overlap", "75/0.65"], ["--tie-points-per-m2", "0"],
 ])
 def test_cli_bad_sfm_options_one_line(args, capsys):
-    from app.cli import main
+    from app.cli.main import main
     try:
         rc = main(["survey", *args, "--plan-only", "--json"])
     except SystemExit as exc:      # argparse's refusals
@@ -245,7 +245,7 @@ def _survey_to_interrupt():
     import signal
     import subprocess
     import sys
-    return subprocess.Popen([sys.executable, "-m", "app.cli", "survey", "--area", "200x100", "--json"],
+    return subprocess.Popen([sys.executable, "-m", "app.cli.main", "survey", "--area", "200x100", "--json"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 

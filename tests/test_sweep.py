@@ -14,7 +14,7 @@ import pytest
 
 from app.control.margins import dhgo_limit_c
 from app.control.params import default_gains, study_gains
-from app.margins_cli import margins_report, sim_plant_view
+from app.cli.margins import margins_report, sim_plant_view
 from app.sweep.aggregate import aggregate
 from app.sweep.grid import SweepOptions, case_grid
 from app.sweep.robustness import pid_robustness
@@ -27,7 +27,7 @@ CASE_KEYS = {"wind_speed_m_s", "gust_m_s", "turbulence", "h", "c", "compensation
 
 
 def gustguard(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "app.cli.main", *args], capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.fixture(scope="module")
@@ -187,7 +187,7 @@ def test_grid_reductions():
     (["--plant-motor-tau-ms", "9999"], "plant"),
 ])
 def test_bad_options_are_one_line_and_exit_2(args, reason, capsys):
-    from app.cli import main
+    from app.cli.main import main
 
     try:  # in this process (the parser and the option checks are what is tested; one import)
         code = main(["sweep", *args, "--json"])

@@ -10,7 +10,7 @@ import pytest
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import OBS_C_MAX, OBS_HP_MAX, OBS_HP_MIN, ParamError, default_gains, updated_gains
 from app.control.translational import TranslationalObserver, applied_specific_force
-from app.headless import FlyConfig
+from app.headless.fly import FlyConfig
 from app.vehicles.sim_vehicle import SimVehicle
 
 

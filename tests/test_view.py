@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from app.flight import LoopConfig, SimFlightLoop
+from app.live.flight import LoopConfig, SimFlightLoop
 from app.view.frames import attitude_to_viser, body_to_ned, ned_to_viser
 from app.view.scene import disturbance_push_frd
 from app.view.units import from_bearing_deg
@@ -66,7 +66,7 @@ def test_observer_arrow_points_where_the_wind_blows():
 
 def test_the_panel_says_which_gains_a_replayed_record_lacks():
     from app.control.params import default_gains
-    from app.snapshot import Snapshot
+    from app.live.snapshot import Snapshot
     from app.view.panel import ControlPanel
 
     partial = ControlPanel._status_text(Snapshot(source="replay", gains={"comp_en": 1.0, "obs_h": 22.0}))

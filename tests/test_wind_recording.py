@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from app.recorder import Recorder, read_telemetry
-from app.replay import ReplaySource
-from app.snapshot import Snapshot, WindEstimateInfo
+from app.recording.recorder import Recorder, read_telemetry
+from app.recording.replay import ReplaySource
+from app.live.snapshot import Snapshot, WindEstimateInfo
 
 OURS = [None, WindEstimateInfo(5.5, 250.0, False, origin="ground"), WindEstimateInfo(6.25, 262.5, True, origin="ground"),
         WindEstimateInfo(7.0, 10.0, True, origin="onboard")]

@@ -23,7 +23,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from app.control.params import ParamError
-from app.source import NotSupported, SourceUnavailable
+from app.live.source import NotSupported, SourceUnavailable
 
 BODY_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 MAX_BODY_BYTES = 1 << 20  # no request body of this API is near 1 MiB

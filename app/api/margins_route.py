@@ -33,7 +33,7 @@ class MarginsIn(BaseModel):
 
 
 def _plant_and_observer(request: Request):
-    from app.margins_cli import nominal_plant_view, sim_plant_view
+    from app.cli.margins import nominal_plant_view, sim_plant_view
 
     holder = request.app.state.source
     live = getattr(holder, "live", holder)
@@ -57,7 +57,7 @@ def _warning(report: dict) -> Optional[str]:
 
 @router.post("/margins", summary="Margins (gain, phase, delay, disk; per axis) of a candidate gain set; changes nothing")
 async def post_margins(body: MarginsIn, request: Request) -> dict:
-    from app.margins_cli import margins_report
+    from app.cli.margins import margins_report
 
     current = request.app.state.source.snapshot().gains
     gains = updated_gains(current, body.gains)  # ParamError → 422 naming the field (errors.py)

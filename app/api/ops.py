@@ -18,11 +18,11 @@ from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from app.api.log_download import log_download, telemetry_download
-from app.flight import FAULT_FIELDS
+from app.live.flight import FAULT_FIELDS
 from app.limits import Limit
-from app.recorder import list_sessions, telemetry_parts
-from app.replay import MAX_SPEED, ReplaySource
-from app.source import NotSupported
+from app.recording.recorder import list_sessions, telemetry_parts
+from app.recording.replay import MAX_SPEED, ReplaySource
+from app.live.source import NotSupported
 
 router = APIRouter(prefix="/api")
 SESSION_NAME = re.compile(r"gustguard-\d{8}-\d{6}(-\d{1,4})?")

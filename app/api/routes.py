@@ -14,7 +14,7 @@ from app.api.schemas import (CompensationIn, CompensationOut, GainsPatch, Health
                              PauseOut, State, WindIn)
 from app.api.state_json import state_dict
 from app.control.params import PARAM_SPECS, ParamError, updated_gains
-from app.source import FlightSource, NotSupported, WindSettings
+from app.live.source import FlightSource, NotSupported, WindSettings
 
 router = APIRouter(prefix="/api")
 

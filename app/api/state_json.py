@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import math
 
-from app.snapshot import Snapshot
+from app.live.snapshot import Snapshot
 
 
 def _finite(value):

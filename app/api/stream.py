@@ -16,7 +16,7 @@ import logging
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from app.api.state_json import state_text
-from app.source import FlightSource
+from app.live.source import FlightSource
 
 log = logging.getLogger(__name__)
 STREAM_HZ = 30.0

@@ -21,7 +21,7 @@ from fastapi import APIRouter, HTTPException, Request
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
-from app.source import NotSupported
+from app.live.source import NotSupported
 from app.vehicles import modes
 from app.vehicles.mavlink_link.actions import TAKEOFF_DEFAULT_M, TAKEOFF_MAX_M, TAKEOFF_MIN_M, Refused
 

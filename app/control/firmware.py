@@ -6,7 +6,7 @@ MAVLink vehicle. Gains change only through ``set_gains`` (between ticks).
 
 The tick's maths is compiled (``app.control.kernels``, numba): this class holds the state and
 parameter vectors the kernels work on, checks gains, and turns the kernels' fault flags into the
-operator's alerts. The headless loops (``app.hover_loop``, ``app.survey.mission_loop``) call the
+operator's alerts. The headless loops (``app.headless.hover_loop``, ``app.survey.mission_loop``) call the
 same ``kernels.tick.tick`` on a copy of its state.
 """
 from __future__ import annotations

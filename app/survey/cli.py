@@ -1,8 +1,8 @@
 """``gustguard survey``: the command-line face of ``app.survey.run``.
 
-Registered in ``app/cli.py`` with ``add_survey_command(subparsers)``.  Invalid options end
+Registered in ``app/cli/main.py`` with ``add_survey_command(subparsers)``.  Invalid options end
 with exit status 2 and one line on stderr (argparse errors through the parser's
-``error``; ValueErrors of the config through ``app.cli.main``).
+``error``; ValueErrors of the config through ``app.cli.main.main``).
 """
 from __future__ import annotations
 
@@ -94,7 +94,7 @@ def add_survey_command(sub) -> None:
     p.add_argument("--overlap", default="75/65", metavar="F/S", help="front/side overlap, percent (default 75/65)")
     p.add_argument("--speed", type=_number, default=5.0, metavar="M_S", help="survey speed, m/s (default 5)")
     add_flight_arguments(p, seed_help="seed of terrain, wind, sensors, lags, check points (default 0)")
-    from app.plant_options import add_plant_arguments
+    from app.cli.plant_options import add_plant_arguments
 
     add_plant_arguments(p)
     p.add_argument("--rate", type=_number, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
@@ -123,7 +123,7 @@ def add_survey_command(sub) -> None:
 
 def config_from_args(args):
     from app.flight_options import flight_options_from
-    from app.plant_options import plant_from_args
+    from app.cli.plant_options import plant_from_args
     from app.survey.run import SurveyConfig
 
     front, side = parse_overlap(args.overlap)

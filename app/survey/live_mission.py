@@ -1,6 +1,6 @@
 """The survey plan flown by the built-in simulator's live loop (issue 12), tick by tick.
 
-``SimFlightLoop`` (app/flight.py) owns one ``LiveMission`` while a survey is flown and, instead
+``SimFlightLoop`` (app/live/flight.py) owns one ``LiveMission`` while a survey is flown and, instead
 of ``SimVehicle.tick()``, calls ``LiveMission.tick(vehicle)`` every tick of its real-time loop.
 What it flies is the batch survey's: ``build_trajectory`` (the path, the speed profile, the
 run-ins and the turns of ``app/survey/mission.py``) and ``SurveyCamera`` (the distance trigger on

@@ -2,7 +2,7 @@
 
 One vocabulary for both sources: the built-in simulator flying the plan in its live loop, and a
 MAVLink vehicle flying it as an uploaded mission.  A source that can fly a survey implements
-``start_mission`` / ``abort_mission`` / ``mission_photos`` (``app.source.FlightSource``) and puts a
+``start_mission`` / ``abort_mission`` / ``mission_photos`` (``app.live.source.FlightSource``) and puts a
 ``MissionStatus`` in its snapshot's ``mission``.
 """
 from __future__ import annotations

@@ -58,7 +58,7 @@ georeferencing: an attitude error δ moves every ray's ground point by about
 A lag of zero (``trigger_lag_min_s = trigger_lag_max_s = 0``) logs the pose of the
 exposure tick itself: what is left is the navigation error and the attitude noise.
 
-The per-tick loop follows ``app/headless.py``: plain floats, no per-tick numpy, the steps
+The per-tick loop follows ``app/headless/fly.py``: plain floats, no per-tick numpy, the steps
 of ``SimVehicle.tick()`` inlined so the true state of the measured instant is at hand
 (measure → trigger/exposure bookkeeping → ``fc.update`` → ``sim.step``; identical to
 ``tick()`` otherwise).

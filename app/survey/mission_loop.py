@@ -3,7 +3,7 @@ navigation solution, the exposures with their shutter lag, the gimbal and motion
 track, the firmware's tick and the physics (issue 14: the survey back on 1 kHz).
 
 The per-tick loop of ``app.survey.mission.fly_mission`` step for step, on the same kernels as
-``app.hover_loop`` (sensors, rigid body, ``app.control.kernels.tick``), with the wind and the
+``app.headless.hover_loop`` (sensors, rigid body, ``app.control.kernels.tick``), with the wind and the
 noise drawn beforehand; the Photos, the exposure records and the missed triggers are built in Python
 from what the loop records (``CompiledMission``, which ``fly_mission`` makes its result of: this
 module does not import ``mission``). ``fly_compiled`` returns None when the plant or the wind needs
@@ -21,9 +21,9 @@ from sim import rigid_body as rb
 from sim.kernel import kernel
 from sim.sensors import sensors_measure
 
-from app import hover_loop
 from app.control.kernels.layout import N_M, S_MODE, S_POS, S_VEL, S_YAW
 from app.control.kernels.tick import tick
+from app.headless import hover_loop
 
 TWO_PI = 2.0 * math.pi
 # segment columns

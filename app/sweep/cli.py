@@ -13,9 +13,9 @@ from sim.wind import WIND_MODELS
 from app import wind_spec
 from app.control.params import SPEC_BY_NAME, STUDY_RANGE_FACTOR, default_gains, study_gains
 from app.flight_options import RATE_HZ
-from app.headless import FLY_DURATION, SETTLE_S
+from app.headless.fly import FLY_DURATION, SETTLE_S
 from app.limits import Limit, _parse_number
-from app.plant_options import add_plant_arguments, plant_from_args
+from app.cli.plant_options import add_plant_arguments, plant_from_args
 
 
 def list_of(item: Callable[[str], object], name: str) -> Callable[[str], tuple]:

@@ -26,7 +26,7 @@ from app.control.firmware import FlightController
 from app.control.observer_registry import OBSERVERS
 from app.control.params import default_gains, study_gains, updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
-from app.headless import FLY_DURATION, TICKS_MAX, FlyConfig
+from app.headless.fly import FLY_DURATION, TICKS_MAX, FlyConfig
 from app.limits import Limit
 
 SWEPT_GAINS = ("att_kp", "rate_kd", "rate_ki")  # the baseline gains the sweep can vary

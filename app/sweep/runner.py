@@ -20,7 +20,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-from app.headless import FlyConfig, fly_hover_batch, input_keys
+from app.headless.fly import FlyConfig, fly_hover_batch, input_keys
 from app.sweep.grid import Case, SweepOptions, case_grid
 
 Run = tuple[FlyConfig, bool, bool]

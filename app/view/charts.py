@@ -15,7 +15,7 @@ import numpy as np
 import viser
 import viser.uplot
 
-from app.snapshot import Snapshot
+from app.live.snapshot import Snapshot
 
 WINDOW_S = 10.0
 SAMPLE_HZ = 20.0

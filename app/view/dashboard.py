@@ -12,7 +12,7 @@ import time
 
 import viser
 
-from app.source import FlightSource
+from app.live.source import FlightSource
 from app.view.charts import SAMPLE_HZ, LiveCharts
 from app.view.panel import ControlPanel
 from app.view.proxy import FORWARDED_HEADER, OPERATOR_HEADER

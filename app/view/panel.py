@@ -25,9 +25,9 @@ import viser
 
 from app import wind_spec
 from app.control.params import PARAM_SPECS, ParamSpec
-from app.holder import acting_as
-from app.snapshot import Snapshot
-from app.source import FlightSource, NotSupported, SourceUnavailable, WindSettings
+from app.live.holder import acting_as
+from app.live.snapshot import Snapshot
+from app.live.source import FlightSource, NotSupported, SourceUnavailable, WindSettings
 from app.view.units import kmh
 
 log = logging.getLogger(__name__)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import viser
 
-from app.snapshot import Snapshot
+from app.live.snapshot import Snapshot
 from app.view.frames import attitude_to_viser, body_to_ned, ned_to_viser
 from app.view.units import from_bearing_deg, kmh
 

@@ -5,5 +5,5 @@
 ``loops`` the attitude and position loops, the mixer, the hand-over, the blend and slew and the
 wind estimate; ``tick`` composes one control tick. ``app.control.firmware.FlightController`` is
 the Python configuration, parameter and fault boundary around them; the headless flight loop
-(``app.headless``) calls the same ``tick`` from compiled code.
+(``app.headless.fly``) calls the same ``tick`` from compiled code.
 """

@@ -20,7 +20,7 @@ from __future__ import annotations
 import collections
 from typing import Any, Optional, Protocol, Sequence, runtime_checkable
 
-from app.snapshot import Snapshot
+from app.live.snapshot import Snapshot
 from app.survey.live_status import MissionStatus
 from app.vehicles import frames
 from app.vehicles.mavlink_common import MavlinkIO

@@ -43,7 +43,7 @@ import threading
 import time
 from typing import Optional
 
-from app.source import NotSupported, SourceUnavailable
+from app.live.source import NotSupported, SourceUnavailable
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionPhoto, MissionStatus
 from app.vehicles import mission_items as mi
 from app.vehicles import modes

@@ -6,7 +6,7 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Optional
 
-from app.snapshot import Snapshot, WindEstimateInfo, WindInfo
+from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.vehicles import frames, modes
 from app.vehicles.coordinates import euler_to_quat, ne_from_latlon
 from app.vehicles.mavlink_common import mavlink

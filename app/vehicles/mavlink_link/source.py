@@ -16,8 +16,8 @@ from types import MappingProxyType
 from typing import Mapping, Optional
 
 from app.control.params import PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
-from app.snapshot import Snapshot
-from app.source import NotSupported, SourceUnavailable, WindSettings
+from app.live.snapshot import Snapshot
+from app.live.source import NotSupported, SourceUnavailable, WindSettings
 from app.survey.live_status import MissionPhoto, MissionStatus
 from app.vehicles import frames, modes
 from app.vehicles.mavlink_common import MavlinkIO, mavlink

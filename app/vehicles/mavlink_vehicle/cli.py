@@ -10,7 +10,7 @@ from sim.wind import WindConfig
 
 from app.flight_options import RATE_HZ, add_seed_argument, add_wind_arguments
 from app.limits import Limit, checked_arg_type
-from app.plant_options import add_plant_arguments, plant_from_args
+from app.cli.plant_options import add_plant_arguments, plant_from_args
 from app.vehicles.mavlink_address import check_cli_connection
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, AUTOPILOTS, FRAMES, VehicleConfig
 

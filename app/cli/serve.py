@@ -38,7 +38,7 @@ def add_serve_command(sub) -> None:
     p.add_argument("--mavlink", metavar="CONN", type=checked_arg_type(check_cli_connection, "connection"), help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
     add_wind_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="simulator seed (wind, sensor noise)")
-    from app.plant_options import add_plant_arguments
+    from app.cli.plant_options import add_plant_arguments
 
     add_plant_arguments(p)
     a = p.add_argument_group("access control (anyone may watch; only an operator may act)")
@@ -68,12 +68,12 @@ def add_serve_command(sub) -> None:
 
 def sim_loop_config(args: argparse.Namespace):
     """The built-in simulator's LoopConfig from the wind and plant options; ValueError (one line,
-    exit 2 in app.cli.main) on a bad one. Checked before any port is touched, so a bad option is
+    exit 2 in app.cli.main.main) on a bad one. Checked before any port is touched, so a bad option is
     reported as such even when the default ports are busy."""
     from sim.wind import WindConfig
 
-    from app.flight import LoopConfig
-    from app.plant_options import plant_from_args
+    from app.live.flight import LoopConfig
+    from app.cli.plant_options import plant_from_args
 
     wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
                       seed=args.seed)
@@ -91,7 +91,7 @@ def build_source(args: argparse.Namespace, sim_config=None):
                 raise SystemExit(f"gustguard serve: --source mavlink is not available here ({exc.name} is missing)")
             raise
         return MavlinkSource(args.mavlink)
-    from app.flight import SimFlightLoop
+    from app.live.flight import SimFlightLoop
 
     return SimFlightLoop(sim_config or sim_loop_config(args))
 
@@ -188,7 +188,7 @@ def run_serve(args: argparse.Namespace) -> int:
     if args.fault_injection:
         print("gustguard: FAULT INJECTION ENABLED (POST /api/debug/inject)", file=sys.stderr, flush=True)
     if getattr(args, "demo_survey", False):
-        from app.demo_survey import DemoSurvey
+        from app.live.demo_survey import DemoSurvey
         DemoSurvey(app.state.source).start()
         print("gustguard: demo survey: a small survey is flown over and over (an abort ends it)",
               file=sys.stderr, flush=True)

@@ -4,7 +4,7 @@ how snapshots reach it.
 A source with ``add_listener`` (the simulator loop) hands every published snapshot to the
 recorder from its own thread (a non-blocking queue put). A source without it (a MAVLink link)
 is polled at ``POLL_HZ`` by a small thread, which records each new snapshot once.
-The format is documented in ``app/recorder.py``; logs are listed and served by ``app/api/ops.py``.
+The format is documented in ``app/recording/recorder.py``; logs are listed and served by ``app/api/ops.py``.
 """
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import threading
 from pathlib import Path
 from typing import Any, Optional
 
-from app.recorder import SEGMENT_BYTES, Recorder, session_disk_bytes
-from app.snapshot import Snapshot
+from app.recording.recorder import SEGMENT_BYTES, Recorder, session_disk_bytes
+from app.live.snapshot import Snapshot
 
 log = logging.getLogger(__name__)
 POLL_HZ = 50.0
@@ -23,7 +23,7 @@ POLL_HZ = 50.0
 class RecordingService:
     def __init__(self, log_dir: Path | str, source, enabled: bool = True, segment_bytes: int = SEGMENT_BYTES) -> None:
         self.log_dir = Path(log_dir)
-        self.segment_bytes = segment_bytes  # telemetry.csv is rotated and gzipped at this size (app/recorder.py)
+        self.segment_bytes = segment_bytes  # telemetry.csv is rotated and gzipped at this size (app/recording/recorder.py)
         self.source = source  # the LIVE source (a replay is never recorded)
         self.enabled_at_start = enabled
         self.recorder: Optional[Recorder] = None

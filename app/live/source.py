@@ -5,7 +5,7 @@ from dataclasses import dataclass
 from typing import Mapping, Optional, Protocol
 
 from app.control.params import Gains
-from app.snapshot import Snapshot
+from app.live.snapshot import Snapshot
 from app.survey.live_status import MissionPhoto, MissionStatus
 
 

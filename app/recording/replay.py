@@ -1,12 +1,12 @@
 """Replay a recorded flight as a read-only FlightSource: the dashboard shows it with the same
 plots and 3D view as a live flight, at an adjustable speed.
 
-The replay plays, orders and seeks by session time (``app/recorder.py``: the flight time made to
+The replay plays, orders and seeks by session time (``app/recording/recorder.py``: the flight time made to
 increase across the resets of a session), and each frame shows its flight time ``t_s`` as
 recorded — so across a reset the flight time goes back to 0, as it did live. Each replayed frame
 is a telemetry.csv row (compensation is a column) with the gains in force and the alerts raised
 up to its moment, rebuilt from the session's events.jsonl by ``RecordedSettings`` (the event
-format is in ``app/recorder.py``):
+format is in ``app/recording/recorder.py``):
 - gains: the ``session_start`` event's, updated by every ``gains_in_force`` event up to the
   row's time. A format-1 session (no ``session_start``) has only the operator's ``"gains"``
   events: a gain is known from its first journalled change on and left out of the gains
@@ -35,12 +35,12 @@ from types import MappingProxyType
 from typing import Iterable, Mapping, Optional
 
 from app.control.params import Gains
-from app.recorder import SessionClock, read_events, read_telemetry
-from app.snapshot import Snapshot
-from app.source import NotSupported, WindSettings
+from app.recording.recorder import SessionClock, read_events, read_telemetry
+from app.live.snapshot import Snapshot
+from app.live.source import NotSupported, WindSettings
 
 MAX_SPEED = 20.0
-ALERTS_KEPT = 20  # the live sources keep their latest 20 alerts (app/flight.py, app/vehicles/mavlink_link/)
+ALERTS_KEPT = 20  # the live sources keep their latest 20 alerts (app/live/flight.py, app/vehicles/mavlink_link/)
 FORMAT_1_NOTE = ("recorded before the session-start event existed (format 1): a gain is shown from its "
                  "first journalled change on, and is not in the record before it")
 INFERRED_NOTE = ("recorded before the session time existed (format 1 or 2): the order across its {restarts} "

@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import threading
 
-from app.holder import acting_as
+from app.live.holder import acting_as
 
 log = logging.getLogger(__name__)
 

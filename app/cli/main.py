@@ -6,9 +6,9 @@ import json
 import sys
 
 from app.flight_options import add_flight_arguments, flight_options_from
-from app.margins_cli import add_margins_command
-from app.plant_options import add_plant_arguments, plant_from_args, plant_summary
-from app.serve_cli import add_serve_command
+from app.cli.margins import add_margins_command
+from app.cli.plant_options import add_plant_arguments, plant_from_args, plant_summary
+from app.cli.serve import add_serve_command
 from app.survey.cli import add_survey_command
 from app.sweep.cli import add_sweep_command
 from app.vehicles.mavlink_vehicle.cli import add_vehicle_command
@@ -24,7 +24,7 @@ class OneLineParser(argparse.ArgumentParser):
 
 def _add_fly(sub) -> None:
     from app.flight_options import RATE_HZ
-    from app.headless import DURATION_MAX_S, FLY_DURATION, SETTLE_S, TICKS_MAX
+    from app.headless.fly import DURATION_MAX_S, FLY_DURATION, SETTLE_S, TICKS_MAX
 
     p = sub.add_parser("fly", help="headless hover flight(s) in wind; metrics as a table or JSON")
     p.add_argument("--duration", type=FLY_DURATION.arg_type(), default=60.0, metavar="S",
@@ -42,7 +42,7 @@ def _add_fly(sub) -> None:
 
 
 def _run_fly(args) -> int:
-    from app.headless import FlyConfig, fly
+    from app.headless.fly import FlyConfig, fly
 
     config = FlyConfig(duration_s=args.duration, rate_hz=args.rate, position_compensation=args.position_compensation,
                        plant=plant_from_args(args),

@@ -19,8 +19,8 @@ import threading
 from typing import Any, Callable, Iterator, Mapping, Optional
 
 from app.control.params import Gains
-from app.snapshot import Snapshot
-from app.source import FlightSource, NotSupported, WindSettings
+from app.live.snapshot import Snapshot
+from app.live.source import FlightSource, NotSupported, WindSettings
 
 log = logging.getLogger(__name__)
 actor: contextvars.ContextVar[str] = contextvars.ContextVar("gustguard_actor", default="operator@local")

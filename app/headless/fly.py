@@ -13,10 +13,11 @@ from sim.plant_mismatch import PlantMismatch
 from sim.rigid_body import N_TRUTH
 from sim.simulator import SimConfig, true_disturbance_series
 
-from app import hover_loop, metrics
+from app import metrics
 from app.control.firmware import Setpoint
 from app.control.params import updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
+from app.headless import hover_loop
 from app.limits import Limit
 from app.vehicles.sim_vehicle import SimVehicle
 
@@ -212,7 +213,7 @@ def fly_hover(config: FlyConfig, compensation: bool, position_compensation: bool
               with_margins: bool = True, per_tick: bool = False) -> dict:
     """One hover flight; the metrics dict of ``gustguard fly --json`` for one run (``with_margins``:
     the linearised loop's margins too, ~1 s of numpy). The flight runs in one compiled loop
-    (app/hover_loop.py) unless the plant or wind needs the per-tick path; ``per_tick`` forces that
+    (app/headless/hover_loop.py) unless the plant or wind needs the per-tick path; ``per_tick`` forces that
     path (the same numbers, slower: for the benchmark and the equality test)."""
     f = _start(config, compensation, position_compensation)
     job = None if per_tick else _compiled_job(config, f)
@@ -267,7 +268,7 @@ def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int |
 
 def run_margins(config: FlyConfig, gains, compensation: bool) -> dict:
     """The linearised attitude loop's margins for this run's controller on the plant as flown."""
-    from app.margins_cli import margins_report, sim_plant_view
+    from app.cli.margins import margins_report, sim_plant_view
 
     return margins_report(gains, config.observer, compensation, sim_plant_view(config.plant, rate_hz=config.rate_hz))
 

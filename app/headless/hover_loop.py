@@ -32,7 +32,7 @@ from app.control.kernels.tick import tick, wind_estimate
 
 # wind models whose output is a function of time alone (their ``step`` ignores the position)
 POSITION_FREE_WINDS = (ConstantWind, SinesWind, GustWind)
-REC_COLUMNS = 12  # fly_hover's per-tick record (app/headless.py)
+REC_COLUMNS = 12  # fly_hover's per-tick record (app/headless/fly.py)
 # the lean record: attitude error roll, pitch (η_ref − true η, rad), nav position north, east (m)
 LEAN_COLUMNS = 4
 MAX_ALERT_EVENTS = 256
@@ -125,7 +125,7 @@ class InputCache:
     and the wind model's type): read-only arrays, shared by the flights that read them.
 
     Explicit and short-lived: the caller makes one for a batch of flights and drops it with them
-    (``app.headless.fly_hover_batch``). At most ``max_entries`` of each kind are kept, the least
+    (``app.headless.fly.fly_hover_batch``). At most ``max_entries`` of each kind are kept, the least
     recently used dropped first; a flight's own ``HoverInputs`` keep theirs alive meanwhile. Not for
     several threads at once. ``drawn``: how many of each kind were drawn (the rest were shared)."""
 
@@ -244,7 +244,7 @@ def fly(inputs: HoverInputs, x: np.ndarray, p: np.ndarray, s: np.ndarray, settle
 @njit(cache=True, nogil=True)
 def fly_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind, wind_noise,
              dryden, thrust_gain, dt, settle, n, every, rec, truth, wind_rec, alerts, lean):
-    """``settle`` + ``n`` ticks; the last n recorded (rows as app/headless.py fly_hover). Returns
+    """``settle`` + ``n`` ticks; the last n recorded (rows as app/headless/fly.py fly_hover). Returns
     (wind samples, alert events: all of them, even those past the room in ``alerts``).
     ``lean``: record only what the sweep keeps (LEAN_COLUMNS), no truth and no wind samples."""
     return _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,

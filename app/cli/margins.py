@@ -20,7 +20,7 @@ from app.control.margins import (AXES, LINEARISATIONS, OBSERVER_MODELS, PlantVie
                                  margins_summary)
 from app.control.nominal import NominalModel
 from app.control.params import SPEC_BY_NAME, default_gains, outside_operator_range, study_gains
-from app.plant_options import add_plant_arguments, plant_from_args, plant_summary
+from app.cli.plant_options import add_plant_arguments, plant_from_args, plant_summary
 
 COMPENSATION_RUNS = {"on": (True,), "off": (False,), "both": (False, True)}
 

@@ -21,8 +21,8 @@ from sim.wind import WindConfig
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import Gains, default_gains, updated_gains
-from app.snapshot import Snapshot, WindEstimateInfo, WindInfo
-from app.source import WindSettings
+from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
+from app.live.source import WindSettings
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionPhoto, MissionStatus
 from app.vehicles.sim_vehicle import SimVehicle
 

@@ -50,7 +50,7 @@ One folder per session under the log directory (``gustguard-YYYYmmdd-HHMMSS/``):
   operator's ``"gains"`` events: their gains before the first change of each are not in the
   record. Format 1 and 2 sessions have no session time (column or field) and no
   ``flight_restart``/``alerts_cleared``: a replay infers them from where ``t_s`` drops and
-  from the operator's ``"reset"`` events (``app/replay.py``).
+  from the operator's ``"reset"`` events (``app/recording/replay.py``).
 - ``session.json`` — source, start time, format version, columns.
 A writer thread flushes both files to the OS at least every ``FLUSH_INTERVAL_S``, so a
 process killed with SIGKILL loses at most that much. The loop only puts into a bounded queue.
@@ -79,7 +79,7 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator, Mapping
 
-from app.snapshot import Snapshot, WindEstimateInfo, WindInfo
+from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.survey.live_status import MissionStatus
 
 FORMAT_VERSION = 3  # 2: session_start and gains_in_force events; 3: session time, flight_restart, alerts_cleared
@@ -173,7 +173,7 @@ class SessionClock:
     restarted flight has run — but by no more than the last forward step of the flight time
     (one publish period): a restart costs no dead time in a replay, and a reordered or
     rebooted vehicle's clock is not a jump. The same rule infers the session time of an older
-    record (``app/replay.py``)."""
+    record (``app/recording/replay.py``)."""
 
     def __init__(self) -> None:
         self.t_s: float | None = None  # the latest flight time
