@@ -220,3 +220,28 @@ def test_ctrl_c_while_the_cli_is_still_importing_is_one_line_and_exit_130(after_
         proc.kill()
     assert proc.returncode == 130, err
     assert "Traceback" not in err and err.strip() in ("gustguard: interrupted", "gustguard fly: interrupted"), err
+
+
+def test_an_error_a_ctrl_c_became_inside_an_import_is_reported_as_the_interruption(monkeypatch, capsys):
+    """A SIGINT inside numpy's C start-up comes out as ``ImportError: PyCapsule_Import could not import
+    module "datetime"`` (seen on a loaded CI box): still one line and exit 130. The same error without
+    a SIGINT is a real failure and propagates."""
+    import app.cli.main as cli_main
+    from app.cli import console
+
+    def interrupted_import(argv):
+        try:
+            signal.raise_signal(signal.SIGINT)  # the console's handler notes it, then raises
+        except KeyboardInterrupt:
+            raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+
+    def broken_import(argv):
+        raise ImportError('PyCapsule_Import could not import module "datetime"')
+
+    monkeypatch.setattr(cli_main, "main", interrupted_import)
+    assert console.main([]) == 130
+    assert capsys.readouterr().err.strip() == "gustguard: interrupted"
+    monkeypatch.setattr(cli_main, "main", broken_import)
+    with pytest.raises(ImportError):
+        console.main([])
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the guard leaves Python's own
