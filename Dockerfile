@@ -39,10 +39,13 @@ RUN pip install --no-deps --no-build-isolation -e . \
 USER gustguard
 
 ENV NUMBA_CACHE_DIR=/home/gustguard/.numba-cache
-# Compile the numba kernels once at build time, not at every start: the live loop's tick, and the
-# compiled hover loop behind `gustguard fly` / `sweep` (about a minute of CPU from cold).
+# Compile the numba kernels once at build time, not at every start: the live loop's tick, the
+# compiled hover loop behind `gustguard fly`, and the sweep's four flights in lanes (a few minutes of
+# CPU from cold; the sweep's 4 cases of one seed and wind fly in lanes).
 RUN python -c "from app.live.flight import SimFlightLoop; v = SimFlightLoop().vehicle; [v.tick() for _ in range(20)]" \
- && gustguard fly --duration 5.5 --compensation on > /dev/null
+ && gustguard fly --duration 5.5 --compensation on > /dev/null \
+ && gustguard sweep --wind-speed 2 --turbulence sines --seeds 1 --h 30 --c 0.5,1,1.5 --compensation off,on \
+      --duration 5.5 --workers 1 --json > /dev/null
 
 # The flight recorder's folder (gustguard serve --log-dir / $GUSTGUARD_LOG_DIR): a volume, so
 # that a named volume (-v gustguard-logs:/home/gustguard/logs) keeps the flights across --rm.

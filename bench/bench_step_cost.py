@@ -1,6 +1,6 @@
 """Benchmark: where one vehicle-step's time goes in a compiled hover flight, measured side by side
-in one run — the whole loop (app/headless/hover_loop.fly_loop, full record and the sweep's lean record),
-and each part alone in a compiled loop of the same length: the sensors, the firmware's tick, the
+in one run — the whole loop (app/headless/hover_loop.fly_loop, full record and the sweep's lean record;
+four sweep flights of one seed and wind in lanes, app/headless/lanes_loop.py), and each part alone in a compiled loop of the same length: the sensors, the firmware's tick, the
 rigid-body step (with the wind), and the inputs drawn beforehand (noise rows; the wind's series, or
 the Dryden wind's normals). Printed in µs of CPU per step and against the budget of the sweep goal
 (5 M vehicle-steps/s on 2 cores = 0.4 µs per step per core).
@@ -10,6 +10,7 @@ the Dryden wind's normals). Printed in µs of CPU per step and against the budge
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -18,7 +19,7 @@ from numba import njit
 from app.control.kernels.layout import N_M
 from app.control.kernels.tick import tick
 from app.headless import hover_loop
-from app.headless.fly import FlyConfig, _compiled_job, _start
+from app.headless.fly import FlyConfig, _compiled_job, _fly_lane_group, _start
 from sim import rigid_body as rb
 from sim.noise import GaussianStream
 from sim.sensors import sensors_advance, sensors_measure
@@ -85,7 +86,20 @@ def main() -> None:
         jobs = iter([_compiled_job(config, _start(config, True, False, lean=lean)) for _ in range(REPEATS)])
         return _per_step_us(lambda: next(jobs)(), steps)
 
-    full, lean = whole_loop(False), whole_loop(True)
+    def four_in_lanes() -> float:
+        """Four lean flights of one seed and wind (the PID and three DHGO gains) flown in lanes, per
+        vehicle-step (app/headless/lanes_loop.py)."""
+        def group():
+            cache = hover_loop.InputCache()
+            runs = [(dataclasses.replace(config, h=h), comp) for h, comp in ((30.0, False), (10.0, True),
+                                                                              (30.0, True), (45.0, True))]
+            return [_compiled_job(c, _start(c, comp, False, lean=True), cache) for c, comp in runs]
+
+        _fly_lane_group(group())  # compiles or loads the cache
+        groups = iter([group() for _ in range(REPEATS)])
+        return _per_step_us(lambda: _fly_lane_group(next(groups)), 4 * steps)
+
+    full, lean, lanes = whole_loop(False), whole_loop(True), four_in_lanes()
     sim = _start(config, True, False).vehicle.sim
     inputs = hover_loop.prepare(sim, steps)
     fc = _start(config, True, False).vehicle.fc
@@ -112,10 +126,12 @@ def main() -> None:
     print(f"{steps:,} steps of a {args.turbulence} hover at 1 kHz, µs per vehicle-step (one core):")
     print(f"  {'whole loop, full record':<38} {full:6.2f}")
     print(f"  {'whole loop, the sweep record':<38} {lean:6.2f}")
+    print(f"  {'four sweep flights in lanes, each':<38} {lanes:6.2f}  ({lean / lanes:.2f}× the one-flight loop)")
     for label, us in parts.items():
         print(f"  {label:<38} {us:6.2f}")
-    total = lean + parts["noise rows (drawn before)"] + parts[f"wind ({args.turbulence}, drawn before)"]
-    print(f"  {'a sweep flight (loop + inputs)':<38} {total:6.2f}  = {2 / total:.2f} M steps/s on 2 cores at best")
+    total = lanes + parts["noise rows (drawn before)"] + parts[f"wind ({args.turbulence}, drawn before)"]
+    print(f"  {'a sweep flight (lanes + inputs)':<38} {total:6.2f}  = {2 / total:.2f} M steps/s on 2 cores at best"
+          " (a sweep shares the inputs among 16 cases)")
     print(f"  {'goal budget (5 M/s on 2 cores)':<38} {BUDGET_US:6.2f}  ({total / BUDGET_US:.1f}× over)")
 
 

@@ -15,7 +15,7 @@ def _numba_cache_warm() -> None:
     from sim.simulator import SimConfig
 
     from app.control.firmware import FlightController
-    from app.headless.fly import FlyConfig, fly_hover
+    from app.headless.fly import FlyConfig, fly_hover, fly_hover_batch
     from app.vehicles.sim_vehicle import SimVehicle
 
     vehicle = SimVehicle(SimConfig(), FlightController())
@@ -23,6 +23,9 @@ def _numba_cache_warm() -> None:
         vehicle.tick()
     vehicle.fc.wind_estimate()
     fly_hover(FlyConfig(duration_s=5.01), True, with_margins=False)  # the compiled hover loop
+    # four sweep flights of one seed and wind: the loop that flies them in lanes (app/headless/lanes_loop.py)
+    fly_hover_batch([(FlyConfig(duration_s=5.01), comp, False) for comp in (True, False, True, False)], workers=1,
+                    with_margins=False, summary_only=True)
 
 
 @pytest.fixture(scope="module")

@@ -11,13 +11,14 @@ from typing import Sequence
 import numpy as np
 from sim.plant_mismatch import PlantMismatch
 from sim.rigid_body import N_TRUTH
+from sim.lanes import LANES
 from sim.simulator import SimConfig, true_disturbance_series
 
 from app import metrics
 from app.control.firmware import Setpoint
 from app.control.params import updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
-from app.headless import hover_loop
+from app.headless import hover_loop, lanes_loop
 from app.limits import Limit
 from app.vehicles.sim_vehicle import SimVehicle
 
@@ -143,7 +144,28 @@ def _fly_per_tick(config: FlyConfig, f: _Flight) -> None:
     f.wall_s = time.perf_counter() - wall0
 
 
-def _compiled_job(config: FlyConfig, f: _Flight, cache: hover_loop.InputCache | None = None):
+@dataclass
+class _CompiledJob:
+    """One flight ready for the compiled loop: its inputs, a copy of the controller's state ``x`` (the
+    setpoint ``s`` it may write is the controller's own, as per tick). Called, it flies (run)."""
+
+    flight: _Flight
+    inputs: hover_loop.HoverInputs
+    x: np.ndarray
+    p: np.ndarray
+    s: np.ndarray
+    settle: int
+    every: int
+
+    def __call__(self):
+        f = self.flight
+        wall0 = time.perf_counter()
+        j, alerts = hover_loop.fly(self.inputs, self.x, self.p, self.s, self.settle, len(f.rec), self.every, f.rec,
+                                   f.truth, f.wind, f.lean)
+        return j, alerts, self.x, time.perf_counter() - wall0
+
+
+def _compiled_job(config: FlyConfig, f: _Flight, cache: hover_loop.InputCache | None = None) -> _CompiledJob | None:
     """The compiled loop's inputs and call for this flight, or None (then fly it per tick).
     ``cache``: the noise and wind already drawn for an earlier flight of the batch (hover_loop.prepare)."""
     settle = int(round(SETTLE_S * config.rate_hz))
@@ -152,14 +174,42 @@ def _compiled_job(config: FlyConfig, f: _Flight, cache: hover_loop.InputCache | 
         return None
     fc = f.vehicle.fc
     every = max(1, int(round(config.rate_hz / WIND_SAMPLE_HZ)))
-    x, s = fc.x.copy(), fc.s  # the setpoint the loop may write is the controller's own, as per tick
+    return _CompiledJob(f, inputs, fc.x.copy(), fc.p, fc.s, settle, every)
 
-    def run():
-        wall0 = time.perf_counter()
-        j, alerts = hover_loop.fly(inputs, x, fc.p, s, settle, len(f.rec), every, f.rec, f.truth, f.wind, f.lean)
-        return j, alerts, x, time.perf_counter() - wall0
 
-    return run
+def _lane_groups(jobs: Sequence[_CompiledJob | None]) -> tuple[list[list[int]], list[int]]:
+    """(groups of LANES lean jobs that can fly in lanes together, the other compiled jobs' indices)."""
+    groups, open_groups, alone = [], [], []
+    for i, job in enumerate(jobs):
+        if job is None:
+            continue
+        if not job.flight.lean:
+            alone.append(i)
+            continue
+        for group in open_groups:
+            first = jobs[group[0]]
+            if first.settle == job.settle and len(first.flight.rec) == len(job.flight.rec) and \
+                    lanes_loop.shared(first.inputs, job.inputs):
+                group.append(i)
+                break
+        else:
+            group = [i]
+            open_groups.append(group)
+        if len(group) == LANES:
+            open_groups.remove(group)
+            groups.append(group)
+    alone += [i for group in open_groups for i in group]
+    return groups, sorted(alone)
+
+
+def _fly_lane_group(jobs: Sequence[_CompiledJob]) -> list[tuple]:
+    """LANES lean jobs flown together (app/headless/lanes_loop.py): each one's job() result."""
+    wall0 = time.perf_counter()
+    alerts = lanes_loop.fly_lanes([j.inputs for j in jobs], [j.x for j in jobs], [j.p for j in jobs],
+                                  [j.s for j in jobs], jobs[0].settle, len(jobs[0].flight.rec),
+                                  [j.flight.rec for j in jobs])
+    wall = (time.perf_counter() - wall0) / len(jobs)
+    return [(0, a, j.x, wall) for j, a in zip(jobs, alerts)]
 
 
 def _finish_compiled(f: _Flight, result) -> None:
@@ -244,12 +294,14 @@ def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int |
     flights = [_start(c, comp, pos, lean=summary_only) for c, comp, pos in runs]
     jobs = [_compiled_job(c, f, cache) for (c, _, _), f in zip(runs, flights)]
     workers = workers or os.cpu_count() or 1
-    todo = [i for i, j in enumerate(jobs) if j is not None]
+    groups, alone = _lane_groups(jobs)
+    tasks = [(group, lambda g=group: _fly_lane_group([jobs[i] for i in g])) for group in groups]
+    tasks += [([i], lambda i=i: [jobs[i]()]) for i in alone]
     results: dict[int, object] = {}
-    if todo:
-        with ThreadPoolExecutor(max_workers=min(workers, len(todo))) as pool:
-            for i, r in zip(todo, pool.map(lambda i: jobs[i](), todo)):
-                results[i] = r
+    if tasks:
+        with ThreadPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+            for (members, _), got in zip(tasks, pool.map(lambda task: task[1](), tasks)):
+                results.update(zip(members, got))
     out = []
     for i, ((c, comp, pos), f) in enumerate(zip(runs, flights)):
         if i in results:

@@ -1,0 +1,246 @@
+"""Four vehicles in the lanes of one AVX register: a numba type under which the scalar kernels
+compile unchanged (issue 14's batch route).
+
+``Lane4`` is four float64 values held as an LLVM ``<4 x double>``: ``+ - * /``, unary ``-``,
+``abs`` and ``math.sqrt`` on it are one vector instruction each, with a float64 on either side
+broadcast to the four lanes. ``LaneRows`` wraps a C-contiguous ``(n, 4)`` float64 array — row i
+is one quantity of four vehicles — so that ``rows[i]`` loads a ``Lane4`` and ``rows[i] = v``
+stores one. A kernel written for a state array ``s`` (``s[6] * s[7]``, ``s[i] /= norm``) therefore
+compiles for ``LaneRows`` as it is: ``sim.rigid_body.rates`` and ``body_step`` step four vehicles
+at once (``tests/test_lanes.py``).
+
+Every operation is the IEEE one of the scalar kernel, lane by lane, in the same order (numba
+allows no reassociation or fused multiply-add), so four vehicles stepped in lanes are the four
+scalar flights to the bit. The transcendental functions (``math.sin``, ``cos``, ``tan``, ``asin``,
+``atan2``, ``exp``, ``hypot``) call numba's own scalar implementation once per lane, for the same
+reason; glibc's vector versions (``libmvec``) would be ~6× faster but round differently
+(``bench/bench_lanes.py`` measures both). One difference: a division by zero gives inf or NaN in
+lanes, where numba's scalar division raises ZeroDivisionError (its default ``error_model``); the
+rigid body divides only by the mass, the inertias and the quaternion's norm.
+
+What does not carry over is a branch on a value: ``if e1 > 0.0`` means nothing for four lanes, and
+comparisons on ``Lane4`` are not defined, so such a kernel fails to compile for lanes rather than
+compute something else. Those branches must become selects before the firmware's tick can run here.
+"""
+from __future__ import annotations
+
+import math
+import operator
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.core.imputils import impl_ret_borrowed
+from numba.core.typing import signature
+from numba.core.typing.templates import ConcreteTemplate, infer_global
+from numba.extending import intrinsic, lower_builtin, models, register_model
+
+LANES = 4
+_V4 = ir.VectorType(ir.DoubleType(), LANES)
+_F = types.float64
+
+
+class Lane4Type(types.Type):
+    """Four float64 lanes (an LLVM <4 x double>)."""
+
+    def __init__(self) -> None:
+        super().__init__(name="Lane4")
+
+
+lane4 = Lane4Type()
+
+
+@register_model(Lane4Type)
+class _Lane4Model(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, _V4)
+
+
+class LaneRowsType(types.Type):
+    """A C-contiguous (n, 4) float64 array read and written a row (a Lane4) at a time."""
+
+    def __init__(self) -> None:
+        self.array = types.Array(types.float64, 2, "C")
+        super().__init__(name="LaneRows")
+
+
+lane_rows_type = LaneRowsType()
+
+
+@register_model(LaneRowsType)
+class _LaneRowsModel(models.StructModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, [("array", fe_type.array)])
+
+
+def _index(i: int) -> ir.Constant:
+    return ir.Constant(ir.IntType(32), i)
+
+
+def _splat(builder, value):
+    v = ir.Constant(_V4, ir.Undefined)
+    for i in range(LANES):
+        v = builder.insert_element(v, value, _index(i))
+    return v
+
+
+# -- arithmetic: one vector instruction, a float64 operand broadcast ---------------------------------
+_BINARY = {operator.add: "fadd", operator.sub: "fsub", operator.mul: "fmul", operator.truediv: "fdiv",
+           operator.iadd: "fadd", operator.isub: "fsub", operator.imul: "fmul", operator.itruediv: "fdiv"}
+
+
+def _register_binary(op, instruction: str) -> None:
+    cases = [signature(lane4, lane4, lane4), signature(lane4, _F, lane4), signature(lane4, lane4, _F)]
+    infer_global(op)(type(f"_Lane4{op.__name__}", (ConcreteTemplate,), {"cases": cases}))
+
+    def both(context, builder, sig, args):
+        return getattr(builder, instruction)(args[0], args[1])
+
+    def left_scalar(context, builder, sig, args):
+        return getattr(builder, instruction)(_splat(builder, args[0]), args[1])
+
+    def right_scalar(context, builder, sig, args):
+        return getattr(builder, instruction)(args[0], _splat(builder, args[1]))
+
+    lower_builtin(op, lane4, lane4)(both)
+    lower_builtin(op, _F, lane4)(left_scalar)
+    lower_builtin(op, lane4, _F)(right_scalar)
+
+
+for _op, _instruction in _BINARY.items():
+    _register_binary(_op, _instruction)
+
+
+@infer_global(operator.neg)
+class _Lane4Neg(ConcreteTemplate):
+    cases = [signature(lane4, lane4)]
+
+
+@lower_builtin(operator.neg, lane4)
+def _neg(context, builder, sig, args):
+    return builder.fneg(args[0])
+
+
+def _vector_intrinsic(builder, name: str, *args):
+    fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_V4, [_V4] * len(args)), name)
+    return builder.call(fn, list(args))
+
+
+@infer_global(abs)
+class _Lane4Abs(ConcreteTemplate):
+    cases = [signature(lane4, lane4)]
+
+
+@lower_builtin(abs, lane4)
+def _abs(context, builder, sig, args):
+    return _vector_intrinsic(builder, "llvm.fabs.v4f64", args[0])
+
+
+@infer_global(math.sqrt)
+class _Lane4Sqrt(ConcreteTemplate):
+    cases = [signature(lane4, lane4)]
+
+
+@lower_builtin(math.sqrt, lane4)
+def _sqrt(context, builder, sig, args):  # IEEE sqrt is correctly rounded: the scalar result per lane
+    return _vector_intrinsic(builder, "llvm.sqrt.v4f64", args[0])
+
+
+# -- transcendental functions: numba's scalar implementation, lane by lane -------------------------
+def _register_per_lane(fn, n_args: int) -> None:
+    infer_global(fn)(type(f"_Lane4{fn.__name__}", (ConcreteTemplate,),
+                          {"cases": [signature(lane4, *([lane4] * n_args))]}))
+
+    def per_lane(context, builder, sig, args):
+        scalar = context.get_function(fn, signature(_F, *([_F] * n_args)))
+        out = ir.Constant(_V4, ir.Undefined)
+        for i in range(LANES):
+            value = scalar(builder, [builder.extract_element(a, _index(i)) for a in args])
+            out = builder.insert_element(out, value, _index(i))
+        return out
+
+    lower_builtin(fn, *([lane4] * n_args))(per_lane)
+
+
+for _fn in (math.sin, math.cos, math.tan, math.asin, math.exp):
+    _register_per_lane(_fn, 1)
+for _fn in (math.atan2, math.hypot):
+    _register_per_lane(_fn, 2)
+
+
+# -- making, reading, loading and storing lanes ------------------------------------------------------
+@intrinsic
+def lanes(typingctx, a, b, c, d):
+    """Lane4 of four float64 values (lane 0 first)."""
+    if not all(isinstance(t, types.Float) for t in (a, b, c, d)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        v = ir.Constant(_V4, ir.Undefined)
+        for i, (value, ty) in enumerate(zip(args, sig.args)):
+            v = builder.insert_element(v, context.cast(builder, value, ty, _F), _index(i))
+        return v
+
+    return signature(lane4, a, b, c, d), codegen
+
+
+@intrinsic
+def lane(typingctx, v, i):
+    """Lane ``i`` (0–3, not checked) of a Lane4, as a float64."""
+    if v != lane4 or not isinstance(i, types.Integer):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.extract_element(args[0], builder.trunc(args[1], ir.IntType(32)))
+
+    return signature(_F, lane4, i), codegen
+
+
+@intrinsic
+def rows_of(typingctx, array):
+    """The LaneRows view of a C-contiguous (n, 4) float64 array, in compiled code; ValueError if it has
+    not 4 columns. Row indices are not checked (numba checks no array's)."""
+    if array != lane_rows_type.array:
+        return None
+
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        columns = cgutils.unpack_tuple(builder, ary.shape, 2)[1]
+        wrong = builder.icmp_signed("!=", columns, context.get_constant(types.intp, LANES))
+        with cgutils.if_unlikely(builder, wrong):
+            context.call_conv.return_user_exc(builder, ValueError,
+                                              ("LaneRows needs an array of 4 columns, one a vehicle",))
+        rows = cgutils.create_struct_proxy(lane_rows_type)(context, builder)
+        rows.array = args[0]
+        return impl_ret_borrowed(context, builder, lane_rows_type, rows._getvalue())
+
+    return signature(lane_rows_type, array), codegen
+
+
+def _row_pointer(context, builder, rows_value, index):
+    rows = cgutils.create_struct_proxy(lane_rows_type)(context, builder, value=rows_value)
+    ary = context.make_array(lane_rows_type.array)(context, builder, rows.array)
+    ptr = cgutils.get_item_pointer(context, builder, lane_rows_type.array, ary,
+                                   [index, context.get_constant(types.intp, 0)])
+    return builder.bitcast(ptr, _V4.as_pointer())
+
+
+@infer_global(operator.getitem)
+class _RowsGetitem(ConcreteTemplate):
+    cases = [signature(lane4, lane_rows_type, types.intp)]
+
+
+@lower_builtin(operator.getitem, lane_rows_type, types.intp)
+def _rows_getitem(context, builder, sig, args):
+    return builder.load(_row_pointer(context, builder, args[0], args[1]), align=8)
+
+
+@infer_global(operator.setitem)
+class _RowsSetitem(ConcreteTemplate):
+    cases = [signature(types.none, lane_rows_type, types.intp, lane4)]
+
+
+@lower_builtin(operator.setitem, lane_rows_type, types.intp, lane4)
+def _rows_setitem(context, builder, sig, args):
+    builder.store(args[2], _row_pointer(context, builder, args[0], args[1]), align=8)
+    return context.get_dummy_value()
