@@ -139,7 +139,7 @@ def test_sweep_flights_in_lanes_are_each_its_own_flight(turbulence, monkeypatch)
     lane_calls = []
     real = lanes_loop.fly_lanes
     monkeypatch.setattr(lanes_loop, "fly_lanes", lambda *a: lane_calls.append(1) or real(*a))
-    common = dict(duration_s=7.0, seed=4, turbulence=turbulence, wind_speed_m_s=10.0)
+    common = {"duration_s": 7.0, "seed": 4, "turbulence": turbulence, "wind_speed_m_s": 10.0}
     runs = [(StudyFlyConfig(h=600.0, c=3.0, **common), True, False),  # diverges again and again
             (StudyFlyConfig(h=30.0, c=1.0, **common), False, False),
             (StudyFlyConfig(h=30.0, c=3.0, **common), True, False),
@@ -153,15 +153,34 @@ def test_sweep_flights_in_lanes_are_each_its_own_flight(turbulence, monkeypatch)
         assert _summary(got) == _summary(fly_hover(config, comp, pos, with_margins=False))
 
 
-def test_only_flights_that_share_their_draws_fly_in_lanes():
-    runs = [(FlyConfig(duration_s=6.0, seed=s), True, False) for s in (0, 0, 1, 0, 0, 0)]
+def test_flights_of_other_seeds_and_winds_share_lanes_and_stay_their_own():
+    """Lanes need one airframe, not one draw: four seeds, two winds and both turbulence models in one
+    group, on two threads beside a second group; each flight is still its own."""
+    runs = [(FlyConfig(duration_s=6.0, seed=s, turbulence=t, wind_speed_m_s=w), comp, False)
+            for s, t, w, comp in ((0, "sines", 6.1, True), (1, "dryden", 12.0, False), (2, "sines", 2.0, True),
+                                  (3, "dryden", 4.0, True), (5, "gust", 8.0, False), (0, "sines", 6.1, False),
+                                  (1, "dryden", 12.0, True), (2, "sines", 9.0, False))]
+    batch = fly_hover_batch(runs, workers=2, with_margins=False, summary_only=True)
+    for (config, comp, pos), got in zip(runs, batch):
+        assert _summary(got) == _summary(fly_hover(config, comp, pos, with_margins=False))
+
+
+def test_only_flights_of_one_airframe_and_length_fly_in_lanes():
+    from sim.plant_mismatch import PlantMismatch
+
+    heavy = PlantMismatch(mass_scale=1.2)
+    runs = [(FlyConfig(duration_s=6.0, seed=0), True, False), (FlyConfig(duration_s=6.0, seed=1), True, False),
+            (FlyConfig(duration_s=6.0, seed=0, plant=heavy), True, False),  # another airframe
+            (FlyConfig(duration_s=7.0, seed=0), True, False),  # another length
+            (FlyConfig(duration_s=6.0, seed=2), False, False), (FlyConfig(duration_s=6.0, seed=3), True, True),
+            (FlyConfig(duration_s=6.0, seed=0, plant=heavy), False, False)]
     flights = [fly_module._start(c, comp, pos, lean=True) for c, comp, pos in runs]
     cache = hover_loop.InputCache()
     jobs = [fly_module._compiled_job(c, f, cache) for (c, _, _), f in zip(runs, flights)]
     groups, alone = fly_module._lane_groups(jobs)
-    assert groups == [[0, 1, 3, 4]] and alone == [2, 5]
-    other_seed = [jobs[i].inputs for i in (0, 1, 2, 3)]
-    with pytest.raises(ValueError, match="sharing"):
-        lanes_loop.fly_lanes(other_seed, [jobs[i].x for i in (0, 1, 2, 3)], [jobs[i].p for i in (0, 1, 2, 3)],
-                             [jobs[i].s for i in (0, 1, 2, 3)], jobs[0].settle, len(flights[0].rec),
-                             [f.rec for f in flights[:4]])
+    assert groups == [[0, 1, 4, 5]] and alone == [2, 3, 6]
+    mixed = [jobs[i] for i in (0, 1, 2, 4)]
+    with pytest.raises(ValueError, match="one airframe"):
+        lanes_loop.fly_lanes([j.inputs for j in mixed], [j.x for j in mixed], [j.p for j in mixed],
+                             [j.s for j in mixed], mixed[0].settle, len(mixed[0].flight.rec),
+                             [j.flight.rec for j in mixed])

@@ -189,7 +189,7 @@ def _lane_groups(jobs: Sequence[_CompiledJob | None]) -> tuple[list[list[int]], 
         for group in open_groups:
             first = jobs[group[0]]
             if first.settle == job.settle and len(first.flight.rec) == len(job.flight.rec) and \
-                    lanes_loop.shared(first.inputs, job.inputs):
+                    lanes_loop.compatible(first.inputs, job.inputs):
                 group.append(i)
                 break
         else:
@@ -288,7 +288,8 @@ def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int |
     the loop releases the GIL). ``summary_only``: each dict only the sweep's keys (attitude and
     position RMS, alerts, wall seconds; the same numbers), from flights that record only those.
     Runs with the same seed, or the same wind, share the noise or the wind series drawn for the first
-    of them (``cache``: default a new hover_loop.InputCache for this batch alone)."""
+    of them (``cache``: default a new hover_loop.InputCache for this batch alone); lean runs of one
+    airframe fly four at a time in lanes (app/headless/lanes_loop.py), each still its own flight."""
     if cache is None:  # room for every run's: the flights hold their inputs till the batch ends anyway
         cache = hover_loop.InputCache(max_entries=max(1, len(runs)))
     flights = [_start(c, comp, pos, lean=summary_only) for c, comp, pos in runs]

@@ -1,10 +1,10 @@
-"""Four lean hover flights that share their drawn inputs, flown together with the rigid body's RK4 in
-the lanes of one AVX register (sim/lanes.py): the sweep's flights, four at a time.
+"""Four lean hover flights flown together with the rigid body's RK4 in the lanes of one AVX register
+(sim/lanes.py): the sweep's flights, four at a time.
 
-The four flights read the same noise rows and the same wind series or Dryden normals (a sweep's
-controller cases of one seed and one wind: ``hover_loop.InputCache`` hands them the same arrays)
-and the same airframe, step and length; each has its own controller, sensors, motors, Dryden filter
-and record. Each step, every flight's sensors, firmware tick and motors run as in
+The four flights have the same airframe, plant thrust gain, sensors, step and length; each has its
+own controller, drawn inputs (noise rows, wind series or Dryden normals: often the same arrays, as
+``hover_loop.InputCache`` hands them to a sweep's controller cases of one seed and wind), sensor
+state, motors, Dryden filter and record. Each step, every flight's sensors, firmware tick and motors run as in
 ``hover_loop.fly_loop`` (the scalar kernels, a flight at a time), and then ``sim.rigid_body.rates``
 and ``body_step`` step the four rigid bodies at once — the same kernels compiled for lanes, IEEE
 operation for operation — so each flight is its ``fly_loop`` flight to the bit
@@ -27,22 +27,23 @@ from app.headless.hover_loop import MAX_ALERT_EVENTS, HoverInputs, fly, log_faul
 WRENCH_AND_WIND_ROWS = 7  # total thrust, torque x/y/z, wind north/east/down: one row a quantity, a lane a flight
 
 
-def shared(a: HoverInputs, b: HoverInputs) -> bool:
-    """Whether two flights' inputs let them fly in lanes together: the same drawn arrays (not equal
-    copies: the same objects, as an InputCache hands them out) and the same airframe and step."""
-    return (a.nav_noise is b.nav_noise and a.meas_noise is b.meas_noise and a.wind is b.wind
-            and a.wind_noise is b.wind_noise and a.thrust_gain == b.thrust_gain and a.dt_s == b.dt_s
-            and np.array_equal(a.airframe, b.airframe) and np.array_equal(a.sensor_config, b.sensor_config))
+def compatible(a: HoverInputs, b: HoverInputs) -> bool:
+    """Whether two flights' inputs let them fly in lanes together: the same airframe (the RK4 reads
+    one), plant thrust gain, sensors and step."""
+    return (a.thrust_gain == b.thrust_gain and a.dt_s == b.dt_s and np.array_equal(a.airframe, b.airframe)
+            and np.array_equal(a.sensor_config, b.sensor_config))
 
 
 def fly_lanes(inputs: list[HoverInputs], xs: list[np.ndarray], ps: list[np.ndarray], ss: list[np.ndarray],
               settle: int, n: int, recs: list[np.ndarray]) -> list[np.ndarray]:
-    """Four lean flights (``hover_loop.fly`` with ``lean``) whose inputs are ``shared``: writes each
+    """Four lean flights (``hover_loop.fly`` with ``lean``) whose inputs are ``compatible``: writes each
     flight's ``xs[v]``, ``ss[v]`` and ``recs[v]`` as its own flight would, and returns each one's alert
     events (tick, flags) rows. A flight with more alert events than the loop has room for is flown
     again alone with hover_loop.fly from its start (the same flight)."""
-    if len(inputs) != LANES or not all(shared(inputs[0], i) for i in inputs[1:]):
-        raise ValueError(f"fly_lanes needs {LANES} flights sharing their drawn inputs")
+    if len(inputs) != LANES or not all(compatible(inputs[0], i) for i in inputs[1:]):
+        raise ValueError(f"fly_lanes needs {LANES} flights of one airframe, sensors and step")
+    if any(len(i.nav_noise) < settle + n + 1 or len(i.meas_noise) < settle + n + 1 for i in inputs):
+        raise ValueError(f"fly_lanes: every flight's inputs must cover its {settle + n} ticks")
     first = inputs[0]
     x, s = np.stack(xs), np.stack(ss)
     state_rows = np.ascontiguousarray(np.stack([i.state for i in inputs]).T)
@@ -52,8 +53,9 @@ def fly_lanes(inputs: list[HoverInputs], xs: list[np.ndarray], ps: list[np.ndarr
     rec = np.empty((LANES, n, recs[0].shape[1]))
     alerts = np.zeros((LANES, MAX_ALERT_EVENTS, 2), dtype=np.int64)
     n_alerts = _lanes_loop(x, np.stack(ps), s, state_rows, motors, first.airframe, first.sensor_config, sensor_state,
-                           first.nav_noise, first.meas_noise, first.wind, first.wind_noise, dryden, first.thrust_gain,
-                           first.dt_s, settle, n, rec, alerts)
+                           tuple(i.nav_noise for i in inputs), tuple(i.meas_noise for i in inputs),
+                           tuple(i.wind for i in inputs), tuple(i.wind_noise for i in inputs), dryden,
+                           first.thrust_gain, first.dt_s, settle, n, rec, alerts)
     out = []
     for v in range(LANES):
         if n_alerts[v] > alerts.shape[1]:
@@ -67,30 +69,32 @@ def fly_lanes(inputs: list[HoverInputs], xs: list[np.ndarray], ps: list[np.ndarr
 
 
 @njit(cache=True, nogil=True)
-def _lanes_loop(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
-                wind_noise, dryden, thrust_gain, dt, settle, n, rec, alerts):
+def _lanes_loop(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, navs, meass, winds, wind_noises,
+                dryden, thrust_gain, dt, settle, n, rec, alerts):
+    """The four flights' ticks (navs, meass, winds, wind_noises: each flight's drawn inputs, a tuple of four);
+    returns each one's number of alert events."""
     n_alerts = np.zeros(LANES, dtype=np.int64)
-    _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
-                 wind_noise, dryden, thrust_gain, dt, settle, n, rec, alerts, n_alerts, np.empty((LANES, N_M)),
+    _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, navs, meass, winds,
+                 wind_noises, dryden, thrust_gain, dt, settle, n, rec, alerts, n_alerts, np.empty((LANES, N_M)),
                  np.empty((LANES, 4)), np.empty((WRENCH_AND_WIND_ROWS, LANES)), np.zeros(LANES, dtype=np.bool_))
     return n_alerts
 
 
 @kernel(nogil=True)
-def _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
-                 wind_noise, dryden, thrust_gain, dt, settle, n, rec, alerts, n_alerts, m, cmd, ww, sensor_repeat):
+def _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, navs, meass, winds,
+                 wind_noises, dryden, thrust_gain, dt, settle, n, rec, alerts, n_alerts, m, cmd, ww, sensor_repeat):
     """_lanes_loop's ticks on its scratch arrays: measurements ``m``, motor commands ``cmd`` (a row a
     flight), the wrench and wind ``ww`` (a row a quantity, a lane a flight)."""
     body = rows_of(state_rows)
     t = 0.0
     for v in range(LANES):
-        ww[4, v], ww[5, v], ww[6, v] = wind[0, 0], wind[0, 1], wind[0, 2]
+        ww[4, v], ww[5, v], ww[6, v] = winds[v][0, 0], winds[v][0, 1], winds[v][0, 2]
     for k in range(settle + n):
         for v in range(LANES):
             st = state_rows
             roll, pitch, yaw = rb.quat_to_euler(st[6, v], st[7, v], st[8, v], st[9, v])
             mv = m[v]
-            sensors_measure(sensor_state[v], sensor_config, meas_noise[k + 1], t, roll, pitch, yaw, st[10, v],
+            sensors_measure(sensor_state[v], sensor_config, meass[v][k + 1], t, roll, pitch, yaw, st[10, v],
                             st[11, v], st[12, v], st[0, v], st[1, v], st[2, v], st[3, v], st[4, v], st[5, v], mv)
             xv = x[v]
             flags = tick(xv, p[v], s[v], mv, dt, sensor_repeat[v])
@@ -109,7 +113,7 @@ def _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_st
         k1 = rb.rates(body, total, tx, ty, tz, wn, we, wd, airframe)
         rb.body_step(body, k1, total, tx, ty, tz, wn, we, wd, dt, airframe)
         for v in range(LANES):
-            sensors_advance(sensor_state[v], sensor_config, nav_noise[k + 1], dt)
-            ww[4, v], ww[5, v], ww[6, v] = next_wind(wind, wind_noise, dryden[v], k, -state_rows[2, v])
+            sensors_advance(sensor_state[v], sensor_config, navs[v][k + 1], dt)
+            ww[4, v], ww[5, v], ww[6, v] = next_wind(winds[v], wind_noises[v], dryden[v], k, -state_rows[2, v])
         t += dt
 
