@@ -238,10 +238,16 @@ def test_an_error_a_ctrl_c_became_inside_an_import_is_reported_as_the_interrupti
     def broken_import(argv):
         raise ImportError('PyCapsule_Import could not import module "datetime"')
 
-    monkeypatch.setattr(cli_main, "main", interrupted_import)
-    assert console.main([]) == 130
-    assert capsys.readouterr().err.strip() == "gustguard: interrupted"
-    monkeypatch.setattr(cli_main, "main", broken_import)
-    with pytest.raises(ImportError):
-        console.main([])
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the guard leaves Python's own
+    # SIGINT as a terminal gives it (Python's own handler): pytest may run where SIGINT is ignored (a
+    # background job, CI), and then the console leaves it ignored and a Ctrl-C never arrives
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        monkeypatch.setattr(cli_main, "main", interrupted_import)
+        assert console.main([]) == 130
+        assert capsys.readouterr().err.strip() == "gustguard: interrupted"
+        monkeypatch.setattr(cli_main, "main", broken_import)
+        with pytest.raises(ImportError):
+            console.main([])
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the guard leaves Python's own
+    finally:
+        signal.signal(signal.SIGINT, before)

@@ -105,8 +105,13 @@ def test_a_fallback_after_the_operator_turned_compensation_back_on_is_a_new_aler
     assert operator.put("/api/compensation", json={"enabled": True}).status_code == 200  # during the fault
     s = wait_for(lambda: (x := operator.get("/api/state").json())["compensation"] is False and len(x["alerts"]) > n1 and x)
     assert len(s["alerts"]) == n1 + 1 and "compensation off" in s["alerts"][-1], s["alerts"]
-    time.sleep(1.5)  # the fault is over
-    assert operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True}
+    # the fault lasts 1.5 s of simulated time: on a loaded box the loop's clock runs behind the wall's, so
+    # wait for it to end rather than sleeping 1.5 s; then compensation can be turned back on and stays on
+    time.sleep(1.5)
+    wait_for(lambda: operator.put("/api/compensation", json={"enabled": True}).json() == {"enabled": True},
+             timeout_s=20.0, interval_s=0.2)
+    time.sleep(0.2)
+    assert operator.get("/api/state").json()["compensation"] is True
 
 
 def test_fault_injection_is_validated_and_off_by_default(server, operator):

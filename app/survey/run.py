@@ -429,29 +429,32 @@ def plan_summary(plan: SurveyPlan) -> dict:
 def _init_worker(sfm: bool) -> None:
     """Pool workers leave Ctrl-C to the parent, which terminates them (SIGTERM) without a word from them.
 
-    A worker is born with SIGINT blocked (``_sigint_held``), so a Ctrl-C during its start-up stays
-    pending instead of raising KeyboardInterrupt; SIG_IGN discards it (POSIX: setting a pending
+    A worker is born with SIGINT and SIGTERM blocked (``_sigint_held``), and so is every thread its
+    imports start (numpy's OpenBLAS threads keep both blocked for good). A Ctrl-C during its start-up
+    stays pending instead of raising KeyboardInterrupt; SIG_IGN discards it (POSIX: setting a pending
     signal to SIG_IGN drops it), and only then is SIGINT unblocked. pycolmap's import installs glog's
     failure-signal handler, SIGTERM among its signals, which prints a native stack trace to the
     survey's stderr when the pool is terminated during the SfM: for an SfM run it is imported here,
-    and SIGTERM gets its default action back (a crash still gets glog's report)."""
+    SIGTERM gets its default action back (a crash still gets glog's report), and only then does this
+    thread take SIGTERM. A SIGTERM sent meanwhile waits; it could not land in an OpenBLAS thread and
+    meet glog's handler there (CI saw that once with SIGTERM blocked in this thread alone)."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     if sfm:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})     # until glog's handler is gone
         try:
             import pycolmap  # noqa: F401  (installs glog's handlers)
         except ImportError:
             pass
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
 
 
 @contextmanager
 def _sigint_held():
-    """While the pool's workers are spawned: they are born with SIGINT blocked, and a Ctrl-C to this
-    process is noted and raised on leaving, once the pool exists and the caller can terminate it.
+    """While the pool's workers are spawned: they are born with SIGINT and SIGTERM blocked (until
+    ``_init_worker``), and a Ctrl-C to this process is noted and raised on leaving, once the pool exists
+    and the caller can terminate it. A SIGTERM to this process meanwhile waits the few milliseconds.
 
     Blocked, not ignored: the block is per thread and the kernel may hand a Ctrl-C to any thread of
     this process that does not block it (OpenBLAS's, the pool's own); were SIGINT ignored meanwhile,
@@ -468,7 +471,7 @@ def _sigint_held():
     except (OSError, RuntimeError, ImportError):
         pass                                # then the pool cannot start either (_start_pool)
     noted: list[int] = []
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     try:
         handler = None
         if threading.current_thread() is threading.main_thread() and callable(signal.getsignal(signal.SIGINT)):
