@@ -134,6 +134,19 @@ def test_chunks_end_between_groups_of_runs_that_share_inputs():
     assert ["".join(keys[i] for i in c) for _, c in got] == ["aa", "bbbb", "cc", "ddd", "ddd", "ddd", "dddd", "e"]
 
 
+def test_a_small_sweep_is_not_cut_below_the_lanes_or_between_workers_unevenly():
+    """16 runs of one seed and wind: one chunk on one worker (four lane groups, one draw), two of 8 on
+    two; a big grid keeps about CHUNKS_PER_WORKER chunks a worker."""
+    from app.headless.fly import FlyConfig
+    from app.sweep.runner import _planned
+
+    one_draw = [(FlyConfig(duration_s=6.0, seed=0, h=10.0 + h), True, False) for h in range(16)]
+    assert [len(c) for _, c in _planned(one_draw, 1)] == [16]
+    assert [len(c) for _, c in _planned(one_draw, 2)] == [8, 8]
+    assert [len(c) for _, c in chunks(list(range(384)), 2, None, 16)] == [24] * 16
+    assert [len(c) for _, c in chunks(list(range(10)), 4, None, 16)] == [3, 3, 3, 1]
+
+
 def test_pid_robustness_shrinks_as_the_integrator_grows():
     plant = PlantMismatch()
     rob = [pid_robustness((("att_kp", 6.0), ("rate_kd", 20.0), ("rate_ki", ki)), plant, 1000.0)

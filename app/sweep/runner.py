@@ -20,12 +20,17 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
+from sim.lanes import LANES
+
 from app.headless.fly import FlyConfig, fly_hover_batch, input_keys
 from app.sweep.grid import Case, SweepOptions, case_grid
 
 Run = tuple[FlyConfig, bool, bool]
 Progress = Callable[[int, int], None]  # (runs done, runs in all)
 CHUNKS_PER_WORKER = 8  # more chunks than workers: an even finish and a smoother progress bar
+# but no chunk below this many runs where the runs allow it: the flights of a chunk fly four at a time in lanes
+# (app/headless/lanes_loop.py) and share their draws, which smaller chunks would split
+MIN_CHUNK_RUNS = 4 * LANES
 
 
 def run_summary(metrics: dict) -> dict:
@@ -75,13 +80,17 @@ def share_order(runs: Sequence[Run]) -> tuple[list[int], list[tuple]]:
     return order, keys
 
 
-def chunks(runs: Sequence[Run], workers: int, keys: Sequence | None = None) -> list[tuple[int, list[Run]]]:
-    """(first index, runs) chunks, about CHUNKS_PER_WORKER per worker. With ``keys`` (each run's group,
-    equal keys next to each other) a chunk that would cut a group ends before it if the group starts in
-    the chunk, or else runs on to the group's end if that is within twice the size; only a group longer
-    than that is cut (in pieces of the size)."""
+def chunks(runs: Sequence[Run], workers: int, keys: Sequence | None = None,
+           min_runs: int = 1) -> list[tuple[int, list[Run]]]:
+    """(first index, runs) chunks, about CHUNKS_PER_WORKER per worker but at least ``min_runs`` runs (or
+    an even share of the workers, if that is fewer). With ``keys`` (each run's group, equal keys next to
+    each other) a chunk that would cut a group ends before it if the group starts in the chunk, or else
+    runs on to the group's end if that is within twice the size and a worker's even share; only a group
+    longer than that is cut (in pieces of the size)."""
     n = len(runs)
-    size = max(1, math.ceil(n / (workers * CHUNKS_PER_WORKER)))
+    share = math.ceil(n / workers)
+    size = max(1, math.ceil(n / (workers * CHUNKS_PER_WORKER)), min(min_runs, share))
+    run_on = min(2 * size, max(size, share))  # a chunk never outgrows a worker's share to keep a group whole
     out, start = [], 0
     while start < n:
         end = min(start + size, n)
@@ -90,7 +99,7 @@ def chunks(runs: Sequence[Run], workers: int, keys: Sequence | None = None) -> l
             while back > start and keys[back] == keys[back - 1]:
                 back -= 1
             ahead = end
-            while ahead < min(start + 2 * size, n) and keys[ahead] == keys[ahead - 1]:
+            while ahead < min(start + run_on, n) and keys[ahead] == keys[ahead - 1]:
                 ahead += 1
             if back > start:
                 end = back  # the chunk ends where the cut group starts
@@ -104,7 +113,8 @@ def chunks(runs: Sequence[Run], workers: int, keys: Sequence | None = None) -> l
 def _planned(runs: Sequence[Run], workers: int) -> list[tuple[list[int], list[Run]]]:
     """(the runs' grid indices, the runs) of each chunk, in share_order."""
     order, keys = share_order(runs)
-    return [(order[i:i + len(chunk)], chunk) for i, chunk in chunks([runs[j] for j in order], workers, keys)]
+    return [(order[i:i + len(chunk)], chunk)
+            for i, chunk in chunks([runs[j] for j in order], workers, keys, MIN_CHUNK_RUNS)]
 
 
 def _place(out: list, where: Sequence[int], results: Sequence[dict]) -> int:
