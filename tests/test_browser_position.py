@@ -35,9 +35,21 @@ def test_wind_estimate_shows_in_km_h_beside_the_true_wind_and_in_the_3d_view(das
     _wait(lambda: (api_state(server).get("wind_estimate") or {}).get("valid") is True, 60)
     page.wait_for_function("() => /^\\d+$/.test(document.querySelector('#wind-est-now').textContent)",
                            timeout=120_000)
-    shown_kmh = float(page.locator("#wind-est-now").inner_text())
-    est = api_state(server)["wind_estimate"]
-    assert abs(shown_kmh - est["speed_m_s"] * 3.6) < 8.0  # the gusty seed wind moves on between the two reads
+    # the page shows the estimate in km/h: it agrees with the API's m/s × 3.6 (within the gusty wind's change
+    # between two reads), not once but soon, as a page behind a loaded box's stream catches up; shown in m/s
+    # (÷ 3.6) it would stay off by ~19 km/h at the ~26 km/h estimated here
+    seen = []
+
+    def agrees() -> bool:
+        shown_kmh = float(page.locator("#wind-est-now").inner_text())
+        est_kmh = api_state(server)["wind_estimate"]["speed_m_s"] * 3.6
+        seen.append((shown_kmh, round(est_kmh, 1)))
+        return abs(shown_kmh - est_kmh) < 8.0
+
+    try:
+        _wait(agrees, 60)
+    except AssertionError:
+        raise AssertionError(f"page km/h against the API's estimate × 3.6, last reads: {seen[-5:]}") from None
     assert re.fullmatch(r"\d{3}°", page.locator("#wind-est-from").inner_text())
     assert page.locator("#wind-now").inner_text() != "—"  # the simulator's true wind stays beside it
     assert "on board" in page.locator("#wind-est-hint").inner_text()
