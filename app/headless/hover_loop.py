@@ -197,15 +197,28 @@ def log_faults(flags, k, sensor_repeat, alerts, n_alerts):
 
 
 @kernel(nogil=True)
+def motor_commands(x, thrust_gain, cmd):
+    """The tick's motor commands (x[X_CMD:+4], N) as the plant delivers them (× its thrust gain) into ``cmd``."""
+    for i in range(4):
+        cmd[i] = x[X_CMD + i]
+        if thrust_gain != 1.0:
+            cmd[i] *= thrust_gain
+
+
+@kernel(nogil=True)
+def record_lean(rec, r, x, roll, pitch, m):
+    """Row ``r`` of the lean record (LEAN_COLUMNS): η_ref − true η (roll, pitch), nav north, east."""
+    rec[r, 0], rec[r, 1] = x[X_ETA_REF] - roll, x[X_ETA_REF + 1] - pitch
+    rec[r, 2], rec[r, 3] = m[7], m[8]
+
+
+@kernel(nogil=True)
 def plant_step(x, thrust_gain, state, motors, wn, we, wd, dt, airframe, sensor_state, sensor_config, nav_row,
                tracked, cmd, tv):
     """Simulator.step up to its wind: the tick's motor commands (× the plant's thrust gain) through the
     rigid body in the wind (``wn, we, wd``, NED m/s; ``tracked``: the truth vector into ``tv``), then
     the sensors' slow states."""
-    for i in range(4):
-        cmd[i] = x[X_CMD + i]
-        if thrust_gain != 1.0:
-            cmd[i] *= thrust_gain
+    motor_commands(x, thrust_gain, cmd)
     if tracked:
         rb.step(state, motors, cmd, wn, we, wd, dt, airframe, tv)
     else:
@@ -273,9 +286,7 @@ def _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, na
         wn, we, wd = next_wind(wind, wind_noise, dryden, k, -state[2])
         t += dt
         if k >= settle and lean:
-            r = k - settle
-            rec[r, 0], rec[r, 1] = x[X_ETA_REF] - roll, x[X_ETA_REF + 1] - pitch
-            rec[r, 2], rec[r, 3] = m[7], m[8]
+            record_lean(rec, k - settle, x, roll, pitch, m)
         elif k >= settle:
             r = k - settle
             rec[r, 0], rec[r, 1] = x[X_ETA_REF], x[X_ETA_REF + 1]

@@ -20,9 +20,10 @@ from sim.kernel import kernel
 from sim.lanes import LANES, rows_of
 from sim.sensors import sensors_advance, sensors_measure
 
-from app.control.kernels.layout import N_M, X_CMD, X_ETA_REF
+from app.control.kernels.layout import N_M
 from app.control.kernels.tick import tick
-from app.headless.hover_loop import MAX_ALERT_EVENTS, HoverInputs, fly, log_faults, next_wind
+from app.headless.hover_loop import (MAX_ALERT_EVENTS, HoverInputs, fly, log_faults, motor_commands, next_wind,
+                                     record_lean)
 
 WRENCH_AND_WIND_ROWS = 7  # total thrust, torque x/y/z, wind north/east/down: one row a quantity, a lane a flight
 
@@ -91,7 +92,7 @@ def _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_st
         ww[4, v], ww[5, v], ww[6, v] = winds[v][0, 0], winds[v][0, 1], winds[v][0, 2]
     for k in range(settle + n):
         for v in range(LANES):
-            st = state_rows
+            st = state_rows  # row i: state element i of the four flights
             roll, pitch, yaw = rb.quat_to_euler(st[6, v], st[7, v], st[8, v], st[9, v])
             mv = m[v]
             sensors_measure(sensor_state[v], sensor_config, meass[v][k + 1], t, roll, pitch, yaw, st[10, v],
@@ -99,15 +100,10 @@ def _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_st
             xv = x[v]
             flags = tick(xv, p[v], s[v], mv, dt, sensor_repeat[v])
             sensor_repeat[v], n_alerts[v] = log_faults(flags, k, sensor_repeat[v], alerts[v], n_alerts[v])
-            for i in range(4):  # hover_loop.plant_step: the commands through the plant's thrust gain
-                cmd[v, i] = xv[X_CMD + i]
-                if thrust_gain != 1.0:
-                    cmd[v, i] *= thrust_gain
+            motor_commands(xv, thrust_gain, cmd[v])
             ww[0, v], ww[1, v], ww[2, v], ww[3, v] = rb.motors_step(motors[v], cmd[v], dt, airframe)
             if k >= settle:
-                r = k - settle
-                rec[v, r, 0], rec[v, r, 1] = xv[X_ETA_REF] - roll, xv[X_ETA_REF + 1] - pitch
-                rec[v, r, 2], rec[v, r, 3] = mv[7], mv[8]
+                record_lean(rec[v], k - settle, xv, roll, pitch, mv)
         w = rows_of(ww)
         total, tx, ty, tz, wn, we, wd = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
         k1 = rb.rates(body, total, tx, ty, tz, wn, we, wd, airframe)
