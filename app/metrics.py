@@ -35,6 +35,16 @@ def horizontal_error(n_m: np.ndarray, e_m: np.ndarray, sp_n: float, sp_e: float)
     return np.hypot(n_m - sp_n, e_m - sp_e)
 
 
+def horizontal_rms(n_m: np.ndarray, e_m: np.ndarray, sp_n: float, sp_e: float) -> float:
+    """rms(horizontal_error(...)) without the per-sample hypot: √mean(Δn² + Δe²), m (equal to it
+    within rounding; libm's hypot on every sample of a 30 s sweep flight cost ~40 % more than this)."""
+    if not len(n_m):
+        return float("nan")
+    dn = n_m - sp_n if sp_n else n_m  # (a setpoint at 0: no copy)
+    de = e_m - sp_e if sp_e else e_m
+    return float(np.sqrt(np.mean(dn * dn + de * de)))
+
+
 def nrmse(estimate: np.ndarray, truth: np.ndarray) -> float:
     spread = float(np.std(truth))
     if spread == 0.0:

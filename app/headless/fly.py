@@ -227,7 +227,7 @@ def _summary(f: _Flight) -> dict:
     """What the sweep keeps of a flight, from its lean record: the same numbers as ``_metrics``."""
     rec = f.rec
     return {"attitude_rms_deg": metrics.attitude_rms_deg(rec[:, 0], rec[:, 1]),
-            "position_rms_m": metrics.rms(metrics.horizontal_error(rec[:, 2], rec[:, 3], 0.0, 0.0)),
+            "position_rms_m": metrics.horizontal_rms(rec[:, 2], rec[:, 3], 0.0, 0.0),
             "alerts": list(f.vehicle.fc.alerts), "wall_seconds": f.wall_s}
 
 
@@ -243,9 +243,9 @@ def _metrics(config: FlyConfig, f: _Flight, compensation: bool, position_compens
         "compensation": compensation,
         "position_compensation": position_compensation,
         "attitude_rms_deg": metrics.attitude_rms_deg(rec[:, 0] - truth[:, 0], rec[:, 1] - truth[:, 1]),
-        "position_rms_m": metrics.rms(nav),
+        "position_rms_m": metrics.horizontal_rms(rec[:, 2], rec[:, 3], 0.0, 0.0),
         "position_max_m": float(np.max(nav)),
-        "true_position_rms_m": metrics.rms(true_pos),
+        "true_position_rms_m": metrics.horizontal_rms(rec[:, 4], rec[:, 5], 0.0, 0.0),
         "true_position_max_m": float(np.max(true_pos)),
         "estimate_nrmse": {axis: metrics.nrmse(rec[:, 6 + i], d[:, i]) for i, axis in enumerate(metrics.AXES)},
         "tilt_rms_deg": math.degrees(metrics.rms(tilt)),

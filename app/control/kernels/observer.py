@@ -27,7 +27,13 @@ EXCITATION_FLOOR = 0.25
 
 @kernel
 def wrap_pi(angle):
-    return (angle + math.pi) % TWO_PI - math.pi
+    """angle in [−π, π). Inside that range already (nearly always), (angle + π) % 2π is angle + π itself
+    (fmod is exact), so the library's fmod is called only for an angle outside it: the same bits, a
+    third of a tick's fmod calls saved."""
+    shifted = angle + math.pi
+    if 0.0 <= shifted < TWO_PI:
+        return shifted - math.pi
+    return shifted % TWO_PI - math.pi
 
 
 @kernel
