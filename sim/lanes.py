@@ -18,9 +18,14 @@ reason; glibc's vector versions (``libmvec``) would be ~6× faster but round dif
 lanes, where numba's scalar division raises ZeroDivisionError (its default ``error_model``); the
 rigid body divides only by the mass, the inertias and the quaternion's norm.
 
-What does not carry over is a branch on a value: ``if e1 > 0.0`` means nothing for four lanes, and
-comparisons on ``Lane4`` are not defined, so such a kernel fails to compile for lanes rather than
-compute something else. Those branches must become selects before the firmware's tick can run here.
+What does not carry over is a branch on a value: ``if e1 > 0.0`` means nothing for four lanes. A
+comparison of lanes gives a ``Mask4`` (four booleans), which has no truth value, so such a kernel
+fails to compile for lanes rather than compute something else; it is written instead with
+``select(condition, a, b)`` (``a if condition else b``, lane by lane), ``&`` and ``|`` for ``and`` and
+``or``, and ``min``/``max`` (numba's own rule, ``max(a, b)`` is ``b if b > a else a``, lane by lane),
+which mean the same for one vehicle: the firmware's tick is written so (app/control/kernels).
+``isfinite``, ``math.ceil`` and ``%`` (Python's, per lane) carry over too; ``any_lane``, ``all_lanes`` and
+``lane_set`` read a mask, ``lane_count`` gives a loop whose length differs by lane its longest length.
 """
 from __future__ import annotations
 
@@ -244,3 +249,209 @@ class _RowsSetitem(ConcreteTemplate):
 def _rows_setitem(context, builder, sig, args):
     builder.store(args[2], _row_pointer(context, builder, args[0], args[1]), align=8)
     return context.get_dummy_value()
+
+
+# -- masks: four booleans, what a comparison of lanes gives ------------------------------------------
+_M4 = ir.VectorType(ir.IntType(1), LANES)
+
+
+class Mask4Type(types.Type):
+    """Four booleans (an LLVM <4 x i1>), one a lane: no truth value, so no ``if`` on it."""
+
+    def __init__(self) -> None:
+        super().__init__(name="Mask4")
+
+
+mask4 = Mask4Type()
+
+
+@register_model(Mask4Type)
+class _Mask4Model(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, _M4)
+
+
+def _as_lanes(context, builder, value, ty):
+    """A Lane4 of ``value``: itself, or a float or integer broadcast to the four lanes."""
+    if ty == lane4:
+        return value
+    return _splat(builder, context.cast(builder, value, ty, _F))
+
+
+_NUMBER = (_F, types.int64, types.intp)
+# numba's comparisons of floats: ordered, except != (unordered), so that NaN compares as in Python
+_COMPARE = {operator.lt: ("<", True), operator.le: ("<=", True), operator.gt: (">", True),
+            operator.ge: (">=", True), operator.eq: ("==", True), operator.ne: ("!=", False)}
+
+
+def _register_compare(op, predicate: str, ordered: bool) -> None:
+    pairs = [(lane4, lane4)] + [(lane4, t) for t in _NUMBER] + [(t, lane4) for t in _NUMBER]
+    infer_global(op)(type(f"_Lane4{op.__name__}", (ConcreteTemplate,),
+                          {"cases": [signature(mask4, a, b) for a, b in pairs]}))
+
+    def compare(context, builder, sig, args):
+        a, b = (_as_lanes(context, builder, v, t) for v, t in zip(args, sig.args))
+        return builder.fcmp_ordered(predicate, a, b) if ordered else builder.fcmp_unordered(predicate, a, b)
+
+    for a, b in pairs:
+        lower_builtin(op, a, b)(compare)
+
+
+for _op, (_predicate, _ordered) in _COMPARE.items():
+    _register_compare(_op, _predicate, _ordered)
+
+for _op, _instruction in ((operator.and_, "and_"), (operator.or_, "or_")):
+    infer_global(_op)(type(f"_Mask4{_op.__name__}", (ConcreteTemplate,),
+                           {"cases": [signature(mask4, mask4, mask4)]}))
+    lower_builtin(_op, mask4, mask4)(
+        lambda context, builder, sig, args, _i=_instruction: getattr(builder, _i)(args[0], args[1]))
+
+
+@infer_global(math.isfinite)
+class _Lane4Isfinite(ConcreteTemplate):
+    cases = [signature(mask4, lane4)]
+
+
+@lower_builtin(math.isfinite, lane4)
+def _isfinite(context, builder, sig, args):  # |v| < inf: false for ±inf and NaN, as the scalar isfinite
+    inf = _splat(builder, ir.Constant(ir.DoubleType(), math.inf))
+    return builder.fcmp_ordered("<", _vector_intrinsic(builder, "llvm.fabs.v4f64", args[0]), inf)
+
+
+@infer_global(math.ceil)
+class _Lane4Ceil(ConcreteTemplate):
+    cases = [signature(lane4, lane4)]
+
+
+@lower_builtin(math.ceil, lane4)
+def _ceil(context, builder, sig, args):  # exact; a float per lane (the scalar's is an int: 0, not -0.0, on (-1, 0])
+    return _vector_intrinsic(builder, "llvm.ceil.v4f64", args[0])
+
+
+@infer_global(operator.mod)
+class _Lane4Mod(ConcreteTemplate):
+    cases = [signature(lane4, lane4, _F)]
+
+
+@lower_builtin(operator.mod, lane4, _F)
+def _mod(context, builder, sig, args):  # Python's float %, numba's own, lane by lane
+    scalar = context.get_function(operator.mod, signature(_F, _F, _F))
+    out = ir.Constant(_V4, ir.Undefined)
+    for i in range(LANES):
+        out = builder.insert_element(out, scalar(builder, [builder.extract_element(args[0], _index(i)), args[1]]),
+                                     _index(i))
+    return out
+
+
+# -- min and max: numba's rule (Python's), lane by lane ----------------------------------------------
+def _register_minmax(fn, predicate: str) -> None:
+    cases = []
+    for n in (2, 3, 4):
+        for pattern in range(1, 2 ** n):  # any mix of lanes and floats with at least one Lane4
+            cases.append(signature(lane4, *[lane4 if pattern >> i & 1 else _F for i in range(n)]))
+    infer_global(fn)(type(f"_Lane4{fn.__name__}", (ConcreteTemplate,), {"cases": cases}))
+
+    def minmax(context, builder, sig, args):
+        values = [_as_lanes(context, builder, v, t) for v, t in zip(args, sig.args)]
+        acc = values[0]
+        for v in values[1:]:  # acc = v if v > acc else acc (max), as numba's do_minmax
+            acc = builder.select(builder.fcmp_ordered(predicate, v, acc), v, acc)
+        return acc
+
+    for case in cases:
+        lower_builtin(fn, *case.args)(minmax)
+
+
+_register_minmax(max, ">")
+_register_minmax(min, "<")
+
+
+# -- select: ``a if condition else b`` for one vehicle or lane by lane -------------------------------
+@intrinsic
+def select(typingctx, condition, a, b):
+    """``a if condition else b``: on a bool and two floats, that; on a Mask4, lane by lane (a float
+    broadcast). Both a and b are computed first, so neither may raise (a division by zero does, for
+    one vehicle)."""
+    if isinstance(condition, types.Boolean) and isinstance(a, types.Float) and isinstance(b, types.Float):
+        def scalar(context, builder, sig, args):
+            return builder.select(args[0], context.cast(builder, args[1], sig.args[1], _F),
+                                  context.cast(builder, args[2], sig.args[2], _F))
+        return signature(_F, condition, a, b), scalar
+    if condition == mask4 and all(t == lane4 or isinstance(t, (types.Float, types.Integer)) for t in (a, b)):
+        def vector(context, builder, sig, args):
+            return builder.select(args[0], _as_lanes(context, builder, args[1], sig.args[1]),
+                                  _as_lanes(context, builder, args[2], sig.args[2]))
+        return signature(lane4, condition, a, b), vector
+    return None
+
+
+@intrinsic
+def any_lane(typingctx, condition):
+    """Whether any lane of a Mask4 is true (a bool: itself)."""
+    if isinstance(condition, types.Boolean):
+        return signature(types.boolean, condition), lambda context, builder, sig, args: args[0]
+    if condition != mask4:
+        return None
+
+    def codegen(context, builder, sig, args):
+        bits = builder.bitcast(args[0], ir.IntType(LANES))
+        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(LANES), 0))
+
+    return signature(types.boolean, condition), codegen
+
+
+@intrinsic
+def all_lanes(typingctx, condition):
+    """Whether every lane of a Mask4 is true (a bool: itself)."""
+    if isinstance(condition, types.Boolean):
+        return signature(types.boolean, condition), lambda context, builder, sig, args: args[0]
+    if condition != mask4:
+        return None
+
+    def codegen(context, builder, sig, args):
+        bits = builder.bitcast(args[0], ir.IntType(LANES))
+        return builder.icmp_unsigned("==", bits, ir.Constant(ir.IntType(LANES), 2 ** LANES - 1))
+
+    return signature(types.boolean, condition), codegen
+
+
+@intrinsic
+def lane_count(typingctx, n):
+    """A loop's length from a count held as a number: int(n) for one vehicle, the largest lane of a
+    Lane4 (the lanes with fewer steps mask the rest, ``select(i < n, ...)``)."""
+    if isinstance(n, (types.Integer, types.Float)):
+        def scalar(context, builder, sig, args):
+            return context.cast(builder, args[0], sig.args[0], types.intp)
+        return signature(types.intp, n), scalar
+    if n != lane4:
+        return None
+
+    def vector(context, builder, sig, args):
+        top = builder.extract_element(args[0], _index(0))
+        for i in range(1, LANES):
+            v = builder.extract_element(args[0], _index(i))
+            top = builder.select(builder.fcmp_ordered(">", v, top), v, top)
+        return builder.fptosi(top, ir.IntType(64))
+
+    return signature(types.intp, n), vector
+
+
+@intrinsic
+def lane_set(typingctx, condition, i):
+    """Lane ``i`` (0–3, not checked) of a Mask4, as a bool."""
+    if condition != mask4 or not isinstance(i, types.Integer):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.extract_element(args[0], builder.trunc(args[1], ir.IntType(32)))
+
+    return signature(types.boolean, condition, i), codegen
+
+
+@lower_builtin(operator.setitem, lane_rows_type, types.intp, _F)
+def _rows_setitem_float(context, builder, sig, args):  # a float stored to the four lanes of a row
+    builder.store(_splat(builder, args[2]), _row_pointer(context, builder, args[0], args[1]), align=8)
+    return context.get_dummy_value()
+
+
+_RowsSetitem.cases = _RowsSetitem.cases + [signature(types.none, lane_rows_type, types.intp, _F)]

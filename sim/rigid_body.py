@@ -19,6 +19,7 @@ import numpy as np
 
 from sim.airframe import AIR_DENSITY_KG_M3, GRAVITY_M_S2, Airframe  # noqa: F401  (re-export)
 from sim.kernel import kernel
+from sim.lanes import select
 
 N_STATE = 13
 
@@ -125,8 +126,7 @@ def motors_step(thrust_n, thrust_cmd_n, dt, p):
     alpha = 1.0 - math.exp(-dt / p[P_TAU])
     for i in range(4):
         c = thrust_cmd_n[i]
-        if not math.isfinite(c):
-            c = p[P_TMIN]
+        c = select(math.isfinite(c), c, p[P_TMIN])
         c = min(max(c, p[P_TMIN]), p[P_TMAX])
         thrust_n[i] += alpha * (c - thrust_n[i])
     return rotor_wrench(thrust_n, p)

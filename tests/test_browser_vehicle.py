@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, api_state, launched_chromium, wait_api
+from dashboard_proc import REPO, ServerProcess, api_state, launched_chromium, wait_api
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 CHROMIUM = Path("/usr/bin/chromium")

@@ -3,8 +3,6 @@ and takes GG_COMP_POS over PARAM_SET; ``MavlinkSource`` (what ``serve --source m
 reads both back into the snapshot. Real UDP on loopback."""
 from __future__ import annotations
 
-import math
-import time
 
 import pytest
 

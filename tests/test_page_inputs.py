@@ -17,7 +17,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, launched_chromium
+from dashboard_proc import REPO, ServerProcess, launched_chromium
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "

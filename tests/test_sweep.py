@@ -5,11 +5,9 @@ settling), 1–3 seeds."""
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from app.control.margins import dhgo_limit_c

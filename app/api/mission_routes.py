@@ -17,7 +17,7 @@ from typing import Literal
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from pydantic import ConfigDict, create_model
+from pydantic import create_model
 
 from app.survey.dashboard import SurveySettings, config_from_mapping
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionStatus

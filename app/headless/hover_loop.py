@@ -206,10 +206,10 @@ def motor_commands(x, thrust_gain, cmd):
 
 
 @kernel(nogil=True)
-def record_lean(rec, r, x, roll, pitch, m):
-    """Row ``r`` of the lean record (LEAN_COLUMNS): η_ref − true η (roll, pitch), nav north, east."""
-    rec[r, 0], rec[r, 1] = x[X_ETA_REF] - roll, x[X_ETA_REF + 1] - pitch
-    rec[r, 2], rec[r, 3] = m[7], m[8]
+def record_lean(rec, r, roll_ref, pitch_ref, roll, pitch, north_m, east_m):
+    """Row ``r`` of the lean record (LEAN_COLUMNS): η_ref − true η (roll, pitch; rad), nav north, east."""
+    rec[r, 0], rec[r, 1] = roll_ref - roll, pitch_ref - pitch
+    rec[r, 2], rec[r, 3] = north_m, east_m
 
 
 @kernel(nogil=True)
@@ -286,7 +286,7 @@ def _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, na
         wn, we, wd = next_wind(wind, wind_noise, dryden, k, -state[2])
         t += dt
         if k >= settle and lean:
-            record_lean(rec, k - settle, x, roll, pitch, m)
+            record_lean(rec, k - settle, x[X_ETA_REF], x[X_ETA_REF + 1], roll, pitch, m[7], m[8])
         elif k >= settle:
             r = k - settle
             rec[r, 0], rec[r, 1] = x[X_ETA_REF], x[X_ETA_REF + 1]

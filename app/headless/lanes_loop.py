@@ -1,14 +1,17 @@
-"""Four lean hover flights flown together with the rigid body's RK4 in the lanes of one AVX register
-(sim/lanes.py): the sweep's flights, four at a time.
+"""Four lean hover flights flown together in the lanes of one AVX register (sim/lanes.py): the
+sweep's flights, four at a time.
 
 The four flights have the same airframe, plant thrust gain, sensors, step and length; each has its
 own controller, drawn inputs (noise rows, wind series or Dryden normals: often the same arrays, as
 ``hover_loop.InputCache`` hands them to a sweep's controller cases of one seed and wind), sensor
-state, motors, Dryden filter and record. Each step, every flight's sensors, firmware tick and motors run as in
-``hover_loop.fly_loop`` (the scalar kernels, a flight at a time), and then ``sim.rigid_body.rates``
-and ``body_step`` step the four rigid bodies at once — the same kernels compiled for lanes, IEEE
-operation for operation — so each flight is its ``fly_loop`` flight to the bit
-(``tests/test_lanes.py``). Only the lean record (hover_loop.LEAN_COLUMNS) is kept.
+state, motors, Dryden filter and record. Each step, every flight's sensors and wind run as in
+``hover_loop.fly_loop`` (the scalar kernels, a flight at a time); the four firmware ticks run at
+once (``app.control.kernels.tick_lanes``: the firmware's own kernels compiled for lanes) whenever
+all four are on the tick's common path, else each flight's scalar tick; then the motors and the
+rigid bodies (``sim.rigid_body.motors_step``, ``rates``, ``body_step``) step in lanes. Every lane
+operation is the scalar IEEE one, so each flight is its ``fly_loop`` flight to the bit
+(``tests/test_lanes.py``). The controller state of the four is kept as rows (a slot a row, a flight
+a lane). Only the lean record (hover_loop.LEAN_COLUMNS) is kept.
 """
 from __future__ import annotations
 
@@ -20,12 +23,13 @@ from sim.kernel import kernel
 from sim.lanes import LANES, rows_of
 from sim.sensors import sensors_advance, sensors_measure
 
-from app.control.kernels.layout import N_M
+from app.control.kernels.layout import N_M, N_X, P_OBS_KIND, P_POS_KIND, X_ETA_REF
 from app.control.kernels.tick import tick
+from app.control.kernels.tick_lanes import SAVED_ROWS, tick_lanes
 from app.headless.hover_loop import (MAX_ALERT_EVENTS, HoverInputs, fly, log_faults, motor_commands, next_wind,
                                      record_lean)
 
-WRENCH_AND_WIND_ROWS = 7  # total thrust, torque x/y/z, wind north/east/down: one row a quantity, a lane a flight
+WIND_ROWS = 3  # wind north/east/down: one row a quantity, a lane a flight
 
 
 def compatible(a: HoverInputs, b: HoverInputs) -> bool:
@@ -36,27 +40,36 @@ def compatible(a: HoverInputs, b: HoverInputs) -> bool:
 
 
 def fly_lanes(inputs: list[HoverInputs], xs: list[np.ndarray], ps: list[np.ndarray], ss: list[np.ndarray],
-              settle: int, n: int, recs: list[np.ndarray]) -> list[np.ndarray]:
+              settle: int, n: int, recs: list[np.ndarray], stats: dict | None = None) -> list[np.ndarray]:
     """Four lean flights (``hover_loop.fly`` with ``lean``) whose inputs are ``compatible``: writes each
     flight's ``xs[v]``, ``ss[v]`` and ``recs[v]`` as its own flight would, and returns each one's alert
     events (tick, flags) rows. A flight with more alert events than the loop has room for is flown
-    again alone with hover_loop.fly from its start (the same flight)."""
+    again alone with hover_loop.fly from its start (the same flight). ``stats``, if given, gets
+    ``ticks_apart``: how many of the settle + n ticks ran each flight's firmware on its own (off
+    tick_lanes's common path)."""
     if len(inputs) != LANES or not all(compatible(inputs[0], i) for i in inputs[1:]):
         raise ValueError(f"fly_lanes needs {LANES} flights of one airframe, sensors and step")
     if any(len(i.nav_noise) < settle + n + 1 or len(i.meas_noise) < settle + n + 1 for i in inputs):
         raise ValueError(f"fly_lanes: every flight's inputs must cover its {settle + n} ticks")
     first = inputs[0]
-    x, s = np.stack(xs), np.stack(ss)
+    x_rows = np.ascontiguousarray(np.stack(xs).T)
+    p_cols, s_cols = np.stack(ps), np.stack(ss)
+    kinds = {(p[P_OBS_KIND], p[P_POS_KIND]) for p in ps}
+    att_kind, pos_kind = (int(k) for k in next(iter(kinds)))
     state_rows = np.ascontiguousarray(np.stack([i.state for i in inputs]).T)
-    motors = np.stack([i.motors for i in inputs])
+    motor_rows = np.ascontiguousarray(np.stack([i.motors for i in inputs]).T)
     sensor_state = np.stack([i.sensor_state for i in inputs])
     dryden = np.stack([i.dryden for i in inputs])
     rec = np.empty((LANES, n, recs[0].shape[1]))
     alerts = np.zeros((LANES, MAX_ALERT_EVENTS, 2), dtype=np.int64)
-    n_alerts = _lanes_loop(x, np.stack(ps), s, state_rows, motors, first.airframe, first.sensor_config, sensor_state,
-                           tuple(i.nav_noise for i in inputs), tuple(i.meas_noise for i in inputs),
-                           tuple(i.wind for i in inputs), tuple(i.wind_noise for i in inputs), dryden,
-                           first.thrust_gain, first.dt_s, settle, n, rec, alerts)
+    n_alerts = np.zeros(LANES, dtype=np.int64)
+    apart = _lanes_loop(x_rows, p_cols, s_cols, len(kinds) == 1, att_kind, pos_kind, state_rows, motor_rows,
+                        first.airframe, first.sensor_config, sensor_state, tuple(i.nav_noise for i in inputs),
+                        tuple(i.meas_noise for i in inputs), tuple(i.wind for i in inputs),
+                        tuple(i.wind_noise for i in inputs), dryden, first.thrust_gain, first.dt_s, settle, n, rec,
+                        alerts, n_alerts)
+    if stats is not None:
+        stats["ticks_apart"] = int(apart)
     out = []
     for v in range(LANES):
         if n_alerts[v] > alerts.shape[1]:
@@ -64,52 +77,73 @@ def fly_lanes(inputs: list[HoverInputs], xs: list[np.ndarray], ps: list[np.ndarr
                             np.empty((1, 5)), True)
             out.append(events)
             continue
-        xs[v][:], ss[v][:], recs[v][:] = x[v], s[v], rec[v]
+        xs[v][:], ss[v][:], recs[v][:] = x_rows[:, v], s_cols[v], rec[v]
         out.append(alerts[v, :n_alerts[v]].copy())
     return out
 
 
 @njit(cache=True, nogil=True)
-def _lanes_loop(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, navs, meass, winds, wind_noises,
-                dryden, thrust_gain, dt, settle, n, rec, alerts):
-    """The four flights' ticks (navs, meass, winds, wind_noises: each flight's drawn inputs, a tuple of four);
-    returns each one's number of alert events."""
-    n_alerts = np.zeros(LANES, dtype=np.int64)
-    _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, navs, meass, winds,
-                 wind_noises, dryden, thrust_gain, dt, settle, n, rec, alerts, n_alerts, np.empty((LANES, N_M)),
-                 np.empty((LANES, 4)), np.empty((WRENCH_AND_WIND_ROWS, LANES)), np.zeros(LANES, dtype=np.bool_))
-    return n_alerts
+def _lanes_loop(x_rows, p_cols, s_cols, lanes_tick, att_kind, pos_kind, state_rows, motor_rows, airframe,
+                sensor_config, sensor_state, navs, meass, winds, wind_noises, dryden, thrust_gain, dt, settle, n, rec,
+                alerts, n_alerts):
+    """The four flights' ticks (navs, meass, winds, wind_noises: each flight's drawn inputs, a tuple of
+    four; ``lanes_tick``: the four share their observer kinds ``att_kind``, ``pos_kind``, so their
+    firmware can tick in lanes); counts each one's alert events into ``n_alerts``. Returns how many
+    ticks ran each vehicle's firmware apart (tick_lanes off its common path)."""
+    return _lanes_ticks(x_rows, p_cols, s_cols, np.ascontiguousarray(p_cols.T), np.ascontiguousarray(s_cols.T),
+                        lanes_tick, att_kind, pos_kind, state_rows, motor_rows, airframe, sensor_config,
+                        sensor_state, navs, meass, winds, wind_noises, dryden, thrust_gain, dt, settle, n, rec, alerts,
+                        n_alerts, np.empty((LANES, N_M)), np.empty((N_M, LANES)), np.empty(N_X),
+                        np.empty((SAVED_ROWS, LANES)), np.empty((4, LANES)), np.empty((WIND_ROWS, LANES)),
+                        np.zeros(LANES, dtype=np.bool_), np.empty((LANES, 2)))
 
 
 @kernel(nogil=True)
-def _lanes_ticks(x, p, s, state_rows, motors, airframe, sensor_config, sensor_state, navs, meass, winds,
-                 wind_noises, dryden, thrust_gain, dt, settle, n, rec, alerts, n_alerts, m, cmd, ww, sensor_repeat):
-    """_lanes_loop's ticks on its scratch arrays: measurements ``m``, motor commands ``cmd`` (a row a
-    flight), the wrench and wind ``ww`` (a row a quantity, a lane a flight)."""
-    body = rows_of(state_rows)
+def _lanes_ticks(x_rows, p_cols, s_cols, p_rows, s_rows, lanes_tick, att_kind, pos_kind, state_rows, motor_rows,
+                 airframe, sensor_config, sensor_state, navs, meass, winds, wind_noises, dryden, thrust_gain, dt,
+                 settle, n, rec, alerts, n_alerts, m, m_rows, x_one, saved, cmd_rows, wind_rows, sensor_repeat,
+                 true_roll_pitch):
+    """_lanes_loop's ticks on its scratch arrays: measurements ``m`` (a row a flight) and ``m_rows`` (a
+    row a quantity), one flight's state ``x_one`` for its scalar tick, the observers' slots ``saved``,
+    the motor commands ``cmd_rows`` and the wind ``wind_rows`` (a row a quantity, a lane a flight), the
+    true roll and pitch ``true_roll_pitch`` (a row a flight) for the record."""
+    body, motors, cmds, ws = rows_of(state_rows), rows_of(motor_rows), rows_of(cmd_rows), rows_of(wind_rows)
+    x, p, s, ml, kept = rows_of(x_rows), rows_of(p_rows), rows_of(s_rows), rows_of(m_rows), rows_of(saved)
+    apart = 0
     t = 0.0
     for v in range(LANES):
-        ww[4, v], ww[5, v], ww[6, v] = winds[v][0, 0], winds[v][0, 1], winds[v][0, 2]
+        wind_rows[0, v], wind_rows[1, v], wind_rows[2, v] = winds[v][0, 0], winds[v][0, 1], winds[v][0, 2]
     for k in range(settle + n):
+        st = state_rows  # row i: state element i of the four flights
         for v in range(LANES):
-            st = state_rows  # row i: state element i of the four flights
-            roll, pitch, yaw = rb.quat_to_euler(st[6, v], st[7, v], st[8, v], st[9, v])
             mv = m[v]
+            roll, pitch, yaw = rb.quat_to_euler(st[6, v], st[7, v], st[8, v], st[9, v])
             sensors_measure(sensor_state[v], sensor_config, meass[v][k + 1], t, roll, pitch, yaw, st[10, v],
                             st[11, v], st[12, v], st[0, v], st[1, v], st[2, v], st[3, v], st[4, v], st[5, v], mv)
-            xv = x[v]
-            flags = tick(xv, p[v], s[v], mv, dt, sensor_repeat[v])
-            sensor_repeat[v], n_alerts[v] = log_faults(flags, k, sensor_repeat[v], alerts[v], n_alerts[v])
-            motor_commands(xv, thrust_gain, cmd[v])
-            ww[0, v], ww[1, v], ww[2, v], ww[3, v] = rb.motors_step(motors[v], cmd[v], dt, airframe)
-            if k >= settle:
-                record_lean(rec[v], k - settle, xv, roll, pitch, mv)
-        w = rows_of(ww)
-        total, tx, ty, tz, wn, we, wd = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
+            for i in range(N_M):
+                m_rows[i, v] = mv[i]
+            true_roll_pitch[v, 0], true_roll_pitch[v, 1] = roll, pitch
+        if not (lanes_tick and tick_lanes(x, p, s, ml, dt, att_kind, pos_kind, kept)):
+            apart += 1
+            for v in range(LANES):
+                for i in range(N_X):
+                    x_one[i] = x_rows[i, v]
+                flags = tick(x_one, p_cols[v], s_cols[v], m[v], dt, sensor_repeat[v])
+                for i in range(N_X):
+                    x_rows[i, v] = x_one[i]
+                sensor_repeat[v], n_alerts[v] = log_faults(flags, k, sensor_repeat[v], alerts[v], n_alerts[v])
+        if k >= settle:
+            for v in range(LANES):
+                record_lean(rec[v], k - settle, x_rows[X_ETA_REF, v], x_rows[X_ETA_REF + 1, v],
+                            true_roll_pitch[v, 0], true_roll_pitch[v, 1], m[v, 7], m[v, 8])
+        motor_commands(x, thrust_gain, cmds)
+        total, tx, ty, tz = rb.motors_step(motors, cmds, dt, airframe)
+        wn, we, wd = ws[0], ws[1], ws[2]
         k1 = rb.rates(body, total, tx, ty, tz, wn, we, wd, airframe)
         rb.body_step(body, k1, total, tx, ty, tz, wn, we, wd, dt, airframe)
         for v in range(LANES):
             sensors_advance(sensor_state[v], sensor_config, navs[v][k + 1], dt)
-            ww[4, v], ww[5, v], ww[6, v] = next_wind(winds[v], wind_noises[v], dryden[v], k, -state_rows[2, v])
+            wind_rows[0, v], wind_rows[1, v], wind_rows[2, v] = next_wind(winds[v], wind_noises[v], dryden[v], k,
+                                                                         -state_rows[2, v])
         t += dt
-
+    return apart

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, Optional, Protocol
+from typing import Mapping, Protocol
 
 from app.control.params import Gains
 from app.live.snapshot import Snapshot

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from sim.kernel import kernel
+from sim.lanes import select
 
 from app.control.kernels.layout import (G_ATT_KP, G_POS_KD, G_POS_KI, G_POS_KP, G_RATE_KD, G_RATE_KI, G_TILT,
                                         G_YAW_KD, G_YAW_KI, G_YAW_KP, M_PN, M_VN, N_GAINS, P_ARM_AXIS, P_TMAX,
@@ -151,6 +152,24 @@ def set_position_compensation(x, enabled):
 @kernel
 def attitude_update(x, eta0, eta1, eta2, deta0, deta1, deta2, ref0, ref1, ref2, est0, est1, est2, dt_s):
     """The virtual input u = commanded η̈ (rad/s²), written to x[X_ATT_U:+3] and returned."""
+    decay = hand_over_decay(x, dt_s)[0] if x[X_ATT_COMP] != 0.0 else 1.0
+    return attitude_law(x, eta0, eta1, eta2, deta0, deta1, deta2, ref0, ref1, ref2, est0, est1, est2, dt_s, decay)
+
+
+@kernel
+def _integrate(x, i, ki, ec, lim, dt_s):
+    """Integrator i after a tick of rate error ``ec`` (clamped to ±lim; anti-windup: no step further
+    into a saturation the mixer reported)."""
+    step = ki * ec * dt_s
+    it = x[X_ATT_INT + i]
+    step = select((x[X_ATT_SAT + i] != 0.0) & (step * it > 0.0), 0.0, step)
+    return min(lim, max(-lim, it + step))
+
+
+@kernel
+def attitude_law(x, eta0, eta1, eta2, deta0, deta1, deta2, ref0, ref1, ref2, est0, est1, est2, dt_s, decay):
+    """attitude_update with the hand-over term's decay this tick given (1 with compensation off):
+    both laws are computed and the loop's own kept (``select``), so the kernel runs in lanes."""
     g = X_GAINS
     kp0, kp2 = x[g + G_ATT_KP], x[g + G_YAW_KP]
     kd0, kd2 = x[g + G_RATE_KD], x[g + G_YAW_KD]
@@ -163,29 +182,22 @@ def attitude_update(x, eta0, eta1, eta2, deta0, deta1, deta2, ref0, ref1, ref2, 
     r1 = min(lim0, max(-lim0, kp0 * e1))
     r2 = min(lim2, max(-lim2, kp2 * e2))
     ec0, ec1, ec2 = r0 - deta0, r1 - deta1, r2 - deta2
-    if x[X_ATT_COMP] != 0.0:
-        decay = hand_over_decay(x, dt_s)[0]
-        tr = X_ATT_TRANSFER
-        x[tr] *= decay
-        x[tr + 1] *= decay
-        x[tr + 2] *= decay
-        u0 = kd0 * ec0 - est0 + x[tr]
-        u1 = kd0 * ec1 - est1 + x[tr + 1]
-        u2 = kd2 * ec2 - est2 + x[tr + 2]
-    else:
-        ki0, ki2 = x[g + G_RATE_KI], x[g + G_YAW_KI]
-        ec = (ec0, ec1, ec2)
-        ki = (ki0, ki0, ki2)
-        for i in range(3):
-            step = ki[i] * ec[i] * dt_s
-            it = x[X_ATT_INT + i]
-            if x[X_ATT_SAT + i] != 0.0 and step * it > 0:  # anti-windup: don't push further into saturation
-                step = 0.0
-            lim = _integrator_limit(i)
-            x[X_ATT_INT + i] = min(lim, max(-lim, it + step))
-        u0 = kd0 * ec0 + x[X_ATT_INT]
-        u1 = kd0 * ec1 + x[X_ATT_INT + 1]
-        u2 = kd2 * ec2 + x[X_ATT_INT + 2]
+    comp = x[X_ATT_COMP] != 0.0
+    # compensation on: the hand-over term decays (× 1 when off: the same number)
+    tr = X_ATT_TRANSFER
+    x[tr] *= decay
+    x[tr + 1] *= decay
+    x[tr + 2] *= decay
+    # off: the PID's integrators step
+    ki0, ki2 = x[g + G_RATE_KI], x[g + G_YAW_KI]
+    i0 = _integrate(x, 0, ki0, ec0, INTEGRATOR_LIMIT_ROLL_PITCH_RAD_S2, dt_s)
+    i1 = _integrate(x, 1, ki0, ec1, INTEGRATOR_LIMIT_ROLL_PITCH_RAD_S2, dt_s)
+    i2 = _integrate(x, 2, ki2, ec2, INTEGRATOR_LIMIT_YAW_RAD_S2, dt_s)
+    ia = X_ATT_INT
+    x[ia], x[ia + 1], x[ia + 2] = select(comp, x[ia], i0), select(comp, x[ia + 1], i1), select(comp, x[ia + 2], i2)
+    u0 = select(comp, kd0 * ec0 - est0 + x[tr], kd0 * ec0 + x[ia])
+    u1 = select(comp, kd0 * ec1 - est1 + x[tr + 1], kd0 * ec1 + x[ia + 1])
+    u2 = select(comp, kd2 * ec2 - est2 + x[tr + 2], kd2 * ec2 + x[ia + 2])
     x[X_ATT_U], x[X_ATT_U + 1], x[X_ATT_U + 2] = u0, u1, u2
     return u0, u1, u2
 
@@ -196,38 +208,44 @@ def position_update(x, mass_kg, m, s, trig, dt_s):
     """(thrust_n, roll_ref, pitch_ref, yaw_ref) from the measurement ``m``'s NED position/velocity,
     the setpoint ``s`` (position, velocity feed-forward, yaw), δ̂_p (x[X_POS_EST:+3]) and the
     attitude's ``trig`` (angle_trig)."""
+    decay = hand_over_decay(x, dt_s)[1] if x[X_POS_COMP] != 0.0 else 1.0
+    cy, sy = yaw_setpoint_trig(x, s[S_YAW])
+    return position_law(x, mass_kg, m, s, trig, dt_s, decay, tan_tilt(x, x[X_GAINS + G_TILT]), cy, sy)
+
+
+@kernel
+def position_law(x, mass_kg, m, s, trig, dt_s, decay, tan_tilt_max, cos_yaw_sp, sin_yaw_sp):
+    """position_update with what it derives given: the hand-over term's decay this tick (1 with
+    compensation off), tan of the tilt limit, cos and sin of the yaw setpoint. Both laws are
+    computed and the loop's own kept (``select``), so the kernel runs in lanes."""
     g = X_GAINS
     kp, kd, ki = x[g + G_POS_KP], x[g + G_POS_KD], x[g + G_POS_KI]
-    if x[X_POS_COMP] != 0.0:
-        decay = hand_over_decay(x, dt_s)[1]
-        tr = X_POS_TRANSFER
-        for i in range(3):
-            x[tr + i] *= decay
-            x[X_ACC_CMD + i] = (kp * (s[S_POS + i] - m[M_PN + i]) + kd * (s[S_VEL + i] - m[M_VN + i])
-                                - x[X_POS_EST + i] + x[tr + i])
-    else:
-        lim = POS_INTEGRATOR_LIMIT_M_S2
-        for i in range(3):
-            e = s[S_POS + i] - m[M_PN + i]
-            it = min(lim, max(-lim, x[X_POS_INT + i] + ki * e * dt_s))
-            x[X_POS_INT + i] = it
-            x[X_ACC_CMD + i] = kp * e + kd * (s[S_VEL + i] - m[M_VN + i]) + it
+    comp = x[X_POS_COMP] != 0.0
+    tr = X_POS_TRANSFER
+    lim = POS_INTEGRATOR_LIMIT_M_S2
+    for i in range(3):
+        x[tr + i] *= decay
+        e = s[S_POS + i] - m[M_PN + i]
+        it = min(lim, max(-lim, x[X_POS_INT + i] + ki * e * dt_s))
+        x[X_POS_INT + i] = select(comp, x[X_POS_INT + i], it)
+        with_estimate = (kp * (s[S_POS + i] - m[M_PN + i]) + kd * (s[S_VEL + i] - m[M_VN + i])
+                         - x[X_POS_EST + i] + x[tr + i])
+        x[X_ACC_CMD + i] = select(comp, with_estimate, kp * e + kd * (s[S_VEL + i] - m[M_VN + i]) + it)
     acc0, acc1, acc2 = x[X_ACC_CMD], x[X_ACC_CMD + 1], x[X_ACC_CMD + 2]
     # vertical: never ask for less than 30 % of g upward specific force
     up = max(0.3 * GRAVITY_M_S2, GRAVITY_M_S2 - acc2)
     horiz = math.hypot(acc0, acc1)
-    horiz_max = up * tan_tilt(x, x[g + G_TILT])
-    x[X_POS_SAT] = 1.0 if horiz > horiz_max else 0.0
-    if horiz > horiz_max:
-        shrink = horiz_max / horiz
-        acc0 *= shrink
-        acc1 *= shrink
+    horiz_max = up * tan_tilt_max
+    sat = horiz > horiz_max
+    x[X_POS_SAT] = select(sat, 1.0, 0.0)
+    shrink = select(sat, horiz_max / select(sat, horiz, 1.0), 1.0)  # (horiz > 0 where it divides)
+    acc0 *= shrink
+    acc1 *= shrink
     # desired body z axis b3 ∝ (g e3 − a) = (−a_n, −a_e, up)
     zx, zy, zz = -acc0, -acc1, up
     norm = math.sqrt(zx * zx + zy * zy + zz * zz)
     zx, zy, zz = zx / norm, zy / norm, zz / norm
-    yaw_sp = s[S_YAW]
-    cy, sy = yaw_setpoint_trig(x, yaw_sp)
+    cy, sy = cos_yaw_sp, sin_yaw_sp
     xr = cy * zx + sy * zy
     yr = -sy * zx + cy * zy
     roll_ref = math.asin(max(-1.0, min(1.0, -yr)))
@@ -239,10 +257,20 @@ def position_update(x, mass_kg, m, s, trig, dt_s):
     b3z = cr * cp
     proj = b3x * zx + b3y * zy + b3z * zz
     thrust = mass_kg * norm * max(proj, 0.5)
-    return thrust, roll_ref, pitch_ref, yaw_sp
+    return thrust, roll_ref, pitch_ref, s[S_YAW]
 
 
 # -- mixer ------------------------------------------------------------------------------------
+@kernel
+def _yaw_scale(scale, t, y, lo, hi):
+    """The yaw share ``scale`` after a motor at thrust t (N, roll/pitch and collective) gets yaw y:
+    no more than the room left to hi (y > 0) or lo (y < 0)."""
+    over = (y > 0.0) & (t + y > hi)
+    under = (y < 0.0) & (t + y < lo)
+    room = select(over, hi - t, lo - t) / select(over | under, y, 1.0)
+    return min(scale, select(over | under, room, scale))
+
+
 @kernel
 def mix(p, thrust_n, tx, ty, tz, cmd_out, at=0):
     """Motor thrusts (N, PX4 X order) into ``cmd_out[at:at + 4]``; returns the achieved (thrust, tx, ty, tz).
@@ -252,25 +280,19 @@ def mix(p, thrust_n, tx, ty, tz, cmd_out, at=0):
     rx, ry, rz = tx / (4.0 * a), ty / (4.0 * a), tz / (4.0 * k)
     rp0, rp1, rp2, rp3 = -rx + ry, rx - ry, rx + ry, -rx - ry
     span = max(rp0, rp1, rp2, rp3) - min(rp0, rp1, rp2, rp3)
-    if span > hi - lo:  # not even roll/pitch fits: scale it down
-        s = (hi - lo) / span
-        rp0, rp1, rp2, rp3 = rp0 * s, rp1 * s, rp2 * s, rp3 * s
+    too_wide = span > hi - lo  # not even roll/pitch fits: scale it down
+    s = select(too_wide, (hi - lo) / select(too_wide, span, 1.0), 1.0)
+    rp0, rp1, rp2, rp3 = rp0 * s, rp1 * s, rp2 * s, rp3 * s
     base = min(max(thrust_n / 4.0, lo - min(rp0, rp1, rp2, rp3)), hi - max(rp0, rp1, rp2, rp3))
-    rp = (rp0, rp1, rp2, rp3)
-    yaw = (rz, rz, -rz, -rz)
-    scale = 1.0
-    for i in range(4):
-        t = base + rp[i]
-        y = yaw[i]
-        if y > 0 and t + y > hi:
-            scale = min(scale, (hi - t) / y)
-        elif y < 0 and t + y < lo:
-            scale = min(scale, (lo - t) / y)
+    scale = _yaw_scale(1.0, base + rp0, rz, lo, hi)
+    scale = _yaw_scale(scale, base + rp1, rz, lo, hi)
+    scale = _yaw_scale(scale, base + rp2, -rz, lo, hi)
+    scale = _yaw_scale(scale, base + rp3, -rz, lo, hi)
     scale = max(0.0, scale)
-    t0 = base + rp0 + scale * yaw[0]
-    t1 = base + rp1 + scale * yaw[1]
-    t2 = base + rp2 + scale * yaw[2]
-    t3 = base + rp3 + scale * yaw[3]
+    t0 = base + rp0 + scale * rz
+    t1 = base + rp1 + scale * rz
+    t2 = base + rp2 + scale * -rz
+    t3 = base + rp3 + scale * -rz
     cmd_out[at], cmd_out[at + 1], cmd_out[at + 2], cmd_out[at + 3] = t0, t1, t2, t3
     return t0 + t1 + t2 + t3, a * (-t0 + t1 + t2 - t3), a * (t0 - t1 + t2 - t3), k * (t0 + t1 - t2 - t3)
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 from sim.kernel import kernel
+from sim.lanes import all_lanes, lane_count, select
 
 from app.control.kernels.layout import (KIND_ESO, KIND_LAG, KIND_SAT, O_ANGLE, O_EST, O_HAS_PREV, O_PHI2, O_PHI_HP,
                                         O_RATE, O_RATE_LP, O_SINCE, O_TAU, O_U_HAT, O_U_LP, O_U_PREV, O_Y_HP)
@@ -29,11 +30,12 @@ EXCITATION_FLOOR = 0.25
 def wrap_pi(angle):
     """angle in [−π, π). Inside that range already (nearly always), (angle + π) % 2π is angle + π itself
     (fmod is exact), so the library's fmod is called only for an angle outside it: the same bits, a
-    third of a tick's fmod calls saved."""
+    third of a tick's fmod calls saved. (In lanes: only when a lane is outside.)"""
     shifted = angle + math.pi
-    if 0.0 <= shifted < TWO_PI:
+    inside = (0.0 <= shifted) & (shifted < TWO_PI)
+    if all_lanes(inside):
         return shifted - math.pi
-    return shifted % TWO_PI - math.pi
+    return select(inside, shifted, shifted % TWO_PI) - math.pi
 
 
 @kernel
@@ -56,28 +58,34 @@ def axis_reset(o, b, kind, angle_rad, rate_rad_s, estimate):
 
 @kernel
 def high_gain_update(o, b, kind, h, c, eps, wrap, angle_rad, rate_rad_s, u, dt_s):
-    """Advance a DHGO / boundary-layer DHGO / ESO by dt_s (Euler sub-steps of h·dt ≤ MAX_H_DT); δ̂."""
-    n = max(1, math.ceil(h * dt_s / MAX_H_DT))
+    """Advance a DHGO / boundary-layer DHGO / ESO by dt_s (Euler sub-steps of h·dt ≤ MAX_H_DT); δ̂.
+    ``kind`` is one for all lanes; h may differ by lane, and so the number of sub-steps: a lane
+    done with its sub-steps keeps its state (``select``) while the others go on."""
+    n = max(1.0, math.ceil(h * dt_s / MAX_H_DT))
     sub = dt_s / n
-    for _ in range(n):
-        e1 = o[b + O_ANGLE] - angle_rad
+    for i in range(lane_count(n)):
+        active = i < n
+        angle, rate, d = o[b + O_ANGLE], o[b + O_RATE], o[b + O_EST]
+        e1 = angle - angle_rad
         if wrap:
             e1 = wrap_pi(e1)
-        e2 = o[b + O_RATE] - rate_rad_s
-        d = o[b + O_EST]
+        e2 = rate - rate_rad_s
         if kind == KIND_ESO:  # gains (3h, 3h², h³); uses the angle only
-            o[b + O_ANGLE] += sub * (o[b + O_RATE] - 3.0 * h * e1)
-            o[b + O_RATE] += sub * (u + d - 3.0 * h * h * e1)
-            o[b + O_EST] = d - sub * h * h * h * e1
+            angle_new = angle + sub * (rate - 3.0 * h * e1)
+            rate_new = rate + sub * (u + d - 3.0 * h * h * e1)
+            d_new = d - sub * h * h * h * e1
         else:  # DHGO: δ̂̇ = −c·h²·‖e‖·sign(e₁) (or sat(e₁/ε))
             omega = c * h * h * math.sqrt(e1 * e1 + e2 * e2)
-            o[b + O_ANGLE] += sub * (o[b + O_RATE] - 2.0 * h * e1)
-            o[b + O_RATE] += sub * (u + d - h * h * e1)
+            angle_new = angle + sub * (rate - 2.0 * h * e1)
+            rate_new = rate + sub * (u + d - h * h * e1)
             if kind == KIND_SAT:
                 sw = max(-1.0, min(1.0, e1 / eps))
             else:
-                sw = 1.0 if e1 > 0.0 else (-1.0 if e1 < 0.0 else 0.0)
-            o[b + O_EST] = d - sub * omega * sw
+                sw = select(e1 > 0.0, 1.0, select(e1 < 0.0, -1.0, 0.0))
+            d_new = d - sub * omega * sw
+        o[b + O_ANGLE] = select(active, angle_new, angle)
+        o[b + O_RATE] = select(active, rate_new, rate)
+        o[b + O_EST] = select(active, d_new, d)
     if wrap:
         o[b + O_ANGLE] = wrap_pi(o[b + O_ANGLE])
     return o[b + O_EST]
@@ -86,16 +94,14 @@ def high_gain_update(o, b, kind, h, c, eps, wrap, angle_rad, rate_rad_s, u, dt_s
 @kernel
 def lag_update(o, b, h, c, eps, wrap, model_tau_s, angle_rad, rate_rad_s, u_applied, dt_s):
     """The lag-learning DHGO (app/control/lag_observer.py): û through τ̂, the DHGO on û, τ̂ learnt."""
-    # 1. the achieved command, then through the learnt lag
+    # 1. the achieved command, then through the learnt lag (on the first tick: the command itself)
     a_model = 1.0 - math.exp(-dt_s / model_tau_s)
-    if o[b + O_HAS_PREV] == 0.0:
-        u_raw = u_applied
-        o[b + O_U_HAT] = u_applied
-        o[b + O_RATE_LP] = rate_rad_s
-        o[b + O_U_LP] = u_applied
-    else:
-        prev = o[b + O_U_PREV]
-        u_raw = prev + (u_applied - prev) / a_model
+    first = o[b + O_HAS_PREV] == 0.0
+    prev = o[b + O_U_PREV]
+    u_raw = select(first, u_applied, prev + (u_applied - prev) / select(first, 1.0, a_model))
+    o[b + O_U_HAT] = select(first, u_applied, o[b + O_U_HAT])
+    o[b + O_RATE_LP] = select(first, rate_rad_s, o[b + O_RATE_LP])
+    o[b + O_U_LP] = select(first, u_applied, o[b + O_U_LP])
     o[b + O_U_PREV] = u_applied
     o[b + O_HAS_PREV] = 1.0
     o[b + O_U_HAT] += (1.0 - math.exp(-dt_s / o[b + O_TAU])) * (u_raw - o[b + O_U_HAT])
@@ -118,9 +124,9 @@ def lag_update(o, b, h, c, eps, wrap, model_tau_s, angle_rad, rate_rad_s, u_appl
     a_avg = 1.0 - math.exp(-dt_s / AVERAGE_TAU_S)
     o[b + O_PHI2] += a_avg * (phi * phi - o[b + O_PHI2])
     o[b + O_SINCE] += dt_s
-    if o[b + O_SINCE] > AVERAGE_TAU_S and o[b + O_PHI2] > EXCITATION_FLOOR:
-        tau = o[b + O_TAU] - dt_s / ADAPT_TAU_S * y * phi / o[b + O_PHI2]
-        o[b + O_TAU] = min(TAU_HAT_MAX_S, max(TAU_HAT_MIN_S, tau))
+    learn = (o[b + O_SINCE] > AVERAGE_TAU_S) & (o[b + O_PHI2] > EXCITATION_FLOOR)
+    tau = o[b + O_TAU] - dt_s / ADAPT_TAU_S * y * phi / select(learn, o[b + O_PHI2], 1.0)
+    o[b + O_TAU] = select(learn, min(TAU_HAT_MAX_S, max(TAU_HAT_MIN_S, tau)), o[b + O_TAU])
     return estimate
 
 

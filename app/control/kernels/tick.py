@@ -10,13 +10,14 @@ from __future__ import annotations
 import math
 
 from sim.kernel import kernel
+from sim.lanes import select
 
 from app.control.kernels.layout import (F_ATT_COMP_OFF, F_ATT_DIVERGED, F_POS_COMP_OFF, F_POS_COMP_OFF_TRANS,
                                         F_POS_DIVERGED, F_SENSOR, OBS_N, O_EST, P_COMMANDED_INPUT, P_DRAG_LXY,
                                         P_DRAG_LZ, P_DRAG_QXY, P_DRAG_QZ, P_JX, P_JY, P_JZ, P_LAG_MODEL_TAU, P_MASS,
                                         P_MOTOR_TAU, P_OBS_C, P_OBS_EPS, P_OBS_H, P_OBS_KIND, P_POS_C, P_POS_EPS,
                                         P_POS_H, P_POS_KIND, P_RAW_INPUT, S_ATT, S_MODE, S_THRUST_FRACTION,
-                                        X_ACC_CMD, X_ACCEL_APPLIED, X_AIR_LP, X_APPLIED, X_ATT_COMP, X_ATT_SAT,
+                                        X_ACC_CMD, X_ACCEL_APPLIED, X_AIR_LP, X_ATT_COMP, X_ATT_SAT,
                                         X_CMD, X_EST, X_ETA, X_ETA_DOT, X_ETA_REF, X_GOOD, X_HAS_GOOD, X_OBS,
                                         X_OBS_FRESH, X_POS_COMP, X_POS_EST, X_POS_OBS, X_POS_RUNNING, X_POS_SAT,
                                         X_REINIT, X_SLEW_FRACTION, X_THRUST, X_THRUST_LAG, X_TORQUE_LAG,
@@ -42,15 +43,14 @@ WIND_FILTER_TAU_S = 2.0
 
 @kernel
 def plausible(m):
-    total = 0.0
-    for i in range(13):  # any NaN or inf makes the sum non-finite
+    """Whether a measurement can be flown on: finite, attitude and rates within reach, position not
+    absurd (a Mask4 in lanes)."""
+    total = m[0]
+    for i in range(1, 13):  # any NaN or inf makes the sum non-finite
         total += m[i]
-    if not math.isfinite(total):
-        return False
-    return (abs(m[1]) < ATTITUDE_LIMIT_RAD and abs(m[2]) < ATTITUDE_LIMIT_RAD
-            and abs(m[4]) < RATE_LIMIT_RAD_S and abs(m[5]) < RATE_LIMIT_RAD_S
-            and abs(m[6]) < RATE_LIMIT_RAD_S and abs(m[7]) < POSITION_LIMIT_M
-            and abs(m[8]) < POSITION_LIMIT_M and abs(m[9]) < POSITION_LIMIT_M)
+    return (math.isfinite(total) & (abs(m[1]) < ATTITUDE_LIMIT_RAD) & (abs(m[2]) < ATTITUDE_LIMIT_RAD)
+            & (abs(m[4]) < RATE_LIMIT_RAD_S) & (abs(m[5]) < RATE_LIMIT_RAD_S) & (abs(m[6]) < RATE_LIMIT_RAD_S)
+            & (abs(m[7]) < POSITION_LIMIT_M) & (abs(m[8]) < POSITION_LIMIT_M) & (abs(m[9]) < POSITION_LIMIT_M))
 
 
 @kernel
@@ -93,36 +93,56 @@ def fall_back(x):
 
 
 @kernel
-def update_translational(x, p, m, trig, dt_s):
-    kind = int(p[P_POS_KIND])
+def translational_observers(x, p, kind, m, trig, dt_s):
+    """The translational observers (of ``kind``, p[P_POS_KIND]) a tick, north, east, down, on the
+    measured position/velocity and the applied specific force (the commanded one with
+    P_COMMANDED_INPUT); their δ̂_p."""
     h, c, eps = p[P_POS_H], p[P_POS_C], p[P_POS_EPS]
-    if p[P_COMMANDED_INPUT] != 0.0:
-        a0, a1, a2 = x[X_ACC_CMD], x[X_ACC_CMD + 1], x[X_ACC_CMD + 2]
-    else:
-        a0, a1, a2 = applied_specific_force_t(x[X_THRUST_LAG], p[P_MASS], trig)
+    f0, f1, f2 = applied_specific_force_t(x[X_THRUST_LAG], p[P_MASS], trig)
+    commanded = p[P_COMMANDED_INPUT] != 0.0
+    a0, a1, a2 = (select(commanded, x[X_ACC_CMD], f0), select(commanded, x[X_ACC_CMD + 1], f1),
+                  select(commanded, x[X_ACC_CMD + 2], f2))
     x[X_ACCEL_APPLIED], x[X_ACCEL_APPLIED + 1], x[X_ACCEL_APPLIED + 2] = a0, a1, a2
     x[X_POS_RUNNING] += dt_s
     tau = p[P_LAG_MODEL_TAU]
     d0 = axis_update(x, X_POS_OBS, kind, h, c, eps, False, tau, m[7], m[10], a0, dt_s)
     d1 = axis_update(x, X_POS_OBS + OBS_N, kind, h, c, eps, False, tau, m[8], m[11], a1, dt_s)
     d2 = axis_update(x, X_POS_OBS + 2 * OBS_N, kind, h, c, eps, False, tau, m[9], m[12], a2, dt_s)
-    lim = POS_ESTIMATE_LIMIT_M_S2
-    if not (math.isfinite(d0) and abs(d0) < lim and math.isfinite(d1) and abs(d1) < lim
-            and math.isfinite(d2) and abs(d2) < lim):
+    return d0, d1, d2
+
+
+@kernel
+def estimates_sound(d0, d1, d2, limit):
+    """Whether three estimates are finite and below ``limit`` (beyond it, the observer diverged)."""
+    return (math.isfinite(d0) & (abs(d0) < limit) & math.isfinite(d1) & (abs(d1) < limit)
+            & math.isfinite(d2) & (abs(d2) < limit))
+
+
+@kernel
+def accept_translational(x, d0, d1, d2, dt_s):
+    """δ̂_p of a sound tick into x, and through the wind reading's low-pass."""
+    x[X_POS_EST], x[X_POS_EST + 1], x[X_POS_EST + 2] = d0, d1, d2
+    k = dt_s / (WIND_FILTER_TAU_S + dt_s)
+    x[X_AIR_LP] += k * (d0 - x[X_AIR_LP])
+    x[X_AIR_LP + 1] += k * (d1 - x[X_AIR_LP + 1])
+
+
+@kernel
+def update_translational(x, p, m, trig, dt_s):
+    d0, d1, d2 = translational_observers(x, p, int(p[P_POS_KIND]), m, trig, dt_s)
+    if not estimates_sound(d0, d1, d2, POS_ESTIMATE_LIMIT_M_S2):
         flags = F_POS_DIVERGED
         if x[X_POS_COMP] != 0.0:
             set_position_compensation(x, False)
             flags |= F_POS_COMP_OFF_TRANS
+        kind = int(p[P_POS_KIND])
         for i in range(3):
             axis_reset(x, X_POS_OBS + i * OBS_N, kind, m[7 + i], m[10 + i], 0.0)
             x[X_POS_EST + i] = 0.0
         x[X_POS_RUNNING] = 0.0
         x[X_AIR_LP] = x[X_AIR_LP + 1] = 0.0
         return flags
-    x[X_POS_EST], x[X_POS_EST + 1], x[X_POS_EST + 2] = d0, d1, d2
-    k = dt_s / (WIND_FILTER_TAU_S + dt_s)
-    x[X_AIR_LP] += k * (d0 - x[X_AIR_LP])
-    x[X_AIR_LP + 1] += k * (d1 - x[X_AIR_LP + 1])
+    accept_translational(x, d0, d1, d2, dt_s)
     return 0
 
 
@@ -130,23 +150,28 @@ def update_translational(x, p, m, trig, dt_s):
 def apply_command(x, p, trig, u0, u1, u2, thrust, dt_s):
     """τ_b = J_nom W(η) u (Coriolis lumped into δ, paper eq. 5), mixed; the lag models advanced
     (``trig`` = angle_trig(η))."""
+    apply_law(x, p, trig, u0, u1, u2, thrust, motor_alpha(x, p[P_MOTOR_TAU], dt_s))
+
+
+@kernel
+def apply_law(x, p, trig, u0, u1, u2, thrust, nominal_alpha):
+    """apply_command with a tick of the nominal motor lag given (loops.motor_alpha)."""
     sr, cr, sp, cp = trig[0], trig[1], trig[2], trig[3]
     jx, jy, jz = p[P_JX], p[P_JY], p[P_JZ]
     tx = jx * (u0 - sp * u2)
     ty = jy * (cr * u1 + sr * cp * u2)
     tz = jz * (-sr * u1 + cr * cp * u2)
     a_thrust, a_tx, a_ty, a_tz = mix(p, thrust, tx, ty, tz, x, X_CMD)
-    x[X_ATT_SAT] = 1.0 if abs(a_tx - tx) > 1e-6 else 0.0
-    x[X_ATT_SAT + 1] = 1.0 if abs(a_ty - ty) > 1e-6 else 0.0
-    x[X_ATT_SAT + 2] = 1.0 if abs(a_tz - tz) > 1e-6 else 0.0
-    a_nominal = motor_alpha(x, p[P_MOTOR_TAU], dt_s)
-    alpha = 1.0 if p[P_RAW_INPUT] != 0.0 else a_nominal
+    x[X_ATT_SAT] = select(abs(a_tx - tx) > 1e-6, 1.0, 0.0)
+    x[X_ATT_SAT + 1] = select(abs(a_ty - ty) > 1e-6, 1.0, 0.0)
+    x[X_ATT_SAT + 2] = select(abs(a_tz - tz) > 1e-6, 1.0, 0.0)
+    alpha = select(p[P_RAW_INPUT] != 0.0, 1.0, nominal_alpha)
     tl = X_TORQUE_LAG
     x[tl] += alpha * (a_tx - x[tl])
     x[tl + 1] += alpha * (a_ty - x[tl + 1])
     x[tl + 2] += alpha * (a_tz - x[tl + 2])
     # the translational observer's collective, always through the nominal lag
-    x[X_THRUST_LAG] += a_nominal * (a_thrust - x[X_THRUST_LAG])
+    x[X_THRUST_LAG] += nominal_alpha * (a_thrust - x[X_THRUST_LAG])
     x[X_THRUST] = a_thrust
 
 
@@ -170,11 +195,8 @@ def fault_tick(x, p, dt_s, sensor_alert_repeat):
 
 
 @kernel
-def tick(x, p, s, m, dt_s, sensor_alert_repeat):
-    """One control tick (see the module docstring); returns the fault flags."""
-    if not plausible(m):
-        return fault_tick(x, p, dt_s, sensor_alert_repeat)
-    flags = 0
+def take_measurement(x, m):
+    """A plausible measurement into x (the last good one, η, η̇); (η, η̇, angle_trig(η))."""
     for i in range(13):
         x[X_GOOD + i] = m[i]
     x[X_HAS_GOOD] = 1.0
@@ -183,6 +205,29 @@ def tick(x, p, s, m, dt_s, sensor_alert_repeat):
     deta0, deta1, deta2 = w_inverse_t(trig, m[4], m[5], m[6])
     x[X_ETA], x[X_ETA + 1], x[X_ETA + 2] = eta0, eta1, eta2
     x[X_ETA_DOT], x[X_ETA_DOT + 1], x[X_ETA_DOT + 2] = deta0, deta1, deta2
+    return eta0, eta1, eta2, deta0, deta1, deta2, trig
+
+
+@kernel
+def attitude_observers(x, p, kind, trig, eta0, eta1, eta2, deta0, deta1, deta2, dt_s):
+    """The attitude observers (of ``kind``, p[P_OBS_KIND]) a tick, roll, pitch, yaw, on η, η̇ and
+    the applied torque through the nominal lag in Euler-angle space; their δ̂."""
+    tl = X_TORQUE_LAG
+    u_obs0, u_obs1, u_obs2 = w_inverse_t(trig, x[tl] / p[P_JX], x[tl + 1] / p[P_JY], x[tl + 2] / p[P_JZ])
+    h, c, eps, tau = p[P_OBS_H], p[P_OBS_C], p[P_OBS_EPS], p[P_LAG_MODEL_TAU]
+    d0 = axis_update(x, X_OBS, kind, h, c, eps, False, tau, eta0, deta0, u_obs0, dt_s)
+    d1 = axis_update(x, X_OBS + OBS_N, kind, h, c, eps, False, tau, eta1, deta1, u_obs1, dt_s)
+    d2 = axis_update(x, X_OBS + 2 * OBS_N, kind, h, c, eps, True, tau, eta2, deta2, u_obs2, dt_s)
+    return d0, d1, d2
+
+
+@kernel
+def tick(x, p, s, m, dt_s, sensor_alert_repeat):
+    """One control tick (see the module docstring); returns the fault flags."""
+    if not plausible(m):
+        return fault_tick(x, p, dt_s, sensor_alert_repeat)
+    flags = 0
+    eta0, eta1, eta2, deta0, deta1, deta2, trig = take_measurement(x, m)
     kind = int(p[P_OBS_KIND])
     if x[X_OBS_FRESH] != 0.0:
         reset_observers(x, p, eta0, eta1, eta2, deta0, deta1, deta2)
@@ -193,15 +238,8 @@ def tick(x, p, s, m, dt_s, sensor_alert_repeat):
             axis_reset(x, X_OBS + OBS_N, kind, eta1, deta1, x[X_OBS + OBS_N + O_EST])
             axis_reset(x, X_OBS + 2 * OBS_N, kind, eta2, deta2, x[X_OBS + 2 * OBS_N + O_EST])
             x[X_REINIT] = 0.0
-        tl = X_TORQUE_LAG
-        u_obs0, u_obs1, u_obs2 = w_inverse_t(trig, x[tl] / p[P_JX], x[tl + 1] / p[P_JY], x[tl + 2] / p[P_JZ])
-        h, c, eps, tau = p[P_OBS_H], p[P_OBS_C], p[P_OBS_EPS], p[P_LAG_MODEL_TAU]
-        d0 = axis_update(x, X_OBS, kind, h, c, eps, False, tau, eta0, deta0, u_obs0, dt_s)
-        d1 = axis_update(x, X_OBS + OBS_N, kind, h, c, eps, False, tau, eta1, deta1, u_obs1, dt_s)
-        d2 = axis_update(x, X_OBS + 2 * OBS_N, kind, h, c, eps, True, tau, eta2, deta2, u_obs2, dt_s)
-        lim = ESTIMATE_LIMIT_RAD_S2
-        if not (math.isfinite(d0) and abs(d0) < lim and math.isfinite(d1) and abs(d1) < lim
-                and math.isfinite(d2) and abs(d2) < lim):
+        d0, d1, d2 = attitude_observers(x, p, kind, trig, eta0, eta1, eta2, deta0, deta1, deta2, dt_s)
+        if not estimates_sound(d0, d1, d2, ESTIMATE_LIMIT_RAD_S2):
             flags |= F_ATT_DIVERGED | fall_back(x)
             reset_observers(x, p, eta0, eta1, eta2, deta0, deta1, deta2)
         else:
