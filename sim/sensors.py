@@ -11,6 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sim.kernel import kernel
+from sim.lanes import any_lane, select
 from sim.noise import GaussianStream
 
 
@@ -90,13 +91,13 @@ def sensors_reset(st, c, w):
 def sensors_advance(st, c, w, dt_s):
     """Move the correlated navigation error on by dt_s (w: one row of 6 normals)."""
     key = SS_KEY
-    if (st[key] != dt_s or st[key + 1] != c[SC_NAV_TAU] or st[key + 2] != c[SC_SMOOTH_TAU]
-            or st[key + 3] != c[SC_VEL_TAU]):
-        phi = math.exp(-dt_s / c[SC_NAV_TAU])
-        st[SS_PHI_NAV], st[SS_SQ_NAV] = phi, math.sqrt(1.0 - phi * phi)
+    if any_lane((st[key] != dt_s) | (st[key + 1] != c[SC_NAV_TAU]) | (st[key + 2] != c[SC_SMOOTH_TAU])
+                | (st[key + 3] != c[SC_VEL_TAU])):  # (in lanes: the four share c and dt)
+        phi_nav = math.exp(-dt_s / c[SC_NAV_TAU])
+        st[SS_PHI_NAV], st[SS_SQ_NAV] = phi_nav, math.sqrt(1.0 - phi_nav * phi_nav)
         st[SS_A_SMOOTH] = 1.0 - math.exp(-dt_s / c[SC_SMOOTH_TAU])
-        phi = math.exp(-dt_s / c[SC_VEL_TAU])
-        st[SS_PHI_VEL], st[SS_SQ_VEL] = phi, math.sqrt(1.0 - phi * phi)
+        phi_vel = math.exp(-dt_s / c[SC_VEL_TAU])
+        st[SS_PHI_VEL], st[SS_SQ_VEL] = phi_vel, math.sqrt(1.0 - phi_vel * phi_vel)
         st[key], st[key + 1], st[key + 2], st[key + 3] = dt_s, c[SC_NAV_TAU], c[SC_SMOOTH_TAU], c[SC_VEL_TAU]
     phi, k = st[SS_PHI_NAV], st[SS_SQ_NAV]
     g = SS_GM
@@ -122,8 +123,9 @@ def sensors_measure(st, c, w, t_s, roll, pitch, yaw, p, q, r, pn, pe, pd, vn, ve
     """The Measurement fields (sim.sensors.Measurement order) into ``out`` (w: one row of 6 normals)."""
     sa, sr = c[SC_ATT], c[SC_RATE]
     yaw = yaw + sa * w[2]
-    if yaw > math.pi or yaw < -math.pi:
-        yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+    outside = (yaw > math.pi) | (yaw < -math.pi)
+    if any_lane(outside):
+        yaw = select(outside, math.atan2(math.sin(yaw), math.cos(yaw)), yaw)
     out[0] = t_s
     out[1] = roll + sa * w[0]
     out[2] = pitch + sa * w[1]

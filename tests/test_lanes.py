@@ -181,6 +181,27 @@ def test_flights_of_other_seeds_and_winds_share_lanes_and_stay_their_own(monkeyp
     assert len(apart) == 2 and all(0 < a < 20 for a in apart), apart
 
 
+def test_flights_of_other_observer_kinds_share_lanes_with_each_firmware_ticking_alone(monkeypatch):
+    """tick_lanes runs one observer kind for the four lanes: a group that mixes kinds flies its RK4 in
+    lanes but every tick of each firmware on its own, and each flight is still its own."""
+    apart = []
+    real = lanes_loop.fly_lanes
+
+    def counted(*a):
+        stats = {}
+        events = real(*a, stats=stats)
+        apart.append(stats["ticks_apart"])
+        return events
+
+    monkeypatch.setattr(lanes_loop, "fly_lanes", counted)
+    runs = [(FlyConfig(duration_s=6.0, seed=2, observer=kind), True, False)
+            for kind in ("dhgo", "eso", "dhgo", "dhgo-sat")]
+    batch = fly_hover_batch(runs, workers=1, with_margins=False, summary_only=True)
+    for (config, comp, pos), got in zip(runs, batch):
+        assert _summary(got) == _summary(fly_hover(config, comp, pos, with_margins=False))
+    assert apart == [6000]
+
+
 def test_only_flights_of_one_airframe_and_length_fly_in_lanes():
     from sim.plant_mismatch import PlantMismatch
 

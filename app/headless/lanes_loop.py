@@ -4,11 +4,12 @@ sweep's flights, four at a time.
 The four flights have the same airframe, plant thrust gain, sensors, step and length; each has its
 own controller, drawn inputs (noise rows, wind series or Dryden normals: often the same arrays, as
 ``hover_loop.InputCache`` hands them to a sweep's controller cases of one seed and wind), sensor
-state, motors, Dryden filter and record. Each step, every flight's sensors and wind run as in
-``hover_loop.fly_loop`` (the scalar kernels, a flight at a time); the four firmware ticks run at
-once (``app.control.kernels.tick_lanes``: the firmware's own kernels compiled for lanes) whenever
-all four are on the tick's common path, else each flight's scalar tick; then the motors and the
-rigid bodies (``sim.rigid_body.motors_step``, ``rates``, ``body_step``) step in lanes. Every lane
+state, motors, Dryden filter and record. Each step, the four flights' sensors (``sim.sensors``) read
+their true states in lanes, on each flight's own noise row; the four firmware ticks run at once
+(``app.control.kernels.tick_lanes``: the firmware's own kernels compiled for lanes) whenever all
+four are on the tick's common path, else each flight's scalar tick; the motors and the rigid bodies
+(``sim.rigid_body.motors_step``, ``rates``, ``body_step``) step in lanes; each flight's wind is
+stepped on its own (``hover_loop.next_wind``: a series row, or its Dryden filter). Every lane
 operation is the scalar IEEE one, so each flight is its ``fly_loop`` flight to the bit
 (``tests/test_lanes.py``). The controller state of the four is kept as rows (a slot a row, a flight
 a lane). Only the lean record (hover_loop.LEAN_COLUMNS) is kept.
@@ -20,7 +21,7 @@ from numba import njit
 
 from sim import rigid_body as rb
 from sim.kernel import kernel
-from sim.lanes import LANES, rows_of
+from sim.lanes import LANES, lane, rows_of
 from sim.sensors import sensors_advance, sensors_measure
 
 from app.control.kernels.layout import N_M, N_X, P_OBS_KIND, P_POS_KIND, X_ETA_REF
@@ -30,6 +31,7 @@ from app.headless.hover_loop import (MAX_ALERT_EVENTS, HoverInputs, fly, log_fau
                                      record_lean)
 
 WIND_ROWS = 3  # wind north/east/down: one row a quantity, a lane a flight
+NOISE_ROWS = 6  # a row of the sensors' normals (nav or measurement noise)
 
 
 def compatible(a: HoverInputs, b: HoverInputs) -> bool:
@@ -92,57 +94,65 @@ def _lanes_loop(x_rows, p_cols, s_cols, lanes_tick, att_kind, pos_kind, state_ro
     ticks ran each vehicle's firmware apart (tick_lanes off its common path)."""
     return _lanes_ticks(x_rows, p_cols, s_cols, np.ascontiguousarray(p_cols.T), np.ascontiguousarray(s_cols.T),
                         lanes_tick, att_kind, pos_kind, state_rows, motor_rows, airframe, sensor_config,
-                        sensor_state, navs, meass, winds, wind_noises, dryden, thrust_gain, dt, settle, n, rec, alerts,
-                        n_alerts, np.empty((LANES, N_M)), np.empty((N_M, LANES)), np.empty(N_X),
+                        np.ascontiguousarray(sensor_state.T), navs, meass, winds, wind_noises, dryden, thrust_gain,
+                        dt, settle, n, rec, alerts, n_alerts, np.empty(N_M), np.empty((N_M, LANES)), np.empty(N_X),
                         np.empty((SAVED_ROWS, LANES)), np.empty((4, LANES)), np.empty((WIND_ROWS, LANES)),
-                        np.zeros(LANES, dtype=np.bool_), np.empty((LANES, 2)))
+                        np.empty((NOISE_ROWS, LANES)), np.zeros(LANES, dtype=np.bool_))
+
+
+@kernel(nogil=True)
+def _gather(rows, arrays, k):
+    """Row k of each flight's array (a tuple of four) into ``rows``, a column a flight."""
+    for v in range(LANES):
+        a = arrays[v]
+        for j in range(a.shape[1]):
+            rows[j, v] = a[k, j]
 
 
 @kernel(nogil=True)
 def _lanes_ticks(x_rows, p_cols, s_cols, p_rows, s_rows, lanes_tick, att_kind, pos_kind, state_rows, motor_rows,
-                 airframe, sensor_config, sensor_state, navs, meass, winds, wind_noises, dryden, thrust_gain, dt,
-                 settle, n, rec, alerts, n_alerts, m, m_rows, x_one, saved, cmd_rows, wind_rows, sensor_repeat,
-                 true_roll_pitch):
-    """_lanes_loop's ticks on its scratch arrays: measurements ``m`` (a row a flight) and ``m_rows`` (a
-    row a quantity), one flight's state ``x_one`` for its scalar tick, the observers' slots ``saved``,
-    the motor commands ``cmd_rows`` and the wind ``wind_rows`` (a row a quantity, a lane a flight), the
-    true roll and pitch ``true_roll_pitch`` (a row a flight) for the record."""
+                 airframe, sensor_config, sensor_rows, navs, meass, winds, wind_noises, dryden, thrust_gain, dt,
+                 settle, n, rec, alerts, n_alerts, m_one, m_rows, x_one, saved, cmd_rows, wind_rows, noise_rows,
+                 sensor_repeat):
+    """_lanes_loop's ticks on its scratch arrays, a row a quantity and a lane a flight: the
+    measurements ``m_rows``, the sensors' state ``sensor_rows``, the observers' slots ``saved``, the
+    motor commands ``cmd_rows``, the wind ``wind_rows``, a noise row of each flight ``noise_rows``;
+    one flight's measurement and state (``m_one``, ``x_one``) for its scalar tick."""
     body, motors, cmds, ws = rows_of(state_rows), rows_of(motor_rows), rows_of(cmd_rows), rows_of(wind_rows)
-    x, p, s, ml, kept = rows_of(x_rows), rows_of(p_rows), rows_of(s_rows), rows_of(m_rows), rows_of(saved)
+    x, p, s, m, kept = rows_of(x_rows), rows_of(p_rows), rows_of(s_rows), rows_of(m_rows), rows_of(saved)
+    sensors, noise = rows_of(sensor_rows), rows_of(noise_rows)
     apart = 0
     t = 0.0
     for v in range(LANES):
         wind_rows[0, v], wind_rows[1, v], wind_rows[2, v] = winds[v][0, 0], winds[v][0, 1], winds[v][0, 2]
     for k in range(settle + n):
-        st = state_rows  # row i: state element i of the four flights
-        for v in range(LANES):
-            mv = m[v]
-            roll, pitch, yaw = rb.quat_to_euler(st[6, v], st[7, v], st[8, v], st[9, v])
-            sensors_measure(sensor_state[v], sensor_config, meass[v][k + 1], t, roll, pitch, yaw, st[10, v],
-                            st[11, v], st[12, v], st[0, v], st[1, v], st[2, v], st[3, v], st[4, v], st[5, v], mv)
-            for i in range(N_M):
-                m_rows[i, v] = mv[i]
-            true_roll_pitch[v, 0], true_roll_pitch[v, 1] = roll, pitch
-        if not (lanes_tick and tick_lanes(x, p, s, ml, dt, att_kind, pos_kind, kept)):
+        roll, pitch, yaw = rb.quat_to_euler(body[6], body[7], body[8], body[9])
+        _gather(noise_rows, meass, k + 1)
+        sensors_measure(sensors, sensor_config, noise, t, roll, pitch, yaw, body[10], body[11], body[12], body[0],
+                        body[1], body[2], body[3], body[4], body[5], m)
+        if not (lanes_tick and tick_lanes(x, p, s, m, dt, att_kind, pos_kind, kept)):
             apart += 1
             for v in range(LANES):
                 for i in range(N_X):
                     x_one[i] = x_rows[i, v]
-                flags = tick(x_one, p_cols[v], s_cols[v], m[v], dt, sensor_repeat[v])
+                for i in range(N_M):
+                    m_one[i] = m_rows[i, v]
+                flags = tick(x_one, p_cols[v], s_cols[v], m_one, dt, sensor_repeat[v])
                 for i in range(N_X):
                     x_rows[i, v] = x_one[i]
                 sensor_repeat[v], n_alerts[v] = log_faults(flags, k, sensor_repeat[v], alerts[v], n_alerts[v])
         if k >= settle:
             for v in range(LANES):
-                record_lean(rec[v], k - settle, x_rows[X_ETA_REF, v], x_rows[X_ETA_REF + 1, v],
-                            true_roll_pitch[v, 0], true_roll_pitch[v, 1], m[v, 7], m[v, 8])
+                record_lean(rec[v], k - settle, x_rows[X_ETA_REF, v], x_rows[X_ETA_REF + 1, v], lane(roll, v),
+                            lane(pitch, v), m_rows[7, v], m_rows[8, v])
         motor_commands(x, thrust_gain, cmds)
         total, tx, ty, tz = rb.motors_step(motors, cmds, dt, airframe)
         wn, we, wd = ws[0], ws[1], ws[2]
         k1 = rb.rates(body, total, tx, ty, tz, wn, we, wd, airframe)
         rb.body_step(body, k1, total, tx, ty, tz, wn, we, wd, dt, airframe)
+        _gather(noise_rows, navs, k + 1)
+        sensors_advance(sensors, sensor_config, noise, dt)
         for v in range(LANES):
-            sensors_advance(sensor_state[v], sensor_config, navs[v][k + 1], dt)
             wind_rows[0, v], wind_rows[1, v], wind_rows[2, v] = next_wind(winds[v], wind_noises[v], dryden[v], k,
                                                                          -state_rows[2, v])
         t += dt
