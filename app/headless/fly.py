@@ -12,7 +12,7 @@ import numpy as np
 from sim.plant_mismatch import PlantMismatch
 from sim.rigid_body import N_TRUTH
 from sim.lanes import LANES
-from sim.simulator import SimConfig, true_disturbance_series
+from sim.simulator import SimConfig, Simulator, true_disturbance_series
 
 from app import metrics
 from app.control.firmware import Setpoint
@@ -68,11 +68,20 @@ class FlyConfig(FlightOptions):
                      for comp in self.runs())
 
 
-def build_vehicle(config: FlyConfig, compensation: bool, position_compensation: bool = False) -> SimVehicle:
+def build_vehicle(config: FlyConfig, compensation: bool, position_compensation: bool = False,
+                  shared_sims: dict[SimConfig, Simulator] | None = None) -> SimVehicle:
+    """The vehicle of one hover flight. ``shared_sims``: take its simulator from there, or put a new one
+    there, for vehicles of an equal SimConfig that only read the simulator's start (never tick it)."""
     fc = config.flight_controller(compensation)
     fc.set_gains(updated_gains(fc.gains, {"comp_pos": float(position_compensation)}))
     fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -HOVER_ALTITUDE_M))
-    return SimVehicle(config.sim_config(), fc)
+    sim_config = config.sim_config()
+    if shared_sims is None:
+        return SimVehicle(sim_config, fc)
+    sim = shared_sims.get(sim_config)
+    if sim is None:
+        sim = shared_sims[sim_config] = Simulator(sim_config)
+    return SimVehicle(sim_config, fc, sim)
 
 
 def wind_estimate_error(samples: np.ndarray) -> dict:
@@ -107,8 +116,10 @@ class _Flight:
     lean: bool = False  # rec holds hover_loop.LEAN_COLUMNS only (no truth, no wind): the sweep's flight
 
 
-def _start(config: FlyConfig, compensation: bool, position_compensation: bool, lean: bool = False) -> _Flight:
-    vehicle = build_vehicle(config, compensation, position_compensation)
+def _start(config: FlyConfig, compensation: bool, position_compensation: bool, lean: bool = False,
+           shared_sims: dict[SimConfig, Simulator] | None = None) -> _Flight:
+    """A flight ready to fly (``shared_sims``: build_vehicle's, for flights that fly compiled only)."""
+    vehicle = build_vehicle(config, compensation, position_compensation, shared_sims)
     steps = int(round(config.duration_s * config.rate_hz))
     n = steps - int(round(SETTLE_S * config.rate_hz))
     if lean:
@@ -292,7 +303,10 @@ def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int |
     airframe fly four at a time in lanes (app/headless/lanes_loop.py), each still its own flight."""
     if cache is None:  # room for every run's: the flights hold their inputs till the batch ends anyway
         cache = hover_loop.InputCache(max_entries=max(1, len(runs)))
-    flights = [_start(c, comp, pos, lean=summary_only) for c, comp, pos in runs]
+    # a lean flight reads its simulator's start only (the compiled loop's inputs), and one that cannot fly
+    # compiled is started again below: lean flights of one SimConfig share a simulator built once
+    shared_sims: dict[SimConfig, Simulator] | None = {} if summary_only else None
+    flights = [_start(c, comp, pos, lean=summary_only, shared_sims=shared_sims) for c, comp, pos in runs]
     jobs = [_compiled_job(c, f, cache) for (c, _, _), f in zip(runs, flights)]
     workers = workers or os.cpu_count() or 1
     groups, alone = _lane_groups(jobs)

@@ -11,8 +11,11 @@ class SimVehicle:
 
     source = "sim"
 
-    def __init__(self, sim_config: SimConfig, controller: FlightController) -> None:
-        self.sim = Simulator(sim_config)
+    def __init__(self, sim_config: SimConfig, controller: FlightController, sim: Simulator | None = None) -> None:
+        """``sim``: a simulator already built from ``sim_config`` to use instead of a new one — one that
+        several vehicles share must never be ticked (app.headless.fly's lean batch flights only read
+        its start)."""
+        self.sim = sim if sim is not None else Simulator(sim_config)
         self.fc = controller
         self.dt_s = sim_config.dt_s
         self.measurement = self.sim.measure()
