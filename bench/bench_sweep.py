@@ -4,6 +4,7 @@ whether the three give the same cases. Target (issue 14): ≥ 5 M vehicle-steps/
 machine (needs the compiled, batched tick; the per-tick Python path gives thousands).
 
     python bench/bench_sweep.py [--grid small|default] [--seeds N] [--duration 30] [--hs 30] [--cs 1] [--ray]
+                                [--repeat N]
 
 ``--grid default`` (the figure to quote) flies ``gustguard sweep``'s own default grid — 6 wind
 speeds × 2 turbulence models × (the PID + 15 DHGO (h, c) cases) — with ``--seeds`` (default 2)
@@ -16,6 +17,7 @@ that seed's noise and wind as a real sweep's do. ``--grid small`` (the default, 
 from __future__ import annotations
 
 import argparse
+import statistics
 
 from app.sweep.cli import sweep_result
 from app.sweep.grid import SweepOptions
@@ -38,7 +40,12 @@ def main() -> None:
     p.add_argument("--cs", type=_floats, default=(1.0,), help="observer c values, comma-separated (default 1)")
     p.add_argument("--duration", type=float, default=30.0)
     p.add_argument("--ray", action="store_true", help="also on a local Ray started for the benchmark")
+    p.add_argument("--repeat", type=int, default=1,
+                   help="fly each mode this many times, the modes in turn (a shared box's speed wanders: the "
+                        "rates of every round and each mode's median and best are printed)")
     args = p.parse_args()
+    if args.repeat < 1:
+        p.error("--repeat must be at least 1")
     if args.grid == "default":
         options = SweepOptions(seeds=args.seeds or 2, duration_s=args.duration)
     else:
@@ -48,19 +55,30 @@ def main() -> None:
              (f"pool, {default_workers()} workers", dict(workers=default_workers(), ray=None))]
     if args.ray:
         modes.append(("Ray (local)", dict(workers=None, ray="local")))
-    results = []
-    for label, kw in modes:
-        r = sweep_result(options, **kw)
-        results.append((label, r))
-        rate = r["vehicle_steps"] / r["wall_seconds"]
-        print(f"{label:>22}: {r['vehicle_steps']:,} vehicle-steps in {r['wall_seconds']:.1f} s = {rate:,.0f}/s")
-    base = results[0][1]["vehicle_steps"] / results[0][1]["wall_seconds"]
-    best = max(r["vehicle_steps"] / r["wall_seconds"] for _, r in results)
-    print(f"{'goal':>22}: 5,000,000/s; the fastest mode here reaches {100 * best / TARGET_STEPS_PER_S:.1f} % of it")
-    for label, r in results[1:]:
-        same = r["cases"] == results[0][1]["cases"]
-        print(f"{label:>22}: {r['vehicle_steps'] / r['wall_seconds'] / base:.2f}× one process; cases identical: {same}")
-
+    # numba loads its cached machine code on a process's first flight: fly once untimed, so that the
+    # first mode measured does not carry it (forked pool workers inherit the loaded code)
+    sweep_result(SweepOptions(wind_speeds_m_s=(2.0,), turbulences=("sines", "dryden"), seeds=1, hs=(30.0,),
+                              cs=(1.0,), duration_s=5.5), workers=1, ray=None)
+    results: dict[str, list[dict]] = {label: [] for label, _ in modes}
+    for round_ in range(args.repeat):
+        for label, kw in modes:
+            r = sweep_result(options, **kw)
+            results[label].append(r)
+            rate = r["vehicle_steps"] / r["wall_seconds"]
+            print(f"{label:>22}: {r['vehicle_steps']:,} vehicle-steps in {r['wall_seconds']:.1f} s = {rate:,.0f}/s"
+                  + (f"  (round {round_ + 1})" if args.repeat > 1 else ""))
+    rates = {label: sorted(r["vehicle_steps"] / r["wall_seconds"] for r in rs) for label, rs in results.items()}
+    if args.repeat > 1:
+        for label, rs in rates.items():
+            print(f"{label:>22}: median {statistics.median(rs):,.0f}/s, best {rs[-1]:,.0f}/s over {len(rs)} rounds")
+    best = max(rs[-1] for rs in rates.values())
+    print(f"{'goal':>22}: 5,000,000/s; the fastest mode's best reaches {100 * best / TARGET_STEPS_PER_S:.1f} % of it")
+    first_label = modes[0][0]
+    base = statistics.median(rates[first_label])
+    for label, _ in modes[1:]:
+        same = all(r["cases"] == results[first_label][0]["cases"] for r in results[label])
+        print(f"{label:>22}: {statistics.median(rates[label]) / base:.2f}× one process (medians); "
+              f"cases identical: {same}")
 
 if __name__ == "__main__":
     main()
