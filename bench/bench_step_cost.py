@@ -24,6 +24,7 @@ from sim import rigid_body as rb
 from sim.noise import GaussianStream
 from sim.sensors import sensors_advance, sensors_measure
 
+SHARED_CASES = 16  # the default sweep grid's controller cases of one seed and wind (the PID, 5 h × 3 c)
 BUDGET_US = 2 / 5.0e6 * 1e6  # µs per step per core at 5 M steps/s on 2 cores
 
 
@@ -129,10 +130,12 @@ def main() -> None:
     print(f"  {'four sweep flights in lanes, each':<38} {lanes:6.2f}  ({lean / lanes:.2f}× the one-flight loop)")
     for label, us in parts.items():
         print(f"  {label:<38} {us:6.2f}")
-    total = lanes + parts["noise rows (drawn before)"] + parts[f"wind ({args.turbulence}, drawn before)"]
-    print(f"  {'a sweep flight (lanes + inputs)':<38} {total:6.2f}  = {2 / total:.2f} M steps/s on 2 cores at best"
-          " (a sweep shares the inputs among 16 cases)")
-    print(f"  {'goal budget (5 M/s on 2 cores)':<38} {BUDGET_US:6.2f}  ({total / BUDGET_US:.1f}× over)")
+    inputs_us = parts["noise rows (drawn before)"] + parts[f"wind ({args.turbulence}, drawn before)"]
+    total = lanes + inputs_us / SHARED_CASES
+    print(f"  {f'a sweep flight (lanes + inputs / {SHARED_CASES})':<38} {total:6.2f}  = {2 / total:.2f} M steps/s on 2 cores"
+          f" at best (the inputs drawn once for the {SHARED_CASES} controller cases of a seed and wind; the Python"
+          " around each run not counted)")
+    print(f"  {'goal budget (5 M/s on 2 cores)':<38} {BUDGET_US:6.2f}  ({total / BUDGET_US:.2f}× it)")
 
 
 if __name__ == "__main__":
