@@ -132,7 +132,8 @@ def main() -> None:
         print(f"  {label:<38} {us:6.2f}")
     inputs_us = parts["noise rows (drawn before)"] + parts[f"wind ({args.turbulence}, drawn before)"]
     total = lanes + inputs_us / SHARED_CASES
-    print(f"  {f'a sweep flight (lanes + inputs / {SHARED_CASES})':<38} {total:6.2f}  = {2 / total:.2f} M steps/s on 2 cores"
+    label = f"a sweep flight (lanes + inputs / {SHARED_CASES})"
+    print(f"  {label:<38} {total:6.2f}  = {2 / total:.2f} M steps/s on 2 cores"
           f" at best (the inputs drawn once for the {SHARED_CASES} controller cases of a seed and wind; the Python"
           " around each run not counted)")
     print(f"  {'goal budget (5 M/s on 2 cores)':<38} {BUDGET_US:6.2f}  ({total / BUDGET_US:.2f}× it)")
