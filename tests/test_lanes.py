@@ -157,20 +157,26 @@ def test_sweep_flights_in_lanes_are_each_its_own_flight(turbulence, monkeypatch)
         assert _summary(got) == _summary(fly_hover(config, comp, pos, with_margins=False))
 
 
-def test_flights_of_other_seeds_and_winds_share_lanes_and_stay_their_own(monkeypatch):
-    """Lanes need one airframe, not one draw: four seeds, two winds and both turbulence models in one
-    group, on two threads beside a second group; each flight is still its own, and its firmware
-    ticks in lanes (tick_lanes) but for a few ticks at the start."""
-    apart = []
+@pytest.fixture
+def ticks_apart(monkeypatch) -> list[int]:
+    """Each lanes group's ticks that ran each flight's firmware on its own (fly_lanes' stats), in order."""
+    apart: list[int] = []
     real = lanes_loop.fly_lanes
 
     def counted(*a):
-        stats = {}
+        stats: dict = {}
         events = real(*a, stats=stats)
         apart.append(stats["ticks_apart"])
         return events
 
     monkeypatch.setattr(lanes_loop, "fly_lanes", counted)
+    return apart
+
+
+def test_flights_of_other_seeds_and_winds_share_lanes_and_stay_their_own(ticks_apart):
+    """Lanes need one airframe, not one draw: four seeds, two winds and both turbulence models in one
+    group, on two threads beside a second group; each flight is still its own, and its firmware
+    ticks in lanes (tick_lanes) but for a few ticks at the start."""
     runs = [(FlyConfig(duration_s=6.0, seed=s, turbulence=t, wind_speed_m_s=w), comp, False)
             for s, t, w, comp in ((0, "sines", 6.1, True), (1, "dryden", 12.0, False), (2, "sines", 2.0, True),
                                   (3, "dryden", 4.0, True), (5, "gust", 8.0, False), (0, "sines", 6.1, False),
@@ -178,28 +184,18 @@ def test_flights_of_other_seeds_and_winds_share_lanes_and_stay_their_own(monkeyp
     batch = fly_hover_batch(runs, workers=2, with_margins=False, summary_only=True)
     for (config, comp, pos), got in zip(runs, batch):
         assert _summary(got) == _summary(fly_hover(config, comp, pos, with_margins=False))
-    assert len(apart) == 2 and all(0 < a < 20 for a in apart), apart
+    assert len(ticks_apart) == 2 and all(0 < a < 20 for a in ticks_apart), ticks_apart
 
 
-def test_flights_of_other_observer_kinds_share_lanes_with_each_firmware_ticking_alone(monkeypatch):
+def test_flights_of_other_observer_kinds_share_lanes_with_each_firmware_ticking_alone(ticks_apart):
     """tick_lanes runs one observer kind for the four lanes: a group that mixes kinds flies its RK4 in
     lanes but every tick of each firmware on its own, and each flight is still its own."""
-    apart = []
-    real = lanes_loop.fly_lanes
-
-    def counted(*a):
-        stats = {}
-        events = real(*a, stats=stats)
-        apart.append(stats["ticks_apart"])
-        return events
-
-    monkeypatch.setattr(lanes_loop, "fly_lanes", counted)
     runs = [(FlyConfig(duration_s=6.0, seed=2, observer=kind), True, False)
             for kind in ("dhgo", "eso", "dhgo", "dhgo-sat")]
     batch = fly_hover_batch(runs, workers=1, with_margins=False, summary_only=True)
     for (config, comp, pos), got in zip(runs, batch):
         assert _summary(got) == _summary(fly_hover(config, comp, pos, with_margins=False))
-    assert apart == [6000]
+    assert ticks_apart == [6000]
 
 
 def test_only_flights_of_one_airframe_and_length_fly_in_lanes():
