@@ -278,10 +278,17 @@ def _has_pycolmap(pid: str) -> bool:
 
 
 def _catches_sigterm(pid: str) -> bool:
+    """Whether the process's main thread would run a handler (glog's) on a SIGTERM now: it catches the
+    signal and does not block it. (A worker's initializer imports pycolmap, which installs glog's
+    handler, with SIGTERM blocked, and restores the default before it unblocks it: caught while blocked
+    is that moment, and a SIGTERM then waits for the default.) One read of the status, both fields."""
     import signal
+    bit = 1 << (signal.SIGTERM - 1)
     try:
-        return bool(_sig_bits(int(pid), int(pid), "SigCgt") & (1 << (signal.SIGTERM - 1)))
-    except (OSError, StopIteration):
+        with open(f"/proc/{int(pid)}/task/{int(pid)}/status") as f:
+            fields = dict(line.split(":", 1) for line in f if line.startswith(("SigCgt:", "SigBlk:")))
+        return bool(int(fields["SigCgt"], 16) & bit) and not int(fields["SigBlk"], 16) & bit
+    except (OSError, KeyError, ValueError):
         return False
 
 
