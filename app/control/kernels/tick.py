@@ -129,13 +129,13 @@ def accept_translational(x, d0, d1, d2, dt_s):
 
 @kernel
 def update_translational(x, p, m, trig, dt_s):
-    d0, d1, d2 = translational_observers(x, p, int(p[P_POS_KIND]), m, trig, dt_s)
+    kind = int(p[P_POS_KIND])
+    d0, d1, d2 = translational_observers(x, p, kind, m, trig, dt_s)
     if not estimates_sound(d0, d1, d2, POS_ESTIMATE_LIMIT_M_S2):
         flags = F_POS_DIVERGED
         if x[X_POS_COMP] != 0.0:
             set_position_compensation(x, False)
             flags |= F_POS_COMP_OFF_TRANS
-        kind = int(p[P_POS_KIND])
         for i in range(3):
             axis_reset(x, X_POS_OBS + i * OBS_N, kind, m[7 + i], m[10 + i], 0.0)
             x[X_POS_EST + i] = 0.0

@@ -30,7 +30,9 @@ from app.control.kernels.tick import (ESTIMATE_LIMIT_RAD_S2, POS_ESTIMATE_LIMIT_
                                       apply_law, attitude_observers, estimates_sound, plausible, take_measurement,
                                       translational_observers)
 
-# what ``saved`` holds: the three attitude observers' slots, the three translational ones', X_POS_RUNNING
+# what ``saved`` holds: the slots from X_OBS to X_POS_RUNNING, one block in x (layout.py) — the three
+# attitude observers', the three translational ones', X_POS_RUNNING — of which a tick changes a few
+assert X_POS_OBS == X_OBS + 3 * OBS_N and X_POS_RUNNING == X_POS_OBS + 3 * OBS_N
 SAVED_ROWS = 6 * OBS_N + 1
 
 
@@ -54,25 +56,20 @@ def _observer_slots(kind):
 
 @kernel
 def _keep(x, saved, att_kind, pos_kind, restore):
-    """Save (restore False) or put back the slots a tick's observers change."""
+    """Save (restore False) or put back the slots a tick's observers change: saved[k] is x[X_OBS + k]."""
     na, npos = _observer_slots(att_kind), _observer_slots(pos_kind)
-    for axis in range(3):
-        for j in range(na):
-            i, k = X_OBS + axis * OBS_N + j, axis * OBS_N + j
+    for axis in range(6):  # roll, pitch, yaw, then north, east, down
+        for j in range(na if axis < 3 else npos):
+            k = axis * OBS_N + j
             if restore:
-                x[i] = saved[k]
+                x[X_OBS + k] = saved[k]
             else:
-                saved[k] = x[i]
-        for j in range(npos):
-            i, k = X_POS_OBS + axis * OBS_N + j, (3 + axis) * OBS_N + j
-            if restore:
-                x[i] = saved[k]
-            else:
-                saved[k] = x[i]
+                saved[k] = x[X_OBS + k]
+    k = 6 * OBS_N  # X_POS_RUNNING
     if restore:
-        x[X_POS_RUNNING] = saved[6 * OBS_N]
+        x[X_OBS + k] = saved[k]
     else:
-        saved[6 * OBS_N] = x[X_POS_RUNNING]
+        saved[k] = x[X_OBS + k]
 
 
 @kernel
