@@ -4,10 +4,11 @@ another, side by side in one run.
 1. The rigid body's RK4 step (``sim.rigid_body.rates`` + ``body_step``, the kernels every flight
    uses, compiled once for float64 and once for ``LaneRows``): ns per vehicle-step, the ratio, and
    whether the four lanes are the four scalar flights to the bit (each lane its own wind and wrench).
-2. The transcendental functions a vehicle-step calls (sin, cos, tan, asin, atan2, exp, hypot): per
-   lane through the scalar libm (what sim/lanes.py does, bit-identical) against glibc's 4-lane AVX2
-   versions in ``libmvec`` (``_ZGVdN4v_sin``, …), called here from numba: ns per value, the ratio,
-   and how far libmvec's results are from the scalar ones (in ulp).
+2. The transcendental functions a vehicle-step calls (sin, cos, tan, asin, atan2, hypot) on four lanes:
+   the scalar libm once a lane (what ``math.sin`` on a Lane4 does), ``sim/lane_math.py`` (what the
+   kernels call: the same bits for one vehicle and for four lanes) and glibc's 4-lane AVX2 versions in
+   ``libmvec`` (``_ZGVdN4v_sin``, …, called here from numba): ns per value, the ratios, and how far the
+   last two are from the scalar libm (in ulp).
 
     python bench/bench_lanes.py [--steps 20000]
 """
@@ -26,6 +27,7 @@ from numba.core import cgutils
 from numba.core.typing import signature
 from numba.extending import intrinsic
 
+from sim import lane_math
 from sim import rigid_body as rb
 from sim.airframe import Airframe
 from sim.lanes import lane, lane4, lanes, rows_of
@@ -108,7 +110,7 @@ def _libmvec_call(symbol: str, n_args: int):
     return intrinsic(typer)
 
 
-_FUNCTIONS = (("sin", 1), ("cos", 1), ("tan", 1), ("asin", 1), ("exp", 1), ("atan2", 2), ("hypot", 2))
+_FUNCTIONS = (("sin", 1), ("cos", 1), ("tan", 1), ("asin", 1), ("atan2", 2), ("hypot", 2))
 
 
 def _libmvec_available() -> bool:
@@ -119,46 +121,66 @@ def _libmvec_available() -> bool:
     return True
 
 
-def bench_transcendental() -> None:
-    if not _libmvec_available():
-        print("libmvec or AVX2 not on this machine: the vector libm comparison is skipped")
-        return
-    vec = {name: _libmvec_call(f"_ZGVdN4{'v' * n}_{name}", n) for name, n in _FUNCTIONS}
-    sin4, cos4, tan4, asin4, exp4, atan24, hypot4 = (vec[name] for name, _ in _FUNCTIONS)
+@njit
+def _per_lane(x, y, out):
+    for i in range(0, x.shape[0], 4):
+        a, b = lanes(x[i], x[i + 1], x[i + 2], x[i + 3]), lanes(y[i], y[i + 1], y[i + 2], y[i + 3])
+        r = (math.sin(a), math.cos(a), math.tan(a), math.asin(b), math.atan2(b, a), math.hypot(a, b))
+        for k in range(len(r)):
+            for j in range(4):
+                out[k, i + j] = lane(r[k], j)
 
-    @njit
-    def per_lane(x, y, out):
-        for i in range(0, x.shape[0], 4):
-            a, b = lanes(x[i], x[i + 1], x[i + 2], x[i + 3]), lanes(y[i], y[i + 1], y[i + 2], y[i + 3])
-            r = (math.sin(a), math.cos(a), math.tan(a), math.asin(b), math.exp(a), math.atan2(b, a), math.hypot(a, b))
-            for k in range(7):
-                for j in range(4):
-                    out[k, i + j] = lane(r[k], j)
+
+@njit
+def _lane_math(x, y, out):
+    for i in range(0, x.shape[0], 4):
+        a, b = lanes(x[i], x[i + 1], x[i + 2], x[i + 3]), lanes(y[i], y[i + 1], y[i + 2], y[i + 3])
+        s, c = lane_math.sin_cos(a)
+        r = (s, c, lane_math.tan(a), lane_math.asin(b), lane_math.atan2(b, a), lane_math.hypot(a, b))
+        for k in range(len(r)):
+            for j in range(4):
+                out[k, i + j] = lane(r[k], j)
+
+
+def _libmvec_kernel():
+    vec = {name: _libmvec_call(f"_ZGVdN4{'v' * n}_{name}", n) for name, n in _FUNCTIONS}
+    sin4, cos4, tan4, asin4, atan24, hypot4 = (vec[name] for name, _ in _FUNCTIONS)
 
     @njit
     def vector(x, y, out):
         for i in range(0, x.shape[0], 4):
             a, b = lanes(x[i], x[i + 1], x[i + 2], x[i + 3]), lanes(y[i], y[i + 1], y[i + 2], y[i + 3])
-            r = (sin4(a), cos4(a), tan4(a), asin4(b), exp4(a), atan24(b, a), hypot4(a, b))
-            for k in range(7):
+            r = (sin4(a), cos4(a), tan4(a), asin4(b), atan24(b, a), hypot4(a, b))
+            for k in range(len(r)):
                 for j in range(4):
                     out[k, i + j] = lane(r[k], j)
+    return vector
 
+
+def bench_transcendental() -> None:
     rng = np.random.default_rng(1)
     x, y = rng.uniform(-3.0, 3.0, 4096), rng.uniform(-1.0, 1.0, 4096)
-    scalar_out, vector_out = np.empty((7, x.size)), np.empty((7, x.size))
-    per_lane(x, y, scalar_out)
-    vector(x, y, vector_out)
-    t_scalar = _best_ns(lambda: [per_lane(x, y, scalar_out) for _ in range(50)], 50 * 7 * x.size)
-    t_vector = _best_ns(lambda: [vector(x, y, vector_out) for _ in range(50)], 50 * 7 * x.size)
-    print("sin, cos, tan, asin, exp, atan2, hypot on 4,096 values each, ns per value:")
-    print(f"  scalar libm, lane by lane (sim/lanes.py)   {t_scalar:6.2f}")
-    print(f"  libmvec, 4 lanes a call (AVX2)             {t_vector:6.2f}   {t_scalar / t_vector:.2f}x faster")
-    print("  libmvec against the scalar libm:")
-    for k, (name, _) in enumerate(_FUNCTIONS):
-        ref, got = scalar_out[k], vector_out[k]
-        ulp = np.abs(got - ref) / np.spacing(np.abs(ref))
-        print(f"    {name:6s} {np.mean(got != ref) * 100:5.1f} % of values differ, at most {ulp.max():.0f} ulp")
+    variants = [("scalar libm, lane by lane (numba's math.*)", _per_lane),
+                ("sim/lane_math.py, 4 lanes at once", _lane_math)]
+    if _libmvec_available():
+        variants.append(("glibc's libmvec, 4 lanes a call (AVX2)", _libmvec_kernel()))
+    else:
+        print("libmvec or AVX2 not on this machine: its comparison is left out")
+    outs, times = [], []
+    for _, kernel in variants:
+        out = np.empty((len(_FUNCTIONS), x.size))
+        kernel(x, y, out)
+        outs.append(out)
+        times.append(_best_ns(lambda: [kernel(x, y, out) for _ in range(50)], 50 * len(_FUNCTIONS) * x.size))
+    print(f"{', '.join(name for name, _ in _FUNCTIONS)} on 4,096 values each, ns per value:")
+    for i, ((label, _), t) in enumerate(zip(variants, times)):
+        print(f"  {label:<44} {t:6.2f}" + (f"   {times[0] / t:.2f}x faster" if i else ""))
+    for (label, _), got_all in list(zip(variants, outs))[1:]:
+        print(f"  {label.split(',')[0]} against the scalar libm:")
+        for k, (name, _) in enumerate(_FUNCTIONS):
+            ref, got = outs[0][k], got_all[k]
+            ulp = np.abs(got - ref) / np.spacing(np.abs(ref))
+            print(f"    {name:6s} {np.mean(got != ref) * 100:5.1f} % of values differ, at most {ulp.max():.0f} ulp")
 
 
 def main() -> None:

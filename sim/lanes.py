@@ -11,10 +11,12 @@ at once (``tests/test_lanes.py``).
 
 Every operation is the IEEE one of the scalar kernel, lane by lane, in the same order (numba
 allows no reassociation or fused multiply-add), so four vehicles stepped in lanes are the four
-scalar flights to the bit. The transcendental functions (``math.sin``, ``cos``, ``tan``, ``asin``,
-``atan2``, ``exp``, ``hypot``) call numba's own scalar implementation once per lane, for the same
-reason; glibc's vector versions (``libmvec``) would be ~6× faster but round differently
-(``bench/bench_lanes.py`` measures both). One difference: a division by zero gives inf or NaN in
+scalar flights to the bit. ``math.copysign`` is one instruction too. The transcendental functions
+(``math.sin``, ``cos``, ``tan``, ``asin``, ``atan2``, ``exp``, ``hypot``) call numba's own scalar
+implementation once per lane, for the same reason — slow, so the kernels call ``sim.lane_math`` instead:
+sin, cos, tan, asin, atan2 and hypot written in these operations, ~5× faster in lanes and the same bits
+for one vehicle (glibc's vector ``libmvec`` is ~6× faster but rounds differently from its scalar libm;
+``bench/bench_lanes.py`` measures the three). One difference: a division by zero gives inf or NaN in
 lanes, where numba's scalar division raises ZeroDivisionError (its default ``error_model``); the
 rigid body divides only by the mass, the inertias and the quaternion's norm.
 
@@ -149,6 +151,20 @@ class _Lane4Sqrt(ConcreteTemplate):
 @lower_builtin(math.sqrt, lane4)
 def _sqrt(context, builder, sig, args):  # IEEE sqrt is correctly rounded: the scalar result per lane
     return _vector_intrinsic(builder, "llvm.sqrt.v4f64", args[0])
+
+
+@infer_global(math.copysign)
+class _Lane4Copysign(ConcreteTemplate):
+    cases = [signature(lane4, lane4, lane4), signature(lane4, _F, lane4), signature(lane4, lane4, _F)]
+
+
+def _copysign(context, builder, sig, args):  # |a| with the sign bit of b, lane by lane: exact
+    a, b = (_as_lanes(context, builder, v, t) for v, t in zip(args, sig.args))
+    return _vector_intrinsic(builder, "llvm.copysign.v4f64", a, b)
+
+
+for _case in _Lane4Copysign.cases:
+    lower_builtin(math.copysign, *_case.args)(_copysign)
 
 
 # -- transcendental functions: numba's scalar implementation, lane by lane -------------------------

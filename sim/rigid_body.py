@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from sim.airframe import AIR_DENSITY_KG_M3, GRAVITY_M_S2, Airframe  # noqa: F401  (re-export)
+from sim import lane_math
 from sim.kernel import kernel
 from sim.lanes import select
 
@@ -177,19 +178,19 @@ def step_untracked(s, thrust_n, thrust_cmd_n, wind_n, wind_e, wind_d, dt, p):
 @kernel
 def quat_to_euler(qw, qx, qy, qz):
     """ZYX Euler angles (roll, pitch, yaw) in rad from a body->world quaternion (w first)."""
-    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    roll = lane_math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
     sp = 2.0 * (qw * qy - qz * qx)
-    pitch = math.asin(max(-1.0, min(1.0, sp)))
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    pitch = lane_math.asin(max(-1.0, min(1.0, sp)))
+    yaw = lane_math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     return roll, pitch, yaw
 
 
 @kernel
 def euler_to_quat(roll, pitch, yaw):
     """Body->world quaternion (w, x, y, z) from ZYX Euler angles in rad."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    sr, cr = lane_math.sin_cos(0.5 * roll)
+    sp, cp = lane_math.sin_cos(0.5 * pitch)
+    sy, cy = lane_math.sin_cos(0.5 * yaw)
     return (
         cr * cp * cy + sr * sp * sy,
         sr * cp * cy - cr * sp * sy,
@@ -201,8 +202,8 @@ def euler_to_quat(roll, pitch, yaw):
 @kernel
 def euler_rates_and_accel(roll, pitch, body_rate, body_accel):
     """Euler-angle rates η̇ = W⁻¹ω and accelerations η̈ = W⁻¹(ω̇ − Ẇη̇) (ZYX, rad/s, rad/s²)."""
-    sr, cr = math.sin(roll), math.cos(roll)
-    sp, cp = math.sin(pitch), math.cos(pitch)
+    sr, cr = lane_math.sin_cos(roll)
+    sp, cp = lane_math.sin_cos(pitch)
     tp = sp / cp
     p_, q_, r_ = body_rate
     droll = p_ + sr * tp * q_ + cr * tp * r_

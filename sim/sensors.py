@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from sim import lane_math
 from sim.kernel import kernel
 from sim.lanes import any_lane, select
 from sim.noise import GaussianStream
@@ -125,7 +126,8 @@ def sensors_measure(st, c, w, t_s, roll, pitch, yaw, p, q, r, pn, pe, pd, vn, ve
     yaw = yaw + sa * w[2]
     outside = (yaw > math.pi) | (yaw < -math.pi)
     if any_lane(outside):
-        yaw = select(outside, math.atan2(math.sin(yaw), math.cos(yaw)), yaw)
+        sin_yaw, cos_yaw = lane_math.sin_cos(yaw)
+        yaw = select(outside, lane_math.atan2(sin_yaw, cos_yaw), yaw)
     out[0] = t_s
     out[1] = roll + sa * w[0]
     out[2] = pitch + sa * w[1]

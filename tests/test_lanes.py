@@ -39,7 +39,7 @@ def _lane_ops(a, b, out):
     x, y = lanes(a[0], a[1], a[2], a[3]), lanes(b[0], b[1], b[2], b[3])
     results = (x + y, x - y, x * y, x / y, -x, abs(x), math.sqrt(x), 2.5 * x, x / 3.0, x - 1.0,
                math.sin(x), math.cos(x), math.tan(x), math.asin(y), math.exp(x), math.atan2(y, x),
-               math.hypot(x, y))
+               math.hypot(x, y), math.copysign(x, y), math.copysign(2.0, x), math.copysign(x, -1.0))
     for k in range(len(results)):
         for j in range(4):
             out[k, j] = lane(results[k], j)
@@ -51,7 +51,7 @@ def _scalar_ops(a, b, out):
         x, y = a[j], b[j]
         results = (x + y, x - y, x * y, x / y, -x, abs(x), math.sqrt(x), 2.5 * x, x / 3.0, x - 1.0,
                    math.sin(x), math.cos(x), math.tan(x), math.asin(y), math.exp(x), math.atan2(y, x),
-                   math.hypot(x, y))
+                   math.hypot(x, y), math.copysign(x, y), math.copysign(2.0, x), math.copysign(x, -1.0))
         for k in range(len(results)):
             out[k, j] = results[k]
 
@@ -63,7 +63,7 @@ def _scalar_ops(a, b, out):
 ])
 def test_lane_arithmetic_and_functions_are_the_scalar_ones_lane_by_lane(a, b):
     a, b = np.array(a), np.array(b)
-    got, want = np.empty((17, 4)), np.empty((17, 4))
+    got, want = np.empty((20, 4)), np.empty((20, 4))
     with np.errstate(all="ignore"):
         _lane_ops(a, b, got)
         _scalar_ops(a, b, want)
@@ -255,7 +255,7 @@ def _mask_ops_scalar(a, b, out):
 ])
 def test_selects_masks_and_min_max_in_lanes_are_the_scalar_branches_lane_by_lane(a, b):
     a, b = np.array(a), np.array(b)
-    got, want = np.empty((17, 4)), np.empty((17, 4))
+    got, want = np.empty((20, 4)), np.empty((20, 4))
     with np.errstate(all="ignore"):
         _mask_ops_lanes(a, b, got)
         _mask_ops_scalar(a, b, want)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from sim import lane_math
 from sim.kernel import kernel
 from sim.lanes import select
 
@@ -44,8 +45,10 @@ DEG_TO_RAD = math.pi / 180.0
 def angle_trig(roll, pitch, yaw):
     """(sin roll, cos roll, sin pitch, cos pitch, sin yaw, cos yaw, tan pitch): what every loop of a
     tick needs of the attitude, computed once and handed down (``trig`` below)."""
-    return (math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch), math.sin(yaw), math.cos(yaw),
-            math.tan(pitch))
+    sr, cr = lane_math.sin_cos(roll)
+    sp, cp = lane_math.sin_cos(pitch)
+    sy, cy = lane_math.sin_cos(yaw)
+    return sr, cr, sp, cp, sy, cy, sp / cp
 
 
 @kernel
@@ -97,7 +100,7 @@ def motor_alpha(x, motor_tau_s, dt_s):
 def tan_tilt(x, tilt_deg):
     """tan of the tilt limit (deg; a slewed gain)."""
     if x[X_TILT_KEY] != tilt_deg:
-        x[X_TAN_TILT] = math.tan(tilt_deg * DEG_TO_RAD)
+        x[X_TAN_TILT] = lane_math.tan(tilt_deg * DEG_TO_RAD)
         x[X_TILT_KEY] = tilt_deg
     return x[X_TAN_TILT]
 
@@ -106,7 +109,7 @@ def tan_tilt(x, tilt_deg):
 def yaw_setpoint_trig(x, yaw_sp):
     """(cos, sin) of the yaw setpoint (rad)."""
     if x[X_YAW_SP_OK] == 0.0 or x[X_YAW_SP_KEY] != yaw_sp:
-        x[X_COS_YAW_SP], x[X_SIN_YAW_SP] = math.cos(yaw_sp), math.sin(yaw_sp)
+        x[X_SIN_YAW_SP], x[X_COS_YAW_SP] = lane_math.sin_cos(yaw_sp)
         x[X_YAW_SP_KEY], x[X_YAW_SP_OK] = yaw_sp, 1.0
     return x[X_COS_YAW_SP], x[X_SIN_YAW_SP]
 
@@ -234,7 +237,7 @@ def position_law(x, mass_kg, m, s, trig, dt_s, decay, tan_tilt_max, cos_yaw_sp, 
     acc0, acc1, acc2 = x[X_ACC_CMD], x[X_ACC_CMD + 1], x[X_ACC_CMD + 2]
     # vertical: never ask for less than 30 % of g upward specific force
     up = max(0.3 * GRAVITY_M_S2, GRAVITY_M_S2 - acc2)
-    horiz = math.hypot(acc0, acc1)
+    horiz = lane_math.hypot(acc0, acc1)
     horiz_max = up * tan_tilt_max
     sat = horiz > horiz_max
     x[X_POS_SAT] = select(sat, 1.0, 0.0)
@@ -248,8 +251,8 @@ def position_law(x, mass_kg, m, s, trig, dt_s, decay, tan_tilt_max, cos_yaw_sp, 
     cy, sy = cos_yaw_sp, sin_yaw_sp
     xr = cy * zx + sy * zy
     yr = -sy * zx + cy * zy
-    roll_ref = math.asin(max(-1.0, min(1.0, -yr)))
-    pitch_ref = math.atan2(xr, zz)
+    roll_ref = lane_math.asin(max(-1.0, min(1.0, -yr)))
+    pitch_ref = lane_math.atan2(xr, zz)
     # collective: the thrust whose projection on the current body axis gives the wanted force
     sr, cr, sp, cp, syaw, cyaw = trig[0], trig[1], trig[2], trig[3], trig[4], trig[5]
     b3x = cr * sp * cyaw + sr * syaw
@@ -382,9 +385,9 @@ def applied_specific_force_t(thrust_n, mass_kg, trig):
 def wind_from_air_force(kl0, kq0, kl2, kq2, fn_want, fe_want, vn, ve, vd, roll, pitch, yaw, wn, we):
     """The horizontal wind (north, east; m/s) whose nominal drag gives this horizontal air force (N);
     (wn, we) is the first guess (Newton from last tick's answer)."""
-    sr, cr = math.sin(roll), math.cos(roll)
-    sp, cp = math.sin(pitch), math.cos(pitch)
-    sy, cy = math.sin(yaw), math.cos(yaw)
+    sr, cr = lane_math.sin_cos(roll)
+    sp, cp = lane_math.sin_cos(pitch)
+    sy, cy = lane_math.sin_cos(yaw)
     r00, r01, r02 = cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy
     r10, r11, r12 = cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy
     r20, r21, r22 = -sp, sr * cp, cr * cp

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from sim import lane_math
 from sim.kernel import kernel
 from sim.lanes import select
 
@@ -289,7 +290,7 @@ def wind_estimate(x, p, s):
     if not (math.isfinite(wn) and math.isfinite(we)):
         wn, we = 0.0, 0.0
     x[X_WIND_GUESS], x[X_WIND_GUESS + 1] = wn, we
-    ah = math.hypot(x[X_ACCEL_APPLIED] + x[X_POS_EST], x[X_ACCEL_APPLIED + 1] + x[X_POS_EST + 1])
+    ah = lane_math.hypot(x[X_ACCEL_APPLIED] + x[X_POS_EST], x[X_ACCEL_APPLIED + 1] + x[X_POS_EST + 1])
     valid = (x[X_POS_RUNNING] >= WIND_SETTLE_S and s[S_MODE] == 0.0 and ah < WIND_MAX_ACCEL_M_S2
              and x[X_POS_SAT] == 0.0 and x[X_ATT_SAT] == 0.0 and x[X_ATT_SAT + 1] == 0.0 and x[X_ATT_SAT + 2] == 0.0)
     x[X_WIND], x[X_WIND + 1], x[X_WIND + 2] = wn, we, 1.0 if valid else 0.0
