@@ -31,6 +31,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from . import dryden as _dr
+from .sines import sines_at
 
 __all__ = [
     "WIND_MODELS",
@@ -224,23 +225,16 @@ class SinesWind(_Base):
             axes.append(tuple((float(ai), float(ni), float(pi)) for ai, ni, pi in zip(a, nu, phi)))
         self.components_along, self.components_cross, self.components_down = axes
         """Tuples of (a_i [m/s], nu_i [rad/s], phi_i [rad]) per axis."""
+        # the same as (n, 3) arrays and the wind axes, for the compiled sum (sim.sines)
+        self._rows = tuple(np.array(c, dtype=np.float64).reshape(-1, 3) for c in axes)
+        self._axes = np.array([self._an, self._ae, self._cn, self._ce])
 
     def reset(self) -> None:
         pass
 
     def step(self, t_s: float, dt_s: float, position_ned_m: Vec3) -> Vec3:
-        sin = math.sin
-        u = 0.0
-        for a, nu, phi in self.components_along:
-            u += a * sin(nu * t_s + phi)
-        v = 0.0
-        for a, nu, phi in self.components_cross:
-            v += a * sin(nu * t_s + phi)
-        w = 0.0
-        for a, nu, phi in self.components_down:
-            w += a * sin(nu * t_s + phi)
-        m = self.mean_ned_m_s
-        return (m[0] + u * self._an + v * self._cn, m[1] + u * self._ae + v * self._ce, w)
+        return sines_at(float(t_s), self._rows[0], self._rows[1], self._rows[2], self.mean_ned_m_s[0],
+                        self.mean_ned_m_s[1], self._axes)
 
 
 class GustWind(_Base):

@@ -3,9 +3,9 @@
 * ``series(model, dt_s, steps, position)``: what ``model.reset()`` then ``model.step(0, 0, p)``
   and ``steps`` calls ``model.step(t_k, dt_s, p)`` return (t_k accumulated as the Simulator does,
   ``t += dt``), at a fixed position ``p``: for the winds that depend on time alone. The seed's sines
-  model is evaluated by a compiled loop (the same sums in the same order as ``SinesWind.step``: equal
-  to the bit, and checked against the model's own ``step`` over its first CHECK_STEPS steps); the
-  other models call their ``step``.
+  model is evaluated by a compiled loop, four steps at a time in lanes (``sim.sines.sines_at``, the
+  kernel ``SinesWind.step`` calls: equal to the bit, and checked against the model's own ``step`` over
+  its first CHECK_STEPS steps); the other models call their ``step``.
 * ``dryden_hand_over(model, dt_s, steps, position)``: the Dryden wind depends on the altitude the
   vehicle flies at, so a compiled loop steps the filter itself (``sim.dryden.advance``, the very
   kernel ``DrydenWind.step`` calls, retuning as it does); this gives it the first sample, the
@@ -13,11 +13,11 @@
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
+from sim.lanes import LANES, lane, lanes
+from sim.sines import sines_at
 from sim.wind import DrydenWind, SinesWind
 
 CHECK_STEPS = 64  # a compiled series is checked against the model's own step over this many steps
@@ -25,22 +25,21 @@ CHECK_STEPS = 64  # a compiled series is checked against the model's own step ov
 
 @njit(cache=True)
 def _sines_series(along, cross, down, mean, axes, dt_s, steps, out):
+    times = np.empty(steps + 1)  # t accumulated as the Simulator does (t += dt), not k·dt
     t = 0.0
     for k in range(steps + 1):
         if k > 0:
             t += dt_s
-        u = 0.0
-        for i in range(along.shape[0]):
-            u += along[i, 0] * math.sin(along[i, 1] * t + along[i, 2])
-        v = 0.0
-        for i in range(cross.shape[0]):
-            v += cross[i, 0] * math.sin(cross[i, 1] * t + cross[i, 2])
-        w = 0.0
-        for i in range(down.shape[0]):
-            w += down[i, 0] * math.sin(down[i, 1] * t + down[i, 2])
-        out[k, 0] = mean[0] + u * axes[0] + v * axes[2]
-        out[k, 1] = mean[1] + u * axes[1] + v * axes[3]
-        out[k, 2] = w
+        times[k] = t
+    k = 0
+    while k + LANES <= steps + 1:  # four steps at a time in lanes, each the scalar sum to the bit
+        n, e, d = sines_at(lanes(times[k], times[k + 1], times[k + 2], times[k + 3]), along, cross, down,
+                           mean[0], mean[1], axes)
+        for j in range(LANES):
+            out[k + j, 0], out[k + j, 1], out[k + j, 2] = lane(n, j), lane(e, j), lane(d, j)
+        k += LANES
+    for i in range(k, steps + 1):
+        out[i, 0], out[i, 1], out[i, 2] = sines_at(times[i], along, cross, down, mean[0], mean[1], axes)
 
 
 def _stepped(model, dt_s: float, steps: int, p) -> np.ndarray:
@@ -54,10 +53,6 @@ def _stepped(model, dt_s: float, steps: int, p) -> np.ndarray:
     return out
 
 
-def _components(c) -> np.ndarray:
-    return np.array(c, dtype=np.float64).reshape(-1, 3)
-
-
 def series(model, dt_s: float, steps: int, position_ned_m) -> np.ndarray:
     """(steps + 1, 3) wind vectors (NED, m/s): row 0 at t = 0, row k after the k-th step."""
     p = tuple(position_ned_m)
@@ -65,9 +60,8 @@ def series(model, dt_s: float, steps: int, position_ned_m) -> np.ndarray:
     if type(model) is SinesWind:
         out = np.empty((steps + 1, 3))
         model.reset()
-        axes = np.array([model._an, model._ae, model._cn, model._ce])
-        _sines_series(_components(model.components_along), _components(model.components_cross),
-                      _components(model.components_down), np.array(model.mean_ned_m_s), axes, dt_s, steps, out)
+        along, cross, down = model._rows
+        _sines_series(along, cross, down, np.array(model.mean_ned_m_s), model._axes, dt_s, steps, out)
     if out is not None:
         check = _stepped(type(model)(model.config), dt_s, min(steps, CHECK_STEPS), p)
         if np.array_equal(out[:len(check)], check):

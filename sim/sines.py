@@ -1,0 +1,27 @@
+"""The sines wind's sum (sim.wind.SinesWind, the seed's eq. 32) at a time, or at four times in lanes.
+
+``sines_at(t, along, cross, down, mean_n, mean_e, axes)`` is the wind (north, east, down; m/s) at
+``t`` s: each axis the sum over its (a, nu, phi) rows of a·sin(nu·t + phi), added in row order,
+turned to north and east by ``axes`` (along north, along east, cross north, cross east). One kernel
+for ``SinesWind.step`` and for the series the compiled loops read (sim.wind_series): with ``t`` a
+``Lane4`` it is four steps of the series at once, each the scalar sum to the bit.
+"""
+from __future__ import annotations
+
+from sim import lane_math
+from sim.kernel import kernel
+
+
+@kernel
+def _axis_sum(t, rows):
+    total = 0.0 * t  # +0, typed as t (a float or four lanes; t ≥ 0)
+    for i in range(rows.shape[0]):
+        s, _ = lane_math.sin_cos(rows[i, 1] * t + rows[i, 2])
+        total += rows[i, 0] * s
+    return total
+
+
+@kernel
+def sines_at(t, along, cross, down, mean_n, mean_e, axes):
+    u, v, w = _axis_sum(t, along), _axis_sum(t, cross), _axis_sum(t, down)
+    return mean_n + u * axes[0] + v * axes[2], mean_e + u * axes[1] + v * axes[3], w
