@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 AXES = ("roll", "pitch", "yaw")
 
@@ -27,8 +28,24 @@ def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
 
 
+@njit(cache=True)
+def _mean_square_norm(a, b, a0, b0):
+    """mean((a − a0)² + (b − b0)²), summed in four running totals (sample i into total i mod 4) added
+    at the end: one pass over two columns of a record, without numpy's temporary arrays."""
+    totals = np.zeros(4)
+    n = a.shape[0]
+    for i in range(n):
+        da, db = a[i] - a0, b[i] - b0
+        totals[i % 4] += da * da + db * db
+    return ((totals[0] + totals[1]) + (totals[2] + totals[3])) / n
+
+
 def attitude_rms_deg(err_roll_rad: np.ndarray, err_pitch_rad: np.ndarray) -> float:
-    return math.degrees(float(np.sqrt(np.mean(err_roll_rad ** 2 + err_pitch_rad ** 2))))
+    """√mean(Δφ² + Δθ²) in degrees (NaN for no samples)."""
+    if not len(err_roll_rad):
+        return float("nan")
+    return math.degrees(math.sqrt(_mean_square_norm(np.asarray(err_roll_rad, dtype=np.float64),
+                                                    np.asarray(err_pitch_rad, dtype=np.float64), 0.0, 0.0)))
 
 
 def horizontal_error(n_m: np.ndarray, e_m: np.ndarray, sp_n: float, sp_e: float) -> np.ndarray:
@@ -40,9 +57,8 @@ def horizontal_rms(n_m: np.ndarray, e_m: np.ndarray, sp_n: float, sp_e: float) -
     within rounding; libm's hypot on every sample of a 30 s sweep flight cost ~40 % more than this)."""
     if not len(n_m):
         return float("nan")
-    dn = n_m - sp_n if sp_n else n_m  # (a setpoint at 0: no copy)
-    de = e_m - sp_e if sp_e else e_m
-    return float(np.sqrt(np.mean(dn * dn + de * de)))
+    return math.sqrt(_mean_square_norm(np.asarray(n_m, dtype=np.float64), np.asarray(e_m, dtype=np.float64),
+                                       float(sp_n), float(sp_e)))
 
 
 def nrmse(estimate: np.ndarray, truth: np.ndarray) -> float:
