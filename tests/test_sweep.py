@@ -121,6 +121,42 @@ def test_runs_sharing_seed_and_wind_fly_together_and_come_back_in_grid_order():
     assert len({r["attitude_rms_deg"] for r in got}) == 12
 
 
+def test_a_threads_next_chunk_of_a_seed_reads_the_noise_its_last_chunk_drew():
+    """What _fly_chunk drew stays for the next chunk of the thread (a pool worker flies chunk after
+    chunk of one seed, wind after wind): the seed's noise rows are drawn once, each wind once, and the
+    numbers are those of chunks flown each in a thread of its own."""
+    import threading
+
+    from app.sweep import runner
+
+    options = SweepOptions(wind_speeds_m_s=(2.0, 4.0), gusts_m_s=(2.0,), turbulences=("sines",), seeds=1,
+                           hs=(30.0,), cs=(1.0,), duration_s=5.5)
+    order, _ = share_order(sweep_runs(options).runs)
+    runs = [sweep_runs(options).runs[i] for i in order]  # 2 winds × (PID, DHGO): two chunks of one seed
+    first, second = runs[:2], runs[2:]
+    assert first[0][0].seed == second[0][0].seed and first[0][0].wind_speed_m_s != second[0][0].wind_speed_m_s
+
+    def in_a_thread(chunks_to_fly):
+        out = {}
+
+        def work():
+            out["results"] = [_fly_chunk(c) for c in chunks_to_fly]
+            out["drawn"] = dict(runner._drawn_here().drawn)
+
+        t = threading.Thread(target=work)
+        t.start()
+        t.join()
+        return out
+
+    together = in_a_thread([first, second])
+    assert together["drawn"] == {"noise": 1, "wind": 2}
+    apart = [in_a_thread([c]) for c in (first, second)]
+    assert [a["drawn"] for a in apart] == [{"noise": 1, "wind": 1}] * 2
+    for r in [r for chunk in together["results"] for r in chunk] + [r for a in apart for r in a["results"][0]]:
+        r.pop("wall_seconds")
+    assert together["results"] == [a["results"][0] for a in apart]
+
+
 def test_chunks_end_between_groups_of_runs_that_share_inputs():
     keys = list("aabbbbccddddddddddddde")  # 22 runs, one worker: chunks of 3
     runs = list(range(len(keys)))

@@ -124,8 +124,9 @@ class InputCache:
     (its series, or the Dryden wind's normals and filter), handed to the next ``prepare`` whose key is equal (``input_keys``
     and the wind model's type): read-only arrays, shared by the flights that read them.
 
-    Explicit and short-lived: the caller makes one for a batch of flights and drops it with them
-    (``app.headless.fly.fly_hover_batch``). At most ``max_entries`` of each kind are kept, the least
+    Explicit: the caller makes one for a batch of flights and drops it with them
+    (``app.headless.fly.fly_hover_batch``), or keeps a small one for the batches a thread flies one after
+    another (``app.sweep.runner._drawn_here``). At most ``max_entries`` of each kind are kept, the least
     recently used dropped first; a flight's own ``HoverInputs`` keep theirs alive meanwhile. Not for
     several threads at once. ``drawn``: how many of each kind were drawn (the rest were shared)."""
 

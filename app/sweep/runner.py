@@ -9,12 +9,15 @@ results are put back in the grid's order.
 The runs are flown seed by seed, those with the same wind next to each other (``share_order``), and
 chunks are cut between such groups where they can be (``chunks``): the runs of one chunk that share
 a seed or a wind share the noise or the wind series drawn for the first of them
-(``fly_hover_batch``), where the grid's order (case-major) would draw them again for every case.
+(``fly_hover_batch``), where the grid's order (case-major) would draw them again for every case. A
+process (a thread of it) keeps what it drew for its last chunks (``_drawn_here``): a worker's next chunk
+is most often of the same seed, and reads that seed's noise rows without drawing them again.
 """
 from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -23,6 +26,7 @@ from typing import Callable, Sequence
 from sim.lanes import LANES
 
 from app.headless.fly import FlyConfig, fly_hover_batch, input_keys
+from app.headless.hover_loop import InputCache
 from app.sweep.grid import Case, SweepOptions, case_grid
 
 Run = tuple[FlyConfig, bool, bool]
@@ -31,6 +35,15 @@ CHUNKS_PER_WORKER = 8  # more chunks than workers: an even finish and a smoother
 # but no chunk below this many runs where the runs allow it: the flights of a chunk fly four at a time in lanes
 # (app/headless/lanes_loop.py) and share their draws, which smaller chunks would split
 MIN_CHUNK_RUNS = 4 * LANES
+_DRAWN = threading.local()
+
+
+def _drawn_here() -> InputCache:
+    """The inputs this thread drew for its last chunks (read-only arrays; a seed's noise rows are 2.9 MB
+    for a 30 s flight at 1 kHz): two of each kind, enough for chunks of one seed, wind after wind."""
+    if not hasattr(_DRAWN, "cache"):
+        _DRAWN.cache = InputCache(max_entries=2)
+    return _DRAWN.cache
 
 
 def run_summary(metrics: dict) -> dict:
@@ -43,7 +56,8 @@ def _fly_chunk(runs: Sequence[Run]) -> list[dict]:
     """Fly ``runs`` in order; one summary each. The margins are computed once per case elsewhere
     (app/sweep/robustness.py), not once per seed."""
     # one thread: the chunks are already spread over the worker processes (or Ray tasks)
-    return [run_summary(m) for m in fly_hover_batch(runs, workers=1, with_margins=False, summary_only=True)]
+    return [run_summary(m) for m in fly_hover_batch(runs, workers=1, with_margins=False, summary_only=True,
+                                                    cache=_drawn_here())]
 
 
 @dataclass(frozen=True)
