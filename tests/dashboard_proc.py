@@ -46,9 +46,20 @@ def launched_chromium():
 
 
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_ports(1)[0]
+
+
+def free_ports(n: int) -> list[int]:
+    """n different free TCP ports on 127.0.0.1. The sockets are held open until all n are bound: two
+    free_port() calls in a row may get the same port back (CI once gave --port and --viser-port one)."""
+    sockets = [socket.socket() for _ in range(n)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
 
 
 def gustguard_command() -> list[str]:
@@ -67,8 +78,7 @@ class ServerProcess:
         self.token = secrets.token_urlsafe(24) if token is GENERATE else token
         self._own_log_dir = log_dir is None  # a temporary one, removed by stop()
         self.log_dir = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="gustguard-logs-"))
-        self.port = free_port()
-        self.viser_port = free_port()
+        self.port, self.viser_port = free_ports(2)
         self.base = f"http://127.0.0.1:{self.port}"
         self.ws_base = f"ws://127.0.0.1:{self.port}"
         self.viser_url = f"http://127.0.0.1:{self.viser_port}/"

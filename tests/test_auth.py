@@ -17,7 +17,7 @@ import httpx
 import pytest
 
 from app.auth import AccessPolicy, AuthConfigError, is_operator_route
-from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, free_port, gustguard_command
+from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, free_ports, gustguard_command
 from viser_client import RawViserClient
 
 WIND = {"speed_m_s": 3.0, "gust_m_s": 1.0, "from_deg": 90.0, "model": "constant"}
@@ -238,8 +238,9 @@ def test_viser_controls_are_read_only_to_a_viewer(server, viewer, operator):
 # -- start-up ---------------------------------------------------------------------------------------------------------
 
 def run_serve(*args: str, timeout_s: float = 60) -> subprocess.CompletedProcess:
-    return subprocess.run([*gustguard_command(), "serve", "--port", str(free_port()), "--viser-port",
-                           str(free_port()), *args], cwd=REPO, capture_output=True, text=True, timeout=timeout_s)
+    port, viser_port = free_ports(2)
+    return subprocess.run([*gustguard_command(), "serve", "--port", str(port), "--viser-port",
+                           str(viser_port), *args], cwd=REPO, capture_output=True, text=True, timeout=timeout_s)
 
 
 @pytest.mark.parametrize("host", ["0.0.0.0", "192.168.1.20", "::"])

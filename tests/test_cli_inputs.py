@@ -16,7 +16,7 @@ import httpx
 import pytest
 
 from app.cli.main import main
-from dashboard_proc import REPO, ServerProcess, free_port, gustguard_command, wait_for
+from dashboard_proc import REPO, ServerProcess, free_ports, gustguard_command, wait_for
 
 # the cases of issue 9, each run as a user would (a subprocess of the real entry point)
 ISSUE_CASES = [
@@ -114,7 +114,8 @@ def test_a_busy_port_is_found_before_the_login_url_and_leaves_no_session(tmp_pat
         blocker.bind(("127.0.0.1", 0))
         blocker.listen()
         busy = blocker.getsockname()[1]
-        ports = {"--port": str(free_port()), "--viser-port": str(free_port()), which: str(busy)}
+        port, viser_port = free_ports(2)
+        ports = {"--port": str(port), "--viser-port": str(viser_port), which: str(busy)}
         r = _serve(tmp_path, *[x for kv in ports.items() for x in kv])
     assert r.returncode == 1, r
     assert r.stdout == ""
