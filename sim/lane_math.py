@@ -49,13 +49,11 @@ def _atan_decimal(x: Decimal) -> Decimal:
     """atan x to the context's precision (|x| ≤ 1): two halvings of the angle, then the series."""
     for _ in range(2):  # atan x = 2 atan(x / (1 + √(1 + x²)))
         x = x / (1 + (1 + x * x).sqrt())
-    total, power, n = Decimal(0), x, 0
-    while True:
-        term = power / (2 * n + 1)
-        if abs(term) < Decimal(10) ** -48:
-            return 4 * (total + term if n % 2 == 0 else total - term)
-        total = total + term if n % 2 == 0 else total - term
-        power, n = power * x * x, n + 1
+    total, term, n = Decimal(0), x, 0  # term = (−1)ⁿ x^(2n+1)
+    while abs(term) >= Decimal(10) ** -48:
+        total += term / (2 * n + 1)
+        term, n = -term * x * x, n + 1
+    return 4 * total
 
 
 def _leading_bits(value: Decimal, bits: int) -> float:

@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 
-from sim.airframe import AIR_DENSITY_KG_M3, GRAVITY_M_S2, Airframe  # noqa: F401  (re-export)
 from sim import lane_math
+from sim.airframe import AIR_DENSITY_KG_M3, GRAVITY_M_S2, Airframe  # noqa: F401  (re-export)
 from sim.kernel import kernel
 from sim.lanes import select
 
