@@ -14,8 +14,10 @@ from fastapi import FastAPI
 from fastapi.concurrency import run_in_threadpool
 from fastapi.staticfiles import StaticFiles
 
-from app.api import margins_route, mission_routes, ops, routes, stream, sweep_routes, vehicle_routes
-from app.api.errors import RejectNonFiniteJson, install_error_handlers
+from app.api import helping, margins_route, mission_routes, ops, routes, stream, sweep_routes, vehicle_routes
+from app.api.docs_offline import install_offline_docs
+from app.api.body_guard import JsonBodyGuard
+from app.api.errors import install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
 from app.live.holder import SourceHolder
@@ -80,7 +82,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
             survey.close()
             log.info("gustguard stopped: view, flight source and recorder closed")
 
-    app = FastAPI(title="gustguard", version="0.1.0", lifespan=lifespan,
+    app = FastAPI(title="gustguard", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
                   description="Operator dashboard API: flight state, gains, compensation switch, simulator wind, "
                               "and a WebSocket stream of the state (WS /api/stream).")
     app.state.source = source  # the SourceHolder: live flight, or a replay
@@ -90,12 +92,16 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.state.viser_port = None
     app.state.sweep_dir = sweep_dir
     app.state.hub = StreamHub(source, stream_hz)
+    app.state.helping = helping.HelpingTally()  # compensation on vs off, fed by the stream (GET /api/helping)
+    app.state.hub.observers.append(app.state.helping.feed)
     install_error_handlers(app)
     app.include_router(routes.router)
     app.include_router(ops.router)
     if fault_injection:
         app.include_router(ops.inject_router)
     app.include_router(stream.router)
+    app.include_router(helping.router)
+    install_offline_docs(app, favicon=STATIC_DIR / "favicon.ico")  # /docs without a CDN, /favicon.ico
     app.include_router(vehicle_routes.router)
     app.include_router(margins_route.router)
     app.include_router(sweep_routes.router)
@@ -104,7 +110,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     if viser_port is not None:  # the 3D view behind this port too (/viser/…), before the static mount
         from app.view.proxy import viser_proxy_router
         app.include_router(viser_proxy_router())
-    app.add_middleware(RejectNonFiniteJson)  # inside the access control: a viewer is refused for the token first
+    app.add_middleware(JsonBodyGuard)  # inside the access control: a viewer is refused for the token first
     app.add_middleware(OperatorOnly, policy=policy, on_refused=_refusal_logger(source))
     document_security(app, policy)
     if static_dir is not None:

@@ -34,6 +34,7 @@ class StreamHub:
         self.clients = 0
         self.dropped = 0  # clients disconnected because a send stayed blocked for SEND_TIMEOUT_S
         self.disconnects: dict[str, int] = {}  # why clients went away
+        self.observers: list = []  # called with each published Snapshot (e.g. app/api/helping.py's tally)
         self._next: asyncio.Future | None = None
 
     async def run(self) -> None:
@@ -43,10 +44,16 @@ class StreamHub:
         deadline = loop.time()
         while True:
             try:
-                text = state_text(self.source.snapshot())
+                snap = self.source.snapshot()
+                text = state_text(snap)
             except Exception:  # a bad snapshot must not end the stream
                 log.exception("could not encode the state")
-                text = self.latest
+                snap, text = None, self.latest
+            for observe in self.observers if snap is not None else ():
+                try:
+                    observe(snap)
+                except Exception:  # nor a failing observer
+                    log.exception("a stream observer failed")
             self.latest = text
             self.frames += 1
             fut, self._next = self._next, loop.create_future()
