@@ -16,7 +16,9 @@ from fastapi.staticfiles import StaticFiles
 
 from app.api import helping, margins_route, mission_routes, ops, routes, stream, sweep_routes, vehicle_routes
 from app.api.docs_offline import install_offline_docs
+from app.api.admission import Admission, AdmissionLimits
 from app.api.body_guard import JsonBodyGuard
+from app.api.costly import CostlyWork
 from app.api.errors import install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
@@ -33,7 +35,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
                stream_hz: float = STREAM_HZ, static_dir: Path | None = STATIC_DIR, *,
                policy: AccessPolicy | None = None, log_dir: Path | None = None, record: bool = True,
                fault_injection: bool = False, log_segment_bytes: int | None = None,
-               sweep_dir: Path | None = None) -> FastAPI:
+               sweep_dir: Path | None = None, limits: AdmissionLimits | None = None) -> FastAPI:
     """The ASGI app. ``viser_port=None`` runs without the 3D view; 0 picks a free port.
 
     ``policy``: who may act (app/auth.py). Without one, a random token nobody knows is made:
@@ -41,7 +43,8 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     (None: no recorder, no /api/logs); ``record``: start writing a session at start-up.
     ``fault_injection``: enable POST /api/debug/inject (drills and tests only).
     ``log_segment_bytes``: rotate and gzip the telemetry at this size (None: app.recording.recorder.SEGMENT_BYTES).
-    ``sweep_dir``: the folder of the latest ``gustguard sweep --out`` the page's sweep card shows."""
+    ``sweep_dir``: the folder of the latest ``gustguard sweep --out`` the page's sweep card shows.
+    ``limits``: the anonymous callers' request budgets (app/api/admission.py; default AdmissionLimits())."""
     if policy is None:
         policy = AccessPolicy.from_options("127.0.0.1", None, False, environ={})
     live = source
@@ -49,6 +52,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     recording = RecordingService(log_dir, live, enabled=record, **segment) if log_dir is not None else None
     source = SourceHolder(live, journal=recording.event if recording is not None else None)
     survey = SurveyService()
+    costly = CostlyWork()  # plans, margins and recordings are computed in its worker process
     view_cls = None
     if viser_port is not None:
         from app.view import DashboardView as view_cls  # viser is only needed with the view
@@ -65,7 +69,11 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
                 app.state.view = view
             if recording is not None:  # before the loop starts, so the log begins at t = 0
                 await run_in_threadpool(recording.open)
+            costly.warm()
             freeze_heap()
+            hooks = getattr(live, "ready_hooks", None)  # a loop that warms up in its thread (first start)
+            if hooks is not None and not getattr(live, "ready", True):
+                hooks.append(freeze_heap)  # what it built while warming joins the frozen start-up heap
             source.start()
             hub_task = asyncio.create_task(app.state.hub.run(), name="gustguard-stream")
             yield
@@ -80,6 +88,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
             if recording is not None:
                 await run_in_threadpool(recording.close)
             survey.close()
+            costly.close()
             log.info("gustguard stopped: view, flight source and recorder closed")
 
     app = FastAPI(title="gustguard", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
@@ -92,6 +101,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.state.viser_port = None
     app.state.sweep_dir = sweep_dir
     app.state.hub = StreamHub(source, stream_hz)
+    app.state.costly = costly
     app.state.helping = helping.HelpingTally()  # compensation on vs off, fed by the stream (GET /api/helping)
     app.state.hub.observers.append(app.state.helping.feed)
     install_error_handlers(app)
@@ -112,6 +122,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
         app.include_router(viser_proxy_router())
     app.add_middleware(JsonBodyGuard)  # inside the access control: a viewer is refused for the token first
     app.add_middleware(OperatorOnly, policy=policy, on_refused=_refusal_logger(source))
+    app.add_middleware(Admission, policy=policy, limits=limits)  # outermost: a 429 costs next to nothing
     document_security(app, policy)
     if static_dir is not None:
         if not (static_dir / "index.html").is_file():

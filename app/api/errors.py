@@ -1,13 +1,13 @@
-"""Map refusals onto HTTP: bad request 422, not for this source 409, busy 503.
+"""Map refusals onto HTTP: bad request 422, not for this source 409, too many costly requests 429, busy 503.
 
 Every 422 has FastAPI's shape, ``{"detail": [{"loc": ["body", field, ...], "msg": ..., "type": ...}]}``,
 one item per problem, and each ``msg`` starts with the field's name and, for a number, gives the
 limit in the unit the caller used (``speed_m_s: 30 m/s is above the limit 25 m/s (90 km/h)``):
 the page shows ``msg`` beside the field named by the last element of ``loc``. The pieces:
 
-* ``RejectNonFiniteJson`` (ASGI middleware): JSON has no NaN/Infinity, but Python's parser
-  accepts the literals ``NaN``, ``Infinity`` and ``-Infinity``; every request body with one is
-  refused here, before any route sees it, naming where it was.
+* ``app/api/body_guard.py`` (ASGI middleware): what JSON cannot carry safely (NaN/Infinity,
+  deep nesting, huge numbers, lone surrogates, duplicate keys, malformed text) is refused for
+  every route alike, before any route sees it, naming where it was.
 * ``validation_detail``: pydantic's errors (a bool for a number, an unknown field, a value out of
   range — see ``app/limits.py``) as JSON-safe items; the input value itself is not echoed (a
   non-finite one would make the error response unserialisable: HTTP 500).
@@ -16,17 +16,19 @@ the page shows ``msg`` beside the field named by the last element of ``loc``. Th
 from __future__ import annotations
 
 import json
+import math
 from typing import Any, Iterable
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
+from fastapi.utils import is_body_allowed_for_status_code
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from app.api.costly import WorkBusy
 from app.control.params import ParamError
 from app.live.source import NotSupported, SourceUnavailable
 
-BODY_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
-MAX_BODY_BYTES = 1 << 20  # no request body of this API is near 1 MiB
 
 
 def param_error_detail(exc: ParamError, where: str = "body") -> list[dict]:
@@ -70,114 +72,44 @@ def validation_detail(errors: Iterable[dict]) -> list[dict]:
     return out
 
 
-# -- NaN / Infinity -------------------------------------------------------------------------------------
-class _NonFinite:
-    def __init__(self, literal: str) -> None:
-        self.literal = literal
+class SafeJSONResponse(JSONResponse):
+    """A JSON answer that can always be encoded: a lone surrogate in a message (a field name the
+    caller sent) is written as its ``\\udXXX`` escape instead of failing the answer (HTTP 500)."""
 
-
-def _first_non_finite(value: Any, path: list) -> tuple[list, str] | None:
-    if isinstance(value, _NonFinite):
-        return path, value.literal
-    if isinstance(value, dict):
-        items: Iterable = value.items()
-    elif isinstance(value, list):
-        items = enumerate(value)
-    else:
-        return None
-    for key, item in items:
-        found = _first_non_finite(item, [*path, key])
-        if found is not None:
-            return found
-    return None
-
-
-def non_finite_detail(body: bytes) -> list[dict] | None:
-    """The 422 detail for a JSON body holding NaN/Infinity/-Infinity, else None (also for a body
-    that is not JSON at all: the route says what is wrong with it)."""
-    if b"NaN" not in body and b"Infinity" not in body:
-        return None  # the literals cannot be there: skip the second parse
-    try:
-        doc = json.loads(body, parse_constant=_NonFinite)
-    except (ValueError, UnicodeDecodeError):
-        return None
-    found = _first_non_finite(doc, [])
-    if found is None:
-        return None
-    path, literal = found
-    where = ".".join(str(p) for p in path)
-    msg = f"{where}: {literal} is not a number JSON allows; send a finite number" if where else \
-        f"{literal} is not a number JSON allows; send a finite number"
-    return [{"loc": ["body", *path], "msg": msg, "type": "finite_number"}]
-
-
-def _is_json(headers: list[tuple[bytes, bytes]]) -> bool:
-    for key, value in headers:
-        if key.lower() == b"content-type":
-            return b"json" in value.lower()
-    return True  # no content type: FastAPI reads the body as JSON
-
-
-class RejectNonFiniteJson:
-    """ASGI middleware: a request body with NaN/±Infinity never reaches a route (422, naming the field).
-
-    Add it inside the access control (``app.add_middleware`` before ``OperatorOnly``), so a
-    viewer's request is refused for its token first."""
-
-    def __init__(self, app) -> None:
-        self.app = app
-
-    async def __call__(self, scope, receive, send) -> None:
-        if scope["type"] != "http" or scope["method"] not in BODY_METHODS or not _is_json(scope["headers"]):
-            await self.app(scope, receive, send)
-            return
-        messages = []
-        chunks = []
-        size = 0
-        while True:
-            message = await receive()
-            messages.append(message)
-            if message["type"] != "http.request":
-                break  # a disconnect: let the app see it
-            chunks.append(message.get("body", b""))
-            size += len(chunks[-1])
-            if size > MAX_BODY_BYTES:
-                response = JSONResponse(status_code=413, content={"detail": f"request body over {MAX_BODY_BYTES} bytes"})
-                await response(scope, receive, send)
-                return
-            if not message.get("more_body", False):
-                break
-        detail = non_finite_detail(b"".join(chunks)) if messages[-1]["type"] == "http.request" else None
-        if detail is not None:
-            response = JSONResponse(status_code=422, content={"detail": detail})
-            await response(scope, receive, send)
-            return
-        pending = list(messages)
-
-        async def replay():
-            if pending:
-                return pending.pop(0)
-            return await receive()
-        await self.app(scope, replay, send)
+    def render(self, content: Any) -> bytes:
+        text = json.dumps(content, ensure_ascii=False, allow_nan=False, indent=None, separators=(",", ":"))
+        return text.encode("utf-8", "backslashreplace")
 
 
 def install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> Response:
+        headers = getattr(exc, "headers", None)
+        if not is_body_allowed_for_status_code(exc.status_code):
+            return Response(status_code=exc.status_code, headers=headers)
+        return SafeJSONResponse(status_code=exc.status_code, content={"detail": exc.detail}, headers=headers)
+
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
-        return JSONResponse(status_code=422, content={"detail": validation_detail(exc.errors())})
+        return SafeJSONResponse(status_code=422, content={"detail": validation_detail(exc.errors())})
 
     @app.exception_handler(ParamError)
     async def _param_error(request: Request, exc: ParamError) -> JSONResponse:
-        return JSONResponse(status_code=422, content={"detail": param_error_detail(exc)})
+        return SafeJSONResponse(status_code=422, content={"detail": param_error_detail(exc)})
 
     @app.exception_handler(NotSupported)
     async def _not_supported(request: Request, exc: NotSupported) -> JSONResponse:
-        return JSONResponse(status_code=409, content={"detail": str(exc) or "not supported by this source"})
+        return SafeJSONResponse(status_code=409, content={"detail": str(exc) or "not supported by this source"})
 
     @app.exception_handler(SourceUnavailable)
     async def _unavailable(request: Request, exc: SourceUnavailable) -> JSONResponse:
-        return JSONResponse(status_code=503, content={"detail": str(exc) or "the source is unavailable"})
+        return SafeJSONResponse(status_code=503, content={"detail": str(exc) or "the source is unavailable"})
+
+    @app.exception_handler(WorkBusy)
+    async def _busy(request: Request, exc: WorkBusy) -> JSONResponse:
+        return SafeJSONResponse(status_code=429, content={"detail": str(exc)},
+                                headers={"Retry-After": str(max(1, math.ceil(exc.retry_after_s)))})
 
     @app.exception_handler(TimeoutError)
     async def _timeout(request: Request, exc: TimeoutError) -> JSONResponse:
-        return JSONResponse(status_code=503, content={"detail": str(exc) or "the source did not answer in time"})
+        return SafeJSONResponse(status_code=503, content={"detail": str(exc) or "the source did not answer in time"})

@@ -38,7 +38,7 @@ import numpy as np
 
 from .camera import Camera, Photo
 
-__all__ = ["Camera", "SurveyArea", "TriggerPoint", "SurveyPlan", "plan_survey", "ideal_photos"]
+__all__ = ["Camera", "SurveyArea", "TriggerPoint", "SurveyPlan", "plan_survey", "planned_photo_count", "ideal_photos"]
 
 
 def _finite(name: str, v: Any) -> float:
@@ -300,6 +300,29 @@ def plan_survey(area: SurveyArea | None = None, camera: Camera | None = None,
         line_spacing_m=spacing, line_axis="north" if axis == 0 else "east",
         lines=tuple(lines), line_yaws_rad=tuple(yaws), triggers=tuple(triggers),
         waypoints=waypoints, flight_length_m=flight_len, flight_time_s=flight_len / speed_m_s)
+
+
+def planned_photo_count(area: SurveyArea | None = None, camera: Camera | None = None, altitude_m: float = 80.0,
+                        front_overlap: float = 0.75, side_overlap: float = 0.65) -> int:
+    """The photo count ``plan_survey`` gives for these settings, by the layout rules of the module
+    docstring and without building the plan (constant time, so a request for a huge plan is
+    refused before any work): exact for a rectangle, an upper bound for a polygon (each line's
+    extent is at most the rectangle's). The same inputs are refused with the same errors."""
+    area = SurveyArea() if area is None else area
+    camera = Camera() if camera is None else camera
+    altitude_m = _finite("altitude_m", altitude_m)
+    if altitude_m <= 0.0:
+        raise ValueError(f"altitude_m must be positive, got {altitude_m!r}")
+    front_overlap = _overlap("front_overlap", front_overlap)
+    side_overlap = _overlap("side_overlap", side_overlap)
+    across_m, along_m = camera.footprint_m(altitude_m)
+    trigger = along_m * (1.0 - front_overlap)
+    spacing = across_m * (1.0 - side_overlap)
+    if area.size_north_m >= area.size_east_m:
+        width, length = area.size_east_m, area.size_north_m
+    else:
+        width, length = area.size_north_m, area.size_east_m
+    return (_ceil_div(width, spacing) + 1) * (_ceil_div(length, trigger) + 1)
 
 
 def ideal_photos(plan: SurveyPlan) -> list[Photo]:

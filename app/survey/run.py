@@ -105,7 +105,7 @@ from .camera import MOUNTS, Camera, Photo, footprint_corners
 from .mission import MissionConfig, MissionResult, build_trajectory, fly_mission
 from .dem import DemConfig, apply_similarity, similarity_fit
 from .pipeline import SfmOptions, assess_sfm, camera_motion_fields, photo_motions
-from .planner import SurveyArea, SurveyPlan, plan_survey
+from .planner import SurveyArea, SurveyPlan, plan_survey, planned_photo_count
 from .quality import assess_survey
 from .rolling_shutter import GimbalModel
 from .sfm import RS_CORRECTIONS, SfmConfig
@@ -124,6 +124,9 @@ TERRAIN_MARGIN_M = 150.0
 LOST_CROSS_TRACK_M = 10.0
 #: ... or tilted beyond this at any time of the flight
 LOST_TILT_DEG = 45.0
+
+
+MAX_PHOTOS = 20000  # the largest plan a survey flies (and the dashboard previews)
 
 
 @dataclass(frozen=True)
@@ -212,9 +215,9 @@ class SurveyConfig(FlightOptions):
         self.mission()
         self.pixel_noise()
         self.sensors()
-        plan = self.plan()
-        if plan.photo_count > 20000:
-            raise ValueError(f"the plan has {plan.photo_count} photos; at most 20000 are flown")
+        photos = self.photo_count()  # in closed form: a huge plan is refused before it is built
+        if photos > MAX_PHOTOS:
+            raise ValueError(f"the plan has {photos} photos; at most {MAX_PHOTOS} are flown")
 
     # --- the parts -------------------------------------------------------------------
     def camera(self) -> Camera:
@@ -234,6 +237,11 @@ class SurveyConfig(FlightOptions):
     def area(self) -> SurveyArea:
         n, e = 0.5 * self.area_north_m, 0.5 * self.area_east_m
         return SurveyArea(-n, n, -e, e)
+
+    def photo_count(self) -> int:
+        """The photos ``plan()`` holds, computed without building it."""
+        return planned_photo_count(self.area(), self.camera(), self.altitude_m, self.front_overlap,
+                                   self.side_overlap)
 
     def plan(self) -> SurveyPlan:
         return plan_survey(self.area(), self.camera(), self.altitude_m, self.front_overlap,

@@ -1,0 +1,132 @@
+"""Work a request causes that costs more than a millisecond of CPU (a survey plan's preview, a
+candidate gain set's margins, a recording's parse) runs here: in ONE spawned worker process at a
+lower CPU priority, never in the server's process. In a thread of the server it would hold the
+GIL for tens to hundreds of milliseconds at a time, and the flight loop, a thread of the same
+process, would wait for it (a 0.6 s plan refusal dropped the 1 kHz loop to ~200 Hz).
+
+``CostlyWork.run(fn, *args)`` submits ``fn(*args)`` (a module-level function; arguments and
+result pickled) and awaits it without blocking the event loop. At most ``max_pending`` jobs are
+queued or running; one more is refused with ``WorkBusy`` (HTTP 429 with Retry-After, errors.py).
+A job that does not finish in ``timeout_s`` is answered with ``TimeoutError`` (HTTP 503) and
+the worker is replaced (a runaway job cannot hold the queue).
+
+Results meant for an HTTP answer are best encoded to JSON bytes in the worker (``as_json``):
+FastAPI's encoder on a 10 000-photo plan is ~150 ms of the server's CPU.
+"""
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import json
+import logging
+import multiprocessing
+import os
+import signal
+import threading
+from typing import Any, Callable
+
+log = logging.getLogger(__name__)
+WORKER_NICE = 10  # the worker yields the CPU to the flight loop's process when both want it
+MAX_PENDING = 4
+TIMEOUT_S = 30.0
+
+
+class WorkBusy(RuntimeError):
+    """Too many costly jobs are queued; ``retry_after_s``: when to try again."""
+
+    def __init__(self, msg: str, retry_after_s: float = 1.0) -> None:
+        super().__init__(msg)
+        self.retry_after_s = retry_after_s
+
+
+def _worker_init(parent_pid: int) -> None:
+    """In the worker: lower priority, leave Ctrl-C to the server (it ends the worker), and
+    exit when the server is gone."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.nice(WORKER_NICE)
+    except OSError:
+        pass
+    from app.survey.dashboard import exit_with_parent
+
+    exit_with_parent(parent_pid)
+
+
+def _ready() -> bool:
+    return True
+
+
+def as_json(fn: Callable[..., Any], *args: Any) -> bytes:
+    """``fn(*args)`` encoded as JSON bytes (run it in the worker: ``run(as_json, fn, ...)``)."""
+    return json.dumps(fn(*args), allow_nan=False, separators=(",", ":")).encode("utf-8")
+
+
+class CostlyWork:
+    def __init__(self, max_pending: int = MAX_PENDING, timeout_s: float = TIMEOUT_S) -> None:
+        self.max_pending = max_pending
+        self.timeout_s = timeout_s
+        self._lock = threading.Lock()
+        self._pool: concurrent.futures.ProcessPoolExecutor | None = None
+        self._pending = 0
+        self.done = 0
+        self.refused = 0
+
+    def _executor(self) -> concurrent.futures.ProcessPoolExecutor:
+        with self._lock:
+            if self._pool is None:
+                self._pool = concurrent.futures.ProcessPoolExecutor(
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_worker_init, initargs=(os.getpid(),))
+            return self._pool
+
+    def warm(self) -> None:
+        """Start the worker now (its imports take a second), so the first request does not wait."""
+        self._executor().submit(_ready)
+
+    @property
+    def pending(self) -> int:
+        return self._pending
+
+    async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
+        with self._lock:
+            if self._pending >= self.max_pending:
+                self.refused += 1
+                raise WorkBusy(f"the server is busy with {self._pending} costly requests; try again shortly")
+            self._pending += 1
+        try:
+            future = self._executor().submit(fn, *args)
+            try:
+                return await asyncio.wait_for(asyncio.wrap_future(future), self.timeout_s)
+            except asyncio.TimeoutError:
+                log.warning("a costly job ran over %.0f s: its worker is replaced", self.timeout_s)
+                self._replace()
+                raise TimeoutError(f"the request's computation ran over {self.timeout_s:g} s") from None
+            except concurrent.futures.process.BrokenProcessPool:
+                self._replace()
+                raise TimeoutError("the worker computing the request stopped; try again") from None
+        finally:
+            with self._lock:
+                self._pending -= 1
+                self.done += 1
+
+    def _replace(self) -> None:
+        with self._lock:
+            pool, self._pool = self._pool, None
+        if pool is not None:
+            _kill_workers(pool)
+            pool.shutdown(wait=False, cancel_futures=True)
+
+    def close(self) -> None:
+        with self._lock:
+            pool, self._pool = self._pool, None
+        if pool is not None:
+            _kill_workers(pool)
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _kill_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    for proc in list(getattr(pool, "_processes", {}).values()):  # shutdown() waits for a running job
+        try:
+            proc.kill()
+        except (OSError, AttributeError):
+            pass
