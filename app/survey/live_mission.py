@@ -1,4 +1,4 @@
-"""The survey plan flown by the built-in simulator's live loop (issue 12), tick by tick.
+"""The survey plan flown by the built-in simulator's live loop, tick by tick.
 
 ``SimFlightLoop`` (app/live/flight.py) owns one ``LiveMission`` while a survey is flown and, instead
 of ``SimVehicle.tick()``, calls ``LiveMission.tick(vehicle)`` every tick of its real-time loop.
@@ -34,11 +34,11 @@ from .camera import Photo
 from .live_status import END_ACTIONS, MissionPhoto, MissionStatus
 from .quality import tilt_deg
 from .mission import SurveyCamera, Trajectory, build_trajectory, with_approach, with_return
+from .segment_profile import segment_reference
 
 log = logging.getLogger(__name__)
 
 SETTLE_S = 3.0          # hover at the first run-in point before the first line
-TWO_PI = 2.0 * math.pi
 SAMPLE_EVERY = 10       # ticks between track samples / line statistics (100 Hz at 1 kHz)
 TRACK_KEEP = 20000      # track samples kept for the view (200 s at 100 Hz; older ones thinned)
 
@@ -92,6 +92,7 @@ class LiveMission:
         self.line = 0
         self._si = -1
         self._seg: Optional[tuple] = None
+        self._seg_t1_s = self.trajectory.start_s  # the active segment's end (the start before the first)
         self._done_len = 0.0              # path length of the segments already finished
         self._ref_s = 0.0                 # along the active segment
         self._distance_m = 0.0
@@ -127,30 +128,17 @@ class LiveMission:
         sim, fc = vehicle.sim, vehicle.fc
         t = self.k * self.dt_s
         segs = self.trajectory.segments
-        if self._si + 1 < len(segs) and t >= segs[self._si + 1].t0_s:
+        if t >= self._seg_t1_s and self._si + 1 < len(segs):  # the batch loops' rule (mission.fly_mission)
             self._next_segment(t)
-        g = self._seg  # the active segment's numbers (t0, T, t_acc, a, v_peak, L, p0, u, yaw0, dyaw)
+        g = self._seg  # the active segment's numbers (t0, T, L, a, v_peak, t_acc, p0, u, yaw0, dyaw)
         if g is None:
             traj = self.trajectory
             fc.setpoint = Setpoint("position", traj.start_ned, (0.0, 0.0, 0.0), traj.start_yaw_rad)
         else:
-            t0, T, ta, a, vp, L, p0, u, yaw0, dyaw = g
-            tau = t - t0
-            if tau >= T:
-                d, v = L, 0.0
-            elif tau <= 0.0:
-                d, v = 0.0, 0.0
-            elif tau < ta:
-                d, v = 0.5 * a * tau * tau, a * tau
-            elif tau > T - ta:
-                r = T - tau
-                d, v = L - 0.5 * a * r * r, a * r
-            else:
-                d, v = 0.5 * vp * ta + vp * (tau - ta), vp
-            yaw = yaw0 if dyaw == 0.0 else (yaw0 + dyaw * (d / L if L > 0 else 1.0) + math.pi) % TWO_PI - math.pi
-            self._ref_s = d
-            fc.setpoint = Setpoint("position", (p0[0] + d * u[0], p0[1] + d * u[1], p0[2] + d * u[2]),
-                                   (v * u[0], v * u[1], v * u[2]), yaw)
+            t0, T, L, a, vp, ta, p0, u, yaw0, dyaw = g
+            pn, pe, pd, vn, ve, vd, yaw, self._ref_s = segment_reference(t - t0, T, L, a, vp, ta, p0[0], p0[1], p0[2],
+                                                                         u[0], u[1], u[2], yaw0, dyaw)
+            fc.setpoint = Setpoint("position", (pn, pe, pd), (vn, ve, vd), yaw)
         si = self._si
 
         m = sim.measure()
@@ -171,8 +159,8 @@ class LiveMission:
             self._finish()
 
     def _next_segment(self, t: float) -> None:
-        """Advance to the segment active at ``t`` (the same profile as ``Segment.setpoint``, its
-        numbers cached: the loop has ~1 ms per tick)."""
+        """Advance to the segment active at ``t`` (its numbers cached for ``segment_reference``: the
+        loop has ~1 ms per tick)."""
         segs = self.trajectory.segments
         while self._si + 1 < len(segs) and t >= segs[self._si + 1].t0_s:
             self._si += 1
@@ -183,7 +171,8 @@ class LiveMission:
                 self.camera.begin_line(seg.line_index)
                 self.line = seg.line_index + 1
         seg = segs[self._si]
-        self._seg = (seg.t0_s, seg.duration_s, seg.t_acc_s, seg.accel_m_s2, seg.v_peak_m_s, seg.length_m,
+        self._seg_t1_s = seg.t1_s
+        self._seg = (seg.t0_s, seg.duration_s, seg.length_m, seg.accel_m_s2, seg.v_peak_m_s, seg.t_acc_s,
                      seg.start_ned, seg.unit_ned, seg.yaw0_rad, seg.dyaw_rad)
 
     def _add_photo(self, ph: Photo, comp: bool) -> None:

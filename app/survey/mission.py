@@ -77,6 +77,7 @@ from app.vehicles.sim_vehicle import SimVehicle
 
 from .camera import Photo
 from .planner import SurveyPlan
+from .segment_profile import segment_reference, trapezoid
 
 __all__ = ["MissionConfig", "Segment", "Trajectory", "build_trajectory", "ExposureRecord",
            "MissionResult", "fly_mission", "SurveyCamera", "TRACK_COLUMNS", "start_position_ned"]
@@ -174,30 +175,22 @@ class Segment:
     def end_ned(self) -> tuple[float, float, float]:
         return tuple(self.start_ned[i] + self.length_m * self.unit_ned[i] for i in range(3))
 
+    def reference(self, t_s: float) -> tuple[float, float, float, float, float, float, float, float]:
+        """``segment_profile.segment_reference`` at mission time ``t_s``: (position N, E, D, velocity
+        N, E, D, yaw, distance along the segment)."""
+        p0, u = self.start_ned, self.unit_ned
+        return segment_reference(t_s - self.t0_s, self.duration_s, self.length_m, self.accel_m_s2, self.v_peak_m_s,
+                                 self.t_acc_s, p0[0], p0[1], p0[2], u[0], u[1], u[2], self.yaw0_rad, self.dyaw_rad)
+
     def profile(self, t_s: float) -> tuple[float, float]:
         """(distance along the segment, speed) at mission time ``t_s`` (clamped to the segment)."""
-        tau = t_s - self.t0_s
-        T = self.duration_s
-        if tau <= 0.0 or T <= 0.0:
-            return (0.0, 0.0)
-        if tau >= T:
-            return (self.length_m, 0.0)
-        a, v, ta = self.accel_m_s2, self.v_peak_m_s, self.t_acc_s
-        if tau < ta:
-            return (0.5 * a * tau * tau, a * tau)
-        if tau > T - ta:
-            r = T - tau
-            return (self.length_m - 0.5 * a * r * r, a * r)
-        return (0.5 * v * ta + v * (tau - ta), v)
+        return trapezoid(t_s - self.t0_s, self.duration_s, self.length_m, self.accel_m_s2, self.v_peak_m_s,
+                         self.t_acc_s)
 
     def setpoint(self, t_s: float) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
         """(position NED, velocity NED, yaw) of the reference at ``t_s``."""
-        s, v = self.profile(t_s)
-        u, p0 = self.unit_ned, self.start_ned
-        frac = s / self.length_m if self.length_m > 0 else 1.0
-        yaw = _wrap(self.yaw0_rad + self.dyaw_rad * frac)
-        return ((p0[0] + s * u[0], p0[1] + s * u[1], p0[2] + s * u[2]),
-                (v * u[0], v * u[1], v * u[2]), yaw)
+        pn, pe, pd, vn, ve, vd, yaw, _s = self.reference(t_s)
+        return ((pn, pe, pd), (vn, ve, vd), yaw)
 
 
 def _wrap(a: float) -> float:
@@ -519,23 +512,9 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
             if seg.kind == "line":
                 cam.begin_line(seg.line_index)
         if seg is not None:
-            tau = t - t0
-            if tau >= T:
-                s, v = L, 0.0
-            elif tau < t_acc:
-                s, v = 0.5 * a_acc * tau * tau, a_acc * tau
-            elif tau > T - t_acc:
-                r = T - tau
-                s, v = L - 0.5 * a_acc * r * r, a_acc * r
-            else:
-                s, v = 0.5 * v_pk * t_acc + v_pk * (tau - t_acc), v_pk
-            if dyaw != 0.0:
-                yaw = yaw0 + dyaw * (s / L if L > 0 else 1.0)
-                yaw = (yaw + math.pi) % TWO_PI - math.pi
-            else:
-                yaw = yaw0
-            fc.setpoint = Setpoint("position", (p0n + s * un, p0e + s * ue, p0d + s * ud),
-                                   (v * un, v * ue, v * ud), yaw)
+            pn, pe, pd, vn, ve, vd, yaw, _s = segment_reference(t - t0, T, L, a_acc, v_pk, t_acc, p0n, p0e, p0d,
+                                                                un, ue, ud, yaw0, dyaw)
+            fc.setpoint = Setpoint("position", (pn, pe, pd), (vn, ve, vd), yaw)
 
         # --- measure; camera trigger on the navigation solution ------------------------
         m = measure()

@@ -1,8 +1,9 @@
 """A whole survey flight in one compiled loop: the reference trajectory, the camera triggers on the
 navigation solution, the exposures with their shutter lag, the gimbal and motion windows, the
-track, the firmware's tick and the physics (issue 14: the survey back on 1 kHz).
+track, the firmware's tick and the physics, at the simulator's rate (1 kHz).
 
-The per-tick loop of ``app.survey.mission.fly_mission`` step for step, on the same kernels as
+The per-tick loop of ``app.survey.mission.fly_mission`` step for step (the reference from
+``app.survey.segment_profile``, as there), on the same kernels as
 ``app.headless.hover_loop`` (sensors, rigid body, ``app.control.kernels.tick``), with the wind and the
 noise drawn beforehand; the Photos, the exposure records and the missed triggers are built in Python
 from what the loop records (``CompiledMission``, which ``fly_mission`` makes its result of: this
@@ -24,8 +25,8 @@ from sim.sensors import sensors_measure
 from app.control.kernels.layout import N_M, S_MODE, S_POS, S_VEL, S_YAW
 from app.control.kernels.tick import tick
 from app.headless import hover_loop
+from app.survey.segment_profile import segment_reference
 
-TWO_PI = 2.0 * math.pi
 # segment columns
 (SG_T0, SG_T1, SG_P0N, SG_P0E, SG_P0D, SG_UN, SG_UE, SG_UD, SG_L, SG_ACC, SG_VPK, SG_TACC, SG_T, SG_YAW0, SG_DYAW,
  SG_IS_LINE, SG_LINE) = range(17)
@@ -100,28 +101,11 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
                 cam_next = 0
                 cam_s_next = cam_s[cam_off[line]] if cam_n > 0 else math.inf
         if have_seg:
-            tau = t - sg[SG_T0]
-            L, a_acc, v_pk, t_acc, T = sg[SG_L], sg[SG_ACC], sg[SG_VPK], sg[SG_TACC], sg[SG_T]
-            if tau >= T:
-                sd, v = L, 0.0
-            elif tau < t_acc:
-                sd, v = 0.5 * a_acc * tau * tau, a_acc * tau
-            elif tau > T - t_acc:
-                r = T - tau
-                sd, v = L - 0.5 * a_acc * r * r, a_acc * r
-            else:
-                sd, v = 0.5 * v_pk * t_acc + v_pk * (tau - t_acc), v_pk
-            dyaw = sg[SG_DYAW]
-            if dyaw != 0.0:
-                yaw = sg[SG_YAW0] + dyaw * (sd / L if L > 0 else 1.0)
-                yaw = (yaw + math.pi) % TWO_PI - math.pi
-            else:
-                yaw = sg[SG_YAW0]
             s[S_MODE] = 0.0
-            s[S_POS], s[S_POS + 1], s[S_POS + 2] = sg[SG_P0N] + sd * sg[SG_UN], sg[SG_P0E] + sd * sg[SG_UE], \
-                sg[SG_P0D] + sd * sg[SG_UD]
-            s[S_VEL], s[S_VEL + 1], s[S_VEL + 2] = v * sg[SG_UN], v * sg[SG_UE], v * sg[SG_UD]
-            s[S_YAW] = yaw
+            (s[S_POS], s[S_POS + 1], s[S_POS + 2], s[S_VEL], s[S_VEL + 1], s[S_VEL + 2], s[S_YAW],
+             _sd) = segment_reference(t - sg[SG_T0], sg[SG_T], sg[SG_L], sg[SG_ACC], sg[SG_VPK], sg[SG_TACC],
+                                      sg[SG_P0N], sg[SG_P0E], sg[SG_P0D], sg[SG_UN], sg[SG_UE], sg[SG_UD],
+                                      sg[SG_YAW0], sg[SG_DYAW])
         # --- measure; camera trigger on the navigation solution ----------------------------
         roll, pitch, yw = rb.quat_to_euler(state[6], state[7], state[8], state[9])
         sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t_sim, roll, pitch, yw, state[10], state[11],
