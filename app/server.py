@@ -116,7 +116,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.include_router(margins_route.router)
     app.include_router(sweep_routes.router)
     app.include_router(mission_routes.router)  # the live survey (issue 12)
-    app.include_router(survey_router(survey))  # before the static mount at "/", which would shadow it
+    app.include_router(survey_router(survey, costly))  # before the static mount at "/", which would shadow it
     if viser_port is not None:  # the 3D view behind this port too (/viser/…), before the static mount
         from app.view.proxy import viser_proxy_router
         app.include_router(viser_proxy_router())

@@ -111,6 +111,13 @@ def plan_preview(config: SurveyConfig) -> dict:
                          for t in plan.triggers]}
 
 
+def plan_preview_json(config: SurveyConfig) -> bytes:
+    """``plan_preview`` as the JSON bytes of the HTTP answer (built and encoded in one go, in a
+    worker process: a 20 000-photo preview is ~0.2 s of CPU)."""
+    import json
+    return json.dumps(plan_preview(config), allow_nan=False, separators=(",", ":")).encode("utf-8")
+
+
 PIPELINE_NUMBERS = ("dem_vertical_rmse_m", "dem_horizontal_rmse_m", "dem_relative_vertical_rmse_m",
                     "dem_vertical_bias_m", "dem_rmse_m")
 
@@ -307,8 +314,9 @@ def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
     threading.Thread(target=watch, name="gustguard-exit-with-parent", daemon=True).start()
 
 
-def survey_router(service: SurveyService):
-    """FastAPI router for ``/api/survey`` (see the module docstring)."""
+def survey_router(service: SurveyService, work=None):
+    """FastAPI router for ``/api/survey`` (see the module docstring). ``work``: where a plan
+    preview is built (``app.api.costly.CostlyWork``: its worker process); None: in a thread."""
     from fastapi import APIRouter, Body, HTTPException, Query
     from fastapi.concurrency import run_in_threadpool
     from fastapi.responses import Response
@@ -323,8 +331,10 @@ def survey_router(service: SurveyService):
                                 detail=[{"loc": ["body"], "msg": str(exc), "type": "value_error"}]) from None
 
     @router.post("/plan", summary="Plan a survey (nothing is flown): counts, lines, trigger points")
-    def plan(body: SurveySettings | None = Body(default=None)) -> dict:
-        return plan_preview(_config(body))
+    async def plan(body: SurveySettings | None = Body(default=None)) -> Response:
+        config = _config(body)  # refused here (422) before anything is built: the count is closed-form
+        text = plan_preview_json(config) if work is None else await work.run(plan_preview_json, config)
+        return Response(content=text, media_type="application/json")
 
     @router.post("", status_code=202, summary="Fly a survey in the background (409 while one is running)")
     async def start(body: SurveySettings | None = Body(default=None)) -> dict:
