@@ -13,6 +13,7 @@ const page = {
   editedGains: new Set(),
   stream: null,
   streamFrames: 0,
+  onState: [],        // called with every state the stream brings (static/plots.js keeps its samples)
 };
 window.__gustguard = page; // for tests and for curious operators
 
@@ -124,6 +125,9 @@ function connectStream() {
     page.state = JSON.parse(ev.data);
     page.streamFrames += 1;
     page.dirty = true;
+    for (const fn of page.onState) {
+      try { fn(page.state); } catch (err) { console.error(err); }
+    }
   };
   ws.onclose = () => {
     setText("st-stream", "LOST — retrying", "bad");
@@ -306,8 +310,8 @@ function observerText(s) {
   const fx = -e.pitch, fy = e.roll, y = yaw * Math.PI / 180;
   const n = fx * Math.cos(y) - fy * Math.sin(y), east = fx * Math.sin(y) + fy * Math.cos(y);
   const mag = Math.hypot(n, east);
-  if (mag < 0.05) return "δ̂ ≈ 0";
-  return `δ̂ ${mag.toFixed(1)} rad/s², as if from ${fmtBearing((bearing(n, east) + 180) % 360)}`;
+  if (mag < 0.05) return "≈ 0";
+  return `${mag.toFixed(1)} rad/s², as if from ${fmtBearing((bearing(n, east) + 180) % 360)}`;
 }
 
 function linkText(link) {
