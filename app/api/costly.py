@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import importlib
 import json
 import logging
 import multiprocessing
@@ -29,6 +30,7 @@ log = logging.getLogger(__name__)
 WORKER_NICE = 10  # the worker yields the CPU to the flight loop's process when both want it
 MAX_PENDING = 4
 TIMEOUT_S = 30.0
+PRELOADED = ("app.survey.dashboard", "app.recording.replay_frames", "app.control.margins_report")
 
 
 class WorkBusy(RuntimeError):
@@ -50,6 +52,8 @@ def _worker_init(parent_pid: int) -> None:
     from app.survey.dashboard import exit_with_parent
 
     exit_with_parent(parent_pid)
+    for module in PRELOADED:  # a request's first job does not wait for its imports
+        importlib.import_module(module)
 
 
 def _ready() -> bool:
@@ -87,7 +91,9 @@ class CostlyWork:
     def pending(self) -> int:
         return self._pending
 
-    async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
+    async def run(self, fn: Callable[..., Any], *args: Any, timeout_s: float | None = None) -> Any:
+        """``fn(*args)`` in the worker; ``timeout_s``: this job's limit (default: the pool's)."""
+        timeout_s = self.timeout_s if timeout_s is None else timeout_s
         with self._lock:
             if self._pending >= self.max_pending:
                 self.refused += 1
@@ -96,11 +102,11 @@ class CostlyWork:
         try:
             future = self._executor().submit(fn, *args)
             try:
-                return await asyncio.wait_for(asyncio.wrap_future(future), self.timeout_s)
+                return await asyncio.wait_for(asyncio.wrap_future(future), timeout_s)
             except asyncio.TimeoutError:
-                log.warning("a costly job ran over %.0f s: its worker is replaced", self.timeout_s)
+                log.warning("a costly job ran over %.0f s: its worker is replaced", timeout_s)
                 self._replace()
-                raise TimeoutError(f"the request's computation ran over {self.timeout_s:g} s") from None
+                raise TimeoutError(f"the request's computation ran over {timeout_s:g} s") from None
             except concurrent.futures.process.BrokenProcessPool:
                 self._replace()
                 raise TimeoutError("the worker computing the request stopped; try again") from None

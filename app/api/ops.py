@@ -7,14 +7,16 @@ checks the token before any of this runs) and is journalled by the SourceHolder.
 """
 from __future__ import annotations
 
+import asyncio
 import math
 import re
+import time
 from pathlib import Path
 from typing import Literal, Optional, Union
 
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import StreamingResponse
+from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from app.api.log_download import log_download, telemetry_download
@@ -22,6 +24,7 @@ from app.live.flight import FAULT_FIELDS
 from app.limits import Limit
 from app.recording.recorder import list_sessions, telemetry_parts
 from app.recording.replay import MAX_SPEED, ReplaySource
+from app.recording.replay_frames import load_part
 from app.live.source import NotSupported
 
 router = APIRouter(prefix="/api")
@@ -30,6 +33,7 @@ LOG_FILES = {"telemetry.csv": "text/csv; charset=utf-8", "events.jsonl": "applic
              "mavlink.tlog": "application/octet-stream"}  # the .tlog only on a MAVLink link
 REPLAY_SPEED = Limit("speed", "× real time", 0.0, MAX_SPEED, min_exclusive=True, description="playback speed (1 = real time)")
 FAULT_DURATION = Limit("duration_s", "s", 0.0, 10.0, min_exclusive=True, description="simulated seconds")
+REPLAY_PART_TIMEOUT_S = 600.0  # one telemetry file (a 32 MB segment reads in ~5 s on a quiet core)
 SENSOR_ALIASES = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad", "p": "rate_p_rad_s",
                   "q": "rate_q_rad_s", "r": "rate_r_rad_s", "north": "pos_n_m", "east": "pos_e_m", "down": "pos_d_m"}
 
@@ -68,6 +72,16 @@ class ReplayIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     name: str = Field(max_length=64, description="a session name from GET /api/logs")
     speed: REPLAY_SPEED.field() = Field(1.0, description=REPLAY_SPEED.description)
+    wait: StrictBool = Field(True, description="true: answer once the recording is loaded and playing; false: "
+                                               "answer at once (202) and load it in the background (GET /api/replay "
+                                               "shows the progress)")
+
+
+class ReplayLoadOut(BaseModel):
+    name: str
+    progress: float = Field(description="fraction of the recording's telemetry read, 0..1")
+    elapsed_s: float
+    error: Optional[str] = Field(None, description="why the last load failed (the live flight stays shown)")
 
 
 class ReplaySpeedIn(BaseModel):
@@ -99,6 +113,8 @@ class ReplayOut(BaseModel):
         None, description="the record holds the gains from the session start on (format 2); false: an older "
                           "session, a gain is known (and in the state's gains) only from its first recorded change on")
     record_note: Optional[str] = Field(None, description="what the record does not hold, in words (null: nothing missing)")
+    loading: Optional[ReplayLoadOut] = Field(None, description="a recording being loaded in the background (or the "
+                                                               "last load's failure), null otherwise")
 
 
 class InjectIn(BaseModel):
@@ -141,14 +157,17 @@ def _session_dir(request: Request, name: str) -> Path:
 def _replay_out(request: Request) -> dict:
     holder = request.app.state.source
     replay = holder.replay
+    load = getattr(request.app.state, "replay_load", None)
+    loading = None if load is None else load.status()
     if replay is None:
-        return {"active": False}
+        return {"active": False, "loading": loading}
     snap = replay.snapshot()
     settings = replay.settings
     return {"active": True, "name": holder.replay_name, "speed": replay.speed, "paused": snap.paused,
             "t_s": snap.t_s, "session_t_s": snap.session_t_s, "start_s": replay.start_s, "end_s": replay.end_s,
             "restarts": replay.restarts, "session_time": "inferred" if replay.session_time_inferred else "recorded",
-            "recorded_source": settings.source, "gains_complete": settings.complete, "record_note": settings.note}
+            "recorded_source": settings.source, "gains_complete": settings.complete, "record_note": settings.note,
+            "loading": loading}
 
 
 # -- logs and recording -------------------------------------------------------------------------------
@@ -198,16 +217,23 @@ def get_replay(request: Request) -> dict:
     return _replay_out(request)
 
 
-@router.post("/replay", response_model=ReplayOut,
+@router.post("/replay", response_model=ReplayOut, responses={202: {"description": "loading (wait: false)"}},
              summary="Replay a recorded session in the dashboard (same plots and 3D view; read-only)")
-async def start_replay(body: ReplayIn, request: Request) -> dict:
+async def start_replay(body: ReplayIn, request: Request):
     path = _session_dir(request, body.name)
+    state = request.app.state
+    load = getattr(state, "replay_load", None)
+    if load is not None and load.running:
+        raise HTTPException(409, f"{load.name} is being loaded; wait for it (GET /api/replay)")
+    load = state.replay_load = ReplayLoad(body.name, path)
+    task = asyncio.create_task(load.run(state, body.speed))
+    task.add_done_callback(lambda t: t.cancelled() or t.exception())  # a failure is in the status, not the log
+    if not body.wait:
+        return JSONResponse(status_code=202, content=_replay_out(request))
     try:
-        replay = await run_in_threadpool(ReplaySource, path, body.speed)  # reads the CSV
+        await asyncio.shield(task)
     except ValueError as exc:  # an empty log
         raise HTTPException(409, str(exc))
-    replay.start()
-    request.app.state.source.start_replay(replay, body.name)
     return _replay_out(request)
 
 
@@ -221,6 +247,54 @@ def replay_speed(body: ReplaySpeedIn, request: Request) -> dict:
 def stop_replay(request: Request) -> dict:
     request.app.state.source.stop_replay()
     return _replay_out(request)
+
+
+class ReplayLoad:
+    """A recording being loaded for a replay: its telemetry files are read one by one in the
+    costly-work process (app/api/costly.py: nothing of it runs in the flight loop's process but
+    the hand-over), so the progress is the share of the telemetry's bytes read."""
+
+    def __init__(self, name: str, path: Path) -> None:
+        self.name, self.path = name, path
+        self.parts = telemetry_parts(path)
+        self.sizes = [_file_bytes(p) for p in self.parts]
+        self.done_bytes = 0
+        self.started = time.monotonic()
+        self.running = True
+        self.error: Optional[str] = None
+
+    def status(self) -> Optional[dict]:
+        if not self.running and self.error is None:
+            return None
+        total = max(1, sum(self.sizes))
+        return {"name": self.name, "progress": min(1.0, self.done_bytes / total),
+                "elapsed_s": time.monotonic() - self.started, "error": self.error}
+
+    async def run(self, state, speed: float) -> None:
+        try:
+            work = getattr(state, "costly", None)
+            parts = []
+            for part, size in zip(self.parts, self.sizes):
+                if work is not None:
+                    parts.append(await work.run(load_part, part, timeout_s=REPLAY_PART_TIMEOUT_S))
+                else:
+                    parts.append(await run_in_threadpool(load_part, part))
+                self.done_bytes += size
+            replay = await run_in_threadpool(ReplaySource, self.path, speed, parts)
+            replay.start()
+            state.source.start_replay(replay, self.name)
+        except Exception as exc:
+            self.error = f"{type(exc).__name__}: {exc}"
+            raise
+        finally:
+            self.running = False
+
+
+def _file_bytes(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
 
 
 # -- diagnostics ------------------------------------------------------------------------------------------------

@@ -32,10 +32,13 @@ import threading
 import time
 from pathlib import Path
 from types import MappingProxyType
-from typing import Iterable, Mapping, Optional
+from typing import Iterable, Mapping, Optional, Sequence
+
+import numpy as np
 
 from app.control.params import Gains
-from app.recording.recorder import SessionClock, read_events, read_telemetry
+from app.recording.recorder import SessionClock, read_events
+from app.recording.replay_frames import FrameStore, TelemetryPart, concat_times, load_parts, recorded_times_usable
 from app.live.snapshot import Snapshot
 from app.live.source import NotSupported, WindSettings
 
@@ -76,16 +79,12 @@ def infer_session_times(flight_times: Iterable[float]) -> list[float]:
     return [clock.advance(t)[0] for t in flight_times]
 
 
-def runs_of(frames: list[Snapshot]) -> list[Run]:
-    """The runs of the flight in a recording, split where the flight time goes back."""
-    runs: list[Run] = []
-    first = 0
-    for i in range(1, len(frames) + 1):
-        if i == len(frames) or frames[i].t_s < frames[i - 1].t_s:
-            a, b = frames[first], frames[i - 1]
-            runs.append(Run(a.t_s, b.t_s, a.session_t_s, b.session_t_s))
-            first = i
-    return runs
+def _runs_from_times(flight_t: np.ndarray, session_t: np.ndarray) -> list[Run]:
+    """The runs of the flight in a recording, split where the flight time goes back (from the
+    frames' flight and session times)."""
+    starts = [0, *(np.flatnonzero(np.diff(flight_t) < 0) + 1).tolist(), len(flight_t)]
+    return [Run(float(flight_t[a]), float(flight_t[b - 1]), float(session_t[a]), float(session_t[b - 1]))
+            for a, b in zip(starts, starts[1:])]
 
 
 def _is_live_reset(e: dict) -> bool:
@@ -224,30 +223,32 @@ def read_settings(session_dir: Path | str, runs: Optional[list[Run]] = None) -> 
 
 
 class ReplaySource:
+    """``parts``: the session's telemetry as ``replay_frames.load_part`` read it (e.g. in a worker
+    process); None: read here. The frames are held compressed (``replay_frames.FrameStore``)."""
+
     source = "replay"
 
-    def __init__(self, session_dir: Path | str, speed: float = 1.0) -> None:
+    def __init__(self, session_dir: Path | str, speed: float = 1.0,
+                 parts: Optional[Sequence[TelemetryPart]] = None) -> None:
         self.session_dir = Path(session_dir)
-        frames = list(read_telemetry(self.session_dir))  # every segment of a rotated session, in order
-        if not frames:
+        parts = load_parts(self.session_dir) if parts is None else list(parts)  # every segment, in order
+        flight_t, recorded = concat_times(parts)
+        if not len(flight_t):
             raise ValueError(f"{self.session_dir.name}: the log holds no telemetry")
-        times = [f.session_t_s for f in frames]
         # format 3 on: the recorder's session time; before (no such column), inferred from the flight times
-        self.session_time_inferred = not all(
-            t is not None and math.isfinite(t) for t in times) or any(b < a for a, b in zip(times, times[1:]))
-        if self.session_time_inferred:
-            times = infer_session_times(f.t_s for f in frames)
-            frames = [dataclasses.replace(f, session_t_s=t) for f, t in zip(frames, times)]
-        self.frames = frames
+        self.session_time_inferred = not recorded_times_usable(recorded)
+        times = np.asarray(infer_session_times(flight_t.tolist()), dtype=float) if self.session_time_inferred \
+            else recorded
+        self.frames = FrameStore(parts, times)
         self._times = times  # non-decreasing: what the replay clock plays through and seeks in
-        runs = runs_of(frames)
+        runs = _runs_from_times(flight_t, times)
         self.restarts = len(runs) - 1  # where the flight time went back (a reset, a reboot)
         self.settings = read_settings(self.session_dir, runs if self.session_time_inferred else None)
         self._lock = threading.Lock()
         self._speed = 1.0
         self._paused = False
         self._anchor_wall = time.monotonic()
-        self._anchor_t = self._times[0]
+        self._anchor_t = float(self._times[0])
         self.set_speed(speed)
 
     # -- replay controls -------------------------------------------------------
@@ -266,22 +267,22 @@ class ReplaySource:
     @property
     def start_s(self) -> float:
         """Session time of the first frame (its flight time too)."""
-        return self._times[0]
+        return float(self._times[0])
 
     @property
     def end_s(self) -> float:
         """Session time of the last frame: the whole recording, across its resets."""
-        return self._times[-1]
+        return float(self._times[-1])
 
     @property
     def duration_s(self) -> float:
-        return self._times[-1] - self._times[0]
+        return self.end_s - self.start_s
 
     def _replay_time(self) -> float:
         if self._paused:
             return self._anchor_t
         t = self._anchor_t + (time.monotonic() - self._anchor_wall) * self._speed
-        return min(t, self._times[-1])
+        return min(t, self.end_s)
 
     # -- FlightSource --------------------------------------------------------
     def start(self) -> None:
@@ -293,7 +294,7 @@ class ReplaySource:
     def snapshot(self) -> Snapshot:
         with self._lock:
             t = self._replay_time()
-        i = max(0, bisect.bisect_right(self._times, t) - 1)
+        i = max(0, int(np.searchsorted(self._times, t, side="right")) - 1)
         frame = self.frames[i]  # shows its flight time as recorded; frame.session_t_s is where it is
         gains = self.settings.gains_at(frame.session_t_s, frame.compensation)
         return dataclasses.replace(frame, source="replay", paused=self._paused, gains=gains,
@@ -321,13 +322,13 @@ class ReplaySource:
     def reset(self) -> None:
         """Back to the start of the recording."""
         with self._lock:
-            self._anchor_t = self._times[0]
+            self._anchor_t = self.start_s
             self._anchor_wall = time.monotonic()
 
     def seek(self, session_t_s: float) -> None:
         """Go to this session time (clamped to the recording), paused or playing as before."""
         with self._lock:
-            self._anchor_t = min(max(float(session_t_s), self._times[0]), self._times[-1])
+            self._anchor_t = min(max(float(session_t_s), self.start_s), self.end_s)
             self._anchor_wall = time.monotonic()
 
     def set_paused(self, paused: bool) -> None:
