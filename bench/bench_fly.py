@@ -1,4 +1,4 @@
-"""Benchmark: a headless hover at 1 kHz (observer, controllers, physics, recording) — issue 14.
+"""Benchmark: a headless hover at 1 kHz (observer, controllers, physics, recording).
 
 Prints, side by side in one run, for DHGO with compensation, the PID baseline and the ESO:
 - the compiled loop (app/headless/hover_loop.py, what ``gustguard fly`` runs): the loop alone and the whole
@@ -7,7 +7,7 @@ Prints, side by side in one run, for DHGO with compensation, the PID baseline an
   same compiled tick kernel), the baseline the compiled loop is measured against;
 - ``fly_hover_batch``: vehicle-steps per second with the flights on all cores.
 Wall and CPU time are both printed: on a shared box the wall time is the CPU time stretched by
-the other jobs. Target (issue 14): ≥ 100× real time; the batch ≥ 5 M vehicle-steps/s.
+the other jobs. Target: ≥ 100× real time; the batch ≥ 5 M vehicle-steps/s.
 
     python bench/bench_fly.py [--duration 60] [--batch 8] [--batch-duration 20]
 """

@@ -1,4 +1,4 @@
-"""What flying the live survey costs the real-time loop (issue 12): CPU per tick of the survey
+"""What flying the live survey costs the real-time loop: CPU per tick of the survey
 (``LiveMission.tick``: the trajectory, the camera, the statistics) against the hover
 (``SimVehicle.tick``), and the loop's tick lateness over a few seconds of real time, hovering
 and flying a small survey. Printed figures, no assertions (the box is shared).

@@ -24,7 +24,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-BUDGET_NS = 2 / 5.0e6 * 1e9  # ns per step per core at issue 14's 5 M vehicle-steps/s on 2 cores
+BUDGET_NS = 2 / 5.0e6 * 1e9  # ns per step per core at the target of 5 M vehicle-steps/s on 2 cores
 _LIBM = re.compile(r"_*(?:ieee754_)?(sincos|sin|cos|tan|atan2|asin|acos|exp|log|hypot|pow)(?:_fma|_avx2|_sse2)?"
                    r"(?:@.*)?")
 _LINE = re.compile(r"\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(\S.*)$")

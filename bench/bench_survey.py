@@ -3,16 +3,16 @@ PID baseline and compensation, in the paper's wind.
 
 Prints, per run, the simulated seconds, the wall time of the flight, the real-time factor and
 µs per tick, and the wall time of the assessment (photo quality, DEM at 224 check points and
-its four-way breakdown).  Target (issue 5): each run under a minute; issue 14: the flight ≤ 10 s at 1 kHz.
+its four-way breakdown).  Target: each run under a minute, the flight ≤ 10 s at 1 kHz.
 
     python bench/bench_survey.py [--rate 500] [--rate 1000] [--turbulence sines|dryden] [--parallel]
 
 Each run is flown in this process, one after the other (nothing else competes for the core),
-at every ``--rate`` given (default: 1000 Hz, the survey's default since issue 14, and 500 Hz), with the direct
+at every ``--rate`` given (default: 1000 Hz, the survey's default, and 500 Hz), with the direct
 pipeline.  ``--parallel`` also times ``run_survey`` with the two runs in two processes, as
 ``gustguard survey`` does.
 
-``--sfm`` times one run of the structure-from-motion pipeline (issue 11's goal: flight + tie
+``--sfm`` times one run of the structure-from-motion pipeline (target: flight + tie
 points + bundle adjustment + DEM ≤ 60 s) stage by stage; ``--sfm-only`` skips the rest.
 The process's CPU time is printed next to the wall time, and the load average beside them:
 on a shared machine the wall time is the CPU time stretched by the other jobs.

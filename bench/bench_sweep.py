@@ -1,6 +1,6 @@
 """Benchmark: sweep throughput in vehicle-steps per second, measured side by side in one run —
 one process, the local pool on all cores, and (with --ray) a local Ray — on the same grid, and
-whether the three give the same cases. Target (issue 14): ≥ 5 M vehicle-steps/s on a 2-core
+whether the three give the same cases. Target: ≥ 5 M vehicle-steps/s on a 2-core
 machine (needs the compiled, batched tick; the per-tick Python path gives thousands).
 
     python bench/bench_sweep.py [--grid small|default] [--seeds N] [--duration 30] [--hs 30] [--cs 1] [--ray]
@@ -23,7 +23,7 @@ from app.sweep.cli import sweep_result
 from app.sweep.grid import SweepOptions
 from app.sweep.runner import default_workers
 
-TARGET_STEPS_PER_S = 5.0e6  # issue 14's goal on this 2-core machine
+TARGET_STEPS_PER_S = 5.0e6  # the target on this 2-core machine
 
 
 def _floats(text: str) -> tuple[float, ...]:

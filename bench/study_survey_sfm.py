@@ -1,4 +1,4 @@
-"""Study (issue 11): the DEM with and without compensation, both pipelines, fixed vs gimbal
+"""Study: the DEM with and without compensation, both pipelines, fixed vs gimbal
 mount, rolling-shutter readout 0 / 33 / 74 ms, in the seed's wind with standard GNSS.
 
 Each (seed, compensation) is flown ONCE (the default survey, 189 photos) with the camera's

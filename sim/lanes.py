@@ -1,5 +1,5 @@
 """Four vehicles in the lanes of one AVX register: a numba type under which the scalar kernels
-compile unchanged (issue 14's batch route).
+compile unchanged (the sweep's batch of flights flies four at a time in them).
 
 ``Lane4`` is four float64 values held as an LLVM ``<4 x double>``: ``+ - * /``, unary ``-``,
 ``abs`` and ``math.sqrt`` on it are one vector instruction each, with a float64 on either side
