@@ -14,49 +14,15 @@ import httpx
 import pytest
 
 from app.control.params import PARAM_SPECS
-from dashboard_proc import CHROMIUM_ARGS, REPO, api_state, launched_chromium
+from browser_page import ARTIFACTS, FRAME_COUNT, SCENE_READY, browser, dashboard, viser_frame  # noqa: F401
+from browser_page import wait_until as _wait
+from dashboard_proc import CHROMIUM_ARGS, REPO, api_state
 
 CHROMIUM = Path("/usr/bin/chromium")
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
-                                                               "(apt-get install -y chromium)")
+pytestmark = [pytest.mark.browser, pytest.mark.slow,
+              pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
+                                                                 "(apt-get install -y chromium)")]
 ARGS = CHROMIUM_ARGS
-ARTIFACTS = REPO / "test-artifacts"
-SCENE_READY = "() => window.__viserSceneTree && '/quad/body' in window.__viserSceneTree.getState()"
-FRAME_COUNT = "() => window.__viserTestpoints.rendererInfo.render.frame"
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with launched_chromium() as b:
-        yield b
-
-
-@pytest.fixture(scope="module")
-def dashboard(server, browser):
-    """The operator page, with the viser view embedded, loaded once for the module."""
-    ARTIFACTS.mkdir(exist_ok=True)
-    page = browser.new_page(viewport={"width": 1500, "height": 950})
-    page.set_default_timeout(120_000)  # the page shares its main thread with the software-WebGL 3D view
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    page.goto(server.base + f"/?token={server.token}", timeout=60_000)  # the login URL serve prints
-    page.wait_for_function("() => window.__gustguard && window.__gustguard.streamFrames > 3", timeout=60_000)
-    assert "token" not in page.url  # taken into sessionStorage and removed from the address bar
-    page.errors = errors
-    yield page
-    page.close()
-
-
-def viser_frame(page, server):
-    """The embedded 3D view: served behind the page's own port (/viser/t/<tab>/, app/view/proxy.py)."""
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        for frame in page.frames:
-            if frame.url.startswith(server.base + "/viser/t/"):
-                return frame
-        page.wait_for_timeout(200)
-    raise AssertionError(f"no viser iframe among {[f.url for f in page.frames]}")
-
 
 PANEL_UNLOCKED = ("() => { const b = [...document.querySelectorAll('button')]"
                   ".find((x) => x.textContent.trim() === 'Pause'); return b && !b.disabled; }")
@@ -186,15 +152,6 @@ def test_viser_panel_and_api_stay_in_sync(server, browser, dashboard):
         httpx.put(server.base + "/api/gains", json={"obs_h": 30.0}, timeout=10, headers=server.auth)
         httpx.post(server.base + "/api/pause", json={"paused": False}, timeout=10, headers=server.auth)
         page.close()
-
-
-def _wait(predicate, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.1)
-    raise AssertionError("condition not met in time")
 
 
 def test_page_says_when_compensation_is_re_engaging_after_an_observer_gain_change(dashboard, server):

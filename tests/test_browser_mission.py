@@ -18,7 +18,8 @@ from dashboard_proc import launched_chromium, wait_for
 from viser_client import RawViserClient
 
 CHROMIUM = Path("/usr/bin/chromium")
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
+pytestmark = [pytest.mark.browser, pytest.mark.slow,
+              pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")]
 
 
 def test_fly_it_live_from_the_page(server):

@@ -1,13 +1,18 @@
 """The page's position-compensation switch, wind estimate and 3D wind-estimate arrow, in headless
-Debian Chromium against a real ``gustguard serve`` (fixtures from test_browser)."""
+Debian Chromium against a real ``gustguard serve`` (fixtures from browser_page)."""
 from __future__ import annotations
 
 import re
 
 import httpx
+import pytest
 
-from tests.test_browser import (SCENE_READY, _wait, api_state, browser, dashboard, pytestmark,  # noqa: F401
-                                viser_frame)
+from browser_page import SCENE_READY, browser, dashboard, viser_frame  # noqa: F401
+from browser_page import wait_until as _wait
+from dashboard_proc import CHROMIUM, api_state
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow,
+              pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")]
 
 
 def test_position_switch_is_named_for_a_screen_reader_and_flips_comp_pos_live(dashboard, server):
@@ -56,4 +61,4 @@ def test_wind_estimate_shows_in_km_h_beside_the_true_wind_and_in_the_3d_view(das
     frame = viser_frame(page, server)
     frame.wait_for_function(SCENE_READY, timeout=90_000)
     nodes = frame.evaluate("() => Object.keys(window.__viserSceneTree.getState())")
-    assert "/wind_estimate" in nodes and "/wind_estimate_label" in nodes
+    assert "/wind_estimate" in nodes and "/aircraft/wind" in nodes  # the estimate's text: below the aircraft's tag

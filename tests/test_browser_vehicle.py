@@ -13,7 +13,8 @@ from dashboard_proc import REPO, ServerProcess, api_state, launched_chromium, wa
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 CHROMIUM = Path("/usr/bin/chromium")
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
+pytestmark = [pytest.mark.browser, pytest.mark.slow,
+              pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")]
 ARTIFACTS = REPO / "test-artifacts"
 TAKEOFF_ALT_M = 4.0
 

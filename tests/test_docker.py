@@ -23,6 +23,8 @@ import pytest
 
 from dashboard_proc import REPO, free_port
 
+pytestmark = [pytest.mark.docker, pytest.mark.slow]
+
 REQUIRE = os.environ.get("GUSTGUARD_REQUIRE_DOCKER") == "1"
 IMAGE = os.environ.get("GUSTGUARD_DOCKER_IMAGE", "gustguard:test")
 BUILD_TIMEOUT_S = 1800  # from scratch on a loaded 2-core box; cached layers take seconds

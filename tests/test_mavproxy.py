@@ -28,8 +28,9 @@ from app.vehicles.mavlink_vehicle.config import HOME_ALT_AMSL_M, HOME_LAT_DEG, H
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("MAVProxy") is None or not Path(MAVPROXY).exists(),
-                                reason="MAVProxy is not installed (pip install mavproxy; heavy, optional)")
+pytestmark = [pytest.mark.mavproxy, pytest.mark.slow,
+              pytest.mark.skipif(importlib.util.find_spec("MAVProxy") is None or not Path(MAVPROXY).exists(),
+                                 reason="MAVProxy is not installed (pip install mavproxy; heavy, optional)")]
 ANSI = re.compile(rb"\x1b\[[0-9;?]*[A-Za-z]")
 
 

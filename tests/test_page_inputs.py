@@ -20,8 +20,9 @@ import pytest
 from dashboard_proc import REPO, ServerProcess, launched_chromium
 
 CHROMIUM = Path("/usr/bin/chromium")
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
-                                                               "(apt-get install -y chromium)")
+pytestmark = [pytest.mark.browser, pytest.mark.slow,
+              pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium "
+                                                                 "(apt-get install -y chromium)")]
 ARTIFACTS = REPO / "test-artifacts"
 READY = "() => window.__gustguard && window.__gustguard.streamFrames > 3 && document.querySelector('#gain-obs_h')"
 INTERACTIVE_ROLES = {"button", "switch", "checkbox", "textbox", "spinbutton", "combobox", "listbox", "link", "slider",

@@ -9,7 +9,8 @@ import pytest
 
 from dashboard_proc import CHROMIUM, ServerProcess, launched_chromium
 
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
+pytestmark = [pytest.mark.browser, pytest.mark.slow,
+              pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")]
 
 TINY = {"area_north_m": 20, "area_east_m": 10, "altitude_m": 40, "check_points": 30, "seed": 2}
 
