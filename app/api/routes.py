@@ -11,7 +11,7 @@ from fastapi.concurrency import run_in_threadpool
 
 from app import wind_spec
 from app.api.schemas import (CompensationIn, CompensationOut, GainsPatch, Health, LoopStats, ParamOut, PauseIn,
-                             PauseOut, State, WindIn)
+                             PauseOut, SpeedupIn, SpeedupOut, State, WindIn)
 from app.api.state_json import state_dict
 from app.control.params import PARAM_SPECS, ParamError, updated_gains
 from app.live.source import FlightSource, NotSupported, WindSettings
@@ -23,10 +23,16 @@ def _source(request: Request) -> FlightSource:
     return request.app.state.source
 
 
-@router.get("/health", response_model=Health, summary="Liveness, source and measured loop rate")
+@router.get("/health", response_model=Health,
+            summary='Liveness, source and measured loop rate; "starting" (with the reason) until the loop runs')
 def health(request: Request) -> dict:
     snap = _source(request).snapshot()
-    return {"status": "ok", "source": snap.source, "loop_hz": snap.loop_hz,
+    live = getattr(request.app.state, "live_source", None)
+    status_snap = live.snapshot() if live is not None else snap  # a replay shown: the live loop's state
+    starting = status_snap.status == "starting"
+    return {"status": "starting" if starting else "ok",
+            "starting_reason": status_snap.starting_reason if starting else None,
+            "source": snap.source, "loop_hz": snap.loop_hz, "speedup": status_snap.speedup,
             "viser_port": getattr(request.app.state, "viser_port", None)}
 
 
@@ -113,6 +119,15 @@ def pause(body: PauseIn, request: Request) -> dict:
     return {"paused": fresh_snapshot(source).paused}
 
 
+@router.put("/sim/speedup", response_model=SpeedupOut,
+            summary="The built-in simulator's pace: simulated seconds per real second, 1-10 (409 for a real vehicle)")
+def put_speedup(body: SpeedupIn, request: Request) -> dict:
+    source = _source(request)
+    speedup = source.set_speedup(body.speedup)  # NotSupported → 409
+    snap = fresh_snapshot(source)
+    return {"speedup": speedup, "sim_time_s": snap.t_s, "real_time_s": snap.real_time_s}
+
+
 @router.get("/debug/loop", response_model=LoopStats, summary="Loop timing: rate, ticks, overruns, lateness percentiles")
 def debug_loop(request: Request, last: int = Query(5000, ge=10, le=1_000_000, description="ticks to use")) -> dict:
     source = _source(request)
@@ -122,7 +137,7 @@ def debug_loop(request: Request, last: int = Query(5000, ge=10, le=1_000_000, de
     samples = _copy_tail(lateness, last)
     return {"source": source.source, "loop_hz": source.snapshot().loop_hz, "ticks": int(getattr(source, "ticks", 0)),
             "overruns": int(getattr(source, "overruns", 0)), "samples": len(samples),
-            "lateness_ms": percentiles_ms(samples)}
+            "lateness_ms": percentiles_ms(samples), "speedup": source.snapshot().speedup}
 
 
 def fresh_snapshot(source: FlightSource, timeout_s: float = 0.5):

@@ -7,15 +7,30 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, create_model
 
 from app import wind_spec
 from app.control.params import PARAM_SPECS
+from app.live.speedup import SPEEDUP
 
 WindModel = Literal[wind_spec.MODELS]  # type: ignore[valid-type]
 
 
 class Health(BaseModel):
-    status: Literal["ok"]
+    status: Literal["ok", "starting"] = Field(
+        description='"starting" until the flight loop runs (nothing flies, every action is refused), then "ok"')
+    starting_reason: Optional[str] = Field(None, description="what it is doing while starting, for the operator")
     source: str = Field(description='"sim" or "mavlink"')
     loop_hz: float = Field(description="measured loop rate, Hz")
     viser_port: Optional[int] = Field(None, description="port of the 3D view (viser), on the same host")
+    speedup: float = Field(1.0, description="simulated seconds per real second (built-in simulator)")
+
+
+class SpeedupIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    speedup: SPEEDUP.field() = Field(description=SPEEDUP.description)
+
+
+class SpeedupOut(BaseModel):
+    speedup: float = Field(description="the pace the simulator flies at now")
+    sim_time_s: float = Field(description="simulated time of this flight, s")
+    real_time_s: Optional[float] = Field(None, description="real time this flight has flown, s")
 
 
 class CompensationIn(BaseModel):
@@ -64,6 +79,7 @@ class LoopStats(BaseModel):
     overruns: int = Field(description="ticks dropped because the loop fell more than 0.1 s behind")
     samples: int = Field(description="ticks the lateness figures are computed from")
     lateness_ms: dict[str, float] = Field(description="tick lateness behind schedule: p50, p90, p99, p999, max (ms)")
+    speedup: float = Field(1.0, description="the pace asked (the schedule lateness is measured against)")
 
 
 class State(BaseModel):

@@ -28,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     if previous is signal.default_int_handler:  # an ignored SIGINT stays ignored
         signal.signal(signal.SIGINT, note_and_interrupt)
     try:
+        from app.cli.early_health import answer_before_import  # the standard library only
+
+        answer_before_import(sys.argv[1:] if argv is None else argv)  # `serve`: its port says "starting" now
         from app.cli.main import main as run
 
         return run(argv)

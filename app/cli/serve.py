@@ -2,14 +2,15 @@
 from __future__ import annotations
 
 import argparse
-import errno
 import logging
 import os
 import signal
-import socket
 import sys
+import threading
+import time
 from pathlib import Path
 
+from app.cli.early_health import bind_http_socket
 from app.limits import PORT, Limit, checked_arg_type
 
 LOG_SEGMENT_MB = Limit("log_segment_mb", "MB", 0.01, 4096.0, description="telemetry segment size")
@@ -38,6 +39,11 @@ def add_serve_command(sub) -> None:
     p.add_argument("--mavlink", metavar="CONN", type=checked_arg_type(check_cli_connection, "connection"), help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
     add_wind_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="simulator seed (wind, sensor noise)")
+    from app.live.speedup import SPEEDUP
+
+    p.add_argument("--speedup", type=SPEEDUP.arg_type(), default=1.0, metavar="N",
+                   help="fly the built-in simulator N times faster than real time, 1..10 (default 1; the page "
+                        "and PUT /api/sim/speedup change it live), e.g. 5 to watch a survey in a fifth of its time")
     from app.cli.plant_options import add_plant_arguments
 
     add_plant_arguments(p)
@@ -77,7 +83,7 @@ def sim_loop_config(args: argparse.Namespace):
 
     wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
                       seed=args.seed)
-    return LoopConfig(wind=wind, seed=args.seed, plant=plant_from_args(args))
+    return LoopConfig(wind=wind, seed=args.seed, plant=plant_from_args(args), speedup=getattr(args, "speedup", 1.0))
 
 
 def build_source(args: argparse.Namespace, sim_config=None):
@@ -93,7 +99,16 @@ def build_source(args: argparse.Namespace, sim_config=None):
         return MavlinkSource(args.mavlink)
     from app.live.flight import SimFlightLoop
 
-    return SimFlightLoop(sim_config or sim_loop_config(args))
+    # the vehicle is built in the loop thread: on a first start that compiles the flight code for
+    # tens of seconds, while the server already answers ("starting", GET /api/health)
+    return SimFlightLoop(sim_config or sim_loop_config(args), build_now=False)
+
+
+def _hand_over(server, early, poll_s: float = 0.05) -> None:
+    """Stop the early answers once uvicorn serves (or has given up starting)."""
+    while not server.started and not server.should_exit:
+        time.sleep(poll_s)
+    early.stop()
 
 
 class _Stopped(Exception):
@@ -102,26 +117,6 @@ class _Stopped(Exception):
 
 def _raise_stopped(signum, frame) -> None:
     raise _Stopped(signal.Signals(signum).name)
-
-
-def bind_http_socket(host: str, port: int) -> socket.socket:
-    """The HTTP listening socket, bound before anything else starts (uvicorn would run the
-    start-up — a recorder session, the 3D view — before finding the port busy);
-    ConnectionError (one line, exit 1) when it cannot be had."""
-    try:
-        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM,
-                                                             flags=socket.AI_PASSIVE)[0]
-    except socket.gaierror as exc:
-        raise ValueError(f"--host {host}: {exc.strerror}") from None
-    sock = socket.socket(family, kind, proto)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn: TIME_WAIT leftovers are fine
-    try:
-        sock.bind(address)
-    except OSError as exc:
-        sock.close()
-        raise ConnectionError(f"--port {port}: cannot listen on {host}:{port}: {exc.strerror or exc}"
-                              f"{' (busy: another server is on it)' if exc.errno == errno.EADDRINUSE else ''}") from None
-    return sock
 
 
 def check_port_free(host: str, port: int, option: str) -> None:
@@ -137,7 +132,39 @@ def run_serve(args: argparse.Namespace) -> int:
         raise ValueError("--port and --viser-port must differ")
     if getattr(args, "demo_survey", False) and args.source != "sim":
         raise ValueError("--demo-survey flies the built-in simulator (--source sim)")
-    from app.auth import AccessPolicy, RedactTokenFilter
+    if getattr(args, "speedup", 1.0) != 1.0 and args.source != "sim":
+        raise ValueError("--speedup is for the built-in simulator (--source sim): a vehicle flies in real time")
+    early = _answer_early(args)  # the HTTP port says "starting" while the rest loads (None: not bound now)
+    try:
+        http_socket, policy, sim_config, log_dir = _checked_setup(args, early)
+    except BaseException:
+        if early is not None:
+            early.stop()
+            early.sock.close()
+        raise
+    return _serve(args, http_socket, policy, sim_config, log_dir, early)
+
+
+def _answer_early(args: argparse.Namespace):
+    """Bind the HTTP port now and answer "starting" on it (app/cli/early_health.py), unless the
+    console script already does; None when it cannot be bound now: then binding it again after
+    the options are checked reports why."""
+    from app.cli.early_health import EarlyAnswers, take_early
+
+    early = take_early(args.host, args.port)
+    if early is not None:
+        return early
+    try:
+        sock = bind_http_socket(args.host, args.port)
+    except (ConnectionError, ValueError):
+        return None
+    return EarlyAnswers(sock, source=args.source, speedup=getattr(args, "speedup", 1.0)).start()
+
+
+def _checked_setup(args: argparse.Namespace, early):
+    """The options checked (a bad one reported as such, whatever the ports), then the ports:
+    (HTTP socket, access policy, simulator LoopConfig or None, log folder)."""
+    from app.auth import AccessPolicy
 
     policy = AccessPolicy.from_options(args.host, args.token, args.no_auth)  # AuthConfigError → one line, exit 2
     sim_config = sim_loop_config(args) if args.source == "sim" else None
@@ -156,10 +183,18 @@ def run_serve(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise ValueError(f"${SWITCH_INTERVAL_ENV}={interval!r}: {exc}")
     check_port_free(args.host, args.viser_port, "--viser-port")  # both ports before the login URL is printed
-    http_socket = bind_http_socket(args.host, args.port)
+    http_socket = early.sock if early is not None else bind_http_socket(args.host, args.port)
+    return http_socket, policy, sim_config, log_dir
+
+
+def _serve(args: argparse.Namespace, http_socket, policy, sim_config, log_dir, early) -> int:
+    from app.auth import RedactTokenFilter
+
     try:
         source = build_source(args, sim_config)
     except BaseException:
+        if early is not None:
+            early.stop()
         http_socket.close()
         raise
 
@@ -201,6 +236,9 @@ def run_serve(args: argparse.Namespace) -> int:
     # uvicorn turns SIGINT/SIGTERM into a graceful shutdown and then raises the signal again for
     # the handler that was there before it: ours, which ends the run here — exit 0, no traceback
     previous = {sig: signal.signal(sig, _raise_stopped) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if early is not None:  # both accept on the socket until uvicorn serves, then only uvicorn
+        threading.Thread(target=_hand_over, args=(server, early), name="gustguard-early-handover",
+                         daemon=True).start()
     try:
         server.run(sockets=[http_socket])
     except _Stopped as stop:

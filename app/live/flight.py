@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-
+import logging
 import queue
 import threading
 import time
@@ -22,11 +22,15 @@ from sim.wind import WindConfig
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import Gains, default_gains, updated_gains
 from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
-from app.live.source import WindSettings
+from app.live.source import SourceUnavailable, WindSettings
+from app.live.speedup import SPEEDUP
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionPhoto, MissionStatus
 from app.vehicles.sim_vehicle import SimVehicle
 
-MAX_CATCH_UP_S = 0.1  # further behind than this, the loop slips time instead of racing
+log = logging.getLogger(__name__)
+
+MAX_CATCH_UP_S = 0.1  # real seconds: further behind than this, the loop slips time instead of racing
+STARTING_REASON = "compiling the flight code, first start only (up to a minute)"
 COMMAND_TIMEOUT_S = 2.0
 ALERT_EPISODE_S = 1.0  # the same fault again within this (simulated) time is the same episode: one alert
 FAULT_FIELDS = ("roll_rad", "pitch_rad", "yaw_rad", "rate_p_rad_s", "rate_q_rad_s", "rate_r_rad_s",
@@ -42,24 +46,41 @@ class LoopConfig:
     wind: WindConfig = dataclasses.field(default_factory=WindConfig)
     seed: int = 0
     plant: PlantMismatch = dataclasses.field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
+    speedup: float = 1.0  # simulated seconds per real second at start (SPEEDUP; set_speedup changes it)
+
+    def __post_init__(self) -> None:
+        SPEEDUP.check(self.speedup)
 
 
 class SimFlightLoop:
-    """A FlightSource running the in-process simulator in real time."""
+    """A FlightSource running the in-process simulator in real time, or ``speedup`` times faster.
+
+    Before it flies, the loop thread warms the compiled flight code up on a spare vehicle (the
+    first start compiles it: tens of seconds; later starts load numba's cache). Until then the
+    snapshot says ``status="starting"`` with the reason, and commands wait up to
+    COMMAND_TIMEOUT_S for it, then are refused with that reason (SourceUnavailable).
+    ``build_now=False`` also leaves building the vehicle to the loop thread, so a server answers
+    at once on a first start (``gustguard serve``)."""
 
     source = "sim"
 
-    def __init__(self, config: LoopConfig | None = None, gains: Gains | None = None) -> None:
+    def __init__(self, config: LoopConfig | None = None, gains: Gains | None = None, *,
+                 build_now: bool = True) -> None:
         self.config = config or LoopConfig()
         self._gains = gains or default_gains()
         self._wind = self.config.wind
-        self.vehicle = self._build_vehicle()
+        self._speedup = self.config.speedup
+        self._ready = threading.Event()  # the flight code is warm: the loop flies
+        self.ready_hooks: list[Callable[[], None]] = []  # run in the loop thread once it is ready
+        self._real_s = 0.0  # real seconds flown (not paused) since the start or the last reset
+        self.vehicle = self._build_vehicle() if build_now else None
         self._commands: queue.Queue = queue.Queue()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._paused = False
         self._alerts: collections.deque[str] = collections.deque(maxlen=20)
-        self._tick_times = collections.deque(maxlen=int(self.config.rate_hz * 2))
+        # ~2 real seconds of tick times at the fastest pace (the rates are measured over them)
+        self._tick_times = collections.deque(maxlen=int(self.config.rate_hz * SPEEDUP.max * 2))
         self.lateness_s: collections.deque[float] = collections.deque(maxlen=20000)  # per tick, for benchmarks
         self.ticks = 0
         self.overruns = 0
@@ -68,7 +89,7 @@ class SimFlightLoop:
         self._last_alert: tuple[str, float] | None = None  # (fault text, sim time last seen)
         self._mission = None  # app.survey.live_mission.LiveMission: the live survey, the latest one flown
         self._mission_ground = None  # (key, terrain, check points) of the latest mission's plan
-        self._snapshot = self._make_snapshot(0.0)
+        self._snapshot = self._make_snapshot(0.0) if self.vehicle is not None else self._starting_snapshot()
 
     # -- construction -------------------------------------------------------
     def _build_vehicle(self) -> SimVehicle:
@@ -121,6 +142,7 @@ class SimFlightLoop:
     def reset(self) -> None:
         def apply() -> None:
             self.vehicle = self._build_vehicle()
+            self._real_s = 0.0
             self._alerts.clear()
             self._last_alert = None
             self._fault = None
@@ -207,6 +229,25 @@ class SimFlightLoop:
             self._paused = bool(paused)
         self._call(apply)
 
+    def set_speedup(self, speedup: float) -> float:
+        """Fly ``speedup`` simulated seconds per real second from now on (ValueError outside
+        SPEEDUP). The control rate in simulated time stays ``rate_hz``; the loop re-bases its
+        schedule, so its lateness is measured against the new pace."""
+        self._speedup = SPEEDUP.check(speedup)  # one float: the loop reads it each iteration
+        if not (self._thread is not None and self._thread.is_alive()):
+            self._snapshot = self._make_snapshot(self._snapshot.loop_hz) if self.vehicle is not None \
+                else self._starting_snapshot()
+        return self._speedup
+
+    @property
+    def speedup(self) -> float:
+        return self._speedup
+
+    @property
+    def ready(self) -> bool:
+        """The flight code is warm and the loop flies (or will, once started)."""
+        return self._ready.is_set()
+
     @property
     def gains(self) -> Gains:
         return self._gains
@@ -219,9 +260,13 @@ class SimFlightLoop:
     def _call(self, fn: Callable[[], None]) -> None:
         """Run fn in the loop thread between ticks and wait for it (directly if the loop is not running)."""
         if self._thread is None or not self._thread.is_alive():
+            if self.vehicle is None:
+                self.vehicle = self._build_vehicle()
             fn()
             self._snapshot = self._make_snapshot(self._snapshot.loop_hz)
             return
+        if not self._ready.wait(COMMAND_TIMEOUT_S):
+            raise SourceUnavailable(f"the flight loop is starting: {STARTING_REASON}; try again when it flies")
         done = threading.Event()
         box: list[BaseException] = []
 
@@ -246,17 +291,51 @@ class SimFlightLoop:
                 return
             fn()
 
+    def _warm_up(self) -> None:
+        """Build the vehicle if it is not yet, and run every compiled path the loop and its
+        commands use once on a spare vehicle (a tick, the snapshot's reads, a gain change), so
+        the first real tick and the first command do not stall on numba compiling or loading."""
+        if self.vehicle is None:
+            self.vehicle = self._build_vehicle()
+        spare = self._build_vehicle()
+        for _ in range(3):
+            spare.tick()
+        spare.true_disturbance()
+        spare.fc.wind_estimate()
+        g = self._gains
+        spare.fc.set_gains(updated_gains(g, {"obs_h": g["obs_h"] * 1.01, "obs_hp": g["obs_hp"] * 1.01}))
+        spare.tick()
+
     def _run(self) -> None:
+        if not self._ready.is_set():
+            try:
+                self._warm_up()
+            except Exception:  # flying will show it again; the loop still tries
+                log.exception("warming the flight code up failed")
+            self._ready.set()
+            self._snapshot = self._make_snapshot(0.0)
+            for hook in self.ready_hooks:
+                try:
+                    hook()
+                except Exception:
+                    log.exception("a loop-ready hook failed")
         rate = self.config.rate_hz
         dt = 1.0 / rate
-        publish_every = max(1, int(round(rate / self.config.publish_hz)))
-        t0 = time.perf_counter()
-        k = 0  # ticks scheduled since t0
+        publish_every = max(1, int(round(rate / self.config.publish_hz)))  # in simulated time
+        speedup = self._speedup
+        t0 = last_wall = time.perf_counter()  # the schedule: tick k0 + j is due at t0 + j·dt/speedup
+        k = k0 = 0  # ticks scheduled since the start; since the schedule's base
         while not self._stop.is_set():
             self._drain_commands()
             now = time.perf_counter()
-            due = int((now - t0) * rate) - k
-            if due > MAX_CATCH_UP_S * rate:  # far behind (paused debugger, starved CPU): slip
+            if not self._paused:
+                self._real_s += now - last_wall
+            last_wall = now
+            if self._speedup != speedup:  # a new pace: re-base the schedule here
+                speedup, t0, k0 = self._speedup, now, k
+            pace_hz = rate * speedup  # ticks per real second
+            due = int((now - t0) * pace_hz) - (k - k0)
+            if due > MAX_CATCH_UP_S * pace_hz:  # far behind (paused debugger, starved CPU): slip
                 self.overruns += due
                 k += due
                 due = 0
@@ -278,12 +357,12 @@ class SimFlightLoop:
                     self._collect_alerts()
                 k += 1
                 self.ticks += 1
-                late = time.perf_counter() - (t0 + k * dt)
+                late = time.perf_counter() - (t0 + (k - k0) / pace_hz)
                 self.lateness_s.append(late)
                 self._tick_times.append(time.perf_counter())
                 if k % publish_every == 0:
                     self._publish()
-            sleep = t0 + (k + 1) * dt - time.perf_counter()
+            sleep = t0 + (k - k0 + 1) / pace_hz - time.perf_counter()
             if sleep > 0:
                 time.sleep(min(sleep, 0.002))
 
@@ -321,12 +400,19 @@ class SimFlightLoop:
         self._last_alert = (text, t)
         self._alerts.append(f"t={t:.2f} s: {text}")
 
-    def _measured_rate_hz(self) -> float:
+    def _ticks_per_real_s(self) -> float:
+        """Over the last ~2 real seconds at the asked pace."""
         tt = self._tick_times
-        if len(tt) < 2:
+        n = min(len(tt), max(2, int(self.config.rate_hz * self._speedup * 2)))
+        if n < 2:
             return 0.0
-        span = tt[-1] - tt[0]
-        return (len(tt) - 1) / span if span > 0 else 0.0
+        span = tt[-1] - tt[-n]
+        return (n - 1) / span if span > 0 else 0.0
+
+    def _measured_rate_hz(self) -> float:
+        """The loop's rate at the asked pace: ticks per real second ÷ speedup, so ``rate_hz``
+        whenever the loop keeps up, at 1× or faster (below it: the simulation lags the pace)."""
+        return self._ticks_per_real_s() / self._speedup
 
     def _publish(self) -> None:
         snap = self._make_snapshot(self._measured_rate_hz())
@@ -370,6 +456,20 @@ class SimFlightLoop:
             position_compensation=fc.position_compensation,
             wind_estimate=WindEstimateInfo(speed_m_s=west.speed_m_s, from_deg=west.from_deg, valid=west.valid),
             mission=None if self._mission is None else self._mission.status(),
+            speedup=self._speedup,
+            achieved_speedup=self._ticks_per_real_s() / self.config.rate_hz if loop_hz > 0 else 0.0,
+            real_time_s=self._real_s,
         )
+
+    def _starting_snapshot(self) -> Snapshot:
+        """What is known before the vehicle flies: the settings, the hold point, why it waits."""
+        alt = self.config.hover_altitude_m
+        w = self._wind
+        return Snapshot(source=self.source, gains=dict(self._gains), compensation=bool(self._gains["comp_en"]),
+                        position_compensation=bool(self._gains.get("comp_pos", 0.0)),
+                        position_ned_m=(0.0, 0.0, -alt), setpoint_ned_m=(0.0, 0.0, -alt),
+                        true_position_ned_m=(0.0, 0.0, -alt),
+                        wind=WindInfo(model=w.model, speed_m_s=w.speed_m_s, gust_m_s=w.gust_m_s, from_deg=w.from_deg),
+                        mode="STARTING", status="starting", starting_reason=STARTING_REASON, speedup=self._speedup)
 
 

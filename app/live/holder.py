@@ -149,6 +149,18 @@ class SourceHolder:
         src.set_paused(paused)
         self.note("pause" if src is self.live else "replay_pause", bool(before), bool(paused))
 
+    def set_speedup(self, speedup: float) -> float:
+        """The built-in simulator's pace (simulated seconds per real second; ValueError out of
+        range); NotSupported for a source that flies in real time only (a MAVLink vehicle)."""
+        fn = getattr(self.live, "set_speedup", None)
+        if not callable(fn):
+            raise NotSupported(f"a {self.live.source} source flies in real time: only the built-in "
+                               f"simulator has a speed-up")
+        before = self.live.snapshot().speedup
+        now = fn(speedup)
+        self.note("speedup", before, now)
+        return now
+
     # -- the live survey (app/survey/live_status.py) ------------------------------------------
     def _mission_source(self, action: str) -> FlightSource:
         if self.replay is not None:
@@ -157,14 +169,18 @@ class SourceHolder:
             raise NotSupported(f"this flight source ({self.live.source}) cannot fly a survey")
         return self.live
 
-    def start_mission(self, plan, end_action: str = "hold", config=None):
+    def start_mission(self, plan, end_action: str = "hold", config=None, without_photos: bool = False):
         """Start the live survey on the live source (MissionBusy while one is active);
-        ``config`` (the plan's SurveyConfig) goes to a source that takes it."""
+        ``config`` (the plan's SurveyConfig) and ``without_photos`` (the operator confirmed a survey
+        without a camera) go to a source that takes them."""
         src = self._mission_source("start")
         before = self.mission_status().to_api()["state"]
         kwargs = {}
-        if config is not None and "config" in inspect.signature(src.start_mission).parameters:
+        takes = inspect.signature(src.start_mission).parameters
+        if config is not None and "config" in takes:
             kwargs["config"] = config
+        if without_photos and "without_photos" in takes:
+            kwargs["without_photos"] = True
         status = src.start_mission(plan, end_action, **kwargs)
         self.note("mission_start", {"state": before},
                   {"state": status.state, "lines": status.lines, "photos_planned": status.photos_planned,

@@ -79,6 +79,13 @@ class Snapshot:
     wind_estimate: Optional[WindEstimateInfo] = None  # ours (onboard or ground-side)
     vehicle_wind: Optional[WindEstimateInfo] = None  # the autopilot's own, where it sends one
     mission: Optional[MissionStatus] = None  # the live survey (app/survey/live_status.py); None = never started
+    # "ok", or "starting" while the source gets ready (the built-in simulator warming its compiled
+    # flight code up: nothing flies and every action is refused until then), with the reason
+    status: str = "ok"
+    starting_reason: Optional[str] = None
+    speedup: float = 1.0  # simulated seconds per real second asked for (built-in simulator; 1 elsewhere)
+    achieved_speedup: Optional[float] = None  # measured over the last ~2 s (simulator); None where unknown
+    real_time_s: Optional[float] = None  # real seconds this flight has flown (not paused); None: not tracked
 
     def to_api(self) -> dict:
         """The ``GET /api/state`` object (angles in degrees, disturbances in rad/s²)."""
@@ -120,4 +127,10 @@ class Snapshot:
             "wind_estimate": None if self.wind_estimate is None else self.wind_estimate.to_api(),
             "vehicle_wind": None if self.vehicle_wind is None else self.vehicle_wind.to_api(),
             "mission": (MissionStatus() if self.mission is None else self.mission).to_api(),
+            "status": self.status,
+            "starting_reason": self.starting_reason,
+            "speedup": self.speedup,
+            "achieved_speedup": self.achieved_speedup,
+            "sim_time_s": self.t_s,
+            "real_time_s": self.real_time_s,
         }
