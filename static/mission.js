@@ -20,17 +20,39 @@
   function num(v, d) { return v === null || v === undefined || !Number.isFinite(v) ? "—" : Number(v).toFixed(d); }
   function text(id, t) { const el = $(id); if (el.textContent !== t) el.textContent = t; }
 
+  // 409 "confirmation_required": the vehicle has no camera configured (or did not say) — the operator
+  // is warned and asked whether to fly the survey without photos (sent again with without_photos).
+  function cameraConfirmation(err) {
+    const d = err.status === 409 && Array.isArray(err.detail) ? err.detail[0] : null;
+    return d && d.type === "confirmation_required" ? d : null;
+  }
   async function flyLive() {
     const body = surveyBody();
     if (!body) return;
-    try {
-      const st = await api("POST", "/api/mission", { ...body, end_action: $("ms-end").value });
-      say("ms-msg", `flying ${st.lines} lines live, ${st.photos_planned} photos planned`, true);
-      say("survey-msg", "flying it live (Live survey card)", true);
-      poll();
-    } catch (err) {
-      if (err.status === 409) say("survey-msg", `not started — ${err.message}`, false);
-      else surveyRefused(err);
+    let without = false;
+    for (;;) {
+      try {
+        const st = await api("POST", "/api/mission", { ...body, end_action: $("ms-end").value, without_photos: without });
+        say("ms-msg", without ? `flying ${st.lines} lines live WITHOUT photos (no camera configured)`
+          : `flying ${st.lines} lines live, ${st.photos_planned} photos planned`, !without);
+        say("survey-msg", "flying it live (Live survey card)", true);
+        ms.withoutPhotos = without;
+        poll();
+        return;
+      } catch (err) {
+        const ask = cameraConfirmation(err);
+        if (ask && !without) {
+          const cam = ask.camera || {};
+          say("ms-msg", `warning: ${cam.text || ask.msg}`, false);
+          ms.cameraWarning = cam.text || ask.msg;
+          if (window.confirm(`${cam.text || ask.msg}.\n\nFly the survey without photos?`)) { without = true; continue; }
+          say("survey-msg", "not started — no camera: survey without photos not confirmed", false);
+          return;
+        }
+        if (err.status === 409) say("survey-msg", `not started — ${err.message}`, false);
+        else surveyRefused(err);
+        return;
+      }
     }
   }
   async function abort() {

@@ -1,8 +1,11 @@
 """The live survey's HTTP routes (issue 12): fly the planned survey on the live source.
 
 * ``POST /api/mission``  body: the body of ``POST /api/survey/plan`` (``SurveyConfig`` fields)
-  plus ``"end_action": "hold" | "return"`` → 202 and the mission status; 409 while one is
-  being flown (or where the source cannot fly one, e.g. a replay); 422 naming the field.
+  plus ``"end_action": "hold" | "return"`` and ``"without_photos": false`` → 202 and the mission
+  status; 409 while one is being flown (or where the source cannot fly one, e.g. a replay); 409 with
+  ``detail[0].type == "confirmation_required"`` when the vehicle has no camera configured (ArduPilot
+  CAM1_TYPE 0, PX4 TRIG_MODE 0) or did not say: sent again with ``without_photos: true`` it flies
+  without photos; 422 naming the field.
 * ``GET /api/mission``  → the status (``MissionStatus.to_api``) plus ``lines_summary`` (per
   line: photos, tilt RMS, body-rate RMS, cross-track error), ``report`` (the quality report,
   once done), ``elapsed_s`` / ``planned_time_s`` where the source knows them.
@@ -17,16 +20,18 @@ from typing import Literal
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from pydantic import create_model
+from pydantic import StrictBool, create_model
 
 from app.survey.dashboard import SurveySettings, config_from_mapping
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionStatus
 from app.survey.run import SurveyConfig
+from app.vehicles.mavlink_link.camera import CameraNotConfirmed
 
 router = APIRouter(prefix="/api/mission", tags=["mission"])
 
 MissionSettings = create_model("MissionSettings", __base__=SurveySettings,
-                               end_action=(Literal[END_ACTIONS], "hold"))  # type: ignore[valid-type]
+                               end_action=(Literal[END_ACTIONS], "hold"),  # type: ignore[valid-type]
+                               without_photos=(StrictBool, False))
 
 
 def _holder(request: Request):
@@ -71,12 +76,18 @@ def _status_dict(holder) -> dict:
 async def start(request: Request, body: MissionSettings | None = Body(default=None)) -> dict:  # type: ignore[valid-type]
     fields = body.model_dump(exclude_unset=True) if body is not None else {}
     end_action = fields.pop("end_action", "hold")
+    without_photos = fields.pop("without_photos", False)
     config = config_from_body(fields)
     holder = _holder(request)
     try:
-        await run_in_threadpool(holder.start_mission, config.plan(), end_action, config)
+        await run_in_threadpool(holder.start_mission, config.plan(), end_action, config, without_photos)
     except MissionBusy as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
+    except CameraNotConfirmed as exc:  # no camera (or it did not say): the operator must confirm
+        raise HTTPException(status_code=409, detail=[{
+            "loc": ["body", "without_photos"], "type": "confirmation_required", "camera": exc.check.to_api(),
+            "msg": f"{exc.check.text}: confirm a survey without photos (without_photos: true) or configure "
+                   f"the camera"}]) from None
     return _status_dict(holder)
 
 

@@ -8,7 +8,11 @@ the way the followed autopilot (PX4 or ArduPilot, from its HEARTBEAT) needs it â
 absurd altitude) is a 422 and nothing is sent; a refusal (by the vehicle, or because it cannot
 work now: disarmed, ...) a 409 with the reason; a dead link a 503. An accepted action waits
 briefly for the vehicle to show the new state: ``confirmed`` says whether it did, and
-``armed`` / ``mode`` are what its heartbeat says after. Every attempt is journalled.
+``armed`` / ``mode`` are what its heartbeat says after. Every attempt is journalled. Commands follow
+MAVLink's command protocol (resent with the confirmation field incremented, QGroundControl's 3 Ã— 3 s);
+a COMMAND_ACK that has not come while the telemetry shows the action happening is a 202 with
+``acknowledged`` false and the note "sent, not acknowledged yet; climbing" (or armed, in MODE, ...),
+not a failure.
 
 ArduPilot takes off only in GUIDED: the takeoff route switches it to GUIDED first (as
 QGroundControl does) and says so in ``note``.
@@ -18,6 +22,7 @@ from __future__ import annotations
 from typing import Optional
 
 from fastapi import APIRouter, HTTPException, Request
+from fastapi.responses import JSONResponse
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
@@ -48,6 +53,8 @@ class TakeoffIn(BaseModel):
 
 class ActionOut(BaseModel):
     accepted: bool
+    acknowledged: bool = Field(True, description="the vehicle's COMMAND_ACK came; false (HTTP 202): not yet, "
+                                                 "but its telemetry shows the action happening")
     confirmed: bool = Field(description="the vehicle showed the new state (heartbeat / telemetry) within a few s")
     armed: bool
     mode: str
@@ -82,10 +89,14 @@ async def _act(request: Request, what: str, new, call, *args) -> dict:
     except Refused as exc:
         holder.note(what, None, {"requested": new, "accepted": False, "reason": str(exc)})
         raise HTTPException(409, str(exc)) from None
-    holder.note(what, None, {"requested": new, "accepted": True, "confirmed": result.confirmed})
+    holder.note(what, None, {"requested": new, "accepted": True, "confirmed": result.confirmed,
+                             "acknowledged": result.acknowledged})
     after = vehicle.snapshot()
-    return {"accepted": True, "confirmed": result.confirmed, "armed": after.armed, "mode": after.mode,
-            "note": result.note}
+    body = {"accepted": True, "acknowledged": result.acknowledged, "confirmed": result.confirmed,
+            "armed": after.armed, "mode": after.mode, "note": result.note}
+    if not result.acknowledged:  # sent, the vehicle is doing it, its COMMAND_ACK has not come (yet)
+        return JSONResponse(status_code=202, content=body)
+    return body
 
 
 @router.post("/arm", response_model=ActionOut, summary="Arm or disarm the MAVLink vehicle")

@@ -14,7 +14,11 @@ accepted the command.
 - land / return: PX4 MAV_CMD_NAV_LAND / NAV_RETURN_TO_LAUNCH; ArduPilot the LAND / RTL modes
   (what QGroundControl sends it).
 
-A refusal raises ``Refused`` with the reason (the vehicle's STATUSTEXT when it gave one).
+A refusal raises ``Refused`` with the reason (the vehicle's STATUSTEXT when it gave one). Commands
+follow MAVLink's command protocol (``MavlinkSource.command_long``: sent again with the confirmation
+field incremented, QGroundControl's 3 tries of 3 s); when no COMMAND_ACK comes but the telemetry shows
+the action happening (armed, the mode, climbing), the action answers ``acknowledged=False`` with the note
+"sent, not acknowledged yet; <what it shows>" instead of a failure.
 """
 from __future__ import annotations
 
@@ -23,6 +27,7 @@ import math
 import time
 from typing import Callable, Optional
 
+from app.live.source import SourceUnavailable
 from app.vehicles import modes
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_link.host import SourceHost
@@ -34,17 +39,28 @@ TAKEOFF_MIN_M, TAKEOFF_MAX_M = 1.0, 500.0
 MAV_RESULT_NAMES = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed",
                     5: "in progress", 6: "cancelled"}
 
-CMD_ARM, CMD_SET_MODE, CMD_TAKEOFF, CMD_LAND, CMD_RTL = 400, 176, 22, 21, 20
+CMD_ARM, CMD_SET_MODE = mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_SET_MODE
+CMD_TAKEOFF, CMD_LAND, CMD_RTL = mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
 
 
 class Refused(Exception):
-    """The vehicle (or the link, before sending) will not do it: the reason is the message."""
+    """The vehicle (or the link, before sending) will not do it: the reason is the message; ``result`` the
+    MAV_RESULT it answered (None when nothing was sent)."""
+
+    def __init__(self, text: str, result: Optional[int] = None) -> None:
+        super().__init__(text)
+        self.result = result
+
+
+class NotAcknowledged(SourceUnavailable):
+    """No COMMAND_ACK after every try of the command protocol (and nothing in the telemetry shows it done)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class ActionResult:
     confirmed: bool  # the vehicle showed the new state within CONFIRM_TIMEOUT_S
     note: str = ""  # what was done on the way (e.g. "switched to GUIDED first")
+    acknowledged: bool = True  # False: no COMMAND_ACK yet, but the telemetry shows the action happening
 
 
 def check_takeoff_altitude(altitude_m: float) -> float:
@@ -98,29 +114,43 @@ def _wait(pred: Callable[[], bool], timeout_s: float = CONFIRM_TIMEOUT_S) -> boo
     return bool(pred())
 
 
-def _command(src: SourceHost, what: str, command: int, params) -> None:
-    """COMMAND_LONG until its COMMAND_ACK; Refused with the vehicle's reason unless accepted."""
+def _command(src: SourceHost, what: str, command: int, params, shows: Optional[Callable[[], bool]] = None) -> bool:
+    """COMMAND_LONG by MAVLink's command protocol (``command_long``); True once accepted, False when no
+    COMMAND_ACK came but ``shows()`` (the telemetry) says the vehicle is doing it; Refused with the
+    vehicle's reason unless accepted; NotAcknowledged when neither."""
     mark = src.alert_mark()
-    result = src.command_long(command, params)
+    result = src.command_long(command, params, shows=shows)
+    if result is None:
+        return False
     if result == mavlink.MAV_RESULT_ACCEPTED:
-        return
+        return True
     time.sleep(REASON_GRACE_S)
     said = [t for t in src.alerts_since(mark) if t.startswith("vehicle ")]
     reason = "; ".join(said[-2:]) if said else "it gave no reason"
-    raise Refused(f"the vehicle refused {what} ({MAV_RESULT_NAMES.get(result, result)}): {reason}")
+    raise Refused(f"the vehicle refused {what} ({MAV_RESULT_NAMES.get(result, result)}): {reason}", result)
+
+
+def _unacknowledged(doing: str) -> str:
+    return f"sent, not acknowledged yet; {doing}"
 
 
 def arm(src: SourceHost, armed: bool, force: bool = False) -> ActionResult:
     _kind(src)
-    _command(src, "to arm" if armed else "to disarm", CMD_ARM, (1.0 if armed else 0.0, 21196.0 if force else 0.0))
-    return ActionResult(_wait(lambda: _shows_armed(src, armed)))
+    shows = lambda: _shows_armed(src, armed)  # noqa: E731
+    acked = _command(src, "to arm" if armed else "to disarm", CMD_ARM,
+                     (1.0 if armed else 0.0, 21196.0 if force else 0.0), shows)
+    if not acked:
+        return ActionResult(True, _unacknowledged("armed" if armed else "disarmed"), acknowledged=False)
+    return ActionResult(_wait(shows))
 
 
 def set_mode(src: SourceHost, name: str) -> ActionResult:
     kind = _kind(src)
     key = modes.canonical(kind, name)  # ValueError (422) for a name this autopilot does not have
-    _command(src, f"mode {key}", CMD_SET_MODE, modes.set_mode_params(kind, key))
-    return ActionResult(_wait(lambda: _shows_mode(src, key)))
+    shows = lambda: _shows_mode(src, key)  # noqa: E731
+    if not _command(src, f"mode {key}", CMD_SET_MODE, modes.set_mode_params(kind, key), shows):
+        return ActionResult(True, _unacknowledged(f"in {key}"), acknowledged=False)
+    return ActionResult(_wait(shows))
 
 
 def takeoff(src: SourceHost, altitude_m: float = TAKEOFF_DEFAULT_M) -> ActionResult:
@@ -144,23 +174,28 @@ def takeoff(src: SourceHost, altitude_m: float = TAKEOFF_DEFAULT_M) -> ActionRes
                           "(no GLOBAL_POSITION_INT or HOME_POSITION)")
         params = (math.nan, 0.0, 0.0, math.nan, math.nan, math.nan, home_amsl + alt)
     start_alt = src.altitude_m()
-    _command(src, f"takeoff to {alt:g} m", CMD_TAKEOFF, params)
-    climbing = _wait(lambda: src.altitude_m() is not None and start_alt is not None
-                     and src.altitude_m() > start_alt + 0.3, CONFIRM_TIMEOUT_S * 2)
-    return ActionResult(climbing, note)
+    climbing = lambda: (src.altitude_m() is not None and start_alt is not None  # noqa: E731
+                        and src.altitude_m() > start_alt + 0.3)
+    if not _command(src, f"takeoff to {alt:g} m", CMD_TAKEOFF, params, climbing):
+        return ActionResult(True, "; ".join(x for x in (note, _unacknowledged("climbing")) if x), acknowledged=False)
+    return ActionResult(_wait(climbing, CONFIRM_TIMEOUT_S * 2), note)
 
 
 def land(src: SourceHost) -> ActionResult:
     kind = _kind(src)
     if kind == modes.ARDUPILOT:
         return set_mode(src, "LAND")
-    _command(src, "to land", CMD_LAND, (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, math.nan))
-    return ActionResult(_wait(lambda: _shows_mode(src, modes.LAND_MODE[kind])))
+    shows = lambda: _shows_mode(src, modes.LAND_MODE[kind])  # noqa: E731
+    if not _command(src, "to land", CMD_LAND, (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, math.nan), shows):
+        return ActionResult(True, _unacknowledged("landing"), acknowledged=False)
+    return ActionResult(_wait(shows))
 
 
 def return_to_launch(src: SourceHost) -> ActionResult:
     kind = _kind(src)
     if kind == modes.ARDUPILOT:
         return set_mode(src, "RTL")
-    _command(src, "to return", CMD_RTL, ())
-    return ActionResult(_wait(lambda: _shows_mode(src, modes.RTL_MODE[kind])))
+    shows = lambda: _shows_mode(src, modes.RTL_MODE[kind])  # noqa: E731
+    if not _command(src, "to return", CMD_RTL, (), shows):
+        return ActionResult(True, _unacknowledged("returning"), acknowledged=False)
+    return ActionResult(_wait(shows))

@@ -18,7 +18,7 @@ them or call the thread-safe methods (``command_long``, ``alert_mark``, ``alerts
 from __future__ import annotations
 
 import collections
-from typing import Any, Optional, Protocol, Sequence, runtime_checkable
+from typing import Any, Callable, Optional, Protocol, Sequence, runtime_checkable
 
 from app.live.snapshot import Snapshot
 from app.survey.live_status import MissionStatus
@@ -81,6 +81,14 @@ class SourceHost(Protocol):
     @property
     def msg_time(self) -> dict[str, float]:
         """When each of those arrived, monotonic s."""
+
+    @property
+    def last_boot_ms(self) -> Optional[int]:
+        """The vehicle's time since boot in its latest ATTITUDE, ms; None before any."""
+
+    @property
+    def camera_values(self) -> dict[str, float]:
+        """The camera parameters the vehicle reported (CAM1_TYPE / TRIG_MODE)."""
 
     @property
     def params(self) -> VehicleParams:
@@ -174,6 +182,8 @@ class SourceHost(Protocol):
         """Home altitude above mean sea level, m; None while not known."""
         ...
 
-    def command_long(self, command: int, params: Sequence[float] = ..., timeout_s: float = ...) -> int:
-        """Send COMMAND_LONG (retried) and return the MAV_RESULT of its COMMAND_ACK (blocks up to ``timeout_s``)."""
+    def command_long(self, command: int, params: Sequence[float] = ..., timeout_s: Optional[float] = ...,
+                     shows: Optional[Callable[[], bool]] = ...) -> Optional[int]:
+        """Send COMMAND_LONG by the command protocol and return the MAV_RESULT of its COMMAND_ACK; None when
+        no ACK came but ``shows()`` says the vehicle is doing it (blocks up to ``timeout_s``)."""
         ...

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import collections
 import math
-import struct
 import threading
 import time
 from typing import Optional
@@ -50,13 +49,21 @@ from app.vehicles import modes
 from app.vehicles.coordinates import ne_from_latlon
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_link import actions
+from app.vehicles.mavlink_link.camera import CameraNotConfirmed, camera_check
 from app.vehicles.mavlink_link.host import SourceHost
+from app.vehicles.mavlink_link.mission_readback import readback_difference
 
 REPLY_TIMEOUT_S = 1.0
 RETRIES = 5
 LEFT_MODE_S = 2.0
+NOT_READY_BOOT_S = 120.0  # a NO_SPACE / unanswered upload this soon after boot: not ready yet, try again
+NOT_READY_WAIT_S = 30.0  # for up to this long (a real ArduCopter took ~15 s)
+NOT_READY_RETRY_S = 2.0
+MODE_RETRY_S = 0.5  # PX4's mission mode, refused while it checks a new mission: asked again this often
+MODE_RETRY_FOR_S = 6.0  # for up to this long (a real PX4 took < 2 s)
 PROTOCOL_MESSAGES = ("MISSION_COUNT", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ITEM_INT", "MISSION_ACK")
-FOLLOWED_MESSAGES = PROTOCOL_MESSAGES + ("MISSION_CURRENT", "MISSION_ITEM_REACHED", "CAMERA_FEEDBACK")
+FOLLOWED_MESSAGES = PROTOCOL_MESSAGES + ("MISSION_CURRENT", "MISSION_ITEM_REACHED", "CAMERA_FEEDBACK",
+                                          "CAMERA_TRIGGER")
 MISSION_MODE = {modes.PX4: "AUTO.MISSION", modes.ARDUPILOT: "AUTO"}
 HOLD_MODE = {modes.PX4: "AUTO.LOITER", modes.ARDUPILOT: "LOITER"}
 ARDUPILOT_ARMABLE = ("STABILIZE", "ALT_HOLD", "LOITER", "POSHOLD", "GUIDED", "AUTO")
@@ -66,26 +73,13 @@ MISSION_RESULT_NAMES = {0: "accepted", 1: "error", 2: "unsupported frame", 3: "u
                         12: "invalid z / altitude", 13: "invalid sequence", 14: "denied", 15: "cancelled"}
 
 
-def _f32(x: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", x))[0]
-
-
-def same_item(a: mi.MissionItem, b: mi.MissionItem) -> bool:
-    """Equal as MAVLink carries them (float32 parameters and altitude; NaN equals NaN)."""
-    fa, fb = a.fields(), b.fields()
-    for x, y in zip(fa, fb):
-        if isinstance(x, float) or isinstance(y, float):
-            x, y = _f32(float(x)), _f32(float(y))
-            if not (x == y or (math.isnan(x) and math.isnan(y))):
-                return False
-        elif x != y:
-            return False
-    return True
-
-
 def item_from_message(m) -> mi.MissionItem:
     return mi.MissionItem(m.seq, m.command, m.frame, m.param1, m.param2, m.param3, m.param4, int(m.x), int(m.y),
                           m.z, 0, m.autocontinue)
+
+
+class NotReady(Exception):
+    """The vehicle refused or ignored an upload soon after boot: its mission storage is not ready yet."""
 
 
 class MissionClient:
@@ -107,6 +101,8 @@ class MissionClient:
         self.current_seq: Optional[int] = None
         self.photos: list[MissionPhoto] = []
         self._img_seen: set[int] = set()
+        self._trig_seen: set[int] = set()  # CAMERA_TRIGGER seq numbers of this mission
+        self._feedback_seen = False  # the vehicle sends CAMERA_FEEDBACK (ArduPilot): CAMERA_TRIGGER not counted
         self._img_max = 0
         self._img_base = 0
         self._flown_m = 0.0
@@ -181,8 +177,11 @@ class MissionClient:
                 self.current_seq = msg.seq
                 self._finish("the last item reached")
         elif t == "CAMERA_FEEDBACK":
+            self._feedback_seen = True
             if self._state in ("flying", "uploading") or (self._state == "done" and msg.img_idx > self._img_max):
                 self._photo(msg)
+        elif t == "CAMERA_TRIGGER" and not self._feedback_seen and self._state in ("flying", "done"):
+            self._triggered(msg)  # PX4 reports its photos with CAMERA_TRIGGER only
 
     def tick(self, now: float) -> None:
         """From the source's I/O tick: the vehicle leaving the mission mode; a reconnection to pick up."""
@@ -208,6 +207,23 @@ class MissionClient:
         if self._state != "done":
             self._state = "done"
             self.src.alert(f"mission done: {why}")
+
+    def _triggered(self, trig) -> None:
+        """A photo from CAMERA_TRIGGER (no position of its own: where the vehicle is now)."""
+        seq = int(trig.seq)
+        if seq in self._trig_seen:
+            return
+        self._trig_seen.add(seq)
+        self._img_max = self._img_base + len(self._trig_seen)
+        snap = self.src.snapshot()
+        roll, pitch, yaw = snap.attitude_rad
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch)))))
+        line = 0
+        if self.layout is not None and self.current_seq is not None and self.current_seq < len(self.layout.line_of_item):
+            line = self.layout.line_of_item[self.current_seq]
+        self.photos.append(MissionPhoto(index=len(self._trig_seen) - 1, line=line, t_s=trig.time_usec * 1e-6,
+                                        position_ned_m=tuple(snap.position_ned_m), attitude_rad=(roll, pitch, yaw),
+                                        tilt_deg=tilt, rotation_deg=None, compensation=bool(snap.compensation)))
 
     def _photo(self, fb) -> None:
         idx = int(fb.img_idx)
@@ -275,6 +291,8 @@ class MissionClient:
             if m is None:
                 misses += 1
                 if misses > RETRIES:
+                    if self._soon_after_boot():
+                        raise NotReady(f"the upload went unanswered {self._boot_age()}")
                     raise SourceUnavailable(f"the vehicle did not answer the mission upload "
                                             f"({'an item request' if requested else 'MISSION_COUNT'} unanswered "
                                             f"{RETRIES + 1} times): does it support missions?")
@@ -289,6 +307,8 @@ class MissionClient:
                 name = MISSION_RESULT_NAMES.get(m.type, str(m.type))
                 if m.type == mavlink.MAV_MISSION_UNSUPPORTED and not requested:
                     raise NotSupported(f"the vehicle does not take missions (MISSION_ACK {name}){reason}")
+                if m.type == mavlink.MAV_MISSION_NO_SPACE and self._soon_after_boot():
+                    raise NotReady(f"MISSION_ACK {name} {self._boot_age()}{reason}")
                 raise SourceUnavailable(f"the vehicle refused the mission (MISSION_ACK {name}){reason}")
             if not 0 <= m.seq < len(items):
                 continue
@@ -324,16 +344,14 @@ class MissionClient:
         return out
 
     def verify(self, back: list[mi.MissionItem]) -> None:
-        items = self.items
-        if len(back) != len(items):
-            raise SourceUnavailable(f"the mission read back has {len(back)} items, {len(items)} were uploaded")
-        skip = mi.first_item(self.kind)
-        for a, b in zip(items[skip:], back[skip:]):
-            if not same_item(a, b):
-                raise SourceUnavailable(f"the mission read back differs at item {a.seq}: sent {a}, read {b}")
+        """SourceUnavailable unless the vehicle holds the mission uploaded, compared by meaning
+        (``mission_readback``: each autopilot's frames, ArduPilot's home)."""
+        why = readback_difference(self.items, back, self.kind)
+        if why is not None:
+            raise SourceUnavailable(why)
 
     # -- start / abort ---------------------------------------------------------------------------
-    def start(self, plan, end_action: str = "hold") -> MissionStatus:
+    def start(self, plan, end_action: str = "hold", without_photos: bool = False) -> MissionStatus:
         if end_action not in END_ACTIONS:
             raise ValueError(f"end_action must be one of {', '.join(END_ACTIONS)}, got {end_action!r}")
         if not getattr(plan, "lines", None):
@@ -353,6 +371,9 @@ class MissionClient:
             if src.home_latlon is None or not src.home_from_vehicle:
                 raise SourceUnavailable("the vehicle's home position is not known yet (no HOME_POSITION): "
                                         "the survey is planned about home")
+            camera = camera_check(src)
+            if camera.present is not True and not without_photos:
+                raise CameraNotConfirmed(camera)
             lat, lon, alt = src.home_latlon
             home = mi.Home(lat, lon, alt)
             items = mi.survey_mission(plan, end_action, home, kind)
@@ -361,6 +382,7 @@ class MissionClient:
             self.current_seq = mi.first_item(kind)
             self.photos = []
             self._img_seen = set()
+            self._trig_seen = set()
             self._img_base = self._img_max
             self._flown_m = 0.0
             self._eta_s = None
@@ -369,13 +391,13 @@ class MissionClient:
             self._abort_requested = False
             self._reconnects_seen = src.link.reconnect_count
             self._state, self._started_once = "uploading", True
-            self.upload(items)
+            self._upload_when_ready(items)
             self.verify(self.download())
             self._check_abort()
             self._fly(kind)
             self._state = "flying"
-            src.alert(f"mission started: {self.layout.lines} lines, {plan.photo_count} photos planned, "
-                      f"{len(items)} items")
+            photos = f"{plan.photo_count} photos planned" if camera.present else f"no photos ({camera.text})"
+            src.alert(f"mission started: {self.layout.lines} lines, {photos}, {len(items)} items")
             return self.status()
         except actions.Refused as exc:
             self._state, self._started_once = before
@@ -385,6 +407,39 @@ class MissionClient:
             raise
         finally:
             self._start_lock.release()
+
+    def _soon_after_boot(self) -> bool:
+        """The vehicle booted less than NOT_READY_BOOT_S ago (or its clock is not known yet): a refused or
+        unanswered upload may mean its mission storage is not ready yet."""
+        boot_ms = self.src.last_boot_ms
+        return boot_ms is None or boot_ms < NOT_READY_BOOT_S * 1000.0
+
+    def _boot_age(self) -> str:
+        boot_ms = self.src.last_boot_ms
+        return "soon after boot" if boot_ms is None else f"{boot_ms * 1e-3:.0f} s after boot"
+
+    def _upload_when_ready(self, items: tuple[mi.MissionItem, ...]) -> None:
+        """Upload; while the vehicle is not ready for missions (NO_SPACE or no answer soon after boot, as a
+        real ArduCopter answers in its first seconds), try again every NOT_READY_RETRY_S for up to
+        NOT_READY_WAIT_S, then SourceUnavailable "vehicle not ready for missions: ..."."""
+        t_end = time.monotonic() + NOT_READY_WAIT_S
+        said = False
+        while True:
+            try:
+                self.upload(items)
+                if said:
+                    self.src.alert("vehicle ready for missions: the upload was accepted")
+                return
+            except NotReady as exc:
+                if not said:
+                    self.src.alert(f"vehicle not ready for missions: {exc}; trying again for up to "
+                                   f"{NOT_READY_WAIT_S:g} s")
+                    said = True
+                self._check_abort()
+                if time.monotonic() + NOT_READY_RETRY_S > t_end:
+                    raise SourceUnavailable(f"vehicle not ready for missions: {exc} (tried again for "
+                                            f"{NOT_READY_WAIT_S:g} s); try again when it has settled") from None
+                time.sleep(NOT_READY_RETRY_S)
 
     def _check_abort(self) -> None:
         if self._abort_requested:
@@ -397,8 +452,7 @@ class MissionClient:
             if not armed:
                 actions.arm(src, True)
             self._check_abort()
-            if not actions.set_mode(src, MISSION_MODE[kind]).confirmed:
-                raise SourceUnavailable("the vehicle accepted AUTO.MISSION but its heartbeat does not show it")
+            self._switch_when_checked(MISSION_MODE[kind])
             return
         if not armed:
             if actions._mode_now(src) not in ARDUPILOT_ARMABLE:
@@ -408,6 +462,26 @@ class MissionClient:
         if not actions.set_mode(src, MISSION_MODE[kind]).confirmed:
             raise SourceUnavailable("the vehicle accepted AUTO but its heartbeat does not show it")
         actions._command(src, "to start the mission", mavlink.MAV_CMD_MISSION_START, (0.0, 0.0))
+
+    def _switch_when_checked(self, mode: str) -> None:
+        """PX4 checks a new mission before its mission mode is available: a switch right after the upload
+        is ACKed, then "Switching to Mission is currently not available", and a repeat is temporarily
+        rejected (seen on a real PX4). Retry, as QGroundControl does, every MODE_RETRY_S for up to
+        MODE_RETRY_FOR_S, until the heartbeat shows the mode."""
+        t_end = time.monotonic() + MODE_RETRY_FOR_S
+        while True:
+            try:
+                if actions.set_mode(self.src, mode).confirmed:
+                    return
+                why = f"the vehicle accepted {mode} but its heartbeat does not show it"
+            except actions.Refused as exc:
+                if exc.result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                    raise
+                why = str(exc)
+            self._check_abort()
+            if time.monotonic() + MODE_RETRY_S > t_end:
+                raise SourceUnavailable(f"{why} (tried for {MODE_RETRY_FOR_S:g} s after the upload)")
+            time.sleep(MODE_RETRY_S)
 
     def abort(self) -> MissionStatus:
         if self._state == "uploading":

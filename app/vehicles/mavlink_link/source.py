@@ -13,15 +13,16 @@ import struct
 import threading
 import time
 from types import MappingProxyType
-from typing import Mapping, Optional
+from typing import Callable, Mapping, Optional
 
-from app.control.params import PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
+from app.control.params import DEFAULT_OBSERVER, PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
 from app.live.snapshot import Snapshot
 from app.live.source import NotSupported, SourceUnavailable, WindSettings
 from app.survey.live_status import MissionPhoto, MissionStatus
 from app.vehicles import frames, modes
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
 from app.vehicles.mavlink_link import actions
+from app.vehicles.mavlink_link.camera import CameraCheck, camera_check, camera_params
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
 from app.vehicles.mavlink_link.ground_wind import GroundWindEstimator
 from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
@@ -34,15 +35,27 @@ from app.vehicles.mavlink_link.telemetry import (SEVERITY_NAMES, StatusTextAssem
 
 LOST_AFTER_S = 3.0
 SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
-COMMAND_TIMEOUT_S = 3.0
+COMMAND_ACK_TIMEOUT_S = 3.0  # per try (QGroundControl's _mavCommandAckTimeoutMSecs)
+COMMAND_TRIES = 3  # QGroundControl's _mavCommandMaxRetryCount
 FRAME_TIMEOUT_S = 6.0  # the frame parameters not reported within this after the first heartbeat: unknown
 HOME_REQUEST_S = 5.0  # ask for HOME_POSITION again this often until it comes (ArduPilot sets home late)
 SNAPSHOT_IDLE_S = 0.1
 
 # telemetry the dashboard asks for on (re)connect: message id -> interval µs
-REQUESTED_INTERVALS_US = {30: 20000, 31: 20000, 83: 20000, 36: 20000, 32: 33333, 33: 100000, 24: 200000,
-                          1: 1000000, 2: 1000000, 147: 1000000, 245: 1000000,
-                          231: 500000, 168: 500000}  # WIND_COV, ArduPilot WIND: the wind estimates
+_ID = mavlink  # message ids by pymavlink's names
+REQUESTED_INTERVALS_US = {_ID.MAVLINK_MSG_ID_ATTITUDE: 20000, _ID.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 20000,
+                          _ID.MAVLINK_MSG_ID_ATTITUDE_TARGET: 20000, _ID.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 20000,
+                          _ID.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 33333,
+                          _ID.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100000, _ID.MAVLINK_MSG_ID_GPS_RAW_INT: 200000,
+                          _ID.MAVLINK_MSG_ID_SYS_STATUS: 1000000, _ID.MAVLINK_MSG_ID_SYSTEM_TIME: 1000000,
+                          _ID.MAVLINK_MSG_ID_BATTERY_STATUS: 1000000, _ID.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1000000,
+                          _ID.MAVLINK_MSG_ID_WIND_COV: 500000,  # the wind estimates: standard
+                          _ID.MAVLINK_MSG_ID_WIND: 500000}  # and ArduPilot's
+
+
+def _command_name(command: int) -> str:
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return f"{entry.name} ({command})" if entry is not None else f"command {command}"
 
 
 class MavlinkSource:
@@ -51,7 +64,7 @@ class MavlinkSource:
     source = "mavlink"
 
     def __init__(self, connection: str = "udpin:127.0.0.1:14550", *, lost_after_s: float = LOST_AFTER_S,
-                 param_timeout_s: float = PARAM_TIMEOUT_S, observer: str = "dhgo", request_rates: bool = True,
+                 param_timeout_s: float = PARAM_TIMEOUT_S, observer: str = DEFAULT_OBSERVER, request_rates: bool = True,
                  system_id: int = 255, component_id: int = mavlink.MAV_COMP_ID_MISSIONPLANNER) -> None:
         self.connection = connection
         self.lost_after_s = float(lost_after_s)
@@ -94,6 +107,7 @@ class MavlinkSource:
         self._home_requested = 0.0
         self._statustexts = StatusTextAssembler()
         self.frame_values: dict[str, float] = {}  # the frame parameters the vehicle reported
+        self.camera_values: dict[str, float] = {}  # its camera parameters (``camera``)
         self.frame: Optional[frames.Frame] = None  # None until known (then geometry or UnknownFrame)
         self._frame_reads_sent = 0.0
 
@@ -159,11 +173,12 @@ class MavlinkSource:
         raise NotSupported("a MAVLink vehicle cannot be paused")
 
     # the live survey as a MAVLink mission (mavlink_link/mission.py)
-    def start_mission(self, plan, end_action: str = "hold") -> MissionStatus:
+    def start_mission(self, plan, end_action: str = "hold", without_photos: bool = False) -> MissionStatus:
         """Upload ``plan`` as a mission, read it back, arm and fly it in the mission mode (blocks until it
         flies, a few seconds); MissionBusy while one is active, NotSupported / SourceUnavailable when the
-        vehicle cannot or will not."""
-        return self.mission.start(plan, end_action)
+        vehicle cannot or will not; camera.CameraNotConfirmed when it has no camera (or did not say) and
+        ``without_photos`` is not set."""
+        return self.mission.start(plan, end_action, without_photos)
 
     def abort_mission(self) -> MissionStatus:
         """The vehicle's position hold; the mission ``aborted``."""
@@ -176,6 +191,10 @@ class MavlinkSource:
     def mission_photos(self, since_index: int = 0) -> list[MissionPhoto]:
         return self.mission.photos_since(since_index)
 
+    def camera_state(self) -> CameraCheck:
+        """Can the vehicle take photos (its CAM1_TYPE / TRIG_MODE, asked now; blocks up to a few s)?"""
+        return camera_check(self)
+
     # -- extras for ground stations and tests -----------------------------------------------------
     def wait_connected(self, timeout_s: float = 10.0) -> bool:
         t_end = time.monotonic() + timeout_s
@@ -185,23 +204,34 @@ class MavlinkSource:
             time.sleep(0.02)
         return self.link.state == "connected"
 
-    def command_long(self, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: float = COMMAND_TIMEOUT_S) -> int:
-        """Send COMMAND_LONG (retried) and return the MAV_RESULT of its COMMAND_ACK."""
+    def command_long(self, command: int, params=(0, 0, 0, 0, 0, 0, 0), timeout_s: Optional[float] = None,
+                     shows: Optional[Callable[[], bool]] = None) -> Optional[int]:
+        """COMMAND_LONG by MAVLink's command protocol: sent, and again with the confirmation field
+        incremented after each COMMAND_ACK_TIMEOUT_S without its COMMAND_ACK, COMMAND_TRIES times in all
+        (QGroundControl's figures; ``timeout_s`` caps the whole). Returns the MAV_RESULT of the ACK; None
+        when no ACK came but ``shows()`` says the vehicle is doing it (checked before every resend: a
+        command already being carried out is not sent again); else actions.NotAcknowledged."""
         if self.link.target is None or self.link.state == "lost":
             raise SourceUnavailable(f"vehicle not connected ({self.connection})")
         p = list(params) + [0.0] * (7 - len(params))
         w = self._acks.expect(command)
+        total_s = COMMAND_ACK_TIMEOUT_S * COMMAND_TRIES if timeout_s is None else float(timeout_s)
         try:
-            t_end = time.monotonic() + timeout_s
-            confirmation = 0
-            while True:
+            t_end = time.monotonic() + total_s
+            for confirmation in range(COMMAND_TRIES):
                 sys_, comp = self.link.target
                 self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, command, confirmation, *p))
-                if self._acks.wait([w], min(1.0, max(0.0, t_end - time.monotonic()))):
+                left = max(0.0, t_end - time.monotonic())
+                if self._acks.wait([w], min(COMMAND_ACK_TIMEOUT_S, left)):
                     return int(w.value)
+                if shows is not None and shows():
+                    return None
                 if time.monotonic() >= t_end or not self._started:
-                    raise SourceUnavailable(f"no COMMAND_ACK for command {command} within {timeout_s:g} s")
-                confirmation = min(255, confirmation + 1)
+                    break
+            raise actions.NotAcknowledged(
+                f"no COMMAND_ACK for {_command_name(command)} after {confirmation + 1} tries in "
+                f"{min(total_s, COMMAND_ACK_TIMEOUT_S * (confirmation + 1)):g} s, and the telemetry does not "
+                f"show it done (link {self.link.state})")
         finally:
             self._acks.forget(command, w)
 
@@ -340,7 +370,8 @@ class MavlinkSource:
             if self.request_rates and not self.home_from_vehicle and now - self._home_requested >= HOME_REQUEST_S:
                 self._home_requested = now
                 sys_, comp = self.link.target
-                self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, 512, 0, 242, 0, 0, 0, 0, 0, 0))
+                self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                                  mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0))
         self.mission.tick(now)
         if now - self._last_snapshot >= SNAPSHOT_IDLE_S:
             self._publish(now)
@@ -411,6 +442,7 @@ class MavlinkSource:
             self.ground_wind.reset()
             self.last_boot_ms = None
             self.frame_values = {}
+            self.camera_values = {}
             self.frame = None
             self.ground_estimator.set_frame(None)
             self._frame_reads_sent = 0.0
@@ -418,9 +450,12 @@ class MavlinkSource:
             self.home_from_vehicle = False
             if self.request_rates:
                 for msg_id, interval in REQUESTED_INTERVALS_US.items():
-                    self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], 511, 0, msg_id, interval,
-                                                                      0, 0, 0, 0, 0))
-                self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], 512, 0, 242, 0, 0, 0, 0, 0, 0))
+                    self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1],
+                                                                      mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                                      msg_id, interval, 0, 0, 0, 0, 0))
+                self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                                  mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+                                                                  0, 0, 0, 0, 0, 0))
             self._sync(now)
         link.heard(msg, now)
 
@@ -474,12 +509,12 @@ class MavlinkSource:
 
     def _param_value(self, msg) -> None:
         pid = mavlink_text(msg.param_id)
-        if pid in frames.frame_params(self.autopilot_kind):
+        if pid in frames.frame_params(self.autopilot_kind) or pid in camera_params():
             value = float(msg.param_value)
             if self.autopilot_kind == modes.PX4 and msg.param_type in (mavlink.MAV_PARAM_TYPE_INT32,
                                                                      mavlink.MAV_PARAM_TYPE_UINT32):
                 value = float(struct.unpack("<i", struct.pack("<f", value))[0])  # PX4 bytewise int encoding
-            self.frame_values[pid] = value
+            (self.camera_values if pid in camera_params() else self.frame_values)[pid] = value
             return
         decoded = decode_param_value(msg, getattr(self.link.heartbeat, "autopilot", None))
         if decoded is None:
