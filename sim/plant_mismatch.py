@@ -12,6 +12,8 @@ operator actually flies, while the autopilot still believes its parameter file.
   battery sag, an ESC calibration error); the thrust limits of the motors stay.
 - ``sensor_delay_s``: every measurement the controller gets is this old (whole physics steps).
 - ``attitude_noise_scale``: the σ of the attitude and gyro noise multiplied by this.
+- ``drag_scale``: every body drag coefficient (linear and quadratic, all axes) multiplied by this: an
+  airframe whose drag is not the one the ground side assumes (a stock vehicle with a gimbal, a slimmer one).
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ MASS_SCALE_RANGE = (0.5, 1.6)  # heavier than ~1.6× the default motors cannot h
 THRUST_GAIN_RANGE = (0.7, 1.3)
 SENSOR_DELAY_RANGE_S = (0.0, 0.2)
 ATTITUDE_NOISE_SCALE_RANGE = (0.0, 50.0)
+DRAG_SCALE_RANGE = (0.2, 5.0)
 
 
 def _check_range(name: str, value: float, lo: float, hi: float) -> None:
@@ -46,6 +49,7 @@ class PlantMismatch:
     thrust_gain: float = 1.0
     sensor_delay_s: float = 0.0
     attitude_noise_scale: float = 1.0
+    drag_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if self.motor_tau_s is not None:
@@ -55,15 +59,21 @@ class PlantMismatch:
         _check_range("thrust_gain", self.thrust_gain, *THRUST_GAIN_RANGE)
         _check_range("sensor_delay_s", self.sensor_delay_s, *SENSOR_DELAY_RANGE_S)
         _check_range("attitude_noise_scale", self.attitude_noise_scale, *ATTITUDE_NOISE_SCALE_RANGE)
+        _check_range("drag_scale", self.drag_scale, *DRAG_SCALE_RANGE)
 
     @property
     def is_nominal(self) -> bool:
         return self == PlantMismatch()
 
     def airframe(self, base: Airframe) -> Airframe:
-        """The airframe as flown: ``base`` with the lag, inertia and mass deviations."""
+        """The airframe as flown: ``base`` with the lag, inertia, mass and drag deviations."""
+        k = self.drag_scale
         return dataclasses.replace(
             base,
+            drag_lin_xy_n_per_m_s=base.drag_lin_xy_n_per_m_s * k,
+            drag_quad_xy_n_per_m2_s2=base.drag_quad_xy_n_per_m2_s2 * k,
+            drag_lin_z_n_per_m_s=base.drag_lin_z_n_per_m_s * k,
+            drag_quad_z_n_per_m2_s2=base.drag_quad_z_n_per_m2_s2 * k,
             motor_tau_s=base.motor_tau_s if self.motor_tau_s is None else self.motor_tau_s,
             mass_kg=base.mass_kg * self.mass_scale,
             inertia_xx_kg_m2=base.inertia_xx_kg_m2 * self.inertia_scale,

@@ -151,8 +151,16 @@ def test_the_mission_is_flown_with_photos_and_goes_on_without_the_gcs(link):
     assert upload(gcs, items).type == mavlink.MAV_MISSION_ACCEPTED
     gcs.drain()
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    # as a real PX4: right after the upload the switch is ACKed but not done ("Switching to Mission is
+    # currently not available"), a repeat is temporarily rejected; asked again a little later, it is done
     ack = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.wait("STATUSTEXT", lambda m: "currently not available" in m.text, 2.0) is not None \
+        or any("currently not available" in t for t in gcs.statustexts)
+    again = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION)
+    assert again.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    time.sleep(1.6)
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION).result == mavlink.MAV_RESULT_ACCEPTED
     reached, photos, triggers, gcs_lost = [], [], [], []
     state = {"silenced": False}
 

@@ -42,6 +42,9 @@ PLANT_OPTIONS: tuple[PlantOption, ...] = (
                 pm.SENSOR_DELAY_RANGE_S[1] * 1e3, "measurements reach the controller this late, ms (default 0)"),
     PlantOption("--plant-attitude-noise-scale", "attitude_noise_scale", "", 1.0, *pm.ATTITUDE_NOISE_SCALE_RANGE,
                 "attitude and gyro noise σ × this (default 1)"),
+    PlantOption("--plant-drag-scale", "drag_scale", "", 1.0, *pm.DRAG_SCALE_RANGE,
+                "the plant's body drag (every coefficient) × this: an airframe whose drag is not the "
+                "dashboard's model (default 1)"),
 )
 
 

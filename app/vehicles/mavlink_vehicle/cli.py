@@ -8,6 +8,7 @@ import time
 
 from sim.wind import WindConfig
 
+from app.control.params import DEFAULT_OBSERVER
 from app.flight_options import RATE_HZ, add_seed_argument, add_wind_arguments
 from app.limits import Limit, checked_arg_type
 from app.cli.plant_options import add_plant_arguments, plant_from_args
@@ -19,6 +20,7 @@ DURATION = Limit("duration_s", "s", 0.0, DURATION_MAX_S, description="stop after
 TAKEOFF_ALT = Limit("takeoff_alt_m", "m", 1.0, ALTITUDE_LIMIT_M, description="default takeoff altitude")
 GCS_TIMEOUT = Limit("gcs_timeout_s", "s", 1.0, 300.0, description="hold position after this long without a GCS")
 PREARM_DELAY = Limit("prearm_delay_s", "s", 0.0, 600.0, description="arming refused this long after boot")
+ACK_DELAY = Limit("ack_delay_s", "s", 0.0, 60.0, description="COMMAND_ACK sent this late")
 SYSTEM_ID = Limit("sysid", "", 1, 254, integer=True, description="MAVLink system id")
 OPEN_WAIT_S = 5.0  # how long the connection may take to open before the vehicle gives up
 
@@ -36,7 +38,8 @@ def add_vehicle_command(subparsers) -> None:
     p.add_argument("--rate", type=RATE_HZ.arg_type(), default=1000.0, metavar="HZ",
                    help=f"physics/control rate, {RATE_HZ.min:g}..{RATE_HZ.max:g} (default 1000)")
     add_wind_arguments(p)
-    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="on-board disturbance observer")
+    p.add_argument("--observer", default=DEFAULT_OBSERVER, choices=tuple(OBSERVERS),
+                   help=f"on-board disturbance observer (default {DEFAULT_OBSERVER})")
     add_seed_argument(p)
     p.add_argument("--start", default="ground", choices=("ground", "hover"),
                    help="ground: disarmed at home (default); hover: armed, holding at the takeoff altitude")
@@ -61,6 +64,15 @@ def add_vehicle_command(subparsers) -> None:
     p.add_argument("--prearm-delay", type=PREARM_DELAY.arg_type(), default=None, metavar="S",
                    help="arming refused and no local position for S s after boot (default 0 for px4, "
                         "20 for ardupilot)")
+    p.add_argument("--no-camera", action="store_true",
+                   help="no camera configured (CAM1_TYPE 0 / TRIG_MODE 0, a stock autopilot's default): the "
+                        "mission's distance trigger takes no photos")
+    p.add_argument("--mission-ready-delay", type=PREARM_DELAY.arg_type(), default=None, metavar="S",
+                   help="answer mission uploads NO_SPACE for S s after boot (default 8 for ardupilot, as a real "
+                        "ArduCopter in its first seconds; 0 for px4)")
+    p.add_argument("--ack-delay", type=ACK_DELAY.arg_type(), default=0.0, metavar="S",
+                   help="send every COMMAND_ACK S s late, the command carried out at once (a loaded machine or "
+                        "link; default 0)")
     p.add_argument("--quiet", action="store_true", help="do not print vehicle events on stderr")
     add_plant_arguments(p)
     p.set_defaults(func=run_vehicle_command)
@@ -75,7 +87,8 @@ def run_vehicle_command(args) -> int:
                            observer=args.observer, start=args.start, takeoff_altitude_m=args.takeoff_alt,
                            gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock, missions=not args.no_missions,
                            autopilot=args.autopilot, frame=args.frame, prearm_delay_s=args.prearm_delay,
-                           plant=plant_from_args(args))
+                           plant=plant_from_args(args), camera=not args.no_camera,
+                           mission_ready_delay_s=args.mission_ready_delay, ack_delay_s=args.ack_delay)
     held: list[str] = []  # the vehicle's events until its connection opened (else the error is the one line)
     opened = False
 

@@ -31,7 +31,11 @@ FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPil
 
 def ack(v: VehicleHost, command: int, result: int, reason: Optional[str], src_sys: int, src_comp: int,
          severity: int = SEV_WARNING) -> None:
-    v.queue_out([mavlink.MAVLink_command_ack_message(command, result, 0, 0, src_sys, src_comp)])
+    msg = mavlink.MAVLink_command_ack_message(command, result, 0, 0, src_sys, src_comp)
+    if v.config.ack_delay_s > 0:
+        v.queue_late([msg], v.config.ack_delay_s)  # a loaded machine / link: the ACK comes late
+    else:
+        v.queue_out([msg])
     if reason:
         v.statustext(reason, severity if result != RESULT_ACCEPTED else SEV_INFO, key=f"ack:{command}:{reason[:30]}")
 
@@ -134,6 +138,10 @@ def do_set_mode(v: VehicleHost, base_mode: float, custom_mode: int):
         return RESULT_DENIED, f"mode {mode.name} not available (no RC); use {names}"
     if mode == px4.MODE_MISSION and not v.mission.has_mission(v):
         return RESULT_DENIED, "AUTO.MISSION denied: no mission loaded"
+    if mode == px4.MODE_MISSION and v.mode != px4.MODE_MISSION:
+        refusal = v.mission.switch_refusal(v)
+        if refusal is not None:
+            return refusal  # (ACCEPTED the first time, yet not switched: what a real PX4 does)
     if mode == px4.MODE_OFFBOARD and time.monotonic() - v.offboard_last_s > OFFBOARD_LOSS_S:
         return RESULT_DENIED, "OFFBOARD denied: stream SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET first"
     if mode == px4.MODE_TAKEOFF:

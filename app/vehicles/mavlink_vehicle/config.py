@@ -8,6 +8,7 @@ from typing import Optional
 from sim.plant_mismatch import PlantMismatch
 from sim.wind import WindConfig
 
+from app.control.params import DEFAULT_OBSERVER
 from app.vehicles.mavlink_common import check_connection_string
 
 # the paper's fixed GNSS reference (LEICA GR10 on the Tamazula river basin, Sinaloa)
@@ -18,6 +19,7 @@ HOME_ALT_AMSL_M = 55.0  # the paper gives no height; about the river plain near 
 AUTOPILOTS = ("px4", "ardupilot")
 FRAMES = ("x", "plus", "h", "y4")
 ARDUPILOT_PREARM_DEFAULT_S = 20.0  # ArduCopter SITL refused arming ~25-45 s after boot (EKF settling)
+ARDUPILOT_MISSION_READY_S = 8.0  # ArduCopter SITL answered an upload NO_SPACE in its first seconds after boot
 
 POSITION_SETPOINT_LIMIT_M = 5000.0  # north and east of home: reposition and position setpoints
 ALTITUDE_LIMIT_M = 500.0  # above home: takeoff, reposition and position setpoints
@@ -29,7 +31,7 @@ class VehicleConfig:
     rate_hz: float = 1000.0
     wind: WindConfig = dataclasses.field(default_factory=WindConfig)
     seed: int = 0
-    observer: str = "dhgo"
+    observer: str = DEFAULT_OBSERVER
     stock: bool = False  # behave like a stock autopilot: no GG_ parameters, no GG_DHAT/GG_DTRUE, PID baseline
     start: str = "ground"  # "ground" (disarmed at home) | "hover" (armed, holding at takeoff altitude)
     takeoff_altitude_m: float = 10.0
@@ -44,6 +46,9 @@ class VehicleConfig:
     prearm_delay_s: Optional[float] = None  # arming refused this long after boot; None: 0 (PX4), 20 s (ArduPilot)
     plant: PlantMismatch = dataclasses.field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
     missions: bool = True  # False (--no-missions): refuses mission uploads, as an autopilot without mission support
+    camera: bool = True  # False (--no-camera): CAM1_TYPE / TRIG_MODE 0 and no photos, as a stock autopilot's default
+    mission_ready_delay_s: Optional[float] = None  # uploads answered NO_SPACE this long after boot; None: flavour's
+    ack_delay_s: float = 0.0  # every COMMAND_ACK sent this late (the command is carried out at once): a loaded link
 
     def __post_init__(self) -> None:
         check_connection_string(self.connection)
@@ -61,9 +66,20 @@ class VehicleConfig:
             raise ValueError(f"autopilot must be one of {', '.join(AUTOPILOTS)}, got {self.autopilot!r}")
         if self.frame not in FRAMES:
             raise ValueError(f"frame must be one of {', '.join(FRAMES)}, got {self.frame!r}")
+        for name in ("mission_ready_delay_s", "ack_delay_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and 0.0 <= value <= 600.0):
+                raise ValueError(f"{name} must be within 0..600 s, got {value:g}")
         if self.prearm_delay_s is not None and not (math.isfinite(self.prearm_delay_s)
                                                     and 0.0 <= self.prearm_delay_s <= 600.0):
             raise ValueError(f"pre-arm delay must be within 0..600 s, got {self.prearm_delay_s:g}")
+
+    @property
+    def mission_ready_s(self) -> float:
+        """Uploads are answered NO_SPACE this long after boot (a real ArduCopter's first seconds)."""
+        if self.mission_ready_delay_s is not None:
+            return self.mission_ready_delay_s
+        return ARDUPILOT_MISSION_READY_S if self.autopilot == "ardupilot" else 0.0
 
     @property
     def prearm_s(self) -> float:

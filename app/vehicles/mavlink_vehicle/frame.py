@@ -75,6 +75,12 @@ class FrameMixer:
         if pid not in p:
             return None
         value, ptype = p[pid]
-        if autopilot == "px4" and ptype == mavlink.MAV_PARAM_TYPE_INT32:
-            value = struct.unpack("<f", struct.pack("<i", int(value)))[0]
-        return mavlink.MAVLink_param_value_message(pid.encode(), value, ptype, 65535, 65535)
+        return param_value_message(autopilot, pid, value, ptype)
+
+
+def param_value_message(autopilot: str, pid: str, value: float, ptype: int):
+    """PARAM_VALUE of one of the autopilot's own parameters (PX4 int32 bytewise-encoded, as PX4 sends it;
+    index 65535: not part of a list)."""
+    if autopilot == "px4" and ptype == mavlink.MAV_PARAM_TYPE_INT32:
+        value = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    return mavlink.MAVLink_param_value_message(pid.encode(), value, ptype, 65535, 65535)

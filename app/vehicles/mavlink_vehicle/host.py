@@ -75,6 +75,10 @@ class MissionState(Protocol):
         """Fly from item ``seq`` on: (done, reason when not)."""
         ...
 
+    def switch_refusal(self, v: VehicleHost) -> Optional[tuple[int, str]]:
+        """(MAV_RESULT, reason) while the mission mode is not available yet after an upload (PX4); else None."""
+        ...
+
     def guide(self, v: VehicleHost, m: Measurement) -> None:
         """The firmware's setpoint for this tick in the mission mode."""
         ...
@@ -262,6 +266,10 @@ class VehicleHost(Protocol):
     # -- output ------------------------------------------------------------------------------------
     def queue_out(self, msgs: Iterable[Any]) -> None:
         """Send these MAVLink messages (after the COMMAND_ACK while output is held)."""
+        ...
+
+    def queue_late(self, msgs: Iterable[Any], delay_s: float) -> None:
+        """Send these MAVLink messages ``delay_s`` from now."""
         ...
 
     def hold_output(self) -> None:

@@ -9,6 +9,7 @@ from typing import Optional
 
 from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_common import mavlink
+from app.vehicles.mavlink_vehicle.camera import camera_param_message
 from app.vehicles.mavlink_vehicle.commands import ack, do_set_mode, handle_command
 from app.vehicles.mavlink_vehicle.failsafe import gcs_heartbeat
 from app.vehicles.mavlink_vehicle.host import VehicleHost
@@ -40,7 +41,7 @@ def handle_message(v: VehicleHost, msg) -> None:
         if _for_me(v, msg.target_system, msg.target_component):
             handle_command(v, msg, src_sys, src_comp)
     elif t == "PARAM_REQUEST_READ" and _frame_param(v, msg):
-        return  # a frame parameter (FRAME_CLASS/TYPE, CA_ROTOR*): the autopilot's own, stock or not
+        return  # a frame or camera parameter (FRAME_*, CA_ROTOR*, CAM1_TYPE, TRIG_*): the autopilot's own
     elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and v.config.stock:
         return  # a stock autopilot has none of our parameters (and says nothing about unknown ones)
     elif t == "PARAM_REQUEST_LIST":
@@ -75,10 +76,13 @@ def handle_message(v: VehicleHost, msg) -> None:
 
 
 def _frame_param(v: VehicleHost, msg) -> bool:
-    """Answer PARAM_REQUEST_READ of a frame parameter (by name); False if it is not one."""
+    """Answer PARAM_REQUEST_READ of a frame or camera parameter (by name); False if it is not one."""
     if not _for_me(v, msg.target_system, msg.target_component) or msg.param_index >= 0:
         return False
-    reply = v.mixer.param_value_message(v.config.autopilot, param_id(msg.param_id))
+    pid = param_id(msg.param_id)
+    reply = v.mixer.param_value_message(v.config.autopilot, pid)
+    if reply is None:
+        reply = camera_param_message(v.config.autopilot, v.config.camera, pid)
     if reply is None:
         return False
     v.queue_out([reply])

@@ -15,6 +15,10 @@ Protocol (https://mavlink.io/en/services/mission.html), plan missions only (fenc
   MAV_CMD_MISSION_START, MAV_CMD_DO_SET_MISSION_CURRENT (``commands``).
 - item 0: on ArduPilot it is home (whatever is uploaded there is replaced by the vehicle's home, and the
   mission starts at 1); on PX4 it is the first item flown.
+- as a real ArduCopter 4.7 does: items are read back with the frames it stores (``ardupilot_stored``:
+  NAV 6 -> 3, DO_* -> 0), and an upload in the first ``VehicleConfig.mission_ready_s`` after boot is
+  answered NO_SPACE; as a real PX4 does: for PX4_MISSION_CHECK_S after an upload its mission mode is not
+  available yet (``switch_refusal``).
 - MISSION_CURRENT at 1 Hz (ArduPilot flavour: only with a mission loaded) and on every change (mission_state ACTIVE while items are left, COMPLETE once
   the last is reached), MISSION_ITEM_REACHED for every item completed.
 
@@ -30,7 +34,7 @@ NAV_LAND / NAV_RETURN_TO_LAUNCH switch to the vehicle's land / return behaviour.
 the vehicle holds where it is, still in the mission mode. Yaw turns towards each leg's heading at
 YAW_RATE_RAD_S.
 
-Camera: DO_SET_CAM_TRIGG_DIST d (param3 = 1: one photo at once) fires a photo whenever the vehicle's
+Camera (only with one configured, ``VehicleConfig.camera``): DO_SET_CAM_TRIGG_DIST d (param3 = 1: one photo at once) fires a photo whenever the vehicle's
 horizontal position is d from the last photo's, in any mode while in the air, until d = 0 (ArduPilot's
 behaviour). Each photo sends CAMERA_TRIGGER and CAMERA_FEEDBACK (position, attitude estimate,
 img_idx counted from 1 since the mission was uploaded).
@@ -57,6 +61,7 @@ from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, finite
 from app.vehicles.mavlink_vehicle.host import VehicleHost
+from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_TEMP_REJECTED
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
 
 MAX_ITEMS = 1000
@@ -73,6 +78,7 @@ LEG_ACCEL_M_S2 = 1.5  # along a leg: out of the last waypoint, into the next
 CORNER_SPEED_M_S = 0.5
 YAW_RATE_RAD_S = math.radians(60.0)
 MAX_DO_ITEMS_PER_TICK = 20
+PX4_MISSION_CHECK_S = 1.5  # a real PX4 refused AUTO.MISSION right after an upload, took it 2 s after
 SUPPORTED_COMMANDS = (mi.NAV_WAYPOINT, mi.NAV_LOITER_UNLIM, mi.NAV_RETURN_TO_LAUNCH, mi.NAV_LAND, mi.NAV_TAKEOFF,
                       mi.DO_CHANGE_SPEED, mi.DO_SET_CAM_TRIGG_DIST)
 POSITION_COMMANDS = (mi.NAV_WAYPOINT, mi.NAV_LOITER_UNLIM)
@@ -115,6 +121,8 @@ class VehicleMission:
         self.img_idx = 0
         self.current_sent_at = -1e9
         self.current_sent: Optional[tuple[int, int]] = None
+        self.accepted_at = -1e9  # monotonic s the last upload was accepted
+        self.unavailable_said = False  # PX4: "Switching to Mission is currently not available" said for it
 
     # -- state ------------------------------------------------------------------------------
     def first(self, v: VehicleHost) -> int:
@@ -194,6 +202,9 @@ class VehicleMission:
             self._ack(v, src, mavlink.MAV_MISSION_DENIED)
             v.statustext("mission upload refused: another upload is in progress", SEV_WARNING, key="mission:busy")
             return
+        if v.time_boot_ms < v.config.mission_ready_s * 1000.0:
+            self._ack(v, src, mavlink.MAV_MISSION_NO_SPACE)  # its mission storage not ready yet (real ArduCopter)
+            return
         if msg.count > MAX_ITEMS:
             self._ack(v, src, mavlink.MAV_MISSION_NO_SPACE)
             v.statustext(f"mission upload refused: {msg.count} items, at most {MAX_ITEMS}", SEV_WARNING, key="mission")
@@ -222,6 +233,8 @@ class VehicleMission:
             return
         try:
             item = checked_item(v, msg)
+            if flavour.is_ardupilot(v):
+                item = ardupilot_stored(item)
         except ItemRefused as exc:
             self.upload = None
             self._ack(v, src, exc.result)
@@ -241,6 +254,8 @@ class VehicleMission:
         self.trigger_distance_m = 0.0
         self._ack(v, src, mavlink.MAV_MISSION_ACCEPTED)
         v.log(f"mission of {len(self.items)} items accepted")
+        self.accepted_at = time.monotonic()
+        self.unavailable_said = False
         self.restart(v)
 
     def supervise(self, v: VehicleHost, now: float) -> None:
@@ -278,6 +293,18 @@ class VehicleMission:
         if v.mode != MODE_MISSION:
             return mavlink.MISSION_STATE_NOT_STARTED if self.current == self.first(v) else mavlink.MISSION_STATE_PAUSED
         return mavlink.MISSION_STATE_ACTIVE
+
+    def switch_refusal(self, v: VehicleHost) -> Optional[tuple[int, str]]:
+        """PX4 checks a new mission for PX4_MISSION_CHECK_S before its mission mode is available (a real
+        PX4): a switch in that time is ACKed but not done, with "Switching to Mission is currently not
+        available"; a repeat is temporarily rejected. None: the switch may go ahead."""
+        if flavour.is_ardupilot(v) or time.monotonic() - self.accepted_at >= PX4_MISSION_CHECK_S:
+            return None
+        reason = "Switching to Mission is currently not available"
+        if not self.unavailable_said:
+            self.unavailable_said = True
+            return RESULT_ACCEPTED, reason
+        return RESULT_TEMP_REJECTED, reason
 
     def clear(self, v: VehicleHost) -> None:
         self.items = ()
@@ -341,6 +368,8 @@ class VehicleMission:
         if it.command == mi.DO_CHANGE_SPEED and finite(it.param2) and it.param2 > 0:
             self.speed_m_s = min(max(it.param2, SPEED_LIMITS_M_S[0]), SPEED_LIMITS_M_S[1])
         elif it.command == mi.DO_SET_CAM_TRIGG_DIST:
+            if not v.config.camera:
+                return  # no camera configured: the firmware takes no photos (``camera``)
             self.trigger_distance_m = it.param1
             self.last_photo_ne = None
             if it.param3 == 1.0 and v.flying:
@@ -454,6 +483,17 @@ class VehicleMission:
                 c.home_alt_amsl_m - m.pos_d_m, -m.pos_d_m, math.degrees(m.roll_rad), math.degrees(m.pitch_rad),
                 math.degrees(m.yaw_rad), 0.0, mavlink.CAMERA_FEEDBACK_PHOTO, self.img_idx),
         ])
+
+
+def ardupilot_stored(item: mi.MissionItem) -> mi.MissionItem:
+    """The item as ArduCopter stores and reads it back (seen on a real one): a NAV item's integer frame as
+    its float variant (GLOBAL_RELATIVE_ALT_INT 6 -> GLOBAL_RELATIVE_ALT 3, GLOBAL_INT 5 -> GLOBAL 0), a
+    DO_* item's frame 0; parameters and position unchanged."""
+    if item.command not in mi.NAV_COMMANDS:
+        return replace(item, frame=mavlink.MAV_FRAME_GLOBAL)
+    float_frame = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                   mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL}
+    return replace(item, frame=float_frame.get(item.frame, item.frame))
 
 
 def home_item(v: VehicleHost) -> mi.MissionItem:

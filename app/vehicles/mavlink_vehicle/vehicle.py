@@ -78,6 +78,7 @@ class MavlinkVehicle:
         self.streams = StreamSchedule(c.rate_hz, on_request_only=c.autopilot == "ardupilot")
         self._statustexts = StatusTexts()
         self._held_out: Optional[list] = None  # see hold_output
+        self._late_out: collections.deque = collections.deque()  # (monotonic s due, messages): queue_late
         self.param_list = ParamList()
         self.mission = VehicleMission()  # kept across a simulation rebuild
         self.heartbeat_sent_s = -1e9  # monotonic s (telemetry.messages_for_tick)
@@ -288,6 +289,8 @@ class MavlinkVehicle:
                 self.disarm(f"auto-disarmed: no takeoff within {AUTO_DISARM_PREFLIGHT_S:g} s")
         check_link_losses(self, now)
         self.mission.supervise(self, now)
+        while self._late_out and self._late_out[0][0] <= now:
+            self.queue_out(self._late_out.popleft()[1])
 
     def _discharge_battery(self, dt: float) -> None:
         warning = self.battery.discharge(self.sim.motor_thrust_n, dt)
@@ -407,6 +410,10 @@ class MavlinkVehicle:
             self._held_out.extend(msgs)
         else:
             self.io.send_many(msgs)
+
+    def queue_late(self, msgs, delay_s: float) -> None:
+        """Send these messages ``delay_s`` from now (``VehicleConfig.ack_delay_s``: late COMMAND_ACKs)."""
+        self._late_out.append((time.monotonic() + delay_s, list(msgs)))
 
     def hold_output(self) -> None:
         """Keep what queue_out is given until release_output() (a command's replies follow its COMMAND_ACK)."""
