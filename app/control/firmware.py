@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.control.gain_change import CONTROLLER_SLEW_S, settling_time_s
+from app.control.indi import DEFAULT_CUTOFF_HZ, indi_omega_rad_s
 from app.control.kernels import layout as L
 from app.control.kernels import loops as K
 from app.control.kernels import observer as KO
@@ -31,7 +32,7 @@ ESTIMATE_LIMIT_RAD_S2 = KT.ESTIMATE_LIMIT_RAD_S2
 ATTITUDE_LIMIT_RAD = KT.ATTITUDE_LIMIT_RAD
 RATE_LIMIT_RAD_S = KT.RATE_LIMIT_RAD_S
 POSITION_LIMIT_M = KT.POSITION_LIMIT_M
-OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps")  # a change of any re-initialises the observers
+OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps", "indi_fc_hz")  # a change of any re-initialises the observers
 # a change of either re-initialises the translational observer (δ̂_p carried over)
 TRANSLATIONAL_OBSERVER_GAINS = ("obs_hp", "obs_cp")
 SWITCHES = ("comp_en", "comp_pos")  # applied at once: each switch is bumpless by itself
@@ -43,7 +44,8 @@ POS_ESTIMATE_LIMIT_M_S2 = KT.POS_ESTIMATE_LIMIT_M_S2
 # the translational observer for each attitude observer (``pos_observer`` overrides it): the plain
 # DHGO's sign() chatters on the nav solution's noise, so it becomes the boundary-layer DHGO there
 # (app/control/translational.py, POS_EPS_M)
-POS_OBSERVER_FOR = {"dhgo": "dhgo-sat", "dhgo-sat": "dhgo-sat", "dhgo-lag": "dhgo-sat", "eso": "eso"}
+POS_OBSERVER_FOR = {"dhgo": "dhgo-sat", "dhgo-sat": "dhgo-sat", "dhgo-lag": "dhgo-sat", "eso": "eso",
+                    "indi": "dhgo-sat"}  # INDI is an attitude law: the position loop stays the project's
 
 
 @dataclass(frozen=True)
@@ -195,6 +197,8 @@ class FlightController:
         for name, kind in (("observer", observer), ("pos_observer", pos_kind)):
             if kind not in L.KIND_CODES:
                 raise ValueError(f"unknown {name} {kind!r} (choose from {', '.join(L.KIND_CODES)})")
+        if pos_kind == "indi":
+            raise ValueError("pos_observer 'indi': INDI is an attitude law, not a translational observer")
         self.model = model or NominalModel()
         self.gains = gains or default_gains()
         self.observer_kind = observer
@@ -215,6 +219,7 @@ class FlightController:
         p[L.P_OBS_H], p[L.P_OBS_C], p[L.P_OBS_EPS] = g["obs_h"], g["obs_c"], g["obs_eps"]
         p[L.P_POS_H], p[L.P_POS_C], p[L.P_POS_EPS] = g["obs_hp"], g["obs_cp"], POS_EPS_M
         p[L.P_LAG_MODEL_TAU] = mdl.motor_tau_s  # the lag-learning DHGO starts from (and inverts) the nominal lag
+        p[L.P_INDI_W] = indi_omega_rad_s(g.get("indi_fc_hz", DEFAULT_CUTOFF_HZ))
         p[L.P_DRAG_LXY], p[L.P_DRAG_QXY] = mdl.drag_lin_xy_n_per_m_s, mdl.drag_quad_xy_n_per_m2_s2
         p[L.P_DRAG_LZ], p[L.P_DRAG_QZ] = mdl.drag_lin_z_n_per_m_s, mdl.drag_quad_z_n_per_m2_s2
         self.observer_input = observer_input
@@ -276,9 +281,10 @@ class FlightController:
         change the observers are re-initialised on the next measurement with δ̂ carried over and
         the compensation fades from what it cancels now to the new estimate over the settling
         time; controller gains slew to their new values over CONTROLLER_SLEW_S."""
-        observer_changed = any(gains[k] != self.gains[k] for k in OBSERVER_GAINS)
+        observer_changed = any(gains.get(k) != self.gains.get(k) for k in OBSERVER_GAINS)
         translational_changed = any(gains[k] != self.gains[k] for k in TRANSLATIONAL_OBSERVER_GAINS)
         self.observers[0].set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
+        self.p[L.P_INDI_W] = indi_omega_rad_s(gains.get("indi_fc_hz", DEFAULT_CUTOFF_HZ))
         if translational_changed:
             self.pos_observer.axes[0].set_gains(gains["obs_hp"], gains["obs_cp"], POS_EPS_M)
         self.gains = gains

@@ -314,7 +314,8 @@ def axis_margins(loop: AxisLoop, w_rad_s: np.ndarray | None = None) -> Margins:
     on the linearised loop; the observer's F(jω) is computed once)."""
     w = default_grid() if w_rad_s is None else np.asarray(w_rad_s, dtype=float)
     m = loop_margins(loop.response, loop.integrators, w)
-    if loop.compensation and loop.observer != "eso" and loop.c >= dhgo_limit_c(loop.h, loop.linearisation):
+    if (loop.compensation and loop.observer not in ("eso", "indi")
+            and loop.c >= dhgo_limit_c(loop.h, loop.linearisation)):
         # the observer oscillates by itself: the Nyquist count assumed a stable F(s)
         return Margins(False, None, None, m.phase_margin_deg, m.crossover_rad_s, 0.0, 0.0, None, 0.0, None, 0.0)
     if not m.stable:

@@ -48,6 +48,10 @@ OBS_C_MAX = 1.5
 # solution's noise only gets more bandwidth
 OBS_HP_MIN = 1.0
 OBS_HP_MAX = 15.0
+# INDI's filter cutoff (Hz; app/control/indi.py): below 10 Hz the filtered gyro derivative lags
+# the disturbance by tens of ms; above 60 Hz the gyro noise through its derivative reaches the motors
+INDI_FC_MIN_HZ = 10.0
+INDI_FC_MAX_HZ = 60.0
 
 # Every gain range is a box whose every corner flies (issue 9: an allowed value must never be what
 # crashes the aircraft). Corners flown 6–10 s in the demo wind (22 km/h, 20 km/h gusts), both with
@@ -84,6 +88,9 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
               "Translational observer high gain h_p (N/E/D; the nav error is slow, keep it low)", step=0.1),
     ParamSpec("obs_cp", "GG_OBS_CP", 1.0, 0.05, OBS_C_MAX, "",
               "Translational DHGO gain: f(h_p) = c_p·h_p² (stable up to c_p ≈ 1.5)", step=0.05),
+    ParamSpec("indi_fc_hz", "GG_INDI_FC", 30.0, INDI_FC_MIN_HZ, INDI_FC_MAX_HZ, "Hz",
+              "INDI (observer indi): cutoff of the one 2nd-order filter on the gyro derivative and the torque "
+              "estimate", step=0.5),
 )
 
 SPEC_BY_NAME: Mapping[str, ParamSpec] = MappingProxyType({p.name: p for p in PARAM_SPECS})

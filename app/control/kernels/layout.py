@@ -9,10 +9,13 @@ O_ANGLE, O_RATE, O_EST = 0, 1, 2  # x̂₁, x̂₂, δ̂
 O_TAU, O_HAS_PREV, O_U_PREV, O_U_HAT = 3, 4, 5, 6  # lag-learning DHGO: τ̂, its input memory and û
 O_RATE_LP, O_U_LP, O_Y_HP, O_PHI_HP, O_PHI2, O_SINCE = 7, 8, 9, 10, 11, 12
 OBS_N = 13
+# INDI (kernels/indi.py) in the same slots: O_RATE the filtered rate, O_EST δ̂ = η̈_f − u_f, and
+I_ACCEL_F, I_U_F, I_U_F_RATE, I_PRIMED = 4, 5, 6, 7  # η̈_f, u_f, du_f/dt, 1 once the filters started
+INDI_SLOTS = 8  # slots 0..7 (O_TAU, slot 3, is left alone)
 
-# observer kinds (p[P_OBS_KIND], p[P_POS_KIND])
-KIND_DHGO, KIND_SAT, KIND_ESO, KIND_LAG = 0, 1, 2, 3
-KIND_CODES = {"dhgo": KIND_DHGO, "dhgo-sat": KIND_SAT, "eso": KIND_ESO, "dhgo-lag": KIND_LAG}
+# observer kinds (p[P_OBS_KIND], p[P_POS_KIND]); INDI is an attitude kind only
+KIND_DHGO, KIND_SAT, KIND_ESO, KIND_LAG, KIND_INDI = 0, 1, 2, 3, 4
+KIND_CODES = {"dhgo": KIND_DHGO, "dhgo-sat": KIND_SAT, "eso": KIND_ESO, "dhgo-lag": KIND_LAG, "indi": KIND_INDI}
 
 # -- controller gains in use (slewed): N_GAINS values, in this order ---------------------------
 SLEW_GAINS = ("att_kp", "rate_kd", "rate_ki", "yaw_kp", "yaw_kd", "yaw_ki", "pos_kp", "pos_kd", "pos_ki", "tilt_max")
@@ -92,7 +95,8 @@ P_OBS_KIND, P_OBS_H, P_OBS_C, P_OBS_EPS = 9, 10, 11, 12
 P_POS_KIND, P_POS_H, P_POS_C, P_POS_EPS = 13, 14, 15, 16
 P_RAW_INPUT, P_COMMANDED_INPUT, P_LAG_MODEL_TAU = 17, 18, 19
 P_DRAG_LXY, P_DRAG_QXY, P_DRAG_LZ, P_DRAG_QZ = 20, 21, 22, 23
-N_P = 24
+P_INDI_W = 24  # INDI's filter natural frequency, rad/s (2π × the cutoff)
+N_P = 25
 
 # -- setpoint ---------------------------------------------------------------------------------
 S_MODE, S_POS, S_VEL, S_YAW, S_ATT, S_THRUST_FRACTION = 0, 1, 4, 7, 8, 11  # mode: 0 position, 1 attitude

@@ -11,8 +11,9 @@ import math
 from sim.kernel import kernel
 from sim.lanes import all_lanes, lane_count, select
 
-from app.control.kernels.layout import (KIND_ESO, KIND_LAG, KIND_SAT, O_ANGLE, O_EST, O_HAS_PREV, O_PHI2, O_PHI_HP,
-                                        O_RATE, O_RATE_LP, O_SINCE, O_TAU, O_U_HAT, O_U_LP, O_U_PREV, O_Y_HP)
+from app.control.kernels.layout import (I_PRIMED, KIND_ESO, KIND_INDI, KIND_LAG, KIND_SAT, O_ANGLE, O_EST,
+                                        O_HAS_PREV, O_PHI2, O_PHI_HP, O_RATE, O_RATE_LP, O_SINCE, O_TAU, O_U_HAT,
+                                        O_U_LP, O_U_PREV, O_Y_HP)
 
 TWO_PI = 2.0 * math.pi
 # keep each Euler sub-step's h·dt small; the discrete loop goes unstable near h·dt ≈ 0.3
@@ -44,6 +45,8 @@ def axis_reset(o, b, kind, angle_rad, rate_rad_s, estimate):
     o[b + O_ANGLE] = angle_rad
     o[b + O_RATE] = rate_rad_s
     o[b + O_EST] = estimate
+    if kind == KIND_INDI:  # its filters start again on its next input (kernels/indi.py)
+        o[b + I_PRIMED] = 0.0
     if kind == KIND_LAG:
         o[b + O_HAS_PREV] = 0.0
         o[b + O_U_PREV] = 0.0

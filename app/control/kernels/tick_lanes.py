@@ -18,8 +18,8 @@ from __future__ import annotations
 from sim.kernel import kernel
 from sim.lanes import all_lanes, select
 
-from app.control.kernels.layout import (KIND_LAG, OBS_N, P_MASS, P_MOTOR_TAU, S_MODE, S_YAW, X_ALPHA_DT,
-                                        X_ALPHA_TAU, X_APPLIED, X_ATT_COMP, X_ATT_DECAY, X_BLEND_WEIGHT,
+from app.control.kernels.layout import (INDI_SLOTS, KIND_INDI, KIND_LAG, OBS_N, P_MASS, P_MOTOR_TAU, S_MODE, S_YAW,
+                                        X_ALPHA_DT, X_ALPHA_TAU, X_APPLIED, X_ATT_COMP, X_ATT_DECAY, X_BLEND_WEIGHT,
                                         X_COS_YAW_SP, X_DECAY_DT, X_EST, X_ETA_REF, X_GAINS, X_MOTOR_ALPHA, X_OBS,
                                         X_OBS_FRESH, X_POS_COMP, X_POS_DECAY, X_POS_OBS, X_POS_RUNNING,
                                         X_REINIT, X_SIN_YAW_SP, X_SLEW_FRACTION, X_TAN_TILT, X_TILT_KEY,
@@ -51,7 +51,7 @@ def on_common_path(x, p, s, m, dt_s):
 @kernel
 def _observer_slots(kind):
     """How many slots an observer of ``kind`` changes in a tick, from its base."""
-    return OBS_N if kind == KIND_LAG else 3
+    return OBS_N if kind == KIND_LAG else (INDI_SLOTS if kind == KIND_INDI else 3)
 
 
 @kernel
