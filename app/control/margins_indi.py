@@ -18,7 +18,8 @@ observers). So INDI is the compensated loop of ``margins.AxisLoop`` with the obs
 With the nominal model exact (k = 1, τ_p = τ_n, T = T₁ = 0) the filter drops out of L; the motor-lag
 error and the airframe delay reach the loop through H(s), which is what the margins measure.
 The filters' discretisation (a Tustin step a tick, within 0.3 % of the continuous filter at
-30 Hz) is ignored. Observer kinds other than ``indi`` are passed to ``margins.controller_margins``.
+30 Hz) is ignored. ``any_axis_loops`` and ``any_controller_margins`` take every kind of MARGIN_OBSERVERS
+(the others are passed to ``margins``).
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from typing import Mapping
 import numpy as np
 
 from app.control.indi import DAMPING, DEFAULT_CUTOFF_HZ
-from app.control.margins import (AXES, OBSERVER_MODELS, AxisLoop, Margins, PlantView, axis_margins,
+from app.control.margins import (AXES, OBSERVER_MODELS, AxisLoop, Margins, PlantView, axis_loops, axis_margins,
                                  controller_margins)
 
 INDI = "indi"
@@ -75,6 +76,16 @@ def indi_axis_loops(gains: Mapping[str, float], compensation: bool, plant: Plant
                                plant_motor_tau_s=plant.motor_tau_s, model_motor_tau_s=model_motor_tau_s,
                                delay_s=plant.sensor_delay_s)
             for i, axis in enumerate(AXES)}
+
+
+def any_axis_loops(gains: Mapping[str, float], observer: str, compensation: bool, plant: PlantView,
+                   model_inertia_kg_m2: tuple[float, float, float], model_motor_tau_s: float,
+                   linearisation: str = "describing-function") -> dict[str, AxisLoop]:
+    """``margins.axis_loops`` for any of MARGIN_OBSERVERS (INDI's loops here)."""
+    if observer != INDI:
+        return axis_loops(gains, observer, compensation, plant, model_inertia_kg_m2, model_motor_tau_s,
+                          linearisation)
+    return indi_axis_loops(gains, compensation, plant, model_inertia_kg_m2, model_motor_tau_s)
 
 
 def any_controller_margins(gains: Mapping[str, float], observer: str, compensation: bool, plant: PlantView,

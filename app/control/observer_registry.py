@@ -10,6 +10,9 @@ from app.control.lag_observer import LagDhgo
 from app.control.observers import AxisObserver, Dhgo, DhgoSat, Eso
 
 OBSERVERS = {"dhgo": Dhgo, "dhgo-sat": DhgoSat, "eso": Eso, "dhgo-lag": LagDhgo, "indi": Indi}
+# what an operator reads for each (the dashboard's compensation switch)
+OBSERVER_LABELS = {"dhgo": "DHGO", "dhgo-sat": "DHGO, boundary layer", "eso": "ESO", "dhgo-lag": "DHGO, learnt lag",
+                   "indi": "INDI"}
 
 
 def make_observer(kind: str, h: float, c: float, eps: float, wrap: bool = False) -> AxisObserver:

@@ -24,6 +24,7 @@ from typing import Callable, Optional
 import viser
 
 from app import wind_spec
+from app.control.observer_registry import OBSERVER_LABELS
 from app.control.params import PARAM_SPECS, ParamSpec
 from app.live.holder import acting_as
 from app.live.snapshot import Snapshot
@@ -34,6 +35,16 @@ log = logging.getLogger(__name__)
 REFUSALS = (ValueError, NotSupported, SourceUnavailable, TimeoutError)  # ParamError is a ValueError
 UNLOCK_RETRY_S = 1.0  # a tab may try one token per second
 SWITCH_LABELS = {"comp_en": "Compensation (DHGO)", "comp_pos": "Position compensation"}
+
+
+def switch_label(name: str, source) -> str:
+    """A switch's label; the compensation switch names what it flies when the source says (its
+    config's observer: a DHGO kind, the ESO or INDI)."""
+    if name == "comp_en":
+        kind = getattr(getattr(getattr(source, "live", source), "config", None), "observer", None)
+        if kind in OBSERVER_LABELS:
+            return f"Compensation ({OBSERVER_LABELS[kind]})"
+    return SWITCH_LABELS.get(name, name)
 
 
 def is_switch(spec: ParamSpec) -> bool:
@@ -79,7 +90,7 @@ class ControlPanel:
             self.status = gui.add_markdown(self._status_text(snap))
             for spec in PARAM_SPECS:
                 if is_switch(spec):
-                    h = gui.add_checkbox(SWITCH_LABELS.get(spec.name, spec.name),
+                    h = gui.add_checkbox(switch_label(spec.name, source),
                                          initial_value=bool(snap.gains.get(spec.name, spec.default)),
                                          hint=spec.description, disabled=not self.unlocked)
                     self._watch_gain(h, spec)
