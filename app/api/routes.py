@@ -8,11 +8,13 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse
 
 from app import wind_spec
 from app.api.schemas import (CompensationIn, CompensationOut, GainsPatch, Health, LoopStats, ParamOut, PauseIn,
                              PauseOut, SpeedupIn, SpeedupOut, State, WindIn)
 from app.api.state_json import state_dict
+from app.control.gain_change import take_outcome
 from app.control.params import PARAM_SPECS, ParamError, updated_gains
 from app.live.source import FlightSource, NotSupported, WindSettings
 
@@ -57,6 +59,10 @@ def _body_error(msg: str, kind: str) -> HTTPException:
 
 @router.put("/gains", response_model=dict[str, float],
             summary="Change some gains (all-or-nothing; unknown or out-of-range → 422 and nothing changes)",
+            description="Answers the gains in force once the change is applied. Changes reach the flight at most "
+                        "every 0.1 s (simulated): the header `Gain-Change` says `applied` (at once), `queued` (it "
+                        "waited for its turn) or `merged` (it joined a waiting change; the latest value of each "
+                        "gain wins), and `Gain-Change-Waited-Ms` how long it waited.",
             openapi_extra={"requestBody": {"required": True, "content": {
                 "application/json": {"schema": GainsPatch.model_json_schema()}}}})
 async def put_gains(request: Request) -> dict:
@@ -73,9 +79,16 @@ async def put_gains(request: Request) -> dict:
         raise ParamError(bools)
     source = _source(request)
     updated_gains(source.snapshot().gains, changes)  # the spec decides, whatever the source: ParamError → 422
-    gains = await run_in_threadpool(source.set_gains, changes)  # ParamError → 422 (errors.py)
+
+    def apply():
+        take_outcome()  # noted per thread: nothing left from an earlier request in this one
+        return source.set_gains(changes), take_outcome()
+    gains, outcome = await run_in_threadpool(apply)  # ParamError → 422 (errors.py)
     await run_in_threadpool(fresh_snapshot, source)  # a GET /api/state after this answer shows the change
-    return dict(gains)
+    headers = {}
+    if outcome is not None:  # paced by the loop (app/control/gain_change.py GainChangeGovernor)
+        headers = {"Gain-Change": outcome[0], "Gain-Change-Waited-Ms": f"{1e3 * outcome[1]:.0f}"}
+    return JSONResponse(dict(gains), headers=headers)
 
 
 @router.put("/compensation", response_model=CompensationOut, summary="Disturbance compensation on/off")

@@ -22,9 +22,13 @@ the error a softer one left multiplies that error).
 The firmware runs the blend and the slew in its compiled tick (``app.control.kernels.loops``);
 ``CompensationBlend`` and ``GainSlew`` here are stand-alone handles on the same kernels' steps
 (``lerp``, ``advance_fraction``) for any number of named values.
+
+How often changes are applied at all: ``GainChangeGovernor`` (at the end of this module).
 """
 from __future__ import annotations
 
+import math
+import threading
 from typing import Mapping, Protocol, Sequence
 
 from app.control.kernels.loops import advance_fraction, lerp
@@ -125,3 +129,71 @@ class GainSlew:
         if self.slewing:
             self.fraction = advance_fraction(self.fraction, dt_s, self.duration_s)
         return self.current()
+
+
+# -- how often changes reach the firmware ------------------------------------------------------
+# Each applied change restarts the slew and, for an observer gain, re-initialises the observers and
+# the compensation fade; a client sending changes as fast as it can (a dragged slider, a script)
+# would do that every tick. At most one change per GAIN_CHANGE_INTERVAL_S (simulated time) is
+# applied; what arrives sooner waits and is merged (the latest value of each gain wins).
+GAIN_CHANGE_INTERVAL_S = 0.1
+
+
+class GainChangeBatch:
+    """Changes waiting for their turn: merged, applied together; ``done`` set once applied (or
+    ``error`` set if the merged set was refused)."""
+
+    def __init__(self, changes: Mapping[str, object]) -> None:
+        self.changes = dict(changes)
+        self.done = threading.Event()
+        self.error: BaseException | None = None
+        self.callers = 1
+
+
+class GainChangeGovernor:
+    """Paces gain changes (see GAIN_CHANGE_INTERVAL_S). ``offer`` → ``("applied", None)``: apply
+    now; ``("queued" | "merged", batch)``: wait for ``batch.done``. ``due(now)`` hands the loop the
+    batch whose turn has come."""
+
+    def __init__(self, interval_s: float = GAIN_CHANGE_INTERVAL_S) -> None:
+        self.interval_s = interval_s
+        self.applied_at_s = -math.inf
+        self.batch: GainChangeBatch | None = None
+
+    def offer(self, changes: Mapping[str, object], now_s: float) -> tuple[str, GainChangeBatch | None]:
+        if self.batch is None and now_s - self.applied_at_s >= self.interval_s:
+            self.applied_at_s = now_s
+            return "applied", None
+        if self.batch is None:
+            self.batch = GainChangeBatch(changes)
+            return "queued", self.batch
+        self.batch.changes.update(changes)
+        self.batch.callers += 1
+        return "merged", self.batch
+
+    def due(self, now_s: float) -> GainChangeBatch | None:
+        if self.batch is None or now_s - self.applied_at_s < self.interval_s:
+            return None
+        batch, self.batch = self.batch, None
+        self.applied_at_s = now_s
+        return batch
+
+    def restart(self) -> None:
+        """The flight time began again (a reset): the next change may apply at once."""
+        self.applied_at_s = -math.inf
+
+
+_outcome = threading.local()
+
+
+def note_outcome(kind: str, waited_s: float) -> None:
+    """Record, for the calling thread, how its last gain change went (the API reports it)."""
+    _outcome.value = (kind, waited_s)
+
+
+def take_outcome() -> tuple[str, float] | None:
+    """(``"applied"`` | ``"queued"`` | ``"merged"``, seconds waited) of this thread's last change
+    since the last call (None: none noted, e.g. a source that does not pace its changes)."""
+    value = getattr(_outcome, "value", None)
+    _outcome.value = None
+    return value

@@ -20,6 +20,7 @@ from sim.simulator import SimConfig
 from sim.wind import WindConfig
 
 from app.control.firmware import FlightController, Setpoint
+from app.control.gain_change import GainChangeGovernor, note_outcome
 from app.control.params import Gains, default_gains, updated_gains
 from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.live.source import SourceUnavailable, WindSettings
@@ -75,6 +76,7 @@ class SimFlightLoop:
         self._real_s = 0.0  # real seconds flown (not paused) since the start or the last reset
         self.vehicle = self._build_vehicle() if build_now else None
         self._commands: queue.Queue = queue.Queue()
+        self._governor = GainChangeGovernor()  # how often gain changes reach the firmware
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._paused = False
@@ -122,8 +124,27 @@ class SimFlightLoop:
         self._listeners.append(callback)
 
     def set_gains(self, changes: Mapping[str, object]) -> Gains:
-        new = updated_gains(self._gains, changes)  # ParamError before anything changes
-        self._call(lambda: self._apply_gains(new))
+        """Apply ``changes`` and return the gains in force; paced by the GainChangeGovernor: a
+        change within GAIN_CHANGE_INTERVAL_S (simulated) of the last one waits for its turn,
+        merged with any others waiting (``gain_change.take_outcome()`` says which)."""
+        updated_gains(self._gains, changes)  # ParamError before anything changes
+        t0 = time.monotonic()
+        box: list = []
+
+        def offer() -> None:
+            idle = self._paused or self._thread is None or not self._thread.is_alive()
+            kind, batch = ("applied", None) if idle else self._governor.offer(changes, self.vehicle.sim.t_s)
+            if batch is None:
+                self._apply_gains(updated_gains(self._gains, changes))
+            box.append((kind, batch))
+        self._call(offer)
+        kind, batch = box[0]
+        if batch is not None:
+            if not batch.done.wait(COMMAND_TIMEOUT_S):
+                raise TimeoutError("the flight loop did not apply the gain change in time")
+            if batch.error is not None:
+                raise batch.error
+        note_outcome(kind, time.monotonic() - t0)
         return self._gains
 
     def set_compensation(self, enabled: bool) -> bool:
@@ -142,6 +163,7 @@ class SimFlightLoop:
     def reset(self) -> None:
         def apply() -> None:
             self.vehicle = self._build_vehicle()
+            self._governor.restart()
             self._real_s = 0.0
             self._alerts.clear()
             self._last_alert = None
@@ -253,6 +275,21 @@ class SimFlightLoop:
         return self._gains
 
     # -- inside the loop thread ----------------------------------------------
+    def _apply_due_gains(self) -> None:
+        """The waiting (merged) gain change, if its turn has come (GainChangeGovernor)."""
+        if self._paused:  # frozen time: nothing flies until it resumes, the change applies now
+            batch, self._governor.batch = self._governor.batch, None
+        else:
+            batch = self._governor.due(self.vehicle.sim.t_s)
+        if batch is None:
+            return
+        try:
+            self._apply_gains(updated_gains(self._gains, batch.changes))
+        except Exception as exc:  # the merged set refused (handed to every caller it holds)
+            batch.error = exc
+        finally:
+            batch.done.set()
+
     def _apply_gains(self, new: Gains) -> None:
         self.vehicle.fc.set_gains(new)
         self._gains = new
@@ -327,6 +364,8 @@ class SimFlightLoop:
         k = k0 = 0  # ticks scheduled since the start; since the schedule's base
         while not self._stop.is_set():
             self._drain_commands()
+            if self._governor.batch is not None:
+                self._apply_due_gains()
             now = time.perf_counter()
             if not self._paused:
                 self._real_s += now - last_wall
