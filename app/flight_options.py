@@ -16,7 +16,7 @@ from sim.wind import WIND_MODELS, WindConfig
 from app import wind_spec
 from app.control.firmware import FlightController
 from app.control.observer_registry import OBSERVERS
-from app.control.params import SPEC_BY_NAME, default_gains, updated_gains
+from app.control.params import DEFAULT_OBSERVER, SPEC_BY_NAME, default_gains, updated_gains
 from app.limits import SEED, Limit, param_arg_type
 
 RATE_HZ = Limit("rate_hz", "Hz", 500.0, 10000.0, description="physics/control rate")
@@ -43,9 +43,9 @@ class FlightOptions:
     gust_m_s: float = 5.6
     wind_from_deg: float = 0.0
     turbulence: str = "sines"
-    observer: str = "dhgo"
-    h: float = 30.0
-    c: float = 1.0
+    observer: str = DEFAULT_OBSERVER
+    h: float = SPEC_BY_NAME["obs_h"].default
+    c: float = SPEC_BY_NAME["obs_c"].default
     compensation: str = "both"  # on | off | both
     seed: int = 0
 
@@ -102,9 +102,10 @@ def add_flight_arguments(p: argparse.ArgumentParser, seed_help: str = "seed of w
     Every number is checked as it is parsed (``app/limits.py``): a bad one is one line, exit 2."""
     add_wind_arguments(p)
     h, c = SPEC_BY_NAME["obs_h"], SPEC_BY_NAME["obs_c"]
-    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="disturbance observer")
-    p.add_argument("--h", type=param_arg_type(h), default=30.0,
-                   help=f"observer high gain h, 1/s, {h.min:g}..{h.max:g} (default 30)")
+    p.add_argument("--observer", default=DEFAULT_OBSERVER, choices=tuple(OBSERVERS),
+                   help=f"disturbance observer (default {DEFAULT_OBSERVER})")
+    p.add_argument("--h", type=param_arg_type(h), default=h.default,
+                   help=f"observer high gain h, 1/s, {h.min:g}..{h.max:g} (default {h.default:g})")
     p.add_argument("--c", type=param_arg_type(c), default=1.0,
                    help=f"DHGO gain c in f(h) = c·h², {c.min:g}..{c.max:g} (default 1.0)")
     p.add_argument("--compensation", default="both", choices=tuple(COMPENSATION_MODES),

@@ -27,7 +27,7 @@ from sim.plant_mismatch import PlantMismatch  # noqa: E402
 from app.control.firmware import FlightController  # noqa: E402
 from app.control.params import default_gains, study_gains  # noqa: E402
 from app.headless.fly import FlyConfig, fly_hover  # noqa: E402
-from app.cli.margins import margins_report, sim_plant_view  # noqa: E402
+from app.control.margins_report import margins_report, sim_plant_view  # noqa: E402
 
 LAGS_MS = (15.0, 22.0, 35.0, 50.0)
 SWEEP = (  # name, observer, compensation, gain changes

@@ -10,7 +10,7 @@ from sim.wind import WindConfig
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.margins import AxisLoop, axis_margins, dhgo_limit_c, loop_margins
-from app.control.params import default_gains, updated_gains
+from app.control.params import DEFAULT_OBSERVER, default_gains, updated_gains
 from app.vehicles.sim_vehicle import SimVehicle
 
 CALM = WindConfig(model="constant", speed_m_s=0.0, gust_m_s=0.0)
@@ -77,10 +77,15 @@ def test_slower_motors_eat_the_compensated_loops_margin_but_not_the_learnt_lag_o
     assert learnt.stable and learnt.delay_margin_s > 0.0
 
 
-def _worst_roll_error_deg(observer: str, compensation: bool, plant: PlantMismatch, seconds: float = 4.0) -> float:
-    """Hover in calm air after a roll-rate kick; the worst roll tracking error in the last second."""
-    gains = updated_gains(default_gains(), {"comp_en": float(compensation)})
-    fc = FlightController(gains=gains, observer=observer)
+def _worst_roll_error_deg(observer: str, compensation: bool, plant: PlantMismatch, seconds: float = 4.0,
+                          gains: dict | None = None, learnt_lag_s: float | None = None) -> float:
+    """Hover in calm air after a roll-rate kick; the worst roll tracking error in the last second.
+    ``learnt_lag_s``: the lag-learning DHGO starts with this lag learnt (as after its first minutes)."""
+    g = updated_gains(default_gains(), {**(gains or {}), "comp_en": float(compensation)})
+    fc = FlightController(gains=g, observer=observer)
+    if learnt_lag_s is not None:
+        for axis in range(3):
+            fc.observers[axis].tau_hat_s = learnt_lag_s
     fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -10.0))
     vehicle = SimVehicle(SimConfig(wind=CALM, plant=plant, start_position_ned_m=(0.0, 0.0, -10.0)), fc)
     vehicle.sim.state[10] = 0.3  # rad/s
@@ -93,14 +98,20 @@ def _worst_roll_error_deg(observer: str, compensation: bool, plant: PlantMismatc
     return math.degrees(worst)
 
 
-@pytest.mark.parametrize("observer,compensation,kind", [
-    ("dhgo", False, "delay"),  # the PID baseline
-    ("dhgo", True, "delay"),  # the paper's DHGO: a few ms of unmodelled delay
-    ("dhgo", True, "lag"),  # ... and slower motors than it assumes
-    ("eso", True, "delay"),
+PAPER = {"obs_h": 30.0, "obs_c": 1.0, "rate_kd": 20.0}  # the paper's DHGO at the gains it was flown with
+
+
+@pytest.mark.parametrize("observer,compensation,kind,gains", [
+    ("dhgo", False, "delay", {}),  # the PID baseline at the default gains
+    ("dhgo", True, "delay", PAPER),  # the paper's DHGO: a few ms of unmodelled delay
+    ("dhgo", True, "lag", PAPER),  # ... and slower motors than it assumes
+    ("eso", True, "delay", {}),
+    (DEFAULT_OBSERVER, True, "delay", {}),  # the default compensation
+    (DEFAULT_OBSERVER, True, "lag", {}),
 ])
-def test_predicted_margin_matches_the_simulated_onset_of_instability_within_20_percent(observer, compensation, kind):
-    g = default_gains()
+def test_predicted_margin_matches_the_simulated_onset_of_instability_within_20_percent(observer, compensation, kind,
+                                                                                       gains):
+    g = updated_gains(default_gains(), gains)
     m = axis_margins(AxisLoop(g["att_kp"], g["rate_kd"], g["rate_ki"], compensation, observer,
                               h=g["obs_h"], c=g["obs_c"], plant_gain=J_RATIO, plant_motor_tau_s=0.022))
     predicted = m.delay_margin_s if kind == "delay" else m.motor_lag_limit_s
@@ -111,8 +122,14 @@ def test_predicted_margin_matches_the_simulated_onset_of_instability_within_20_p
             return PlantMismatch(sensor_delay_s=factor * predicted)
         return PlantMismatch(motor_tau_s=factor * predicted)
 
-    assert _worst_roll_error_deg(observer, compensation, plant(0.8)) < 2.0  # 20 % inside: still flies
-    assert _worst_roll_error_deg(observer, compensation, plant(1.2)) > 5.0  # 20 % beyond: it oscillates
+    def learnt(factor):  # the lag-learning DHGO's margins are computed with the airframe's lag learnt
+        if observer != "dhgo-lag" or not compensation:
+            return None
+        return 0.022 if kind == "delay" else factor * predicted
+
+    # 20 % inside: still flies; 20 % beyond: it oscillates
+    assert _worst_roll_error_deg(observer, compensation, plant(0.8), gains=gains, learnt_lag_s=learnt(0.8)) < 2.0
+    assert _worst_roll_error_deg(observer, compensation, plant(1.2), gains=gains, learnt_lag_s=learnt(1.2)) > 5.0
 
 
 def test_the_coarse_scan_grid_finds_the_same_limits_as_the_full_grid(monkeypatch):

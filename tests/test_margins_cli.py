@@ -21,8 +21,11 @@ def test_margins_json_for_both_controllers(capsys):
     # the PID has one path through the plant: its airframe delay margin is the classic PM/ωc
     r = pid["margins"]["roll"]
     assert r["delay_margin_s"] == pytest.approx(r["loop_delay_margin_s"], rel=1e-3)
-    # the DHGO buys its rejection with delay margin: its input model is not delayed with the airframe
-    assert dhgo["margins"]["roll"]["delay_margin_s"] < 0.5 * r["delay_margin_s"]
+    # the paper's DHGO (h 30) buys its rejection with delay margin: its input model is not delayed with the
+    # airframe; the default (the lag-learning DHGO at h 14) keeps as much as the PID at the same gains
+    paper = _json(capsys, "margins", "--json", "--observer", "dhgo", "--h", "30", "--compensation", "on")
+    assert paper["runs"][0]["margins"]["roll"]["delay_margin_s"] < 0.5 * r["delay_margin_s"]
+    assert dhgo["observer"] == "dhgo-lag" and dhgo["margins"]["roll"]["delay_margin_s"] >= 0.025
 
 
 def test_gains_and_plant_move_the_margins_as_the_loop_says(capsys):
@@ -30,14 +33,16 @@ def test_gains_and_plant_move_the_margins_as_the_loop_says(capsys):
     strong = _json(capsys, "margins", "--json", "--compensation", "off", "--gain", "rate_ki=300")
     assert strong["runs"][0]["margins"]["roll"]["phase_margin_deg"] < base["phase_margin_deg"] - 10
     assert strong["config"]["gains"]["rate_ki"] == 300.0
-    slow = _json(capsys, "margins", "--json", "--compensation", "on", "--plant-motor-tau-ms", "50")
+    slow = _json(capsys, "margins", "--json", "--compensation", "on", "--plant-motor-tau-ms", "50",
+                 "--observer", "dhgo", "--h", "30")
     assert not slow["runs"][0]["margins"]["roll"]["stable"]  # the paper's DHGO on 50 ms motors
     learnt = _json(capsys, "margins", "--json", "--compensation", "on", "--plant-motor-tau-ms", "50",
                    "--observer", "dhgo-lag")
     assert learnt["runs"][0]["margins"]["roll"]["stable"]
-    nominal = _json(capsys, "margins", "--json", "--plant-model", "nominal", "--compensation", "on")
+    nominal = _json(capsys, "margins", "--json", "--plant-model", "nominal", "--compensation", "on",
+                    "--observer", "dhgo")
     # against its own model (20 ms, its inertia) the DHGO loop is the PD loop: more margin than on the sim
-    sim = _json(capsys, "margins", "--json", "--compensation", "on")
+    sim = _json(capsys, "margins", "--json", "--compensation", "on", "--observer", "dhgo")
     assert nominal["runs"][0]["margins"]["roll"]["delay_margin_s"] > sim["runs"][0]["margins"]["roll"]["delay_margin_s"]
 
 
@@ -65,7 +70,8 @@ def test_bad_margins_options_are_one_line_errors(args, needle, capsys):
 
 
 def test_fly_json_reports_each_runs_margins_on_the_plant_as_flown(capsys):
-    doc = _json(capsys, "fly", "--json", "--duration", "6", "--compensation", "both", "--plant-motor-tau-ms", "50")
+    doc = _json(capsys, "fly", "--json", "--duration", "6", "--compensation", "both", "--plant-motor-tau-ms", "50",
+                "--observer", "dhgo", "--h", "30")
     off, on = doc["runs"]
     assert off["margins"]["roll"]["stable"] and not on["margins"]["roll"]["stable"]
     assert on["attitude_rms_deg"] > 2 * off["attitude_rms_deg"]  # and indeed it wobbles
@@ -77,5 +83,5 @@ def test_fly_table_shows_each_runs_delay_margin(capsys):
     out = capsys.readouterr().out
     assert "delay margin ms" in out and "plant sensor-delay-ms 10" in out
     row = next(line for line in out.splitlines() if "off (PID)" in line)
-    # the PID's 39.8 ms on the nominal airframe, less the 10 ms already in it
-    assert float(row.split()[-1]) == pytest.approx(29.8, abs=0.5)
+    # the default PID's 28.5 ms on the nominal airframe (margins --compensation off), less the 10 ms already in it
+    assert float(row.split()[-1]) == pytest.approx(18.5, abs=0.5)

@@ -12,7 +12,7 @@ import pytest
 
 from app.control.margins import dhgo_limit_c
 from app.control.params import default_gains, study_gains
-from app.cli.margins import margins_report, sim_plant_view
+from app.control.margins_report import margins_report, sim_plant_view
 from app.sweep.aggregate import aggregate
 from app.sweep.grid import SweepOptions, case_grid
 from app.sweep.robustness import pid_robustness

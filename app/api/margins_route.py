@@ -16,7 +16,7 @@ from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from app.control.margins import OBSERVER_MODELS
-from app.control.params import updated_gains
+from app.control.params import DEFAULT_OBSERVER, updated_gains
 
 router = APIRouter(prefix="/api")
 MIN_DELAY_MARGIN_MS = 5.0  # the stated margin below which a gain change is warned about
@@ -33,7 +33,7 @@ class MarginsIn(BaseModel):
 
 
 def _plant_and_observer(request: Request):
-    from app.cli.margins import nominal_plant_view, sim_plant_view
+    from app.control.margins_report import nominal_plant_view, sim_plant_view
 
     holder = request.app.state.source
     live = getattr(holder, "live", holder)
@@ -41,7 +41,7 @@ def _plant_and_observer(request: Request):
     plant = getattr(config, "plant", None)
     if plant is not None:  # the built-in simulator: its airframe as flown
         return sim_plant_view(plant, rate_hz=config.rate_hz), "simulator airframe", config.observer
-    return nominal_plant_view(), "controller model", "dhgo"
+    return nominal_plant_view(), "controller model", DEFAULT_OBSERVER
 
 
 def _warning(report: dict) -> Optional[str]:
@@ -57,7 +57,7 @@ def _warning(report: dict) -> Optional[str]:
 
 @router.post("/margins", summary="Margins (gain, phase, delay, disk; per axis) of a candidate gain set; changes nothing")
 async def post_margins(body: MarginsIn, request: Request) -> dict:
-    from app.cli.margins import margins_report
+    from app.control.margins_report import margins_report
 
     current = request.app.state.source.snapshot().gains
     gains = updated_gains(current, body.gains)  # ParamError → 422 naming the field (errors.py)

@@ -1,5 +1,5 @@
 """``gustguard margins``: the attitude loop's stability margins for a gain set and controller, and
-the margins each ``gustguard fly`` run reports.
+the margins each ``gustguard fly`` run reports (``app/control/margins_report.py``).
 
 The loop is the one ``app/control/margins.py`` linearises; the plant it is computed against is the
 simulator's airframe as flown (``--plant-*`` deviations included) by default, or with
@@ -11,44 +11,15 @@ import argparse
 import dataclasses
 import json
 import sys
-from typing import Mapping
 
-from sim.airframe import Airframe
-from sim.plant_mismatch import PlantMismatch
-
-from app.control.margins import (AXES, LINEARISATIONS, OBSERVER_MODELS, PlantView, controller_margins,
-                                 margins_summary)
+from app.control.margins import AXES, LINEARISATIONS
+from app.control.margins_indi import MARGIN_OBSERVERS
+from app.control.margins_report import margins_report, nominal_plant_view, sim_plant_view
 from app.control.nominal import NominalModel
-from app.control.params import SPEC_BY_NAME, default_gains, outside_operator_range, study_gains
+from app.control.params import DEFAULT_OBSERVER, SPEC_BY_NAME, default_gains, outside_operator_range, study_gains
 from app.cli.plant_options import add_plant_arguments, plant_from_args, plant_summary
 
 COMPENSATION_RUNS = {"on": (True,), "off": (False,), "both": (False, True)}
-
-
-def sim_plant_view(plant: PlantMismatch, airframe: Airframe | None = None, rate_hz: float = 1000.0) -> PlantView:
-    """The simulator's airframe as flown, as the margins see it. The sensor delay is rounded to
-    whole physics steps as the simulator does."""
-    a = plant.airframe(airframe or Airframe())
-    return PlantView(motor_tau_s=a.motor_tau_s,
-                     inertia_kg_m2=(a.inertia_xx_kg_m2, a.inertia_yy_kg_m2, a.inertia_zz_kg_m2),
-                     thrust_gain=plant.thrust_gain, sensor_delay_s=plant.delay_steps(1.0 / rate_hz) / rate_hz)
-
-
-def nominal_plant_view(model: NominalModel | None = None) -> PlantView:
-    """The controller's own belief about the airframe (all it has on a real vehicle)."""
-    m = model or NominalModel()
-    return PlantView(motor_tau_s=m.motor_tau_s, inertia_kg_m2=m.inertia_kg_m2)
-
-
-def margins_report(gains: Mapping[str, float], observer: str, compensation: bool, plant: PlantView,
-                   model: NominalModel | None = None, linearisation: str = "describing-function") -> dict:
-    """JSON-ready margins of the flight controller with ``gains``/``observer`` on ``plant``."""
-    m = model or NominalModel()
-    per_axis = controller_margins(gains, observer, compensation, plant, m.inertia_kg_m2, m.motor_tau_s,
-                                  linearisation)
-    out = margins_summary(per_axis)
-    out["linearisation"] = linearisation
-    return out
 
 
 def parse_gain(text: str) -> tuple[str, float]:
@@ -69,7 +40,8 @@ def add_margins_command(sub) -> None:
                        description="Gain, phase, delay and disk margins of the linearised attitude loop with the "
                                    "motor lag and the observer in it, per axis, plus the extra airframe delay and "
                                    "the motor lag at which it goes unstable.")
-    p.add_argument("--observer", default="dhgo", choices=OBSERVER_MODELS, help="disturbance observer")
+    p.add_argument("--observer", default=DEFAULT_OBSERVER, choices=MARGIN_OBSERVERS,
+                   help=f"disturbance observer (default {DEFAULT_OBSERVER})")
     p.add_argument("--compensation", default="both", choices=tuple(COMPENSATION_RUNS),
                    help="compensation on, off (PID baseline) or both (default both)")
     p.add_argument("--h", type=float, default=None, help="observer high gain h (same as --gain obs_h=H)")
@@ -125,6 +97,17 @@ def run_margins_command(args) -> int:
                   f"{_fmt(m['delay_margin_s'], '.1f', 1e3):>14} {_fmt(m['motor_lag_limit_s'], '.1f', 1e3):>12} "
                   f"{m['disk_alpha']:6.2f} {_fmt(m['disk_gain_margin_db'], '.1f'):>10} "
                   f"{m['disk_phase_margin_deg']:9.1f}")
+    print(f"position loop (horizontal, the attitude loop inside it; gains pos_kp {gains['pos_kp']:g} "
+          f"pos_kd {gains['pos_kd']:g} pos_ki {gains['pos_ki']:g}, {'compensation' if gains['comp_pos'] else 'PID'}):")
+    print(f"{'attitude':>12} {'stable':>6} {'GM dB':>6} {'PM °':>6} {'ωc r/s':>7} {'DM ms':>6} {'nav-delay DM ms':>15}")
+    for run in runs:
+        m = run["margins"]["position"]
+        print(f"{'on' if run['compensation'] else 'off (PID)':>12} {'yes' if m['stable'] else 'NO':>6} "
+              f"{_fmt(m['gain_margin_db'], '.1f'):>6} {_fmt(m['phase_margin_deg'], '.1f'):>6} "
+              f"{_fmt(m['crossover_rad_s'], '.2f'):>7} {_fmt(m['loop_delay_margin_s'], '.0f', 1e3):>6} "
+              f"{_fmt(m['delay_margin_s'], '.0f', 1e3):>15}")
+    print("nav-delay DM: extra delay of the navigation solution (GNSS/EKF latency) that destabilises the position "
+          "loop (— : beyond 2 s); with --gain comp_pos=1 for position compensation")
     print("DM: classic PM/ωc; airframe DM: extra sensor/ESC delay that destabilises the loop (with compensation "
           "the two differ: the observer's input model is not delayed); lag limit: the motor lag at which it goes "
           "unstable (— : beyond 300 ms)")

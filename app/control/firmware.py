@@ -23,7 +23,8 @@ from app.control.kernels import loops as K
 from app.control.kernels import observer as KO
 from app.control.kernels import tick as KT
 from app.control.nominal import GRAVITY_M_S2, NominalModel
-from app.control.params import PARAM_SPECS, Gains, default_gains
+from app.control.oscillation import OscillationMonitor
+from app.control.params import DEFAULT_OBSERVER, PARAM_SPECS, Gains, default_gains
 from app.control.translational import POS_EPS_M
 from app.control.wind_estimate import WindEstimate
 
@@ -181,7 +182,7 @@ class FlightController:
     ``update`` runs one ``kernels.tick.tick`` and turns its fault flags into alerts."""
 
     def __init__(self, model: NominalModel | None = None, gains: Gains | None = None,
-                 observer: str = "dhgo", observer_input: str = "lagged", pos_observer_input: str = "applied",
+                 observer: str = DEFAULT_OBSERVER, observer_input: str = "lagged", pos_observer_input: str = "applied",
                  pos_observer: str | None = None) -> None:
         """``observer_input``: "lagged" feeds the observer the command through the nominal motor
         lag (what the motors really apply, DESIGN); "raw" feeds the raw command, which with a
@@ -242,6 +243,7 @@ class FlightController:
         self.position = _PositionView(self)
         self.setpoint = Setpoint()
         self.alerts: list[str] = []  # appended on faults; the owner drains it
+        self.oscillation = OscillationMonitor()  # a sustained attitude oscillation is an alert too
         self.reset()
 
     # -- configuration (between ticks) ------------------------------------
@@ -324,6 +326,7 @@ class FlightController:
         x[L.X_CMD:L.X_CMD + 4] = x[L.X_THRUST] / 4.0
         x[L.X_OBS_FRESH], x[L.X_REINIT], x[L.X_TRANS_REINIT], x[L.X_TRANS_FRESH] = 1.0, 0.0, 0.0, 1.0
         x[L.X_HAS_GOOD] = 0.0
+        self.oscillation.reset()
         KT.reset_translational(x, self.p, np.zeros(L.N_M))
 
     # -- what the rest of the app reads ---------------------------------------
@@ -355,6 +358,10 @@ class FlightController:
         flags = KT.tick(self.x, self.p, self.s, buf, dt_s, repeat)
         if flags:
             self._alert(flags)
+        if not flags & L.F_SENSOR:
+            text = self.oscillation.update(float(self.x[L.X_ATT_ERR]), float(self.x[L.X_ATT_ERR + 1]), dt_s)
+            if text:
+                self.alerts.append(text)
         return tuple(self.x[L.X_CMD:L.X_CMD + 4].tolist())
 
     # -- faults ------------------------------------------------------------

@@ -27,7 +27,8 @@ The observers' F(s) (the transfer from the "apparent" disturbance s²η − u_ob
   The boundary-layer DHGO (dhgo-sat) is treated as the DHGO (its behaviour outside the layer; inside
   it, sat(e₁/ε) makes the correction quadratic in e₁ and the linearisation degenerate).
 - dhgo-lag (``app/control/lag_observer.py``): the DHGO with its lag estimate converged, i.e. τ_n
-  replaced by τ_p + T (a first-order stand-in for the delay it learns as lag).
+  replaced by τ_p + T (a first-order stand-in for the delay it learns as lag), clipped to the
+  range τ̂ may take (5–150 ms).
 
 One discrete-time effect is kept: the firmware hands the observer the lagged command of the
 previous tick, so its input path carries one control period of delay (``observer_input_delay_s``;
@@ -59,6 +60,8 @@ from dataclasses import asdict, dataclass
 from typing import Callable, Mapping
 
 import numpy as np
+
+from app.control.kernels.observer import TAU_HAT_MAX_S, TAU_HAT_MIN_S
 
 OBSERVER_MODELS = ("dhgo", "dhgo-sat", "eso", "dhgo-lag")
 LINEARISATIONS = ("describing-function", "design")
@@ -175,8 +178,8 @@ class AxisLoop:
             return (pd + self.ki * (s + self.kp) / s) * p0, np.zeros_like(s)
         f = self.observer_filter(s) if observer_filter is None else observer_filter
         tau_model = self.model_motor_tau_s
-        if self.observer == "dhgo-lag":
-            tau_model = tau_p + delay  # its converged lag estimate: the delay is learnt as lag
+        if self.observer == "dhgo-lag":  # its converged lag estimate: the delay is learnt as lag, within its range
+            tau_model = min(TAU_HAT_MAX_S, max(TAU_HAT_MIN_S, tau_p + delay))
         return (pd + f * s * s) * p0, -f * np.exp(-s * self.observer_input_delay_s) / (tau_model * s + 1.0)
 
     def response(self, w_rad_s: np.ndarray) -> np.ndarray:

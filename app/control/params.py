@@ -64,14 +64,14 @@ INDI_FC_MAX_HZ = 60.0
 PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("comp_en", "GG_COMP_EN", 1, 0, 1, "", "Disturbance compensation on (1) or PID baseline (0)",
               integer=True, step=1),
-    ParamSpec("obs_h", "GG_OBS_H", 30.0, 1.0, 60.0, "1/s",
+    ParamSpec("obs_h", "GG_OBS_H", 14.0, 1.0, 60.0, "1/s",
               "Observer high gain h (DHGO correction (2h, h²); ESO bandwidth)", step=0.5),
     ParamSpec("obs_c", "GG_OBS_C", 1.0, 0.05, OBS_C_MAX, "",
               "DHGO discontinuous gain: f(h) = c·h² (stable up to c ≈ 1.5)", step=0.05),
     ParamSpec("obs_eps", "GG_OBS_EPS", 0.002, 0.0001, 0.05, "rad",
               "Boundary-layer width ε of the saturated DHGO (sat(e/ε) for sign)", step=0.0001),
     ParamSpec("att_kp", "GG_ATT_KP", 6.0, 4.0, 12.0, "1/s", "Roll/pitch angle gain K_p (angle error → rate)", step=0.1),
-    ParamSpec("rate_kd", "GG_RATE_KD", 20.0, 15.0, 45.0, "1/s", "Roll/pitch rate gain K_d (rate error → η̈)", step=0.5),
+    ParamSpec("rate_kd", "GG_RATE_KD", 30.0, 15.0, 45.0, "1/s", "Roll/pitch rate gain K_d (rate error → η̈)", step=0.5),
     ParamSpec("rate_ki", "GG_RATE_KI", 30.0, 0.0, 150.0, "1/s²", "Roll/pitch rate integral K_i (PID baseline only)",
               step=0.5),
     ParamSpec("yaw_kp", "GG_YAW_KP", 3.0, 0.2, 10.0, "1/s", "Yaw angle gain", step=0.1),
@@ -92,6 +92,13 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
               "INDI (observer indi): cutoff of the one 2nd-order filter on the gyro derivative and the torque "
               "estimate", step=0.5),
 )
+
+# The default compensated configuration: the lag-learning DHGO (app/control/lag_observer.py: it learns
+# the motor lag and a sensor delay as extra lag online) at h 14, c 1 with rate_kd 30. Of 320 searched
+# (bench/bench_default_compensation.py), the lowest attitude RMS among those that keep >= 25 ms of
+# airframe delay margin, >= 100 ms motor-lag limit and >= 45° phase margin on roll and pitch
+# (28.7 ms, 158 ms, 46°); the paper's DHGO at h 30 keeps 6.5 ms and 37 ms.
+DEFAULT_OBSERVER = "dhgo-lag"
 
 SPEC_BY_NAME: Mapping[str, ParamSpec] = MappingProxyType({p.name: p for p in PARAM_SPECS})
 SPEC_BY_MAVLINK_ID: Mapping[str, ParamSpec] = MappingProxyType({p.mavlink_id: p for p in PARAM_SPECS})

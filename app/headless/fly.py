@@ -16,6 +16,7 @@ from sim.simulator import SimConfig, Simulator, true_disturbance_series
 
 from app import metrics
 from app.control.firmware import Setpoint
+from app.control.oscillation import OSCILLATION, oscillation_alerts
 from app.control.params import updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
 from app.headless import hover_loop, lanes_loop
@@ -262,7 +263,8 @@ def _metrics(config: FlyConfig, f: _Flight, compensation: bool, position_compens
         "tilt_rms_deg": math.degrees(metrics.rms(tilt)),
         "body_rate_rms_deg_s": math.degrees(metrics.rms(np.linalg.norm(rec[:, 9:12], axis=1))),
         "wind_estimate_error": wind_estimate_error(f.wind),
-        "alerts": list(fc.alerts),
+        "alerts": [a for a in fc.alerts if not a.startswith(OSCILLATION)] + oscillation_alerts(
+            rec[:, 0] - truth[:, 0], rec[:, 1] - truth[:, 1], 1.0 / config.rate_hz, SETTLE_S),
         "margins": run_margins(config, config.flight_controller(compensation).gains, compensation)
         if with_margins else None,
         "sim_seconds": config.duration_s,
@@ -335,7 +337,7 @@ def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int |
 
 def run_margins(config: FlyConfig, gains, compensation: bool) -> dict:
     """The linearised attitude loop's margins for this run's controller on the plant as flown."""
-    from app.cli.margins import margins_report, sim_plant_view
+    from app.control.margins_report import margins_report, sim_plant_view
 
     return margins_report(gains, config.observer, compensation, sim_plant_view(config.plant, rate_hz=config.rate_hz))
 

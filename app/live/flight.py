@@ -21,7 +21,7 @@ from sim.wind import WindConfig
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.gain_change import GainChangeGovernor, note_outcome
-from app.control.params import Gains, default_gains, updated_gains
+from app.control.params import DEFAULT_OBSERVER, Gains, default_gains, updated_gains
 from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.live.source import SourceUnavailable, WindSettings
 from app.live.speedup import SPEEDUP
@@ -42,7 +42,7 @@ FAULT_FIELDS = ("roll_rad", "pitch_rad", "yaw_rad", "rate_p_rad_s", "rate_q_rad_
 class LoopConfig:
     rate_hz: float = 1000.0
     publish_hz: float = 100.0
-    observer: str = "dhgo"
+    observer: str = DEFAULT_OBSERVER
     hover_altitude_m: float = 10.0
     wind: WindConfig = dataclasses.field(default_factory=WindConfig)
     seed: int = 0

@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from app.control.params import default_gains, study_gains  # noqa: E402
-from app.cli.margins import margins_report, sim_plant_view  # noqa: E402
+from app.control.margins_report import margins_report, sim_plant_view  # noqa: E402
 from app.sweep.names import PICTURES  # noqa: E402
 
 

@@ -27,7 +27,7 @@ from app.control.kernels.loops import attitude_update
 from app.control.margins import axis_loops
 from app.control.nominal import NominalModel
 from app.control.params import default_gains, study_gains
-from app.cli.margins import margins_report, sim_plant_view
+from app.control.margins_report import margins_report, sim_plant_view
 from app.sweep.grid import SweepOptions
 
 STEP_RAD = math.radians(10.0)

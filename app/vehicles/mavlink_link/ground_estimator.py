@@ -9,7 +9,7 @@ from app.control.firmware import body_to_euler_accel, euler_rates
 from app.control.nominal import NominalModel
 from app.control.observer_registry import make_observer
 from app.control.observers import wrap_pi
-from app.control.params import Gains, default_gains
+from app.control.params import DEFAULT_OBSERVER, Gains, default_gains
 from app.vehicles.frames import QUAD_X, Frame, FrameGeometry
 
 ESTIMATE_LIMIT_RAD_S2 = 400.0  # beyond this the estimate has diverged: restart the observers
@@ -31,7 +31,7 @@ class GroundEstimator:
     torque mixed with the wrong geometry would be a confident wrong answer.
     """
 
-    def __init__(self, gains: Gains | None = None, observer: str = "dhgo", model: NominalModel | None = None) -> None:
+    def __init__(self, gains: Gains | None = None, observer: str = DEFAULT_OBSERVER, model: NominalModel | None = None) -> None:
         self.model = model or NominalModel()
         self.kind = observer
         self.gains = gains or default_gains()
