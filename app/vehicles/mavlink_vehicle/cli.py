@@ -9,7 +9,6 @@ import time
 from sim.wind import WindConfig
 
 from app.control.params import DEFAULT_OBSERVER
-from app.control.params import DEFAULT_OBSERVER
 from app.flight_options import RATE_HZ, add_seed_argument, add_wind_arguments
 from app.limits import Limit, checked_arg_type
 from app.cli.plant_options import add_plant_arguments, plant_from_args

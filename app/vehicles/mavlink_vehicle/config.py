@@ -9,7 +9,6 @@ from sim.plant_mismatch import PlantMismatch
 from sim.wind import WindConfig
 
 from app.control.params import DEFAULT_OBSERVER
-from app.control.params import DEFAULT_OBSERVER
 from app.vehicles.mavlink_common import check_connection_string
 
 # the paper's fixed GNSS reference (LEICA GR10 on the Tamazula river basin, Sinaloa)
