@@ -783,8 +783,9 @@ document.addEventListener("DOMContentLoaded", () => {
   fillWindModels();
 });
 
-// ---------- margins of the edited gains on the gain card (POST /api/margins) ----------
-// As the operator edits a gain, the candidate set's margins are shown under the card; a change
+// ---------- margins of the gain card (POST /api/margins) ----------
+// The card always shows the margins of the gains in use (on load, after Apply, every 20 s while
+// nothing is edited) and, as the operator edits a gain, those of the candidate set; a change
 // that leaves less than the stated delay margin (or an unstable loop) is warned about, and Apply
 // must be pressed a second time to go ahead with it. Self-contained: it only listens.
 const marginsUi = { timer: null, seq: 0, warning: null, acknowledged: false, shownFor: "" };
@@ -817,10 +818,16 @@ async function refreshMargins() {
   }
   const w = data.margins.worst_roll_pitch, roll = data.margins.roll;
   const lag = roll.motor_lag_limit_s == null ? "> 300" : (1e3 * roll.motor_lag_limit_s).toFixed(0);
+  const pos = data.margins.position;
+  const posText = pos && pos.stable
+    ? ` · position loop: phase ${pos.phase_margin_deg.toFixed(0)}°, nav delay ` +
+      `${pos.delay_margin_s == null ? "> 2000" : (1e3 * pos.delay_margin_s).toFixed(0)} ms`
+    : (pos ? " · position loop UNSTABLE" : "");
   el.textContent = (w.stable
-    ? `margins (roll/pitch, ${data.plant}, ${data.compensation ? data.observer : "PID"}): delay ` +
+    ? `margins ${key === "{}" ? "now" : "if applied"} (roll/pitch, ${data.plant}, ` +
+      `${data.compensation ? data.observer : "PID"}): delay ` +
       `${(1e3 * w.delay_margin_s).toFixed(1)} ms · phase ${w.phase_margin_deg.toFixed(0)}° · disk α ` +
-      `${w.disk_alpha.toFixed(2)} · stable with motors up to ${lag} ms`
+      `${w.disk_alpha.toFixed(2)} · stable with motors up to ${lag} ms` + posText
     : "margins: UNSTABLE") + (data.warning ? ` — WARNING: ${data.warning}` : "");
   el.className = "msg " + (data.warning ? "bad" : "good");
   el.dataset.delayMarginMs = String(1e3 * w.delay_margin_s);
@@ -844,5 +851,7 @@ document.addEventListener("submit", (ev) => { // before the card's own handler (
     return;
   }
   marginsUi.acknowledged = false;
-  setTimeout(() => { if (!page.editedGains.size) { $("gains-margins").textContent = ""; marginsUi.warning = null; } }, 500);
+  setTimeout(() => { if (!page.editedGains.size) refreshMargins(); }, 500); // the margins of the gains now in use
 }, true);
+document.addEventListener("DOMContentLoaded", () => { setTimeout(refreshMargins, 1000); });
+setInterval(() => { if (!page.editedGains.size && !document.hidden) refreshMargins(); }, 20000);

@@ -9,6 +9,8 @@ import pytest
 
 from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 
+from app.control.params import default_gains
+
 CHROMIUM = Path("/usr/bin/chromium")
 
 
@@ -21,14 +23,17 @@ def server():
 
 def test_margins_of_candidates_on_the_airframe_as_flown_change_nothing(http):
     before = http.get("/api/gains").json()
-    dhgo = http.post("/api/margins", json={}).json()  # the current gains: the paper's DHGO, compensating
-    assert dhgo["plant"] == "simulator airframe" and dhgo["compensation"] is True
+    # the paper's DHGO (h 30) on these motors
+    dhgo = http.post("/api/margins", json={"observer": "dhgo", "gains": {"obs_h": 30}}).json()
+    assert dhgo.get("plant") == "simulator airframe" and dhgo["compensation"] is True, dhgo
     assert not dhgo["margins"]["worst_roll_pitch"]["stable"] and "UNSTABLE" in dhgo["warning"]
+    assert dhgo["min_delay_margin_ms"] == 10.0
     pid = http.post("/api/margins", json={"gains": {"comp_en": 0}}).json()
     assert pid["margins"]["roll"]["stable"] and pid["warning"] is None
     assert pid["margins"]["roll"]["delay_margin_s"] > 0.02
-    learnt = http.post("/api/margins", json={"observer": "dhgo-lag"}).json()
-    assert learnt["margins"]["worst_roll_pitch"]["stable"]
+    learnt = http.post("/api/margins", json={}).json()  # the current gains: the default, the lag-learning DHGO
+    assert learnt["observer"] == "dhgo-lag" and learnt["margins"]["worst_roll_pitch"]["stable"]
+    assert learnt["warning"] is None and learnt["margins"]["position"]["stable"]
     assert http.get("/api/gains").json() == before  # evaluated, not applied
 
 
@@ -50,6 +55,8 @@ def test_margins_are_for_the_operator(server):
     assert httpx.post(server.base + "/api/margins", json={}, timeout=30).status_code == 401
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
 def test_gain_card_shows_margins_and_warns_before_applying_a_risky_change(server, http):
     sync_api = pytest.importorskip("playwright.sync_api")
@@ -60,8 +67,11 @@ def test_gain_card_shows_margins_and_warns_before_applying_a_risky_change(server
             page = browser.new_page()
             page.goto(server.base + f"/?view=0&token={server.token}", timeout=120_000)  # no 3D view: the card only
             page.wait_for_function("() => document.querySelector('#gain-rate_ki') !== null", timeout=120_000)
-            page.locator("#gain-rate_kd").fill("30")
-            page.wait_for_function("() => document.querySelector('#gains-margins').textContent.includes('delay')",
+            # before any edit the card shows the margins of the gains in use
+            page.wait_for_function("() => document.querySelector('#gains-margins').textContent.includes('now')",
+                                   timeout=120_000)
+            page.locator("#gain-rate_kd").fill("25")
+            page.wait_for_function("() => document.querySelector('#gains-margins').textContent.includes('if applied')",
                                    timeout=120_000)
             assert "WARNING" not in page.locator("#gains-margins").inner_text()
             # with 45 ms motors a stiff angle loop and the strongest integrator in range leave ~3 ms
@@ -78,4 +88,5 @@ def test_gain_card_shows_margins_and_warns_before_applying_a_risky_change(server
             wait_for(lambda: http.get("/api/gains").json()["rate_ki"] == 150.0, timeout_s=30)
         finally:
             browser.close()
-            http.put("/api/gains", json={"att_kp": 6.0, "rate_ki": 30.0, "rate_kd": 20.0, "comp_en": 1})
+            defaults = default_gains()
+            http.put("/api/gains", json={k: defaults[k] for k in ("att_kp", "rate_ki", "rate_kd", "comp_en")})

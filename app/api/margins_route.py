@@ -1,6 +1,7 @@
 """POST /api/margins: the attitude loop's margins for a candidate gain set, before it is applied.
 
-The operator page calls it as gains are edited and warns when the candidate leaves less than
+The operator page calls it on load, after each Apply and as gains are edited (the gain card always
+shows the margins of the gains in use or being typed) and warns when the candidate leaves less than
 ``MIN_DELAY_MARGIN_MS`` of airframe delay margin (or an unstable loop). Nothing changes: the
 candidate is validated against the parameter spec (422 naming the field) and only evaluated.
 Against the built-in simulator the margins use its airframe as flown (``--plant-*``); against a
@@ -19,7 +20,9 @@ from app.control.margins import OBSERVER_MODELS
 from app.control.params import DEFAULT_OBSERVER, updated_gains
 
 router = APIRouter(prefix="/api")
-MIN_DELAY_MARGIN_MS = 5.0  # the stated margin below which a gain change is warned about
+# the stated margin below which a gain change is warned about: the operator's range holds corners with
+# less (the observer's h up to 60), so the card says so before Apply (DESIGN: a real airframe adds 5–15 ms)
+MIN_DELAY_MARGIN_MS = 10.0
 _compute_lock = threading.Lock()  # one computation at a time (~1 s of numpy): a burst cannot pile up
 
 
