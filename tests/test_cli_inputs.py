@@ -203,24 +203,82 @@ def _importing_numpy(pid: int) -> bool:
         return False
 
 
-@pytest.mark.parametrize("after_s", [0.0, 0.1, 0.4])
-def test_ctrl_c_while_the_cli_is_still_importing_is_one_line_and_exit_130(after_s):
-    """``gustguard`` takes about a second to import its modules (numpy, numba, FastAPI, ...) before a
-    command starts; a Ctrl-C then ends like one in a command: exit 130, one line, no traceback.
-    SIGINT gets its default action as from a terminal: where this test runs in a background job, SIGINT
-    is ignored, an ignored signal stays ignored across exec, and Python then never raises it."""
-    proc = subprocess.Popen([*gustguard_command(), "fly", "--duration", "6"], stdout=subprocess.PIPE,
+def _ctrl_c_at(after_s: float) -> tuple[int | None, str, bool]:
+    """``gustguard fly`` (a long flight) given SIGINT ``after_s`` after its imports began:
+    (exit status, stderr, whether it was still running when the signal was sent). SIGINT gets its
+    default action as from a terminal: where this test runs in a background job, SIGINT is
+    ignored, an ignored signal stays ignored across exec, and Python then never raises it."""
+    proc = subprocess.Popen([*gustguard_command(), "fly", "--duration", "600"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=REPO,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        wait_for(lambda: _importing_numpy(proc.pid) or proc.poll() is not None, timeout_s=30, interval_s=0.002)
+        wait_for(lambda: _importing_numpy(proc.pid) or proc.poll() is not None, timeout_s=60, interval_s=0.002)
         time.sleep(after_s)
+        running = proc.poll() is None
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=120)
     finally:
         proc.kill()
-    assert proc.returncode == 130, err
+    return proc.returncode, err, running
+
+
+# start-up (imports: numpy, numba, the command's own lazy imports), option parsing, the flight
+CTRL_C_DELAYS_S = [0.0, 0.01, 0.03, 0.06, 0.1, 0.15, 0.25, 0.4, 0.6, 0.9, 1.3, 2.0, 3.0]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("repeat", [0, 1])
+@pytest.mark.parametrize("after_s", CTRL_C_DELAYS_S)
+def test_ctrl_c_at_any_moment_of_start_up_or_work_is_one_line_and_exit_130(after_s, repeat):
+    """A Ctrl-C at any moment, from the first imports on, ends like one in a command: exit 130, one
+    line, no traceback. (A KeyboardInterrupt raised inside importlib's module-lock callback was
+    swallowed and the command ran to exit 0: the console's handler now defers a SIGINT out of the
+    import machinery, app/cli/console.py.) The flight is long, so every moment is inside the run."""
+    code, err, running = _ctrl_c_at(after_s)
+    assert running, f"the flight ended within {after_s} s of its start: {err}"
+    assert code == 130, err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert err.strip() in ("gustguard: interrupted", "gustguard fly: interrupted"), err
+
+
+@pytest.mark.parametrize("after_s", [0.0, 0.1, 0.4])
+def test_ctrl_c_while_the_cli_is_still_importing_is_one_line_and_exit_130(after_s):
+    """``gustguard`` takes about a second to import its modules (numpy, numba, FastAPI, ...) before a
+    command starts; a Ctrl-C then ends like one in a command: exit 130, one line, no traceback."""
+    code, err, _ = _ctrl_c_at(after_s)
+    assert code == 130, err
     assert "Traceback" not in err and err.strip() in ("gustguard: interrupted", "gustguard fly: interrupted"), err
+
+
+def test_a_sigint_inside_an_import_is_deferred_until_the_import_is_done(tmp_path):
+    """The guard's handler, given a SIGINT in the middle of an import, raises nothing there (where
+    the exception would be lost) and delivers it right after: the importing code sees a
+    KeyboardInterrupt once the module is imported, and the module's own code ran to its end."""
+    (tmp_path / "slow_module.py").write_text(textwrap.dedent("""
+        import os, signal, time
+        os.kill(os.getpid(), signal.SIGINT)  # lands in this module's import
+        t_end = time.monotonic() + 0.3
+        while time.monotonic() < t_end:
+            pass
+        FINISHED = True
+    """))
+    script = textwrap.dedent(f"""
+        import signal, sys, time
+        sys.path.insert(0, {str(tmp_path)!r})
+        from app.cli.console import InterruptGuard
+        guard = InterruptGuard()
+        signal.signal(signal.SIGINT, guard)
+        try:
+            import slow_module
+            t_end = time.monotonic() + 5.0
+            while time.monotonic() < t_end:
+                pass
+            print("no interrupt")
+        except KeyboardInterrupt:
+            print("interrupted after the import", slow_module.FINISHED, guard.received >= 1, guard.deferred >= 1)
+    """)
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert r.stdout.strip() == "interrupted after the import True True True", r
 
 
 def test_an_error_a_ctrl_c_became_inside_an_import_is_reported_as_the_interruption(monkeypatch, capsys):

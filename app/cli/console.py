@@ -1,32 +1,80 @@
 """The ``gustguard`` console script: ``app.cli.main.main`` behind a guard that answers a Ctrl-C at any
 moment with one line and exit status 130, as every command does. The CLI's modules (numpy, numba,
-FastAPI, ...) take about a second to import, and a Ctrl-C then, or while the options are parsed, used
-to end in a traceback and a process killed by SIGINT. So this module imports nothing of the app at
-its top.
+FastAPI, ...) take about a second to import, and a command imports more as it goes; so this module
+imports nothing of the app at its top.
 
-A Ctrl-C that lands inside an extension module's own start-up need not come out as a
-KeyboardInterrupt: numpy's C import of ``datetime`` turns it into ``ImportError: PyCapsule_Import could
-not import module "datetime"``. The guard therefore notes every SIGINT itself (then raises
-KeyboardInterrupt as Python's own handler does) and reports any error that follows one as the
-interruption it is."""
+Why the guard's SIGINT handler does not simply raise KeyboardInterrupt: a signal handler runs
+wherever the main thread happens to be, and inside an import that is not a safe place. A
+KeyboardInterrupt raised in importlib's module-lock callback is swallowed ("Exception ignored in:
+<function _get_module_lock.<locals>.cb>") and the command runs on to exit 0; one raised inside an
+extension module's own start-up comes out as another error (numpy's C import of ``datetime``:
+``ImportError: PyCapsule_Import could not import module "datetime"``). So the handler only records
+the signal when it lands inside an import machinery frame and asks for it again a moment later
+(``RETRY_S``), until it lands where raising is safe; there it raises KeyboardInterrupt, which the
+command (or this guard) turns into one line and exit 130. An error that follows a recorded SIGINT
+is reported as the interruption it is."""
 from __future__ import annotations
 
+import os
 import signal
 import sys
+import threading
 
 INTERRUPTED = 130  # 128 + SIGINT, the shell's code for a command ended by Ctrl-C
+RETRY_S = 0.02  # a SIGINT deferred out of an import is delivered again this much later
+
+
+def _unsafe(frame) -> bool:
+    """Whether an exception raised in the interrupted code could be lost: the import machinery
+    (or code it runs), or a finaliser (``__del__``; its exceptions are only printed)."""
+    while frame is not None:
+        code = frame.f_code
+        if code.co_filename.startswith("<frozen importlib") or code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
+
+
+class InterruptGuard:
+    """The SIGINT handler of the guard: records every SIGINT; raises KeyboardInterrupt only where
+    it cannot be lost (``_unsafe``), re-delivering a deferred one every RETRY_S until then."""
+
+    def __init__(self) -> None:
+        self.received = 0
+        self.deferred = 0
+        self.active = True
+        self._timer: threading.Timer | None = None
+
+    def __call__(self, signum, frame) -> None:
+        self.received += 1
+        if _unsafe(frame):
+            self.deferred += 1
+            self._redeliver_later()
+            return
+        raise KeyboardInterrupt
+
+    def _redeliver_later(self) -> None:
+        if self._timer is not None and self._timer.is_alive():
+            return  # one already on its way
+        self._timer = threading.Timer(RETRY_S, self._redeliver)
+        self._timer.daemon = True
+        self._timer.start()
+
+    def _redeliver(self) -> None:
+        if self.active:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    def close(self) -> None:
+        self.active = False
+        if self._timer is not None:
+            self._timer.cancel()
 
 
 def main(argv: list[str] | None = None) -> int:
-    interrupts: list[int] = []
-
-    def note_and_interrupt(signum, frame):
-        interrupts.append(signum)
-        raise KeyboardInterrupt
-
+    guard = InterruptGuard()
     previous = signal.getsignal(signal.SIGINT)
     if previous is signal.default_int_handler:  # an ignored SIGINT stays ignored
-        signal.signal(signal.SIGINT, note_and_interrupt)
+        signal.signal(signal.SIGINT, guard)
     try:
         from app.cli.early_health import answer_before_import  # the standard library only
 
@@ -38,11 +86,12 @@ def main(argv: list[str] | None = None) -> int:
         print("gustguard: interrupted", file=sys.stderr)
         return INTERRUPTED
     except Exception:
-        if not interrupts:
+        if not guard.received:
             raise
         print("gustguard: interrupted", file=sys.stderr)  # what a Ctrl-C became inside an import
         return INTERRUPTED
     finally:
+        guard.close()
         if previous is signal.default_int_handler:
             signal.signal(signal.SIGINT, previous)
 
