@@ -457,11 +457,12 @@ function windText(w) {
 function renderWindEstimate(s) {
   const w = s.wind_estimate;
   const live = w && w.valid;
-  setText("wind-est-now", w ? windText(w) : "—", live ? "" : "stale");
-  setText("wind-est-from", w ? fmtBearing(w.from_deg) : "—");
+  const uncalibrated = w && w.calibrated === false; // ground-side: the bearing holds, the speed not yet
+  setText("wind-est-now", w && !uncalibrated ? windText(w) : "—", live ? "" : "stale");
+  setText("wind-est-from", w ? fmtBearing(w.from_deg) : "—", w && (w.bearing_valid ?? w.valid) ? "" : "stale");
   const whose = !w ? "no estimate" : w.origin === "ground" ? "estimated ground-side from telemetry" : "estimated on board";
-  const how = w && w.origin === "ground" ? "tilt and velocity" : "translational observer";
-  setText("wind-est-hint", `${whose} (${how}, nominal drag model)${w && !w.valid ? " — not valid now" : ""}`);
+  const how = w && w.origin === "ground" ? `tilt and velocity; ${w.calibration || "nominal drag model"}` : "translational observer, nominal drag model";
+  setText("wind-est-hint", `${whose} (${how})${w && !w.valid && !uncalibrated ? " — not valid now" : ""}`);
   $("wind-now").parentElement.hidden = s.source !== "sim"; // a vehicle: ours alone
   const v = s.vehicle_wind;
   $("wind-vehicle").hidden = !v;

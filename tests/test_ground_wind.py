@@ -151,12 +151,16 @@ def test_a_stock_vehicle_over_mavlink_gets_the_ground_side_estimate():
             s = src.snapshot()
             w = s.wind_estimate
             # 15 s of the vehicle's own (simulated) time in the air
-            return w is not None and w.valid and s.t_s >= 15.0 and s
+            return w is not None and w.bearing_valid and s.t_s >= 15.0 and s
         s = poll(settled, 90.0, 0.1)
         assert s, f"no valid ground-side estimate: {src.snapshot().wind_estimate}, t {src.snapshot().t_s}"
         readings, t_end = [], s.t_s + 3.0  # the mean of 3 s of readings (one wanders by several %)
         while s.t_s < t_end:
-            assert s.wind_estimate.valid and s.wind_estimate.origin == "ground", s.wind_estimate
+            w = s.wind_estimate
+            assert w.bearing_valid and w.origin == "ground", w
+            # a hover cannot separate drag and wind: the speed is not trusted (here the airframe is the
+            # nominal one, so the reading is right, but the dashboard cannot know that)
+            assert not w.valid and w.calibrated is False and w.calibration == "bearing only; speed not yet calibrated"
             readings.append(s.wind_estimate)
             s = poll(lambda: src.snapshot().t_s > s.t_s + 0.1 and src.snapshot(), 10.0)
         north = np.mean([-w.speed_m_s * math.cos(math.radians(w.from_deg)) for w in readings])

@@ -41,9 +41,17 @@ class WindEstimateInfo:
     from_deg: float
     valid: bool
     origin: str = "onboard"
+    # a ground-side estimate only: is its speed calibrated to this airframe's drag (its bearing holds
+    # either way: ``bearing_valid``), and how ("bearing only; speed not yet calibrated", ...); None elsewhere
+    calibrated: Optional[bool] = None
+    bearing_valid: Optional[bool] = None
+    calibration: str = ""
 
     def to_api(self) -> dict:
-        return {"speed_m_s": self.speed_m_s, "from_deg": self.from_deg, "valid": self.valid, "origin": self.origin}
+        out = {"speed_m_s": self.speed_m_s, "from_deg": self.from_deg, "valid": self.valid, "origin": self.origin}
+        if self.calibrated is not None:
+            out.update(calibrated=self.calibrated, bearing_valid=self.bearing_valid, calibration=self.calibration)
+        return out
 
 
 @dataclass(frozen=True)

@@ -144,13 +144,19 @@ def arm(src: SourceHost, armed: bool, force: bool = False) -> ActionResult:
     return ActionResult(_wait(shows))
 
 
-def set_mode(src: SourceHost, name: str) -> ActionResult:
+def set_mode(src: SourceHost, name: str, confirm_timeout_s: float = CONFIRM_TIMEOUT_S) -> ActionResult:
     kind = _kind(src)
     key = modes.canonical(kind, name)  # ValueError (422) for a name this autopilot does not have
     shows = lambda: _shows_mode(src, key)  # noqa: E731
     if not _command(src, f"mode {key}", CMD_SET_MODE, modes.set_mode_params(kind, key), shows):
         return ActionResult(True, _unacknowledged(f"in {key}"), acknowledged=False)
-    return ActionResult(_wait(shows))
+    return ActionResult(_wait(shows, confirm_timeout_s))
+
+
+def shows_mode(src: SourceHost, name: str, timeout_s: float = CONFIRM_TIMEOUT_S) -> bool:
+    """Does the vehicle show mode ``name`` (heartbeat and published state) within ``timeout_s``?"""
+    key = modes.canonical(_kind(src), name)
+    return _wait(lambda: _shows_mode(src, key), timeout_s)
 
 
 def takeoff(src: SourceHost, altitude_m: float = TAKEOFF_DEFAULT_M) -> ActionResult:

@@ -60,7 +60,8 @@ NOT_READY_BOOT_S = 120.0  # a NO_SPACE / unanswered upload this soon after boot:
 NOT_READY_WAIT_S = 30.0  # for up to this long (a real ArduCopter took ~15 s)
 NOT_READY_RETRY_S = 2.0
 MODE_RETRY_S = 0.5  # PX4's mission mode, refused while it checks a new mission: asked again this often
-MODE_RETRY_FOR_S = 6.0  # for up to this long (a real PX4 took < 2 s)
+MODE_RETRY_FOR_S = 10.0  # for up to this long (a real PX4 took < 2 s)
+MODE_TRY_CONFIRM_S = 1.5  # each try waits this long for the heartbeat (1 Hz) to show the mode
 PROTOCOL_MESSAGES = ("MISSION_COUNT", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ITEM_INT", "MISSION_ACK")
 FOLLOWED_MESSAGES = PROTOCOL_MESSAGES + ("MISSION_CURRENT", "MISSION_ITEM_REACHED", "CAMERA_FEEDBACK",
                                           "CAMERA_TRIGGER")
@@ -466,12 +467,12 @@ class MissionClient:
     def _switch_when_checked(self, mode: str) -> None:
         """PX4 checks a new mission before its mission mode is available: a switch right after the upload
         is ACKed, then "Switching to Mission is currently not available", and a repeat is temporarily
-        rejected (seen on a real PX4). Retry, as QGroundControl does, every MODE_RETRY_S for up to
-        MODE_RETRY_FOR_S, until the heartbeat shows the mode."""
+        rejected (seen on a real PX4). Retry, as QGroundControl does, every MODE_RETRY_S (each try
+        waiting MODE_TRY_CONFIRM_S for the heartbeat) for up to MODE_RETRY_FOR_S, until it shows the mode."""
         t_end = time.monotonic() + MODE_RETRY_FOR_S
         while True:
             try:
-                if actions.set_mode(self.src, mode).confirmed:
+                if actions.set_mode(self.src, mode, MODE_TRY_CONFIRM_S).confirmed:
                     return
                 why = f"the vehicle accepted {mode} but its heartbeat does not show it"
             except actions.Refused as exc:
@@ -480,6 +481,8 @@ class MissionClient:
                 why = str(exc)
             self._check_abort()
             if time.monotonic() + MODE_RETRY_S > t_end:
+                if actions.shows_mode(self.src, mode):  # the last switch, shown late (a loaded machine)
+                    return
                 raise SourceUnavailable(f"{why} (tried for {MODE_RETRY_FOR_S:g} s after the upload)")
             time.sleep(MODE_RETRY_S)
 

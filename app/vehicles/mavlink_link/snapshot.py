@@ -11,6 +11,7 @@ from app.vehicles import frames, modes
 from app.vehicles.coordinates import euler_to_quat, ne_from_latlon
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS
+from app.vehicles.mavlink_link.ground_wind import MIN_INPUT_HZ
 from app.vehicles.mavlink_link.host import SourceHost
 from app.vehicles.mavlink_link.telemetry import (ardupilot_wind_reading, attitude_ref_rad, motor_thrust_n,
                                                  wind_cov_reading)
@@ -126,7 +127,13 @@ def _winds(src: SourceHost, now: float) -> dict:
     if ours is None and src.gustguard_onboard is False and src.ground_wind.estimate is not None \
             and now - src.ground_wind_time < GROUND_WIND_FRESH_S:
         g = src.ground_wind.estimate
-        ours = WindEstimateInfo(g.speed_m_s, g.from_deg, g.valid, origin="ground")
+        cal = src.ground_wind.calibration  # the speed holds only once this airframe's drag is known
+        gw = src.ground_wind
+        text = cal.text if not gw.starved else (f"{cal.text}; input {gw.input_hz:.1f} Hz, below the "
+                                                 f"{MIN_INPUT_HZ:g} Hz it needs: not valid")
+        ours = WindEstimateInfo(g.speed_m_s, g.from_deg, g.valid and cal.calibrated and not gw.starved,
+                                origin="ground", calibrated=cal.calibrated, bearing_valid=g.valid and not gw.starved,
+                                calibration=text)
     return {"wind_estimate": ours, "vehicle_wind": None if own is None else WindEstimateInfo(*own, origin="vehicle")}
 
 

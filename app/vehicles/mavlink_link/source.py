@@ -439,7 +439,7 @@ class MavlinkSource:
             self.gustguard_onboard = None
             self.packets.restart_sequences()
             self.ground_estimator.reset()
-            self.ground_wind.reset()
+            self.ground_wind.forget_airframe()  # another vehicle (or a reboot): its drag is identified anew
             self.last_boot_ms = None
             self.frame_values = {}
             self.camera_values = {}
