@@ -2,12 +2,16 @@
 a real ``gustguard serve``: schema-conforming and schema-violating requests (with the operator
 token, so they get past access control) for every operation.
 
+``test_fuzz_hostile_bodies_on_every_body_route`` adds what no schema generates: deep nesting, huge
+integers and exponents, lone surrogates, duplicate keys, non-finite literals.
+
 Properties: no 5xx, ever; and a rejected request (4xx) changes nothing — the gains, the
 compensation switch, the wind settings, pause, replay and recording are the same after it as
 before. (An accepted request may change them: that is what it is for.)
 """
 from __future__ import annotations
 
+import json
 import time
 
 import httpx
@@ -18,6 +22,8 @@ from hypothesis.errors import Unsatisfiable
 from schemathesis import GenerationMode
 
 from dashboard_proc import ServerProcess
+
+pytestmark = [pytest.mark.slow]
 
 MAX_EXAMPLES = 40  # per operation and generation mode; the whole file takes well under 2 min
 
@@ -154,3 +160,80 @@ def test_fuzz_during_a_replay(api_schema, fuzz_server, viewer):
     print(f"during a replay: {seen}")
     assert seen.get(409, 0) > 0  # gains and wind are read-only in a replay
     assert viewer.get("/api/state").json()["source"] == "sim"
+
+
+# -- the classes of body a schema never generates ---------------------------------------------------
+# Deep nesting, huge integers and exponents, lone surrogates, duplicate keys and non-finite literals
+# are not in any OpenAPI schema, so schemathesis never sends them; each once gave HTTP 500 (issue 25).
+FIELDS = ["obs_h", "gains", "altitude_m", "name", "speed", "enabled", "speed_m_s", "sensor", "x"]
+REFUSED_TYPES = {"json_too_deep", "number_too_large", "number_too_long", "string_unicode", "duplicate_key",
+                 "finite_number", "json_invalid"}
+
+
+def _nested(opener: str, depth: int) -> str:
+    closer = {"[": "]", '{"a":': "}"}[opener]
+    return opener * depth + "1" + closer * depth
+
+
+def hostile_values():
+    from hypothesis import strategies as st
+    return st.one_of(
+        st.tuples(st.sampled_from(["[", '{"a":']), st.integers(33, 3000)).map(lambda od: _nested(*od)),
+        st.integers(17, 6000).map(lambda n: "9" * n),  # beyond 2^53 .. past Python's int-string limit
+        st.tuples(st.sampled_from(["1e", "-2.5E+", "7e"]), st.integers(309, 10 ** 7)).map(lambda pe: f"{pe[0]}{pe[1]}"),
+        st.sampled_from(["NaN", "Infinity", "-Infinity"]),
+        st.sampled_from(["\\ud800", "\\udfff", "\\udbff", "x\\ud83d"]).map(lambda s: f'"{s}"'),
+    )
+
+
+def hostile_bodies():
+    """A JSON object text with ordinary fields and one hostile part: a value above, a key with a
+    lone surrogate, or a key given twice; optionally wrapped one level down."""
+    from hypothesis import strategies as st
+    ordinary = st.dictionaries(st.sampled_from(FIELDS), st.one_of(st.integers(-5, 100), st.booleans(),
+                                                                   st.floats(0, 100), st.text(max_size=4)), max_size=3)
+
+    def build(parts) -> str:
+        base, name, value, how, wrap = parts
+        items = [f"{json.dumps(k)}: {json.dumps(v)}" for k, v in base.items() if k != name]
+        if how == "value":
+            items.append(f"{json.dumps(name)}: {value}")
+        elif how == "key":
+            items.append(f'"{name}\\udc80": 1')
+        else:  # a duplicate key
+            items += [f"{json.dumps(name)}: 1", f"{json.dumps(name)}: 2"]
+        text = "{" + ", ".join(items) + "}"
+        return f'{{"gains": {text}}}' if wrap else text
+    return st.tuples(ordinary, st.sampled_from(FIELDS), hostile_values(), st.sampled_from(["value", "value", "key", "dup"]),
+                     st.booleans()).map(build)
+
+
+def test_fuzz_hostile_bodies_on_every_body_route(api_schema, fuzz_server, viewer):
+    """Every body route, with the operator token: a hostile body is a 422 whose item's type names
+    the class (or 413 when it is over the size limit), never a 5xx, and changes nothing."""
+    from hypothesis import strategies as st
+
+    spec = httpx.get(fuzz_server.base + "/openapi.json", timeout=10).json()
+    routes = [(m.upper(), p) for p, item in spec["paths"].items() for m in item if m.upper() in ("POST", "PUT", "DELETE")]
+    seen: dict[str, int] = {}
+
+    @settings(max_examples=60, deadline=None, database=None, derandomize=True,
+              suppress_health_check=list(HealthCheck), phases=[Phase.generate])
+    @given(route=st.sampled_from(routes), body=hostile_bodies())
+    def run(route, body):
+        method, path = route
+        before = observable(viewer)
+        r = httpx.request(method, fuzz_server.base + path, content=body.encode(), timeout=30,
+                          headers={**fuzz_server.auth, "content-type": "application/json"})
+        assert r.status_code < 500, f"{method} {path} {body[:120]!r}: {r.status_code} {r.text[:300]}"
+        assert r.status_code in (413, 422), f"{method} {path} {body[:120]!r}: {r.status_code} {r.text[:300]}"
+        if r.status_code == 422:
+            kind = r.json()["detail"][0]["type"]
+            assert kind in REFUSED_TYPES, r.text[:300]
+            seen[kind] = seen.get(kind, 0) + 1
+        after = observable(viewer)
+        before["alerts"] = after["alerts"]
+        assert after == before, f"{method} {path} refused but changed the state"
+    run()
+    print(f"hostile bodies: {seen}")
+    assert len(seen) >= 5, seen  # the strategies reach (nearly) every class
