@@ -18,7 +18,7 @@ def test_json_is_exactly_one_object_with_the_contract_keys():
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)  # the whole stdout is one JSON object
     assert doc["config"]["seed"] == 3 and doc["config"]["duration_s"] == 8.0
-    assert doc["config"]["observer"] == "dhgo" and doc["config"]["h"] == 30.0
+    assert doc["config"]["observer"] == "dhgo-lag" and doc["config"]["h"] == 14.0  # the default compensation
     assert [run["compensation"] for run in doc["runs"]] == [False, True]
     for run in doc["runs"]:
         assert RUN_KEYS <= set(run)
