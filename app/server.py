@@ -15,7 +15,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.staticfiles import StaticFiles
 
 from app.api import helping, margins_route, mission_routes, ops, routes, stream, sweep_routes, vehicle_routes
-from app.api.docs_offline import install_offline_docs
+from app.api.docs_offline import install_favicon, offline_docs_app
 from app.api.admission import Admission, AdmissionLimits
 from app.api.body_guard import JsonBodyGuard
 from app.api.costly import CostlyWork
@@ -91,7 +91,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
             costly.close()
             log.info("gustguard stopped: view, flight source and recorder closed")
 
-    app = FastAPI(title="gustguard", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
+    app = offline_docs_app(title="gustguard", version="0.1.0", lifespan=lifespan,  # /docs without a CDN
                   description="Operator dashboard API: flight state, gains, compensation switch, simulator wind, "
                               "and a WebSocket stream of the state (WS /api/stream).")
     app.state.source = source  # the SourceHolder: live flight, or a replay
@@ -111,7 +111,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
         app.include_router(ops.inject_router)
     app.include_router(stream.router)
     app.include_router(helping.router)
-    install_offline_docs(app, favicon=STATIC_DIR / "favicon.ico")  # /docs without a CDN, /favicon.ico
+    install_favicon(app, STATIC_DIR / "favicon.ico")
     app.include_router(vehicle_routes.router)
     app.include_router(margins_route.router)
     app.include_router(sweep_routes.router)

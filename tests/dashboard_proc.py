@@ -88,7 +88,8 @@ class ServerProcess:
         # (--token=T, not --token T: a random token may begin with "-", which argparse reads as an option)
         self.proc: subprocess.Popen | None = None
 
-    def start(self, timeout_s: float = 60.0) -> "ServerProcess":
+    def start(self, timeout_s: float = 60.0, ready=lambda health: health.get("loop_hz", 0) > 0) -> "ServerProcess":
+        """Run it and wait until ``ready(GET /api/health)`` (default: the flight loop runs)."""
         self._log = open(self.log_path, "w")
         env = {k: v for k, v in os.environ.items() if k not in ("GUSTGUARD_TOKEN", "GUSTGUARD_LOG_DIR")}
         env.update(self.extra_env)
@@ -99,7 +100,7 @@ class ServerProcess:
                 raise RuntimeError(f"gustguard serve exited with {self.proc.returncode}:\n{self.log()}")
             try:
                 health = self.get("/api/health")
-                if health.get("loop_hz", 0) > 0:
+                if ready(health):
                     return self
             except OSError:
                 pass

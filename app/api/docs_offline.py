@@ -1,41 +1,28 @@
-"""/docs (Swagger UI) from the project's own files, and /favicon.ico: nothing from a CDN.
+"""/docs from the project's own installed files, and /favicon.ico: nothing from a CDN.
 
-Swagger UI's JavaScript and CSS come from the ``swagger-ui-bundle`` package (its
-``swagger_ui_path`` folder), served under ``/docs/assets``; FastAPI's own /docs would load
-them from jsDelivr and show a blank page offline. The ReDoc page (also CDN-only) is not served.
+FastAPI's own page loads Swagger UI from jsDelivr and is blank offline; ``fastapi-offline``
+serves the same page with the files it ships (Swagger UI 5, which reads FastAPI's OpenAPI 3.1),
+here under ``/docs/assets``. No /redoc: ReDoc still fetches its logo from its CDN.
 """
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI
-from fastapi.openapi.docs import get_swagger_ui_html, get_swagger_ui_oauth2_redirect_html
-from fastapi.responses import FileResponse, HTMLResponse
-from fastapi.staticfiles import StaticFiles
-from swagger_ui_bundle import swagger_ui_path
+from fastapi.responses import FileResponse
+from fastapi_offline import FastAPIOffline
 
 ASSETS = "/docs/assets"
 
 
-def install_offline_docs(app: FastAPI, favicon: Path) -> None:
-    """Add GET /docs, its assets and OAuth2 redirect page, and GET /favicon.ico (``favicon``) to
-    ``app``, which must have been made with ``docs_url=None`` (FastAPI's CDN page)."""
-    title = f"{app.title} — API"
+def offline_docs_app(**kwargs: Any) -> FastAPI:
+    """``FastAPI(**kwargs)`` with /docs served offline (its icon: /favicon.ico)."""
+    return FastAPIOffline(redoc_url=None, favicon_url="/favicon.ico", static_url=ASSETS, **kwargs)
 
-    @app.get("/docs", include_in_schema=False)
-    def docs() -> HTMLResponse:
-        return get_swagger_ui_html(openapi_url=app.openapi_url, title=title,
-                                   swagger_js_url=f"{ASSETS}/swagger-ui-bundle.js",
-                                   swagger_css_url=f"{ASSETS}/swagger-ui.css",
-                                   swagger_favicon_url="/favicon.ico",
-                                   oauth2_redirect_url="/docs/oauth2-redirect")
 
-    @app.get("/docs/oauth2-redirect", include_in_schema=False)
-    def oauth2_redirect() -> HTMLResponse:
-        return get_swagger_ui_oauth2_redirect_html()
-
+def install_favicon(app: FastAPI, favicon: Path) -> None:
+    """GET /favicon.ico: ``favicon`` (the page and the API pages share it)."""
     @app.get("/favicon.ico", include_in_schema=False)
     def favicon_ico() -> FileResponse:
         return FileResponse(favicon, media_type="image/x-icon")
-
-    app.mount(ASSETS, StaticFiles(directory=swagger_ui_path), name="docs-assets")
