@@ -2,7 +2,8 @@
 airframe, and its attitude RMS flown over several seeds in the seed's wind (sines and Dryden).
 
 A candidate qualifies when its worst roll/pitch airframe delay margin is >= 25 ms, its motor-lag
-limit is >= 100 ms and its phase margin >= 45° (DESIGN's field practice) (``app/control/margins.py`` on the simulator's airframe as flown, 22 ms motors);
+limit is >= 100 ms and its phase margin >= 45° (DESIGN's field practice) (``app/control/margins.py``
+on the simulator's airframe as flown, 22 ms motors);
 among those the one with the lowest median attitude RMS is the default (``app/control/params.py``
 obs_h/obs_c and ``observer_registry.DEFAULT_OBSERVER``). References that do not qualify (the paper's
 DHGO h 30, the PID) are flown beside them.
@@ -28,12 +29,14 @@ from sim.plant_mismatch import PlantMismatch  # noqa: E402
 
 DELAY_FLOOR_MS, LAG_FLOOR_MS, PHASE_FLOOR_DEG = 25.0, 100.0, 45.0
 # name, observer, compensation, gain changes
-REFERENCES = [("PID (default gains)", "dhgo", False, {}),
+REFERENCES = [("PID kd 30 (default gains)", "dhgo", False, {}),
               ("PID kd 25", "dhgo", False, {"rate_kd": 25.0}),
-              ("PID kd 30", "dhgo", False, {"rate_kd": 30.0}),
-              ("DHGO h 30 c 1 (paper)", "dhgo", True, {"obs_h": 30.0, "obs_c": 1.0}),
-              ("DHGO h 10 c 1", "dhgo", True, {"obs_h": 10.0, "obs_c": 1.0}),
-              ("DHGO-lag h 30 c 1", "dhgo-lag", True, {"obs_h": 30.0, "obs_c": 1.0})]
+              ("PID kd 20 (the earlier default)", "dhgo", False, {"rate_kd": 20.0}),
+              ("DHGO h 30 c 1 kd 20 (paper; earlier default)", "dhgo", True,
+               {"obs_h": 30.0, "obs_c": 1.0, "rate_kd": 20.0}),
+              ("DHGO h 30 c 1 kd 30", "dhgo", True, {"obs_h": 30.0, "obs_c": 1.0}),
+              ("DHGO h 10 c 1 kd 20", "dhgo", True, {"obs_h": 10.0, "obs_c": 1.0, "rate_kd": 20.0}),
+              ("DHGO-lag h 30 c 1 kd 20", "dhgo-lag", True, {"obs_h": 30.0, "obs_c": 1.0, "rate_kd": 20.0})]
 # the searched grid: the lag-learning DHGO and the ESO (the only families whose motor-lag limit can reach
 # 100 ms: the plain DHGO's stays below 95 ms at every h, c here), at the angle/rate gains an operator may set
 GRID = ([("dhgo-lag", {"obs_h": h, "obs_c": c, "att_kp": kp, "rate_kd": kd})
@@ -115,11 +118,11 @@ def main() -> int:
                      "rms_median_deg": statistics.median(per_wind["sines"] + per_wind["dryden"])})
     print(f"candidates on the nominal airframe; attitude RMS median over seeds 0..{args.seeds - 1}, "
           f"{args.duration:g} s hovers, seed's wind (6.1 m/s, 5.6 m/s gusts)")
-    print(f"{'candidate':<34}{'DM ms':>7}{'lag lim ms':>11}{'PM °':>6}{'sines °':>9}{'Dryden °':>9}{'both °':>8}"
+    print(f"{'candidate':<44}{'DM ms':>7}{'lag lim ms':>11}{'PM °':>6}{'sines °':>9}{'Dryden °':>9}{'both °':>8}"
           f"{'alerts':>7}  qualifies")
     for r in sorted(rows, key=lambda r: (r["qualifies"] and r["compensation"], -r["rms_median_deg"])):
         lag = "—" if r["motor_lag_limit_ms"] is None else f"{r['motor_lag_limit_ms']:.1f}"
-        print(f"{r['name']:<34}{r['delay_margin_ms']:7.1f}{lag:>11}{r['phase_margin_deg']:6.1f}"
+        print(f"{r['name']:<44}{r['delay_margin_ms']:7.1f}{lag:>11}{r['phase_margin_deg']:6.1f}"
               f"{r['rms_sines_median_deg']:9.2f}{r['rms_dryden_median_deg']:9.2f}{r['rms_median_deg']:8.2f}"
               f"{r['alerts']:7d}  {'yes' if r['qualifies'] else 'no'}")
     ok = [r for r in rows if r["qualifies"] and r["compensation"]]
@@ -130,7 +133,9 @@ def main() -> int:
               f"({best['rms_median_deg']:.2f}°)")
     print(f"{len(runs)} flights in {time.perf_counter() - t0:.0f} s wall")
     if args.json:
-        args.json.write_text(json.dumps({"seeds": args.seeds, "duration_s": args.duration, "rows": rows, "grid": [{"observer": o, "changes": ch, **m} for o, ch, m in grid_margins]}, indent=1))
+        grid = [{"observer": o, "changes": ch, **m} for o, ch, m in grid_margins]
+        args.json.write_text(json.dumps({"seeds": args.seeds, "duration_s": args.duration, "rows": rows,
+                                         "grid": grid}, indent=1))
     return 0
 
 

@@ -34,7 +34,8 @@ def test_with_a_real_airframes_sensor_delay_the_default_compensation_beats_the_p
     got = fly_hover_batch(runs, with_margins=False)
     for i, d in enumerate(delays_ms):
         pid, comp = got[2 * i], got[2 * i + 1]
-        assert comp["attitude_rms_deg"] < pid["attitude_rms_deg"], (d, pid["attitude_rms_deg"], comp["attitude_rms_deg"])
+        assert comp["attitude_rms_deg"] < pid["attitude_rms_deg"], (d, pid["attitude_rms_deg"],
+                                                                    comp["attitude_rms_deg"])
         assert not comp["alerts"] and not pid["alerts"]
 
 

@@ -19,7 +19,7 @@ def test_update_is_all_or_nothing_with_every_reason():
         updated_gains(g, {"obs_h": 45.0, "obs_c": 9.0, "bogus": 1})
     assert len(err.value.reasons) == 2
     assert "obs_c" in str(err.value) and "bogus" in str(err.value)
-    assert g["obs_h"] == 30.0  # untouched
+    assert g["obs_h"] == 14.0  # untouched (the default)
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, "7", None, 0.5])
@@ -31,6 +31,6 @@ def test_bad_values_are_refused(value):
 def test_good_update_returns_a_new_mapping():
     g = default_gains()
     new = updated_gains(g, {"obs_h": 45})
-    assert new["obs_h"] == 45.0 and g["obs_h"] == 30.0
+    assert new["obs_h"] == 45.0 and g["obs_h"] == 14.0
     with pytest.raises(TypeError):
         new["obs_h"] = 1.0  # immutable

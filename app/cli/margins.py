@@ -99,7 +99,8 @@ def run_margins_command(args) -> int:
                   f"{m['disk_phase_margin_deg']:9.1f}")
     print(f"position loop (horizontal, the attitude loop inside it; gains pos_kp {gains['pos_kp']:g} "
           f"pos_kd {gains['pos_kd']:g} pos_ki {gains['pos_ki']:g}, {'compensation' if gains['comp_pos'] else 'PID'}):")
-    print(f"{'attitude':>12} {'stable':>6} {'GM dB':>6} {'PM °':>6} {'ωc r/s':>7} {'DM ms':>6} {'nav-delay DM ms':>15}")
+    print(f"{'attitude':>12} {'stable':>6} {'GM dB':>6} {'PM °':>6} {'ωc r/s':>7} {'DM ms':>6} "
+          f"{'nav-delay DM ms':>15}")
     for run in runs:
         m = run["margins"]["position"]
         print(f"{'on' if run['compensation'] else 'off (PID)':>12} {'yes' if m['stable'] else 'NO':>6} "
