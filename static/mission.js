@@ -7,6 +7,7 @@
 (() => {
   const POLL_MS = 1000;
   const RENDER_MS = 200;
+  const FLYING_NOTE = "flying it live (Live survey card)";
   const $ = (id) => document.getElementById(id);
   const g = () => window.__gustguard || {};
   const ms = { detail: null, lastKey: null };
@@ -35,7 +36,8 @@
         const st = await api("POST", "/api/mission", { ...body, end_action: $("ms-end").value, without_photos: without });
         say("ms-msg", without ? `flying ${st.lines} lines live WITHOUT photos (no camera configured)`
           : `flying ${st.lines} lines live, ${st.photos_planned} photos planned`, !without);
-        say("survey-msg", "flying it live (Live survey card)", true);
+        say("survey-msg", FLYING_NOTE, true);
+        ms.flyingNoteAt = Date.now();
         ms.withoutPhotos = without;
         poll();
         return;
@@ -83,6 +85,9 @@
     text("ms-eta", flying ? fmtS(m.eta_s) : "—");
     text("ms-dist", m.state === "idle" ? "—" : `${num(m.distance_flown_m, 0)} m`);
     $("btn-mission-abort").disabled = !flying;
+    const note = $("survey-msg");  // "flying it live" is news only while it flies
+    if ((m.state === "done" || m.state === "aborted") && note.textContent === FLYING_NOTE &&
+        Date.now() - (ms.flyingNoteAt || 0) > 3000) note.textContent = "";  // (not the previous mission's end)
   }
 
   function renderDetail(d) {
