@@ -1,4 +1,5 @@
-"""``gustguard`` command line: fly (headless hover), serve (dashboard), vehicle (MAVLink), survey, sweep."""
+"""``gustguard`` command line: fly (headless hover), serve (dashboard), vehicle (MAVLink), survey, margins
+(stability margins of a gain set), sweep (Monte Carlo hover flights)."""
 from __future__ import annotations
 
 import argparse

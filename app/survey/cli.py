@@ -80,8 +80,9 @@ def add_survey_command(sub) -> None:
     p = sub.add_parser(
         "survey", help="plan a lawnmower survey, fly it in wind, measure the DEM at check points",
         description="Plan a survey over a rectangle centred on home, fly it on the simulator with and/or "
-                    "without disturbance compensation (same seed and wind), and triangulate check points "
-                    "from the photos by direct georeferencing from the logged poses.")
+                    "without disturbance compensation (same seed and wind), and measure the DEM made from the "
+                    "photos at check points: by structure from motion (--pipeline sfm, the default, as "
+                    "OpenDroneMap) and by direct georeferencing from the logged poses (--pipeline direct).")
     p.add_argument("--altitude", type=_number, default=80.0, metavar="M", help="flight altitude above home, m (default 80)")
     p.add_argument("--area", default="400x300", metavar="NxE", help="survey rectangle north x east, m, centred on home (default 400x300)")
     p.add_argument("--sensor-width-mm", type=_number, default=13.2, metavar="MM", help="sensor width, mm (default 13.2)")
