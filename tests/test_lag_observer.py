@@ -65,3 +65,16 @@ def test_learns_towards_the_plants_lag(lag_ms):
     nominal = vehicle.fc.model.motor_tau_s
     # it moved from the nominal 20 ms towards the plant's lag (the wind makes the estimate noisy)
     assert abs(tau_hat - lag_ms / 1000.0) < abs(nominal - lag_ms / 1000.0) * 0.75, tau_hat
+
+
+def test_learns_a_sensor_delay_as_extra_lag():
+    """The default compensation's model of the airframe's delays: a measurement delay shows in the
+    residual like a slower actuator, so τ̂ rises above the motor lag it learns without one."""
+    def learnt_ms(delay_s):
+        vehicle = build_vehicle(FlyConfig(duration_s=10.0, seed=5, compensation="on",
+                                          plant=PlantMismatch(sensor_delay_s=delay_s)), True)
+        for _ in range(10000):
+            vehicle.tick()
+        return 1e3 * vehicle.fc.observers[0].tau_hat_s
+
+    assert learnt_ms(0.02) > learnt_ms(0.0) + 15.0
