@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool
 from app.live.source import NotSupported
 from app.vehicles import modes
 from app.vehicles.mavlink_link.actions import TAKEOFF_DEFAULT_M, TAKEOFF_MAX_M, TAKEOFF_MIN_M, Refused
+from app.vehicles.mavlink_link.airframe_profile import profile_model
 
 router = APIRouter(prefix="/api/vehicle", tags=["vehicle"])
 
@@ -137,3 +138,39 @@ async def land(request: Request) -> dict:
 async def rtl(request: Request) -> dict:
     _, vehicle = _vehicle(request)
     return await _act(request, "rtl", True, vehicle.return_to_launch)
+
+
+class AirframeIn(BaseModel):
+    """The flown airframe's profile (SI units): fields left out keep gustguard's nominal values."""
+    model_config = ConfigDict(extra="forbid")
+    mass_kg: Optional[float] = Field(None, allow_inf_nan=False)
+    drag_lin_xy_n_per_m_s: Optional[float] = Field(None, allow_inf_nan=False)
+    drag_quad_xy_n_per_m2_s2: Optional[float] = Field(None, allow_inf_nan=False)
+    drag_lin_z_n_per_m_s: Optional[float] = Field(None, allow_inf_nan=False)
+    drag_quad_z_n_per_m2_s2: Optional[float] = Field(None, allow_inf_nan=False)
+    drag_scale: Optional[float] = Field(None, allow_inf_nan=False, description="every drag coefficient × this")
+
+
+def _airframe_source(request: Request):
+    _, vehicle = _vehicle(request)
+    if not hasattr(vehicle, "set_airframe"):
+        raise NotSupported("this source has no ground-side wind estimate to give an airframe to")
+    return vehicle
+
+
+@router.put("/airframe", summary="The flown airframe's mass and drag, for the ground-side wind estimate")
+def put_airframe(body: AirframeIn, request: Request) -> dict:
+    vehicle = _airframe_source(request)
+    try:
+        model = profile_model({k: v for k, v in body.model_dump().items() if v is not None})
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+    vehicle.set_airframe(model)
+    return {"calibration": vehicle.ground_wind.calibration.to_api()}
+
+
+@router.delete("/airframe", summary="Forget the airframe profile: the drag is identified in flight again")
+def delete_airframe(request: Request) -> dict:
+    vehicle = _airframe_source(request)
+    vehicle.set_airframe(None)
+    return {"calibration": vehicle.ground_wind.calibration.to_api()}

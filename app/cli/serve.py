@@ -37,6 +37,9 @@ def add_serve_command(sub) -> None:
     p.add_argument("--source", choices=("sim", "mavlink"), default="sim",
                    help="built-in simulator (default) or a MAVLink vehicle")
     p.add_argument("--mavlink", metavar="CONN", type=checked_arg_type(check_cli_connection, "connection"), help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
+    p.add_argument("--airframe", metavar="FILE", default=None,
+                   help="--source mavlink: the flown airframe's profile (JSON: mass_kg, drag_* coefficients or "
+                        "drag_scale) for the ground-side wind estimate; without it the drag is identified in flight")
     add_wind_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="simulator seed (wind, sensor noise)")
     from app.live.speedup import SPEEDUP
@@ -96,7 +99,12 @@ def build_source(args: argparse.Namespace, sim_config=None):
             if exc.name == "pymavlink" or (exc.name or "").startswith("app.vehicles.mavlink_link"):
                 raise SystemExit(f"gustguard serve: --source mavlink is not available here ({exc.name} is missing)")
             raise
-        return MavlinkSource(args.mavlink)
+        airframe = None
+        if getattr(args, "airframe", None):
+            from app.vehicles.mavlink_link.airframe_profile import load_profile
+
+            airframe = load_profile(args.airframe)  # ValueError naming the file and the field
+        return MavlinkSource(args.mavlink, airframe=airframe)
     from app.live.flight import SimFlightLoop
 
     # the vehicle is built in the loop thread: on a first start that compiles the flight code for

@@ -15,6 +15,7 @@ import time
 from types import MappingProxyType
 from typing import Callable, Mapping, Optional
 
+from app.control.nominal import NominalModel
 from app.control.params import DEFAULT_OBSERVER, PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
 from app.live.snapshot import Snapshot
 from app.live.source import NotSupported, SourceUnavailable, WindSettings
@@ -65,7 +66,8 @@ class MavlinkSource:
 
     def __init__(self, connection: str = "udpin:127.0.0.1:14550", *, lost_after_s: float = LOST_AFTER_S,
                  param_timeout_s: float = PARAM_TIMEOUT_S, observer: str = DEFAULT_OBSERVER, request_rates: bool = True,
-                 system_id: int = 255, component_id: int = mavlink.MAV_COMP_ID_MISSIONPLANNER) -> None:
+                 system_id: int = 255, component_id: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
+                 airframe: Optional[NominalModel] = None) -> None:
         self.connection = connection
         self.lost_after_s = float(lost_after_s)
         self.param_timeout_s = float(param_timeout_s)
@@ -75,7 +77,9 @@ class MavlinkSource:
         self._cond = threading.Condition()
         self._acks = Replies(self._cond)  # COMMAND_ACK by command
         self.ground_estimator = GroundEstimator(observer=observer)
-        self.ground_wind = GroundWindEstimator(self.ground_estimator.model)  # a stock vehicle's wind, ground-side
+        # a stock vehicle's wind, ground-side: with an airframe profile (mass, drag) its speed holds at once,
+        # else the drag is identified in flight (drag_calibration)
+        self.ground_wind = GroundWindEstimator(airframe or self.ground_estimator.model, profile=airframe is not None)
         self.alerts: collections.deque[str] = collections.deque(maxlen=20)
         self._alert_count = 0  # alerts ever raised (``alert_mark`` / ``alerts_since``)
         self._started = False
@@ -190,6 +194,13 @@ class MavlinkSource:
 
     def mission_photos(self, since_index: int = 0) -> list[MissionPhoto]:
         return self.mission.photos_since(since_index)
+
+    def set_airframe(self, model: Optional[NominalModel]) -> None:
+        """The airframe's profile (mass, drag) for the ground-side wind estimate; None: identify it in flight."""
+        if model is None:
+            self.ground_wind.set_model(self.ground_estimator.model, profile=False)
+        else:
+            self.ground_wind.set_model(model, profile=True)
 
     def camera_state(self) -> CameraCheck:
         """Can the vehicle take photos (its CAM1_TYPE / TRIG_MODE, asked now; blocks up to a few s)?"""
