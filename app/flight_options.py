@@ -18,6 +18,7 @@ from app.control.firmware import FlightController
 from app.control.observer_registry import OBSERVERS
 from app.control.params import DEFAULT_OBSERVER, SPEC_BY_NAME, default_gains, updated_gains
 from app.limits import SEED, Limit, param_arg_type
+from app.tune.gains_file import GainSet
 
 RATE_HZ = Limit("rate_hz", "Hz", 500.0, 10000.0, description="physics/control rate")
 
@@ -48,6 +49,8 @@ class FlightOptions:
     c: float = SPEC_BY_NAME["obs_c"].default
     compensation: str = "both"  # on | off | both
     seed: int = 0
+    # gain changes (--gain, --gains FILE): every run's, the PID baseline's, the compensated runs' and their observer
+    gains: GainSet = GainSet()
 
     def check_flight_options(self) -> None:
         """ValueError with the reason for the first bad option (subclasses call it first)."""
@@ -67,6 +70,16 @@ class FlightOptions:
                              (wind_spec.FROM_DEG, self.wind_from_deg)):
             limit.check(value)  # the API's limits (app/wind_spec.py)
         self.wind()  # WindConfig validates speeds and bearing
+        if not isinstance(self.gains, GainSet):
+            raise ValueError(f"gains must be a GainSet, got {type(self.gains).__name__}")
+        for compensation in (False, True):
+            updated_gains(default_gains(), self.gains.for_run(compensation))  # ParamError: name and range
+        if self.gains.observer is not None and self.gains.observer not in OBSERVERS:
+            raise ValueError(f"unknown observer {self.gains.observer!r} (choose from {', '.join(OBSERVERS)})")
+
+    def observer_for(self, compensation: bool) -> str:
+        """The observer of a run: a gains file's compensated observer for the compensated runs, else ``observer``."""
+        return self.gains.observer if compensation and self.gains.observer else self.observer
 
     def wind(self) -> WindConfig:
         return WindConfig(model=self.turbulence, speed_m_s=self.wind_speed_m_s, gust_m_s=self.gust_m_s,
@@ -77,9 +90,11 @@ class FlightOptions:
         return COMPENSATION_MODES[self.compensation]
 
     def flight_controller(self, compensation: bool) -> FlightController:
-        """The on-board controller with this observer, h, c and compensation; default gains otherwise."""
-        gains = updated_gains(default_gains(), {"obs_h": self.h, "obs_c": self.c, "comp_en": float(compensation)})
-        return FlightController(gains=gains, observer=self.observer)
+        """The on-board controller with this observer, h, c and compensation, the run's gain changes
+        (``gains``: its section of a gains file, then --gain) over them; default gains otherwise."""
+        gains = updated_gains(default_gains(), {"obs_h": self.h, "obs_c": self.c, **self.gains.for_run(compensation),
+                                                "comp_en": float(compensation)})
+        return FlightController(gains=gains, observer=self.observer_for(compensation))
 
 
 def add_wind_arguments(p: argparse.ArgumentParser) -> None:
@@ -114,7 +129,10 @@ def add_flight_arguments(p: argparse.ArgumentParser, seed_help: str = "seed of w
 
 
 def flight_options_from(args: argparse.Namespace) -> dict:
-    """The ``FlightOptions`` keyword arguments from parsed ``add_flight_arguments`` options."""
+    """The ``FlightOptions`` keyword arguments from parsed ``add_flight_arguments`` options (``gains`` from
+    ``--gain``/``--gains`` where the command has them: ``app.tune.gain_options``)."""
+    from app.tune.gain_options import gain_set_from_args
+
     return {"wind_speed_m_s": args.wind_speed, "gust_m_s": args.gust, "wind_from_deg": args.wind_from,
             "turbulence": args.turbulence, "observer": args.observer, "h": args.h, "c": args.c,
-            "compensation": args.compensation, "seed": args.seed}
+            "compensation": args.compensation, "seed": args.seed, "gains": gain_set_from_args(args)}

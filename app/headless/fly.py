@@ -335,11 +335,13 @@ def fly_hover_batch(runs: Sequence[tuple[FlyConfig, bool, bool]], workers: int |
     return out
 
 
-def run_margins(config: FlyConfig, gains, compensation: bool) -> dict:
-    """The linearised attitude loop's margins for this run's controller on the plant as flown."""
+def run_margins(config: FlyConfig, gains, compensation: bool, observer: str | None = None) -> dict:
+    """The linearised attitude loop's margins for this run's controller (``observer``: default the run's,
+    ``config.observer_for``) on the plant as flown."""
     from app.control.margins_report import margins_report, sim_plant_view
 
-    return margins_report(gains, config.observer, compensation, sim_plant_view(config.plant, rate_hz=config.rate_hz))
+    observer = config.observer_for(compensation) if observer is None else observer
+    return margins_report(gains, observer, compensation, sim_plant_view(config.plant, rate_hz=config.rate_hz))
 
 
 def fly(config: FlyConfig) -> dict:

@@ -95,9 +95,12 @@ def add_survey_command(sub) -> None:
     p.add_argument("--overlap", default="75/65", metavar="F/S", help="front/side overlap, percent (default 75/65)")
     p.add_argument("--speed", type=_number, default=5.0, metavar="M_S", help="survey speed, m/s (default 5)")
     add_flight_arguments(p, seed_help="seed of terrain, wind, sensors, lags, check points (default 0)")
+    p.set_defaults(observer=None)  # unset: a --gains file's compensated observer, else the default
     from app.cli.plant_options import add_plant_arguments
+    from app.tune.gain_options import add_gain_arguments
 
     add_plant_arguments(p)
+    add_gain_arguments(p)
     p.add_argument("--rate", type=_number, default=1000.0, metavar="HZ", help="physics/control rate (default 1000)")
     p.add_argument("--trigger-lag-ms", default="10-20", metavar="MIN-MAX",
                    help="shutter lag after the logged trigger, uniform, ms (default 10-20; 0 = none)")
@@ -118,14 +121,34 @@ def add_survey_command(sub) -> None:
     p.add_argument("--check-points", type=int, default=224, metavar="N", help="DEM check points (default 224)")
     p.add_argument("--sequential", action="store_true", help="fly the two runs of 'both' one after the other")
     p.add_argument("--plan-only", action="store_true", help="print the plan, fly nothing")
+    p.add_argument("--seeds", type=_seeds, default=None, metavar="N",
+                   help="fly seeds S..S+N-1 (S = --seed) in parallel processes; per metric (absolute and relative "
+                        "vertical RMSE, horizontal RMSE) the median, the paired bootstrap 95 %% CI of the "
+                        "improvement, wins/losses and the pooled RMS")
+    p.add_argument("--compare-camera-models", action="store_true",
+                   help="with --seeds: assess every flight twice, camera parameters self-calibrated and fixed")
+    p.add_argument("--workers", type=_seeds, default=None, metavar="N", help="processes for --seeds (default: the CPUs)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=run_survey_command)
 
 
+def _seeds(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number 1..1000, got {text!r}") from None
+    if not 1 <= v <= 1000:
+        raise argparse.ArgumentTypeError(f"expected a whole number 1..1000, got {text!r}")
+    return v
+
+
 def config_from_args(args):
-    from app.flight_options import flight_options_from
+    from app.flight_options import FlightOptions, flight_options_from
     from app.cli.plant_options import plant_from_args
     from app.survey.run import SurveyConfig
+
+    options = flight_options_from(args)
+    options["observer"] = args.observer or FlightOptions.__dataclass_fields__["observer"].default
 
     front, side = parse_overlap(args.overlap)
     north, east = parse_area(args.area)
@@ -135,7 +158,7 @@ def config_from_args(args):
         sensor_width_mm=args.sensor_width_mm, sensor_height_mm=args.sensor_height_mm, focal_mm=args.focal_mm,
         image_width_px=args.image_width_px, image_height_px=args.image_height_px, exposure_s=args.exposure_s,
         mount=args.mount, front_overlap=front, side_overlap=side, speed_m_s=args.speed,
-        **flight_options_from(args), rate_hz=args.rate,
+        **options, rate_hz=args.rate,
         trigger_lag_min_s=lag_lo, trigger_lag_max_s=lag_hi, check_points=args.check_points,
         nav_sigma_m=args.nav_sigma, parallel=not args.sequential, plant=plant_from_args(args),
         pipeline=args.pipeline, readout_ms=args.readout_ms, fixed_camera_params=args.fixed_camera_params,
@@ -204,11 +227,20 @@ def print_table(result: dict) -> None:
 
 
 def run_survey_command(args) -> int:
+    from app.survey.advice import load_dem_evidence, processing_advice
     from app.survey.run import plan_summary, run_survey
 
     config = config_from_args(args)
+    if args.compare_camera_models and args.seeds is None:
+        raise ValueError("--compare-camera-models needs --seeds N")
     try:
-        if args.plan_only:
+        if args.seeds is not None and not args.plan_only:
+            from app.survey.seeds import survey_seed_report
+
+            seeds = list(range(config.seed, config.seed + args.seeds))
+            result = survey_seed_report(config, seeds, (False, True) if args.compare_camera_models else None,
+                                        args.workers)
+        elif args.plan_only:
             result = {"plan": plan_summary(config.plan()), "runs": [], "improvement_pct": None,
                       "config": config.as_dict()}
         else:
@@ -216,8 +248,48 @@ def run_survey_command(args) -> int:
     except KeyboardInterrupt:   # Ctrl-C: stop cleanly, no traceback
         print("gustguard survey: interrupted", file=sys.stderr)
         return 130
+    result["advice"] = processing_advice(config.nav_sigma_m, config.mount, load_dem_evidence())
     if args.json:
         print(json.dumps(result))
+    elif args.seeds is not None and not args.plan_only:
+        print_seed_table(result)
     else:
         print_table(result)
+        print_advice(result["advice"])
     return 0
+
+
+def print_advice(advice: dict) -> None:
+    print(f"processing the evidence supports ({advice['gnss']} GNSS, {advice['mount']} camera): "
+          f"{advice['camera'] + ' camera parameters' if advice['supported'] else 'not measured'}")
+    for line in advice["why"]:
+        print(f"  {line}")
+
+
+def print_seed_table(result: dict) -> None:
+    from app.paired_stats import format_ci
+    from app.survey.seeds import METRICS
+
+    cfg, seeds = result["config"], result["seeds"]
+    print(f"survey over seeds {seeds[0]}..{seeds[-1]} ({len(seeds)}, paired: compensation off vs on), "
+          f"pipeline {cfg['pipeline']}, nav σ {cfg['nav_sigma_m']:g} m, {cfg['mount']} camera, "
+          f"readout {cfg['readout_ms']:g} ms")
+    for case in result["cases"]:
+        print(f"{case['gnss']} GNSS, camera parameters {case['camera']}:")
+        if "comparison" not in case:
+            for mode, runs in case["runs"].items():
+                vals = [r["dem_vertical_rmse_m"] for r in runs]
+                print(f"  compensation {mode}: absolute vertical RMSE per seed "
+                      f"{', '.join('—' if v is None else f'{v:.3f}' for v in vals)} m")
+            continue
+        print(f"  {'metric':<26} {'median off':>10} {'median on':>10} {'improvement, 95 % CI':>26} "
+              f"{'wins/losses':>11} {'pooled off → on':>17} {'verdict':>10}")
+        for key, label in METRICS:
+            st = case["comparison"][key]
+            pooled = f"{_f(st['baseline']['pooled_rms'])} → {_f(st['treatment']['pooled_rms'])}"
+            print(f"  {label:<26} {_f(st['baseline']['median'], '.3f', 10)} {_f(st['treatment']['median'], '.3f', 10)} "
+                  f"{format_ci(st):>26} {str(st['wins']) + '/' + str(st['losses']):>11} {pooled:>17} "
+                  f"{case['verdict'][key]:>10}")
+    print("relative vertical RMSE: the check-point errors after their least-squares plane (offset and tilt) is "
+          "removed; absolute: against the true heights")
+    print_advice(result["advice"])

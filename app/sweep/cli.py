@@ -16,6 +16,7 @@ from app.flight_options import RATE_HZ
 from app.headless.fly import FLY_DURATION, SETTLE_S
 from app.limits import Limit, _parse_number
 from app.cli.plant_options import add_plant_arguments, plant_from_args
+from app.tune.gain_options import add_gain_arguments, gain_set_from_args
 
 
 def list_of(item: Callable[[str], object], name: str) -> Callable[[str], tuple]:
@@ -64,7 +65,7 @@ def _workers(text: str) -> int:
 
 def add_sweep_command(sub) -> None:
     from app.control.observer_registry import OBSERVERS
-    from app.sweep.grid import SEEDS
+    from app.sweep.grid import SEEDS, SweepOptions
 
     p = sub.add_parser("sweep", help="Monte Carlo hover flights over wind, gust, turbulence, seeds, h, c, "
                                      "compensation and PID gains; JSON and pictures",
@@ -94,7 +95,9 @@ def add_sweep_command(sub) -> None:
     p.add_argument("--compensation", type=list_of(_choice_item(("off", "on"), "compensation mode"), "compensation"),
                    default=("off", "on"), metavar="off,on",
                    help="off (PID baseline) and/or on (DHGO compensation) (default off,on)")
-    p.add_argument("--observer", default="dhgo", choices=tuple(OBSERVERS), help="disturbance observer (default dhgo)")
+    p.add_argument("--observer", default=None, choices=tuple(OBSERVERS),
+                   help="disturbance observer of the compensated cases (default: a --gains file's, else "
+                        f"{SweepOptions.observer})")
     for name, flag in (("att_kp", "--att-kp"), ("rate_kd", "--rate-kd"), ("rate_ki", "--rate-ki")):
         spec = SPEC_BY_NAME[name]
         p.add_argument(flag, type=list_of(_study_item(name), name), default=(), metavar="X,...",
@@ -106,6 +109,7 @@ def add_sweep_command(sub) -> None:
     p.add_argument("--rate", type=RATE_HZ.arg_type(), default=1000.0, metavar="HZ",
                    help=f"physics/control rate, {RATE_HZ.min:g}..{RATE_HZ.max:g} (default 1000)")
     add_plant_arguments(p)
+    add_gain_arguments(p)
     p.add_argument("--workers", type=_workers, default=None, metavar="N",
                    help="local worker processes (default: all cores)")
     p.add_argument("--ray", default=None, metavar="auto|ADDRESS|local",
@@ -136,9 +140,11 @@ class ProgressBar:
 def sweep_options_from(args: argparse.Namespace):
     from app.sweep.grid import SweepOptions
 
-    return SweepOptions(wind_speeds_m_s=args.wind_speed, gusts_m_s=args.gust, turbulences=args.turbulence,
+    gains = gain_set_from_args(args)
+    observer = args.observer or gains.observer or SweepOptions.__dataclass_fields__["observer"].default
+    return SweepOptions(gains=gains, wind_speeds_m_s=args.wind_speed, gusts_m_s=args.gust, turbulences=args.turbulence,
                         seeds=args.seeds, hs=args.h, cs=args.c, compensations=args.compensation,
-                        duration_s=args.duration, rate_hz=args.rate, observer=args.observer,
+                        duration_s=args.duration, rate_hz=args.rate, observer=observer,
                         wind_from_deg=args.wind_from, att_kps=args.att_kp, rate_kds=args.rate_kd,
                         rate_kis=args.rate_ki, plant=plant_from_args(args))
 
@@ -206,8 +212,6 @@ def run_sweep_command(args) -> int:
         gains = f"{g['att_kp']:g}/{g['rate_kd']:g}/{g['rate_ki']:g}"
         att = f"{_fmt(c['attitude_rms_deg']['median'], '.2f')}/{_fmt(c['attitude_rms_deg']['p90'], '.2f')}"
         pos = f"{_fmt(c['position_rms_m']['median'], '.2f')}/{_fmt(c['position_rms_m']['p90'], '.2f')}"
-        if c["compensation"] == "on":
-            r = {}  # the table keeps the PID's robustness columns; sweep.json has both
         print(f"{c['wind_speed_m_s']:5g} {c['gust_m_s']:5g} {c['turbulence']:>7} {c['compensation']:>4} "
               f"{_fmt(c['h'], 'g'):>5} {_fmt(c['c'], 'g'):>5} {gains:>14} {att:>17} {pos:>18} {c['diverged']:>4} "
               f"{_fmt(r.get('step_overshoot_pct'), '.1f'):>11} {_fmt(r.get('delay_margin_ms'), '.1f'):>12}")

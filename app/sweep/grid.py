@@ -12,6 +12,11 @@ are compared on the same wind and noise). Two reductions keep the grid honest an
 h and c may go past the operator's range up to ``STUDY_RANGE_FACTOR`` × its maximum
 (``app.control.params.study_gains``), so the stability map can show where the observer diverges;
 so may att_kp, rate_kd and rate_ki.
+
+``gains`` (``--gain``, ``--gains FILE``: ``app.tune.gains_file.GainSet``) changes the gains every case
+starts from: a gains file's PID section for the PID cases, its compensated section (and observer) for the
+compensated ones; a swept gain's listed values replace the file's for that gain, and a gain not swept is
+the file's value (the default without one).
 """
 from __future__ import annotations
 
@@ -28,6 +33,7 @@ from app.control.params import default_gains, study_gains, updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
 from app.headless.fly import FLY_DURATION, TICKS_MAX, FlyConfig
 from app.limits import Limit
+from app.tune.gains_file import GainSet
 
 SWEPT_GAINS = ("att_kp", "rate_kd", "rate_ki")  # the baseline gains the sweep can vary
 PID_ONLY_GAINS = ("rate_ki",)
@@ -45,15 +51,15 @@ class StudyFlyConfig(FlyConfig):
 
     def check_flight_options(self) -> None:
         study_gains(default_gains(), {"obs_h": self.h, "obs_c": self.c, **dict(self.gain_changes)})
-        d = self.as_dict()
         # the rest as every flight checks it; h and c at the defaults (already checked above)
-        FlightOptions(**{k: d[k] for k in FlightOptions.__dataclass_fields__ if k not in ("h", "c")}
+        FlightOptions(**{k: getattr(self, k) for k in FlightOptions.__dataclass_fields__ if k not in ("h", "c")}
                       ).check_flight_options()
 
     def flight_controller(self, compensation: bool) -> FlightController:
-        gains = study_gains(default_gains(), {"obs_h": self.h, "obs_c": self.c, **dict(self.gain_changes)})
+        gains = study_gains(default_gains(), {**self.gains.for_run(compensation), "obs_h": self.h, "obs_c": self.c,
+                                              **dict(self.gain_changes)})
         gains = updated_gains(gains, {"comp_en": float(compensation)})
-        return FlightController(gains=gains, observer=self.observer)
+        return FlightController(gains=gains, observer=self.observer_for(compensation))
 
 
 @dataclass(frozen=True)
@@ -69,12 +75,13 @@ class SweepOptions:
     compensations: tuple[str, ...] = COMPENSATIONS
     duration_s: float = 30.0
     rate_hz: float = 1000.0
-    observer: str = "dhgo"
+    observer: str = FlightOptions.observer  # the compensated cases' (default: fly's and the dashboard's)
     wind_from_deg: float = 0.0
     att_kps: tuple[float, ...] = ()
     rate_kds: tuple[float, ...] = ()
     rate_kis: tuple[float, ...] = ()
     plant: PlantMismatch = field(default_factory=PlantMismatch)
+    gains: GainSet = GainSet()  # --gain / --gains FILE: what every case starts from (module docstring)
 
     def __post_init__(self) -> None:
         for name in ("wind_speeds_m_s", "gusts_m_s", "turbulences", "hs", "cs", "compensations"):
@@ -93,6 +100,10 @@ class SweepOptions:
                 raise ValueError(f"compensation: must be off or on, got {m!r}")
         if self.observer not in OBSERVERS:
             raise ValueError(f"observer: unknown {self.observer!r} (choose from {', '.join(OBSERVERS)})")
+        if not isinstance(self.gains, GainSet):
+            raise ValueError(f"gains: expected a GainSet, got {type(self.gains).__name__}")
+        for compensation in (False, True):
+            updated_gains(default_gains(), self.gains.for_run(compensation))
         SEEDS.check(self.seeds)
         FLY_DURATION.check(self.duration_s)
         RATE_HZ.check(self.rate_hz)
@@ -109,9 +120,10 @@ class SweepOptions:
         if n > CASES_MAX:
             raise ValueError(f"the grid has {n} cases, more than {CASES_MAX}")
 
-    def gain_values(self) -> dict[str, tuple[float, ...]]:
-        """Each swept gain's values (the default alone when not swept)."""
-        d = default_gains()
+    def gain_values(self, compensation: bool = False) -> dict[str, tuple[float, ...]]:
+        """Each swept gain's values (when not swept: the gains file's or --gain's value for these runs, else
+        the default)."""
+        d = {**default_gains(), **self.gains.for_run(compensation)}
         return {name: values or (d[name],)
                 for name, values in zip(SWEPT_GAINS, (self.att_kps, self.rate_kds, self.rate_kis))}
 
@@ -135,7 +147,7 @@ class Case:
             turbulence=self.turbulence, observer=options.observer,
             h=default["obs_h"] if self.h is None else self.h, c=default["obs_c"] if self.c is None else self.c,
             compensation=self.compensation, seed=seed, duration_s=options.duration_s, rate_hz=options.rate_hz,
-            position_compensation="off", plant=options.plant, gain_changes=self.gains)
+            position_compensation="off", plant=options.plant, gain_changes=self.gains, gains=options.gains)
 
     def key(self) -> dict:
         return {"wind_speed_m_s": self.wind_speed_m_s, "gust_m_s": self.gust_m_s, "turbulence": self.turbulence,
@@ -144,12 +156,12 @@ class Case:
 
 def case_grid(options: SweepOptions) -> tuple[Case, ...]:
     """Every case, in a fixed order (wind, gust, turbulence, compensation, gains, h, c)."""
-    gains = options.gain_values()
-    default_ki = default_gains()["rate_ki"]
     cases = []
     for wind, gust, turb, comp in itertools.product(options.wind_speeds_m_s, options.gusts_m_s,
                                                     options.turbulences, options.compensations):
-        kis = gains["rate_ki"] if comp == "off" else (default_ki,)
+        gains = options.gain_values(comp == "on")
+        # the compensated loop has no rate integrator: its cases are not repeated over rate_ki
+        kis = gains["rate_ki"] if comp == "off" else ({**default_gains(), **options.gains.for_run(True)}["rate_ki"],)
         for kp, kd, ki in itertools.product(gains["att_kp"], gains["rate_kd"], kis):
             g = (("att_kp", kp), ("rate_kd", kd), ("rate_ki", ki))
             hc = [(None, None)] if comp == "off" else list(itertools.product(options.hs, options.cs))

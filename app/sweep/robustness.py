@@ -90,7 +90,8 @@ def add_robustness(cases: list[dict], options: SweepOptions) -> None:
     cases' margins with their observer (step_overshoot_pct None), so both can be compared at equal
     delay margin."""
     for entry in cases:
-        gains = tuple(sorted(entry["gains"].items()))
+        base = options.gains.for_run(entry["compensation"] == "on")  # --gains / --gain under the case's own
+        gains = tuple(sorted({**base, **entry["gains"]}.items()))
         if entry["compensation"] == "off":
             entry["robustness"] = pid_robustness(gains, options.plant, options.rate_hz)
         else:
