@@ -215,3 +215,24 @@ def sfm_dem_check(motions: Sequence[CameraMotion], camera: Camera, sfm: SfmResul
     rmse = float(np.sqrt(np.mean(vert[both] ** 2 + horiz[both] ** 2))) if both.any() else None
     bias = float(np.mean(vert[np.isfinite(vert)])) if np.isfinite(vert).any() else None
     return DemResult(checks, vert, horiz, rel, vr, hr, rmse, _rms(rel), bias, gaps, int(ok.sum()), raster)
+
+
+def plane_removed_rmse(check_points_ned: np.ndarray, vertical_error_m: np.ndarray) -> float | None:
+    """The RELATIVE vertical error of a DEM at its check points: the RMS of the vertical errors after their
+    least-squares plane is removed.
+
+    With z_i the vertical error (DEM − truth, m) at check point i (north n_i, east e_i, m) over the check
+    points where it is finite, fit z ≈ a + b·n + c·e by least squares and return √(mean((z_i − a − b·n_i −
+    c·e_i)²)). The plane takes out the DEM's mean offset and its tilt — what a datum shift, a few ground
+    control points or a block-wide GNSS bias produce and what georeferencing to control removes — and leaves
+    the DEM's shape error (doming, waves, noise). The ABSOLUTE vertical error is the RMS of z_i itself
+    (``vertical_rmse_m``). None with fewer than 4 finite check points."""
+    z = np.asarray(vertical_error_m, dtype=float)
+    pts = np.asarray(check_points_ned, dtype=float)
+    ok = np.isfinite(z)
+    if int(ok.sum()) < 4:
+        return None
+    a = np.column_stack([np.ones(int(ok.sum())), pts[ok, 0], pts[ok, 1]])
+    coef, *_ = np.linalg.lstsq(a, z[ok], rcond=None)
+    r = z[ok] - a @ coef
+    return float(np.sqrt(np.mean(r * r)))

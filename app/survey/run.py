@@ -64,7 +64,10 @@ DEM's vertical RMSE at the check points): positive when compensation made the DE
 negative when worse; ``None`` unless both runs were flown and both have an RMSE.
 ``improvement_vertical_pct`` is the same number (kept for older readers),
 ``improvement_3d_pct`` the same on ``dem_rmse_m``, ``improvement_relative_pct`` on
-``dem_relative_vertical_rmse_m``.
+``dem_relative_vertical_rmse_m``, ``improvement_plane_removed_pct`` on ``dem_vertical_plane_removed_rmse_m``
+(both pipelines: the vertical errors at the check points after their least-squares plane — offset and
+tilt — is removed, ``dem.plane_removed_rmse``: the relative error ``survey --seeds`` reports beside the
+absolute ``dem_vertical_rmse_m``).
 
 Mechanism breakdown (``run["dem_breakdown"]``, direct pipeline only; ``{}`` for sfm)
 ---------------------------------------------------------------------------------
@@ -103,7 +106,7 @@ from app.vehicles.sim_vehicle import SimVehicle
 
 from .camera import MOUNTS, Camera, Photo, footprint_corners
 from .mission import MissionConfig, MissionResult, build_trajectory, fly_mission
-from .dem import DemConfig, apply_similarity, similarity_fit
+from .dem import DemConfig, apply_similarity, plane_removed_rmse, similarity_fit
 from .pipeline import SfmOptions, assess_sfm, camera_motion_fields, photo_motions
 from .planner import SurveyArea, SurveyPlan, plan_survey, planned_photo_count
 from .quality import assess_survey
@@ -318,17 +321,21 @@ def _build_vehicle(config: SurveyConfig, compensation: bool, start_ned) -> SimVe
 
 
 def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None = None,
-               terrain: Terrain | None = None, checks: np.ndarray | None = None) -> SurveyRun:
-    """Fly one run and assess it (photo quality, DEM check, breakdown)."""
+               terrain: Terrain | None = None, checks: np.ndarray | None = None,
+               mission: MissionResult | None = None) -> SurveyRun:
+    """Fly one run and assess it (photo quality, DEM check, breakdown). ``mission``: a flight already
+    flown with this config's flight (the same seed, compensation, sensors and mission settings), assessed
+    again, e.g. with other camera parameters, instead of flying it once more."""
     plan = plan or config.plan()
     terrain = terrain or survey_terrain(config, plan)
     camera = plan.camera
     if checks is None:
         checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
     mcfg = config.mission()
-    traj = build_trajectory(plan, mcfg)
-    vehicle = _build_vehicle(config, compensation, traj.start_ned)
-    mission = fly_mission(plan, vehicle, mcfg, traj)
+    if mission is None:
+        traj = build_trajectory(plan, mcfg)
+        vehicle = _build_vehicle(config, compensation, traj.start_ned)
+        mission = fly_mission(plan, vehicle, mcfg, traj)
     photos = mission.photos
     noise = config.pixel_noise()
     fields: dict[str, Any] = {"compensation": compensation}
@@ -357,6 +364,10 @@ def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None
         fields["dem_relative_vertical_rmse_m"] = _direct_relative_rmse(dem, checks)
         fields.update(camera_motion_fields(photo_motions(photos, camera, config.sfm_options().gimbal, config.seed),
                                            camera, terrain) if photos else camera_motion_fields([], camera, terrain))
+    # relative vertical error: offset and tilt removed at the check points (dem.plane_removed_rmse)
+    errors = sfm.dem.vertical_error_m if sfm is not None else (None if dem is None else
+                                                                np.where(dem.valid, dem.vertical_error_m, np.nan))
+    fields["dem_vertical_plane_removed_rmse_m"] = None if errors is None else plane_removed_rmse(checks, errors)
 
     # --- where the DEM error comes from (direct georeferencing only) ------------------------
     bd: dict[str, dict] = {}
@@ -547,6 +558,8 @@ def summarize(config: SurveyConfig, plan: SurveyPlan, runs: list[SurveyRun]) -> 
         out["improvement_relative_pct"] = improvement_pct(off.get("dem_relative_vertical_rmse_m"),
                                                           on.get("dem_relative_vertical_rmse_m"))
         out["improvement_vertical_pct"] = improvement_pct(off["dem_vertical_rmse_m"], on["dem_vertical_rmse_m"])
+        out["improvement_plane_removed_pct"] = improvement_pct(off.get("dem_vertical_plane_removed_rmse_m"),
+                                                               on.get("dem_vertical_plane_removed_rmse_m"))
         if off.get("dem_breakdown"):
             out["improvement_breakdown_pct"] = {
                 k: improvement_pct(off["dem_breakdown"].get(k, {}).get("dem_rmse_m"),
