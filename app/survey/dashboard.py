@@ -330,8 +330,9 @@ def survey_router(service: SurveyService, work=None):
             raise HTTPException(status_code=422,
                                 detail=[{"loc": ["body"], "msg": str(exc), "type": "value_error"}]) from None
 
-    @router.post("/plan", summary="Plan a survey (nothing is flown): counts, lines, trigger points")
-    async def plan(body: SurveySettings | None = Body(default=None)) -> Response:
+    @router.post("/plan", summary="Plan a survey (nothing is flown): counts, lines, trigger points",
+                 response_class=Response, responses={200: {"content": {"application/json": {}}}})
+    async def plan(body: SurveySettings | None = Body(default=None)):
         config = _config(body)  # refused here (422) before anything is built: the count is closed-form
         text = plan_preview_json(config) if work is None else await work.run(plan_preview_json, config)
         return Response(content=text, media_type="application/json")
