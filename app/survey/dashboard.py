@@ -73,6 +73,7 @@ TILT_RED_DEG = 10.0
 ERROR_RED_M = 2.0
 TERRAIN_STRIDE = 5
 TRACK_STRIDE = 5          # 10 Hz track -> 2 Hz path for display
+SURVEY_WORKER_NICE = 10
 CLOUD_MAX_POINTS = 50_000  # adjusted tie points drawn per run (the default survey has ~8000)
 
 
@@ -215,7 +216,7 @@ class SurveyService:
                 raise SurveyBusy("a survey is already being flown; wait for it to finish")
             if self._pool is None:
                 import multiprocessing as mp
-                self._pool = mp.get_context("spawn").Pool(1, initializer=exit_with_parent,
+                self._pool = mp.get_context("spawn").Pool(1, initializer=survey_worker_init,
                                                           initargs=(os.getpid(),))
             self._config = config
             self._started = time.monotonic()
@@ -311,6 +312,16 @@ def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
         while os.getppid() == parent_pid:
             time.sleep(poll_s)
         os._exit(1)
+def survey_worker_init(parent_pid: int) -> None:
+    """Pool-worker initializer of the survey job: a lower CPU priority (the job takes a core for
+    minutes; the flight loop's process comes first when both want one), and ``exit_with_parent``."""
+    try:
+        os.nice(SURVEY_WORKER_NICE)
+    except OSError:
+        pass
+    exit_with_parent(parent_pid)
+
+
     threading.Thread(target=watch, name="gustguard-exit-with-parent", daemon=True).start()
 
 
