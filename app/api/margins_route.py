@@ -68,10 +68,14 @@ async def post_margins(body: MarginsIn, request: Request) -> dict:
     observer = body.observer or observer
     compensation = bool(gains["comp_en"]) if body.compensation is None else body.compensation
 
-    def compute() -> dict:
-        with _compute_lock:
-            return margins_report(gains, observer, compensation, plant)
+    work = getattr(request.app.state, "costly", None)  # app/api/costly.py: in its worker process
+    if work is not None:
+        report = await work.run(margins_report, dict(gains), observer, compensation, plant, operator=True)
+    else:
+        def compute() -> dict:
+            with _compute_lock:
+                return margins_report(gains, observer, compensation, plant)
 
-    report = await run_in_threadpool(compute)
+        report = await run_in_threadpool(compute)
     return {"gains": dict(gains), "observer": observer, "compensation": compensation, "plant": plant_label,
             "min_delay_margin_ms": MIN_DELAY_MARGIN_MS, "warning": _warning(report), "margins": report}

@@ -37,6 +37,12 @@ def add_serve_command(sub) -> None:
     p.add_argument("--source", choices=("sim", "mavlink"), default="sim",
                    help="built-in simulator (default) or a MAVLink vehicle")
     p.add_argument("--mavlink", metavar="CONN", type=checked_arg_type(check_cli_connection, "connection"), help="MAVLink connection for --source mavlink, e.g. udpin:0.0.0.0:14550")
+    p.add_argument("--mavlink-signing-key", metavar="FILE", default=None,
+                   help="--source mavlink: sign every MAVLink message with the key in FILE (32 bytes, 64 hex digits "
+                        "or a passphrase); the vehicle's unsigned messages are refused once it signs")
+    p.add_argument("--mavlink-signing-setup", action="store_true",
+                   help="give the vehicle the signing key on connect (SETUP_SIGNING, sent in the clear: only over "
+                        "a trusted link such as USB)")
     p.add_argument("--airframe", metavar="FILE", default=None,
                    help="--source mavlink: the flown airframe's profile (JSON: mass_kg, drag_* coefficients or "
                         "drag_scale) for the ground-side wind estimate; without it the drag is identified in flight")
@@ -104,7 +110,15 @@ def build_source(args: argparse.Namespace, sim_config=None):
             from app.vehicles.mavlink_link.airframe_profile import load_profile
 
             airframe = load_profile(args.airframe)  # ValueError naming the file and the field
-        return MavlinkSource(args.mavlink, airframe=airframe)
+        key = None
+        if getattr(args, "mavlink_signing_key", None):
+            from app.vehicles.mavlink_signing import load_signing_key
+
+            key = load_signing_key(args.mavlink_signing_key)  # ValueError naming the file
+        elif getattr(args, "mavlink_signing_setup", False):
+            raise ValueError("--mavlink-signing-setup needs --mavlink-signing-key FILE")
+        return MavlinkSource(args.mavlink, airframe=airframe, signing_key=key,
+                             signing_setup=bool(getattr(args, "mavlink_signing_setup", False)))
     from app.live.flight import SimFlightLoop
 
     # the vehicle is built in the loop thread: on a first start that compiles the flight code for
