@@ -13,12 +13,20 @@ Per phase: loop rate (ticks / wall time, and the loop's own measured rate), over
 lateness percentiles (SimFlightLoop.lateness_s via /api/debug/loop), server and machine CPU,
 stream rate per client (min/mean) and viser bytes per client.
 
+``--anonymous 20`` adds phase D: 20 anonymous clients (bench/hostile_clients.py) calling every
+route a viewer may call, as fast as they are answered, with costly and refused bodies (deep
+nesting, 5000-digit integers, lone surrogates, duplicate keys, NaN, a 229887-photo plan, a
+10540-photo plan) for ``--anonymous-duration`` s, while an operator acts every 0.5 s: the loop's
+rate, its tick lateness (the worst and the median p99 of 10 s windows) and the operator's answer
+latency p99 are printed. ``--only-anonymous`` skips phases B and C.
+
 ``--switch-interval 0.005,0.0005`` runs the phases once per value of ``sys.setswitchinterval``
 (the GIL hand-off interval; Python's default is 5 ms), each in its own server process;
 ``--gc-freeze on,off`` likewise with and without the server's start-up ``gc.freeze()``.
 
     python bench/bench_load.py [--duration 10] [--clients 20] [--viser 3] [--switch-interval S,...]
-                               [--gc-freeze on,off] [--json]
+                               [--gc-freeze on,off] [--anonymous 20 [--anonymous-duration 60] [--only-anonymous]]
+                               [--json]
 """
 from __future__ import annotations
 
@@ -34,6 +42,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 sys.path.insert(0, str(HERE))
 from bench_dashboard import RawViserClient, StreamClients, measure  # noqa: E402
 from dashboard_proc import ServerProcess  # noqa: E402
+from hostile_clients import HostileClients, Operator, percentile  # noqa: E402
 
 
 def run_once(args, switch_interval: str | None, gc_freeze: str | None = None) -> dict:
@@ -45,6 +54,10 @@ def run_once(args, switch_interval: str | None, gc_freeze: str | None = None) ->
     try:
         time.sleep(3.0)  # past start-up and the loop's rate window
         results["0 clients"] = measure(srv, args.duration)
+        if args.anonymous:
+            results[f"{args.anonymous} anonymous + operator"] = anonymous_phase(srv, args)
+        if args.only_anonymous:
+            return results
         clients = StreamClients(srv.ws_base + "/api/stream", args.clients)
         clients.start()
         vis = [RawViserClient(f"ws://127.0.0.1:{srv.viser_port}") for _ in range(args.viser)]
@@ -67,6 +80,36 @@ def run_once(args, switch_interval: str | None, gc_freeze: str | None = None) ->
     return results
 
 
+def anonymous_phase(srv: ServerProcess, args) -> dict:
+    """Phase D (module docstring): measured in 10 s windows (the loop keeps its last 20000 ticks)."""
+    hostile = HostileClients(srv.base, args.anonymous)
+    operator = Operator(srv.base, srv.auth)
+    hostile.start()
+    operator.start()
+    time.sleep(2.0)  # every client is sending
+    hostile.reset_counts()
+    windows = []
+    t_end = time.monotonic() + args.anonymous_duration
+    while time.monotonic() < t_end - 1.0:
+        windows.append(measure(srv, min(10.0, t_end - time.monotonic())))
+    operator.stop()
+    hostile.stop()
+    wall = sum(w["wall_s"] for w in windows)
+    p99s = sorted(w["lateness_ms"]["p99"] for w in windows)
+    out = dict(windows[-1])
+    out.update(wall_s=wall, achieved_hz=sum(w["achieved_hz"] * w["wall_s"] for w in windows) / wall,
+               loop_hz=min(w["loop_hz"] for w in windows), overruns=sum(w["overruns"] for w in windows),
+               lateness_ms={k: max(w["lateness_ms"][k] for w in windows) for k in ("p50", "p99", "p999", "max")},
+               lateness_p99_median_ms=p99s[len(p99s) // 2], windows=len(windows),
+               server_cpu_pct=sum(w["server_cpu_pct"] * w["wall_s"] for w in windows) / wall,
+               machine_busy_pct=sum(w["machine_busy_pct"] * w["wall_s"] for w in windows) / wall,
+               requests_per_s=hostile.requests / wall, codes=dict(sorted(hostile.codes.items())),
+               client_errors=hostile.errors, operator_p99_ms=1e3 * percentile(operator.latencies, 0.99),
+               operator_max_ms=1e3 * max(operator.latencies, default=float("nan")),
+               operator_actions=len(operator.latencies), operator_failures=operator.failures[:5])
+    return out
+
+
 def print_table(title: str, results: dict, duration: float) -> None:
     print(f"\n{title}: simulator loop at 1000 Hz, {duration:g} s per phase, {os.cpu_count()} cores")
     print(f"{'phase':<22} {'achieved Hz':>11} {'loop Hz':>8} {'overruns':>8} {'late p50 ms':>11} {'p99 ms':>7} "
@@ -77,6 +120,12 @@ def print_table(title: str, results: dict, duration: float) -> None:
         print(f"{name:<22} {r['achieved_hz']:11.1f} {r['loop_hz']:8.1f} {r['overruns']:8d} {lat['p50']:11.2f} "
               f"{lat['p99']:7.2f} {lat['p999']:8.2f} {lat['max']:7.1f} {r['server_cpu_pct']:12.0f} "
               f"{r['machine_busy_pct']:9.0f} {stream:>18}")
+        if "codes" in r:
+            print(f"{'':<22} {r['windows']} windows of 10 s: lateness p99 worst {lat['p99']:.2f} ms, median "
+                  f"{r['lateness_p99_median_ms']:.2f} ms; {r['requests_per_s']:.0f} anonymous requests/s answered "
+                  f"{r['codes']} ({r['client_errors']} failed)")
+            print(f"{'':<22} operator: {r['operator_actions']} actions, answer p99 {r['operator_p99_ms']:.1f} ms, max "
+                  f"{r['operator_max_ms']:.1f} ms; failures {r['operator_failures'] or 'none'}")
         if "viser_kib_s" in r:
             print(f"{'':<22} viser clients receiving {', '.join(f'{k:.0f}' for k in r['viser_kib_s'])} KiB/s; "
                   f"{r['stream_clients_connected']} stream clients connected")
@@ -90,6 +139,9 @@ def main() -> int:
     ap.add_argument("--switch-interval", default="",
                     help="comma-separated sys.setswitchinterval values to compare (default: the server's own)")
     ap.add_argument("--gc-freeze", default="", help="on,off: compare with and without the start-up gc.freeze()")
+    ap.add_argument("--anonymous", type=int, default=0, help="anonymous hostile clients in phase D (0: no phase D)")
+    ap.add_argument("--anonymous-duration", type=float, default=60.0, help="seconds of phase D")
+    ap.add_argument("--only-anonymous", action="store_true", help="phases A and D only")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
 

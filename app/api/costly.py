@@ -6,7 +6,8 @@ process, would wait for it (a 0.6 s plan refusal dropped the 1 kHz loop to ~200 
 
 ``CostlyWork.run(fn, *args)`` submits ``fn(*args)`` (a module-level function; arguments and
 result pickled) and awaits it without blocking the event loop. At most ``max_pending`` jobs are
-queued or running; one more is refused with ``WorkBusy`` (HTTP 429 with Retry-After, errors.py).
+queued or running, half of them for the jobs anyone may cause, the rest kept for the operator's;
+one more is refused with ``WorkBusy`` (HTTP 429 with Retry-After, errors.py).
 A job that does not finish in ``timeout_s`` is answered with ``TimeoutError`` (HTTP 503) and
 the worker is replaced (a runaway job cannot hold the queue).
 
@@ -91,11 +92,15 @@ class CostlyWork:
     def pending(self) -> int:
         return self._pending
 
-    async def run(self, fn: Callable[..., Any], *args: Any, timeout_s: float | None = None) -> Any:
-        """``fn(*args)`` in the worker; ``timeout_s``: this job's limit (default: the pool's)."""
+    async def run(self, fn: Callable[..., Any], *args: Any, timeout_s: float | None = None,
+                  operator: bool = False) -> Any:
+        """``fn(*args)`` in the worker; ``timeout_s``: this job's limit (default: the pool's).
+        ``operator``: an operator's job (a replay, margins) may also take the places kept free
+        of the jobs anyone can cause (a plan preview: at most ``max_pending // 2`` of those)."""
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
+        limit = self.max_pending if operator else max(1, self.max_pending // 2)
         with self._lock:
-            if self._pending >= self.max_pending:
+            if self._pending >= limit:
                 self.refused += 1
                 raise WorkBusy(f"the server is busy with {self._pending} costly requests; try again shortly")
             self._pending += 1

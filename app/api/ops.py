@@ -276,7 +276,7 @@ class ReplayLoad:
             parts = []
             for part, size in zip(self.parts, self.sizes):
                 if work is not None:
-                    parts.append(await work.run(load_part, part, timeout_s=REPLAY_PART_TIMEOUT_S))
+                    parts.append(await work.run(load_part, part, timeout_s=REPLAY_PART_TIMEOUT_S, operator=True))
                 else:
                     parts.append(await run_in_threadpool(load_part, part))
                 self.done_bytes += size
