@@ -35,12 +35,15 @@ def _summary(d: dict) -> dict:
 
 
 def test_indi_flights_in_lanes_are_each_its_own_flight(ticks_apart):
-    """Cutoffs 10..60 Hz (the operator's range and one in it), the PID switch off on one, position
-    compensation on another, two turbulence models: every summary is the scalar flight's."""
+    """Cutoffs 10..60 Hz and synchronisation lags 0..30 ms (the operator's ranges and within), the PID
+    switch off on one, position compensation on another, two turbulence models: every summary is
+    the scalar flight's."""
     runs = [(StudyFlyConfig(observer="indi", duration_s=6.0, seed=s, turbulence=t,
-                            gain_changes=(("indi_fc_hz", fc),)), comp, pos)
-            for s, t, fc, comp, pos in ((0, "sines", 10.0, True, False), (1, "dryden", 60.0, True, False),
-                                        (2, "sines", 30.0, False, False), (3, "dryden", 22.5, True, True))]
+                            gain_changes=(("indi_fc_hz", fc), ("indi_sync_ms", sync))), comp, pos)
+            for s, t, fc, sync, comp, pos in ((0, "sines", 10.0, 0.0, True, False),
+                                              (1, "dryden", 60.0, 30.0, True, False),
+                                              (2, "sines", 30.0, 20.0, False, False),
+                                              (3, "dryden", 22.5, 5.0, True, True))]
     batch = fly_hover_batch(runs, workers=1, with_margins=False, summary_only=True)
     for (config, comp, pos), got in zip(runs, batch):
         assert _summary(got) == _summary(fly_hover(config, comp, pos, with_margins=False))

@@ -16,7 +16,7 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
-from app.control.margins import OBSERVER_MODELS
+from app.control.margins_indi import MARGIN_OBSERVERS
 from app.control.params import DEFAULT_OBSERVER, updated_gains
 
 router = APIRouter(prefix="/api")
@@ -30,7 +30,7 @@ class MarginsIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     gains: dict[str, float] = Field(default_factory=dict,
                                     description="candidate changes on top of the current gains (spec names)")
-    observer: Optional[Literal[OBSERVER_MODELS]] = Field(  # type: ignore[valid-type]
+    observer: Optional[Literal[MARGIN_OBSERVERS]] = Field(  # type: ignore[valid-type]
         None, description="observer to evaluate (default: the one flying)")
     compensation: Optional[StrictBool] = Field(None, description="default: the candidate's comp_en")
 

@@ -48,6 +48,11 @@ def add_serve_command(sub) -> None:
                         "drag_scale) for the ground-side wind estimate; without it the drag is identified in flight")
     add_wind_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="simulator seed (wind, sensor noise)")
+    from app.control.observer_registry import OBSERVERS
+
+    p.add_argument("--observer", choices=tuple(OBSERVERS), default=None,
+                   help="what the compensation switch flies on the built-in simulator: a disturbance observer or "
+                        "INDI (default: the default compensated configuration)")
     from app.live.speedup import SPEEDUP
 
     p.add_argument("--speedup", type=SPEEDUP.arg_type(), default=1.0, metavar="N",
@@ -92,7 +97,9 @@ def sim_loop_config(args: argparse.Namespace):
 
     wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
                       seed=args.seed)
-    return LoopConfig(wind=wind, seed=args.seed, plant=plant_from_args(args), speedup=getattr(args, "speedup", 1.0))
+    observer = {"observer": args.observer} if getattr(args, "observer", None) else {}
+    return LoopConfig(wind=wind, seed=args.seed, plant=plant_from_args(args), speedup=getattr(args, "speedup", 1.0),
+                      **observer)
 
 
 def build_source(args: argparse.Namespace, sim_config=None):

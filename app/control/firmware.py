@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.control.gain_change import CONTROLLER_SLEW_S, settling_time_s
-from app.control.indi import DEFAULT_CUTOFF_HZ, indi_omega_rad_s
+from app.control.indi import DEFAULT_CUTOFF_HZ, DEFAULT_SYNC_MS, indi_omega_rad_s, indi_sync_tau_s
 from app.control.kernels import layout as L
 from app.control.kernels import loops as K
 from app.control.kernels import observer as KO
@@ -33,7 +33,8 @@ ESTIMATE_LIMIT_RAD_S2 = KT.ESTIMATE_LIMIT_RAD_S2
 ATTITUDE_LIMIT_RAD = KT.ATTITUDE_LIMIT_RAD
 RATE_LIMIT_RAD_S = KT.RATE_LIMIT_RAD_S
 POSITION_LIMIT_M = KT.POSITION_LIMIT_M
-OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps", "indi_fc_hz")  # a change of any re-initialises the observers
+# a change of any re-initialises the observers (INDI's filters)
+OBSERVER_GAINS = ("obs_h", "obs_c", "obs_eps", "indi_fc_hz", "indi_sync_ms")
 # a change of either re-initialises the translational observer (δ̂_p carried over)
 TRANSLATIONAL_OBSERVER_GAINS = ("obs_hp", "obs_cp")
 SWITCHES = ("comp_en", "comp_pos")  # applied at once: each switch is bumpless by itself
@@ -221,6 +222,7 @@ class FlightController:
         p[L.P_POS_H], p[L.P_POS_C], p[L.P_POS_EPS] = g["obs_hp"], g["obs_cp"], POS_EPS_M
         p[L.P_LAG_MODEL_TAU] = mdl.motor_tau_s  # the lag-learning DHGO starts from (and inverts) the nominal lag
         p[L.P_INDI_W] = indi_omega_rad_s(g.get("indi_fc_hz", DEFAULT_CUTOFF_HZ))
+        p[L.P_INDI_SYNC_TAU] = indi_sync_tau_s(g.get("indi_sync_ms", DEFAULT_SYNC_MS))
         p[L.P_DRAG_LXY], p[L.P_DRAG_QXY] = mdl.drag_lin_xy_n_per_m_s, mdl.drag_quad_xy_n_per_m2_s2
         p[L.P_DRAG_LZ], p[L.P_DRAG_QZ] = mdl.drag_lin_z_n_per_m_s, mdl.drag_quad_z_n_per_m2_s2
         self.observer_input = observer_input
@@ -287,6 +289,7 @@ class FlightController:
         translational_changed = any(gains[k] != self.gains[k] for k in TRANSLATIONAL_OBSERVER_GAINS)
         self.observers[0].set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
         self.p[L.P_INDI_W] = indi_omega_rad_s(gains.get("indi_fc_hz", DEFAULT_CUTOFF_HZ))
+        self.p[L.P_INDI_SYNC_TAU] = indi_sync_tau_s(gains.get("indi_sync_ms", DEFAULT_SYNC_MS))
         if translational_changed:
             self.pos_observer.axes[0].set_gains(gains["obs_hp"], gains["obs_cp"], POS_EPS_M)
         self.gains = gains

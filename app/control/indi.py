@@ -11,7 +11,11 @@ else accelerates the airframe, it measures it:
 with ω̇_f the derivative of the gyro and τ_f the actuator-torque estimate (the command through the
 nominal first-order motor model, as the observers get it), both passed through the same 2nd-order
 low-pass filter H(s) = ω²/(s² + 2ζωs + ω²), ζ = 1/√2, ω = 2π·``indi_fc_hz`` (synchronised: whatever
-H delays in ω̇_f it delays in τ_f by as much, so the increment is of one instant). In the project's
+H delays in ω̇_f it delays in τ_f by as much, so the increment is of one instant). The paper's other
+synchronisation, of the measurement's own delay, is a first-order lag of ``indi_sync_ms`` on τ_f
+before the filter: set to the delay the airframe adds to the gyro (its filters, sampling, ESC
+latency), it keeps the increment of one instant there too and buys airframe delay margin
+(``app.control.margins_indi``). In the project's
 Euler-angle form (u = J_nom⁻¹W⁻¹τ, the observers' input space) that is u = ν − δ̂ with
 δ̂ = η̈_f − u_f: the compensated attitude law (``app.control.attitude``) with δ̂ from the filters in
 place of an observer's — so the switch, the bumpless hand-over, the fault fallbacks and the
@@ -36,6 +40,7 @@ from app.control.params import INDI_FC_MAX_HZ, INDI_FC_MIN_HZ, SPEC_BY_NAME
 
 DAMPING = KI.DAMPING
 DEFAULT_CUTOFF_HZ = SPEC_BY_NAME["indi_fc_hz"].default
+DEFAULT_SYNC_MS = SPEC_BY_NAME["indi_sync_ms"].default
 
 
 # the highest cutoff the filters take at all: half the default 1 kHz control rate (a study may look
@@ -54,6 +59,20 @@ def indi_omega_rad_s(cutoff_hz: float) -> float:
     return 2.0 * math.pi * float(cutoff_hz)
 
 
+# the longest synchronisation lag the torque estimate takes at all (a study may look past the operator's range)
+SYNC_LIMIT_MS = 200.0
+
+
+def indi_sync_tau_s(sync_ms: float) -> float:
+    """The synchronisation lag (s) for ``indi_sync_ms``; ValueError naming it for one that is not a
+    number in [0, SYNC_LIMIT_MS]."""
+    if isinstance(sync_ms, bool) or not isinstance(sync_ms, (int, float)) or not math.isfinite(sync_ms):
+        raise ValueError(f"indi_sync_ms must be a finite number of ms, got {sync_ms!r}")
+    if not 0.0 <= sync_ms <= SYNC_LIMIT_MS:
+        raise ValueError(f"indi_sync_ms: {sync_ms:g} ms is no synchronisation lag (it takes 0..{SYNC_LIMIT_MS:g} ms)")
+    return float(sync_ms) / 1000.0
+
+
 class Indi:
     """One axis's INDI filters (kernels/layout.py I_* slots): ``estimate`` is δ̂ = η̈_f − u_f.
     ``h``, ``c``, ``eps`` (the observers' gains) do not act on it; ``cutoff_hz`` does."""
@@ -61,11 +80,12 @@ class Indi:
     KIND = L.KIND_INDI
 
     def __init__(self, h: float = 30.0, c: float = 1.0, eps: float = 0.002, wrap: bool = False,
-                 cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> None:
+                 cutoff_hz: float = DEFAULT_CUTOFF_HZ, sync_ms: float = DEFAULT_SYNC_MS) -> None:
         self.wrap = bool(wrap)
         self._o = np.zeros(L.OBS_N)
         self.set_gains(h, c, eps)
         self.set_cutoff(cutoff_hz)
+        self.set_sync(sync_ms)
         self.reset(0.0, 0.0)
 
     def set_gains(self, h: float, c: float, eps: float) -> None:
@@ -77,6 +97,10 @@ class Indi:
     def set_cutoff(self, cutoff_hz: float) -> None:
         self.w_rad_s = indi_omega_rad_s(cutoff_hz)
         self.cutoff_hz = float(cutoff_hz)
+
+    def set_sync(self, sync_ms: float) -> None:
+        self.sync_tau_s = indi_sync_tau_s(sync_ms)
+        self.sync_ms = float(sync_ms)
 
     estimate = property(lambda self: float(self._o[L.O_EST]),
                         lambda self, v: self._o.__setitem__(L.O_EST, v))
@@ -90,4 +114,5 @@ class Indi:
 
     def update(self, angle_rad: float, rate_rad_s: float, u_applied: float, dt_s: float) -> float:
         """Advance by dt_s with the measured angle/rate and the applied input; returns δ̂."""
-        return KI.indi_update(self._o, 0, self.w_rad_s, angle_rad, rate_rad_s, u_applied, dt_s)
+        return KI.indi_update(self._o, 0, self.w_rad_s, KI.sync_alpha(self.sync_tau_s, dt_s), angle_rad, rate_rad_s,
+                              u_applied, dt_s)

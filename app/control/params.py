@@ -52,6 +52,11 @@ OBS_HP_MAX = 15.0
 # the disturbance by tens of ms; above 60 Hz the gyro noise through its derivative reaches the motors
 INDI_FC_MIN_HZ = 10.0
 INDI_FC_MAX_HZ = 60.0
+# INDI's synchronisation lag on its torque estimate (ms), the measurement delay it is matched to: at
+# 20 ms INDI keeps 27 ms of airframe delay margin on roll/pitch (15.8 ms without), as the default
+# compensation keeps >= 25 ms, for ~10 % more attitude RMS on an airframe without delay (bench/study_indi.py)
+INDI_SYNC_DEFAULT_MS = 20.0
+INDI_SYNC_MAX_MS = 30.0
 
 # Every gain range is a box whose every corner flies (issue 9: an allowed value must never be what
 # crashes the aircraft). Corners flown 6–10 s in the demo wind (22 km/h, 20 km/h gusts), both with
@@ -91,6 +96,9 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("indi_fc_hz", "GG_INDI_FC", 30.0, INDI_FC_MIN_HZ, INDI_FC_MAX_HZ, "Hz",
               "INDI (observer indi): cutoff of the one 2nd-order filter on the gyro derivative and the torque "
               "estimate", step=0.5),
+    ParamSpec("indi_sync_ms", "GG_INDI_SYNC", INDI_SYNC_DEFAULT_MS, 0.0, INDI_SYNC_MAX_MS, "ms",
+              "INDI: lag on its torque estimate matching the delay the airframe adds to the gyro (filters, ESC)",
+              step=0.5),
 )
 
 # The default compensated configuration: the lag-learning DHGO (app/control/lag_observer.py: it learns

@@ -6,8 +6,13 @@ motor lag, in Euler-angle space, as the observers get it), two identical 2nd-ord
 H(s) = ω²/(s² + 2ζωs + ω²):
 
     η̈_f = d/dt H[η̇]      (the filter's rate state: the filtered derivative of the gyro)
-    u_f  = H[u]            (the filtered actuator estimate, the same filter: synchronised)
+    u_f  = H[S u]          (the filtered actuator estimate, the same filter: synchronised)
     δ̂   = η̈_f − u_f
+
+S(s) = 1/(τ_s s + 1) is the synchronisation lag: the measured rate reaches the controller later than
+the torque estimate by whatever the airframe adds (gyro filters, sampling, ESC latency), and INDI's
+increment is only right when both are of one instant (Smeur et al. match the actuator path to the
+measurement path); a first-order lag of τ_s stands in for that delay (τ_s = 0: none).
 
 and the attitude loop's compensated law u = ν − δ̂ is INDI's u = u_f + (ν − η̈_f).
 
@@ -22,7 +27,7 @@ import math
 from sim.kernel import kernel
 from sim.lanes import select
 
-from app.control.kernels.layout import I_ACCEL_F, I_PRIMED, I_U_F, I_U_F_RATE, O_ANGLE, O_EST, O_RATE
+from app.control.kernels.layout import I_ACCEL_F, I_PRIMED, I_U_F, I_U_F_RATE, I_U_SYNC, O_ANGLE, O_EST, O_RATE
 
 DAMPING = math.sqrt(0.5)  # Butterworth: the cutoff is the −3 dB frequency
 
@@ -39,10 +44,21 @@ def _filter_step(o, i_y, i_v, x, half_h, w2, k, d, inv_det):
 
 
 @kernel
-def indi_update(o, b, w_rad_s, angle_rad, rate_rad_s, u_applied, dt_s):
-    """Advance one axis's two filters by dt_s on the measured rate and the applied input; δ̂.
-    The first tick after a reset starts both filters at rest on their inputs with δ̂ kept."""
+def sync_alpha(sync_tau_s, dt_s):
+    """How far the synchronisation lag moves in a tick: 1 − exp(−dt/τ_s), 1 for τ_s = 0."""
+    lagged = sync_tau_s > 0.0
+    return select(lagged, 1.0 - math.exp(-dt_s / select(lagged, sync_tau_s, 1.0)), 1.0)
+
+
+@kernel
+def indi_update(o, b, w_rad_s, alpha_sync, angle_rad, rate_rad_s, u_applied, dt_s):
+    """Advance one axis's synchronisation lag (``alpha_sync`` = sync_alpha) and two filters by dt_s on
+    the measured rate and the applied input; δ̂. The first tick after a reset starts the lag and both
+    filters at rest on their inputs with δ̂ kept."""
     first = o[b + I_PRIMED] == 0.0
+    o[b + I_U_SYNC] = select(first, u_applied, o[b + I_U_SYNC])
+    o[b + I_U_SYNC] += alpha_sync * (u_applied - o[b + I_U_SYNC])
+    u_applied = o[b + I_U_SYNC]
     o[b + O_RATE] = select(first, rate_rad_s, o[b + O_RATE])
     o[b + I_ACCEL_F] = select(first, u_applied + o[b + O_EST], o[b + I_ACCEL_F])
     o[b + I_U_F] = select(first, u_applied, o[b + I_U_F])

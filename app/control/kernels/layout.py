@@ -11,7 +11,8 @@ O_RATE_LP, O_U_LP, O_Y_HP, O_PHI_HP, O_PHI2, O_SINCE = 7, 8, 9, 10, 11, 12
 OBS_N = 13
 # INDI (kernels/indi.py) in the same slots: O_RATE the filtered rate, O_EST δ̂ = η̈_f − u_f, and
 I_ACCEL_F, I_U_F, I_U_F_RATE, I_PRIMED = 4, 5, 6, 7  # η̈_f, u_f, du_f/dt, 1 once the filters started
-INDI_SLOTS = 8  # slots 0..7 (O_TAU, slot 3, is left alone)
+I_U_SYNC = 8  # u through the synchronisation lag (the measurement delay the torque estimate is matched to)
+INDI_SLOTS = 9  # slots 0..8 (O_TAU, slot 3, is left alone)
 
 # observer kinds (p[P_OBS_KIND], p[P_POS_KIND]); INDI is an attitude kind only
 KIND_DHGO, KIND_SAT, KIND_ESO, KIND_LAG, KIND_INDI = 0, 1, 2, 3, 4
@@ -96,7 +97,8 @@ P_POS_KIND, P_POS_H, P_POS_C, P_POS_EPS = 13, 14, 15, 16
 P_RAW_INPUT, P_COMMANDED_INPUT, P_LAG_MODEL_TAU = 17, 18, 19
 P_DRAG_LXY, P_DRAG_QXY, P_DRAG_LZ, P_DRAG_QZ = 20, 21, 22, 23
 P_INDI_W = 24  # INDI's filter natural frequency, rad/s (2π × the cutoff)
-N_P = 25
+P_INDI_SYNC_TAU = 25  # INDI's synchronisation lag on its torque estimate, s (0: none)
+N_P = 26
 
 # -- setpoint ---------------------------------------------------------------------------------
 S_MODE, S_POS, S_VEL, S_YAW, S_ATT, S_THRUST_FRACTION = 0, 1, 4, 7, 8, 11  # mode: 0 position, 1 attitude

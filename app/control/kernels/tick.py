@@ -15,8 +15,8 @@ from sim.lanes import select
 
 from app.control.kernels.layout import (F_ATT_COMP_OFF, F_ATT_DIVERGED, F_POS_COMP_OFF, F_POS_COMP_OFF_TRANS,
                                         F_POS_DIVERGED, F_SENSOR, KIND_INDI, OBS_N, O_EST, P_COMMANDED_INPUT,
-                                        P_DRAG_LXY, P_DRAG_LZ, P_DRAG_QXY, P_DRAG_QZ, P_INDI_W, P_JX, P_JY, P_JZ,
-                                        P_LAG_MODEL_TAU, P_MASS,
+                                        P_DRAG_LXY, P_DRAG_LZ, P_DRAG_QXY, P_DRAG_QZ, P_INDI_SYNC_TAU, P_INDI_W, P_JX,
+                                        P_JY, P_JZ, P_LAG_MODEL_TAU, P_MASS,
                                         P_MOTOR_TAU, P_OBS_C, P_OBS_EPS, P_OBS_H, P_OBS_KIND, P_POS_C, P_POS_EPS,
                                         P_POS_H, P_POS_KIND, P_RAW_INPUT, S_ATT, S_MODE, S_THRUST_FRACTION,
                                         X_ACC_CMD, X_ACCEL_APPLIED, X_AIR_LP, X_ATT_COMP, X_ATT_SAT,
@@ -28,7 +28,7 @@ from app.control.kernels.loops import (GRAVITY_M_S2, angle_trig, applied_specifi
                                        blend_apply, blend_cancel, mix, motor_alpha, position_update,
                                        set_attitude_compensation, set_position_compensation, slew_step,
                                        w_inverse_t, wind_from_air_force)
-from app.control.kernels.indi import indi_update
+from app.control.kernels.indi import indi_update, sync_alpha
 from app.control.kernels.observer import axis_reset, axis_update
 
 # an estimate beyond this is no physical disturbance of a 1.5 kg quad: the observer diverged
@@ -218,9 +218,10 @@ def attitude_observers(x, p, kind, trig, eta0, eta1, eta2, deta0, deta1, deta2, 
     tl = X_TORQUE_LAG
     u_obs0, u_obs1, u_obs2 = w_inverse_t(trig, x[tl] / p[P_JX], x[tl + 1] / p[P_JY], x[tl + 2] / p[P_JZ])
     if kind == KIND_INDI:  # INDI's filters instead of an observer (kernels/indi.py)
-        w = p[P_INDI_W]
-        return (indi_update(x, X_OBS, w, eta0, deta0, u_obs0, dt_s), indi_update(x, X_OBS + OBS_N, w, eta1, deta1,
-                u_obs1, dt_s), indi_update(x, X_OBS + 2 * OBS_N, w, eta2, deta2, u_obs2, dt_s))
+        w, a = p[P_INDI_W], sync_alpha(p[P_INDI_SYNC_TAU], dt_s)
+        return (indi_update(x, X_OBS, w, a, eta0, deta0, u_obs0, dt_s),
+                indi_update(x, X_OBS + OBS_N, w, a, eta1, deta1, u_obs1, dt_s),
+                indi_update(x, X_OBS + 2 * OBS_N, w, a, eta2, deta2, u_obs2, dt_s))
     h, c, eps, tau = p[P_OBS_H], p[P_OBS_C], p[P_OBS_EPS], p[P_LAG_MODEL_TAU]
     d0 = axis_update(x, X_OBS, kind, h, c, eps, False, tau, eta0, deta0, u_obs0, dt_s)
     d1 = axis_update(x, X_OBS + OBS_N, kind, h, c, eps, False, tau, eta1, deta1, u_obs1, dt_s)
