@@ -189,7 +189,7 @@ def test_pid_robustness_shrinks_as_the_integrator_grows():
     assert margins[0] > margins[1] > margins[2] > 0  # a stronger integrator buys attitude with robustness
     assert rob[2]["step_overshoot_pct"] > rob[0]["step_overshoot_pct"]
     # the margin is margins.py's own number, not a second computation
-    g = study_gains(default_gains(), {"rate_ki": 150.0})
+    g = study_gains(default_gains(), {"rate_ki": 150.0, "rate_kd": 20.0})
     ref = margins_report(g, "dhgo", False, sim_plant_view(plant))["worst_roll_pitch"]["delay_margin_s"]
     assert rob[1]["delay_margin_ms"] == pytest.approx(1e3 * ref)
 
