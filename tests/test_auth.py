@@ -20,6 +20,8 @@ from app.auth import AccessPolicy, AuthConfigError, is_operator_route
 from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, free_ports, gustguard_command
 from viser_client import RawViserClient
 
+pytestmark = [pytest.mark.slow]
+
 WIND = {"speed_m_s": 3.0, "gust_m_s": 1.0, "from_deg": 90.0, "model": "constant"}
 # One request that succeeds, per operator route. Each is undone by the next or at the end.
 VALID = {
@@ -310,6 +312,8 @@ def wait_for_page_message(page, expected: str) -> None:
                              f"not {expected!r}") from exc
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed at /usr/bin/chromium")
 def test_page_asks_for_the_token_once_and_keeps_it_for_the_session(server, viewer, operator):
     sync_api = pytest.importorskip("playwright.sync_api")

@@ -18,6 +18,8 @@ import pytest
 from app.cli.main import main
 from dashboard_proc import REPO, ServerProcess, free_ports, gustguard_command, wait_for
 
+pytestmark = [pytest.mark.slow]
+
 # the cases of issue 9, each run as a user would (a subprocess of the real entry point)
 ISSUE_CASES = [
     (["fly", "--duration", "1e9"], "--duration: 1e+09 s is above the limit 3600 s"),

@@ -20,6 +20,8 @@ from app.recording.recorder import COLUMNS, read_events, read_telemetry
 from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 from viser_client import RawViserClient
 
+pytestmark = [pytest.mark.slow]
+
 
 @pytest.fixture(scope="module")
 def log_dir(tmp_path_factory):
@@ -279,6 +281,8 @@ def test_replay_reproduces_the_recorded_flight(replayer, killed, log_dir):
     assert replay_events[0]["new"]["name"] == name and replay_events[0]["who"] == "operator@127.0.0.1"
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 @pytest.mark.skipif(not __import__("pathlib").Path("/usr/bin/chromium").exists(), reason="no /usr/bin/chromium")
 def test_the_page_shows_replay_with_a_speed_control(replayer, killed):
     name, _ = killed

@@ -5,6 +5,8 @@ import sys
 
 import pytest
 
+pytestmark = [pytest.mark.slow]
+
 RUN_KEYS = {"compensation", "attitude_rms_deg", "position_rms_m", "position_max_m", "estimate_nrmse",
             "sim_seconds", "wall_seconds"}
 

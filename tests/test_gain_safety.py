@@ -187,6 +187,7 @@ def test_a_random_walk_of_in_range_gains_keeps_the_attitude_bounded(start, walk,
 
 # -- the same steps through the real server ------------------------------------------------------
 
+@pytest.mark.slow
 def test_the_issue_steps_through_put_api_gains_on_a_real_server():
     """obs_h 1 → 30, 2 → 30 (each after 5 s of simulated flight at the low gain) and 30 → 60 via
     PUT /api/gains on ``gustguard serve``; the state says when compensation is re-engaging."""

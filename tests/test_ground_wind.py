@@ -132,6 +132,7 @@ def test_the_ground_a_gap_or_a_nan_restart_it():
     assert est.update(30.0, (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0)) is None and est.estimate is None
 
 
+@pytest.mark.slow
 def test_a_stock_vehicle_over_mavlink_gets_the_ground_side_estimate():
     """``gustguard vehicle --stock --autopilot ardupilot`` (in process; no GG_ parameters, no WIND_COV)
     hovering in constant wind, read by ``MavlinkSource`` over real UDP on loopback."""

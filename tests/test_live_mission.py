@@ -15,7 +15,11 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
+
 from dashboard_proc import wait_for
+
+pytestmark = [pytest.mark.slow]
 
 SMALL = {"altitude_m": 30.0, "area_north_m": 20.0, "area_east_m": 10.0}
 CROSS_TRACK_LIMIT_M = 2.0  # the simulator's navigation error is ~1 m (GNSS/EKF); the tracking adds little

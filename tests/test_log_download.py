@@ -2,6 +2,7 @@
 import threading
 
 import httpx
+import pytest
 
 from app.api.log_download import CHUNK_BYTES, log_snapshot
 from dashboard_proc import wait_for
@@ -29,6 +30,7 @@ def test_binary_logs_are_cut_at_their_size_not_at_a_newline(tmp_path):
     assert size == 6 and b"".join(chunks) == b"\xfd\x09\n\x00\x01\x02"
 
 
+@pytest.mark.slow
 def test_live_logs_download_whole_while_the_recorder_writes(server):
     """Many downloads of the live session's files while gains change (each one an event): every
     response is complete (no aborted body) and every text download ends on a whole line."""

@@ -11,6 +11,8 @@ from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 
 from app.control.params import default_gains
 
+pytestmark = [pytest.mark.slow]
+
 CHROMIUM = Path("/usr/bin/chromium")
 
 

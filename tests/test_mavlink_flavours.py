@@ -16,6 +16,8 @@ from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 from tests.mavlink_support import free_udp_port, poll
 
+pytestmark = [pytest.mark.slow]
+
 
 def _wait(pred, timeout: float, step: float = 0.02):
     return poll(pred, timeout, step)

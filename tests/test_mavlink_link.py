@@ -16,6 +16,8 @@ from app.vehicles.mavlink_vehicle.config import VehicleConfig
 from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 from tests.mavlink_support import VehicleProcess, free_udp_port, poll
 
+pytestmark = [pytest.mark.slow]
+
 TAKEOFF_ALT_M = 5.0
 
 

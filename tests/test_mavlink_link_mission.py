@@ -18,6 +18,8 @@ from app.survey.planner import SurveyArea, plan_survey
 from app.vehicles.mavlink_link.source import MavlinkSource
 from tests.mavlink_support import VehicleProcess, free_udp_port, poll
 
+pytestmark = [pytest.mark.slow]
+
 # 2 lines of 20 m, 9 photos each, at 10 m and 4 m/s
 PLAN = plan_survey(SurveyArea(-10.0, 10.0, -2.5, 2.5), altitude_m=10.0, speed_m_s=4.0)
 

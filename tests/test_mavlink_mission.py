@@ -18,6 +18,8 @@ from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle.config import HOME_ALT_AMSL_M, HOME_LAT_DEG, HOME_LON_DEG
 from tests.mavlink_support import Gcs, VehicleProcess, free_udp_port
 
+pytestmark = [pytest.mark.slow]
+
 HOME = mi.Home(HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_AMSL_M)
 GCS_TIMEOUT_S = 2.0
 # 2 lines of 20 m, 9 photos each, at 10 m and 4 m/s: about 25 s from takeoff to the last photo

@@ -18,6 +18,8 @@ from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle.config import HOME_LAT_DEG, HOME_LON_DEG
 from tests.mavlink_support import NAN, Gcs, VehicleProcess, free_udp_port
 
+pytestmark = [pytest.mark.slow]
+
 TAKEOFF_ALT_M = 5.0
 GCS_TIMEOUT_S = 2.0
 

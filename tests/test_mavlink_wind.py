@@ -9,6 +9,8 @@ import pytest
 from app.vehicles.mavlink_link.source import MavlinkSource
 from tests.mavlink_support import VehicleProcess, free_udp_port, poll
 
+pytestmark = [pytest.mark.slow]
+
 WIND_M_S, WIND_FROM_DEG = 8.0, 60.0
 
 

@@ -14,6 +14,8 @@ import pytest
 from dashboard_proc import ServerProcess, wait_for
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
+pytestmark = [pytest.mark.slow]
+
 # two 20 m lines at 10 m altitude and 4 m/s (the planner's body of POST /api/survey/plan)
 PLAN_BODY = {"altitude_m": 10.0, "area_north_m": 20.0, "area_east_m": 5.0, "speed_m_s": 4.0}
 

@@ -47,6 +47,7 @@ def gustguard(*args, timeout=180):
     return subprocess.run([sys.executable, "-m", "app.cli.main", *args], capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_fly_both_and_both_gives_the_four_combinations_with_their_metrics():
     r = gustguard("fly", "--duration", "7", "--compensation", "both", "--position-compensation", "both", "--json")
     assert r.returncode == 0, r.stderr
@@ -59,6 +60,7 @@ def test_fly_both_and_both_gives_the_four_combinations_with_their_metrics():
         assert set(run["wind_estimate_error"]) >= {"speed_error_rms_m_s", "bearing_error_rms_deg", "valid_fraction"}
 
 
+@pytest.mark.slow
 def test_fly_default_keeps_the_paper_comparison():
     r = gustguard("fly", "--duration", "6", "--json")
     assert r.returncode == 0, r.stderr
@@ -66,12 +68,14 @@ def test_fly_default_keeps_the_paper_comparison():
     assert [(x["compensation"], x["position_compensation"]) for x in runs] == [(False, False), (True, False)]
 
 
+@pytest.mark.slow
 def test_fly_table_shows_the_position_switch():
     r = gustguard("fly", "--duration", "6", "--compensation", "on", "--position-compensation", "on")
     assert r.returncode == 0, r.stderr
     assert "pos comp" in r.stdout and "tilt" in r.stdout
 
 
+@pytest.mark.slow
 def test_fly_refuses_a_bad_position_compensation_value_in_one_line():
     r = gustguard("fly", "--position-compensation", "maybe", "--json")
     assert r.returncode != 0 and r.stdout == ""

@@ -23,6 +23,8 @@ from app.recording.recorder import read_events
 from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 from viser_client import RawViserClient
 
+pytestmark = [pytest.mark.slow]
+
 NEW_GAINS = {"obs_h": 22.0, "att_kp": 5.0}
 OLD_FORMAT_NAME = "gustguard-20000101-000000"
 
@@ -190,6 +192,8 @@ def test_an_old_format_session_replays_with_unknown_gains_left_out(server, opera
     assert all(s["alerts"] for s in replayed if s["t"] >= m["alert"][1])
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/usr/bin/chromium").exists(), reason="no /usr/bin/chromium")
 def test_the_page_and_the_3d_panel_show_the_replayed_values_not_the_live_ones(server, operator, flown):
     sync_api = pytest.importorskip("playwright.sync_api")

@@ -4,6 +4,7 @@ reading viser client. The fast ones keep their rate, the loop keeps its rate, an
 stream client is disconnected by the server (ping timeout, app/api/stream.py)."""
 from __future__ import annotations
 
+import pytest
 import json
 import socket
 import threading
@@ -14,6 +15,8 @@ import numpy as np
 from websockets.sync.client import connect
 
 from viser_client import RawViserClient
+
+pytestmark = [pytest.mark.slow]
 
 FAST_CLIENTS = 6
 SECONDS = 4.0

@@ -195,6 +195,7 @@ def gustguard(*args, timeout=600):
                           timeout=timeout)
 
 
+@pytest.mark.slow
 def test_cli_json_contract_both_runs():
     r = gustguard("survey", *SMALL, "--compensation", "both", "--pipeline", "direct", "--json")
     assert r.returncode == 0, r.stderr
@@ -222,6 +223,7 @@ def test_cli_json_contract_both_runs():
     assert seq["improvement_pct"] is None
 
 
+@pytest.mark.slow
 def test_cli_table_and_plan_only():
     r = gustguard("survey", "--plan-only")
     assert r.returncode == 0, r.stderr

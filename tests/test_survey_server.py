@@ -9,6 +9,8 @@ import pytest
 
 from dashboard_proc import ServerProcess, wait_for
 
+pytestmark = [pytest.mark.slow]
+
 SMALL = {"area_north_m": 120.0, "area_east_m": 80.0, "altitude_m": 60.0, "check_points": 40}
 
 

@@ -39,6 +39,7 @@ def swept(tmp_path_factory):
     return r, out
 
 
+@pytest.mark.slow
 def test_json_is_one_object_with_the_contract(swept):
     r, _ = swept
     doc = json.loads(r.stdout)  # the whole stdout is one object: the progress bar is on stderr only
@@ -57,6 +58,7 @@ def test_json_is_one_object_with_the_contract(swept):
     assert pid["robustness"]["step_overshoot_pct"] is not None and dhgo["robustness"]["step_overshoot_pct"] is None
 
 
+@pytest.mark.slow
 def test_a_sweep_case_reproduces_fly_for_the_same_seed(swept):
     doc = json.loads(swept[0].stdout)
     fly = gustguard("fly", "--wind-speed", "3", "--gust", "2", "--turbulence", "dryden", "--seed", "0",
@@ -73,6 +75,7 @@ def test_a_sweep_case_reproduces_fly_for_the_same_seed(swept):
     assert doc["cases"][1]["attitude_rms_deg"]["median"] != pid_case["attitude_rms_deg"]["median"]
 
 
+@pytest.mark.slow
 def test_out_writes_the_json_and_the_pictures(swept):
     r, out = swept
     assert json.loads((out / "sweep.json").read_text())["cases"] == json.loads(r.stdout)["cases"]
@@ -248,6 +251,7 @@ def test_bad_options_are_one_line_and_exit_2(args, reason, capsys):
     assert reason in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_bad_option_from_the_real_command():
     r = gustguard("sweep", "--c", "0.5,20", "--json", timeout=300)
     assert r.returncode == 2 and r.stdout == ""

@@ -12,6 +12,8 @@ ray = pytest.importorskip("ray")
 from app.sweep.cli import sweep_result  # noqa: E402
 from app.sweep.grid import SweepOptions  # noqa: E402
 
+pytestmark = [pytest.mark.slow]
+
 REPO = Path(__file__).resolve().parent.parent
 
 

@@ -12,6 +12,8 @@ import pytest
 from app.vehicles.mavlink_common import mavlink
 from tests.mavlink_support import NAN, Gcs, VehicleProcess, free_udp_port
 
+pytestmark = [pytest.mark.slow]
+
 PREARM_S = 4.0
 TAKEOFF_ALT_M = 6.0
 AP = {"STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9, "ACRO": 1,

@@ -10,6 +10,8 @@ import pytest
 from dashboard_proc import ServerProcess
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
+pytestmark = [pytest.mark.slow]
+
 TAKEOFF_ALT_M = 6.0
 
 

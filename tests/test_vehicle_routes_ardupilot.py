@@ -9,6 +9,8 @@ import pytest
 from dashboard_proc import ServerProcess
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
+pytestmark = [pytest.mark.slow]
+
 PREARM_S = 3.0
 TAKEOFF_ALT_M = 5.0
 

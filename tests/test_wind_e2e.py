@@ -22,6 +22,8 @@ import pytest
 from dashboard_proc import ServerProcess, api_state, launched_chromium, wait_api
 from tests.mavlink_support import VehicleProcess, free_udp_port
 
+pytestmark = [pytest.mark.slow]
+
 CHROMIUM = Path("/usr/bin/chromium")
 WIND_M_S, WIND_FROM_DEG = 8.0, 60.0
 SPEED_TOL, BEARING_TOL_DEG = 0.15, 15.0
@@ -152,6 +154,7 @@ def _estimate_on_page(page) -> None:
     assert page.locator("#wind-now").locator("xpath=..").is_hidden()  # no simulator truth on a vehicle: ours alone
 
 
+@pytest.mark.browser
 def test_the_page_names_both_switches_and_shows_the_onboard_estimate(gustguard_flight, browser):
     vehicle, server = gustguard_flight
     _settled_estimate(server, "onboard")
@@ -170,6 +173,7 @@ def test_the_page_names_both_switches_and_shows_the_onboard_estimate(gustguard_f
         page.close()
 
 
+@pytest.mark.browser
 def test_a_stock_vehicle_gets_the_ground_side_estimate_labelled_so(stock_flight, browser):
     vehicle, server = stock_flight
     s = _settled_estimate(server, "ground")
