@@ -20,7 +20,8 @@ def _same(a: dict, b: dict) -> None:
 
 
 @pytest.mark.parametrize("kw", [{}, {"observer": "eso", "turbulence": "dryden"},
-                                {"observer": "dhgo-lag", "turbulence": "gust", "seed": 3}])
+                                {"observer": "dhgo-lag", "turbulence": "gust", "seed": 3},
+                                {"observer": "indi", "turbulence": "dryden", "seed": 5}])
 def test_the_compiled_hover_equals_the_per_tick_hover(kw):
     cfg = FlyConfig(duration_s=6.5, **kw)
     for comp, pos in ((False, False), (True, True)):
