@@ -107,6 +107,30 @@
     }
   }
 
+  // The link's quality (loss from sequence numbers, message rate, the radio's own RADIO_STATUS where one
+  // reports) and whether it is signed (MAVLink 2 signing: no stranger on the channel can command it).
+  function renderLinkQuality(link) {
+    let el = $("veh-link");
+    if (!el) {
+      el = document.createElement("p");
+      el.id = "veh-link";
+      el.className = "hint";
+      document.querySelector("#card-vehicle .veh-state").after(el);
+    }
+    const parts = [];
+    if (Number.isFinite(link.packet_loss_pct)) parts.push(`loss ${link.packet_loss_pct.toFixed(1)} %`);
+    if (Number.isFinite(link.telemetry_msgs_per_s)) parts.push(`${Math.round(link.telemetry_msgs_per_s)} msg/s`);
+    const radio = link.radio;
+    if (radio) parts.push(`radio RSSI ${radio.rssi} / remote ${radio.remrssi}, ${radio.rxerrors} rx errors`);
+    if (link.budget) parts.push(`telemetry ${link.budget}`);
+    const sig = link.signing || {};
+    parts.push(sig.enabled ? (sig.signed_in > 0 ? "signed both ways" : "signing ours (the vehicle's not signed yet)")
+      : "not signed: anyone on the channel can command it");
+    const t = `link: ${parts.join(" · ")}`;
+    if (el.textContent !== t) el.textContent = t;
+    el.dataset.signed = sig.enabled && sig.signed_in > 0 ? "yes" : "no";
+  }
+
   function render() {
     const s = g().state;
     if (!s) return;
@@ -127,6 +151,7 @@
     $("veh-mode").textContent = s.mode || "—";
     $("veh-landed").textContent = (link.landed_state || "—").replace("_", " ");
     $("veh-frame").textContent = link.frame ? link.frame + (link.frame_known ? "" : " (no ground estimate)") : "reading…";
+    renderLinkQuality(link);
     const btn = $("veh-arm");
     if (!veh.holdTimer) btn.textContent = s.armed ? "Hold to disarm" : "Hold to arm";
     btn.classList.toggle("armed", !!s.armed);

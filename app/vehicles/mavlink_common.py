@@ -45,7 +45,8 @@ class MavlinkIO:
     def __init__(self, connection: str, source_system: int, source_component: int,
                  on_messages: Callable[[list, float], None], on_tick: Optional[Callable[[float], None]] = None,
                  on_status: Optional[Callable[[str], None]] = None, name: str = "mavlink-io",
-                 reopen_s: float = 1.0, udp_timeout_s: float = 0.0) -> None:
+                 reopen_s: float = 1.0, udp_timeout_s: float = 0.0, signing_key: Optional[bytes] = None,
+                 allow_unsigned: Optional[Callable] = None) -> None:
         self.connection = check_connection_string(connection)
         self.source_system = source_system
         self.source_component = source_component
@@ -72,6 +73,9 @@ class MavlinkIO:
         self._tlog = None  # a MAVLink .tlog of every message received and sent (see set_tlog)
         self._tlog_lock = threading.Lock()
         self._tlog_flushed = 0.0
+        self.signing_key = signing_key  # MAVLink 2 signing (mavlink_signing): every message signed with it
+        self._allow_unsigned = allow_unsigned
+        self._new_signing_key: Optional[bytes] = None  # set_signing_key, applied on the I/O thread
 
     # -- lifecycle ------------------------------------------------------------
     def start(self) -> None:
@@ -156,6 +160,7 @@ class MavlinkIO:
                 kwargs["udp_timeout"] = self._udp_timeout_s
             self.conn = mavutil.mavlink_connection(self.connection, **kwargs)
             self.conn.mav.robust_parsing = True
+            self._sign()
             self.open_error = None
             self.opened.set()
             return True
@@ -166,6 +171,20 @@ class MavlinkIO:
                 self._on_status(msg)
             self.open_error = msg
             return False
+
+    def _sign(self) -> None:
+        """Sign every message (and check incoming signatures) with ``signing_key``, if there is one."""
+        if self.signing_key is not None and self.conn is not None and self.conn.mav.signing.secret_key is None:
+            self.conn.setup_signing(self.signing_key, sign_outgoing=True, allow_unsigned_callback=self._allow_unsigned)
+
+    def set_signing_key(self, key: bytes) -> None:
+        """Start signing with ``key`` (thread-safe; applied by the I/O thread before it next sends)."""
+        self._new_signing_key = bytes(key)
+        self._wake()
+
+    def signing_mav(self):
+        """The parser whose signing counters the link shows (None while closed)."""
+        return None if self.conn is None else self.conn.mav
 
     def _close_conn(self) -> None:
         conn, self.conn = self.conn, None
@@ -221,6 +240,7 @@ class MavlinkIO:
         batch = []
         while len(batch) < 500:
             m = conn.recv_msg()
+            self._sign()  # (recv_msg may switch the protocol version, replacing the parser)
             if m is None:
                 break
             if m.get_type() == "BAD_DATA":
@@ -242,6 +262,7 @@ class MavlinkIO:
             if conn.first_byte:
                 conn.auto_mavlink_version(data)
                 mav = conn.mav
+                self._sign()  # a switch of protocol version replaces the parser (and its signing)
             msgs = mav.parse_buffer(data) or []
             if mav.buf_len():
                 self.rx_bad += 1
@@ -258,6 +279,10 @@ class MavlinkIO:
 
     def _flush(self) -> None:
         conn = self.conn
+        if self._new_signing_key is not None:
+            self.signing_key, self._new_signing_key = self._new_signing_key, None
+            conn.mav.signing.secret_key = None
+            self._sign()
         sent = []
         while True:
             try:

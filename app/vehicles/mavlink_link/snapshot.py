@@ -10,6 +10,7 @@ from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.vehicles import frames, modes
 from app.vehicles.coordinates import euler_to_quat, ne_from_latlon
 from app.vehicles.mavlink_common import mavlink
+from app.vehicles.mavlink_signing import signing_status
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS
 from app.vehicles.mavlink_link.ground_wind import MIN_INPUT_HZ
 from app.vehicles.mavlink_link.host import SourceHost
@@ -83,6 +84,7 @@ def make_snapshot(src: SourceHost, now: float) -> Snapshot:
         "gps": _gps(msg),
         "landed_state": _landed_state(msg),
         "rx_bad": src.io.rx_bad,
+        "signing": signing_status(src.io.signing_mav(), src.io.signing_key is not None),
     }
     return Snapshot(
         t_s=(att.time_boot_ms * 1e-3) if att is not None else 0.0,

@@ -22,6 +22,7 @@ from app.live.source import NotSupported, SourceUnavailable, WindSettings
 from app.survey.live_status import MissionPhoto, MissionStatus
 from app.vehicles import frames, modes
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
+from app.vehicles.mavlink_signing import SigningPolicy, setup_signing_message
 from app.vehicles.mavlink_link import actions
 from app.vehicles.mavlink_link.camera import CameraCheck, camera_check, camera_params
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
@@ -67,13 +68,19 @@ class MavlinkSource:
     def __init__(self, connection: str = "udpin:127.0.0.1:14550", *, lost_after_s: float = LOST_AFTER_S,
                  param_timeout_s: float = PARAM_TIMEOUT_S, observer: str = DEFAULT_OBSERVER, request_rates: bool = True,
                  system_id: int = 255, component_id: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
-                 airframe: Optional[NominalModel] = None) -> None:
+                 airframe: Optional[NominalModel] = None, signing_key: Optional[bytes] = None,
+                 signing_setup: bool = False) -> None:
         self.connection = connection
         self.lost_after_s = float(lost_after_s)
         self.param_timeout_s = float(param_timeout_s)
         self.request_rates = request_rates
+        # MAVLink 2 signing (mavlink_signing): every message sent signed; the vehicle's unsigned ones taken only
+        # until it has signed once; ``signing_setup``: give the vehicle the key (SETUP_SIGNING) on connect
+        self.signing_key = signing_key
+        self.signing_setup = signing_setup and signing_key is not None
         self.io = MavlinkIO(connection, system_id, component_id, on_messages=self._on_messages, on_tick=self._on_tick,
-                            on_status=self._on_io_status, name="gustguard-mavlink-io", udp_timeout_s=5.0)
+                            on_status=self._on_io_status, name="gustguard-mavlink-io", udp_timeout_s=5.0,
+                            signing_key=signing_key, allow_unsigned=SigningPolicy(ground=True) if signing_key else None)
         self._cond = threading.Condition()
         self._acks = Replies(self._cond)  # COMMAND_ACK by command
         self.ground_estimator = GroundEstimator(observer=observer)
@@ -459,6 +466,9 @@ class MavlinkSource:
             self._frame_reads_sent = 0.0
             self._home_requested = now
             self.home_from_vehicle = False
+            if self.signing_setup:  # in the clear: only over a trusted link (serve --mavlink-signing-setup)
+                self.io.send(setup_signing_message(src, self.signing_key))
+                self._alert(f"gave vehicle {src[0]}:{src[1]} the signing key (SETUP_SIGNING)")
             if self.request_rates:
                 for msg_id, interval in REQUESTED_INTERVALS_US.items():
                     self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1],

@@ -13,6 +13,7 @@ from app.flight_options import RATE_HZ, add_seed_argument, add_wind_arguments
 from app.limits import Limit, checked_arg_type
 from app.cli.plant_options import add_plant_arguments, plant_from_args
 from app.vehicles.mavlink_address import check_cli_connection
+from app.vehicles.mavlink_signing import load_signing_key
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, AUTOPILOTS, FRAMES, VehicleConfig
 
 DURATION_MAX_S = 30 * 86400.0  # 30 days: longer is a typo (0 runs until killed)
@@ -73,6 +74,9 @@ def add_vehicle_command(subparsers) -> None:
     p.add_argument("--ack-delay", type=ACK_DELAY.arg_type(), default=0.0, metavar="S",
                    help="send every COMMAND_ACK S s late, the command carried out at once (a loaded machine or "
                         "link; default 0)")
+    p.add_argument("--mavlink-signing-key", metavar="FILE", default=None,
+                   help="MAVLink 2 signing: sign every message with the key in FILE (32 bytes, 64 hex digits or a "
+                        "passphrase) and refuse unsigned ones (RADIO_STATUS excepted)")
     p.add_argument("--quiet", action="store_true", help="do not print vehicle events on stderr")
     add_plant_arguments(p)
     p.set_defaults(func=run_vehicle_command)
@@ -88,7 +92,9 @@ def run_vehicle_command(args) -> int:
                            gcs_timeout_s=args.gcs_timeout, system_id=args.sysid, stock=args.stock, missions=not args.no_missions,
                            autopilot=args.autopilot, frame=args.frame, prearm_delay_s=args.prearm_delay,
                            plant=plant_from_args(args), camera=not args.no_camera,
-                           mission_ready_delay_s=args.mission_ready_delay, ack_delay_s=args.ack_delay)
+                           mission_ready_delay_s=args.mission_ready_delay, ack_delay_s=args.ack_delay,
+                           signing_key=None if args.mavlink_signing_key is None
+                           else load_signing_key(args.mavlink_signing_key))
     held: list[str] = []  # the vehicle's events until its connection opened (else the error is the one line)
     opened = False
 

@@ -49,6 +49,7 @@ class VehicleConfig:
     camera: bool = True  # False (--no-camera): CAM1_TYPE / TRIG_MODE 0 and no photos, as a stock autopilot's default
     mission_ready_delay_s: Optional[float] = None  # uploads answered NO_SPACE this long after boot; None: flavour's
     ack_delay_s: float = 0.0  # every COMMAND_ACK sent this late (the command is carried out at once): a loaded link
+    signing_key: Optional[bytes] = None  # MAVLink 2 signing: every message signed, unsigned ones refused
 
     def __post_init__(self) -> None:
         check_connection_string(self.connection)

@@ -66,6 +66,10 @@ def handle_message(v: VehicleHost, msg) -> None:
     elif t in MISSION_MESSAGES:
         if _for_me(v, msg.target_system, msg.target_component):
             v.mission.handle(v, msg, (src_sys, src_comp))
+    elif t == "SETUP_SIGNING":
+        if _for_me(v, msg.target_system, msg.target_component):
+            v.io.set_signing_key(bytes(msg.secret_key))  # from now on signed only (unsigned ones refused)
+            v.log("signing key set by SETUP_SIGNING: unsigned messages are refused from now on")
     elif t == "TIMESYNC":
         if msg.tc1 == 0:
             v.queue_out([mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1)])

@@ -25,6 +25,7 @@ from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_common import MavlinkIO
+from app.vehicles.mavlink_signing import SigningPolicy
 from app.vehicles.mavlink_vehicle.battery import BATTERY_CRITICAL, Battery
 from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED
@@ -69,7 +70,8 @@ class MavlinkVehicle:
         self._inbound: collections.deque = collections.deque()  # I/O thread appends, flight thread pops
         self.rx_dropped = 0
         self.io = MavlinkIO(c.connection, self.sysid, self.compid, on_messages=self._on_io_messages,
-                            on_status=lambda text: self.log(text), name="gustguard-vehicle-io")
+                            on_status=lambda text: self.log(text), name="gustguard-vehicle-io",
+                            signing_key=c.signing_key, allow_unsigned=SigningPolicy(ground=False))
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self.ticks = 0
