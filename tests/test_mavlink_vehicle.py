@@ -154,7 +154,7 @@ def test_parameters_list_set_readback_and_refusal(link):
     assert set(values) == {p.mavlink_id for p in PARAM_SPECS}
     assert {"GG_COMP_EN", "GG_OBS_H", "GG_OBS_C", "GG_ATT_KP"} <= set(values)
     assert all(v.param_count == len(PARAM_SPECS) for v in values.values())
-    assert values["GG_COMP_EN"].param_value == 1.0 and values["GG_OBS_H"].param_value == 30.0
+    assert values["GG_COMP_EN"].param_value == 1.0 and values["GG_OBS_H"].param_value == 14.0  # the defaults
 
     def set_and_echo(pid, value):
         gcs.conn.mav.param_set_send(1, 1, pid.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
