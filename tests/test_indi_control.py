@@ -161,17 +161,12 @@ def test_indis_predicted_margin_is_where_the_flown_loop_goes_unstable(kind):
     """The airframe delay margin (and the motor-lag limit) of margins_indi, flown at 0.8× (it holds)
     and 1.2× (it oscillates)."""
     m = _indi_roll_margins()
-    assert m.stable
-    predicted = m.delay_margin_s if kind == "delay" else m.motor_lag_limit_s
-    assert predicted is not None and predicted > 0.005
-
-    def plant(factor):
-        if kind == "delay":
-            return PlantMismatch(sensor_delay_s=factor * predicted)
-        return PlantMismatch(motor_tau_s=factor * predicted)
-
-    assert _worst_roll_rate_deg_s(plant(0.8)) < 15.0  # 20 % inside: it holds (measured ~5 °/s)
-    assert _worst_roll_rate_deg_s(plant(1.2)) > 60.0  # 20 % beyond: it oscillates (measured ~120 °/s)
+    predicted = {"delay": m.delay_margin_s, "lag": m.motor_lag_limit_s}[kind]
+    assert m.stable and predicted is not None and predicted > 0.005
+    field = {"delay": "sensor_delay_s", "lag": "motor_tau_s"}[kind]
+    inside, beyond = (PlantMismatch(**{field: f * predicted}) for f in (0.8, 1.2))
+    assert _worst_roll_rate_deg_s(inside) < 15.0  # 20 % inside: it holds (measured ~5 °/s)
+    assert _worst_roll_rate_deg_s(beyond) > 60.0  # 20 % beyond: it oscillates (measured ~120 °/s)
 
 
 def test_with_an_exact_model_indis_filter_drops_out_of_the_loop():

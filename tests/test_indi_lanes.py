@@ -8,26 +8,11 @@ import pytest
 
 from app.control.kernels.layout import I_ACCEL_F, I_U_F, INDI_SLOTS, O_EST, OBS_N, P_OBS_KIND, X_OBS
 from app.control.kernels.tick_lanes import _observer_slots
-from app.headless import lanes_loop
 from app.headless.fly import fly_hover, fly_hover_batch
 from app.sweep.grid import StudyFlyConfig
 from app.vehicles.sim_vehicle import SimVehicle
 
-
-@pytest.fixture
-def ticks_apart(monkeypatch) -> list[int]:
-    """Each lanes group's ticks that ran each flight's firmware on its own (fly_lanes' stats)."""
-    apart: list[int] = []
-    real = lanes_loop.fly_lanes
-
-    def counted(*a):
-        stats: dict = {}
-        events = real(*a, stats=stats)
-        apart.append(stats["ticks_apart"])
-        return events
-
-    monkeypatch.setattr(lanes_loop, "fly_lanes", counted)
-    return apart
+from lanes_support import ticks_apart  # noqa: F401  (a fixture)
 
 
 def _summary(d: dict) -> dict:

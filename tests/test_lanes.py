@@ -26,6 +26,8 @@ from app.headless.fly import FlyConfig, build_vehicle, fly_hover, fly_hover_batc
 from app.headless import hover_loop, lanes_loop
 from app.sweep.grid import StudyFlyConfig
 
+from lanes_support import ticks_apart  # noqa: F401  (a fixture)
+
 
 def _assert_same_bits(got: np.ndarray, want: np.ndarray) -> None:
     np.testing.assert_array_equal(got, want)  # NaN where NaN
@@ -155,22 +157,6 @@ def test_sweep_flights_in_lanes_are_each_its_own_flight(turbulence, monkeypatch)
     assert len(batch[0]["alerts"]) > hover_loop.MAX_ALERT_EVENTS
     for (config, comp, pos), got in zip(runs, batch):
         assert _summary(got) == _summary(fly_hover(config, comp, pos, with_margins=False))
-
-
-@pytest.fixture
-def ticks_apart(monkeypatch) -> list[int]:
-    """Each lanes group's ticks that ran each flight's firmware on its own (fly_lanes' stats), in order."""
-    apart: list[int] = []
-    real = lanes_loop.fly_lanes
-
-    def counted(*a):
-        stats: dict = {}
-        events = real(*a, stats=stats)
-        apart.append(stats["ticks_apart"])
-        return events
-
-    monkeypatch.setattr(lanes_loop, "fly_lanes", counted)
-    return apart
 
 
 def test_flights_of_other_seeds_and_winds_share_lanes_and_stay_their_own(ticks_apart):
