@@ -29,8 +29,36 @@ def sweep_summary(sweep_dir: Path | None) -> dict:
            "summary": None}
     if sweep_dir is None or not (sweep_dir / SWEEP_JSON).is_file():
         return out
+    summary = _summary_of(sweep_dir / SWEEP_JSON)
+    if summary is None:
+        return out  # half-written or foreign: as if there were none
+    mtime = int(summary["written_unix_s"])
+    out.update(available=True, summary=dict(summary),
+               pictures=[{"name": n, "url": f"/api/sweep/pictures/{n}?v={mtime}"} for n in PICTURES
+                         if (sweep_dir / n).is_file()])
+    return out
+
+
+_cache: dict = {}  # (path, mtime_ns, size) -> summary: the page polls it every few seconds, the file is ~100 KB
+
+
+def _summary_of(path: Path) -> dict | None:
+    """The card's figures of a sweep.json, parsed once per version of the file (None: unreadable)."""
     try:
-        result = json.loads((sweep_dir / SWEEP_JSON).read_text())
+        st = path.stat()
+    except OSError:
+        return None
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _cache:
+        _cache.clear()
+        _cache[key] = _parse_summary(path)
+    return _cache[key]
+
+
+def _parse_summary(path: Path) -> dict | None:
+    sweep_dir = path.parent
+    try:
+        result = json.loads(path.read_text())
         cases = result["cases"]
         config = result["config"]
         summary = {"cases": len(cases), "seeds": config.get("seeds"), "vehicle_steps": result["vehicle_steps"],
@@ -39,12 +67,8 @@ def sweep_summary(sweep_dir: Path | None) -> dict:
                    "runs": sum(c["seeds"] for c in cases),
                    "written_unix_s": (sweep_dir / SWEEP_JSON).stat().st_mtime}
     except (OSError, ValueError, KeyError, TypeError):
-        return out  # half-written or foreign: as if there were none
-    mtime = int(summary["written_unix_s"])
-    out.update(available=True, summary=summary,
-               pictures=[{"name": n, "url": f"/api/sweep/pictures/{n}?v={mtime}"} for n in PICTURES
-                         if (sweep_dir / n).is_file()])
-    return out
+        return None
+    return summary
 
 
 @router.get("/sweep", summary="The latest sweep (serve --sweep-dir): its pictures and a summary")
