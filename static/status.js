@@ -5,6 +5,7 @@
 //   still reaches one is stopped and the reason shown. Everything is enabled again once the loop runs.
 // * the speed control (1×, 2×, 5×, 10×; PUT /api/sim/speedup) and the status bar's simulated and
 //   real time of the flight (state.sim_time_s, state.real_time_s).
+// Uses app.js's api() and fmtTime().
 "use strict";
 
 (() => {
@@ -16,12 +17,6 @@
   window.__gustguard_status = st; // for tests
   // the controls that act; viewing controls (plot window, pictures, Help, login) carry data-view-only
   const ACTIONS = "main button, main input, main select, main textarea, #sim-speed";
-
-  function fmtTime(t) {
-    if (!Number.isFinite(t)) return "—";
-    const m = Math.floor(t / 60), s = t - 60 * m;
-    return `${String(m).padStart(2, "0")}:${s.toFixed(1).padStart(4, "0")}`;
-  }
 
   function reasonNow() {
     const s = g().state;

@@ -36,25 +36,27 @@ def cold_server():
 def test_page_says_starting_disables_actions_with_the_reason_then_enables_them(cold_server, size):
     srv = cold_server
     health = srv.get("/api/health")
-    assert health["status"] == "starting", health
-    reason = health["starting_reason"]
-    assert reason
+    assert health["status"] == "starting" and health["starting_reason"], health
     with launched_chromium() as browser:
         page = browser.new_page(viewport={"width": size[0], "height": size[1]})
         page.set_default_timeout(120_000)
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
         page.goto(srv.base + f"/?token={srv.token}&view=0", timeout=120_000)
-        page.wait_for_function("() => !document.getElementById('starting-banner').hidden", timeout=120_000)
-        assert srv.get("/api/health")["status"] == "starting"  # (the test relies on a slow first compile)
+        # (before the app has loaded, the port answers with a small "starting" page that reloads itself)
+        page.wait_for_function("() => { const b = document.getElementById('starting-banner'); return b && !b.hidden; }",
+                               timeout=300_000)
+        health = srv.get("/api/health")
+        assert health["status"] == "starting", health  # (the test relies on a slow first compile)
+        reason = health["starting_reason"]
+        page.wait_for_function("(r) => document.getElementById('starting-reason').textContent === r", arg=reason)
         assert reason in page.locator("#starting-banner").inner_text()
         page.wait_for_function(f"() => ({ENABLED_ACTIONS})().length === 0", timeout=30_000)
         for sel in ("#comp-switch", "#btn-survey-plan", "#btn-mission-fly", "#btn-reset", "#gains-form button[type=submit]"):
             assert page.locator(sel).is_disabled(), sel
             assert reason in (page.get_attribute(sel, "title") or ""), sel
         # a control some other code enabled meanwhile: the click is stopped and the reason shown
-        page.evaluate("() => { document.getElementById('comp-switch').disabled = false; }")
-        page.click("#comp-switch")
+        page.evaluate("() => { const b = document.getElementById('comp-switch'); b.disabled = false; b.click(); }")
         assert reason in page.locator("#starting-refused").inner_text()
         assert api_state(srv)["compensation"] is True
         # the loop runs: the banner goes, every action comes back, the switch works
