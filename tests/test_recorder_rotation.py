@@ -8,14 +8,14 @@ import gzip
 import io
 import time
 
-import httpx
 import pytest
 
 from app.api.log_download import telemetry_snapshot
 from app.live.flight import SimFlightLoop
 from app.recording.recorder import COLUMNS, Recorder, list_sessions, read_telemetry, telemetry_parts
 from app.recording.replay import ReplaySource
-from dashboard_proc import ServerProcess, wait_for
+from dashboard_in_process import in_process_dashboard
+from dashboard_proc import wait_for
 
 SEGMENT_BYTES = 40_000  # ~0.8 s of the simulator's 100 Hz snapshots
 
@@ -82,16 +82,16 @@ def test_the_download_is_one_csv_of_every_segment(rotated):
     assert [float(r[0]) for r in rows[1:]] == pytest.approx([s.t_s for s in published])
 
 
-# -- through the server ------------------------------------------------------------------------------------
+# -- through the API (the app in process: rotation, listing, download and replay are the routes' work) -----
 @pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess("--log-segment-mb", "0.04").start()  # ~40 kB segments
-    yield srv
-    srv.stop()
+def http(tmp_path_factory):
+    with in_process_dashboard(log_dir=tmp_path_factory.mktemp("served-logs"),
+                              log_segment_bytes=int(0.04 * 2**20)) as client:  # ~40 kB segments
+        yield client
 
 
-def test_a_live_rotating_session_downloads_and_replays_through_the_api(server):
-    http = httpx.Client(base_url=server.base, headers=server.auth, timeout=15)
+@pytest.mark.slow
+def test_a_live_rotating_session_downloads_and_replays_through_the_api(http):
     name = http.get("/api/recording").json()["session"]
     wait_for(lambda: (http.get("/api/recording").json()["segments"] or 0) >= 2, timeout_s=60)
     status = http.get("/api/recording").json()
@@ -107,7 +107,7 @@ def test_a_live_rotating_session_downloads_and_replays_through_the_api(server):
     assert listed["segments"] >= 2 and listed["disk_bytes"] >= listed["telemetry_bytes"] > 0
     body = http.get(f"/api/logs/{name}/telemetry.csv").text
     rows = list(csv.reader(io.StringIO(body)))[1:]
-    recorded = list(read_telemetry(server.log_dir / name))
+    recorded = list(read_telemetry(http.log_dir / name))
     assert len(rows) == len(recorded) and float(rows[-1][0]) == pytest.approx(recorded[-1].t_s)
     r = http.post("/api/replay", json={"name": name, "speed": 1.0})
     assert r.status_code == 200, r.text
@@ -116,4 +116,3 @@ def test_a_live_rotating_session_downloads_and_replays_through_the_api(server):
     assert replay["start_s"] == pytest.approx(recorded[0].session_t_s)
     http.post("/api/replay/stop")
     http.put("/api/recording", json={"enabled": True})
-    http.close()
