@@ -87,6 +87,24 @@ def test_indi_holds_attitude_in_the_seeds_wind_better_than_the_default_pid():
         assert indi["position_rms_m"] < 3.0  # the position loop (the project's) still holds the vehicle
 
 
+@pytest.mark.slow
+def test_every_corner_of_indis_gain_box_flies():
+    """The operator's box for INDI — att_kp, rate_kd, indi_fc_hz, indi_sync_ms at their limits — every
+    corner hovers 10 s in the seed's wind: no alert (divergence, oscillation), attitude and position held."""
+    import itertools
+
+    from app.control.params import SPEC_BY_NAME
+    from app.sweep.grid import StudyFlyConfig
+
+    names = ("att_kp", "rate_kd", "indi_fc_hz", "indi_sync_ms")
+    corners = list(itertools.product(*((SPEC_BY_NAME[n].min, SPEC_BY_NAME[n].max) for n in names)))
+    runs = [(StudyFlyConfig(observer="indi", duration_s=10.0, seed=21, gain_changes=tuple(zip(names, corner))),
+             True, False) for corner in corners]
+    for corner, got in zip(corners, fly_hover_batch(runs, workers=2, with_margins=False)):
+        assert got["alerts"] == [], (corner, got["alerts"])
+        assert got["attitude_rms_deg"] < 3.0 and got["position_max_m"] < 3.0, (corner, got)
+
+
 def _roll_after_torque_step(observer: str, compensation: bool, thrust_shift_n: float, seconds: float = 3.0):
     """Hover in calm air; from 1 s on the left motors give ``thrust_shift_n`` more and the right ones as
     much less (a step roll torque of 4·(arm/√2)·shift the controller does not know). The true roll
