@@ -2,11 +2,14 @@
 subprocess, and a small single-threaded pymavlink ground station."""
 from __future__ import annotations
 
+import heapq
 import math
 import os
+import random
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Optional
@@ -148,3 +151,70 @@ def poll(predicate, timeout_s: float, step_s: float = 0.02):
             return value
         time.sleep(step_s)
     return predicate()
+
+
+class RadioRelay:
+    """A telemetry radio between a vehicle (udpout to ``port``) and a ground station listening on ``to_port``:
+    each direction carries at most ``rate_b_s`` bytes a second (a queue of ``queue_b`` bytes before it, the
+    rest dropped, as a SiK radio's buffer), loses ``loss`` of the datagrams at random and delivers them
+    ``latency_s`` late; every second it tells the ground its RADIO_STATUS (system 51, as a SiK radio)."""
+
+    def __init__(self, to_port: int, rate_b_s: float = 5000.0, loss: float = 0.05, latency_s: float = 0.1,
+                 queue_b: int = 4096, seed: int = 1) -> None:
+        self._rng = random.Random(seed)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.005)
+        self.port = self.sock.getsockname()[1]
+        self.ground = ("127.0.0.1", to_port)
+        self.vehicle_addr = None
+        self.rate_b_s, self.loss, self.latency_s, self.queue_b = rate_b_s, loss, latency_s, queue_b
+        self._free_at = {"down": 0.0, "up": 0.0}  # when each direction's air time is free again
+        self._due: list = []  # (delivery time, n, data, address)
+        self._n = 0
+        self.offered_b = {"down": 0, "up": 0}  # what came in to be carried (down: vehicle → ground)
+        self.delivered_b = {"down": 0, "up": 0}
+        self.dropped = {"down": 0, "up": 0}
+        self._enc = mavlink.MAVLink(None, srcSystem=51, srcComponent=68)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _carry(self, way: str, data: bytes, to) -> None:
+        now = time.monotonic()
+        self.offered_b[way] += len(data)
+        backlog_b = max(0.0, self._free_at[way] - now) * self.rate_b_s
+        if backlog_b + len(data) > self.queue_b or self._rng.random() < self.loss:
+            self.dropped[way] += 1
+            return
+        self._free_at[way] = max(now, self._free_at[way]) + len(data) / self.rate_b_s
+        self._n += 1
+        heapq.heappush(self._due, (self._free_at[way] + self.latency_s, self._n, data, to, way))
+
+    def _run(self) -> None:
+        status_at = 0.0
+        while not self._stop.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65536)
+                if addr == self.ground:
+                    if self.vehicle_addr is not None:
+                        self._carry("up", data, self.vehicle_addr)
+                else:
+                    self.vehicle_addr = addr
+                    self._carry("down", data, self.ground)
+            except (socket.timeout, OSError):
+                pass
+            now = time.monotonic()
+            while self._due and self._due[0][0] <= now:
+                _, _, data, to, way = heapq.heappop(self._due)
+                self.delivered_b[way] += len(data)
+                self.sock.sendto(data, to)
+            if now - status_at >= 1.0:
+                status_at = now
+                msg = mavlink.MAVLink_radio_status_message(180, 170, 50, 40, 35, sum(self.dropped.values()) % 65535, 0)
+                self.sock.sendto(msg.pack(self._enc), self.ground)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.sock.close()

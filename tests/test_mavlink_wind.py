@@ -42,7 +42,7 @@ def test_position_switch_is_confirmed_by_the_vehicle_and_the_wind_estimate_arriv
     gains = src.set_gains({"comp_pos": 1})
     assert gains["comp_pos"] == 1.0  # the value the vehicle confirmed (PARAM_VALUE)
     assert _wait(lambda: src.snapshot().position_compensation, 5.0)
-    assert "param GG_COMP_POS = 1" in vehicle.log()
+    assert _wait(lambda: "param GG_COMP_POS = 1" in vehicle.log(), 5.0)  # (its log line may follow the reply)
 
     def settled():
         w = src.snapshot().wind_estimate

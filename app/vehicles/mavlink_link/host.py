@@ -87,6 +87,22 @@ class SourceHost(Protocol):
         """The vehicle's time since boot in its latest ATTITUDE, ms; None before any."""
 
     @property
+    def link_kind(self) -> str:
+        """``radio`` or ``network``: which telemetry budget applies (``link_budget``)."""
+
+    @property
+    def requested_intervals_us(self) -> dict[int, int]:
+        """The telemetry intervals asked of the vehicle (µs by message id)."""
+
+    @property
+    def radio_status(self) -> Optional[Any]:
+        """The latest RADIO_STATUS of the link's telemetry radio, None without one."""
+
+    @property
+    def radio_status_time(self) -> float:
+        """When it came, monotonic s."""
+
+    @property
     def camera_values(self) -> dict[str, float]:
         """The camera parameters the vehicle reported (CAM1_TYPE / TRIG_MODE)."""
 

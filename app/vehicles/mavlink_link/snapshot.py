@@ -13,6 +13,7 @@ from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_signing import signing_status
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS
 from app.vehicles.mavlink_link.ground_wind import MIN_INPUT_HZ
+from app.vehicles.mavlink_link.link_budget import budget_text
 from app.vehicles.mavlink_link.host import SourceHost
 from app.vehicles.mavlink_link.telemetry import (ardupilot_wind_reading, attitude_ref_rad, motor_thrust_n,
                                                  wind_cov_reading)
@@ -85,6 +86,10 @@ def make_snapshot(src: SourceHost, now: float) -> Snapshot:
         "landed_state": _landed_state(msg),
         "rx_bad": src.io.rx_bad,
         "signing": signing_status(src.io.signing_mav(), src.io.signing_key is not None),
+        "link_kind": src.link_kind,
+        "budget": budget_text(src.link_kind, src.requested_intervals_us, src.io.signing_key is not None)
+        if src.requested_intervals_us else None,
+        "radio": _radio(src, now),
     }
     return Snapshot(
         t_s=(att.time_boot_ms * 1e-3) if att is not None else 0.0,
@@ -113,6 +118,15 @@ def make_snapshot(src: SourceHost, now: float) -> Snapshot:
         mission=src.mission.status(pos),
         **_winds(src, now),
     )
+
+
+def _radio(src: SourceHost, now: float) -> Optional[dict]:
+    """The telemetry radio's own report (RADIO_STATUS: signal and noise, 0..254 as the radio gives them)."""
+    r = src.radio_status
+    if r is None or now - src.radio_status_time > 5.0:
+        return None
+    return {"rssi": r.rssi, "remrssi": r.remrssi, "noise": r.noise, "remnoise": r.remnoise, "txbuf_pct": r.txbuf,
+            "rxerrors": r.rxerrors, "fixed": r.fixed}
 
 
 def _winds(src: SourceHost, now: float) -> dict:

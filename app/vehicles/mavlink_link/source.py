@@ -27,6 +27,7 @@ from app.vehicles.mavlink_link import actions
 from app.vehicles.mavlink_link.camera import CameraCheck, camera_check, camera_params
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
 from app.vehicles.mavlink_link.ground_wind import GroundWindEstimator
+from app.vehicles.mavlink_link.link_budget import fitted_intervals, is_serial
 from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
 from app.vehicles.mavlink_link.mission import FOLLOWED_MESSAGES, MissionClient
 from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
@@ -43,16 +44,8 @@ FRAME_TIMEOUT_S = 6.0  # the frame parameters not reported within this after the
 HOME_REQUEST_S = 5.0  # ask for HOME_POSITION again this often until it comes (ArduPilot sets home late)
 SNAPSHOT_IDLE_S = 0.1
 
-# telemetry the dashboard asks for on (re)connect: message id -> interval µs
-_ID = mavlink  # message ids by pymavlink's names
-REQUESTED_INTERVALS_US = {_ID.MAVLINK_MSG_ID_ATTITUDE: 20000, _ID.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 20000,
-                          _ID.MAVLINK_MSG_ID_ATTITUDE_TARGET: 20000, _ID.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 20000,
-                          _ID.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 33333,
-                          _ID.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100000, _ID.MAVLINK_MSG_ID_GPS_RAW_INT: 200000,
-                          _ID.MAVLINK_MSG_ID_SYS_STATUS: 1000000, _ID.MAVLINK_MSG_ID_SYSTEM_TIME: 1000000,
-                          _ID.MAVLINK_MSG_ID_BATTERY_STATUS: 1000000, _ID.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1000000,
-                          _ID.MAVLINK_MSG_ID_WIND_COV: 500000,  # the wind estimates: standard
-                          _ID.MAVLINK_MSG_ID_WIND: 500000}  # and ArduPilot's
+RATE_REQUEST_REPEATS, RATE_REQUEST_EVERY_S = 3, 1.5  # the telemetry requests, sent this many times this far apart
+RADIO_STATUS_FRESH_S = 5.0  # a RADIO_STATUS this recent: the link is a telemetry radio
 
 
 def _command_name(command: int) -> str:
@@ -69,7 +62,7 @@ class MavlinkSource:
                  param_timeout_s: float = PARAM_TIMEOUT_S, observer: str = DEFAULT_OBSERVER, request_rates: bool = True,
                  system_id: int = 255, component_id: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
                  airframe: Optional[NominalModel] = None, signing_key: Optional[bytes] = None,
-                 signing_setup: bool = False) -> None:
+                 signing_setup: bool = False, link_kind: str = "auto") -> None:
         self.connection = connection
         self.lost_after_s = float(lost_after_s)
         self.param_timeout_s = float(param_timeout_s)
@@ -78,6 +71,14 @@ class MavlinkSource:
         # until it has signed once; ``signing_setup``: give the vehicle the key (SETUP_SIGNING) on connect
         self.signing_key = signing_key
         self.signing_setup = signing_setup and signing_key is not None
+        if link_kind not in ("auto", "network", "radio"):
+            raise ValueError(f"link_kind must be auto, network or radio, got {link_kind!r}")
+        self.link_kind_setting = link_kind
+        self.radio_status = None  # the latest RADIO_STATUS (a telemetry radio's) and when it came
+        self.radio_status_time = -1e9
+        self.requested_intervals_us: dict[int, int] = {}
+        self._requested_for: Optional[tuple[str, bool]] = None
+        self._rate_requests_left, self._rate_request_at = 0, 0.0
         self.io = MavlinkIO(connection, system_id, component_id, on_messages=self._on_messages, on_tick=self._on_tick,
                             on_status=self._on_io_status, name="gustguard-mavlink-io", udp_timeout_s=5.0,
                             signing_key=signing_key, allow_unsigned=SigningPolicy(ground=True) if signing_key else None)
@@ -385,6 +386,8 @@ class MavlinkSource:
             self._sync(now)
         if self.link.state != "lost" and self.link.target is not None:
             self._read_frame(now)
+            if self.request_rates and self.link.state != "lost":
+                self._request_rates(self.link.target)  # (a radio found, gustguard found on board: refit)
             if self.request_rates and not self.home_from_vehicle and now - self._home_requested >= HOME_REQUEST_S:
                 self._home_requested = now
                 sys_, comp = self.link.target
@@ -470,19 +473,52 @@ class MavlinkSource:
                 self.io.send(setup_signing_message(src, self.signing_key))
                 self._alert(f"gave vehicle {src[0]}:{src[1]} the signing key (SETUP_SIGNING)")
             if self.request_rates:
-                for msg_id, interval in REQUESTED_INTERVALS_US.items():
-                    self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1],
-                                                                      mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                                                      msg_id, interval, 0, 0, 0, 0, 0))
+                self._requested_for = None
+                self._request_rates(src)
                 self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                                                   mavlink.MAVLINK_MSG_ID_HOME_POSITION,
                                                                   0, 0, 0, 0, 0, 0))
             self._sync(now)
         link.heard(msg, now)
 
+    @property
+    def link_kind(self) -> str:
+        """``radio`` (a serial device, a RADIO_STATUS lately, or forced) or ``network``: the telemetry budget."""
+        if self.link_kind_setting != "auto":
+            return self.link_kind_setting
+        if is_serial(self.connection) or (self.radio_status is not None
+                                          and time.monotonic() - self.radio_status_time < RADIO_STATUS_FRESH_S):
+            return "radio"
+        return "network"
+
+    def _request_rates(self, target: tuple[int, int]) -> None:
+        """Ask for the telemetry fitted to this link (``link_budget``); again when the link kind or what the
+        vehicle runs changes."""
+        key = (self.link_kind, bool(self.gustguard_onboard))
+        now = time.monotonic()
+        if key != self._requested_for:
+            self._requested_for = key
+            self.requested_intervals_us = fitted_intervals(key[0], self.signing_key is not None, key[1])
+            self._rate_requests_left, self._rate_request_at = RATE_REQUEST_REPEATS, now
+        if self._rate_requests_left <= 0 or now < self._rate_request_at:
+            return
+        # sent a few times over: on a lossy radio one request in twenty is lost, and a stream left at its
+        # default rate would eat the budget
+        self._rate_requests_left -= 1
+        self._rate_request_at = now + RATE_REQUEST_EVERY_S
+        off = {mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: -1}  # what ATTITUDE says already
+        if key[0] == "radio":
+            off[mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED] = 500000
+        for msg_id, interval in {**self.requested_intervals_us, **off}.items():
+            self.io.send(mavlink.MAVLink_command_long_message(target[0], target[1], mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                                              0, msg_id, interval, 0, 0, 0, 0, 0))
+
     def _handle(self, msg, now: float) -> tuple[int, int, int]:
         t = msg.get_type()
         src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if t == "RADIO_STATUS":  # the radio's own (SiK: system 51), whichever system it carries
+            self.radio_status, self.radio_status_time = msg, now
+            return 0, 0, 0
         if t == "HEARTBEAT":
             if msg.type != mavlink.MAV_TYPE_GCS and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
                     and self.link.follows(src):
