@@ -515,6 +515,39 @@ def _start_pool(processes: int, sfm: bool):
         return None
 
 
+def pool_map(processes: int, sfm: bool, fn, items: list, on_each=None) -> list | None:
+    """``[fn(x) for x in items]`` on ``processes`` spawned workers (``_start_pool``), or None where no pool
+    can start. ``on_each(i, result)``: called in this process as each item finishes (any order; the list
+    returned is in order). A Ctrl-C (the workers ignore it) or a worker's error terminates the workers."""
+    pool = None
+    try:
+        with _sigint_held():        # a Ctrl-C while the workers start is raised here, on leaving
+            pool = _start_pool(processes, sfm=sfm)
+        if pool is None:
+            return None
+        if on_each is None:
+            out = pool.map(fn, items)
+        else:
+            out = [None] * len(items)
+            for i, result in pool.imap_unordered(_indexed, [(fn, i, x) for i, x in enumerate(items)], chunksize=1):
+                out[i] = result
+                on_each(i, result)
+        pool.close()
+        return out
+    except BaseException:
+        if pool is not None:
+            pool.terminate()
+        raise
+    finally:
+        if pool is not None:
+            pool.join()
+
+
+def _indexed(item):
+    fn, i, x = item
+    return i, fn(x)
+
+
 def _fly_worker(args) -> SurveyRun:
     config, comp = args
     return fly_survey(config, comp)
@@ -528,20 +561,7 @@ def fly_runs(config: SurveyConfig) -> tuple[SurveyPlan, Terrain, np.ndarray, lis
     modes = config.runs()
     runs: list[SurveyRun] | None = None
     if len(modes) > 1 and config.parallel and (os.cpu_count() or 1) >= 2:
-        pool = None
-        try:
-            with _sigint_held():        # a Ctrl-C while the workers start is raised here, on leaving
-                pool = _start_pool(len(modes), sfm=config.pipeline == "sfm")
-            if pool is not None:
-                runs = pool.map(_fly_worker, [(config, m) for m in modes])
-                pool.close()
-        except BaseException:       # Ctrl-C (the workers ignore it) or a worker's error: stop them
-            if pool is not None:
-                pool.terminate()
-            raise
-        finally:
-            if pool is not None:
-                pool.join()
+        runs = pool_map(len(modes), config.pipeline == "sfm", _fly_worker, [(config, m) for m in modes])
     if runs is None:
         runs = [fly_survey(config, m, plan, terrain, checks) for m in modes]
     return plan, terrain, checks, runs

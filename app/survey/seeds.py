@@ -20,7 +20,7 @@ from typing import Callable, Mapping, Sequence
 
 from app.paired_stats import json_safe, paired_comparison
 
-from .run import SurveyConfig, _sigint_held, _start_pool, fly_survey
+from .run import SurveyConfig, fly_survey, pool_map
 
 # (run key, label): compared seed by seed, lower is better
 METRICS = (("dem_vertical_rmse_m", "absolute vertical RMSE m"),
@@ -72,23 +72,11 @@ def survey_over_seeds(config: SurveyConfig, seeds: Sequence[int], camera_variant
         if on_result is not None:
             on_result(key, result)
 
-    pool = None
+    results = None
     if workers > 1 and jobs:
-        try:
-            with _sigint_held():
-                pool = _start_pool(workers, sfm=config.pipeline == "sfm")
-            if pool is not None:
-                for i, result in pool.imap_unordered(_indexed_job, list(enumerate(jobs)), chunksize=1):
-                    take(jobs[i], result)
-                pool.close()
-        except BaseException:
-            if pool is not None:
-                pool.terminate()
-            raise
-        finally:
-            if pool is not None:
-                pool.join()
-    if pool is None:
+        results = pool_map(workers, config.pipeline == "sfm", _fly_job, jobs,
+                           on_each=lambda i, result: take(jobs[i], result))
+    if results is None:
         for job in jobs:
             take(job, _fly_job(job))
     out: dict = {}
@@ -96,11 +84,6 @@ def survey_over_seeds(config: SurveyConfig, seeds: Sequence[int], camera_variant
         for fixed, fields in zip(variants, got[key]):
             out.setdefault((fixed, key[1]), []).append(fields)
     return out
-
-
-def _indexed_job(item):
-    i, job = item
-    return i, _fly_job(job)
 
 
 MIN_PAIRS_FOR_VERDICT = 6  # below this a percentile bootstrap's interval is too coarse to read

@@ -2,9 +2,9 @@
 shared between them, and the result (the gains file's contents and the table's rows).
 
 Budget: the stages run one after another; each gets the remaining time divided by the stages still to
-run. A configuration whose default is infeasible at the floor starts from the feasible point nearest to
-the default on a small grid over its attitude parameters (5 levels each over the operator's range); one
-with no feasible point there is reported as such and not searched.
+run. A configuration whose default is infeasible at the floor starts from a feasible point near the
+default (``_feasible_start``: a small grid over its attitude parameters, then a bisection back towards the
+default); one with no feasible point there is reported as such and not searched.
 """
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ from app.tune.search import (ATTITUDE_COMPENSATED, ATTITUDE_PID, POSITION_COMPEN
 
 GRID_LEVELS = 5
 GRID_CHECKS_MAX = 120  # margin computations (~0.2 s each) a start may cost at most
+BISECTIONS = 8  # along the line from the default to that grid point
 
 
 def _observers(options: TuneOptions) -> tuple[str, ...]:
@@ -43,8 +44,10 @@ def default_candidate(kind: str | None) -> Candidate:
 
 
 def _feasible_start(kind: str | None, params: tuple[str, ...], options: TuneOptions) -> Candidate | None:
-    """The default configuration when it is feasible, else the feasible point of a grid over ``params``
-    (GRID_LEVELS levels each over the operator's range) nearest to it (in range-normalised distance), of the GRID_CHECKS_MAX nearest."""
+    """The default configuration when it is feasible; else, from the feasible point of a grid over ``params``
+    (GRID_LEVELS levels each over the operator's range) nearest to it (range-normalised distance, the
+    GRID_CHECKS_MAX nearest tried), the feasible point on the line between the two nearest the default
+    (bisection)."""
     start = default_candidate(kind)
     if feasible(start, options):
         return start
@@ -53,15 +56,20 @@ def _feasible_start(kind: str | None, params: tuple[str, ...], options: TuneOpti
                for i in range(GRID_LEVELS)] for p in params]
     points = sorted(itertools.product(*levels), key=lambda values: sum(
         ((v - here[p]) / (SPEC_BY_NAME[p].max - SPEC_BY_NAME[p].min)) ** 2 for p, v in zip(params, values)))
-    best = None
-    for values in points[:GRID_CHECKS_MAX]:
+    def at(t: float) -> Candidate:  # the point a fraction t of the way from the default to ``values``
         c = start
         for p, v in zip(params, values):
-            c = c.moved(p, round(v, 6))
-        if feasible(c, options):
-            best = c
-            break
-    return best
+            c = c.moved(p, round(here[p] + t * (v - here[p]), 6))
+        return c
+
+    for values in points[:GRID_CHECKS_MAX]:
+        if feasible(at(1.0), options):
+            lo, hi = 0.0, 1.0  # infeasible at lo, feasible at hi: the feasible point nearest the default
+            for _ in range(BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if feasible(at(mid), options) else (mid, hi)
+            return at(hi)
+    return None
 
 
 def _final(c: Candidate, options: TuneOptions, flyer: Flyer) -> dict:
