@@ -531,12 +531,27 @@ function showPlan(plan) {
     `trigger every ${plan.trigger_distance_m.toFixed(1)} m · lines ${plan.line_spacing_m.toFixed(1)} m apart · ` +
     `${(plan.flight_time_s / 60).toFixed(1)} min`;
 }
+// Which DEM processing the measured evidence (bench/evidence.json) supports for this GNSS and mount, and why.
+function showSurveyAdvice(advice) {
+  let el = $("survey-advice");
+  if (!el) {
+    el = document.createElement("p");
+    el.id = "survey-advice";
+    $("survey-plan").after(el);
+  }
+  el.hidden = !advice;
+  if (!advice) return;
+  const head = advice.supported ? `Processing the evidence supports (${advice.gnss} GNSS, ${advice.mount} camera): ` +
+    `${advice.camera} camera parameters.` : `No measured evidence for ${advice.gnss} GNSS with a ${advice.mount} camera.`;
+  el.textContent = [head, ...(advice.why || [])].join(" · ");
+}
 async function planSurvey() {
   const body = surveyBody();
   if (!body) return;
   try {
     const p = await api("POST", "/api/survey/plan", body);
     showPlan(p.plan || p);
+    showSurveyAdvice(p.advice);
     say("survey-msg", "planned (nothing flown)", true);
   } catch (err) { surveyRefused(err); }
 }
@@ -572,6 +587,7 @@ async function refreshSurvey() {
   if (st.state !== "done" || !st.result) return;
   const res = st.result;
   showPlan(res.plan);
+  showSurveyAdvice(res.advice);
   const by = {};
   for (const r of res.runs) by[r.compensation ? "on" : "off"] = r;
   const body = $("survey-rows");
