@@ -53,9 +53,11 @@ def test_fly_and_sweep_fly_indi_and_report_its_margins():
     assert runs[True]["attitude_rms_deg"] < runs[False]["attitude_rms_deg"]
     assert runs[True]["margins"]["worst_roll_pitch"]["stable"]
     sweep = _gustguard("sweep", "--observer", "indi", "--wind-speed", "6", "--turbulence", "sines", "--seeds", "2",
-                       "--h", "30", "--c", "1", "--duration", "6", "--workers", "1", "--json")
+                       "--h", "10,30", "--c", "0.5,1", "--duration", "6", "--workers", "1", "--json")
     assert sweep.returncode == 0, sweep.stderr
-    cases = {c["compensation"]: c for c in json.loads(sweep.stdout)["cases"]}
+    listed = json.loads(sweep.stdout)["cases"]
+    assert len(listed) == 2  # the PID and INDI: h and c do not act on INDI, so it is not repeated over them
+    cases = {c["compensation"]: c for c in listed}
     assert cases["on"]["attitude_rms_deg"]["median"] < cases["off"]["attitude_rms_deg"]["median"]
     margin_ms = runs[True]["margins"]["worst_roll_pitch"]["delay_margin_s"] * 1e3
     assert cases["on"]["robustness"]["delay_margin_ms"] == pytest.approx(margin_ms)  # INDI's, not a DHGO's

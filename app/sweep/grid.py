@@ -165,5 +165,7 @@ def case_grid(options: SweepOptions) -> tuple[Case, ...]:
         for kp, kd, ki in itertools.product(gains["att_kp"], gains["rate_kd"], kis):
             g = (("att_kp", kp), ("rate_kd", kd), ("rate_ki", ki))
             hc = [(None, None)] if comp == "off" else list(itertools.product(options.hs, options.cs))
+            if comp == "on" and options.observer == "indi":  # h and c do not act on INDI: one case, not |h|·|c|
+                hc = hc[:1]
             cases.extend(Case(wind, gust, turb, h, c, comp, g) for h, c in hc)
     return tuple(cases)
