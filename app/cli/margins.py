@@ -82,7 +82,9 @@ def run_margins_command(args) -> int:
                                      "plant": dataclasses.asdict(plant), "linearisation": args.linearisation},
                           "runs": runs}))
         return 0
-    print(f"attitude-loop margins: observer {args.observer} h={gains['obs_h']:g} c={gains['obs_c']:g}, "
+    tuning = (f"cutoff {gains['indi_fc_hz']:g} Hz, sync {gains['indi_sync_ms']:g} ms" if args.observer == "indi"
+              else f"h={gains['obs_h']:g} c={gains['obs_c']:g}")
+    print(f"attitude-loop margins: observer {args.observer} {tuning}, "
           f"K_p {gains['att_kp']:g} K_d {gains['rate_kd']:g} K_i {gains['rate_ki']:g}; "
           f"{'controller model' if args.plant_model == 'nominal' else plant_summary(plant)} "
           f"(motor lag {view.motor_tau_s * 1e3:g} ms, controller assumes {NominalModel().motor_tau_s * 1e3:g} ms)")
