@@ -22,7 +22,7 @@ from app.vehicles.mavlink_vehicle import host as vehicle_host
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE_COMPONENTS = [ROOT / "app/vehicles/mavlink_vehicle" / f"{m}.py" for m in
                       ("guidance", "params", "failsafe", "telemetry", "mission", "commands", "flavour", "inbound")]
-LINK_COMPONENTS = [ROOT / "app/vehicles/mavlink_link" / f"{m}.py" for m in ("actions", "mission", "snapshot", "camera")]
+LINK_COMPONENTS = [ROOT / "app/vehicles/mavlink_link" / f"{m}.py" for m in ("actions", "mission", "mission_transfer", "snapshot", "camera")]
 
 
 def members(proto: type) -> set[str]:

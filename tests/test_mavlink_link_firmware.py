@@ -72,7 +72,7 @@ def test_a_vehicle_never_ready_for_missions_is_refused_clearly_without_items():
     src, vehicle = _connected("--autopilot", "ardupilot", "--prearm-delay", "0", "--mission-ready-delay", "600",
                               "--seed", "22")
     try:
-        from app.vehicles.mavlink_link import mission as mission_mod
+        from app.vehicles.mavlink_link import mission_transfer as mission_mod
         wait = mission_mod.NOT_READY_WAIT_S
         mission_mod.NOT_READY_WAIT_S = 3.0  # (a shorter patience than the 30 s default, for the test)
         try:

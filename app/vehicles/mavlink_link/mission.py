@@ -5,14 +5,20 @@ start (``MissionClient.start``, on the caller's thread; MissionBusy while a miss
 
 1. the plan as mission items about the vehicle's home (``app.vehicles.mission_items``; item 0 = home on
    ArduPilot), state ``uploading``;
-2. upload (MISSION_COUNT → MISSION_REQUEST_INT n → MISSION_ITEM_INT n … → MISSION_ACK; a missing answer is
-   sent again up to RETRIES times), then read back (MISSION_REQUEST_LIST → MISSION_COUNT →
-   MISSION_REQUEST_INT → MISSION_ITEM_INT) and compared item by item (ArduPilot's item 0 is its home:
-   not compared);
-3. fly it with the safe action routes (``actions``): PX4 arm, then AUTO.MISSION (PX4 takes off with the
-   mission's NAV_TAKEOFF); ArduPilot GUIDED (if disarmed in a mode it cannot arm in), arm, AUTO, then
-   MAV_CMD_MISSION_START (what a ground station sends ArduCopter instead of raising the throttle).
-   State ``flying``.
+2. the camera asked for (``camera``: CAM1_TYPE / TRIG_MODE): without one (or no answer) the start is
+   refused with ``CameraNotConfirmed`` unless ``without_photos`` (the operator confirmed a survey without
+   photos);
+3. upload (MISSION_COUNT → MISSION_REQUEST_INT n → MISSION_ITEM_INT n … → MISSION_ACK; a missing answer is
+   sent again up to RETRIES times); a NO_SPACE or no answer soon after the vehicle booted (a real
+   ArduCopter's first seconds) is "vehicle not ready for missions": tried again every NOT_READY_RETRY_S
+   for up to NOT_READY_WAIT_S; then read back (MISSION_REQUEST_LIST → MISSION_COUNT →
+   MISSION_REQUEST_INT → MISSION_ITEM_INT) and compared by meaning (``mission_readback``: ArduPilot's
+   float frames and frame-less DO items, its home at item 0);
+4. fly it with the safe action routes (``actions``): PX4 arm, then AUTO.MISSION (PX4 takes off with the
+   mission's NAV_TAKEOFF; retried while PX4 still checks the new mission, as a real one refuses the mode
+   for a second or two after an upload); ArduPilot GUIDED (if disarmed in a mode it cannot arm in), arm,
+   AUTO, then MAV_CMD_MISSION_START (what a ground station sends ArduCopter instead of raising the
+   throttle). State ``flying``.
 
 A vehicle that answers the upload with MISSION_ACK UNSUPPORTED (no mission support) → NotSupported;
 one that refuses an item, does not answer, reads back something else or refuses to arm / switch →
@@ -21,7 +27,8 @@ what it was.
 
 Following (the I/O thread): MISSION_CURRENT → the current item → line k of n (``MissionLayout``),
 time left = path left / the plan's speed, progress = path flown / path length; MISSION_ITEM_REACHED of
-the last item, or MISSION_CURRENT saying COMPLETE → ``done``; CAMERA_FEEDBACK → one ``MissionPhoto``
+the last item, or MISSION_CURRENT saying COMPLETE → ``done``; CAMERA_FEEDBACK (ArduPilot; PX4 sends
+CAMERA_TRIGGER only, counted by its seq, the photo placed where the vehicle is) → one ``MissionPhoto``
 (position from its lat/lon/alt_rel about home, attitude and tilt from its roll/pitch/yaw,
 rotation_deg None: a stock camera feedback does not tell); photos_taken from the feedback's img_idx,
 so photos whose feedback was lost on the link still count. The vehicle leaving the mission mode for
@@ -36,7 +43,6 @@ comes back the mission is read back again: the same → followed on from MISSION
 """
 from __future__ import annotations
 
-import collections
 import math
 import threading
 import time
@@ -51,45 +57,24 @@ from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_link import actions
 from app.vehicles.mavlink_link.camera import CameraNotConfirmed, camera_check
 from app.vehicles.mavlink_link.host import SourceHost
-from app.vehicles.mavlink_link.mission_readback import readback_difference
+from app.vehicles.mavlink_link.mission_transfer import PROTOCOL_MESSAGES, MissionTransfer
 
-REPLY_TIMEOUT_S = 1.0
-RETRIES = 5
 LEFT_MODE_S = 2.0
-NOT_READY_BOOT_S = 120.0  # a NO_SPACE / unanswered upload this soon after boot: not ready yet, try again
-NOT_READY_WAIT_S = 30.0  # for up to this long (a real ArduCopter took ~15 s)
-NOT_READY_RETRY_S = 2.0
 MODE_RETRY_S = 0.5  # PX4's mission mode, refused while it checks a new mission: asked again this often
 MODE_RETRY_FOR_S = 10.0  # for up to this long (a real PX4 took < 2 s)
 MODE_TRY_CONFIRM_S = 1.5  # each try waits this long for the heartbeat (1 Hz) to show the mode
-PROTOCOL_MESSAGES = ("MISSION_COUNT", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ITEM_INT", "MISSION_ACK")
 FOLLOWED_MESSAGES = PROTOCOL_MESSAGES + ("MISSION_CURRENT", "MISSION_ITEM_REACHED", "CAMERA_FEEDBACK",
                                           "CAMERA_TRIGGER")
 MISSION_MODE = {modes.PX4: "AUTO.MISSION", modes.ARDUPILOT: "AUTO"}
 HOLD_MODE = {modes.PX4: "AUTO.LOITER", modes.ARDUPILOT: "LOITER"}
 ARDUPILOT_ARMABLE = ("STABILIZE", "ALT_HOLD", "LOITER", "POSHOLD", "GUIDED", "AUTO")
-MISSION_RESULT_NAMES = {0: "accepted", 1: "error", 2: "unsupported frame", 3: "unsupported", 4: "no space",
-                        5: "invalid", 6: "invalid param1", 7: "invalid param2", 8: "invalid param3",
-                        9: "invalid param4", 10: "invalid x / latitude", 11: "invalid y / longitude",
-                        12: "invalid z / altitude", 13: "invalid sequence", 14: "denied", 15: "cancelled"}
 
 
-def item_from_message(m) -> mi.MissionItem:
-    return mi.MissionItem(m.seq, m.command, m.frame, m.param1, m.param2, m.param3, m.param4, int(m.x), int(m.y),
-                          m.z, 0, m.autocontinue)
-
-
-class NotReady(Exception):
-    """The vehicle refused or ignored an upload soon after boot: its mission storage is not ready yet."""
-
-
-class MissionClient:
+class MissionClient(MissionTransfer):
     """One source's live mission: its items, what the vehicle reported of it, its photos."""
 
     def __init__(self, src: SourceHost) -> None:
-        self.src = src
-        self._inbox: collections.deque = collections.deque(maxlen=500)
-        self._cond = threading.Condition()
+        super().__init__(src)
         self._start_lock = threading.Lock()
         self._state = "idle"
         self._started_once = False
@@ -249,108 +234,6 @@ class MissionClient:
                                         tilt_deg=tilt, rotation_deg=None, compensation=bool(snap.compensation)))
 
     # -- the protocol (caller's thread) -------------------------------------------------------
-    def _target(self) -> tuple[int, int]:
-        target = self.src.link.target
-        if target is None or self.src.link.state == "lost":
-            raise SourceUnavailable(f"vehicle not connected ({self.src.connection})")
-        return target
-
-    def _send(self, msg) -> None:
-        self.src.io.send(msg)
-
-    def _clear_inbox(self) -> None:
-        with self._cond:
-            self._inbox.clear()
-
-    def _wait(self, types: tuple[str, ...], timeout_s: float, pred=lambda m: True):
-        t_end = time.monotonic() + timeout_s
-        with self._cond:
-            while True:
-                for m in list(self._inbox):
-                    if m.get_type() in types and getattr(m, "mission_type", 0) == 0 and pred(m):
-                        self._inbox.remove(m)
-                        return m
-                left = t_end - time.monotonic()
-                if left <= 0 or not self.src.started:
-                    return None
-                self._cond.wait(min(left, 0.1))
-
-    def _vehicle_reason(self, mark: int) -> str:
-        said = [t for t in self.src.alerts_since(mark) if t.startswith("vehicle ")]
-        return f": {said[-1]}" if said else ""
-
-    def upload(self, items: tuple[mi.MissionItem, ...]) -> None:
-        sys_, comp = self._target()
-        self._clear_inbox()
-        mark = self.src.alert_mark()
-        last = mavlink.MAVLink_mission_count_message(sys_, comp, len(items), 0)
-        self._send(last)
-        requested = False
-        misses = 0
-        while True:
-            m = self._wait(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), REPLY_TIMEOUT_S)
-            if m is None:
-                misses += 1
-                if misses > RETRIES:
-                    if self._soon_after_boot():
-                        raise NotReady(f"the upload went unanswered {self._boot_age()}")
-                    raise SourceUnavailable(f"the vehicle did not answer the mission upload "
-                                            f"({'an item request' if requested else 'MISSION_COUNT'} unanswered "
-                                            f"{RETRIES + 1} times): does it support missions?")
-                self._send(last)
-                continue
-            misses = 0
-            if m.get_type() == "MISSION_ACK":
-                if m.type == mavlink.MAV_MISSION_ACCEPTED and requested:
-                    return
-                time.sleep(actions.REASON_GRACE_S)
-                reason = self._vehicle_reason(mark)
-                name = MISSION_RESULT_NAMES.get(m.type, str(m.type))
-                if m.type == mavlink.MAV_MISSION_UNSUPPORTED and not requested:
-                    raise NotSupported(f"the vehicle does not take missions (MISSION_ACK {name}){reason}")
-                if m.type == mavlink.MAV_MISSION_NO_SPACE and self._soon_after_boot():
-                    raise NotReady(f"MISSION_ACK {name} {self._boot_age()}{reason}")
-                raise SourceUnavailable(f"the vehicle refused the mission (MISSION_ACK {name}){reason}")
-            if not 0 <= m.seq < len(items):
-                continue
-            requested = True
-            it = items[m.seq]
-            last = mavlink.MAVLink_mission_item_int_message(sys_, comp, it.seq, it.frame, it.command, 0,
-                                                            it.autocontinue, it.param1, it.param2, it.param3,
-                                                            it.param4, it.x, it.y, it.z, 0)
-            self._send(last)
-
-    def download(self) -> list[mi.MissionItem]:
-        sys_, comp = self._target()
-        self._clear_inbox()
-        count = None
-        for _ in range(RETRIES + 1):
-            self._send(mavlink.MAVLink_mission_request_list_message(sys_, comp, 0))
-            count = self._wait(("MISSION_COUNT",), REPLY_TIMEOUT_S)
-            if count is not None:
-                break
-        if count is None:
-            raise SourceUnavailable("the vehicle did not answer MISSION_REQUEST_LIST")
-        out = []
-        for seq in range(count.count):
-            for _ in range(RETRIES + 1):
-                self._send(mavlink.MAVLink_mission_request_int_message(sys_, comp, seq, 0))
-                m = self._wait(("MISSION_ITEM_INT",), REPLY_TIMEOUT_S, lambda m, s=seq: m.seq == s)
-                if m is not None:
-                    out.append(item_from_message(m))
-                    break
-            else:
-                raise SourceUnavailable(f"the vehicle did not send mission item {seq} of {count.count}")
-        self._send(mavlink.MAVLink_mission_ack_message(sys_, comp, mavlink.MAV_MISSION_ACCEPTED, 0))
-        return out
-
-    def verify(self, back: list[mi.MissionItem]) -> None:
-        """SourceUnavailable unless the vehicle holds the mission uploaded, compared by meaning
-        (``mission_readback``: each autopilot's frames, ArduPilot's home)."""
-        why = readback_difference(self.items, back, self.kind)
-        if why is not None:
-            raise SourceUnavailable(why)
-
     # -- start / abort ---------------------------------------------------------------------------
     def start(self, plan, end_action: str = "hold", without_photos: bool = False) -> MissionStatus:
         if end_action not in END_ACTIONS:
@@ -392,7 +275,7 @@ class MissionClient:
             self._abort_requested = False
             self._reconnects_seen = src.link.reconnect_count
             self._state, self._started_once = "uploading", True
-            self._upload_when_ready(items)
+            self.upload_when_ready(items)
             self.verify(self.download())
             self._check_abort()
             self._fly(kind)
@@ -408,43 +291,6 @@ class MissionClient:
             raise
         finally:
             self._start_lock.release()
-
-    def _soon_after_boot(self) -> bool:
-        """The vehicle booted less than NOT_READY_BOOT_S ago (or its clock is not known yet): a refused or
-        unanswered upload may mean its mission storage is not ready yet."""
-        boot_ms = self.src.last_boot_ms
-        return boot_ms is None or boot_ms < NOT_READY_BOOT_S * 1000.0
-
-    def _boot_age(self) -> str:
-        boot_ms = self.src.last_boot_ms
-        return "soon after boot" if boot_ms is None else f"{boot_ms * 1e-3:.0f} s after boot"
-
-    def _upload_when_ready(self, items: tuple[mi.MissionItem, ...]) -> None:
-        """Upload; while the vehicle is not ready for missions (NO_SPACE or no answer soon after boot, as a
-        real ArduCopter answers in its first seconds), try again every NOT_READY_RETRY_S for up to
-        NOT_READY_WAIT_S, then SourceUnavailable "vehicle not ready for missions: ..."."""
-        t_end = time.monotonic() + NOT_READY_WAIT_S
-        said = False
-        while True:
-            try:
-                self.upload(items)
-                if said:
-                    self.src.alert("vehicle ready for missions: the upload was accepted")
-                return
-            except NotReady as exc:
-                if not said:
-                    self.src.alert(f"vehicle not ready for missions: {exc}; trying again for up to "
-                                   f"{NOT_READY_WAIT_S:g} s")
-                    said = True
-                self._check_abort()
-                if time.monotonic() + NOT_READY_RETRY_S > t_end:
-                    raise SourceUnavailable(f"vehicle not ready for missions: {exc} (tried again for "
-                                            f"{NOT_READY_WAIT_S:g} s); try again when it has settled") from None
-                time.sleep(NOT_READY_RETRY_S)
-
-    def _check_abort(self) -> None:
-        if self._abort_requested:
-            raise SourceUnavailable("mission start cancelled by an abort")
 
     def _fly(self, kind: str) -> None:
         src = self.src
