@@ -293,6 +293,7 @@ def test_compensation_reduces_attitude_error(server, http):
 
 # -- lifecycle and other sources --------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_sigterm_stops_everything_cleanly():
     srv = ServerProcess().start()
     assert httpx.get(srv.viser_url, timeout=10).status_code == 200
@@ -310,6 +311,7 @@ def test_sigterm_stops_everything_cleanly():
             s.bind(("127.0.0.1", port))
 
 
+@pytest.mark.slow
 def test_busy_viser_port_is_an_error_not_a_silent_move():
     with socket.socket() as blocker:
         blocker.bind(("127.0.0.1", 0))

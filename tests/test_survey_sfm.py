@@ -313,6 +313,7 @@ def _assert_interrupted_cleanly(p, children) -> None:
     assert all(gone(c) for c in children), [c for c in children if not gone(c)]
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_survey_exits_cleanly():
     """SIGINT to the process group (what a terminal's Ctrl-C does) while the two runs fly in
     their worker processes: exit status 130, one line on stderr, no traceback, no workers left."""
@@ -337,6 +338,7 @@ def test_ctrl_c_during_survey_exits_cleanly():
     _assert_interrupted_cleanly(p, children)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("when, delay_s", [
     ("tracker", 0.0),   # just before the pool: its resource tracker has started
     ("held", 0.0),      # while the parent spawns the workers (the tracker runs and its main thread blocks SIGINT:
