@@ -105,6 +105,30 @@ def test_every_corner_of_indis_gain_box_flies():
         assert got["attitude_rms_deg"] < 3.0 and got["position_max_m"] < 3.0, (corner, got)
 
 
+def test_changing_indis_filter_in_flight_is_bumpless():
+    """indi_fc_hz and indi_sync_ms are observer gains: a change restarts INDI's filters on the next
+    measurement with δ̂ carried over, and the compensation fades to the new estimate; the roll the
+    next 0.1 s fly stays within 0.1° of a flight without the change (measured ~0.01°)."""
+    def roll_after(changes):
+        fc = FlightController(gains=default_gains(), observer="indi")
+        fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -10.0))
+        vehicle = SimVehicle(FlyConfig(seed=3).sim_config(), fc)
+        out = []
+        for k in range(3000):
+            if k == 1500 and changes:
+                fc.set_gains(updated_gains(fc.gains, changes))
+            vehicle.tick()
+            out.append(vehicle.sim.truth.euler_rad[0])
+        return np.array(out), fc
+
+    same, _ = roll_after({})
+    for changes in ({"indi_fc_hz": 10.0}, {"indi_fc_hz": 60.0, "indi_sync_ms": 0.0}):
+        changed, fc = roll_after(changes)
+        assert fc.alerts == [], fc.alerts
+        jump = np.max(np.abs(changed[1500:1600] - same[1500:1600]))
+        assert jump < math.radians(0.1), (changes, math.degrees(jump))
+
+
 def _roll_after_torque_step(observer: str, compensation: bool, thrust_shift_n: float, seconds: float = 3.0):
     """Hover in calm air; from 1 s on the left motors give ``thrust_shift_n`` more and the right ones as
     much less (a step roll torque of 4·(arm/√2)·shift the controller does not know). The true roll
