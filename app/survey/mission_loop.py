@@ -22,7 +22,7 @@ from sim import rigid_body as rb
 from sim.kernel import kernel
 from sim.sensors import sensors_measure
 
-from app.control.kernels.layout import N_M, S_MODE, S_POS, S_VEL, S_YAW
+from app.control.kernels.layout import M_PD, M_PE, M_PITCH, M_PN, M_ROLL, M_YAW, N_M, S_MODE, S_POS, S_VEL, S_YAW
 from app.control.kernels.tick import tick
 from app.headless import hover_loop
 from app.survey.segment_profile import segment_reference
@@ -111,7 +111,7 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
         sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t_sim, roll, pitch, yw, state[10], state[11],
                         state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
         if cam_s_next != math.inf:
-            s_nav = (m[7] - line_a[cam_line, 0]) * line_u[cam_line, 0] + (m[8] - line_a[cam_line, 1]) * \
+            s_nav = (m[M_PN] - line_a[cam_line, 0]) * line_u[cam_line, 0] + (m[M_PE] - line_a[cam_line, 1]) * \
                 line_u[cam_line, 1]
             if s_nav >= cam_s_next:
                 if n_trig == triggers.shape[0]:
@@ -120,8 +120,8 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
                 j = cam_off[cam_line] + cam_next
                 tr = triggers[n_trig]
                 tr[TR_K], tr[TR_IDX], tr[TR_LINE], tr[TR_T], tr[TR_SNAV] = k, cam_idx[j], cam_line, t, s_nav
-                tr[TR_POS], tr[TR_POS + 1], tr[TR_POS + 2] = m[7], m[8], m[9]
-                tr[TR_ATT], tr[TR_ATT + 1], tr[TR_ATT + 2] = m[1], m[2], m[3]
+                tr[TR_POS], tr[TR_POS + 1], tr[TR_POS + 2] = m[M_PN], m[M_PE], m[M_PD]
+                tr[TR_ATT], tr[TR_ATT + 1], tr[TR_ATT + 2] = m[M_ROLL], m[M_PITCH], m[M_YAW]
                 tr[TR_DUE] = k + cam_lag[j]
                 n_trig += 1
                 cam_next += 1
@@ -152,7 +152,7 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
         if k % track_every == 0:
             tr = track[n_track]
             tr[0], tr[1], tr[2], tr[3] = t, state[0], state[1], state[2]
-            tr[4], tr[5], tr[6] = m[7], m[8], m[9]
+            tr[4], tr[5], tr[6] = m[M_PN], m[M_PE], m[M_PD]
             tr[7], tr[8], tr[9] = roll, pitch, yw
             tr[10], tr[11], tr[12] = state[10], state[11], state[12]
             tr[13], tr[14], tr[15] = wn, we, wd
