@@ -4,7 +4,6 @@ firmware ticks in lanes."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from app.control.kernels.layout import I_ACCEL_F, I_U_F, INDI_SLOTS, O_EST, OBS_N, P_OBS_KIND, X_OBS
 from app.control.kernels.tick_lanes import _observer_slots
