@@ -5,7 +5,8 @@ text → HTTP 422 in the documented shape, its item naming where (``loc``) and w
 ``msg`` starting with the field); a body over the size limit → 413. Before, the gains route
 answered the first three with HTTP 500 (RecursionError, ValueError) and a lone surrogate key
 with a 500 from the error handler itself; other routes answered 400 "There was an error parsing
-the body". Nothing changes: the flight goes on with the same gains, wind and time."""
+the body". Nothing changes: the flight goes on with the same gains, wind and time. (``server``
+and ``http``, the operator's client, come from conftest.py.)"""
 from __future__ import annotations
 
 import httpx
@@ -13,7 +14,6 @@ import pytest
 
 from app.api.body_guard import MAX_BODY_BYTES, MAX_DEPTH
 from app.auth import is_operator_route
-from dashboard_proc import ServerProcess
 
 # name -> (body text, the 422 item's type, its loc after "body", a word its msg holds)
 HOSTILE = {
@@ -33,23 +33,10 @@ HOSTILE = {
 
 
 @pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess("--fault-injection").start()
-    yield srv
-    srv.stop()
-
-
-@pytest.fixture(scope="module")
-def operator(server):
-    with httpx.Client(base_url=server.base, timeout=60.0, headers=server.auth) as client:
-        yield client
-
-
-@pytest.fixture(scope="module")
-def body_routes(operator) -> list[tuple[str, str]]:
+def body_routes(http) -> list[tuple[str, str]]:
     """Every operation of the OpenAPI document that may take a body (POST/PUT/PATCH/DELETE),
     path parameters filled in; the survey plan preview is the one anonymous one."""
-    spec = operator.get("/openapi.json").json()
+    spec = http.get("/openapi.json").json()
     routes = [(m.upper(), path) for path, item in spec["paths"].items() for m in item
               if m.upper() in ("POST", "PUT", "PATCH", "DELETE")]
     assert len(routes) >= 20 and ("POST", "/api/survey/plan") in routes and ("PUT", "/api/gains") in routes
@@ -63,12 +50,12 @@ def observable(client) -> dict:
 
 
 @pytest.mark.parametrize("kind", list(HOSTILE))
-def test_every_body_route_refuses_a_hostile_body_with_422_naming_it(operator, body_routes, kind):
+def test_every_body_route_refuses_a_hostile_body_with_422_naming_it(http, body_routes, kind):
     text, expected_type, loc, word = HOSTILE[kind]
-    before = observable(operator)
+    before = observable(http)
     answers = {}
     for method, path in body_routes:
-        r = operator.request(method, path, content=text.encode(), headers={"content-type": "application/json"})
+        r = http.request(method, path, content=text.encode(), headers={"content-type": "application/json"})
         answers[f"{method} {path}"] = r.status_code
         assert r.status_code == 422, f"{kind}: {method} {path}: {r.status_code} {r.text[:300]}"
         detail = r.json()["detail"]
@@ -77,7 +64,7 @@ def test_every_body_route_refuses_a_hostile_body_with_422_naming_it(operator, bo
         assert item["type"] == expected_type and item["loc"] == ["body", *loc], (method, path, item)
         field = ".".join(loc) or "body"
         assert item["msg"].startswith(f"{field}:") and word in item["msg"], (method, path, item)
-    after = observable(operator)
+    after = observable(http)
     assert after["t"] > before["t"] - 1e-9  # not reset: the flight went on
     after["t"] = before["t"]
     assert after == before
@@ -96,10 +83,10 @@ def test_the_anonymous_plan_preview_refuses_them_too(server):
             assert r.status_code == 422 and r.json()["detail"][0]["type"] == expected_type, (kind, r.text[:200])
 
 
-def test_an_oversized_body_is_413_on_every_body_route(operator, body_routes):
+def test_an_oversized_body_is_413_on_every_body_route(http, body_routes):
     big = b'{"obs_h": 20, "pad": "' + b"x" * (MAX_BODY_BYTES + 10) + b'"}'
     for method, path in body_routes:
-        r = operator.request(method, path, content=big, headers={"content-type": "application/json"})
+        r = http.request(method, path, content=big, headers={"content-type": "application/json"})
         assert r.status_code == 413, (method, path, r.status_code, r.text[:200])
         assert str(MAX_BODY_BYTES) in r.json()["detail"]
 

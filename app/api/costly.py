@@ -8,8 +8,9 @@ process, would wait for it (a 0.6 s plan refusal dropped the 1 kHz loop to ~200 
 result pickled) and awaits it without blocking the event loop. At most ``max_pending`` jobs are
 queued or running, half of them for the jobs anyone may cause, the rest kept for the operator's;
 one more is refused with ``WorkBusy`` (HTTP 429 with Retry-After, errors.py).
-A job that does not finish in ``timeout_s`` is answered with ``TimeoutError`` (HTTP 503) and
-the worker is replaced (a runaway job cannot hold the queue).
+A job not done in ``timeout_s`` (queue time included) is answered with ``TimeoutError`` (HTTP 503);
+it is not killed, since every job is bounded before it starts (a plan's photo count, a file's
+size) and killing the worker would lose the other jobs in it. A worker that dies is replaced.
 
 Results meant for an HTTP answer are best encoded to JSON bytes in the worker (``as_json``):
 FastAPI's encoder on a 10 000-photo plan is ~150 ms of the server's CPU.
@@ -106,33 +107,34 @@ class CostlyWork:
             self._pending += 1
         try:
             future = self._executor().submit(fn, *args)
-            try:
-                return await asyncio.wait_for(asyncio.wrap_future(future), timeout_s)
-            except asyncio.TimeoutError:
-                log.warning("a costly job ran over %.0f s: its worker is replaced", timeout_s)
-                self._replace()
-                raise TimeoutError(f"the request's computation ran over {timeout_s:g} s") from None
-            except concurrent.futures.process.BrokenProcessPool:
-                self._replace()
-                raise TimeoutError("the worker computing the request stopped; try again") from None
-        finally:
-            with self._lock:
-                self._pending -= 1
-                self.done += 1
+        except BaseException:
+            self._finished(None)
+            raise
+        future.add_done_callback(self._finished)  # a job given up on still holds its place until it ends
+        try:
+            return await asyncio.wait_for(asyncio.shield(asyncio.wrap_future(future)), timeout_s)
+        except asyncio.TimeoutError:
+            future.cancel()  # still queued: never run; running: it ends by itself (every job is bounded)
+            raise TimeoutError(f"the request's computation took over {timeout_s:g} s (the server is busy)") from None
+        except concurrent.futures.process.BrokenProcessPool:
+            self._replace()
+            raise TimeoutError("the worker computing the request stopped; try again") from None
 
-    def _replace(self) -> None:
+    def _finished(self, _future) -> None:
+        with self._lock:
+            self._pending -= 1
+            self.done += 1
+
+    def _replace(self, wait: bool = False) -> None:
+        """Kill the worker (a new one starts with the next job)."""
         with self._lock:
             pool, self._pool = self._pool, None
         if pool is not None:
             _kill_workers(pool)
-            pool.shutdown(wait=False, cancel_futures=True)
+            pool.shutdown(wait=wait, cancel_futures=True)
 
     def close(self) -> None:
-        with self._lock:
-            pool, self._pool = self._pool, None
-        if pool is not None:
-            _kill_workers(pool)
-            pool.shutdown(wait=True, cancel_futures=True)
+        self._replace(wait=True)
 
 
 def _kill_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
