@@ -180,14 +180,15 @@ def main() -> int:
         events = sorted([(args.duration * (i + 0.5) / args.replays, "replay", i) for i in range(args.replays)]
                         + [(args.duration * (i + 0.5) / args.plans, "plan", i) for i in range(args.plans)]
                         + [(args.duration * (i + 0.3) / args.surveys, "survey", i) for i in range(args.surveys)])
-        replay_start_ms, replay_load_s, plan_ms, surveys = [], [], [], []
+        replay_start_ms, replay_load_s, plan_ms, surveys, plan_codes = [], [], [], [], {}
         for at, kind, i in events:
             time.sleep(max(0.0, start + at - time.monotonic()))
             if kind == "plan":
                 t = time.perf_counter()
                 r = op.post("/api/survey/plan", json={"altitude_m": 20.0 + (i % 40)})
                 plan_ms.append(1e3 * (time.perf_counter() - t))
-                assert r.status_code == 200, r.text[:200]
+                plan_codes[r.status_code] = plan_codes.get(r.status_code, 0) + 1
+                assert r.status_code in (200, 429, 503), r.text[:200]  # busy: said so, with Retry-After
             elif kind == "survey":
                 r = op.post("/api/survey", json={**SURVEY, "seed": i})
                 surveys.append(r.status_code)
@@ -225,7 +226,7 @@ def main() -> int:
             rss_with_workers_ceiling_mb=max(x[2] for x in s), rss_with_workers_final_mb=s[-1][2],
             replay_start_ms=replay_start_ms, replay_start_max_ms=max(replay_start_ms, default=float("nan")),
             replay_load_s=replay_load_s, plan_p50_ms=percentile(plan_ms, 0.5), plan_max_ms=max(plan_ms, default=0),
-            surveys=surveys, state_during_load_max_ms=1e3 * max(probe.during_load, default=float("nan")),
+            surveys=surveys, plan_codes=plan_codes, state_during_load_max_ms=1e3 * max(probe.during_load, default=float("nan")),
             state_during_load_p99_ms=1e3 * percentile(probe.during_load, 0.99),
             state_p99_ms=1e3 * percentile(probe.all, 0.99), anonymous_codes=dict(sorted(hostile.codes.items())),
             loop_achieved_hz=(loop1["ticks"] - loop0["ticks"]) / wall, loop_lateness_last_20000_ms=loop1["lateness_ms"])
@@ -245,7 +246,7 @@ def main() -> int:
           f"{out['replay_start_max_ms']:.0f}); loaded in {', '.join(f'{x:.1f}' for x in out['replay_load_s'])} s")
     print(f"GET /api/state while a replay loaded: p99 {out['state_during_load_p99_ms']:.0f} ms, max "
           f"{out['state_during_load_max_ms']:.0f} ms (all: p99 {out['state_p99_ms']:.0f} ms); plans p50 "
-          f"{out['plan_p50_ms']:.0f} ms, max {out['plan_max_ms']:.0f} ms; surveys {out['surveys']}")
+          f"{out['plan_p50_ms']:.0f} ms, max {out['plan_max_ms']:.0f} ms {out['plan_codes']}; surveys {out['surveys']}")
     print(f"loop {out['loop_achieved_hz']:.1f} Hz; lateness of the last 20000 ticks {out['loop_lateness_last_20000_ms']}; "
           f"anonymous answers {out['anonymous_codes']}")
     return 0

@@ -11,6 +11,7 @@ whatever the viewers do. WebSockets (the stream) pass: one connection, the hub's
 """
 from __future__ import annotations
 
+import contextvars
 import math
 import threading
 import time
@@ -23,6 +24,9 @@ COSTLY = (("POST", "/api/survey/plan"), ("POST", "/api/survey"), ("POST", "/api/
           ("POST", "/api/mission"), ("GET", "/api/sweep/pictures/"), ("GET", "/api/survey/checkpoints.png"),
           ("GET", "/api/survey/detail/"), ("GET", "/api/logs/"))
 MAX_TRACKED_CLIENTS = 10_000
+# True while a request with the operator's token is handled (app/api/costly.py gives its jobs the places
+# kept for the operator)
+operator_request: contextvars.ContextVar[bool] = contextvars.ContextVar("operator_request", default=False)
 
 
 @dataclass(frozen=True)
@@ -125,8 +129,15 @@ class Admission:
                 del self._clients[ip]
 
     async def __call__(self, scope, receive, send) -> None:
-        if scope["type"] != "http" or self._operator(scope):
+        if scope["type"] != "http":
             await self.app(scope, receive, send)
+            return
+        if self._operator(scope):
+            token = operator_request.set(True)
+            try:
+                await self.app(scope, receive, send)
+            finally:
+                operator_request.reset(token)
             return
         client = scope.get("client")
         ip = client[0] if client else "?"

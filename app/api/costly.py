@@ -28,6 +28,8 @@ import signal
 import threading
 from typing import Any, Callable
 
+from app.api.admission import operator_request
+
 log = logging.getLogger(__name__)
 WORKER_NICE = 10  # the worker yields the CPU to the flight loop's process when both want it
 MAX_PENDING = 4
@@ -94,11 +96,14 @@ class CostlyWork:
         return self._pending
 
     async def run(self, fn: Callable[..., Any], *args: Any, timeout_s: float | None = None,
-                  operator: bool = False) -> Any:
+                  operator: bool | None = None) -> Any:
         """``fn(*args)`` in the worker; ``timeout_s``: this job's limit (default: the pool's).
         ``operator``: an operator's job (a replay, margins) may also take the places kept free
-        of the jobs anyone can cause (a plan preview: at most ``max_pending // 2`` of those)."""
+        of the jobs anyone can cause (a viewer's plan preview: at most ``max_pending // 2`` of
+        those); None: whether the request being handled carries the operator's token."""
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
+        if operator is None:
+            operator = operator_request.get()
         limit = self.max_pending if operator else max(1, self.max_pending // 2)
         with self._lock:
             if self._pending >= limit:
