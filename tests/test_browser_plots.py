@@ -101,19 +101,20 @@ def test_plots_have_units_and_shade_a_switch_and_the_card_compares_both_periods(
         page.wait_for_function("() => !document.getElementById('help-verdict').textContent.startsWith('Not known')")
         verdict = page.locator("#help-verdict").inner_text()
         assert "on and" in verdict and "off" in verdict and "° against" in verdict, verdict
-        rows = page.eval_on_selector_all("#help-rows tr", "rows => rows.map(r => [...r.children].map(c => c.textContent))")
+        rows, data = page.evaluate("() => [[...document.querySelectorAll('#help-rows tr')].map((r) => "
+                                   "[...r.children].map((c) => c.textContent)), window.__gustguard_helping.data]")
         by = {r[0]: r[1:] for r in rows}
         assert set(by) >= {"time flown", "attitude error RMS", "position error RMS", "true position error RMS"}, by
         for label in ("attitude error RMS", "position error RMS"):
             on, off = by[label]
             assert on != "—" and off != "—", by
-        data = page.evaluate("() => window.__gustguard_helping.data")
-        assert by["attitude error RMS"][1] == f"{data['off']['tilt_error_rms_deg']:.2f} °"
+        assert by["attitude error RMS"][1] == f"{data['off']['tilt_error_rms_deg']:.2f} °"  # the same poll's numbers
         assert data["switches"] >= 1
         if size == (1920, 1080):  # the guide's picture: on, off, and on again
             t_on = api_state(server)["t"]
             page.click("#comp-switch")
-            page.wait_for_function("(t) => window.__gustguard.state.t > t + 2.5 && "
+            page.click("#plots-win-60")
+            page.wait_for_function("(t) => window.__gustguard.state.t > t + 4 && "
                                    "document.querySelectorAll('#plot-att rect').length >= 3", arg=t_on)
             ARTIFACTS.mkdir(exist_ok=True)
             shot = ARTIFACTS / "plots.png"
