@@ -86,7 +86,8 @@ class AccessPolicy:
 # -- enforcement: one rule for every route -----------------------------------------------------
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 # Unsafe-method routes that change nothing and so stay open to viewers (exact paths).
-VIEWER_POSTS = frozenset({"/api/survey/plan"})  # a survey plan preview: computed and returned, nothing flown
+# a survey plan preview: computed and returned, nothing flown; a tab's own 3D-view camera mode
+VIEWER_POSTS = frozenset({"/api/survey/plan", "/api/view/camera"})
 UNAUTHORIZED_BODY = b'{"detail":"operator token required (Authorization: Bearer ...)"}'
 
 

@@ -39,6 +39,7 @@ VALID = {
     ("DELETE", "/api/view/session"): {"tab": "authtest-tab-0001"},
     ("POST", "/api/margins"): {"gains": {"obs_h": 20.0}},  # changes nothing, but operator only
     ("POST", "/api/mission/abort"): None,  # no mission flying: answers the (idle) status
+    ("PUT", "/api/sim/speedup"): {"speedup": 1.0},  # the pace it has: the other tests' timing stays as it is
 }
 # Operator routes other features may add; refused without a token like all others, but too
 # slow to run here with it (a survey flies for tens of seconds; the live survey's POST is run with

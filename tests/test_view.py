@@ -79,7 +79,7 @@ def test_the_panel_says_which_gains_a_replayed_record_lacks():
 def test_wind_estimate_arrow_lies_along_the_true_wind_arrow():
     """Steady 8 m/s wind from 300°: after the observer settles, the wind-estimate arrow points where
     the true-wind arrow does (within 10°) and is as long (within 10 %), both at the same scale."""
-    from app.view.scene import WIND_ARROW_M_PER_M_S, wind_estimate_arrow_ned
+    from app.view.scene import VIEW_DEFAULT_M, WIND_FULL_M_S, scaled_arrow, wind_estimate_arrow_ned
 
     loop = SimFlightLoop(LoopConfig(rate_hz=500.0, wind=WindConfig(model="constant", speed_m_s=8.0, gust_m_s=0.0,
                                                                    from_deg=300.0)))
@@ -90,7 +90,9 @@ def test_wind_estimate_arrow_lies_along_the_true_wind_arrow():
     tail, head = wind_estimate_arrow_ned(snap.true_position_ned_m, snap.wind_estimate.speed_m_s,
                                          snap.wind_estimate.from_deg)
     arrow = head - tail
-    true = np.asarray(snap.wind.true_ned_m_s[:2]) * WIND_ARROW_M_PER_M_S
+    w = np.asarray(snap.wind.true_ned_m_s, dtype=float)
+    t_tail, t_head = scaled_arrow(tail, w, float(np.linalg.norm(w)), WIND_FULL_M_S, VIEW_DEFAULT_M)
+    true = (t_head - t_tail)[:2]
     assert abs(np.linalg.norm(arrow[:2]) / np.linalg.norm(true) - 1.0) < 0.1
     angle = math.degrees(math.acos(np.dot(arrow[:2], true) / (np.linalg.norm(arrow[:2]) * np.linalg.norm(true))))
     assert angle < 10.0 and arrow[2] == 0.0

@@ -4,8 +4,8 @@ taken, check points and terrain, each a layer the operator switches with a check
 Under ``/mission`` in the viser scene:
 
 * ``/mission/terrain`` — the survey's terrain mesh (the river basin the photos look at);
-* ``/mission/plan`` — the planned lines (white);
-* ``/mission/check_points`` — where the report's DEM is checked (grey points);
+* ``/mission/plan`` — the planned lines (navy);
+* ``/mission/check_points`` — where the report's DEM is checked (small white points, under the footprints);
 * ``/mission/track`` — the TRUE flown track, cyan where compensation was on, orange where off
   (redrawn every ``TRACK_REDRAW_S``);
 * ``/mission/footprints/ph_NNNN`` — one node per photo as it is taken: the image's outline on
@@ -30,6 +30,7 @@ TILT_RED_DEG = 10.0
 TERRAIN_STRIDE = 5
 TRACK_REDRAW_S = 1.0
 TRACK_STRIDE = 20           # of the mission's 100 Hz samples: 5 Hz on screen
+PLAN_RGB = (25, 45, 130)  # navy: reads on the sky, the ground and the terrain
 COMP_ON_RGB = (60, 200, 255)
 COMP_OFF_RGB = (255, 140, 30)
 LAYERS = ("plan", "track", "footprints", "check points", "terrain")
@@ -93,6 +94,35 @@ class MissionLayer:
         self.footprints_drawn = 0
         self._photos_seen = 0
 
+    def extent_enu(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lo, hi) in viser's ENU of what the map view shows: the plan's lines and the flown
+        trajectory's segments (run-ins, turns) widened by half a photo footprint (the photos'
+        outlines), and the point the flight starts from and returns to; fixed for a mission, so
+        the map is framed once.
+        None before any mission."""
+        m = self.mission
+        if m is None:
+            return None
+        pts = [np.asarray(p, dtype=float) for line in m.plan.lines for p in line]
+        pts.append(np.asarray(m.start_ned, dtype=float))
+        for seg in getattr(getattr(m, "trajectory", None), "segments", ()):  # run-ins and turns past the lines
+            start = np.asarray(seg.start_ned, dtype=float)
+            pts += [start, start + seg.length_m * np.asarray(seg.unit_ned, dtype=float)]
+        enu = ned_to_viser(np.array(pts))
+        enu = enu[np.all(np.isfinite(enu), axis=1)]
+        if not len(enu):
+            return None
+        pad = 0.5 * max(float(m.plan.footprint_across_m), float(m.plan.footprint_along_m))
+        lo, hi = enu.min(axis=0), enu.max(axis=0)
+        lo[:2] -= pad
+        hi[:2] += pad
+        lo[2] = min(lo[2], 0.0)  # down to the ground the footprints lie on
+        return lo, hi
+
+    @property
+    def terrain_shown(self) -> bool:
+        return bool(self.nodes["terrain"]) and self.visible["terrain"]
+
     def node_names(self) -> dict[str, list[str]]:
         """The scene nodes per layer (tests: what the operator would see)."""
         return {k: [h.name for h in v] for k, v in self.nodes.items()}
@@ -130,13 +160,13 @@ class MissionLayer:
                                                         side="double", flat_shading=False))
             lines = np.array([[a, b] for a, b in mission.plan.lines], dtype=float)
             if lines.size:
-                self._add("plan", sc.add_line_segments("/mission/plan", v(lines), colors=(255, 255, 255),
-                                                       thickness=1.5, thickness_units="screen"))
+                self._add("plan", sc.add_line_segments("/mission/plan", v(lines), colors=PLAN_RGB,
+                                                       thickness=2.0, thickness_units="screen"))
             if mission.check_points is not None and len(mission.check_points):
-                pts = v(np.asarray(mission.check_points, dtype=float)) + (0.0, 0.0, 0.5)
+                pts = v(np.asarray(mission.check_points, dtype=float)) + (0.0, 0.0, 0.1)
                 self._add("check points", sc.add_point_cloud("/mission/check_points", pts.astype(np.float32),
-                                                             (170, 170, 170), point_size=2.0, point_shape="circle",
-                                                             precision="float32"))
+                                                             (235, 235, 235), point_size=0.35, point_shape="circle",
+                                                             point_shading="flat", precision="float32"))
 
     def _draw_new_photos(self) -> None:
         from app.survey.camera import footprint_corners

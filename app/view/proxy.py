@@ -9,8 +9,11 @@ page's operator login:
   ``/viser/t/<id>`` holding a random view-session id; ``DELETE /api/view/session`` ends it.
   ``<id>`` is the page tab's own random id, so only that tab's iframe carries the cookie
   (a viewer tab of the same browser does not, as the page's token is per tab too).
+* ``POST /api/view/camera`` ``{"tab", "mode"}`` (anyone: it only points that tab's own view)
+  sets the camera mode of the views embedded in tab ``<id>``; ``GET /api/view/camera?tab=<id>``
+  reads their cameras as the browsers report them;
 * ``WS /viser/t/<id>`` (the client's default WebSocket URL for the page ``/viser/t/<id>/``)
-  relays to viser; a valid session cookie of that tab, from the page's own origin, makes the
+  relays to viser, naming the tab in ``X-Gustguard-Tab``; a valid session cookie of that tab, from the page's own origin, makes the
   relay add ``X-Gustguard-Operator: <token>`` to its upstream handshake. The panel of that viser
   client (``DashboardView``) starts unlocked when that header passes the access policy: a
   direct connection to viser's port would need the token itself, exactly as typing it would.
@@ -29,11 +32,14 @@ from urllib.parse import urlsplit
 
 from fastapi import APIRouter, HTTPException, Request, Response, WebSocket
 from fastapi.responses import FileResponse
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field
 
 log = logging.getLogger(__name__)
 
 OPERATOR_HEADER = "X-Gustguard-Operator"
+TAB_HEADER = "X-Gustguard-Tab"  # the page tab a relayed view belongs to (its camera mode is set by that tab)
 FORWARDED_HEADER = "X-Forwarded-For"  # the browser's address, for the journal's "who"
 COOKIE = "gustguard_view"
 TAB_PATTERN = r"^[A-Za-z0-9_-]{8,64}$"
@@ -77,6 +83,13 @@ class ViewSessions:
             return self._by_id.get(sid) == tab
 
 
+class CameraModeRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    tab: str = Field(pattern=TAB_PATTERN, description="the page tab whose embedded 3D view it is")
+    mode: Literal["follow", "map", "free"] = Field(
+        description="follow: chase the aircraft · map: the whole survey from above · free: left to the operator")
+
+
 class ViewSessionRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     tab: str = Field(pattern=TAB_PATTERN, description="the page tab's random id (8–64 of A–Z a–z 0–9 _ -)")
@@ -107,6 +120,26 @@ def viser_proxy_router() -> APIRouter:
         response.delete_cookie(COOKIE, path=f"/viser/t/{body.tab}")
         return {"tab": body.tab, "operator": False}
 
+    def running_view(request: Request):
+        view = getattr(request.app.state, "view", None)
+        if view is None or view.server is None:
+            raise HTTPException(409, "the 3D view is not running")
+        return view
+
+    # a viewer may point its own tab's camera (auth.VIEWER_POSTS): it changes nothing but that view
+    @router.post("/api/view/camera", tags=["view"],
+                 summary="Camera mode of a page tab's embedded 3D view: follow, map or free (anyone: it is their view)")
+    def set_camera(body: CameraModeRequest, request: Request) -> dict:
+        ids = running_view(request).set_camera_mode(body.tab, body.mode)
+        return {"tab": body.tab, "mode": body.mode, "views": len(ids)}
+
+    @router.get("/api/view/camera", tags=["view"],
+                summary="The cameras of a page tab's embedded 3D views as their browsers report them (ENU)")
+    def get_camera(request: Request, tab: str) -> dict:
+        if not _TAB_RE.match(tab):
+            raise HTTPException(422, "tab: 8-64 of A-Z a-z 0-9 _ -")
+        return {"tab": tab, "views": running_view(request).camera_states(tab)}
+
     def page() -> FileResponse:
         return FileResponse(client_page(), media_type="text/html; charset=utf-8",
                             headers={"Cache-Control": "no-cache"})
@@ -128,6 +161,8 @@ def viser_proxy_router() -> APIRouter:
             await ws.close(code=1011, reason="the 3D view is not running")
             return
         headers = {FORWARDED_HEADER: ws.client.host} if ws.client else {}
+        if tab is not None:
+            headers[TAB_HEADER] = tab
         if (tab is not None and policy.enabled and sessions.valid(ws.cookies.get(COOKIE), tab)
                 and _same_origin(ws.headers.get("origin"), ws.headers.get("host"))):
             headers[OPERATOR_HEADER] = policy.token

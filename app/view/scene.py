@@ -1,5 +1,12 @@
 """The 3D scene: a quadrotor posed live, body axes, trail, ground grid, true-wind,
-observer-disturbance and wind-estimate arrows, labels with units. Reads snapshots only."""
+observer-disturbance and wind-estimate arrows, labels with units. Reads snapshots only.
+
+Made to be read at any distance: a sky background and a coloured ground plane (a screenshot
+is never an empty dark grid); the aircraft carries a tag of constant screen size (a viser label,
+drawn over everything) with its height and attitude above it and the wind below it, so the two
+never overlap; the arrows are sized to the view (``view_m``: how far the nearest tab's camera is
+from the aircraft) and clamped, so they neither vanish zoomed out nor run off the screen up close.
+"""
 from __future__ import annotations
 
 import math
@@ -15,11 +22,18 @@ ARM_M = 0.225  # default airframe's arm (display only)
 ROTOR_RADIUS_M = 0.11
 TRAIL_SEGMENTS = 300  # 60 s at TRAIL_HZ (each update resends the whole trail: ~7 KB)
 TRAIL_HZ = 5.0
-WIND_ARROW_M_PER_M_S = 0.2  # true wind: 6 m/s → 1.2 m
-PUSH_ARROW_M_PER_RAD_S2 = 0.04  # observer: 28 rad/s² (≈ 6 m/s steady wind) → 1.1 m
+# arrows: a fraction of the view distance at full scale, clamped there
+ARROW_MAX_OF_VIEW = 0.18
+WIND_FULL_M_S = 15.0  # true wind and wind estimate: this speed (and above) draws the longest arrow
+PUSH_FULL_RAD_S2 = 70.0  # observer: ≈ 15 m/s steady wind on the default airframe
+ARROW_SHAFT_OF_VIEW = 0.0025
+VIEW_DEFAULT_M = 9.0
+VIEW_MIN_M, VIEW_MAX_M = 1.5, 400.0
+SKY_TOP_RGB, SKY_HORIZON_RGB = (120, 165, 210), (222, 232, 240)
+GROUND_RGB = (150, 165, 140)
 TRUE_WIND_RGB = (0, 190, 255)  # cyan
 ESTIMATE_RGB = (255, 140, 0)  # orange
-TRAIL_RGB = (255, 230, 60)
+TRAIL_RGB = (200, 40, 160)  # magenta: reads on the sky, the ground and the terrain
 SETPOINT_RGB = (60, 220, 90)
 WIND_ESTIMATE_RGB = (200, 80, 255)  # violet: the translational observer's wind estimate
 
@@ -34,12 +48,37 @@ def disturbance_push_frd(delta_roll: float, delta_pitch: float) -> tuple[float, 
     return (-delta_pitch, delta_roll, 0.0)
 
 
-def wind_estimate_arrow_ned(pos_ned, speed_m_s: float, from_deg: float):
-    """(tail, head) in NED of the wind-estimate arrow: where the wind blows, at the true wind's scale."""
+def arrow_length_m(magnitude: float, full: float, view_m: float) -> float:
+    """An arrow's length: proportional up to ``full``, clamped at ARROW_MAX_OF_VIEW of the view."""
+    if not math.isfinite(magnitude) or magnitude <= 0.0:
+        return 0.0
+    return ARROW_MAX_OF_VIEW * view_m * min(magnitude / full, 1.0)
+
+
+def scaled_arrow(tail_ned, direction_ned, magnitude: float, full: float, view_m: float) -> np.ndarray:
+    """(tail, head) in NED: from ``tail`` along ``direction`` for arrow_length_m."""
+    d = np.asarray(direction_ned, dtype=float)
+    n = float(np.linalg.norm(d))
+    tail = np.asarray(tail_ned, dtype=float)
+    if not math.isfinite(n) or n < 1e-9:
+        return np.array([tail, tail + (0.0, 0.0, -1e-3)])
+    return np.array([tail, tail + d / n * arrow_length_m(magnitude, full, view_m)])
+
+
+def wind_estimate_arrow_ned(pos_ned, speed_m_s: float, from_deg: float, view_m: float = VIEW_DEFAULT_M):
+    """(tail, head) in NED of the wind-estimate arrow: where the wind blows, at the true wind's scale,
+    above the true-wind arrow."""
     toward = math.radians(from_deg + 180.0)
-    tail = np.asarray(pos_ned, dtype=float) + (0.0, 0.0, -0.85)  # above the true-wind arrow
-    head = tail + WIND_ARROW_M_PER_M_S * speed_m_s * np.array([math.cos(toward), math.sin(toward), 0.0])
+    tail = np.asarray(pos_ned, dtype=float) + (0.0, 0.0, -0.09 * view_m)
+    tail, head = scaled_arrow(tail, (math.cos(toward), math.sin(toward), 0.0), speed_m_s, WIND_FULL_M_S, view_m)
     return tail, head
+
+
+def sky_gradient(height_px: int = 64) -> np.ndarray:
+    """A (height, 2, 3) uint8 background: the sky from the top to a pale horizon."""
+    f = np.linspace(0.0, 1.0, height_px)[:, None]
+    rows = (1.0 - f) * np.array(SKY_TOP_RGB) + f * np.array(SKY_HORIZON_RGB)
+    return np.repeat(rows[:, None, :], 2, axis=1).astype(np.uint8)
 
 
 class QuadScene:
@@ -47,13 +86,16 @@ class QuadScene:
         self.server = server
         scene = server.scene
         scene.set_up_direction("+z")
-        scene.add_grid("/ground", width=60.0, height=60.0, plane="xy", cell_size=1.0, section_size=5.0)
-        scene.add_label("/ground/north", "N (+north)", position=tuple(ned_to_viser((6.0, 0.0, 0.0))),
-                        anchor="center-center")
-        scene.add_label("/ground/east", "E (+east)", position=tuple(ned_to_viser((0.0, 6.0, 0.0))),
-                        anchor="center-center")
-        scene.add_label("/ground/scale", "grid 1 m, sections 5 m", position=tuple(ned_to_viser((-6.0, -6.0, 0.0))),
-                        anchor="center-center")
+        scene.set_background_image(sky_gradient(), format="png")
+        scene.configure_default_lights(enabled=True, cast_shadow=False)
+        scene.add_light_hemisphere("/light_sky", sky_color=(235, 242, 255), ground_color=(120, 110, 90),
+                                   intensity=0.8)
+        self.ground = scene.add_grid("/ground", width=200.0, height=200.0, plane="xy", cell_size=5.0, section_size=25.0,
+                       cell_color=(120, 132, 112), section_color=(90, 100, 84), plane_color=GROUND_RGB,
+                       plane_opacity=1.0, position=(0.0, 0.0, -0.05))
+        scene.add_label("/ground/north", "N", position=tuple(ned_to_viser((25.0, 0.0, 0.0))), anchor="center-center")
+        scene.add_label("/ground/east", "E", position=tuple(ned_to_viser((0.0, 25.0, 0.0))), anchor="center-center")
+        self.view_m = VIEW_DEFAULT_M
 
         # The quad, drawn in its body frame FRD (x front, y right, z down).
         self.quad = scene.add_frame("/quad", show_axes=False)
@@ -70,90 +112,87 @@ class QuadScene:
                                color=(255, 90, 60) if front else (200, 200, 210), opacity=0.75,
                                position=(x, y, -0.035))
         scene.add_icosphere("/quad/nose", radius=0.025, color=(255, 40, 40), position=(0.1, 0.0, 0.0))
-        self.quad_label = scene.add_label("/quad/label", "quad (axes: red front, green right, blue down)",
-                                          position=(0.0, 0.0, -0.3), anchor="bottom-center")
+        # the tag: constant screen size, over everything; not a child of the quad (it does not tilt)
+        self.tag = scene.add_frame("/aircraft", show_axes=False)
+        self.quad_label = scene.add_label("/aircraft/label", "▼ aircraft", position=(0.0, 0.0, 0.25),
+                                          anchor="bottom-left", font_screen_scale=1.1)
+        self.wind_label = scene.add_label("/aircraft/wind", "wind", position=(0.0, 0.0, -0.25), anchor="top-left",
+                                          font_screen_scale=0.9)
 
         self.setpoint = scene.add_icosphere("/setpoint", radius=0.06, color=SETPOINT_RGB, opacity=0.6)
-        scene.add_label("/setpoint/label", "hold point", position=(0.0, 0.0, -0.12), anchor="top-center")
+        self.setpoint_label = scene.add_label("/setpoint/label", "hold point", position=(0.0, 0.0, -0.12),
+                                              anchor="top-center", visible=False)
         zero = np.zeros((TRAIL_SEGMENTS, 2, 3))
         self._trail = zero.copy()
         self._trail_primed = False
         self.trail = scene.add_line_segments("/trail", points=zero, colors=TRAIL_RGB, thickness=2.0,
                                              thickness_units="screen")
         stub = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, 0.01]]])
-        self.wind_arrow = scene.add_arrows("/wind_true", points=stub, colors=TRUE_WIND_RGB,
-                                           shaft_radius=0.025, head_radius=0.07, head_length=0.15)
-        self.wind_label = scene.add_label("/wind_true_label", "true wind", anchor="bottom-left")
+        self.wind_arrow = scene.add_arrows("/wind_true", points=stub, colors=TRUE_WIND_RGB, **_arrow_sizes(self.view_m))
         self.push_arrow = scene.add_arrows("/disturbance_estimate", points=stub, colors=ESTIMATE_RGB,
-                                           shaft_radius=0.025, head_radius=0.07, head_length=0.15)
-        self.push_label = scene.add_label("/disturbance_estimate_label", "observer", anchor="top-left")
+                                           **_arrow_sizes(self.view_m))
         self.wind_est_arrow = scene.add_arrows("/wind_estimate", points=stub, colors=WIND_ESTIMATE_RGB,
-                                               shaft_radius=0.025, head_radius=0.07, head_length=0.15)
-        self.wind_est_label = scene.add_label("/wind_estimate_label", "wind estimate", anchor="bottom-right")
+                                               **_arrow_sizes(self.view_m))
+        self._sized_for_m = self.view_m
 
     # -- fast: pose ---------------------------------------------------------
     def update_pose(self, snap: Snapshot) -> None:
-        p = ned_to_viser(_vehicle_position(snap))
+        p = tuple(ned_to_viser(_vehicle_position(snap)))
         with self.server.atomic():
-            self.quad.position = tuple(p)
+            self.quad.position = p
             self.quad.wxyz = attitude_to_viser(snap.q_wxyz)
+            self.tag.position = p
+
+    def set_view_distance(self, view_m: float) -> None:
+        """How far the nearest tab's camera is from the aircraft: the arrows' scale."""
+        if math.isfinite(view_m):
+            self.view_m = min(max(view_m, VIEW_MIN_M), VIEW_MAX_M)
 
     # -- slower: arrows, trail, labels ---------------------------------------
     def update_arrows(self, snap: Snapshot) -> None:
         pos_ned = np.asarray(_vehicle_position(snap), dtype=float)
+        view = self.view_m
         with self.server.atomic():
-            self.setpoint.position = tuple(ned_to_viser(snap.setpoint_ned_m))
+            if abs(view / self._sized_for_m - 1.0) > 0.2:  # zoomed: thicker or thinner arrows
+                self._sized_for_m = view
+                for arrow in (self.wind_arrow, self.push_arrow, self.wind_est_arrow):
+                    for name, value in _arrow_sizes(view).items():
+                        setattr(arrow, name, value)
+            sp = np.asarray(snap.setpoint_ned_m, dtype=float)
+            self.setpoint.position = tuple(ned_to_viser(sp))
+            far = bool(np.all(np.isfinite(sp))) and float(np.linalg.norm(sp - pos_ned)) > 0.15 * view
+            self.setpoint_label.visible = far  # beside the aircraft it would cover the aircraft's tag
             w = snap.wind.true_ned_m_s
             if w is not None:
-                tail = pos_ned + (0.0, 0.0, -0.35)  # a little above the quad
-                head = tail + WIND_ARROW_M_PER_M_S * np.asarray(w, dtype=float)
-                self.wind_arrow.points = ned_to_viser(np.array([[tail, head]]))
-                self.wind_label.position = tuple(ned_to_viser(head))
+                wv = np.asarray(w, dtype=float)
+                tail = pos_ned + (0.0, 0.0, -0.03 * view)  # a little above the quad
+                self.wind_arrow.points = ned_to_viser(scaled_arrow(tail, wv, float(np.linalg.norm(wv)),
+                                                                   WIND_FULL_M_S, view)[None])
             self.wind_arrow.visible = w is not None
-            self.wind_label.visible = w is not None
             e = snap.estimate
             if e is not None:
                 push = body_to_ned(snap.q_wxyz, disturbance_push_frd(e[0], e[1]))
                 push[2] = 0.0
-                tail = pos_ned + (0.0, 0.0, -0.6)
-                head = tail + PUSH_ARROW_M_PER_RAD_S2 * push
-                self.push_arrow.points = ned_to_viser(np.array([[tail, head]]))
-                self.push_label.position = tuple(ned_to_viser(head))
+                tail = pos_ned + (0.0, 0.0, -0.06 * view)
+                self.push_arrow.points = ned_to_viser(scaled_arrow(tail, push, float(np.hypot(push[0], push[1])),
+                                                                   PUSH_FULL_RAD_S2, view)[None])
             self.push_arrow.visible = e is not None
-            self.push_label.visible = e is not None
             self._update_wind_estimate_arrow(snap, pos_ned)
 
     def _update_wind_estimate_arrow(self, snap: Snapshot, pos_ned: np.ndarray) -> None:
         """The estimated wind, drawn like the true wind (where it blows, same scale), a little higher."""
         we = snap.wind_estimate
         if we is not None:
-            tail, head = wind_estimate_arrow_ned(pos_ned, we.speed_m_s, we.from_deg)
+            tail, head = wind_estimate_arrow_ned(pos_ned, we.speed_m_s, we.from_deg, self.view_m)
             self.wind_est_arrow.points = ned_to_viser(np.array([[tail, head]]))
-            self.wind_est_label.position = tuple(ned_to_viser(head))
         self.wind_est_arrow.visible = we is not None
-        self.wind_est_label.visible = we is not None
 
     def update_trail(self, snap: Snapshot) -> None:
         self._append_trail(np.asarray(_vehicle_position(snap), dtype=float))
 
     def update_labels(self, snap: Snapshot) -> None:
-        w = snap.wind.true_ned_m_s
-        if w is not None:
-            speed = math.hypot(w[0], w[1])
-            self.wind_label.text = (f"true wind {kmh(speed):.0f} km/h from {from_bearing_deg(w[0], w[1]):03.0f}°"
-                                    if speed > 0.05 else "true wind calm")
-        e = snap.estimate
-        if e is not None:
-            push = body_to_ned(snap.q_wxyz, disturbance_push_frd(e[0], e[1]))
-            mag = math.hypot(push[0], push[1])
-            self.push_label.text = (f"observer δ̂ {mag:.1f} rad/s², as if from {from_bearing_deg(push[0], push[1]):03.0f}°"
-                                    if mag > 0.05 else "observer δ̂ ≈ 0")
-        we = snap.wind_estimate
-        if we is not None:
-            self.wind_est_label.text = (f"wind estimate {kmh(we.speed_m_s):.0f} km/h from {we.from_deg:03.0f}°"
-                                        + ("" if we.valid else " (not valid now)"))
-        r, p, y = (math.degrees(a) for a in snap.attitude_rad)
-        self.quad_label.text = f"roll {r:+.1f}°  pitch {p:+.1f}°  yaw {y:+.0f}°"
+        self.quad_label.text = aircraft_text(snap)
+        self.wind_label.text = wind_text(snap)
 
     def clear_trail(self) -> None:
         self._trail_primed = False
@@ -168,6 +207,37 @@ class QuadScene:
             self._trail[-1, 0] = self._trail[-2, 1]
             self._trail[-1, 1] = p
         self.trail.points = self._trail.copy()
+
+
+def aircraft_text(snap: Snapshot) -> str:
+    """The aircraft's tag: what it is, its height above the start and its tilt."""
+    r, p, _y = (math.degrees(a) for a in snap.attitude_rad)
+    height = -_vehicle_position(snap)[2]
+    text = f"▼ aircraft  {height:.0f} m up  roll {r:+.0f}°  pitch {p:+.0f}°" if math.isfinite(height) \
+        else "▼ aircraft"
+    if snap.status == "starting":
+        text += "  (starting)"
+    return text
+
+
+def wind_text(snap: Snapshot) -> str:
+    """Below the tag: the wind now (blue arrow) and the onboard estimate of it (violet)."""
+    parts = []
+    w = snap.wind.true_ned_m_s
+    if w is not None:
+        speed = math.hypot(w[0], w[1])
+        parts.append(f"wind {kmh(speed):.0f} km/h from {from_bearing_deg(w[0], w[1]):03.0f}°" if speed > 0.05
+                     else "wind calm")
+    we = snap.wind_estimate
+    if we is not None:
+        parts.append(f"estimated {kmh(we.speed_m_s):.0f} km/h from {we.from_deg:03.0f}°"
+                     + ("" if we.valid else " (not valid yet)"))
+    return "  ·  ".join(parts) or "wind: not known"
+
+
+def _arrow_sizes(view_m: float) -> dict:
+    r = ARROW_SHAFT_OF_VIEW * view_m
+    return {"shaft_radius": r, "head_radius": 2.4 * r, "head_length": 6.0 * r}
 
 
 def _vehicle_position(snap: Snapshot):
