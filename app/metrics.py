@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from sim.kernel import compiled
 
 AXES = ("roll", "pitch", "yaw")
 
@@ -28,7 +28,7 @@ def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
 
 
-@njit(cache=True)
+@compiled
 def _mean_square_norm(a, b, a0, b0):
     """mean((a − a0)² + (b − b0)²), summed in four running totals (sample i into total i mod 4) added
     at the end: one pass over two columns of a record, without numpy's temporary arrays."""
