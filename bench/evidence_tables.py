@@ -100,7 +100,7 @@ def render_dem(s: dict) -> str:
     by = s.get("seeds_by_nav_sigma_m") or {}
     counts = ", ".join(f"σ {float(k):g} m: {len(v)}" for k, v in by.items()) or str(len(seeds))
     lines = [f"*DEM at 224 check points, {s['config']}, seeds {seeds[0]}–{seeds[-1]} (paired seeds {counts}; "
-             f"PID → compensation {comp.get('observer', '')} h {comp.get('h', '')}); absolute = against the true heights, relative = after the check-point "
+             f"PID → compensation {comp.get('observer', '')} h {comp.get('h', 0):g}); absolute = against the true heights, relative = after the check-point "
              f"errors' least-squares plane (offset and tilt) is removed{_quick(s)}.*", "",
              "| GNSS | camera parameters | absolute vertical RMSE, median | improvement [95 % CI] | wins | "
              "relative vertical RMSE, median | improvement [95 % CI] | wins |", "|---|---|---|---|---|---|---|---|"]
