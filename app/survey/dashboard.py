@@ -105,8 +105,12 @@ SurveySettings = _settings_model()
 
 
 def plan_preview(config: SurveyConfig) -> dict:
+    from .advice import load_dem_evidence, processing_advice
+
     plan = config.plan()
     return {"plan": plan_summary(plan),
+            # which processing the measured evidence supports for this GNSS and mount (app/survey/advice.py)
+            "advice": processing_advice(config.nav_sigma_m, config.mount, load_dem_evidence()),
             "lines": [[list(a), list(b)] for a, b in plan.lines],
             "triggers": [{"index": t.index, "line": t.line_index, "ned": list(t.position_ned)}
                          for t in plan.triggers]}
@@ -182,6 +186,9 @@ def survey_job(config: SurveyConfig) -> dict:
     plan, terrain, checks, runs = fly_runs(config)
     result = summarize(config, plan, runs)
     result["pipelines"] = compare_pipelines(runs, checks)
+    from .advice import load_dem_evidence, processing_advice
+
+    result["advice"] = processing_advice(config.nav_sigma_m, config.mount, load_dem_evidence())
     result["wall_seconds"] = time.perf_counter() - wall0
     detail = {("on" if r.compensation else "off"): run_detail(r, plan, terrain, TRACK_STRIDE) for r in runs}
     V, F = terrain.mesh(stride=TERRAIN_STRIDE)
