@@ -150,10 +150,11 @@ def main() -> int:
     ap.add_argument("--plans", type=int, default=100)
     ap.add_argument("--surveys", type=int, default=5)
     ap.add_argument("--big-rows", type=int, default=174_000, help="rows of the long session replayed")
+    ap.add_argument("--start-timeout", type=float, default=180.0, help="s to wait for the server (a loaded box)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
-    srv = ServerProcess().start()
+    srv = ServerProcess().start(timeout_s=args.start_timeout)
     out: dict = {"duration_s": args.duration}
     try:
         op = httpx.Client(base_url=srv.base, headers=srv.auth, timeout=120.0)
