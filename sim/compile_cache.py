@@ -10,7 +10,8 @@ folder, so everything recompiles once; unchanged sources load the cache.
 
 ``<base>`` is ``$NUMBA_CACHE_DIR`` when the user set it, else ``$XDG_CACHE_HOME/gustguard/numba``
 (``~/.cache/gustguard/numba``), else a folder under the system's temporary one when neither is
-writable. Only the ``KEEP_FOLDERS`` most recently used hash folders are kept.
+writable. Only the ``KEEP_FOLDERS`` most recently used hash folders are kept, and any used in the
+last hour.
 """
 from __future__ import annotations
 
@@ -19,17 +20,20 @@ import os
 import re
 import shutil
 import tempfile
+import time
 from collections.abc import Iterable, MutableMapping
 from pathlib import Path
 
 KEEP_FOLDERS = 3
+IDLE_S = 3600.0  # a hash folder used this recently is never pruned
 FOLDER_PREFIX = "gustguard-"
 # set next to NUMBA_CACHE_DIR, so that a child process recognises the hash folder it inherits
 BASE_ENV = "GUSTGUARD_NUMBA_CACHE_BASE"
 
 _FOLDER_RE = re.compile(re.escape(FOLDER_PREFIX) + r"[0-9a-f]{16}")
-_COMPILES_RE = re.compile(rb"^[ \t]*(?:from|import)[ \t]+(?:numba|llvmlite|sim\.kernel)\b"
-                          rb"|^[ \t]*from[ \t]+sim[ \t]+import[^\n]*\bkernel\b", re.M)
+# an import of one of these marks a file that compiles code (or defines how numba compiles it)
+_COMPILES_MARKS = (b"from numba", b"import numba", b"from llvmlite", b"import llvmlite", b"from sim.kernel import",
+                   b"import sim.kernel")
 _IMPORT_RE = re.compile(rb"^[ \t]*(?:from[ \t]+(\.*[\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)"
                         rb"|import[ \t]+([^\n]*))", re.M)
 
@@ -44,7 +48,7 @@ def package_roots() -> tuple[Path, ...]:
 
 
 def _imported_files(module_of: str, text: bytes, files: dict[str, str]) -> set[str]:
-    """The files among ``files`` (dotted module name -> path) that module ``module_of`` imports, at any
+    """The modules among ``files`` (dotted module name -> path) that module ``module_of`` imports, at any
     indentation."""
     package = module_of.split(".")[:-1] if not files[module_of].endswith("__init__.py") else module_of.split(".")
     found: set[str] = set()
@@ -88,8 +92,7 @@ def _compiled_texts(roots: list[Path]) -> dict[str, bytes]:
     for module, path in files.items():
         with open(path, "rb") as f:
             texts[module] = f.read()
-    todo = [m for m, text in texts.items()
-            if (b"numba" in text or b"llvmlite" in text or b"kernel" in text) and _COMPILES_RE.search(text)]
+    todo = [m for m, text in texts.items() if any(mark in text for mark in _COMPILES_MARKS)]
     seen = set(todo)
     while todo:
         module = todo.pop()
@@ -138,15 +141,29 @@ def _bases(environ: MutableMapping[str, str]) -> list[Path]:
     return [(Path(xdg) if xdg else Path.home() / ".cache") / "gustguard" / "numba", fallback]
 
 
-def prune(base: Path, keep: Path, keep_n: int = KEEP_FOLDERS) -> list[Path]:
-    """Remove the hash folders under ``base`` but ``keep`` and the ``keep_n - 1`` most recently used
-    others; return the removed ones. Folders of other names are left alone."""
+def _last_used_s(folder: Path) -> float:
+    """When ``folder`` was last chosen (``configure`` touches it) or written to (numba writes into its
+    subfolders)."""
+    times = [folder.stat().st_mtime]
+    with os.scandir(folder) as entries:
+        times += [e.stat().st_mtime for e in entries if e.is_dir()]
+    return max(times)
+
+
+def prune(base: Path, keep: Path, keep_n: int = KEEP_FOLDERS, idle_s: float = IDLE_S) -> list[Path]:
+    """Remove the hash folders under ``base`` but ``keep``, the ``keep_n - 1`` most recently used others
+    and any used in the last ``idle_s`` seconds (a process still running may write there); return the
+    removed ones. Folders of other names are left alone."""
+    used: list[tuple[float, Path]] = []
     try:
-        others = [p for p in base.iterdir() if p != keep and _FOLDER_RE.fullmatch(p.name) and p.is_dir()]
+        for p in base.iterdir():
+            if p != keep and _FOLDER_RE.fullmatch(p.name) and p.is_dir():
+                used.append((_last_used_s(p), p))
     except OSError:
         return []
-    others.sort(key=lambda p: p.stat().st_mtime, reverse=True)
-    removed = others[max(keep_n - 1, 0):]
+    used.sort(reverse=True)
+    now = time.time()
+    removed = [p for t, p in used[max(keep_n - 1, 0):] if now - t > idle_s]
     for p in removed:
         shutil.rmtree(p, ignore_errors=True)
     return removed

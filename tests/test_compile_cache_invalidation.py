@@ -108,14 +108,17 @@ def test_edited_callee_recompiles_the_caller_and_unchanged_sources_load(tmp_path
     assert Path(edited["cache_dir"]) != folder and Path(edited["cache_dir"]).parent == base
 
 
+def _hash_folder(base: Path, n: int, age_s: float) -> Path:
+    p = base / f"gustguard-{n:016x}"
+    (p / "sub").mkdir(parents=True)
+    t = time.time() - age_s
+    for q in (p / "sub", p):
+        os.utime(q, (t, t))
+    return p
+
+
 def test_prune_keeps_the_newest_hash_folders_and_nothing_else_is_touched(tmp_path):
-    now = time.time()
-    olds = []
-    for age_days in range(5):
-        p = tmp_path / f"gustguard-{age_days:016x}"
-        (p / "sub").mkdir(parents=True)
-        os.utime(p, (now - 86400 * age_days, now - 86400 * age_days))
-        olds.append(p)
+    olds = [_hash_folder(tmp_path, n, 86400.0 * (n + 1)) for n in range(5)]  # used 1..5 days ago
     foreign = tmp_path / "someone-else"
     foreign.mkdir()
     current = tmp_path / "gustguard-ffffffffffffffff"
@@ -124,6 +127,18 @@ def test_prune_keeps_the_newest_hash_folders_and_nothing_else_is_touched(tmp_pat
     assert sorted(removed) == sorted(olds[2:])
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([olds[0].name, olds[1].name, current.name,
                                                                  foreign.name])
+
+
+def test_prune_spares_a_folder_used_in_the_last_hour(tmp_path):
+    """A long run started from older sources may still be writing into its folder."""
+    recent = _hash_folder(tmp_path, 1, 600.0)
+    idle = _hash_folder(tmp_path, 2, 7200.0)
+    written_now = _hash_folder(tmp_path, 3, 86400.0)
+    os.utime(written_now / "sub")  # numba just saved a function there
+    current = tmp_path / "gustguard-ffffffffffffffff"
+    current.mkdir()
+    assert compile_cache.prune(tmp_path, current, keep_n=1) == [idle]
+    assert recent.is_dir() and written_now.is_dir()
 
 
 def test_the_hash_covers_the_kernels_their_callers_and_the_constants_they_import():
