@@ -140,7 +140,8 @@ def test_every_control_has_an_accessible_name(page):
     assert page.get_by_role("spinbutton", name="side overlap (%)").count() == 1
     assert page.get_by_role("spinbutton", name="mean (km/h)").count() == 1
     assert page.get_by_role("button", name="Back to live").count() == 1
-    assert page.get_by_role("combobox", name="speed").count() == 1  # the replay speed
+    assert page.locator("#card-replay").get_by_role("combobox", name="speed").count() == 1  # the replay speed
+    assert page.get_by_role("combobox", name="simulator speed").count() == 1  # the simulator's pace (status bar)
     show.evaluate("(el) => el.remove()")
 
 
