@@ -256,8 +256,7 @@ class DashboardView:
                         self.survey_layer.sync(self.survey)
                     if self.mission_layer is not None:
                         self.mission_layer.sync(self.source)
-                        # the survey's terrain is the ground then (the flat plane would cut through it)
-                        self.scene.ground.visible = not self.mission_layer.terrain_shown
+                        self.scene.ground.position = (0.0, 0.0, self.mission_layer.ground_z_m())
                     self.scene.update_labels(snap)
                 self.updates += 1
             except Exception:  # the view must never die silently, nor take the server down

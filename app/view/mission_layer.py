@@ -56,6 +56,7 @@ class MissionLayer:
         self.mission = None              # the LiveMission drawn
         self.nodes: dict[str, list] = {name: [] for name in LAYERS}
         self.footprints_drawn = 0        # photos whose footprint is in the scene
+        self.terrain_floor_m = 0.0       # the lowest point of the survey's terrain (ENU z)
         self._photos_seen = 0
         self._track_at = 0.0
         self.visible = {name: True for name in LAYERS}
@@ -123,6 +124,11 @@ class MissionLayer:
     def terrain_shown(self) -> bool:
         return bool(self.nodes["terrain"]) and self.visible["terrain"]
 
+    def ground_z_m(self) -> float:
+        """Where the scene's ground plane goes: just under the survey's terrain while it is shown
+        (it would cut through it), else at 0."""
+        return self.terrain_floor_m - 0.5 if self.terrain_shown else -0.05
+
     def node_names(self) -> dict[str, list[str]]:
         """The scene nodes per layer (tests: what the operator would see)."""
         return {k: [h.name for h in v] for k, v in self.nodes.items()}
@@ -155,6 +161,7 @@ class MissionLayer:
         with self.server.atomic():
             if mission.terrain is not None:
                 V, F = mission.terrain.mesh(stride=TERRAIN_STRIDE)
+                self.terrain_floor_m = float(np.min(v(V)[:, 2]))
                 self._add("terrain", sc.add_mesh_simple("/mission/terrain", v(V).astype(np.float32),
                                                         np.asarray(F, dtype=np.uint32), color=(110, 140, 100),
                                                         side="double", flat_shading=False))

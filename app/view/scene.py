@@ -161,7 +161,8 @@ class QuadScene:
             sp = np.asarray(snap.setpoint_ned_m, dtype=float)
             self.setpoint.position = tuple(ned_to_viser(sp))
             far = bool(np.all(np.isfinite(sp))) and float(np.linalg.norm(sp - pos_ned)) > 0.15 * view
-            self.setpoint_label.visible = far  # beside the aircraft it would cover the aircraft's tag
+            flying = snap.mission is not None and snap.mission.state == "flying"  # then it is the path's reference
+            self.setpoint_label.visible = far and not flying  # beside the aircraft it would cover its tag
             w = snap.wind.true_ned_m_s
             if w is not None:
                 wv = np.asarray(w, dtype=float)
