@@ -173,29 +173,31 @@ def test_the_mission_is_flown_with_photos_and_goes_on_without_the_gcs(link):
             if m.seq == 4 and not state["silenced"]:  # the end of line 1: the ground station goes quiet
                 state["silenced"] = True
                 gcs.heartbeats = False
-        elif t == "CAMERA_FEEDBACK":
+        elif t == "CAMERA_IMAGE_CAPTURED":  # what a real PX4's GCS link carries (no CAMERA_FEEDBACK)
             photos.append(m)
-        elif t == "CAMERA_TRIGGER":
-            triggers.append(m.seq)
+        elif t in ("CAMERA_FEEDBACK", "CAMERA_TRIGGER"):
+            triggers.append(m)
         elif t == "STATUSTEXT" and "GCS link lost" in m.text:
             gcs_lost.append(m.text)
             gcs.heartbeats = True  # and comes back
-        return t == "MISSION_ITEM_REACHED" and m.seq == layout.final_seq
+        # the last item, a NAV_LOITER_UNLIM, is never reported reached by PX4: the one before it ends the run
+        return t == "MISSION_ITEM_REACHED" and m.seq == layout.final_seq - 1
     done = gcs.pump(90.0, until=watch)
     assert done is not None, (reached, len(photos), vehicle.log()[-2000:])
-    assert reached == list(range(len(items))), reached  # every item, in order
+    assert reached == list(range(len(items) - 1)), reached  # every item, in order
     assert gcs_lost and "mission continues" in gcs_lost[0], gcs_lost
     assert abs(len(photos) - PLAN.photo_count) <= 1, (len(photos), PLAN.photo_count)
-    assert [p.img_idx for p in photos] == list(range(1, len(photos) + 1)) and triggers == [p.img_idx for p in photos]
+    assert [p.image_index for p in photos] == list(range(len(photos))) and not triggers
+    assert all(p.capture_result == 1 for p in photos)
     planned = PLAN.trigger_positions_ned()
     for p in photos:  # each photo near a planned trigger point, at the survey altitude
-        n, e = ne_from_latlon(p.lat * 1e-7, p.lng * 1e-7, HOME_LAT_DEG, HOME_LON_DEG)
+        n, e = ne_from_latlon(p.lat * 1e-7, p.lon * 1e-7, HOME_LAT_DEG, HOME_LON_DEG)
         nearest = min(math.hypot(n - q[0], e - q[1]) for q in planned)
-        assert nearest < 1.5 and abs(p.alt_rel - PLAN.altitude_m) < 1.0, (n, e, p.alt_rel, nearest)
+        assert nearest < 1.5 and abs(p.relative_alt * 1e-3 - PLAN.altitude_m) < 1.0, (n, e, p.relative_alt, nearest)
     hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.type != mavlink.MAV_TYPE_GCS, 3.0)
     assert px4.decode_custom_mode(hb.custom_mode) == px4.MODE_MISSION  # holds at the end, still in the mission
     cur = gcs.wait("MISSION_CURRENT", timeout=3.0)
-    assert cur.seq == layout.final_seq and cur.mission_state == mavlink.MISSION_STATE_COMPLETE
+    assert cur.seq == layout.final_seq and cur.mission_state == mavlink.MISSION_STATE_ACTIVE  # (PX4 says no more)
     end = PLAN.lines[-1][1]  # it settles there (passing the end at speed, it comes back)
     lp = gcs.wait("LOCAL_POSITION_NED", lambda m: math.hypot(m.x - end[0], m.y - end[1]) < 1.0
                   and abs(m.z - end[2]) < 1.0, timeout=10.0)

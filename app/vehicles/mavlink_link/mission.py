@@ -64,7 +64,9 @@ MODE_RETRY_S = 0.5  # PX4's mission mode, refused while it checks a new mission:
 MODE_RETRY_FOR_S = 10.0  # for up to this long (a real PX4 took < 2 s)
 MODE_TRY_CONFIRM_S = 1.5  # each try waits this long for the heartbeat (1 Hz) to show the mode
 FOLLOWED_MESSAGES = PROTOCOL_MESSAGES + ("MISSION_CURRENT", "MISSION_ITEM_REACHED", "CAMERA_FEEDBACK",
-                                          "CAMERA_TRIGGER")
+                                          "CAMERA_TRIGGER", "CAMERA_IMAGE_CAPTURED")
+LOITER_DONE_M = 2.0  # at the final NAV_LOITER_UNLIM, within this (horizontally) ...
+LOITER_DONE_S = 3.0  # ... for this long: done (PX4 never reports a loiter-unlimited item reached)
 MISSION_MODE = {modes.PX4: "AUTO.MISSION", modes.ARDUPILOT: "AUTO"}
 HOLD_MODE = {modes.PX4: "AUTO.LOITER", modes.ARDUPILOT: "LOITER"}
 ARDUPILOT_ARMABLE = ("STABILIZE", "ALT_HOLD", "LOITER", "POSHOLD", "GUIDED", "AUTO")
@@ -88,7 +90,8 @@ class MissionClient(MissionTransfer):
         self.photos: list[MissionPhoto] = []
         self._img_seen: set[int] = set()
         self._trig_seen: set[int] = set()  # CAMERA_TRIGGER seq numbers of this mission
-        self._feedback_seen = False  # the vehicle sends CAMERA_FEEDBACK (ArduPilot): CAMERA_TRIGGER not counted
+        self._feedback_seen = False
+        self._at_end_since: Optional[float] = None  # the vehicle sends CAMERA_FEEDBACK (ArduPilot): CAMERA_TRIGGER not counted
         self._img_max = 0
         self._img_base = 0
         self._flown_m = 0.0
@@ -166,8 +169,9 @@ class MissionClient(MissionTransfer):
             self._feedback_seen = True
             if self._state in ("flying", "uploading") or (self._state == "done" and msg.img_idx > self._img_max):
                 self._photo(msg)
-        elif t == "CAMERA_TRIGGER" and not self._feedback_seen and self._state in ("flying", "done"):
-            self._triggered(msg)  # PX4 reports its photos with CAMERA_TRIGGER only
+        elif t in ("CAMERA_TRIGGER", "CAMERA_IMAGE_CAPTURED") and not self._feedback_seen \
+                and self._state in ("flying", "done"):
+            self._triggered(msg)  # PX4: CAMERA_IMAGE_CAPTURED on its GCS link, CAMERA_TRIGGER on others
 
     def tick(self, now: float) -> None:
         """From the source's I/O tick: the vehicle leaving the mission mode; a reconnection to pick up."""
@@ -183,11 +187,29 @@ class MissionClient(MissionTransfer):
                 elif now - self._left_mode_since > LEFT_MODE_S:
                     self._state = "aborted"
                     src.alert(f"mission aborted: the vehicle left {MISSION_MODE[self.kind]} (now {mode})")
+        if self._state == "flying" and self._holding_at_the_end(now):
+            self._finish(f"holding at the last item for {LOITER_DONE_S:g} s")
         if src.link.reconnect_count != self._reconnects_seen:
             self._reconnects_seen = src.link.reconnect_count
             if self._state == "flying" and not self._resyncing:
                 self._resyncing = True
                 threading.Thread(target=self._resync, name="gustguard-mission-resync", daemon=True).start()
+
+    def _holding_at_the_end(self, now: float) -> bool:
+        """At the final NAV_LOITER_UNLIM (current, within LOITER_DONE_M) for LOITER_DONE_S."""
+        lay = self.layout
+        at_end = False
+        if lay is not None and self.current_seq == lay.final_seq and self.items \
+                and self.items[-1].command == mi.NAV_LOITER_UNLIM and lay.ned_of_item[-1] is not None:
+            pos = self.src.snapshot().position_ned_m
+            end = lay.ned_of_item[-1]
+            at_end = math.hypot(pos[0] - end[0], pos[1] - end[1]) < LOITER_DONE_M
+        if not at_end:
+            self._at_end_since = None
+            return False
+        if self._at_end_since is None:
+            self._at_end_since = now
+        return now - self._at_end_since >= LOITER_DONE_S
 
     def _finish(self, why: str) -> None:
         if self._state != "done":
@@ -195,20 +217,33 @@ class MissionClient(MissionTransfer):
             self.src.alert(f"mission done: {why}")
 
     def _triggered(self, trig) -> None:
-        """A photo from CAMERA_TRIGGER (no position of its own: where the vehicle is now)."""
-        seq = int(trig.seq)
-        if seq in self._trig_seen:
+        """A photo from PX4's CAMERA_IMAGE_CAPTURED (where and how it was taken) or CAMERA_TRIGGER (no
+        position of its own: where the vehicle is now), counted once by its index."""
+        captured = trig.get_type() == "CAMERA_IMAGE_CAPTURED"
+        key = (trig.get_type(), int(trig.image_index if captured else trig.seq))
+        if key in self._trig_seen or (captured and trig.capture_result != 1):
             return
-        self._trig_seen.add(seq)
+        if any(k[0] != key[0] for k in self._trig_seen):
+            return  # the vehicle reports both: count one kind only
+        self._trig_seen.add(key)
         self._img_max = self._img_base + len(self._trig_seen)
         snap = self.src.snapshot()
         roll, pitch, yaw = snap.attitude_rad
+        position = tuple(snap.position_ned_m)
+        if captured and self.home is not None and (trig.lat or trig.lon):
+            n, e = ne_from_latlon(trig.lat * 1e-7, trig.lon * 1e-7, self.home.lat_deg, self.home.lon_deg)
+            position = (n, e, -trig.relative_alt * 1e-3)
+            w, x, y, z = trig.q
+            roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+            pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+            yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
         tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch)))))
         line = 0
         if self.layout is not None and self.current_seq is not None and self.current_seq < len(self.layout.line_of_item):
             line = self.layout.line_of_item[self.current_seq]
-        self.photos.append(MissionPhoto(index=len(self._trig_seen) - 1, line=line, t_s=trig.time_usec * 1e-6,
-                                        position_ned_m=tuple(snap.position_ned_m), attitude_rad=(roll, pitch, yaw),
+        t_s = trig.time_boot_ms * 1e-3 if captured else trig.time_usec * 1e-6
+        self.photos.append(MissionPhoto(index=len(self._trig_seen) - 1, line=line, t_s=t_s,
+                                        position_ned_m=position, attitude_rad=(roll, pitch, yaw),
                                         tilt_deg=tilt, rotation_deg=None, compensation=bool(snap.compensation)))
 
     def _photo(self, fb) -> None:
@@ -272,6 +307,7 @@ class MissionClient(MissionTransfer):
             self._eta_s = None
             self._seen_mission_mode = False
             self._left_mode_since = None
+            self._at_end_since = None
             self._abort_requested = False
             self._reconnects_seen = src.link.reconnect_count
             self._state, self._started_once = "uploading", True

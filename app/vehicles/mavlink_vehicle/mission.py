@@ -36,8 +36,10 @@ YAW_RATE_RAD_S.
 
 Camera (only with one configured, ``VehicleConfig.camera``): DO_SET_CAM_TRIGG_DIST d (param3 = 1: one photo at once) fires a photo whenever the vehicle's
 horizontal position is d from the last photo's, in any mode while in the air, until d = 0 (ArduPilot's
-behaviour). Each photo sends CAMERA_TRIGGER and CAMERA_FEEDBACK (position, attitude estimate,
-img_idx counted from 1 since the mission was uploaded).
+behaviour). Each photo sends CAMERA_TRIGGER and CAMERA_FEEDBACK (ArduPilot; position, attitude estimate,
+img_idx counted from 1 since the mission was uploaded) or CAMERA_IMAGE_CAPTURED (PX4, image_index from 0),
+as the real firmware's GCS link does. A final NAV_LOITER_UNLIM is reported reached (and the mission
+complete) on ArduPilot only: a real PX4 just holds there.
 
 Link loss: the mission goes on (``failsafe``: the GCS-loss hold applies to the manual/guided modes
 only), as ArduPilot with its default FS_GCS_ENABLE = 0 (and with 2, "continue in AUTO") and PX4 with
@@ -56,7 +58,7 @@ from app.control.firmware import Setpoint
 from app.control.observers import wrap_pi
 from app.vehicles import mission_items as mi
 from app.vehicles import px4_modes as px4
-from app.vehicles.coordinates import latlon_from_ne
+from app.vehicles.coordinates import euler_to_quat, latlon_from_ne
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle import flavour
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, finite
@@ -412,10 +414,11 @@ class VehicleMission:
             self._setpoint(v, self.hold_ned, (0.0, 0.0, 0.0), None)
             if not self.loiter_reached and math.dist(pos, self.hold_ned) < LOITER_RADIUS_M:
                 self.loiter_reached = True
-                v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
-                self.finished = True  # a NAV_LOITER_UNLIM never completes: the mission ends here
-                v.statustext("mission complete: loitering", SEV_INFO)
-                self.send_current(v)
+                if flavour.is_ardupilot(v):  # (a real PX4 never reports a loiter-unlimited item reached)
+                    v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
+                    self.finished = True  # a NAV_LOITER_UNLIM never completes: the mission ends here
+                    v.statustext("mission complete: loitering", SEV_INFO)
+                    self.send_current(v)
             return
         start = self.leg_start or pos
         vec = (target[0] - start[0], target[1] - start[1], target[2] - start[2])
@@ -476,6 +479,13 @@ class VehicleMission:
         c = v.config
         lat, lon = latlon_from_ne(m.pos_n_m, m.pos_e_m, c.home_lat_deg, c.home_lon_deg)
         us = v.time_usec
+        if not flavour.is_ardupilot(v):  # a real PX4's GCS link carries CAMERA_IMAGE_CAPTURED, not the others
+            q = euler_to_quat(m.roll_rad, m.pitch_rad, m.yaw_rad)
+            v.queue_out([mavlink.MAVLink_camera_image_captured_message(
+                v.time_boot_ms, v.epoch_unix_us(), 0, int(round(lat * 1e7)), int(round(lon * 1e7)),
+                int(round((c.home_alt_amsl_m - m.pos_d_m) * 1000)), int(round(-m.pos_d_m * 1000)), list(q),
+                self.img_idx - 1, 1, b"")])
+            return
         v.queue_out([
             mavlink.MAVLink_camera_trigger_message(us, self.img_idx),
             mavlink.MAVLink_camera_feedback_message(
