@@ -241,10 +241,11 @@ def run_px4(build: Path, camera: bool, args) -> None:
             say(f"  connected {time.monotonic() - sitl.t0:.1f} s after start, system {src.link.target}")
             poll(lambda: src.home_from_vehicle, 60.0)
             probe_early_upload(src, "px4", sitl)
-            if vehicle_actions(src, "px4"):
-                survey(src, camera, None)
-                r = src.land()
-                say(f"  land: acknowledged {r.acknowledged}, confirmed {r.confirmed}")
+            if not vehicle_actions(src, "px4"):
+                say("  (the survey starts from wherever the vehicle is: PX4 takes off with the mission's NAV_TAKEOFF)")
+            survey(src, camera, None)
+            r = src.land()
+            say(f"  land: acknowledged {r.acknowledged}, confirmed {r.confirmed}")
         finally:
             src.stop()
             sitl.stop()
