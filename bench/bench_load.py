@@ -37,6 +37,8 @@ import sys
 import time
 from pathlib import Path
 
+import httpx
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 sys.path.insert(0, str(HERE))
@@ -82,6 +84,8 @@ def run_once(args, switch_interval: str | None, gc_freeze: str | None = None) ->
 
 def anonymous_phase(srv: ServerProcess, args) -> dict:
     """Phase D (module docstring): measured in 10 s windows (the loop keeps its last 20000 ticks)."""
+    # the bench's own readings carry the token: the hostile clients share its address and budget
+    srv.get = lambda path, timeout_s=10.0: httpx.get(srv.base + path, headers=srv.auth, timeout=timeout_s).json()
     hostile = HostileClients(srv.base, args.anonymous)
     operator = Operator(srv.base, srv.auth)
     hostile.start()
@@ -106,7 +110,8 @@ def anonymous_phase(srv: ServerProcess, args) -> dict:
                requests_per_s=hostile.requests / wall, codes=dict(sorted(hostile.codes.items())),
                client_errors=hostile.errors, operator_p99_ms=1e3 * percentile(operator.latencies, 0.99),
                operator_max_ms=1e3 * max(operator.latencies, default=float("nan")),
-               operator_actions=len(operator.latencies), operator_failures=operator.failures[:5])
+               operator_actions=len(operator.latencies), operator_failures=operator.failures[:5],
+               operator_p99_by_action_ms={k: 1e3 * percentile(v, 0.99) for k, v in operator.by_action.items()})
     return out
 
 
@@ -126,6 +131,8 @@ def print_table(title: str, results: dict, duration: float) -> None:
                   f"{r['codes']} ({r['client_errors']} failed)")
             print(f"{'':<22} operator: {r['operator_actions']} actions, answer p99 {r['operator_p99_ms']:.1f} ms, max "
                   f"{r['operator_max_ms']:.1f} ms; failures {r['operator_failures'] or 'none'}")
+            print(f"{'':<22} operator p99 by action: " + ", ".join(
+                f"{k} {v:.0f} ms" for k, v in r["operator_p99_by_action_ms"].items()))
         if "viser_kib_s" in r:
             print(f"{'':<22} viser clients receiving {', '.join(f'{k:.0f}' for k in r['viser_kib_s'])} KiB/s; "
                   f"{r['stream_clients_connected']} stream clients connected")

@@ -100,6 +100,7 @@ class Operator:
     def __init__(self, base: str, headers: dict, period_s: float = 0.5) -> None:
         self.base, self.headers, self.period_s = base, headers, period_s
         self.latencies: list[float] = []
+        self.by_action: dict[str, list[float]] = {}  # "PUT /api/gains" -> latencies (s)
         self.failures: list[str] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="operator", daemon=True)
@@ -129,3 +130,4 @@ class Operator:
                 except httpx.HTTPError as exc:
                     self.failures.append(f"{method} {path}: {exc!r}")
                 self.latencies.append(time.perf_counter() - t0)
+                self.by_action.setdefault(f"{method} {path}", []).append(self.latencies[-1])
