@@ -188,7 +188,10 @@ def dem_section(n_seeds: int, workers: int | None, quick: bool, cache_path: Path
         cases += report["cases"]
         seeds_used[str(sigma)] = seeds
     all_seeds = sorted({s for v in seeds_used.values() for s in v})
-    return {"seeds": all_seeds, "seeds_by_nav_sigma_m": seeds_used,
+    # what the flights cost, whenever they were flown (a run from the cache takes seconds)
+    work = sum((r.get("wall_seconds") or 0.0) + (r.get("sfm_seconds") or 0.0)
+               for c in cases for runs in c["runs"].values() for r in runs)
+    return {"seeds": all_seeds, "seeds_by_nav_sigma_m": seeds_used, "work_seconds": work,
             "config": "the default survey (400 x 300 m at 80 m, sfm, 33 ms readout, fixed mount)",
             "compensation": {"observer": d.observer, "h": d.h, "c": d.c}, "cases": cases}
 
@@ -272,7 +275,8 @@ def main(argv: list[str] | None = None) -> int:
     tmp = args.evidence.with_name(args.evidence.name + ".tmp")
     tmp.write_text(json.dumps(evidence, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     tmp.replace(args.evidence)
-    changed = rewrite_readme(args.readme, render_all(evidence))
+    # rendered from the file as written (its key order), as the README test reads it
+    changed = rewrite_readme(args.readme, render_all(json.loads(args.evidence.read_text(encoding="utf-8"))))
     print(f"evidence: {', '.join(only)} in {time.perf_counter() - t0:.0f} s "
           f"({(time.perf_counter() - t0) / 60:.1f} min); wrote {args.evidence}; README blocks rewritten: "
           f"{', '.join(changed) or 'none'}")

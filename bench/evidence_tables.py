@@ -116,14 +116,18 @@ def render_dem(s: dict) -> str:
     return "\n".join(lines)
 
 
-def render_speed(s: dict, run: dict | None) -> str:
+def render_speed(s: dict, evidence: dict) -> str:
     lines = ["| what | figure |", "|---|---|",
              f"| `gustguard sweep`, {s['grid']} ({s['vehicle_steps'] / 1e6:.1f} M vehicle-steps), {s['workers']}-worker "
              f"pool | {s['vehicle_steps_per_s'] / 1e6:.2f} M vehicle-steps/s ({s['wall_seconds']:.1f} s; 1-min load "
              f"average {s['load_average_1min_before']:.1f} before) |"]
-    if run:
-        lines.append(f"| `{run['command'].strip()}` ({', '.join(run['sections'])}) | {run['wall_seconds'] / 60:.1f} min, "
-                     f"{run['finished_utc']} |")
+    for name in ("control", "position", "dem", "speed"):
+        sec = evidence.get(name)
+        if sec and sec.get("command"):
+            work = (f"; its survey flights and bundle adjustments {sec['work_seconds'] / 60:.0f} min of one "
+                    f"process, summed" if sec.get("work_seconds") else "")
+            lines.append(f"| this file's {name} section: `{sec['command'].strip()}` | {sec['wall_seconds'] / 60:.1f} min "
+                         f"of the run{work}, {sec.get('finished_utc', '')} |")
     return "\n".join(lines)
 
 
@@ -133,7 +137,7 @@ def render_all(evidence: dict) -> dict[str, str]:
         if name in evidence:
             out[name] = fn(evidence[name])
     if "speed" in evidence:
-        out["speed"] = render_speed(evidence["speed"], evidence.get("run"))
+        out["speed"] = render_speed(evidence["speed"], evidence)
     return out
 
 
