@@ -17,7 +17,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from app.auth import AccessPolicy
+from app.auth import AccessPolicy, is_operator_route
 
 # (method, path or path prefix ending in "/"): routes whose request costs more than a cheap read
 COSTLY = (("POST", "/api/survey/plan"), ("POST", "/api/survey"), ("POST", "/api/margins"), ("POST", "/api/replay"),
@@ -141,7 +141,11 @@ class Admission:
             return
         client = scope.get("client")
         ip = client[0] if client else "?"
-        refused = self._refusal(ip, is_costly(scope["method"], scope["path"]))
+        # an operator route asked without the token does no work (OperatorOnly answers 401 before the
+        # body is read), so it is charged to the general budgets only, never to the costly ones
+        method, path = scope["method"], scope["path"]
+        costly = is_costly(method, path) and not is_operator_route(method, path)
+        refused = self._refusal(ip, costly)
         if refused is None:
             await self.app(scope, receive, send)
             return
