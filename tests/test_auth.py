@@ -16,9 +16,13 @@ from pathlib import Path
 import httpx
 import pytest
 
+from app.control.observer_registry import OBSERVER_LABELS
+from app.control.params import DEFAULT_OBSERVER
 from app.auth import AccessPolicy, AuthConfigError, is_operator_route
 from dashboard_proc import CHROMIUM_ARGS, REPO, ServerProcess, free_ports, gustguard_command
 from viser_client import RawViserClient
+
+DEFAULT_SWITCH_LABEL = f"Compensation ({OBSERVER_LABELS[DEFAULT_OBSERVER]})"  # the simulator flies the default
 
 pytestmark = [pytest.mark.slow]
 
@@ -45,8 +49,9 @@ VALID = {
 # slow to run here with it (a survey flies for tens of seconds; the live survey's POST is run with
 # the token in tests/test_live_mission.py).
 # The vehicle actions answer 409 on the simulator; they are run with the token against a MAVLink
-# vehicle in tests/test_vehicle_routes.py.
-NOT_RUN_WITH_TOKEN = {("POST", "/api/survey"), ("POST", "/api/mission"), ("POST", "/api/vehicle/arm"), ("PUT", "/api/vehicle/mode"),
+# vehicle in tests/test_vehicle_routes.py; the airframe profile (for the ground-side wind of a MAVLink
+# vehicle) in tests/test_vehicle_routes_firmware.py.
+NOT_RUN_WITH_TOKEN = {("PUT", "/api/vehicle/airframe"), ("DELETE", "/api/vehicle/airframe"), ("POST", "/api/survey"), ("POST", "/api/mission"), ("POST", "/api/vehicle/arm"), ("PUT", "/api/vehicle/mode"),
                       ("POST", "/api/vehicle/takeoff"), ("POST", "/api/vehicle/land"), ("POST", "/api/vehicle/rtl")}
 
 
@@ -103,7 +108,7 @@ def call(client, route, body, headers=None):
         else client.request(method, path, headers=headers)
 
 
-def test_every_operator_route_refuses_without_or_with_a_wrong_token(server, viewer):
+def test_every_operator_route_refuses_without_or_with_a_wrong_token(server, viewer, operator):
     routes = operator_routes(viewer)
     assert set(VALID) <= set(routes), set(VALID) - set(routes)  # the table is not stale
     unknown = set(routes) - set(VALID) - NOT_RUN_WITH_TOKEN
@@ -114,11 +119,11 @@ def test_every_operator_route_refuses_without_or_with_a_wrong_token(server, view
     for route in routes:
         body = body_for(route, session) if route in VALID else {}
         for headers in (None, wrong, {"Authorization": server.token}, {"Authorization": f"Basic {server.token}"}):
-            before = observable(viewer)
+            before = observable(operator)  # read with the token: a viewer's reads share its rate budget
             r = call(viewer, route, body, headers)
             assert r.status_code == 401, (route, headers, r.status_code, r.text)
             assert r.headers["www-authenticate"] == "Bearer"
-            assert_unchanged(before, observable(viewer))
+            assert_unchanged(before, observable(operator))
         # a malformed body is refused as unauthorised too, before it is even parsed
         r = viewer.request(route[0], route[1], content=b"{not json", headers={"content-type": "application/json"})
         assert r.status_code == 401, route
@@ -183,7 +188,7 @@ def test_viser_controls_are_read_only_to_a_viewer(server, viewer, operator):
     a, b = RawViserClient(url), RawViserClient(url)
     try:
         slider = a.find("obs_h [1/s]")
-        comp = a.find("Compensation (DHGO)")
+        comp = a.find(DEFAULT_SWITCH_LABEL)
         pause, reset = a.find("Pause"), a.find("Reset flight")
         wind = a.find("mean speed [m/s]")
         model = a.find("model")

@@ -19,9 +19,14 @@ from pathlib import Path
 import httpx
 import pytest
 
+from app.control.observer_registry import OBSERVER_LABELS
+from app.control.params import DEFAULT_OBSERVER, default_gains
 from app.recording.recorder import read_events
 from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 from viser_client import RawViserClient
+
+DEFAULT_SWITCH_LABEL = f"Compensation ({OBSERVER_LABELS[DEFAULT_OBSERVER]})"  # the simulator flies the default
+DEFAULT_H = default_gains()["obs_h"]  # the gains a fresh server flies before NEW_GAINS
 
 pytestmark = [pytest.mark.slow]
 
@@ -143,7 +148,7 @@ def test_a_replay_shows_the_gains_compensation_and_alerts_of_each_recorded_momen
 
     # the gain change: old gains up to the last live sample before it, new ones from the first after
     for s in at(m["gains"][0] - 0.8, m["gains"][0]):
-        assert s["gains"]["obs_h"] == 30.0 and s["gains"]["att_kp"] == 6.0, s["t"]
+        assert s["gains"]["obs_h"] == DEFAULT_H and s["gains"]["att_kp"] == 6.0, s["t"]
     for s in at(m["gains"][1], m["gains"][1] + 0.8):
         assert s["gains"]["obs_h"] == 22.0 and s["gains"]["att_kp"] == 5.0, s["t"]
     # compensation: on, off, on again, then off by the firmware's fault fallback
@@ -205,7 +210,7 @@ def test_the_page_and_the_3d_panel_show_the_replayed_values_not_the_live_ones(se
         page = b.new_page()
         try:
             slider = tab.find("obs_h [1/s]")
-            checkbox = tab.find("Compensation (DHGO)")
+            checkbox = tab.find(DEFAULT_SWITCH_LABEL)
             wait_for(lambda: tab.entry(slider)["value"] == 22.0)
             page.goto(f"{server.base}/?view=0&token={server.token}", timeout=60_000)
             page.wait_for_function("() => document.querySelector('#gain-obs_h') && "
@@ -215,12 +220,13 @@ def test_the_page_and_the_3d_panel_show_the_replayed_values_not_the_live_ones(se
             assert operator.post("/api/replay", json={"name": flown["name"], "speed": 0.25}).status_code == 200
             assert operator.post("/api/pause", json={"paused": True}).status_code == 200
             assert operator.get("/api/state").json()["t"] < flown["moments"]["gains"][0]
-            page.wait_for_function("() => document.querySelector('#gain-obs_h').value === '30'", timeout=20_000)
+            page.wait_for_function(f"() => document.querySelector('#gain-obs_h').value === '{DEFAULT_H:g}'",
+                                   timeout=20_000)
             assert page.locator("#gain-att_kp").input_value() == "6"
             assert page.locator("#comp-switch").get_attribute("aria-checked") == "true"
             page.wait_for_function("() => document.querySelector('#card-alerts').hidden", timeout=20_000)
             assert page.locator("#replay-note").is_hidden()
-            wait_for(lambda: tab.entry(slider)["value"] == 30.0 and tab.entry(checkbox)["value"] is True)
+            wait_for(lambda: tab.entry(slider)["value"] == DEFAULT_H and tab.entry(checkbox)["value"] is True)
             # an old-format record: the gains it does not hold are blank, and the card says why
             assert operator.post("/api/replay", json={"name": old_format_copy(server, flown["name"]),
                                                       "speed": 0.25}).status_code == 200

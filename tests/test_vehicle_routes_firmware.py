@@ -40,6 +40,13 @@ def test_late_acks_are_answered_as_what_the_vehicle_does_and_a_camera_less_surve
     try:
         s = _wait(server, lambda s: (s["link"] or {}).get("state") == "connected", 60)
         assert s["link"]["state"] == "connected", s["link"]
+        # the airframe profile routes, with the token (tests/test_auth.py checks them without it)
+        r = httpx.put(server.base + "/api/vehicle/airframe", json={"drag_scale": 2.0}, headers=server.auth, timeout=30)
+        assert r.status_code == 200, r.text
+        r = httpx.put(server.base + "/api/vehicle/airframe", json={"mass_kg": -1}, headers=server.auth, timeout=30)
+        assert r.status_code == 422 and "mass_kg" in r.text, r.text
+        r = httpx.delete(server.base + "/api/vehicle/airframe", headers=server.auth, timeout=30)
+        assert r.status_code == 200, r.text
         r = httpx.post(server.base + "/api/mission", json=PLAN_BODY, headers=server.auth, timeout=60)
         assert r.status_code == 409, r.text
         d = r.json()["detail"][0]
