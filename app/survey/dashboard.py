@@ -312,13 +312,6 @@ class _ClosedJob:
         return None
 
 
-def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
-    """Pool-worker initializer: leave when the process that started us is gone (a server killed
-    with SIGKILL cannot terminate its pool; its worker would fly on, an orphan, for minutes)."""
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(poll_s)
-        os._exit(1)
 def survey_worker_init(parent_pid: int) -> None:
     """Pool-worker initializer of the survey job: a lower CPU priority (the job takes a core for
     minutes; the flight loop's process comes first when both want one), and ``exit_with_parent``."""
@@ -329,6 +322,13 @@ def survey_worker_init(parent_pid: int) -> None:
     exit_with_parent(parent_pid)
 
 
+def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """Pool-worker initializer: leave when the process that started us is gone (a server killed
+    with SIGKILL cannot terminate its pool; its worker would fly on, an orphan, for minutes)."""
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
     threading.Thread(target=watch, name="gustguard-exit-with-parent", daemon=True).start()
 
 
