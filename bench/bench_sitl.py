@@ -24,7 +24,6 @@ is stopped by its process group id.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import signal
 import subprocess

@@ -20,7 +20,7 @@ from app.control.firmware import FlightController
 from app.survey.live_mission import LiveMission
 from app.survey.mission import _segment, build_trajectory, fly_mission
 from app.survey.run import SurveyConfig
-from app.survey.segment_profile import segment_reference, trapezoid
+from app.survey.segment_profile import trapezoid
 from app.vehicles.sim_vehicle import SimVehicle
 
 SPEED_M_S, ACCEL_M_S2 = 5.0, 1.0

@@ -5,7 +5,6 @@ any calibration flight, where without the profile the speed is "not yet calibrat
 from __future__ import annotations
 
 import json
-import math
 
 import pytest
 from sim.plant_mismatch import PlantMismatch
