@@ -133,7 +133,7 @@ def main() -> None:
         for rate in rates:
             t0 = time.perf_counter()
             r = run_survey(SurveyConfig(rate_hz=rate, seed=args.seed, parallel=True, pipeline="direct"))
-            flights = ", ".join(f"{x['wall_seconds']:.1f}" for x in r["runs"])
+            flights = ", ".join(f"{x['flight_wall_seconds']:.1f}" for x in r["runs"])
             print(f"run_survey(compensation='both', parallel) at {rate:g} Hz: {time.perf_counter() - t0:.1f} s wall "
                   f"(flights {flights} s)")
 

@@ -189,7 +189,8 @@ def dem_section(n_seeds: int, workers: int | None, quick: bool, cache_path: Path
         seeds_used[str(sigma)] = seeds
     all_seeds = sorted({s for v in seeds_used.values() for s in v})
     # what the flights cost, whenever they were flown (a run from the cache takes seconds)
-    work = sum((r.get("wall_seconds") or 0.0) + (r.get("sfm_seconds") or 0.0)
+    # a run's wall_seconds is the whole run; cached runs without flight_wall_seconds timed the flight alone
+    work = sum((r.get("wall_seconds") or 0.0) + (0.0 if "flight_wall_seconds" in r else (r.get("sfm_seconds") or 0.0))
                for c in cases for runs in c["runs"].values() for r in runs)
     return {"seeds": all_seeds, "seeds_by_nav_sigma_m": seeds_used, "work_seconds": work,
             "config": "the default survey (400 x 300 m at 80 m, sfm, 33 ms readout, fixed mount)",

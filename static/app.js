@@ -529,7 +529,7 @@ function surveyRefused(err) {
 function showPlan(plan) {
   $("survey-plan").textContent = `GSD ${plan.gsd_cm.toFixed(2)} cm · ${plan.photos} photos on ${plan.lines} lines · ` +
     `trigger every ${plan.trigger_distance_m.toFixed(1)} m · lines ${plan.line_spacing_m.toFixed(1)} m apart · ` +
-    `${(plan.flight_time_s / 60).toFixed(1)} min`;
+    `${(plan.flight_time_s / 60).toFixed(1)} min` + (plan.flight_time_includes ? ` (${plan.flight_time_includes})` : "");
 }
 // Which DEM processing the measured evidence (bench/evidence.json) supports for this GNSS and mount, and why.
 function showSurveyAdvice(advice) {

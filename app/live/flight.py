@@ -220,12 +220,13 @@ class SimFlightLoop:
 
     def mission_detail(self) -> dict:
         """Beyond the status: the per-line summary, the quality report once done (None before),
-        the mission time flown and the time the trajectory takes (approach, lines, turns)."""
+        the mission time flown and the time the trajectory takes (approach, settle, lines with their
+        run-ins, turns: the plan's ``flight_time_s`` from here)."""
         m = self._mission
         if m is None:
             return {"lines_summary": [], "report": None, "elapsed_s": None, "planned_time_s": None}
         return {"lines_summary": m.lines_summary(), "report": m.report() if m.state == "done" else None,
-                "elapsed_s": m.elapsed_s(), "planned_time_s": m.survey_end_s}
+                "elapsed_s": m.elapsed_s(), "planned_time_s": m.planned_time_s}
 
     @property
     def live_mission(self):

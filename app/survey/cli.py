@@ -176,7 +176,7 @@ def print_table(result: dict) -> None:
     print(f"survey {a['north_max'] - a['north_min']:g} x {a['east_max'] - a['east_min']:g} m at "
           f"{pl['altitude_m']:g} m: GSD {pl['gsd_cm']:.2f} cm, {pl['photos']} photos on {pl['lines']} lines "
           f"(trigger {pl['trigger_distance_m']:.1f} m, spacing {pl['line_spacing_m']:.1f} m), "
-          f"planned {pl['flight_time_s']:.0f} s at {pl['speed_m_s']:g} m/s")
+          f"planned {pl['flight_time_s'] / 60:.1f} min at {pl['speed_m_s']:g} m/s ({pl['flight_time_includes']})")
     lag = f"{cfg['trigger_lag_min_s'] * 1e3:g}–{cfg['trigger_lag_max_s'] * 1e3:g} ms"
     print(f"wind {cfg['wind_speed_m_s']:g} m/s from {cfg['wind_from_deg']:g}°, gust {cfg['gust_m_s']:g} m/s "
           f"({cfg['turbulence']}); {cfg['mount']} camera; shutter lag {lag}; {cfg['check_points']} check points; "
@@ -190,13 +190,14 @@ def print_table(result: dict) -> None:
     if not result["runs"]:
         return
     print(f"{'compensation':>12} {'DEM RMSE m':>10} {'vert m':>7} {'horiz m':>7} {'tilt RMS°':>9} "
-          f"{'shift RMS m':>11} {'blur p95 px':>11} {'gaps':>5} {'photos':>6} {'missed':>6} {'wall s':>7}")
+          f"{'shift RMS m':>11} {'blur p95 px':>11} {'gaps':>5} {'photos':>6} {'missed':>6} "
+          f"{'run wall s':>10} {'flight wall s':>13}")
     for r in result["runs"]:
         print(f"{'on' if r['compensation'] else 'off (PID)':>12} {_f(r['dem_rmse_m'], '.3f', 10)} "
               f"{_f(r['dem_vertical_rmse_m'], '.3f', 7)} {_f(r['dem_horizontal_rmse_m'], '.3f', 7)} "
               f"{_f(r['photo_tilt_rms_deg'], '.2f', 9)} {_f(r['footprint_shift_rms_m'], '.2f', 11)} "
               f"{_f(r['blur_px_p95'], '.2f', 11)} {r['gaps']:5d} {r['photos']:6d} {r['missed_triggers']:6d} "
-              f"{r['wall_seconds']:7.1f}")
+              f"{r['wall_seconds']:10.1f} {_f(r.get('flight_wall_seconds'), '.1f', 13)}")
         for alert in r["alerts"]:
             print(f"  alert: {alert}")
         if r.get("pipeline") == "sfm":
@@ -241,7 +242,7 @@ def run_survey_command(args) -> int:
             result = survey_seed_report(config, seeds, (False, True) if args.compare_camera_models else None,
                                         args.workers)
         elif args.plan_only:
-            result = {"plan": plan_summary(config.plan()), "runs": [], "improvement_pct": None,
+            result = {"plan": plan_summary(config.plan(), config), "runs": [], "improvement_pct": None,
                       "config": config.as_dict()}
         else:
             result = run_survey(config)

@@ -108,7 +108,7 @@ def plan_preview(config: SurveyConfig) -> dict:
     from .advice import load_dem_evidence, processing_advice
 
     plan = config.plan()
-    return {"plan": plan_summary(plan),
+    return {"plan": plan_summary(plan, config),
             # which processing the measured evidence supports for this GNSS and mount (app/survey/advice.py)
             "advice": processing_advice(config.nav_sigma_m, config.mount, load_dem_evidence()),
             "lines": [[list(a), list(b)] for a, b in plan.lines],
@@ -548,7 +548,7 @@ class SurveyLayer:
     def summary_markdown(result: dict) -> str:
         pl = result["plan"]
         lines = [f"**Plan** {pl['photos']} photos, {pl['lines']} lines, GSD {pl['gsd_cm']:.2f} cm, "
-                 f"{pl['flight_time_s']:.0f} s", "",
+                 f"{pl['flight_time_s'] / 60:.1f} min ({pl['flight_time_includes']})", "",
                  "| | DEM RMSE m | tilt RMS ° | blur p95 px | gaps |", "|---|---|---|---|---|"]
 
         def f(x, fmt):

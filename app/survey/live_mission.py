@@ -6,7 +6,7 @@ What it flies is the batch survey's: ``build_trajectory`` (the path, the speed p
 run-ins and the turns of ``app/survey/mission.py``) and ``SurveyCamera`` (the distance trigger on
 the navigation solution and the shutter lag), with two live additions (``with_approach`` /
 ``with_return``): the vehicle flies from where it hovers to the first run-in point and settles
-there for ``SETTLE_S``, and with end action ``"return"`` flies back to where it started.
+there for ``APPROACH_SETTLE_S``, and with end action ``"return"`` flies back to where it started.
 
 Everything here runs in the loop thread except ``status`` / ``photos`` / ``lines_summary`` /
 ``report`` (read by the API and the view: they copy what they read) and the quality report,
@@ -33,12 +33,12 @@ from app.control.firmware import Setpoint
 from .camera import Photo
 from .live_status import END_ACTIONS, MissionPhoto, MissionStatus
 from .quality import tilt_deg
-from .mission import SurveyCamera, Trajectory, build_trajectory, with_approach, with_return
+from .mission import (APPROACH_SETTLE_S, SurveyCamera, Trajectory, build_trajectory, planned_time_s,
+                      with_approach, with_return)
 from .segment_profile import segment_reference
 
 log = logging.getLogger(__name__)
 
-SETTLE_S = 3.0          # hover at the first run-in point before the first line
 SAMPLE_EVERY = 10       # ticks between track samples / line statistics (100 Hz at 1 kHz)
 TRACK_KEEP = 20000      # track samples kept for the view (200 s at 100 Hz; older ones thinned)
 
@@ -77,7 +77,11 @@ class LiveMission:
         self.dt_s = dt_s
         self.mission_config = dataclasses.replace(config.mission(), motion_window_s=0.0)
         base = build_trajectory(plan, self.mission_config)
-        traj = with_approach(base, start_ned, start_yaw_rad, plan.speed_m_s, self.mission_config.accel_m_s2, SETTLE_S)
+        traj = with_approach(base, start_ned, start_yaw_rad, plan.speed_m_s, self.mission_config.accel_m_s2,
+                             APPROACH_SETTLE_S)
+        #: approach, settle, lines, run-ins and turns: the plan's figure (``planned_time_s``)
+        self.planned_time_s = planned_time_s(plan, self.mission_config, start_ned)
+        # the mission ends once the last line's last exposure (a shutter lag after its trigger) is in
         self.survey_end_s = traj.end_s + self.mission_config.trigger_lag_max_s + 2.0 * dt_s
         self.survey_segments = len(traj.segments)
         self.path_length_m = sum(s.length_m for s in traj.segments)

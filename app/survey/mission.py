@@ -580,6 +580,22 @@ def with_approach(traj: Trajectory, from_ned: tuple[float, float, float], from_y
                       from_yaw_rad, traj.run_in_m)
 
 
+#: hover at the first run-in point, after the approach, before the first line (the live survey)
+APPROACH_SETTLE_S = 3.0
+
+
+def planned_time_s(plan: SurveyPlan, config: MissionConfig, from_ned: tuple[float, float, float]) -> float:
+    """Seconds the live survey of ``plan`` takes from ``from_ned`` to the end of its last line: the
+    approach (climb and move to the first run-in point, rest to rest), the ``APPROACH_SETTLE_S``
+    hover, then every line with its run-in and run-out and the turns between lines, at the plan's
+    speed and ``config.accel_m_s2`` (``with_approach(build_trajectory(...)).end_s``; the approach's
+    duration does not depend on the starting heading). The plan card, ``gustguard survey`` and the
+    live survey all report this figure."""
+    traj = with_approach(build_trajectory(plan, config), from_ned, 0.0, plan.speed_m_s, config.accel_m_s2,
+                         APPROACH_SETTLE_S)
+    return traj.end_s
+
+
 def with_return(traj: Trajectory, to_ned: tuple[float, float, float], speed_m_s: float,
                 accel_m_s2: float) -> Trajectory:
     """``traj`` followed by a straight move from its end back to ``to_ned`` (``"transit"``, the

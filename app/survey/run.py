@@ -3,7 +3,7 @@
 ``run_survey(SurveyConfig(...)) -> dict`` is the contract behind ``gustguard survey --json``::
 
     {"plan": {"gsd_cm", "photos", "lines", "trigger_distance_m", "line_spacing_m",
-              "flight_time_s", ...},
+              "flight_time_s", "flight_time_includes", "path_time_at_speed_s", ...},
      "runs": [{"compensation", "dem_rmse_m", "dem_vertical_rmse_m", "dem_horizontal_rmse_m",
                "photo_tilt_rms_deg", "footprint_shift_rms_m", "blur_px_p95", "gaps",
                "dem_breakdown": {...}, ...}, ...],
@@ -17,7 +17,15 @@ photographed part of each line), ``flight_tilt_max_deg`` / ``flight_rate_max_deg
 flight), ``lost_control`` (cross-track max > 10 m or tilt > 45°), ``logged_position_error_rms_m``
 / ``logged_attitude_error_rms_deg`` (logged minus true exposure pose, over the photos),
 ``body_rate_rms_deg_s`` (at the exposures), ``photo_tilt_max_deg``, ``dem_breakdown`` (below),
-``alerts`` (the firmware's), ``sim_seconds``, ``wall_seconds`` (the flight), ``real_time_factor``.
+``alerts`` (the firmware's), ``sim_seconds``, ``wall_seconds`` (the whole run: flight, photo
+quality and DEM), ``flight_wall_seconds`` (the flight alone), ``real_time_factor`` (simulated
+seconds per second of flight wall time).
+
+The plan's ``flight_time_s`` is the live survey's time from ``LIVE_START_NED`` (where the
+dashboard's simulator hovers): climb and approach to the first run-in point, the settle hover,
+the lines with their run-ins and the turns (``mission.planned_time_s``, the figure the live survey
+reports as its ``planned_time_s``); ``path_time_at_speed_s`` is the planner's path (lines and the
+moves between them) at survey speed, without run-ins, acceleration or climb.
 
 One run per compensation setting (``"on"``, ``"off"``, or ``"both"`` = off then on).  Both
 runs of ``"both"`` use the same seed: the same terrain, wind, sensor-noise streams,
@@ -105,7 +113,7 @@ from app.flight_options import FlightOptions, finite_number
 from app.vehicles.sim_vehicle import SimVehicle
 
 from .camera import MOUNTS, Camera, Photo, footprint_corners
-from .mission import MissionConfig, MissionResult, build_trajectory, fly_mission
+from .mission import MissionConfig, MissionResult, build_trajectory, fly_mission, planned_time_s
 from .dem import DemConfig, apply_similarity, plane_removed_rmse, similarity_fit
 from .pipeline import SfmOptions, assess_sfm, camera_motion_fields, photo_motions
 from .planner import SurveyArea, SurveyPlan, plan_survey, planned_photo_count
@@ -130,6 +138,9 @@ LOST_TILT_DEG = 45.0
 
 
 MAX_PHOTOS = 20000  # the largest plan a survey flies (and the dashboard previews)
+#: where the plan's ``flight_time_s`` starts: the dashboard simulator's hover, 10 m above home
+#: (app.live.flight's default ``hover_altitude_m``), from where a live survey sets off
+LIVE_START_NED = (0.0, 0.0, -10.0)
 
 
 @dataclass(frozen=True)
@@ -326,6 +337,7 @@ def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None
     """Fly one run and assess it (photo quality, DEM check, breakdown). ``mission``: a flight already
     flown with this config's flight (the same seed, compensation, sensors and mission settings), assessed
     again, e.g. with other camera parameters, instead of flying it once more."""
+    wall0 = time.perf_counter()
     plan = plan or config.plan()
     terrain = terrain or survey_terrain(config, plan)
     camera = plan.camera
@@ -412,7 +424,8 @@ def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None
                                   or fields.get("flight_tilt_max_deg", 0.0) > LOST_TILT_DEG)
     fields["alerts"] = list(mission.alerts)
     fields["sim_seconds"] = mission.sim_seconds
-    fields["wall_seconds"] = mission.wall_seconds
+    fields["flight_wall_seconds"] = mission.wall_seconds
+    fields["wall_seconds"] = time.perf_counter() - wall0
     fields["real_time_factor"] = mission.sim_seconds / mission.wall_seconds if mission.wall_seconds > 0 else None
     return SurveyRun(compensation, mission, fields, dem, tuple(per), sfm)
 
@@ -433,10 +446,17 @@ def improvement_pct(off: float | None, on: float | None) -> float | None:
     return 100.0 * (off - on) / off
 
 
-def plan_summary(plan: SurveyPlan) -> dict:
+def plan_summary(plan: SurveyPlan, config: SurveyConfig | None = None,
+                 from_ned: tuple[float, float, float] = LIVE_START_NED) -> dict:
+    """The plan's numbers; ``flight_time_s`` flown with ``config``'s mission settings from
+    ``from_ned`` (see the module docstring)."""
+    mission = (config or SurveyConfig()).mission()
     return {"gsd_cm": plan.gsd_cm_per_px, "photos": plan.photo_count, "lines": plan.line_count,
             "trigger_distance_m": plan.trigger_distance_m, "line_spacing_m": plan.line_spacing_m,
-            "flight_time_s": plan.flight_time_s, "altitude_m": plan.altitude_m,
+            "flight_time_s": planned_time_s(plan, mission, from_ned),
+            "flight_time_includes": "climb, run-ins, turns, lines",
+            "flight_time_from_ned_m": list(from_ned),
+            "path_time_at_speed_s": plan.flight_time_s, "altitude_m": plan.altitude_m,
             "footprint_across_m": plan.footprint_across_m, "footprint_along_m": plan.footprint_along_m,
             "speed_m_s": plan.speed_m_s, "line_axis": plan.line_axis,
             "area_ned_m": {"north_min": plan.area.north_min_m, "north_max": plan.area.north_max_m,
@@ -568,7 +588,7 @@ def fly_runs(config: SurveyConfig) -> tuple[SurveyPlan, Terrain, np.ndarray, lis
 
 
 def summarize(config: SurveyConfig, plan: SurveyPlan, runs: list[SurveyRun]) -> dict:
-    out: dict[str, Any] = {"plan": plan_summary(plan), "runs": [r.fields for r in runs],
+    out: dict[str, Any] = {"plan": plan_summary(plan, config), "runs": [r.fields for r in runs],
                            "improvement_pct": None, "improvement_vertical_pct": None}
     by = {r.compensation: r.fields for r in runs}
     if True in by and False in by:

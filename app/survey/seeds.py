@@ -28,7 +28,7 @@ METRICS = (("dem_vertical_rmse_m", "absolute vertical RMSE m"),
            ("dem_horizontal_rmse_m", "horizontal RMSE m"))
 KEPT = tuple(k for k, _ in METRICS) + ("dem_relative_vertical_rmse_m", "dem_vertical_bias_m", "focal_error_pct",
                                        "camera_rate_rms_deg_s", "photos", "lost_control", "alerts", "wall_seconds",
-                                       "sfm_seconds")
+                                       "flight_wall_seconds", "sfm_seconds")
 CAMERA_LABELS = {False: "self-calibrated", True: "fixed"}
 
 
