@@ -176,7 +176,8 @@ function render() {
   const sw = $("comp-switch");
   const on = !!s.compensation;
   if (sw.getAttribute("aria-checked") !== String(on)) sw.setAttribute("aria-checked", String(on));
-  setText("comp-switch", on ? "ON — compensating" : "OFF — PID baseline", "switch " + (on ? "on" : "off"));
+  setText("comp-switch", on ? "ON — compensating" : `OFF — ${page.baselineLabel || "PID baseline"}`,
+          "switch " + (on ? "on" : "off"));
   const settling = $("comp-settling");  // compensation fading in after an observer-gain change
   if (settling) settling.hidden = !s.compensation_settling;
   setText("btn-pause", s.paused ? "Resume" : "Pause");
@@ -699,6 +700,7 @@ async function init() {
   const params = await api("GET", "/api/params");
   buildGainFields(params);
   const health = await api("GET", "/api/health");
+  showBaseline(health.baseline);
   const wantView = new URLSearchParams(location.search).get("view") !== "0";
   if (wantView && health.viser_port) {
     page.viewReady = true;
@@ -709,6 +711,14 @@ async function init() {
   }
   connectStream();
   setInterval(render, RENDER_INTERVAL_MS);
+}
+
+// What the compensation switch flies when off: the PID at default gains or a gains file's (serve --gains FILE).
+function showBaseline(baseline) {
+  page.baselineLabel = baseline ? baseline.label : "";
+  const floor = baseline && baseline.margin_floor_ms != null ? ` at ≥ ${baseline.margin_floor_ms} ms delay margin` : "";
+  const file = baseline && baseline.file ? ` (${baseline.file}${floor})` : "";
+  setText("comp-baseline", baseline ? `off = ${baseline.label}${file}` : "off = the vehicle's own PID");
 }
 
 // ---------- the embedded 3D view: behind this page's own port (/viser/…, app/view/proxy.py) ----------

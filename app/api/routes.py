@@ -35,7 +35,15 @@ def health(request: Request) -> dict:
     return {"status": "starting" if starting else "ok",
             "starting_reason": status_snap.starting_reason if starting else None,
             "source": snap.source, "loop_hz": snap.loop_hz, "speedup": status_snap.speedup,
-            "viser_port": getattr(request.app.state, "viser_port", None)}
+            "viser_port": getattr(request.app.state, "viser_port", None),
+            "baseline": _baseline(request)}
+
+
+def _baseline(request: Request) -> dict | None:
+    """What the compensation switch flies when off (app/live/baseline.py); None for a vehicle's own."""
+    live = getattr(request.app.state, "live_source", None) or _source(request)
+    baseline = getattr(live, "baseline", None)
+    return baseline.as_dict() if baseline is not None else None
 
 
 @router.get("/state", response_model=State, summary="The latest flight state (deg, m, rad/s²)")

@@ -20,6 +20,8 @@ class Health(BaseModel):
     loop_hz: float = Field(description="measured loop rate, Hz")
     viser_port: Optional[int] = Field(None, description="port of the 3D view (viser), on the same host")
     speedup: float = Field(1.0, description="simulated seconds per real second (built-in simulator)")
+    baseline: Optional[dict] = Field(None, description='the built-in simulator\'s PID baseline (compensation off): '
+                                     '{"label", "file", "margin_floor_ms", "gains"}; null for a vehicle')
 
 
 class SpeedupIn(BaseModel):

@@ -53,6 +53,10 @@ def add_serve_command(sub) -> None:
     p.add_argument("--observer", choices=tuple(OBSERVERS), default=None,
                    help="what the compensation switch flies on the built-in simulator: a disturbance observer or "
                         "INDI (default: the default compensated configuration)")
+    p.add_argument("--gains", type=Path, default=None, metavar="FILE",
+                   help="a gains file (the JSON gustguard tune writes): with compensation off the built-in "
+                        "simulator flies its pid gains (the baseline, labelled on the page), with it on its "
+                        "compensated gains and observer")
     from app.live.speedup import SPEEDUP
 
     p.add_argument("--speedup", type=SPEEDUP.arg_type(), default=1.0, metavar="N",
@@ -97,9 +101,13 @@ def sim_loop_config(args: argparse.Namespace):
 
     wind = WindConfig(model=args.turbulence, speed_m_s=args.wind_speed, gust_m_s=args.gust, from_deg=args.wind_from,
                       seed=args.seed)
-    observer = {"observer": args.observer} if getattr(args, "observer", None) else {}
+    from app.live.baseline import serve_gains
+
+    chosen = serve_gains(getattr(args, "gains", None), getattr(args, "observer", None))  # ValueError: one line
+    observer = getattr(args, "observer", None) or chosen.observer
     return LoopConfig(wind=wind, seed=args.seed, plant=plant_from_args(args), speedup=getattr(args, "speedup", 1.0),
-                      **observer)
+                      gain_changes=chosen.changes, baseline=chosen.baseline,
+                      **({"observer": observer} if observer else {}))
 
 
 def build_source(args: argparse.Namespace, sim_config=None):
@@ -163,6 +171,8 @@ def run_serve(args: argparse.Namespace) -> int:
         raise ValueError("--demo-survey flies the built-in simulator (--source sim)")
     if getattr(args, "speedup", 1.0) != 1.0 and args.source != "sim":
         raise ValueError("--speedup is for the built-in simulator (--source sim): a vehicle flies in real time")
+    if getattr(args, "gains", None) is not None and args.source != "sim":
+        raise ValueError("--gains is for the built-in simulator (--source sim): a vehicle flies its own gains")
     early = _answer_early(args)  # the HTTP port says "starting" while the rest loads (None: not bound now)
     try:
         http_socket, policy, sim_config, log_dir = _checked_setup(args, early)

@@ -22,6 +22,7 @@ from sim.wind import WindConfig
 from app.control.firmware import FlightController, Setpoint
 from app.control.gain_change import GainChangeGovernor, note_outcome
 from app.control.params import DEFAULT_OBSERVER, Gains, default_gains, updated_gains
+from app.live.baseline import Baseline
 from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
 from app.live.source import SourceUnavailable, WindSettings
 from app.live.speedup import SPEEDUP
@@ -48,6 +49,8 @@ class LoopConfig:
     seed: int = 0
     plant: PlantMismatch = dataclasses.field(default_factory=PlantMismatch)  # the airframe as flown (--plant-*)
     speedup: float = 1.0  # simulated seconds per real second at start (SPEEDUP; set_speedup changes it)
+    gain_changes: tuple[tuple[str, float], ...] = ()  # over the default gains at start (serve --gains FILE)
+    baseline: Baseline = dataclasses.field(default_factory=Baseline)  # the PID side's own gains (app/live/baseline.py)
 
     def __post_init__(self) -> None:
         SPEEDUP.check(self.speedup)
@@ -68,7 +71,10 @@ class SimFlightLoop:
     def __init__(self, config: LoopConfig | None = None, gains: Gains | None = None, *,
                  build_now: bool = True) -> None:
         self.config = config or LoopConfig()
-        self._gains = gains or default_gains()
+        self._gains = updated_gains(gains or default_gains(), dict(self.config.gain_changes))
+        self._sides = {False: dict(self.config.baseline.gains)}  # each side's values of the baseline's gains
+        if not self._gains["comp_en"]:
+            self._gains = updated_gains(self._gains, self._sides[False])
         self._wind = self.config.wind
         self._speedup = self.config.speedup
         self._ready = threading.Event()  # the flight code is warm: the loop flies
@@ -291,7 +297,12 @@ class SimFlightLoop:
         finally:
             batch.done.set()
 
+    @property
+    def baseline(self) -> Baseline:
+        return self.config.baseline
+
     def _apply_gains(self, new: Gains) -> None:
+        new = self.config.baseline.switched(self._gains, new, self._sides)  # a switch swaps the sides' gains
         self.vehicle.fc.set_gains(new)
         self._gains = new
 
@@ -423,6 +434,8 @@ class SimFlightLoop:
             for text in fc.alerts:
                 self._alert(text, new_episode=switched_off)
             fc.alerts.clear()
+            if self.config.baseline.gains and fc.gains["comp_en"] != self._gains["comp_en"]:
+                self._apply_gains(fc.gains)  # a fault turned compensation off: the baseline's gains
             self._gains = fc.gains  # a fault may have turned compensation off
 
     def _alert(self, text: str, new_episode: bool = False) -> None:
