@@ -130,3 +130,12 @@ def test_a_fault_that_turns_compensation_off_hands_over_to_the_baselines_gains(t
         assert any("compensation off" in a for a in loop.snapshot().alerts)
     finally:
         loop.stop()
+
+
+def test_gains_are_refused_for_a_vehicle(tmp_path, capsys):
+    f = _tuned_file(tmp_path)
+    port, viser_port, udp = free_ports(3)
+    rc = main(["serve", "--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{udp}", "--gains", str(f),
+               "--port", str(port), "--viser-port", str(viser_port), "--log-dir", str(tmp_path / "logs")])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "--gains is for the built-in simulator" in err
