@@ -15,6 +15,14 @@ from dashboard_proc import REPO, launched_chromium
 ARTIFACTS = REPO / "test-artifacts"
 SCENE_READY = "() => window.__viserSceneTree && '/quad/body' in window.__viserSceneTree.getState()"
 FRAME_COUNT = "() => window.__viserTestpoints.rendererInfo.render.frame"
+EXPAND_PANEL = "Expand panel"  # viser's button on its minimised panel (the 3D view starts with the panel minimised)
+
+
+def open_viser_panel(frame) -> None:
+    """Open the 3D view's minimised panel as an operator does, with its 'Expand panel' button."""
+    button = frame.get_by_role("button", name=EXPAND_PANEL)
+    button.wait_for(timeout=120_000)
+    button.click()
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,8 @@ import httpx
 import pytest
 
 from app.control.params import PARAM_SPECS
-from browser_page import ARTIFACTS, FRAME_COUNT, SCENE_READY, browser, dashboard, viser_frame  # noqa: F401
+from browser_page import (ARTIFACTS, FRAME_COUNT, SCENE_READY, browser, dashboard,  # noqa: F401
+                          open_viser_panel, viser_frame)
 from browser_page import wait_until as _wait
 from dashboard_proc import CHROMIUM_ARGS, REPO, api_state
 
@@ -117,6 +118,7 @@ def test_viser_panel_and_api_stay_in_sync(server, browser, dashboard):
     try:
         page.goto(server.viser_url, timeout=60_000)
         page.wait_for_function(SCENE_READY, timeout=90_000)
+        open_viser_panel(page)
         # a new tab is a viewer: its controls are disabled until the operator token is entered
         assert page.get_by_role("button", name="Pause").is_disabled(timeout=120_000)
         token_row = page.locator("label", has_text="operator token").locator(
@@ -186,6 +188,7 @@ def test_embedded_panel_shares_the_page_login(dashboard, server, browser):
     if not dashboard.url.startswith(server.base):  # an earlier test left it blank
         dashboard.goto(server.base + "/", timeout=60_000)  # the token is still in this tab's sessionStorage
     frame = viser_frame(dashboard, server)
+    open_viser_panel(frame)
     frame.wait_for_function(PANEL_UNLOCKED, timeout=90_000)
     assert frame.get_by_text("logged in on the page").count() >= 1
     assert frame.locator("label", has_text="operator token").count() == 0  # not asked again
@@ -200,6 +203,7 @@ def test_embedded_panel_shares_the_page_login(dashboard, server, browser):
     try:
         viewer.goto(server.base + "/", timeout=60_000)  # no token: a viewer
         vf = viser_frame(viewer, server)
+        open_viser_panel(vf)
         vf.wait_for_function(PANEL_LOCKED, timeout=90_000)
         assert vf.locator("label", has_text="operator token").count() == 1
         # the view-session cookie is the tab's alone: a viewer cannot open one without the token

@@ -95,7 +95,8 @@ def test_follow_keeps_the_aircraft_in_view_and_map_shows_the_whole_plan(server, 
         # the panel starts minimised: the scene has the room, and its button opens the controls
         canvas = page.evaluate("() => { const c = window.__viserMutable.canvas; return [c.clientWidth, c.clientHeight]; }")
         assert canvas[0] >= 0.95 * width, canvas
-        assert not page.get_by_text("Compensation (DHGO)").is_visible()
+        assert page.get_by_role("button", name="Pause").count() == 0  # minimised: its controls are not drawn
+        assert page.get_by_role("button", name="Expand panel").count() == 1  # and one click brings them back
         wait_for(lambda: httpx.get(server.base + "/api/view/camera", params={"tab": tab}).json()["views"], 60)
         views = httpx.get(server.base + "/api/view/camera", params={"tab": tab}).json()["views"]
         assert [v["mode"] for v in views] == ["follow"]  # the default
