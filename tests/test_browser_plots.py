@@ -81,7 +81,10 @@ def test_plots_have_units_and_shade_a_switch_and_the_card_compares_both_periods(
         # the current values in the legend, in the plot's unit
         pos = plot_facts(page, "pos")["legend"]
         assert all(v.endswith(" m") and float(v[:-2]) >= 0 for v in pos), pos
-        # the operator flips the switch on the page: the plots shade the off period beside the on one
+        # the operator flips the switch on the page, after 5 s with compensation on (the card's verdict needs
+        # 5 s of each): the plots shade the off period beside the on one
+        page.wait_for_function("() => { const d = window.__gustguard_helping.data; return d && d.on.seconds > 5.5; }",
+                               timeout=180_000)
         page.click("#comp-switch")
         page.wait_for_function("() => document.querySelector('#comp-switch').getAttribute('aria-checked') === 'false'")
         assert api_state(server)["compensation"] is False

@@ -19,10 +19,12 @@ from dataclasses import dataclass, field
 
 from app.auth import AccessPolicy, is_operator_route
 
-# (method, path or path prefix ending in "/"): routes whose request costs more than a cheap read
+# (method, path or path prefix ending in "/"): routes whose request costs more than a cheap read. A sweep's
+# pictures are files written by `gustguard sweep --out`, sent as they are (a viewer's sweep card loads three at
+# once, again at every reload): the general budgets cover them.
 COSTLY = (("POST", "/api/survey/plan"), ("POST", "/api/survey"), ("POST", "/api/margins"), ("POST", "/api/replay"),
-          ("POST", "/api/mission"), ("GET", "/api/sweep/pictures/"), ("GET", "/api/survey/checkpoints.png"),
-          ("GET", "/api/survey/detail/"), ("GET", "/api/logs/"))
+          ("POST", "/api/mission"), ("GET", "/api/survey/checkpoints.png"), ("GET", "/api/survey/detail/"),
+          ("GET", "/api/logs/"))
 MAX_TRACKED_CLIENTS = 10_000
 # True while a request with the operator's token is handled (app/api/costly.py gives its jobs the places
 # kept for the operator)
