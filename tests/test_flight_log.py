@@ -154,7 +154,8 @@ def test_logs_are_listed_and_downloadable(server, operator, log_dir):
 ])
 def test_path_traversal_is_refused(server, operator, path):
     url = server.base + path.replace("{session}", session_of(operator))
-    r = httpx.get(url, timeout=10)
+    # with the token: refused even for the operator (and a viewer's downloads are rate-limited after four)
+    r = httpx.get(url, timeout=10, headers=server.auth)
     assert r.status_code in (404, 422), (path, r.status_code)
     assert "root:" not in r.text
 
