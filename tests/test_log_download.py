@@ -33,10 +33,11 @@ def test_binary_logs_are_cut_at_their_size_not_at_a_newline(tmp_path):
 @pytest.mark.slow
 def test_live_logs_download_whole_while_the_recorder_writes(server):
     """Many downloads of the live session's files while gains change (each one an event): every
-    response is complete (no aborted body) and every text download ends on a whole line."""
+    response is complete (no aborted body) and every text download ends on a whole line. Downloaded with the
+    token: a viewer's downloads are rate-limited (app/api/admission.py), the operator's never."""
     name = httpx.get(server.base + "/api/recording", timeout=10).json()["session"]
     for file in ("events.jsonl", "telemetry.csv"):  # the recorder's first flush (within 0.25 s)
-        wait_for(lambda: httpx.get(f"{server.base}/api/logs/{name}/{file}", timeout=10).content)
+        wait_for(lambda: httpx.get(f"{server.base}/api/logs/{name}/{file}", headers=server.auth, timeout=10).content)
     stop = threading.Event()
 
     def churn():
@@ -49,7 +50,7 @@ def test_live_logs_download_whole_while_the_recorder_writes(server):
     try:
         for _ in range(40):
             for file in ("events.jsonl", "telemetry.csv"):
-                r = httpx.get(f"{server.base}/api/logs/{name}/{file}", timeout=10)
+                r = httpx.get(f"{server.base}/api/logs/{name}/{file}", headers=server.auth, timeout=10)
                 assert r.status_code == 200
                 assert int(r.headers["content-length"]) == len(r.content) > 0
                 assert r.content.endswith(b"\n")
