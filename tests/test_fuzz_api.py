@@ -37,7 +37,9 @@ def fuzz_server():
 
 @pytest.fixture(scope="module")
 def viewer(fuzz_server):
-    with httpx.Client(base_url=fuzz_server.base, timeout=15.0) as client:
+    """Reads the state before and after each case. With the token: the fuzzer's pace (several reads per
+    case, hundreds of cases) is over a viewer's rate budget (app/api/admission.py), never the operator's."""
+    with httpx.Client(base_url=fuzz_server.base, timeout=15.0, headers=fuzz_server.auth) as client:
         yield client
 
 
