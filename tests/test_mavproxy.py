@@ -123,8 +123,10 @@ def test_mavproxy_uploads_a_mission_file_and_flies_it(tmp_path):
     wpl = tmp_path / "survey.txt"
     wpl.write_text(mi.to_qgc_wpl(items))
     port = free_udp_port()
-    vehicle = VehicleProcess(port, "--autopilot", "ardupilot", "--prearm-delay", "0", "--seed", "6",
-                             log_dir=tmp_path).start()
+    # ready for missions at once: the NO_SPACE a real ArduCopter answers in its first seconds (emulated, 8 s by
+    # default) is the dashboard's to retry (tests/test_mavlink_link_firmware.py), not MAVProxy's `wp load`
+    vehicle = VehicleProcess(port, "--autopilot", "ardupilot", "--prearm-delay", "0", "--mission-ready-delay", "0",
+                             "--seed", "6", log_dir=tmp_path).start()
     mp = MavproxyTerminal(port, tmp_path, modules="link,param,cmdlong,arm,mode,wp")
     try:
         mp.expect(r"Detected vehicle 1:1", 30.0)
