@@ -8,8 +8,9 @@ wherever the main thread happens to be, and inside an import that is not a safe 
 KeyboardInterrupt raised in importlib's module-lock callback is swallowed ("Exception ignored in:
 <function _get_module_lock.<locals>.cb>") and the command runs on to exit 0; one raised inside an
 extension module's own start-up comes out as another error (numpy's C import of ``datetime``:
-``ImportError: PyCapsule_Import could not import module "datetime"``). So the handler only records
-the signal when it lands inside an import machinery frame and asks for it again a moment later
+``ImportError: PyCapsule_Import could not import module "datetime"``); one raised in a ctypes callback
+(llvmlite's, while numba compiles or loads its cache) is printed and dropped. So the handler only records
+the signal when it lands inside such a frame and asks for it again a moment later
 (``RETRY_S``), until it lands where raising is safe; there it raises KeyboardInterrupt, which the
 command (or this guard) turns into one line and exit 130. An error that follows a recorded SIGINT
 is reported as the interruption it is."""
@@ -22,14 +23,18 @@ import threading
 
 INTERRUPTED = 130  # 128 + SIGINT, the shell's code for a command ended by Ctrl-C
 RETRY_S = 0.02  # a SIGINT deferred out of an import is delivered again this much later
+_LLVMLITE_BINDING = os.path.join("llvmlite", "binding", "")  # its ctypes callbacks swallow exceptions
 
 
 def _unsafe(frame) -> bool:
     """Whether an exception raised in the interrupted code could be lost: the import machinery
-    (or code it runs), or a finaliser (``__del__``; its exceptions are only printed)."""
+    (or code it runs), a finaliser (``__del__``; its exceptions are only printed), or llvmlite's
+    binding layer, whose ctypes callbacks (numba's object cache notified while it compiles or loads)
+    print and drop an exception ("Exception ignored on calling ctypes callback function")."""
     while frame is not None:
         code = frame.f_code
-        if code.co_filename.startswith("<frozen importlib") or code.co_name == "__del__":
+        if (code.co_filename.startswith("<frozen importlib") or code.co_name == "__del__"
+                or _LLVMLITE_BINDING in code.co_filename):
             return True
         frame = frame.f_back
     return False
