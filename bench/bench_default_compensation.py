@@ -21,10 +21,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from app.control.firmware import FlightController  # noqa: E402
 from app.control.margins_report import margins_report, sim_plant_view  # noqa: E402
 from app.control.params import default_gains, study_gains  # noqa: E402
-from app.headless.fly import FlyConfig, fly_hover_batch  # noqa: E402
+from app.headless.fly import fly_hover_batch  # noqa: E402
+from bench.bench_robustness import StudyConfig  # noqa: E402
 from sim.plant_mismatch import PlantMismatch  # noqa: E402
 
 DELAY_FLOOR_MS, LAG_FLOOR_MS, PHASE_FLOOR_DEG = 25.0, 100.0, 45.0
@@ -54,18 +54,6 @@ def _label(observer: str, ch: dict) -> str:
 
 
 WINDS = ("sines", "dryden")
-
-
-class _Config(FlyConfig):
-    """FlyConfig with any gain set (``fly`` only exposes h and c)."""
-
-    def __init__(self, changes: dict, **kw) -> None:
-        super().__init__(**kw)
-        object.__setattr__(self, "_changes", changes)
-
-    def flight_controller(self, compensation: bool) -> FlightController:
-        gains = study_gains(default_gains(), {**self._changes, "comp_en": float(compensation)})
-        return FlightController(gains=gains, observer=self.observer)
 
 
 def candidate_margins(observer: str, compensation: bool, changes: dict) -> dict:
@@ -102,7 +90,7 @@ def main() -> int:
     for i, (_, obs, comp, ch) in enumerate(candidates):
         for wind in WINDS:
             for seed in range(args.seeds):
-                runs.append((_Config(ch, duration_s=args.duration, observer=obs, seed=seed, turbulence=wind,
+                runs.append((StudyConfig(ch, duration_s=args.duration, observer=obs, seed=seed, turbulence=wind,
                                      compensation="on" if comp else "off"), comp, False))
                 index.append((i, wind))
     results = fly_hover_batch(runs, with_margins=False, summary_only=True)

@@ -44,8 +44,9 @@ LAG_GRID = [{"obs_h": h, "obs_c": c} for h in (12.0, 20.0, 30.0) for c in (0.25,
 FLOORS_MS = (5.0, 10.0, 20.0, 30.0)
 
 
-class _Config(FlyConfig):
-    """FlyConfig with any gain set (``fly`` only exposes h and c)."""
+class StudyConfig(FlyConfig):
+    """FlyConfig with any gain set, study ranges allowed (``fly`` only exposes h and c); bench_default_compensation
+    uses it too."""
 
     def __init__(self, changes: dict, **kw) -> None:
         super().__init__(**kw)
@@ -59,7 +60,7 @@ class _Config(FlyConfig):
 def _fly(job: tuple) -> dict:
     observer, compensation, changes, lag_ms, seed, duration_s = job
     plant = PlantMismatch(motor_tau_s=None if lag_ms is None else lag_ms / 1000.0)
-    config = _Config(changes, duration_s=duration_s, observer=observer, seed=seed, plant=plant,
+    config = StudyConfig(changes, duration_s=duration_s, observer=observer, seed=seed, plant=plant,
                      compensation="on" if compensation else "off")
     r = fly_hover(config, compensation, with_margins=False)
     return {"attitude_rms_deg": r["attitude_rms_deg"], "position_rms_m": r["position_rms_m"],
