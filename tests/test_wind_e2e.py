@@ -11,6 +11,7 @@ and a real ``gustguard vehicle`` (subprocesses, UDP on loopback), both hovering 
 from __future__ import annotations
 
 import concurrent.futures
+import json
 import math
 import re
 import time
@@ -33,14 +34,14 @@ def _bearing_error_deg(a: float, b: float) -> float:
     return (a - b + 180.0) % 360.0 - 180.0
 
 
-def _fly(*vehicle_args: str):
+def _fly(*vehicle_args: str, server_args: tuple[str, ...] = ()):
     """A vehicle hovering in the constant wind and a server linked to it."""
     port = free_udp_port()
     vehicle = VehicleProcess(port, "--start", "hover", "--rate", "500", "--takeoff-alt", "5", "--seed", "3",
                              "--turbulence", "constant",
                              "--wind-speed", str(WIND_M_S), "--gust", "0", "--wind-from", str(WIND_FROM_DEG),
                              *vehicle_args).start()
-    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}")
+    server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}", *server_args)
     try:
         server.start(timeout_s=120.0)
         s = wait_api(server, lambda s: (s["link"] or {}).get("state") == "connected", 60)
@@ -53,11 +54,17 @@ def _fly(*vehicle_args: str):
 
 
 @pytest.fixture(scope="module")
-def flights():
-    """Both flights, started side by side (each server takes tens of seconds to come up on a loaded box)."""
+def flights(tmp_path_factory):
+    """Both flights, started side by side (each server takes tens of seconds to come up on a loaded box).
+    The stock vehicle only hovers, which cannot separate wind from drag, so its operator gives the
+    airframe's profile (its drag is the simulator's own: scale 1); without one the ground side shows the
+    bearing only (tests/test_ground_wind_calibration.py)."""
+    profile = tmp_path_factory.mktemp("airframe") / "airframe.json"
+    profile.write_text(json.dumps({"drag_scale": 1.0}))
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
         futures = {"gustguard": pool.submit(_fly),
-                   "stock": pool.submit(_fly, "--stock", "--autopilot", "ardupilot", "--prearm-delay", "0")}
+                   "stock": pool.submit(_fly, "--stock", "--autopilot", "ardupilot", "--prearm-delay", "0",
+                                        server_args=("--airframe", str(profile)))}
     done = {}
     try:
         for name, f in futures.items():
