@@ -89,9 +89,10 @@ def container(image):
             time.sleep(0.5)
         box["token"] = found.group(1)
         box["log"] = text
-        while True:  # the page answers through the remapped port
+        while True:  # the page answers through the remapped port, and the flight loop runs (not "starting")
             try:
-                if httpx.get(box["base"] + "/api/health", timeout=5).status_code == 200:
+                r = httpx.get(box["base"] + "/api/health", timeout=5)
+                if r.status_code == 200 and r.json().get("status") == "ok":
                     break
             except httpx.HTTPError:
                 pass
