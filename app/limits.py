@@ -143,3 +143,5 @@ def checked_arg_type(check: Callable[[str], Any], name: str) -> Callable[[str], 
 # -- limits shared by several inputs -------------------------------------------------------------
 PORT = Limit("port", "", 1, 65535, integer=True, description="TCP/UDP port")
 SEED = Limit("seed", "", 0, 2**32 - 1, integer=True, description="seed of everything random")
+# fly/survey --seeds N (seeds S..S+N-1 from --seed S) and their --workers
+PAIRED_SEEDS = Limit("seeds", "", 1, 1000, integer=True, description="seeds S..S+N-1 from --seed S")

@@ -16,10 +16,10 @@ from typing import Sequence
 
 from app.headless.fly import FlyConfig, fly_hover_batch, run_margins
 from app.paired_stats import json_safe, paired_comparison
-from app.limits import Limit
+from app.limits import PAIRED_SEEDS
 
 Run = tuple[FlyConfig, bool, bool]  # (config, attitude compensation, position compensation)
-SEEDS = Limit("seeds", "", 1, 1000, integer=True, description="seeds S..S+N-1 from --seed S")
+SEEDS = PAIRED_SEEDS
 # (key of a fly run, label): the metrics compared seed by seed (lower is better for each)
 METRICS = (("attitude_rms_deg", "attitude RMS °"), ("position_rms_m", "nav position RMS m"),
            ("true_position_rms_m", "true position RMS m"), ("position_max_m", "nav position max m"),

@@ -11,6 +11,8 @@ import json
 import math
 import sys
 
+from app.limits import PAIRED_SEEDS
+
 
 def _number(text: str) -> float:
     """A float, or a fraction such as ``1/1000``."""
@@ -121,25 +123,15 @@ def add_survey_command(sub) -> None:
     p.add_argument("--check-points", type=int, default=224, metavar="N", help="DEM check points (default 224)")
     p.add_argument("--sequential", action="store_true", help="fly the two runs of 'both' one after the other")
     p.add_argument("--plan-only", action="store_true", help="print the plan, fly nothing")
-    p.add_argument("--seeds", type=_seeds, default=None, metavar="N",
+    p.add_argument("--seeds", type=PAIRED_SEEDS.arg_type(), default=None, metavar="N",
                    help="fly seeds S..S+N-1 (S = --seed) in parallel processes; per metric (absolute and relative "
                         "vertical RMSE, horizontal RMSE) the median, the paired bootstrap 95 %% CI of the "
                         "improvement, wins/losses and the pooled RMS")
     p.add_argument("--compare-camera-models", action="store_true",
                    help="with --seeds: assess every flight twice, camera parameters self-calibrated and fixed")
-    p.add_argument("--workers", type=_seeds, default=None, metavar="N", help="processes for --seeds (default: the CPUs)")
+    p.add_argument("--workers", type=PAIRED_SEEDS.arg_type(), default=None, metavar="N", help="processes for --seeds (default: the CPUs)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=run_survey_command)
-
-
-def _seeds(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number 1..1000, got {text!r}") from None
-    if not 1 <= v <= 1000:
-        raise argparse.ArgumentTypeError(f"expected a whole number 1..1000, got {text!r}")
-    return v
 
 
 def config_from_args(args):
