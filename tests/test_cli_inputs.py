@@ -205,12 +205,17 @@ def _importing_numpy(pid: int) -> bool:
         return False
 
 
+# the longest flight `fly` accepts: ~15 s of wall time here (a 600 s flight takes ~1 s, so a SIGINT 3 s in
+# landed in the interpreter's shutdown, where Python has put SIGINT back to its default: death by signal, -2)
+LONGEST_FLIGHT_S = 3600
+
+
 def _ctrl_c_at(after_s: float) -> tuple[int | None, str, bool]:
     """``gustguard fly`` (a long flight) given SIGINT ``after_s`` after its imports began:
     (exit status, stderr, whether it was still running when the signal was sent). SIGINT gets its
     default action as from a terminal: where this test runs in a background job, SIGINT is
     ignored, an ignored signal stays ignored across exec, and Python then never raises it."""
-    proc = subprocess.Popen([*gustguard_command(), "fly", "--duration", "600"], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([*gustguard_command(), "fly", "--duration", str(LONGEST_FLIGHT_S)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=REPO,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
@@ -219,6 +224,7 @@ def _ctrl_c_at(after_s: float) -> tuple[int | None, str, bool]:
         running = proc.poll() is None
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
+        running = running and "att RMS" not in out  # the flight's table printed: it had ended, it was exiting
     finally:
         proc.kill()
     return proc.returncode, err, running

@@ -40,12 +40,18 @@ def polling_live_state(server):
     """The live /api/state's gains, switch and alerts, polled as fast as it answers in a thread
     while the ``with`` body runs; yields the list the samples go into."""
     live: list[dict] = []
+    refused: list[tuple[int, str]] = []
     stop = threading.Event()
 
     def poll() -> None:
-        with httpx.Client(base_url=server.base, timeout=5.0) as c:
+        # as the operator: a viewer polling this fast is answered 429 past its budget (app/api/admission.py)
+        with httpx.Client(base_url=server.base, timeout=5.0, headers=server.auth) as c:
             while not stop.is_set():
-                s = c.get("/api/state").json()
+                r = c.get("/api/state")
+                if r.status_code != 200:
+                    refused.append((r.status_code, r.text))
+                    return
+                s = r.json()
                 live.append({"t": s["t"], "gains": s["gains"], "compensation": s["compensation"],
                              "alerts": s["alerts"]})
     thread = threading.Thread(target=poll, daemon=True)
@@ -55,6 +61,7 @@ def polling_live_state(server):
     finally:
         stop.set()
         thread.join(10)
+    assert not refused, f"the live /api/state refused the poll: {refused}"
 
 
 @pytest.fixture(scope="module")
