@@ -37,6 +37,7 @@ import math
 from typing import NamedTuple
 
 from sim.kernel import kernel
+from sim.slots import Layout
 
 FT_M = 0.3048
 """One foot in metres."""
@@ -198,8 +199,28 @@ def _second_order(delta):
 # DW_H, DW_TOL: the altitude they are tuned for and how far it may move before a retune (m);
 # DW_W20, DW_V, DW_DT: W20 (m/s), the advection speed V (m/s), the step (s);
 # DW_MEAN: the mean wind north, east (m/s); DW_AXES: along north, along east, cross north, cross east.
-DW_X, DW_COEF, DW_H, DW_TOL, DW_W20, DW_V, DW_DT, DW_MEAN, DW_AXES = 0, 5, 22, 23, 24, 25, 26, 27, 29
-N_DW = 33
+DRYDEN = Layout("Dryden filter")
+DW_X = DRYDEN.slot("DW_X", parts=("DW_XU", "DW_V1", "DW_V2", "DW_W1", "DW_W2"))
+DW_COEF = DRYDEN.slot("DW_COEF", parts=("DW_AU", "DW_BU", "DW_AV", "DW_DV", "DW_V11", "DW_V21", "DW_V22", "DW_AW",
+                                        "DW_DW", "DW_W11", "DW_W21", "DW_W22", "DW_SIGMA_U", "DW_SV1", "DW_SV2",
+                                        "DW_SW1", "DW_SW2"))
+DW_H = DRYDEN.slot("DW_H")
+DW_TOL = DRYDEN.slot("DW_TOL")
+DW_W20 = DRYDEN.slot("DW_W20")
+DW_V = DRYDEN.slot("DW_V")
+DW_DT = DRYDEN.slot("DW_DT")
+DW_MEAN = DRYDEN.slot("DW_MEAN", parts=("DW_MEAN_N", "DW_MEAN_E"))
+DW_AXES = DRYDEN.slot("DW_AXES", parts=("DW_ALONG_N", "DW_ALONG_E", "DW_CROSS_N", "DW_CROSS_E"))
+DW_XU, DW_V1, DW_V2, DW_W1, DW_W2 = DRYDEN.parts("DW_X")
+(DW_AU, DW_BU, DW_AV, DW_DV, DW_V11, DW_V21, DW_V22, DW_AW, DW_DW, DW_W11, DW_W21, DW_W22, DW_SIGMA_U, DW_SV1, DW_SV2,
+ DW_SW1, DW_SW2) = DRYDEN.parts("DW_COEF")
+DW_MEAN_N, DW_MEAN_E = DRYDEN.parts("DW_MEAN")
+DW_ALONG_N, DW_ALONG_E, DW_CROSS_N, DW_CROSS_E = DRYDEN.parts("DW_AXES")
+N_DW = DRYDEN.size
+# the five normals a step drives it with, from ``noise[i]`` on (advance)
+DRYDEN_NOISE = Layout("Dryden normals of a step")
+DN_U, DN_V1, DN_V2, DN_W1, DN_W2 = (DRYDEN_NOISE.slot(n) for n in ("DN_U", "DN_V1", "DN_V2", "DN_W1", "DN_W2"))
+N_DN = DRYDEN_NOISE.size
 
 
 @kernel
@@ -208,13 +229,13 @@ def retune(dw, altitude_m):
     with the tuned altitude and its tolerance, min(1 m, 5 % of it)."""
     h_m, sigma_u, sigma_v, sigma_w, length_u, length_v, length_w = _parameters(altitude_m, dw[DW_W20])
     step = dw[DW_DT] * dw[DW_V]
-    c = DW_COEF
-    dw[c], dw[c + 1] = _first_order(step / length_u)
-    dw[c + 2], dw[c + 3], dw[c + 4], dw[c + 5], dw[c + 6] = _second_order(step / length_v)
-    dw[c + 7], dw[c + 8], dw[c + 9], dw[c + 10], dw[c + 11] = _second_order(step / length_w)
-    dw[c + 12] = sigma_u
-    dw[c + 13], dw[c + 14] = sigma_v * V_OUT[0], sigma_v * V_OUT[1]
-    dw[c + 15], dw[c + 16] = sigma_w * V_OUT[0], sigma_w * V_OUT[1]
+    dw[DW_AU], dw[DW_BU] = _first_order(step / length_u)
+    dw[DW_AV], dw[DW_DV], dw[DW_V11], dw[DW_V21], dw[DW_V22] = _second_order(step / length_v)
+    dw[DW_AW], dw[DW_DW], dw[DW_W11], dw[DW_W21], dw[DW_W22] = _second_order(step / length_w)
+    dw[DW_SIGMA_U] = sigma_u
+    out1, out2 = V_OUT
+    dw[DW_SV1], dw[DW_SV2] = sigma_v * out1, sigma_v * out2
+    dw[DW_SW1], dw[DW_SW2] = sigma_w * out1, sigma_w * out2
     dw[DW_H] = h_m
     dw[DW_TOL] = min(1.0, 0.05 * h_m)
 
@@ -226,18 +247,16 @@ def advance(dw, noise, i, altitude_m):
     h = _clamp(altitude_m)
     if abs(h - dw[DW_H]) > dw[DW_TOL]:
         retune(dw, h)
-    c = DW_COEF
-    n1 = noise[i + 1]
-    n3 = noise[i + 3]
-    xu = dw[c] * dw[DW_X] + dw[c + 1] * noise[i]
-    v1, w1 = dw[DW_X + 1], dw[DW_X + 3]
-    v2 = dw[c + 2] * (dw[c + 3] * v1 + dw[DW_X + 2]) + dw[c + 5] * n1 + dw[c + 6] * noise[i + 2]
-    v1 = dw[c + 2] * v1 + dw[c + 4] * n1
-    w2 = dw[c + 7] * (dw[c + 8] * w1 + dw[DW_X + 4]) + dw[c + 10] * n3 + dw[c + 11] * noise[i + 4]
-    w1 = dw[c + 7] * w1 + dw[c + 9] * n3
-    dw[DW_X], dw[DW_X + 1], dw[DW_X + 2], dw[DW_X + 3], dw[DW_X + 4] = xu, v1, v2, w1, w2
-    u = dw[c + 12] * xu
-    v = dw[c + 13] * v1 + dw[c + 14] * v2
-    a = DW_AXES
-    return (dw[DW_MEAN] + u * dw[a] + v * dw[a + 2], dw[DW_MEAN + 1] + u * dw[a + 1] + v * dw[a + 3],
-            dw[c + 15] * w1 + dw[c + 16] * w2)
+    n1 = noise[i + DN_V1]
+    n3 = noise[i + DN_W1]
+    xu = dw[DW_AU] * dw[DW_XU] + dw[DW_BU] * noise[i + DN_U]
+    v1, w1 = dw[DW_V1], dw[DW_W1]
+    v2 = dw[DW_AV] * (dw[DW_DV] * v1 + dw[DW_V2]) + dw[DW_V21] * n1 + dw[DW_V22] * noise[i + DN_V2]
+    v1 = dw[DW_AV] * v1 + dw[DW_V11] * n1
+    w2 = dw[DW_AW] * (dw[DW_DW] * w1 + dw[DW_W2]) + dw[DW_W21] * n3 + dw[DW_W22] * noise[i + DN_W2]
+    w1 = dw[DW_AW] * w1 + dw[DW_W11] * n3
+    dw[DW_XU], dw[DW_V1], dw[DW_V2], dw[DW_W1], dw[DW_W2] = xu, v1, v2, w1, w2
+    u = dw[DW_SIGMA_U] * xu
+    v = dw[DW_SV1] * v1 + dw[DW_SV2] * v2
+    return (dw[DW_MEAN_N] + u * dw[DW_ALONG_N] + v * dw[DW_CROSS_N],
+            dw[DW_MEAN_E] + u * dw[DW_ALONG_E] + v * dw[DW_CROSS_E], dw[DW_SW1] * w1 + dw[DW_SW2] * w2)

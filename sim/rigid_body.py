@@ -2,11 +2,10 @@
 on the air-relative velocity, wind torque (centre-of-pressure offset + rotor flapping),
 fixed-step RK4.
 
-State vector (float64, length 13, world NED / body FRD):
-    [0:3]  position_ned_m      [3:6]  velocity_ned_m_s
-    [6:10] q_wxyz (body -> world)   [10:13] body_rate_frd_rad_s
-Motor thrusts (N, length 4) are a separate vector, X layout in PX4 order:
-    0 front-right (CCW), 1 rear-left (CCW), 2 front-left (CW), 3 rear-right (CW).
+State vector (float64, BODY below, world NED / body FRD): position_ned_m (B_POS),
+velocity_ned_m_s (B_VEL), q_wxyz body -> world (B_QUAT), body_rate_frd_rad_s (B_RATE).
+Motor thrusts (N, MOTORS below) are a separate vector, X layout in PX4 order:
+front-right (CCW), rear-left (CCW), front-left (CW), rear-right (CW).
 
 The hot functions are compiled with numba (a single vehicle in small numpy arrays costs
 ~40 µs/step in pure Python; compiled it is ~1 µs).
@@ -21,15 +20,31 @@ from sim import lane_math
 from sim.airframe import AIR_DENSITY_KG_M3, GRAVITY_M_S2, Airframe  # noqa: F401  (re-export)
 from sim.kernel import kernel
 from sim.lanes import select
+from sim.slots import Layout
 
-N_STATE = 13
+BODY = Layout("rigid-body state")
+B_POS = BODY.slot("B_POS", parts=("B_PN", "B_PE", "B_PD"))
+B_VEL = BODY.slot("B_VEL", parts=("B_VN", "B_VE", "B_VD"))
+B_QUAT = BODY.slot("B_QUAT", parts=("B_QW", "B_QX", "B_QY", "B_QZ"))
+B_RATE = BODY.slot("B_RATE", parts=("B_WX", "B_WY", "B_WZ"))
+B_PN, B_PE, B_PD = BODY.parts("B_POS")
+B_VN, B_VE, B_VD = BODY.parts("B_VEL")
+B_QW, B_QX, B_QY, B_QZ = BODY.parts("B_QUAT")
+B_WX, B_WY, B_WZ = BODY.parts("B_RATE")
+N_STATE = BODY.size
 
-# indices into the packed parameter vector used by the compiled code
-P_MASS, P_JXX, P_JYY, P_JZZ, P_ARM, P_YAW_K = 0, 1, 2, 3, 4, 5
-P_TAU, P_TMIN, P_TMAX = 6, 7, 8
-P_DLXY, P_DQXY, P_DLZ, P_DQZ = 9, 10, 11, 12
-P_COPX, P_COPY, P_COPZ, P_FLAP, P_G = 13, 14, 15, 16, 17
-N_PARAMS = 18
+MOTORS = Layout("motor thrusts")
+MOTOR_FR, MOTOR_RL, MOTOR_FL, MOTOR_RR = (MOTORS.slot(n) for n in ("MOTOR_FR", "MOTOR_RL", "MOTOR_FL", "MOTOR_RR"))
+N_MOTORS = MOTORS.size
+
+# the packed parameter vector the compiled code reads
+AIRFRAME = Layout("airframe parameters")
+P_MASS, P_JXX, P_JYY, P_JZZ, P_ARM, P_YAW_K = (AIRFRAME.slot(n) for n in
+                                               ("P_MASS", "P_JXX", "P_JYY", "P_JZZ", "P_ARM", "P_YAW_K"))
+P_TAU, P_TMIN, P_TMAX = (AIRFRAME.slot(n) for n in ("P_TAU", "P_TMIN", "P_TMAX"))
+P_DLXY, P_DQXY, P_DLZ, P_DQZ = (AIRFRAME.slot(n) for n in ("P_DLXY", "P_DQXY", "P_DLZ", "P_DQZ"))
+P_COPX, P_COPY, P_COPZ, P_FLAP, P_G = (AIRFRAME.slot(n) for n in ("P_COPX", "P_COPY", "P_COPZ", "P_FLAP", "P_G"))
+N_PARAMS = AIRFRAME.size
 
 
 def pack_airframe(a: Airframe) -> np.ndarray:
@@ -49,7 +64,7 @@ def pack_airframe(a: Airframe) -> np.ndarray:
 def rotor_wrench(thrust_n, p):
     """Total thrust (N, along body -z) and rotor torque (N·m, body FRD) of the four motors."""
     a = p[P_ARM] / math.sqrt(2.0)
-    t0, t1, t2, t3 = thrust_n[0], thrust_n[1], thrust_n[2], thrust_n[3]
+    t0, t1, t2, t3 = thrust_n[MOTOR_FR], thrust_n[MOTOR_RL], thrust_n[MOTOR_FL], thrust_n[MOTOR_RR]
     total = t0 + t1 + t2 + t3
     tx = a * (-t0 + t1 + t2 - t3)
     ty = a * (t0 - t1 + t2 - t3)
@@ -61,8 +76,8 @@ def rotor_wrench(thrust_n, p):
 def rates(s, thrust_total_n, tx, ty, tz, wind_n, wind_e, wind_d, p):
     """ds/dt of the state ``s`` (an array or a 13-tuple), as a 13-tuple: kept in registers, so the
     RK4 step needs no scratch arrays. The rotor wrench is held over the step."""
-    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
-    wx, wy, wz = s[10], s[11], s[12]
+    qw, qx, qy, qz = s[B_QW], s[B_QX], s[B_QY], s[B_QZ]
+    wx, wy, wz = s[B_WX], s[B_WY], s[B_WZ]
     # rotation body -> world
     r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
     r01 = 2.0 * (qx * qy - qw * qz)
@@ -74,9 +89,9 @@ def rates(s, thrust_total_n, tx, ty, tz, wind_n, wind_e, wind_d, p):
     r21 = 2.0 * (qy * qz + qw * qx)
     r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
     # air-relative velocity in body axes
-    an = s[3] - wind_n
-    ae = s[4] - wind_e
-    ad = s[5] - wind_d
+    an = s[B_VN] - wind_n
+    ae = s[B_VE] - wind_e
+    ad = s[B_VD] - wind_d
     ub = r00 * an + r10 * ae + r20 * ad
     vb = r01 * an + r11 * ae + r21 * ad
     wb = r02 * an + r12 * ae + r22 * ad
@@ -84,9 +99,9 @@ def rates(s, thrust_total_n, tx, ty, tz, wind_n, wind_e, wind_d, p):
     fy = -(p[P_DLXY] * vb + p[P_DQXY] * abs(vb) * vb)
     fz = -(p[P_DLZ] * wb + p[P_DQZ] * abs(wb) * wb) - thrust_total_n
     m = p[P_MASS]
-    d0 = s[3]
-    d1 = s[4]
-    d2 = s[5]
+    d0 = s[B_VN]
+    d1 = s[B_VE]
+    d2 = s[B_VD]
     d3 = (r00 * fx + r01 * fy + r02 * fz) / m
     d4 = (r10 * fx + r11 * fy + r12 * fz) / m
     d5 = (r20 * fx + r21 * fy + r22 * fz) / m + p[P_G]
@@ -110,14 +125,19 @@ def rates(s, thrust_total_n, tx, ty, tz, wind_n, wind_e, wind_d, p):
 @kernel
 def _along(s, h, k):
     """The 13-tuple s + h·k (one RK4 stage's state)."""
-    return (s[0] + h * k[0], s[1] + h * k[1], s[2] + h * k[2], s[3] + h * k[3], s[4] + h * k[4], s[5] + h * k[5],
-            s[6] + h * k[6], s[7] + h * k[7], s[8] + h * k[8], s[9] + h * k[9], s[10] + h * k[10],
-            s[11] + h * k[11], s[12] + h * k[12])
+    return (s[B_PN] + h * k[B_PN], s[B_PE] + h * k[B_PE], s[B_PD] + h * k[B_PD],
+            s[B_VN] + h * k[B_VN], s[B_VE] + h * k[B_VE], s[B_VD] + h * k[B_VD],
+            s[B_QW] + h * k[B_QW], s[B_QX] + h * k[B_QX], s[B_QY] + h * k[B_QY], s[B_QZ] + h * k[B_QZ],
+            s[B_WX] + h * k[B_WX], s[B_WY] + h * k[B_WY], s[B_WZ] + h * k[B_WZ])
 
 
-# layout of the truth vector written by step(): what held at the start of the step
-T_EULER, T_EULER_RATE, T_EULER_ACCEL, T_TORQUE = 0, 3, 6, 9
-N_TRUTH = 12
+# the truth vector written by step(): what held at the start of the step
+TRUTH = Layout("truth")
+T_EULER = TRUTH.slot("T_EULER", 3)  # roll, pitch, yaw (rad)
+T_EULER_RATE = TRUTH.slot("T_EULER_RATE", 3)  # η̇ (rad/s)
+T_EULER_ACCEL = TRUTH.slot("T_EULER_ACCEL", 3)  # η̈ (rad/s²)
+T_TORQUE = TRUTH.slot("T_TORQUE", 3)  # rotor torque, body FRD (N·m)
+N_TRUTH = TRUTH.size
 
 
 @kernel
@@ -125,7 +145,7 @@ def motors_step(thrust_n, thrust_cmd_n, dt, p):
     """Move the motor thrusts one step (exact first-order lag toward the clipped command; a
     non-finite command idles the motor); returns their wrench (rotor_wrench) for the step."""
     alpha = 1.0 - math.exp(-dt / p[P_TAU])
-    for i in range(4):
+    for i in range(N_MOTORS):
         c = thrust_cmd_n[i]
         c = select(math.isfinite(c), c, p[P_TMIN])
         c = min(max(c, p[P_TMIN]), p[P_TMAX])
@@ -137,14 +157,15 @@ def motors_step(thrust_n, thrust_cmd_n, dt, p):
 def body_step(s, k1, total, tx, ty, tz, wind_n, wind_e, wind_d, dt, p):
     """The RK4 step of the rigid body from k1 = ds/dt at the start (a 13-tuple, ``rates``), the
     rotor wrench held over it; the stages stay in registers."""
-    s0 = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], s[12])
+    s0 = (s[B_PN], s[B_PE], s[B_PD], s[B_VN], s[B_VE], s[B_VD], s[B_QW], s[B_QX], s[B_QY], s[B_QZ], s[B_WX],
+          s[B_WY], s[B_WZ])
     r2 = rates(_along(s0, 0.5 * dt, k1), total, tx, ty, tz, wind_n, wind_e, wind_d, p)
     r3 = rates(_along(s0, 0.5 * dt, r2), total, tx, ty, tz, wind_n, wind_e, wind_d, p)
     r4 = rates(_along(s0, dt, r3), total, tx, ty, tz, wind_n, wind_e, wind_d, p)
     for i in range(N_STATE):
         s[i] = s0[i] + dt / 6.0 * (k1[i] + 2.0 * r2[i] + 2.0 * r3[i] + r4[i])
-    norm = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
-    for i in range(6, 10):
+    norm = math.sqrt(s[B_QW] * s[B_QW] + s[B_QX] * s[B_QX] + s[B_QY] * s[B_QY] + s[B_QZ] * s[B_QZ])
+    for i in range(B_QUAT, B_QUAT + 4):
         s[i] /= norm
 
 
@@ -158,12 +179,12 @@ def step(s, thrust_n, thrust_cmd_n, wind_n, wind_e, wind_d, dt, p, truth):
     """
     total, tx, ty, tz = motors_step(thrust_n, thrust_cmd_n, dt, p)
     k1 = rates(s, total, tx, ty, tz, wind_n, wind_e, wind_d, p)
-    roll, pitch, yaw = quat_to_euler(s[6], s[7], s[8], s[9])
-    deta, ddeta = euler_rates_and_accel(roll, pitch, (s[10], s[11], s[12]), (k1[10], k1[11], k1[12]))
-    truth[0], truth[1], truth[2] = roll, pitch, yaw
-    truth[3], truth[4], truth[5] = deta
-    truth[6], truth[7], truth[8] = ddeta
-    truth[9], truth[10], truth[11] = tx, ty, tz
+    roll, pitch, yaw = quat_to_euler(s[B_QW], s[B_QX], s[B_QY], s[B_QZ])
+    deta, ddeta = euler_rates_and_accel(roll, pitch, (s[B_WX], s[B_WY], s[B_WZ]), (k1[B_WX], k1[B_WY], k1[B_WZ]))
+    truth[T_EULER], truth[T_EULER + 1], truth[T_EULER + 2] = roll, pitch, yaw
+    truth[T_EULER_RATE], truth[T_EULER_RATE + 1], truth[T_EULER_RATE + 2] = deta
+    truth[T_EULER_ACCEL], truth[T_EULER_ACCEL + 1], truth[T_EULER_ACCEL + 2] = ddeta
+    truth[T_TORQUE], truth[T_TORQUE + 1], truth[T_TORQUE + 2] = tx, ty, tz
     body_step(s, k1, total, tx, ty, tz, wind_n, wind_e, wind_d, dt, p)
 
 
@@ -206,6 +227,7 @@ def euler_rates_and_accel(roll, pitch, body_rate, body_accel):
     sp, cp = lane_math.sin_cos(pitch)
     tp = sp / cp
     p_, q_, r_ = body_rate
+    w0, w1, w2 = body_accel
     droll = p_ + sr * tp * q_ + cr * tp * r_
     dpitch = cr * q_ - sr * r_
     dyaw = (sr * q_ + cr * r_) / cp
@@ -213,9 +235,9 @@ def euler_rates_and_accel(roll, pitch, body_rate, body_accel):
     wd0 = -cp * dpitch * dyaw
     wd1 = -sr * droll * dpitch + (cr * cp * droll - sr * sp * dpitch) * dyaw
     wd2 = -cr * droll * dpitch + (-sr * cp * droll - cr * sp * dpitch) * dyaw
-    a0 = body_accel[0] - wd0
-    a1 = body_accel[1] - wd1
-    a2 = body_accel[2] - wd2
+    a0 = w0 - wd0
+    a1 = w1 - wd1
+    a2 = w2 - wd2
     ddroll = a0 + sr * tp * a1 + cr * tp * a2
     ddpitch = cr * a1 - sr * a2
     ddyaw = (sr * a1 + cr * a2) / cp

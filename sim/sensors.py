@@ -14,6 +14,7 @@ from sim import lane_math
 from sim.kernel import kernel
 from sim.lanes import any_lane, select
 from sim.noise import GaussianStream
+from sim.slots import Layout
 
 
 @dataclass(frozen=True)
@@ -59,16 +60,54 @@ class Measurement(NamedTuple):
     vel_d_m_s: float
 
 
+# the measurement vector: Measurement's fields in order (what sensors_measure writes, the firmware's ``m``)
+MEASUREMENT = Layout("measurement")
+M_T = MEASUREMENT.slot("M_T")
+M_ETA = MEASUREMENT.slot("M_ETA", parts=("M_ROLL", "M_PITCH", "M_YAW"))
+M_RATE = MEASUREMENT.slot("M_RATE", parts=("M_P", "M_Q", "M_R"))
+M_POS = MEASUREMENT.slot("M_POS", parts=("M_PN", "M_PE", "M_PD"))
+M_VEL = MEASUREMENT.slot("M_VEL", parts=("M_VN", "M_VE", "M_VD"))
+M_ROLL, M_PITCH, M_YAW = MEASUREMENT.parts("M_ETA")
+M_P, M_Q, M_R = MEASUREMENT.parts("M_RATE")
+M_PN, M_PE, M_PD = MEASUREMENT.parts("M_POS")
+M_VN, M_VE, M_VD = MEASUREMENT.parts("M_VEL")
+N_M = MEASUREMENT.size
+
 # the sensor state vector (float64): nav error, its Gauss–Markov driver, its drift, velocity error
-SS_NAV, SS_GM, SS_DRIFT, SS_VEL = 0, 3, 6, 9
+SENSOR_STATE = Layout("sensor state")
+SS_NAV = SENSOR_STATE.slot("SS_NAV", 3)
+SS_GM = SENSOR_STATE.slot("SS_GM", 3)
+SS_DRIFT = SENSOR_STATE.slot("SS_DRIFT", 3)
+SS_VEL = SENSOR_STATE.slot("SS_VEL", 3)
 # sensors_advance's factors, kept for the dt and time constants they were computed for (a key of 0,
 # as in a zeroed state, matches no dt): the same numbers without 3 exp() and 2 sqrt() a step
-SS_KEY = 12  # dt, nav τ, smoothing τ, velocity τ
-SS_PHI_NAV, SS_SQ_NAV, SS_A_SMOOTH, SS_PHI_VEL, SS_SQ_VEL = 16, 17, 18, 19, 20
-N_SENSOR_STATE = 21
+SS_KEY = SENSOR_STATE.slot("SS_KEY", parts=("SS_KEY_DT", "SS_KEY_NAV_TAU", "SS_KEY_SMOOTH_TAU", "SS_KEY_VEL_TAU"))
+SS_KEY_DT, SS_KEY_NAV_TAU, SS_KEY_SMOOTH_TAU, SS_KEY_VEL_TAU = SENSOR_STATE.parts("SS_KEY")
+SS_PHI_NAV = SENSOR_STATE.slot("SS_PHI_NAV")
+SS_SQ_NAV = SENSOR_STATE.slot("SS_SQ_NAV")
+SS_A_SMOOTH = SENSOR_STATE.slot("SS_A_SMOOTH")
+SS_PHI_VEL = SENSOR_STATE.slot("SS_PHI_VEL")
+SS_SQ_VEL = SENSOR_STATE.slot("SS_SQ_VEL")
+N_SENSOR_STATE = SENSOR_STATE.size
 # the sensor configuration vector (pack_sensors)
-SC_ATT, SC_RATE, SC_NAV_H, SC_NAV_V, SC_NAV_TAU, SC_SMOOTH_TAU, SC_VEL_SIGMA, SC_VEL_TAU = range(8)
-N_SENSOR_CONFIG = 8
+SENSOR_CONFIG = Layout("sensor configuration")
+SC_ATT = SENSOR_CONFIG.slot("SC_ATT")
+SC_RATE = SENSOR_CONFIG.slot("SC_RATE")
+SC_NAV_H = SENSOR_CONFIG.slot("SC_NAV_H")
+SC_NAV_V = SENSOR_CONFIG.slot("SC_NAV_V")
+SC_NAV_TAU = SENSOR_CONFIG.slot("SC_NAV_TAU")
+SC_SMOOTH_TAU = SENSOR_CONFIG.slot("SC_SMOOTH_TAU")
+SC_VEL_SIGMA = SENSOR_CONFIG.slot("SC_VEL_SIGMA")
+SC_VEL_TAU = SENSOR_CONFIG.slot("SC_VEL_TAU")
+N_SENSOR_CONFIG = SENSOR_CONFIG.size
+# a row of NOISE_WIDTH normals: the navigation stream's (reset, advance) and the measurement stream's
+NAV_NOISE = Layout("navigation noise row")
+W_NAV = NAV_NOISE.slot("W_NAV", 3)  # position error north, east, down
+W_VEL = NAV_NOISE.slot("W_VEL", 3)  # velocity error
+MEAS_NOISE = Layout("measurement noise row")
+W_ATT = MEAS_NOISE.slot("W_ATT", 3)  # roll, pitch, yaw
+W_RATE = MEAS_NOISE.slot("W_RATE", 3)  # p, q, r
+NOISE_WIDTH = NAV_NOISE.size
 
 
 def pack_sensors(c: SensorConfig) -> np.ndarray:
@@ -79,32 +118,33 @@ def pack_sensors(c: SensorConfig) -> np.ndarray:
 
 @kernel
 def sensors_reset(st, c, w):
-    """Start the navigation errors in the stationary distribution (w: one row of 6 normals)."""
+    """Start the navigation errors in the stationary distribution (w: a NAV_NOISE row)."""
     sh, sv, svel = c[SC_NAV_H], c[SC_NAV_V], c[SC_VEL_SIGMA]
-    st[SS_NAV], st[SS_NAV + 1], st[SS_NAV + 2] = sh * w[0], sh * w[1], sv * w[2]
+    st[SS_NAV], st[SS_NAV + 1], st[SS_NAV + 2] = sh * w[W_NAV], sh * w[W_NAV + 1], sv * w[W_NAV + 2]
     for i in range(3):
         st[SS_GM + i] = st[SS_NAV + i]
         st[SS_DRIFT + i] = 0.0
-    st[SS_VEL], st[SS_VEL + 1], st[SS_VEL + 2] = svel * w[3], svel * w[4], svel * w[5]
+    st[SS_VEL], st[SS_VEL + 1], st[SS_VEL + 2] = svel * w[W_VEL], svel * w[W_VEL + 1], svel * w[W_VEL + 2]
 
 
 @kernel
 def sensors_advance(st, c, w, dt_s):
-    """Move the correlated navigation error on by dt_s (w: one row of 6 normals)."""
-    key = SS_KEY
-    if any_lane((st[key] != dt_s) | (st[key + 1] != c[SC_NAV_TAU]) | (st[key + 2] != c[SC_SMOOTH_TAU])
-                | (st[key + 3] != c[SC_VEL_TAU])):  # (in lanes: the four share c and dt)
+    """Move the correlated navigation error on by dt_s (w: a NAV_NOISE row)."""
+    if any_lane((st[SS_KEY_DT] != dt_s) | (st[SS_KEY_NAV_TAU] != c[SC_NAV_TAU])
+                | (st[SS_KEY_SMOOTH_TAU] != c[SC_SMOOTH_TAU])
+                | (st[SS_KEY_VEL_TAU] != c[SC_VEL_TAU])):  # (in lanes: the four share c and dt)
         phi_nav = math.exp(-dt_s / c[SC_NAV_TAU])
         st[SS_PHI_NAV], st[SS_SQ_NAV] = phi_nav, math.sqrt(1.0 - phi_nav * phi_nav)
         st[SS_A_SMOOTH] = 1.0 - math.exp(-dt_s / c[SC_SMOOTH_TAU])
         phi_vel = math.exp(-dt_s / c[SC_VEL_TAU])
         st[SS_PHI_VEL], st[SS_SQ_VEL] = phi_vel, math.sqrt(1.0 - phi_vel * phi_vel)
-        st[key], st[key + 1], st[key + 2], st[key + 3] = dt_s, c[SC_NAV_TAU], c[SC_SMOOTH_TAU], c[SC_VEL_TAU]
+        st[SS_KEY_DT], st[SS_KEY_NAV_TAU] = dt_s, c[SC_NAV_TAU]
+        st[SS_KEY_SMOOTH_TAU], st[SS_KEY_VEL_TAU] = c[SC_SMOOTH_TAU], c[SC_VEL_TAU]
     phi, k = st[SS_PHI_NAV], st[SS_SQ_NAV]
     g = SS_GM
-    st[g] = phi * st[g] + c[SC_NAV_H] * k * w[0]
-    st[g + 1] = phi * st[g + 1] + c[SC_NAV_H] * k * w[1]
-    st[g + 2] = phi * st[g + 2] + c[SC_NAV_V] * k * w[2]
+    st[g] = phi * st[g] + c[SC_NAV_H] * k * w[W_NAV]
+    st[g + 1] = phi * st[g + 1] + c[SC_NAV_H] * k * w[W_NAV + 1]
+    st[g + 2] = phi * st[g + 2] + c[SC_NAV_V] * k * w[W_NAV + 2]
     a = st[SS_A_SMOOTH]
     e = SS_NAV
     for i in range(3):
@@ -116,31 +156,31 @@ def sensors_advance(st, c, w, dt_s):
     phi = st[SS_PHI_VEL]
     k = c[SC_VEL_SIGMA] * st[SS_SQ_VEL]
     for i in range(3):
-        st[SS_VEL + i] = phi * st[SS_VEL + i] + k * w[3 + i]
+        st[SS_VEL + i] = phi * st[SS_VEL + i] + k * w[W_VEL + i]
 
 
 @kernel
 def sensors_measure(st, c, w, t_s, roll, pitch, yaw, p, q, r, pn, pe, pd, vn, ve, vd, out):
-    """The Measurement fields (sim.sensors.Measurement order) into ``out`` (w: one row of 6 normals)."""
+    """The Measurement fields (MEASUREMENT, Measurement's order) into ``out`` (w: a MEAS_NOISE row)."""
     sa, sr = c[SC_ATT], c[SC_RATE]
-    yaw = yaw + sa * w[2]
+    yaw = yaw + sa * w[W_ATT + 2]
     outside = (yaw > math.pi) | (yaw < -math.pi)
     if any_lane(outside):
         sin_yaw, cos_yaw = lane_math.sin_cos(yaw)
         yaw = select(outside, lane_math.atan2(sin_yaw, cos_yaw), yaw)
-    out[0] = t_s
-    out[1] = roll + sa * w[0]
-    out[2] = pitch + sa * w[1]
-    out[3] = yaw
-    out[4] = p + sr * w[3]
-    out[5] = q + sr * w[4]
-    out[6] = r + sr * w[5]
-    out[7] = pn + st[SS_NAV]
-    out[8] = pe + st[SS_NAV + 1]
-    out[9] = pd + st[SS_NAV + 2]
-    out[10] = vn + st[SS_VEL] + st[SS_DRIFT]
-    out[11] = ve + st[SS_VEL + 1] + st[SS_DRIFT + 1]
-    out[12] = vd + st[SS_VEL + 2] + st[SS_DRIFT + 2]
+    out[M_T] = t_s
+    out[M_ROLL] = roll + sa * w[W_ATT]
+    out[M_PITCH] = pitch + sa * w[W_ATT + 1]
+    out[M_YAW] = yaw
+    out[M_P] = p + sr * w[W_RATE]
+    out[M_Q] = q + sr * w[W_RATE + 1]
+    out[M_R] = r + sr * w[W_RATE + 2]
+    out[M_PN] = pn + st[SS_NAV]
+    out[M_PE] = pe + st[SS_NAV + 1]
+    out[M_PD] = pd + st[SS_NAV + 2]
+    out[M_VN] = vn + st[SS_VEL] + st[SS_DRIFT]
+    out[M_VE] = ve + st[SS_VEL + 1] + st[SS_DRIFT + 1]
+    out[M_VD] = vd + st[SS_VEL + 2] + st[SS_DRIFT + 2]
 
 
 class Sensors:
@@ -151,9 +191,9 @@ class Sensors:
         self.config = config
         self._c = pack_sensors(config)
         self._st = np.zeros(N_SENSOR_STATE)
-        self._out = np.zeros(13)
-        self._nav_noise = GaussianStream(seed, width=6)
-        self._noise = GaussianStream(seed + 1, width=6)
+        self._out = np.zeros(N_M)
+        self._nav_noise = GaussianStream(seed, width=NOISE_WIDTH)
+        self._noise = GaussianStream(seed + 1, width=NOISE_WIDTH)
         self.reset()
 
     @property

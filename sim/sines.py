@@ -10,18 +10,28 @@ from __future__ import annotations
 
 from sim import lane_math
 from sim.kernel import kernel
+from sim.slots import Layout
+
+# a row of an axis's sum: amplitude (m/s), frequency ν (rad/s), phase φ (rad)
+SINE_ROW = Layout("sine row")
+SN_A, SN_NU, SN_PHI = (SINE_ROW.slot(n) for n in ("SN_A", "SN_NU", "SN_PHI"))
+# ``axes``: the along and cross axes' north and east components
+AXES = Layout("wind axes")
+AX_ALONG_N, AX_ALONG_E, AX_CROSS_N, AX_CROSS_E = (AXES.slot(n) for n in
+                                                  ("AX_ALONG_N", "AX_ALONG_E", "AX_CROSS_N", "AX_CROSS_E"))
 
 
 @kernel
 def _axis_sum(t, rows):
     total = 0.0 * t  # +0, typed as t (a float or four lanes; t ≥ 0)
     for i in range(rows.shape[0]):
-        s, _ = lane_math.sin_cos(rows[i, 1] * t + rows[i, 2])
-        total += rows[i, 0] * s
+        s, _ = lane_math.sin_cos(rows[i, SN_NU] * t + rows[i, SN_PHI])
+        total += rows[i, SN_A] * s
     return total
 
 
 @kernel
 def sines_at(t, along, cross, down, mean_n, mean_e, axes):
     u, v, w = _axis_sum(t, along), _axis_sum(t, cross), _axis_sum(t, down)
-    return mean_n + u * axes[0] + v * axes[2], mean_e + u * axes[1] + v * axes[3], w
+    return (mean_n + u * axes[AX_ALONG_N] + v * axes[AX_CROSS_N], mean_e + u * axes[AX_ALONG_E] + v * axes[AX_CROSS_E],
+            w)

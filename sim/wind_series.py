@@ -18,9 +18,13 @@ from numba import njit
 
 from sim.lanes import LANES, lane, lanes
 from sim.sines import sines_at
+from sim.slots import Layout
 from sim.wind import DrydenWind, SinesWind
 
 CHECK_STEPS = 64  # a compiled series is checked against the model's own step over this many steps
+# a row of a series (and of the mean wind): north, east, down (m/s)
+WIND = Layout("wind row")
+WIND_N, WIND_E, WIND_D = (WIND.slot(n) for n in ("WIND_N", "WIND_E", "WIND_D"))
 
 
 @njit(cache=True)
@@ -34,16 +38,17 @@ def _sines_series(along, cross, down, mean, axes, dt_s, steps, out):
     k = 0
     while k + LANES <= steps + 1:  # four steps at a time in lanes, each the scalar sum to the bit
         n, e, d = sines_at(lanes(times[k], times[k + 1], times[k + 2], times[k + 3]), along, cross, down,
-                           mean[0], mean[1], axes)
+                           mean[WIND_N], mean[WIND_E], axes)
         for j in range(LANES):
-            out[k + j, 0], out[k + j, 1], out[k + j, 2] = lane(n, j), lane(e, j), lane(d, j)
+            out[k + j, WIND_N], out[k + j, WIND_E], out[k + j, WIND_D] = lane(n, j), lane(e, j), lane(d, j)
         k += LANES
     for i in range(k, steps + 1):
-        out[i, 0], out[i, 1], out[i, 2] = sines_at(times[i], along, cross, down, mean[0], mean[1], axes)
+        out[i, WIND_N], out[i, WIND_E], out[i, WIND_D] = sines_at(times[i], along, cross, down, mean[WIND_N],
+                                                                  mean[WIND_E], axes)
 
 
 def _stepped(model, dt_s: float, steps: int, p) -> np.ndarray:
-    out = np.empty((steps + 1, 3))
+    out = np.empty((steps + 1, WIND.size))
     model.reset()
     out[0] = model.step(0.0, 0.0, p)
     t, step = 0.0, model.step
@@ -58,7 +63,7 @@ def series(model, dt_s: float, steps: int, position_ned_m) -> np.ndarray:
     p = tuple(position_ned_m)
     out = None
     if type(model) is SinesWind:
-        out = np.empty((steps + 1, 3))
+        out = np.empty((steps + 1, WIND.size))
         model.reset()
         along, cross, down = model._rows
         _sines_series(along, cross, down, np.array(model.mean_ned_m_s), model._axes, dt_s, steps, out)

@@ -1,5 +1,5 @@
 """A whole headless hover flight in one compiled loop: sensors, wind, physics, the firmware's tick
-and the recording, with no Python between the ticks (issue 14).
+and the recording, with no Python between the ticks.
 
 The same kernels as the per-tick path (``SimVehicle.tick``): ``sim.sensors.sensors_*``,
 ``sim.rigid_body.step``, ``sim.dryden.advance`` and ``app.control.kernels.tick.tick``; the noise
@@ -21,20 +21,48 @@ from numba import njit
 from sim import rigid_body as rb
 from sim.kernel import kernel
 from sim.noise import GaussianStream
+from sim.rigid_body import B_PD, B_PE, B_PN, B_QW, B_QX, B_QY, B_QZ, B_VD, B_VE, B_VN, B_WX, B_WY, B_WZ, N_MOTORS
+from sim.slots import Layout
 from sim.sensors import N_SENSOR_STATE, pack_sensors, sensors_advance, sensors_measure, sensors_reset
 from sim.simulator import SimConfig, Simulator
 from sim import wind_series
+from sim.wind_series import WIND_D, WIND_E, WIND_N
 from sim.dryden import N_DW, advance
 from sim.wind import ConstantWind, DrydenWind, GustWind, SinesWind
 
-from app.control.kernels.layout import F_ATT_DIVERGED, F_POS_DIVERGED, F_SENSOR, N_M, X_CMD, X_EST, X_ETA_REF
+from app.control.kernels.layout import (F_ATT_DIVERGED, F_POS_DIVERGED, F_SENSOR, M_PE, M_PN, N_M, X_CMD, X_EST,
+                                        X_ETA_REF)
 from app.control.kernels.tick import tick, wind_estimate
 
 # wind models whose output is a function of time alone (their ``step`` ignores the position)
 POSITION_FREE_WINDS = (ConstantWind, SinesWind, GustWind)
-REC_COLUMNS = 12  # fly_hover's per-tick record (app/headless/fly.py)
+# fly_hover's per-tick record row (app/headless/fly.py)
+RECORD = Layout("hover record row")
+R_REF = RECORD.slot("R_REF", parts=("R_ROLL_REF", "R_PITCH_REF"))  # η_ref roll, pitch (rad)
+R_NAV = RECORD.slot("R_NAV", parts=("R_NAV_N", "R_NAV_E"))  # navigation position north, east (m)
+R_TRUE = RECORD.slot("R_TRUE", parts=("R_TRUE_N", "R_TRUE_E"))  # true position north, east (m)
+R_EST = RECORD.slot("R_EST", 3)  # δ̂ roll, pitch, yaw (rad/s²)
+R_RATE = RECORD.slot("R_RATE", 3)  # true body rates p, q, r (rad/s)
+R_ROLL_REF, R_PITCH_REF = RECORD.parts("R_REF")
+R_NAV_N, R_NAV_E = RECORD.parts("R_NAV")
+R_TRUE_N, R_TRUE_E = RECORD.parts("R_TRUE")
+REC_COLUMNS = RECORD.size
 # the lean record: attitude error roll, pitch (η_ref − true η, rad), nav position north, east (m)
-LEAN_COLUMNS = 4
+LEAN = Layout("lean record row")
+L_ERR = LEAN.slot("L_ERR", parts=("L_ROLL_ERR", "L_PITCH_ERR"))
+L_NAV = LEAN.slot("L_NAV", parts=("L_NAV_N", "L_NAV_E"))
+L_ROLL_ERR, L_PITCH_ERR = LEAN.parts("L_ERR")
+L_NAV_N, L_NAV_E = LEAN.parts("L_NAV")
+LEAN_COLUMNS = LEAN.size
+# a wind sample row: the estimate (north, east; m/s), the true wind, whether the estimate was valid
+WIND_SAMPLE = Layout("wind sample row")
+WS_EST_N, WS_EST_E, WS_TRUE_N, WS_TRUE_E, WS_VALID = (WIND_SAMPLE.slot(n) for n in
+                                                      ("WS_EST_N", "WS_EST_E", "WS_TRUE_N", "WS_TRUE_E", "WS_VALID"))
+WIND_SAMPLE_COLUMNS = WIND_SAMPLE.size
+# an alert event row: the tick and its fault flags
+ALERT = Layout("alert event row")
+A_TICK, A_FLAGS = ALERT.slot("A_TICK"), ALERT.slot("A_FLAGS")
+ALERT_COLUMNS = ALERT.size
 MAX_ALERT_EVENTS = 256
 
 
@@ -193,14 +221,15 @@ def log_faults(flags, k, sensor_repeat, alerts, n_alerts):
     else:
         return sensor_repeat, n_alerts
     if n_alerts < alerts.shape[0]:
-        alerts[n_alerts, 0], alerts[n_alerts, 1] = k, flags
+        alerts[n_alerts, A_TICK], alerts[n_alerts, A_FLAGS] = k, flags
     return sensor_repeat, n_alerts + 1
 
 
 @kernel(nogil=True)
 def motor_commands(x, thrust_gain, cmd):
-    """The tick's motor commands (x[X_CMD:+4], N) as the plant delivers them (× its thrust gain) into ``cmd``."""
-    for i in range(4):
+    """The tick's motor commands (x[X_CMD:+N_MOTORS], N) as the plant delivers them (× its thrust gain) into
+    ``cmd``."""
+    for i in range(N_MOTORS):
         cmd[i] = x[X_CMD + i]
         if thrust_gain != 1.0:
             cmd[i] *= thrust_gain
@@ -209,8 +238,8 @@ def motor_commands(x, thrust_gain, cmd):
 @kernel(nogil=True)
 def record_lean(rec, r, roll_ref, pitch_ref, roll, pitch, north_m, east_m):
     """Row ``r`` of the lean record (LEAN_COLUMNS): η_ref − true η (roll, pitch; rad), nav north, east."""
-    rec[r, 0], rec[r, 1] = roll_ref - roll, pitch_ref - pitch
-    rec[r, 2], rec[r, 3] = north_m, east_m
+    rec[r, L_ROLL_ERR], rec[r, L_PITCH_ERR] = roll_ref - roll, pitch_ref - pitch
+    rec[r, L_NAV_N], rec[r, L_NAV_E] = north_m, east_m
 
 
 @kernel(nogil=True)
@@ -232,7 +261,7 @@ def next_wind(wind, wind_noise, dryden, k, altitude_m):
     """Simulator.step's last line: the wind after step ``k`` (for step k + 1) at the altitude reached:
     the drawn series' row k + 1, or the Dryden filter stepped (HoverInputs)."""
     if wind_noise.shape[0] == 0:
-        return wind[k + 1, 0], wind[k + 1, 1], wind[k + 1, 2]
+        return wind[k + 1, WIND_N], wind[k + 1, WIND_E], wind[k + 1, WIND_D]
     return advance(dryden, wind_noise, 5 * k, altitude_m)
 
 
@@ -242,7 +271,7 @@ def fly(inputs: HoverInputs, x: np.ndarray, p: np.ndarray, s: np.ndarray, settle
     A flight with more alert events than MAX_ALERT_EVENTS (a diverging one logs one a tick) is flown
     again from the same start with room for all of them: the same flight, still compiled."""
     start = [a.copy() for a in (x, s, inputs.state, inputs.motors, inputs.sensor_state, inputs.dryden)]
-    alerts = np.zeros((MAX_ALERT_EVENTS, 2), dtype=np.int64)
+    alerts = np.zeros((MAX_ALERT_EVENTS, ALERT_COLUMNS), dtype=np.int64)
     while True:
         j, n_alerts = fly_loop(x, p, s, inputs.state, inputs.motors, inputs.airframe, inputs.sensor_config,
                                inputs.sensor_state, inputs.nav_noise, inputs.meas_noise, inputs.wind,
@@ -252,7 +281,7 @@ def fly(inputs: HoverInputs, x: np.ndarray, p: np.ndarray, s: np.ndarray, settle
             return j, alerts[:n_alerts]
         for a, a0 in zip((x, s, inputs.state, inputs.motors, inputs.sensor_state, inputs.dryden), start):
             a[:] = a0
-        alerts = np.zeros((n_alerts, 2), dtype=np.int64)
+        alerts = np.zeros((n_alerts, ALERT_COLUMNS), dtype=np.int64)
 
 
 @njit(cache=True, nogil=True)
@@ -274,32 +303,33 @@ def _fly_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, na
     n_alerts = 0
     sensor_repeat = False
     j = 0
-    wn, we, wd = wind[0, 0], wind[0, 1], wind[0, 2]
+    wn, we, wd = wind[0, WIND_N], wind[0, WIND_E], wind[0, WIND_D]
     for k in range(settle + n):
         # measure (Simulator.measure: the true state through the sensors)
-        roll, pitch, yaw = rb.quat_to_euler(state[6], state[7], state[8], state[9])
-        sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t, roll, pitch, yaw, state[10], state[11],
-                        state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
+        roll, pitch, yaw = rb.quat_to_euler(state[B_QW], state[B_QX], state[B_QY], state[B_QZ])
+        sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t, roll, pitch, yaw, state[B_WX], state[B_WY],
+                        state[B_WZ], state[B_PN], state[B_PE], state[B_PD], state[B_VN], state[B_VE], state[B_VD], m)
         flags = tick(x, p, s, m, dt, sensor_repeat)
         sensor_repeat, n_alerts = log_faults(flags, k, sensor_repeat, alerts, n_alerts)
         plant_step(x, thrust_gain, state, motors, wn, we, wd, dt, airframe, sensor_state, sensor_config,
                    nav_noise[k + 1], not lean, cmd, tv)
-        wn, we, wd = next_wind(wind, wind_noise, dryden, k, -state[2])
+        wn, we, wd = next_wind(wind, wind_noise, dryden, k, -state[B_PD])
         t += dt
         if k >= settle and lean:
-            record_lean(rec, k - settle, x[X_ETA_REF], x[X_ETA_REF + 1], roll, pitch, m[7], m[8])
+            record_lean(rec, k - settle, x[X_ETA_REF], x[X_ETA_REF + 1], roll, pitch, m[M_PN], m[M_PE])
         elif k >= settle:
             r = k - settle
-            rec[r, 0], rec[r, 1] = x[X_ETA_REF], x[X_ETA_REF + 1]
-            rec[r, 2], rec[r, 3] = m[7], m[8]
-            rec[r, 4], rec[r, 5] = state[0], state[1]
-            rec[r, 6], rec[r, 7], rec[r, 8] = x[X_EST], x[X_EST + 1], x[X_EST + 2]
-            rec[r, 9], rec[r, 10], rec[r, 11] = state[10], state[11], state[12]
+            rec[r, R_ROLL_REF], rec[r, R_PITCH_REF] = x[X_ETA_REF], x[X_ETA_REF + 1]
+            rec[r, R_NAV_N], rec[r, R_NAV_E] = m[M_PN], m[M_PE]
+            rec[r, R_TRUE_N], rec[r, R_TRUE_E] = state[B_PN], state[B_PE]
+            rec[r, R_EST], rec[r, R_EST + 1], rec[r, R_EST + 2] = x[X_EST], x[X_EST + 1], x[X_EST + 2]
+            rec[r, R_RATE], rec[r, R_RATE + 1], rec[r, R_RATE + 2] = state[B_WX], state[B_WY], state[B_WZ]
             for i in range(rb.N_TRUTH):
                 truth[r, i] = tv[i]
             if r % every == 0:
                 est_n, est_e, valid = wind_estimate(x, p, s)
-                wind_rec[j, 0], wind_rec[j, 1], wind_rec[j, 2], wind_rec[j, 3] = est_n, est_e, wn, we
-                wind_rec[j, 4] = 1.0 if valid else 0.0
+                wind_rec[j, WS_EST_N], wind_rec[j, WS_EST_E] = est_n, est_e
+                wind_rec[j, WS_TRUE_N], wind_rec[j, WS_TRUE_E] = wn, we
+                wind_rec[j, WS_VALID] = 1.0 if valid else 0.0
                 j += 1
     return j, n_alerts

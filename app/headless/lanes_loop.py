@@ -22,16 +22,18 @@ from numba import njit
 from sim import rigid_body as rb
 from sim.kernel import kernel
 from sim.lanes import LANES, lane, rows_of
-from sim.sensors import sensors_advance, sensors_measure
+from sim.rigid_body import B_PD, B_PE, B_PN, B_QW, B_QX, B_QY, B_QZ, B_VD, B_VE, B_VN, B_WX, B_WY, B_WZ, N_MOTORS
+from sim.sensors import NOISE_WIDTH, sensors_advance, sensors_measure
+from sim.wind_series import WIND, WIND_D, WIND_E, WIND_N
 
-from app.control.kernels.layout import N_M, N_X, P_OBS_KIND, P_POS_KIND, X_ETA_REF
+from app.control.kernels.layout import M_PE, M_PN, N_M, N_X, P_OBS_KIND, P_POS_KIND, X_ETA_REF
 from app.control.kernels.tick import tick
 from app.control.kernels.tick_lanes import SAVED_ROWS, tick_lanes
-from app.headless.hover_loop import (MAX_ALERT_EVENTS, HoverInputs, fly, log_faults, motor_commands, next_wind,
-                                     record_lean)
+from app.headless.hover_loop import (ALERT_COLUMNS, MAX_ALERT_EVENTS, HoverInputs, fly, log_faults, motor_commands,
+                                     next_wind, record_lean)
 
-WIND_ROWS = 3  # wind north/east/down: one row a quantity, a lane a flight
-NOISE_ROWS = 6  # a row of the sensors' normals (nav or measurement noise)
+WIND_ROWS = WIND.size  # wind north/east/down (sim.wind_series.WIND): one row a quantity, a lane a flight
+NOISE_ROWS = NOISE_WIDTH  # a row of the sensors' normals (nav or measurement noise)
 
 
 def compatible(a: HoverInputs, b: HoverInputs) -> bool:
@@ -63,7 +65,7 @@ def fly_lanes(inputs: list[HoverInputs], xs: list[np.ndarray], ps: list[np.ndarr
     sensor_state = np.stack([i.sensor_state for i in inputs])
     dryden = np.stack([i.dryden for i in inputs])
     rec = np.empty((LANES, n, recs[0].shape[1]))
-    alerts = np.zeros((LANES, MAX_ALERT_EVENTS, 2), dtype=np.int64)
+    alerts = np.zeros((LANES, MAX_ALERT_EVENTS, ALERT_COLUMNS), dtype=np.int64)
     n_alerts = np.zeros(LANES, dtype=np.int64)
     apart = _lanes_loop(x_rows, p_cols, s_cols, len(kinds) == 1, att_kind, pos_kind, state_rows, motor_rows,
                         first.airframe, first.sensor_config, sensor_state, tuple(i.nav_noise for i in inputs),
@@ -96,7 +98,7 @@ def _lanes_loop(x_rows, p_cols, s_cols, lanes_tick, att_kind, pos_kind, state_ro
                         lanes_tick, att_kind, pos_kind, state_rows, motor_rows, airframe, sensor_config,
                         np.ascontiguousarray(sensor_state.T), navs, meass, winds, wind_noises, dryden, thrust_gain,
                         dt, settle, n, rec, alerts, n_alerts, np.empty(N_M), np.empty((N_M, LANES)), np.empty(N_X),
-                        np.empty((SAVED_ROWS, LANES)), np.empty((4, LANES)), np.empty((WIND_ROWS, LANES)),
+                        np.empty((SAVED_ROWS, LANES)), np.empty((N_MOTORS, LANES)), np.empty((WIND_ROWS, LANES)),
                         np.empty((NOISE_ROWS, LANES)), np.zeros(LANES, dtype=np.bool_))
 
 
@@ -124,12 +126,14 @@ def _lanes_ticks(x_rows, p_cols, s_cols, p_rows, s_rows, lanes_tick, att_kind, p
     apart = 0
     t = 0.0
     for v in range(LANES):
-        wind_rows[0, v], wind_rows[1, v], wind_rows[2, v] = winds[v][0, 0], winds[v][0, 1], winds[v][0, 2]
+        first = winds[v]
+        wind_rows[WIND_N, v], wind_rows[WIND_E, v] = first[0, WIND_N], first[0, WIND_E]
+        wind_rows[WIND_D, v] = first[0, WIND_D]
     for k in range(settle + n):
-        roll, pitch, yaw = rb.quat_to_euler(body[6], body[7], body[8], body[9])
+        roll, pitch, yaw = rb.quat_to_euler(body[B_QW], body[B_QX], body[B_QY], body[B_QZ])
         _gather(noise_rows, meass, k + 1)
-        sensors_measure(sensors, sensor_config, noise, t, roll, pitch, yaw, body[10], body[11], body[12], body[0],
-                        body[1], body[2], body[3], body[4], body[5], m)
+        sensors_measure(sensors, sensor_config, noise, t, roll, pitch, yaw, body[B_WX], body[B_WY], body[B_WZ],
+                        body[B_PN], body[B_PE], body[B_PD], body[B_VN], body[B_VE], body[B_VD], m)
         if not (lanes_tick and tick_lanes(x, p, s, m, dt, att_kind, pos_kind, kept)):
             apart += 1
             for v in range(LANES):
@@ -144,16 +148,16 @@ def _lanes_ticks(x_rows, p_cols, s_cols, p_rows, s_rows, lanes_tick, att_kind, p
         if k >= settle:
             for v in range(LANES):
                 record_lean(rec[v], k - settle, x_rows[X_ETA_REF, v], x_rows[X_ETA_REF + 1, v], lane(roll, v),
-                            lane(pitch, v), m_rows[7, v], m_rows[8, v])
+                            lane(pitch, v), m_rows[M_PN, v], m_rows[M_PE, v])
         motor_commands(x, thrust_gain, cmds)
         total, tx, ty, tz = rb.motors_step(motors, cmds, dt, airframe)
-        wn, we, wd = ws[0], ws[1], ws[2]
+        wn, we, wd = ws[WIND_N], ws[WIND_E], ws[WIND_D]
         k1 = rb.rates(body, total, tx, ty, tz, wn, we, wd, airframe)
         rb.body_step(body, k1, total, tx, ty, tz, wn, we, wd, dt, airframe)
         _gather(noise_rows, navs, k + 1)
         sensors_advance(sensors, sensor_config, noise, dt)
         for v in range(LANES):
-            wind_rows[0, v], wind_rows[1, v], wind_rows[2, v] = next_wind(winds[v], wind_noises[v], dryden[v], k,
-                                                                         -state_rows[2, v])
+            wind_rows[WIND_N, v], wind_rows[WIND_E, v], wind_rows[WIND_D, v] = next_wind(
+                winds[v], wind_noises[v], dryden[v], k, -state_rows[B_PD, v])
         t += dt
     return apart

@@ -13,6 +13,7 @@ import math
 from sim import lane_math
 from sim.kernel import kernel
 from sim.lanes import select
+from sim.rigid_body import MOTOR_FL, MOTOR_FR, MOTOR_RL, MOTOR_RR
 
 from app.control.kernels.layout import (G_ATT_KP, G_POS_KD, G_POS_KI, G_POS_KP, G_RATE_KD, G_RATE_KI, G_TILT,
                                         G_YAW_KD, G_YAW_KI, G_YAW_KP, M_PN, M_VN, N_GAINS, P_ARM_AXIS, P_TMAX,
@@ -55,7 +56,7 @@ def angle_trig(roll, pitch, yaw):
 def w_inverse_t(trig, a0, a1, a2):
     """W⁻¹·a (ZYX), ``trig`` = angle_trig(η): Euler-angle rates from the body rates ω, or the Euler-angle
     space image of a body angular acceleration J⁻¹τ."""
-    sr, cr, cp, tp = trig[0], trig[1], trig[3], trig[6]
+    sr, cr, _sp, cp, _sy, _cy, tp = trig
     return (a0 + sr * tp * a1 + cr * tp * a2, cr * a1 - sr * a2, (sr * a1 + cr * a2) / cp)
 
 
@@ -254,7 +255,7 @@ def position_law(x, mass_kg, m, s, trig, dt_s, decay, tan_tilt_max, cos_yaw_sp, 
     roll_ref = lane_math.asin(max(-1.0, min(1.0, -yr)))
     pitch_ref = lane_math.atan2(xr, zz)
     # collective: the thrust whose projection on the current body axis gives the wanted force
-    sr, cr, sp, cp, syaw, cyaw = trig[0], trig[1], trig[2], trig[3], trig[4], trig[5]
+    sr, cr, sp, cp, syaw, cyaw, _tp = trig
     b3x = cr * sp * cyaw + sr * syaw
     b3y = cr * sp * syaw - sr * cyaw
     b3z = cr * cp
@@ -276,8 +277,8 @@ def _yaw_scale(scale, t, y, lo, hi):
 
 @kernel
 def mix(p, thrust_n, tx, ty, tz, cmd_out, at=0):
-    """Motor thrusts (N, PX4 X order) into ``cmd_out[at:at + 4]``; returns the achieved (thrust, tx, ty, tz).
-    Priority: roll/pitch, then collective thrust, then yaw."""
+    """Motor thrusts (N, sim.rigid_body's MOTORS: PX4 X order) into ``cmd_out[at:at + N_MOTORS]``; returns
+    the achieved (thrust, tx, ty, tz). Priority: roll/pitch, then collective thrust, then yaw."""
     a, k = p[P_ARM_AXIS], p[P_YAW_K]
     lo, hi = p[P_TMIN], p[P_TMAX]
     rx, ry, rz = tx / (4.0 * a), ty / (4.0 * a), tz / (4.0 * k)
@@ -296,7 +297,7 @@ def mix(p, thrust_n, tx, ty, tz, cmd_out, at=0):
     t1 = base + rp1 + scale * rz
     t2 = base + rp2 + scale * -rz
     t3 = base + rp3 + scale * -rz
-    cmd_out[at], cmd_out[at + 1], cmd_out[at + 2], cmd_out[at + 3] = t0, t1, t2, t3
+    cmd_out[at + MOTOR_FR], cmd_out[at + MOTOR_RL], cmd_out[at + MOTOR_FL], cmd_out[at + MOTOR_RR] = t0, t1, t2, t3
     return t0 + t1 + t2 + t3, a * (-t0 + t1 + t2 - t3), a * (t0 - t1 + t2 - t3), k * (t0 + t1 - t2 - t3)
 
 
@@ -376,7 +377,7 @@ def applied_specific_force(thrust_n, mass_kg, roll, pitch, yaw):
 @kernel
 def applied_specific_force_t(thrust_n, mass_kg, trig):
     """applied_specific_force with ``trig`` = angle_trig(η)."""
-    sr, cr, sp, cp, sy, cy = trig[0], trig[1], trig[2], trig[3], trig[4], trig[5]
+    sr, cr, sp, cp, sy, cy, _tp = trig
     k = thrust_n / mass_kg
     return (-k * (cr * sp * cy + sr * sy), -k * (cr * sp * sy - sr * cy), GRAVITY_M_S2 - k * cr * cp)
 

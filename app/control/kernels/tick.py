@@ -4,6 +4,34 @@
 the measurement ``m`` with setpoint ``s`` and parameters ``p`` (layout.py), writes the motor
 commands into x[X_CMD:+4] and returns the fault flags (F_*). ``sensor_alert_repeat``: the last
 alert was already this sensor fault (the fallback is not repeated).
+
+The common path, and what keeps the lanes equal to this tick
+------------------------------------------------------------
+Most ticks take one path through ``tick``: a plausible measurement, the observers running (not
+fresh, no new gains), no gain slew, no compensation fade, position mode, and the numbers a tick
+derives from dt, the motor lag, the tilt limit and the yaw setpoint already kept in x.
+``tick_lanes.tick_lanes`` runs exactly that path for four vehicles at once, and each lane must be
+its vehicle's ``tick`` to the bit. That holds while these rules do:
+
+1. One copy of the maths. The common path is a chain of kernels (take_measurement,
+   attitude_observers, translational_observers, accept_translational, position_law,
+   attitude_law, apply_law) that tick_lanes calls too; a change of the control maths goes into
+   one of them, never inline into ``tick``, or the lanes would not see it.
+2. No branch on a value inside those kernels: ``select``, masks, ``min``/``max`` compute the
+   same IEEE operations in every lane. A branch that may go another way in another lane is
+   guarded by ``all_lanes``/``any_lane`` and gives the scalar result either way (wrap_pi).
+3. Every branch ``tick`` (or a kernel it calls in place of a value tick_lanes reads from x:
+   hand_over_decay, motor_alpha, tan_tilt, yaw_setpoint_trig, blend_apply, attitude_update,
+   position_update) takes on a slot of x, s or p is a condition of
+   ``tick_lanes.on_common_path``. A new branch (a new mode, a new flag) goes there too, or the
+   lanes would take the common path where this tick does not.
+4. What this tick writes on the common path, tick_lanes writes the same; when it gives up
+   (a lane off the path, or an observer diverging) it leaves x as the scalar ticks will find it
+   (the observers' slots, X_OBS .. X_POS_RUNNING, put back from its ``saved``).
+
+tests/test_kernel_layout.py checks rules 1 and 3 on the source (every kernel tick_lanes calls is
+one this tick calls; every slot this tick branches on is read by on_common_path);
+tests/test_lanes.py and tests/test_indi_lanes.py fly both and compare the bits.
 """
 from __future__ import annotations
 
@@ -14,16 +42,19 @@ from sim.kernel import kernel
 from sim.lanes import select
 
 from app.control.kernels.layout import (F_ATT_COMP_OFF, F_ATT_DIVERGED, F_POS_COMP_OFF, F_POS_COMP_OFF_TRANS,
-                                        F_POS_DIVERGED, F_SENSOR, KIND_INDI, OBS_N, O_EST, P_COMMANDED_INPUT,
-                                        P_DRAG_LXY, P_DRAG_LZ, P_DRAG_QXY, P_DRAG_QZ, P_INDI_SYNC_TAU, P_INDI_W, P_JX,
-                                        P_JY, P_JZ, P_LAG_MODEL_TAU, P_MASS,
+                                        F_POS_DIVERGED, F_SENSOR, KIND_INDI, M_ETA, M_P, M_PD, M_PE, M_PITCH, M_PN,
+                                        M_POS, M_Q, M_R, M_RATE, M_ROLL, M_T, M_VD, M_VE, M_VEL, M_VN, M_YAW, N_M,
+                                        OBS_N, O_EST, P_COMMANDED_INPUT, P_DRAG_LXY, P_DRAG_LZ, P_DRAG_QXY, P_DRAG_QZ,
+                                        P_INDI_SYNC_TAU, P_INDI_W, P_JX, P_JY, P_JZ, P_LAG_MODEL_TAU, P_MASS,
                                         P_MOTOR_TAU, P_OBS_C, P_OBS_EPS, P_OBS_H, P_OBS_KIND, P_POS_C, P_POS_EPS,
                                         P_POS_H, P_POS_KIND, P_RAW_INPUT, S_ATT, S_MODE, S_THRUST_FRACTION,
-                                        X_ACC_CMD, X_ACCEL_APPLIED, X_AIR_LP, X_ATT_COMP, X_ATT_SAT,
-                                        X_CMD, X_EST, X_ETA, X_ETA_DOT, X_ETA_REF, X_GOOD, X_HAS_GOOD, X_OBS,
-                                        X_OBS_FRESH, X_POS_COMP, X_POS_EST, X_POS_OBS, X_POS_RUNNING, X_POS_SAT,
-                                        X_REINIT, X_SLEW_FRACTION, X_THRUST, X_THRUST_LAG, X_TORQUE_LAG,
-                                        X_TRANS_FRESH, X_TRANS_REINIT, X_WIND, X_WIND_CACHED, X_WIND_GUESS)
+                                        X_ACC_CMD, X_ACCEL_APPLIED, X_AIR_LP, X_ATT_COMP, X_ATT_SAT, X_CMD, X_EST,
+                                        X_ETA, X_ETA_DOT, X_ETA_REF, X_GOOD, X_HAS_GOOD, X_OBS_FRESH, X_OBS_PITCH,
+                                        X_OBS_ROLL, X_OBS_YAW, X_POS_COMP, X_POS_EST, X_POS_OBS, X_POS_OBS_D,
+                                        X_POS_OBS_E, X_POS_OBS_N, X_POS_RUNNING, X_POS_SAT, X_REINIT,
+                                        X_SLEW_FRACTION, X_THRUST, X_THRUST_LAG, X_TORQUE_LAG, X_TRANS_FRESH,
+                                        X_TRANS_REINIT, X_WIND_CACHED, X_WIND_E, X_WIND_GUESS, X_WIND_N,
+                                        X_WIND_VALID)
 from app.control.kernels.loops import (GRAVITY_M_S2, angle_trig, applied_specific_force_t, attitude_update,
                                        blend_apply, blend_cancel, mix, motor_alpha, position_update,
                                        set_attitude_compensation, set_position_compensation, slew_step,
@@ -48,20 +79,21 @@ WIND_FILTER_TAU_S = 2.0
 def plausible(m):
     """Whether a measurement can be flown on: finite, attitude and rates within reach, position not
     absurd (a Mask4 in lanes)."""
-    total = m[0]
-    for i in range(1, 13):  # any NaN or inf makes the sum non-finite
+    total = m[M_T]
+    for i in range(M_T + 1, N_M):  # any NaN or inf makes the sum non-finite
         total += m[i]
-    return (math.isfinite(total) & (abs(m[1]) < ATTITUDE_LIMIT_RAD) & (abs(m[2]) < ATTITUDE_LIMIT_RAD)
-            & (abs(m[4]) < RATE_LIMIT_RAD_S) & (abs(m[5]) < RATE_LIMIT_RAD_S) & (abs(m[6]) < RATE_LIMIT_RAD_S)
-            & (abs(m[7]) < POSITION_LIMIT_M) & (abs(m[8]) < POSITION_LIMIT_M) & (abs(m[9]) < POSITION_LIMIT_M))
+    return (math.isfinite(total) & (abs(m[M_ROLL]) < ATTITUDE_LIMIT_RAD) & (abs(m[M_PITCH]) < ATTITUDE_LIMIT_RAD)
+            & (abs(m[M_P]) < RATE_LIMIT_RAD_S) & (abs(m[M_Q]) < RATE_LIMIT_RAD_S) & (abs(m[M_R]) < RATE_LIMIT_RAD_S)
+            & (abs(m[M_PN]) < POSITION_LIMIT_M) & (abs(m[M_PE]) < POSITION_LIMIT_M)
+            & (abs(m[M_PD]) < POSITION_LIMIT_M))
 
 
 @kernel
 def reset_observers(x, p, eta0, eta1, eta2, deta0, deta1, deta2):
     kind = int(p[P_OBS_KIND])
-    axis_reset(x, X_OBS, kind, eta0, deta0, 0.0)
-    axis_reset(x, X_OBS + OBS_N, kind, eta1, deta1, 0.0)
-    axis_reset(x, X_OBS + 2 * OBS_N, kind, eta2, deta2, 0.0)
+    axis_reset(x, X_OBS_ROLL, kind, eta0, deta0, 0.0)
+    axis_reset(x, X_OBS_PITCH, kind, eta1, deta1, 0.0)
+    axis_reset(x, X_OBS_YAW, kind, eta2, deta2, 0.0)
     x[X_EST] = x[X_EST + 1] = x[X_EST + 2] = 0.0
     x[X_REINIT] = 0.0
     blend_cancel(x)
@@ -72,7 +104,7 @@ def reset_translational(x, p, m):
     """The translational observer on the measured position/velocity (δ̂_p = 0), its filters cleared."""
     kind = int(p[P_POS_KIND])
     for i in range(3):
-        axis_reset(x, X_POS_OBS + i * OBS_N, kind, m[7 + i], m[10 + i], 0.0)
+        axis_reset(x, X_POS_OBS + i * OBS_N, kind, m[M_POS + i], m[M_VEL + i], 0.0)
         x[X_POS_EST + i] = 0.0
         x[X_ACCEL_APPLIED + i] = 0.0
     x[X_POS_RUNNING] = 0.0
@@ -108,9 +140,9 @@ def translational_observers(x, p, kind, m, trig, dt_s):
     x[X_ACCEL_APPLIED], x[X_ACCEL_APPLIED + 1], x[X_ACCEL_APPLIED + 2] = a0, a1, a2
     x[X_POS_RUNNING] += dt_s
     tau = p[P_LAG_MODEL_TAU]
-    d0 = axis_update(x, X_POS_OBS, kind, h, c, eps, False, tau, m[7], m[10], a0, dt_s)
-    d1 = axis_update(x, X_POS_OBS + OBS_N, kind, h, c, eps, False, tau, m[8], m[11], a1, dt_s)
-    d2 = axis_update(x, X_POS_OBS + 2 * OBS_N, kind, h, c, eps, False, tau, m[9], m[12], a2, dt_s)
+    d0 = axis_update(x, X_POS_OBS_N, kind, h, c, eps, False, tau, m[M_PN], m[M_VN], a0, dt_s)
+    d1 = axis_update(x, X_POS_OBS_E, kind, h, c, eps, False, tau, m[M_PE], m[M_VE], a1, dt_s)
+    d2 = axis_update(x, X_POS_OBS_D, kind, h, c, eps, False, tau, m[M_PD], m[M_VD], a2, dt_s)
     return d0, d1, d2
 
 
@@ -140,7 +172,7 @@ def update_translational(x, p, m, trig, dt_s):
             set_position_compensation(x, False)
             flags |= F_POS_COMP_OFF_TRANS
         for i in range(3):
-            axis_reset(x, X_POS_OBS + i * OBS_N, kind, m[7 + i], m[10 + i], 0.0)
+            axis_reset(x, X_POS_OBS + i * OBS_N, kind, m[M_POS + i], m[M_VEL + i], 0.0)
             x[X_POS_EST + i] = 0.0
         x[X_POS_RUNNING] = 0.0
         x[X_AIR_LP] = x[X_AIR_LP + 1] = 0.0
@@ -159,7 +191,7 @@ def apply_command(x, p, trig, u0, u1, u2, thrust, dt_s):
 @kernel
 def apply_law(x, p, trig, u0, u1, u2, thrust, nominal_alpha):
     """apply_command with a tick of the nominal motor lag given (loops.motor_alpha)."""
-    sr, cr, sp, cp = trig[0], trig[1], trig[2], trig[3]
+    sr, cr, sp, cp, _sy, _cy, _tp = trig
     jx, jy, jz = p[P_JX], p[P_JY], p[P_JZ]
     tx = jx * (u0 - sp * u2)
     ty = jy * (cr * u1 + sr * cp * u2)
@@ -190,7 +222,7 @@ def fault_tick(x, p, dt_s, sensor_alert_repeat):
     if x[X_HAS_GOOD] == 0.0:
         return flags
     g = X_GOOD
-    eta0, eta1, eta2 = x[g + 1], x[g + 2], x[g + 3]
+    eta0, eta1, eta2 = x[g + M_ROLL], x[g + M_PITCH], x[g + M_YAW]
     u0, u1, u2 = attitude_update(x, eta0, eta1, eta2, x[X_ETA_DOT], x[X_ETA_DOT + 1], x[X_ETA_DOT + 2],
                                  x[X_ETA_REF], x[X_ETA_REF + 1], x[X_ETA_REF + 2], 0.0, 0.0, 0.0, dt_s)
     apply_command(x, p, angle_trig(eta0, eta1, eta2), u0, u1, u2, x[X_THRUST], dt_s)
@@ -200,12 +232,12 @@ def fault_tick(x, p, dt_s, sensor_alert_repeat):
 @kernel
 def take_measurement(x, m):
     """A plausible measurement into x (the last good one, η, η̇); (η, η̇, angle_trig(η))."""
-    for i in range(13):
+    for i in range(N_M):
         x[X_GOOD + i] = m[i]
     x[X_HAS_GOOD] = 1.0
-    eta0, eta1, eta2 = m[1], m[2], m[3]
+    eta0, eta1, eta2 = m[M_ETA], m[M_ETA + 1], m[M_ETA + 2]
     trig = angle_trig(eta0, eta1, eta2)
-    deta0, deta1, deta2 = w_inverse_t(trig, m[4], m[5], m[6])
+    deta0, deta1, deta2 = w_inverse_t(trig, m[M_RATE], m[M_RATE + 1], m[M_RATE + 2])
     x[X_ETA], x[X_ETA + 1], x[X_ETA + 2] = eta0, eta1, eta2
     x[X_ETA_DOT], x[X_ETA_DOT + 1], x[X_ETA_DOT + 2] = deta0, deta1, deta2
     return eta0, eta1, eta2, deta0, deta1, deta2, trig
@@ -219,19 +251,20 @@ def attitude_observers(x, p, kind, trig, eta0, eta1, eta2, deta0, deta1, deta2, 
     u_obs0, u_obs1, u_obs2 = w_inverse_t(trig, x[tl] / p[P_JX], x[tl + 1] / p[P_JY], x[tl + 2] / p[P_JZ])
     if kind == KIND_INDI:  # INDI's filters instead of an observer (kernels/indi.py)
         w, a = p[P_INDI_W], sync_alpha(p[P_INDI_SYNC_TAU], dt_s)
-        return (indi_update(x, X_OBS, w, a, eta0, deta0, u_obs0, dt_s),
-                indi_update(x, X_OBS + OBS_N, w, a, eta1, deta1, u_obs1, dt_s),
-                indi_update(x, X_OBS + 2 * OBS_N, w, a, eta2, deta2, u_obs2, dt_s))
+        return (indi_update(x, X_OBS_ROLL, w, a, eta0, deta0, u_obs0, dt_s),
+                indi_update(x, X_OBS_PITCH, w, a, eta1, deta1, u_obs1, dt_s),
+                indi_update(x, X_OBS_YAW, w, a, eta2, deta2, u_obs2, dt_s))
     h, c, eps, tau = p[P_OBS_H], p[P_OBS_C], p[P_OBS_EPS], p[P_LAG_MODEL_TAU]
-    d0 = axis_update(x, X_OBS, kind, h, c, eps, False, tau, eta0, deta0, u_obs0, dt_s)
-    d1 = axis_update(x, X_OBS + OBS_N, kind, h, c, eps, False, tau, eta1, deta1, u_obs1, dt_s)
-    d2 = axis_update(x, X_OBS + 2 * OBS_N, kind, h, c, eps, True, tau, eta2, deta2, u_obs2, dt_s)
+    d0 = axis_update(x, X_OBS_ROLL, kind, h, c, eps, False, tau, eta0, deta0, u_obs0, dt_s)
+    d1 = axis_update(x, X_OBS_PITCH, kind, h, c, eps, False, tau, eta1, deta1, u_obs1, dt_s)
+    d2 = axis_update(x, X_OBS_YAW, kind, h, c, eps, True, tau, eta2, deta2, u_obs2, dt_s)
     return d0, d1, d2
 
 
 @kernel
 def tick(x, p, s, m, dt_s, sensor_alert_repeat):
-    """One control tick (see the module docstring); returns the fault flags."""
+    """One control tick; returns the fault flags. Its common path is tick_lanes's too: read the
+    module docstring's rules before changing a branch here."""
     if not plausible(m):
         return fault_tick(x, p, dt_s, sensor_alert_repeat)
     flags = 0
@@ -242,9 +275,9 @@ def tick(x, p, s, m, dt_s, sensor_alert_repeat):
         x[X_OBS_FRESH] = 0.0
     else:
         if x[X_REINIT] != 0.0:  # first tick with new observer gains: state on the measurement, δ̂ kept
-            axis_reset(x, X_OBS, kind, eta0, deta0, x[X_OBS + O_EST])
-            axis_reset(x, X_OBS + OBS_N, kind, eta1, deta1, x[X_OBS + OBS_N + O_EST])
-            axis_reset(x, X_OBS + 2 * OBS_N, kind, eta2, deta2, x[X_OBS + 2 * OBS_N + O_EST])
+            axis_reset(x, X_OBS_ROLL, kind, eta0, deta0, x[X_OBS_ROLL + O_EST])
+            axis_reset(x, X_OBS_PITCH, kind, eta1, deta1, x[X_OBS_PITCH + O_EST])
+            axis_reset(x, X_OBS_YAW, kind, eta2, deta2, x[X_OBS_YAW + O_EST])
             x[X_REINIT] = 0.0
         d0, d1, d2 = attitude_observers(x, p, kind, trig, eta0, eta1, eta2, deta0, deta1, deta2, dt_s)
         if not estimates_sound(d0, d1, d2, ESTIMATE_LIMIT_RAD_S2):
@@ -262,7 +295,7 @@ def tick(x, p, s, m, dt_s, sensor_alert_repeat):
         if x[X_TRANS_REINIT] != 0.0:  # first tick with new translational gains (δ̂_p carried over)
             pk = int(p[P_POS_KIND])
             for i in range(3):
-                axis_reset(x, X_POS_OBS + i * OBS_N, pk, m[7 + i], m[10 + i], x[X_POS_EST + i])
+                axis_reset(x, X_POS_OBS + i * OBS_N, pk, m[M_POS + i], m[M_VEL + i], x[X_POS_EST + i])
             x[X_POS_RUNNING] = 0.0
             x[X_TRANS_REINIT] = 0.0
         flags |= update_translational(x, p, m, trig, dt_s)
@@ -284,15 +317,15 @@ def wind_estimate(x, p, s):
     """The operator's wind reading (north, east, valid) from δ̂_p and the nominal drag; computed once
     per tick (cached in x) from the last good measurement."""
     if x[X_WIND_CACHED] != 0.0:
-        return x[X_WIND], x[X_WIND + 1], x[X_WIND + 2] != 0.0
+        return x[X_WIND_N], x[X_WIND_E], x[X_WIND_VALID] != 0.0
     x[X_WIND_CACHED] = 1.0
     if x[X_HAS_GOOD] == 0.0:
-        x[X_WIND] = x[X_WIND + 1] = x[X_WIND + 2] = 0.0
+        x[X_WIND_N] = x[X_WIND_E] = x[X_WIND_VALID] = 0.0
         return 0.0, 0.0, False
     mass = p[P_MASS]
     g = X_GOOD
     wn, we = wind_from_air_force(p[P_DRAG_LXY], p[P_DRAG_QXY], p[P_DRAG_LZ], p[P_DRAG_QZ],
-                                 mass * x[X_AIR_LP], mass * x[X_AIR_LP + 1], x[g + 10], x[g + 11], x[g + 12],
+                                 mass * x[X_AIR_LP], mass * x[X_AIR_LP + 1], x[g + M_VN], x[g + M_VE], x[g + M_VD],
                                  x[X_ETA], x[X_ETA + 1], x[X_ETA + 2], x[X_WIND_GUESS], x[X_WIND_GUESS + 1])
     if not (math.isfinite(wn) and math.isfinite(we)):
         wn, we = 0.0, 0.0
@@ -300,5 +333,5 @@ def wind_estimate(x, p, s):
     ah = lane_math.hypot(x[X_ACCEL_APPLIED] + x[X_POS_EST], x[X_ACCEL_APPLIED + 1] + x[X_POS_EST + 1])
     valid = (x[X_POS_RUNNING] >= WIND_SETTLE_S and s[S_MODE] == 0.0 and ah < WIND_MAX_ACCEL_M_S2
              and x[X_POS_SAT] == 0.0 and x[X_ATT_SAT] == 0.0 and x[X_ATT_SAT + 1] == 0.0 and x[X_ATT_SAT + 2] == 0.0)
-    x[X_WIND], x[X_WIND + 1], x[X_WIND + 2] = wn, we, 1.0 if valid else 0.0
+    x[X_WIND_N], x[X_WIND_E], x[X_WIND_VALID] = wn, we, 1.0 if valid else 0.0
     return wn, we, valid

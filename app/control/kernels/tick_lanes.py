@@ -1,6 +1,7 @@
 """The control tick of four vehicles at once, in the lanes of one register (sim/lanes.py).
 
-``tick_lanes(x, p, s, m, dt_s, att_kind, pos_kind, saved)`` runs tick.tick's common path — a
+``tick_lanes(x, p, s, m, dt_s, att_kind, pos_kind, saved)`` runs tick.tick's common path (the rules
+that keep it equal to tick.tick are in tick.py's docstring: read them before changing either) — a
 plausible measurement, the observers running (not fresh, no new gains), no gain slew, no
 compensation fade, position mode, the tick's derived numbers (loops.hand_over_decay, motor_alpha,
 tan_tilt, yaw_setpoint_trig) already kept in x — for four vehicles whose x, p, s and m are
@@ -65,7 +66,7 @@ def _keep(x, saved, att_kind, pos_kind, restore):
                 x[X_OBS + k] = saved[k]
             else:
                 saved[k] = x[X_OBS + k]
-    k = 6 * OBS_N  # X_POS_RUNNING
+    k = X_POS_RUNNING - X_OBS
     if restore:
         x[X_OBS + k] = saved[k]
     else:
