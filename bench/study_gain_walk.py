@@ -57,7 +57,7 @@ def walk(rng: random.Random, observer: str) -> dict:
         fly(wait_s)
         fc.set_gains(updated_gains(fc.gains, changes))
     fly(1.5)
-    return {"observer": observer, "seed": seed, "wind_from_deg": wind_from_deg, "start": start, "steps": steps, "alerts": list(fc.alerts), **worst}
+    return {"observer": observer, "seed": seed, "wind_from_deg": wind_from_deg, "start": start, "steps": steps, "alerts": v.alert_texts(), **worst}
 
 
 def main() -> None:

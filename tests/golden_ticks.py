@@ -83,16 +83,14 @@ def fly_scenario(kind: str, scenario: str) -> tuple[np.ndarray, list[str]]:
                       2500: {"obs_eps": 0.01, "obs_cp": 0.5, "tilt_max": 20.0, "yaw_kp": 5.0}}[k]
             fc.set_gains(updated_gains(fc.gains, change))
         if scenario == "nan_sensor" and 1000 <= k < 1005:
-            m = sim.measure()._replace(roll_rad=math.nan)
-            v.measurement = m
-            sim.step(fc.update(m, dt))
+            v.tick(override=lambda m: m._replace(roll_rad=math.nan))
         else:
             v.tick()
         if k % RECORD_EVERY == 0:
             w = fc.wind_estimate()
             rows[k // RECORD_EVERY] = (*sim.state, *fc.motor_cmd_n, *fc.estimate, *fc.pos_estimate,
                                        *fc.applied_estimate, *fc.eta_ref, w.north_m_s, w.east_m_s, float(w.valid))
-    return rows, list(fc.alerts)
+    return rows, v.alert_texts()
 
 
 def fly_all() -> dict[str, object]:

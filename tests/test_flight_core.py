@@ -72,7 +72,7 @@ def test_nan_from_a_sensor_falls_back_to_the_baseline_and_recovers():
     v.sim.measure = good
     tilt = fly(v, 3.0)
     assert not v.fc.compensation  # fell back to the PID baseline
-    assert any("non-finite" in a for a in v.fc.alerts)
+    assert any("non-finite" in a for a in v.alert_texts())
     assert all(math.isfinite(x) for x in v.fc.estimate)
     assert tilt < 12.0  # and kept flying
 
@@ -83,5 +83,5 @@ def test_diverging_observer_is_reset_and_compensation_dropped():
     v.fc.observers[0].estimate = 1e6  # an estimate no physical disturbance can produce
     v.tick()
     assert not v.fc.compensation
-    assert any("observer diverged" in a for a in v.fc.alerts)
+    assert any("observer diverged" in a for a in v.alert_texts())
     assert abs(v.fc.estimate[0]) < 1e3

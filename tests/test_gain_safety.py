@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from app.control.firmware import FlightController, Setpoint
 from app.control.gain_change import CONTROLLER_SLEW_S, CompensationBlend, GainSlew, settling_time_s
+from app.control.kernels import layout as L
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.headless.fly import FlyConfig
 from app.vehicles.sim_vehicle import SimVehicle
@@ -50,7 +51,7 @@ class Envelope:
                 return
 
     def check(self, v: SimVehicle, what: str) -> None:
-        assert v.fc.alerts == [], f"{what}: {v.fc.alerts}"
+        assert v.alert_texts() == [], f"{what}: {v.alert_texts()}"
         assert self.tilt_deg < TILT_BOUND_DEG, f"{what}: tilt reached {self.tilt_deg:.1f}°"
         assert self.altitude_error_m < ALTITUDE_BOUND_M, f"{what}: altitude off by {self.altitude_error_m:.2f} m"
 
@@ -78,11 +79,11 @@ def test_without_the_reinitialisation_the_1_to_30_step_upsets_the_loop():
     once) drives δ̂ to hundreds of rad/s²: what the gain-change path exists to prevent."""
     v = vehicle(updated_gains(default_gains(), {"obs_h": 1.0}))
     Envelope().fly(v, 5.0)
-    for obs in v.fc.observers:
-        obs.set_gains(30.0, 1.0, 0.002)
+    p = v.fc.p  # the observers' gain slots written directly, past FlightController.set_gains
+    p[L.P_OBS_H], p[L.P_OBS_C], p[L.P_OBS_EPS] = 30.0, 1.0, 0.002
     env = Envelope()
     env.fly(v, 1.0)
-    assert env.estimate_rad_s2 > 200.0 or v.fc.alerts  # diverged, or the divergence guard fired
+    assert env.estimate_rad_s2 > 200.0 or v.alert_texts()  # diverged, or the divergence guard fired
 
 
 def test_the_compensation_fades_in_over_the_settling_time_and_is_flagged():
@@ -176,7 +177,7 @@ def test_a_random_walk_of_in_range_gains_keeps_the_attitude_bounded(start, walk,
     from the first step to 1.5 s after the last."""
     v = vehicle(updated_gains(default_gains(), start), seed=seed, wind_from_deg=wind_from_deg)
     Envelope().fly(v, 2.0)  # the start-up transient (at rest meeting the wind) is not a gain change
-    assert v.fc.alerts == []
+    assert v.alert_texts() == []
     env = Envelope()
     for wait_s, changes in walk:
         env.fly(v, wait_s)

@@ -124,7 +124,7 @@ def test_changing_indis_filter_in_flight_is_bumpless():
     same, _ = roll_after({})
     for changes in ({"indi_fc_hz": 10.0}, {"indi_fc_hz": 60.0, "indi_sync_ms": 0.0}):
         changed, fc = roll_after(changes)
-        assert fc.alerts == [], fc.alerts
+        assert not fc.faults_seen, fc.faults_seen
         jump = np.max(np.abs(changed[1500:1600] - same[1500:1600]))
         assert jump < math.radians(0.1), (changes, math.degrees(jump))
 
@@ -163,7 +163,7 @@ def test_indi_rejects_a_step_disturbance_torque_within_a_bounded_time():
     and is still more than 0.5° off at that time (measured: 0.78° and 0.19° against 2.16°)."""
     indi, fc = _torque_step_response("indi", True)
     pid, _ = _torque_step_response("dhgo", False)
-    assert fc.alerts == []
+    assert not fc.faults_seen
     settle = int(0.3 / DT_S)
     assert math.radians(0.2) < np.max(indi) < math.radians(1.0), math.degrees(np.max(indi))
     assert np.max(indi[settle:]) < math.radians(0.25), math.degrees(np.max(indi[settle:]))

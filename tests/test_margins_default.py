@@ -50,14 +50,14 @@ def test_a_delay_that_destabilises_the_loop_raises_the_oscillation_alert_and_a_n
 
 
 def test_the_firmware_raises_it_tick_by_tick_as_the_dashboard_sees_it():
-    """Flown tick by tick (the dashboard's loop, FlightController.update): the alert reaches fc.alerts."""
+    """Flown tick by tick (the dashboard's loop, FlightController.update): the alert reaches the vehicle's."""
     fc = FlightController()
     fc.setpoint = Setpoint(position_ned_m=(0.0, 0.0, -10.0))
     vehicle = SimVehicle(SimConfig(wind=WindConfig(), plant=PlantMismatch(sensor_delay_s=0.045),
                                    start_position_ned_m=(0.0, 0.0, -10.0)), fc)
     for _ in range(8000):
         vehicle.tick()
-    assert sum(a.startswith(OSCILLATION) for a in fc.alerts) == 1  # one alert per episode
+    assert sum(a.startswith(OSCILLATION) for a in vehicle.alert_texts()) == 1  # one alert per episode
 
 
 def test_the_recorded_series_and_the_tick_monitor_agree():

@@ -132,7 +132,7 @@ def test_commanded_input_destabilises_position_compensation_and_the_applied_forc
     fly(applied, 12.0)
     _, tilt_applied = fly_worst(applied, 6.0)
     assert tilt_commanded > 20.0
-    assert tilt_applied < 12.0 and applied.fc.position_compensation and not applied.fc.alerts
+    assert tilt_applied < 12.0 and applied.fc.position_compensation and not applied.alert_texts()
 
 
 @pytest.mark.parametrize("observer", ["dhgo", "eso"])
@@ -144,7 +144,7 @@ def test_full_loop_is_stable_at_the_highest_h_p(observer):
     v = SimVehicle(cfg.sim_config(), fc)
     fly(v, 4.0)
     worst, tilt = fly_worst(v, 8.0)
-    assert worst < 1.0 and tilt < 12.0 and not fc.alerts
+    assert worst < 1.0 and tilt < 12.0 and not v.alert_texts()
 
 
 def test_switching_position_compensation_in_flight_is_bumpless():
@@ -189,7 +189,7 @@ def test_nan_falls_back_to_the_position_pid_with_an_alert_and_recovers():
     v.sim.measure = good
     worst = fly(v, 4.0)
     assert not v.fc.position_compensation and v.fc.gains["comp_pos"] == 0.0
-    assert any("non-finite" in a and "position compensation off" in a for a in v.fc.alerts)
+    assert any("non-finite" in a and "position compensation off" in a for a in v.alert_texts())
     assert all(math.isfinite(x) for x in v.fc.pos_estimate)
     assert worst < 3.0  # and kept holding position on the PID
 
@@ -201,7 +201,7 @@ def test_diverging_translational_observer_is_reset_and_position_compensation_dro
     v.tick()
     assert not v.fc.position_compensation
     assert v.fc.compensation  # the attitude observer is fine: its compensation stays on
-    assert any("translational observer diverged" in a for a in v.fc.alerts)
+    assert any("translational observer diverged" in a for a in v.alert_texts())
     assert max(abs(x) for x in v.fc.pos_estimate) < 1.0
     assert fly(v, 3.0) < 3.0
 

@@ -5,14 +5,18 @@ The same object runs in-process against the simulator and on board the simulated
 MAVLink vehicle. Gains change only through ``set_gains`` (between ticks).
 
 The tick's maths is compiled (``app.control.kernels``, numba): this class holds the state and
-parameter vectors the kernels work on, checks gains, and turns the kernels' fault flags into the
-operator's alerts. The headless loops (``app.headless.hover_loop``, ``app.survey.mission_loop``) call the
-same ``kernels.tick.tick`` on a copy of its state.
+parameter vectors the kernels work on and the gains behind one seam (``set_gains`` checks them and
+writes every slot of ``x`` and ``p`` the kernels read; ``gains`` reads the compensation switches back
+from ``x``, where a fault turns them off), and reports each tick's faults as ``faults``
+(app/control/faults.py flags; whoever flies it makes alert episodes and their text from them). The
+headless loops (``app.headless.hover_loop``, ``app.survey.mission_loop``) call the same
+``kernels.tick.tick`` on a copy of its state.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -22,6 +26,7 @@ from app.control.kernels import layout as L
 from app.control.kernels import loops as K
 from app.control.kernels import observer as KO
 from app.control.kernels import tick as KT
+from app.control.faults import Fault
 from app.control.nominal import GRAVITY_M_S2, NominalModel
 from app.control.oscillation import OscillationMonitor
 from app.control.params import DEFAULT_OBSERVER, PARAM_SPECS, Gains, default_gains
@@ -101,15 +106,6 @@ class _AxisView:
     def h(self) -> float:
         return float(self._fc.p[L.P_POS_H if self._translational else L.P_OBS_H])
 
-    def set_gains(self, h: float, c: float, eps: float) -> None:
-        """The gains of this observer family (all three axes share them), applied at once."""
-        _check_observer_gains(h, c, eps)
-        p = self._fc.p
-        if self._translational:
-            p[L.P_POS_H], p[L.P_POS_C], p[L.P_POS_EPS] = h, c, eps
-        else:
-            p[L.P_OBS_H], p[L.P_OBS_C], p[L.P_OBS_EPS] = h, c, eps
-
 
 class _TranslationalView:
     """The translational observer of a FlightController (three axis views)."""
@@ -180,7 +176,7 @@ class FlightController:
     """The configuration, parameter and fault boundary around the compiled tick (kernels/tick.py).
 
     State lives in ``x`` (float64, kernels/layout.py), parameters in ``p``, the setpoint in ``s``;
-    ``update`` runs one ``kernels.tick.tick`` and turns its fault flags into alerts."""
+    ``update`` runs one ``kernels.tick.tick`` and leaves its fault flags in ``faults``."""
 
     def __init__(self, model: NominalModel | None = None, gains: Gains | None = None,
                  observer: str = DEFAULT_OBSERVER, observer_input: str = "lagged", pos_observer_input: str = "applied",
@@ -202,11 +198,8 @@ class FlightController:
         if pos_kind == "indi":
             raise ValueError("pos_observer 'indi': INDI is an attitude law, not a translational observer")
         self.model = model or NominalModel()
-        self.gains = gains or default_gains()
         self.observer_kind = observer
-        g, mdl = self.gains, self.model
-        _check_observer_gains(g["obs_h"], g["obs_c"], g["obs_eps"])
-        _check_observer_gains(g["obs_hp"], g["obs_cp"], POS_EPS_M)
+        mdl = self.model
         if not mdl.motor_tau_s > 0:
             raise ValueError(f"model_tau_s must be > 0, got {mdl.motor_tau_s}")
         self.x = np.zeros(L.N_X)
@@ -218,24 +211,14 @@ class FlightController:
         p[L.P_ARM_AXIS], p[L.P_YAW_K] = mdl.arm_m / math.sqrt(2.0), mdl.yaw_per_thrust_m
         p[L.P_TMIN], p[L.P_TMAX], p[L.P_MOTOR_TAU] = mdl.motor_thrust_min_n, mdl.motor_thrust_max_n, mdl.motor_tau_s
         p[L.P_OBS_KIND], p[L.P_POS_KIND] = L.KIND_CODES[observer], L.KIND_CODES[pos_kind]
-        p[L.P_OBS_H], p[L.P_OBS_C], p[L.P_OBS_EPS] = g["obs_h"], g["obs_c"], g["obs_eps"]
-        p[L.P_POS_H], p[L.P_POS_C], p[L.P_POS_EPS] = g["obs_hp"], g["obs_cp"], POS_EPS_M
         p[L.P_LAG_MODEL_TAU] = mdl.motor_tau_s  # the lag-learning DHGO starts from (and inverts) the nominal lag
-        p[L.P_INDI_W] = indi_omega_rad_s(g.get("indi_fc_hz", DEFAULT_CUTOFF_HZ))
-        p[L.P_INDI_SYNC_TAU] = indi_sync_tau_s(g.get("indi_sync_ms", DEFAULT_SYNC_MS))
         p[L.P_DRAG_LXY], p[L.P_DRAG_QXY] = mdl.drag_lin_xy_n_per_m_s, mdl.drag_quad_xy_n_per_m2_s2
         p[L.P_DRAG_LZ], p[L.P_DRAG_QZ] = mdl.drag_lin_z_n_per_m_s, mdl.drag_quad_z_n_per_m2_s2
         self.observer_input = observer_input
         self.pos_observer_input = pos_observer_input
+        self._gains: Gains = MappingProxyType({})
+        self._write_gains(gains or default_gains(), initial=True)
         x = self.x
-        x[L.X_ATT_COMP] = float(bool(g["comp_en"]))
-        x[L.X_POS_COMP] = float(bool(g.get("comp_pos", 0.0)))
-        gains_now = [float(g[k]) for k in L.SLEW_GAINS]
-        x[L.X_GAINS:L.X_GAINS + L.N_GAINS] = gains_now
-        x[L.X_SLEW_FROM:L.X_SLEW_FROM + L.N_GAINS] = gains_now
-        x[L.X_SLEW_TO:L.X_SLEW_TO + L.N_GAINS] = gains_now
-        x[L.X_SLEW_FRACTION], x[L.X_SLEW_DURATION] = 1.0, 1.0
-        K.blend_cancel(x)
         for i in range(3):  # the lag-learning DHGO's τ̂ starts at the nominal lag (kept over resets)
             x[L.X_OBS + i * L.OBS_N + L.O_TAU] = mdl.motor_tau_s
             x[L.X_POS_OBS + i * L.OBS_N + L.O_TAU] = mdl.motor_tau_s
@@ -244,8 +227,9 @@ class FlightController:
         self.attitude = _AttitudeView(self)
         self.position = _PositionView(self)
         self.setpoint = Setpoint()
-        self.alerts: list[str] = []  # appended on faults; the owner drains it
-        self.oscillation = OscillationMonitor()  # a sustained attitude oscillation is an alert too
+        self.faults = Fault.NONE  # the last tick's (app/control/faults.py)
+        self.faults_seen = Fault.NONE  # every tick's since the start or the last reset, together
+        self.oscillation = OscillationMonitor()  # a sustained attitude oscillation is a fault too
         self.reset()
 
     # -- configuration (between ticks) ------------------------------------
@@ -280,28 +264,63 @@ class FlightController:
         s[L.S_THRUST_FRACTION] = sp.thrust_fraction
         self._setpoint = sp
 
-    def set_gains(self, gains: Gains) -> None:
+    @property
+    def gains(self) -> Gains:
+        """The gains in force: the last set's, with the compensation switches as the tick has them
+        (a fault turns them off in ``x``)."""
+        g, x = self._gains, self.x
+        att, pos = float(x[L.X_ATT_COMP] != 0.0), float(x[L.X_POS_COMP] != 0.0)
+        if g["comp_en"] != att or g.get("comp_pos", 0.0) != pos:
+            g = self._gains = MappingProxyType({**g, "comp_en": att, "comp_pos": pos})
+        return g
+
+    def set_gains(self, gains: Gains) -> Gains:
         """New gains from the next tick on, made safe (gain_change.py): after an observer-gain
         change the observers are re-initialised on the next measurement with δ̂ carried over and
         the compensation fades from what it cancels now to the new estimate over the settling
-        time; controller gains slew to their new values over CONTROLLER_SLEW_S."""
-        observer_changed = any(gains.get(k) != self.gains.get(k) for k in OBSERVER_GAINS)
-        translational_changed = any(gains[k] != self.gains[k] for k in TRANSLATIONAL_OBSERVER_GAINS)
-        self.observers[0].set_gains(gains["obs_h"], gains["obs_c"], gains["obs_eps"])
-        self.p[L.P_INDI_W] = indi_omega_rad_s(gains.get("indi_fc_hz", DEFAULT_CUTOFF_HZ))
-        self.p[L.P_INDI_SYNC_TAU] = indi_sync_tau_s(gains.get("indi_sync_ms", DEFAULT_SYNC_MS))
-        if translational_changed:
-            self.pos_observer.axes[0].set_gains(gains["obs_hp"], gains["obs_cp"], POS_EPS_M)
-        self.gains = gains
-        x = self.x
-        if observer_changed:
+        time; controller gains slew to their new values over CONTROLLER_SLEW_S. ValueError (nothing
+        changed) on gains the controller cannot fly. Returns the gains in force."""
+        self._write_gains(gains, initial=False)
+        return self.gains
+
+    def _write_gains(self, gains: Gains, initial: bool) -> None:
+        """The one writer of the gains: checks them, then writes every copy the kernels read (the
+        observers' ``p`` slots, the controller gains ``x[X_GAINS]`` or their slew, the switches)."""
+        g = dict(gains)
+        missing = [k for k in (*L.SLEW_GAINS, "obs_h", "obs_c", "obs_eps", "obs_hp", "obs_cp", "comp_en")
+                   if k not in g]
+        if missing:
+            raise ValueError(f"gains missing {', '.join(missing)}")
+        g.setdefault("comp_pos", 0.0)
+        _check_observer_gains(g["obs_h"], g["obs_c"], g["obs_eps"])
+        _check_observer_gains(g["obs_hp"], g["obs_cp"], POS_EPS_M)
+        target = np.array([float(g[k]) for k in L.SLEW_GAINS])
+        if not np.all(np.isfinite(target)):
+            raise ValueError("controller gains must be finite")
+        old = self._gains
+        p, x = self.p, self.x
+        p[L.P_OBS_H], p[L.P_OBS_C], p[L.P_OBS_EPS] = g["obs_h"], g["obs_c"], g["obs_eps"]
+        p[L.P_POS_H], p[L.P_POS_C], p[L.P_POS_EPS] = g["obs_hp"], g["obs_cp"], POS_EPS_M
+        p[L.P_INDI_W] = indi_omega_rad_s(g.get("indi_fc_hz", DEFAULT_CUTOFF_HZ))
+        p[L.P_INDI_SYNC_TAU] = indi_sync_tau_s(g.get("indi_sync_ms", DEFAULT_SYNC_MS))
+        self._gains = MappingProxyType(g)
+        if initial:
+            x[L.X_ATT_COMP] = float(bool(g["comp_en"]))
+            x[L.X_POS_COMP] = float(bool(g["comp_pos"]))
+            x[L.X_GAINS:L.X_GAINS + L.N_GAINS] = target
+            x[L.X_SLEW_FROM:L.X_SLEW_FROM + L.N_GAINS] = target
+            x[L.X_SLEW_TO:L.X_SLEW_TO + L.N_GAINS] = target
+            x[L.X_SLEW_FRACTION], x[L.X_SLEW_DURATION] = 1.0, 1.0
+            K.blend_cancel(x)
+            return
+        if any(g.get(k) != old.get(k) for k in OBSERVER_GAINS):
             x[L.X_REINIT] = 1.0
-            K.blend_start(x, settling_time_s(gains["obs_h"]))
-        if translational_changed:
+            K.blend_start(x, settling_time_s(g["obs_h"]))
+        if any(g[k] != old[k] for k in TRANSLATIONAL_OBSERVER_GAINS):
             x[L.X_TRANS_REINIT] = 1.0
-        K.slew_start(x, np.array([float(gains[k]) for k in L.SLEW_GAINS]), CONTROLLER_SLEW_S)
-        K.set_attitude_compensation(x, bool(gains["comp_en"]))
-        K.set_position_compensation(x, bool(gains["comp_pos"]))
+        K.slew_start(x, target, CONTROLLER_SLEW_S)
+        K.set_attitude_compensation(x, bool(g["comp_en"]))
+        K.set_position_compensation(x, bool(g["comp_pos"]))
 
     @property
     def compensation_settling(self) -> bool:
@@ -329,6 +348,7 @@ class FlightController:
         x[L.X_CMD:L.X_CMD + 4] = x[L.X_THRUST] / 4.0
         x[L.X_OBS_FRESH], x[L.X_REINIT], x[L.X_TRANS_REINIT], x[L.X_TRANS_FRESH] = 1.0, 0.0, 0.0, 1.0
         x[L.X_HAS_GOOD] = 0.0
+        self.faults = self.faults_seen = Fault.NONE
         self.oscillation.reset()
         KT.reset_translational(x, self.p, np.zeros(L.N_M))
 
@@ -354,49 +374,16 @@ class FlightController:
 
     # -- one tick ----------------------------------------------------------
     def update(self, m, dt_s: float):
-        """Four motor thrust commands (N) from one Measurement."""
+        """Four motor thrust commands (N) from one Measurement; the tick's faults in ``faults``."""
         buf = self._m
         buf[:] = m
-        repeat = bool(self.alerts) and self.alerts[-1].startswith(SENSOR_FAULT)
-        flags = KT.tick(self.x, self.p, self.s, buf, dt_s, repeat)
+        flags = KT.tick(self.x, self.p, self.s, buf, dt_s, False)  # a bad measurement always falls back
+        if not flags & L.F_SENSOR and self.oscillation.update(float(self.x[L.X_ATT_ERR]),
+                                                              float(self.x[L.X_ATT_ERR + 1]), dt_s):
+            flags |= Fault.OSCILLATION
         if flags:
-            self._alert(flags)
-        if not flags & L.F_SENSOR:
-            text = self.oscillation.update(float(self.x[L.X_ATT_ERR]), float(self.x[L.X_ATT_ERR + 1]), dt_s)
-            if text:
-                self.alerts.append(text)
+            self.faults = Fault(flags)
+            self.faults_seen |= self.faults
+        else:
+            self.faults = Fault.NONE
         return tuple(self.x[L.X_CMD:L.X_CMD + 4].tolist())
-
-    # -- faults ------------------------------------------------------------
-    def _alert(self, flags: int) -> None:
-        """Alerts and the gains' switches after a tick that reported faults."""
-        self.alerts.extend(alert_texts(flags, self.alerts))
-        if flags & L.F_ATT_COMP_OFF:
-            self.gains = {**self.gains, "comp_en": 0.0}
-        if flags & (L.F_POS_COMP_OFF | L.F_POS_COMP_OFF_TRANS):
-            self.gains = {**self.gains, "comp_pos": 0.0}
-
-
-SENSOR_FAULT = "sensor value non-finite or out of range"
-ATTITUDE_DIVERGED = f"observer diverged (|δ̂| ≥ {ESTIMATE_LIMIT_RAD_S2:g} rad/s² or non-finite); estimator reset"
-POSITION_DIVERGED = (f"translational observer diverged (|δ̂_p| ≥ {POS_ESTIMATE_LIMIT_M_S2:g} m/s² "
-                     "or non-finite); estimator reset")
-ATT_OFF = "; compensation off (PID baseline)"
-POS_OFF = "; position compensation off (position PID)"
-
-
-def alert_texts(flags: int, alerts_so_far: list[str]) -> list[str]:
-    """The operator's alert lines for one tick's fault flags (kernels/layout.py F_*), in the order
-    the faults happened; a sensor fault repeated tick after tick is reported once."""
-    out = []
-    if flags & L.F_SENSOR:
-        if not (alerts_so_far and alerts_so_far[-1].startswith(SENSOR_FAULT)):
-            out.append(SENSOR_FAULT + (ATT_OFF if flags & L.F_ATT_COMP_OFF else "")
-                       + (POS_OFF if flags & L.F_POS_COMP_OFF else ""))
-        return out
-    if flags & L.F_ATT_DIVERGED:
-        out.append(ATTITUDE_DIVERGED + (ATT_OFF if flags & L.F_ATT_COMP_OFF else "")
-                   + (POS_OFF if flags & L.F_POS_COMP_OFF else ""))
-    if flags & L.F_POS_DIVERGED:
-        out.append(POSITION_DIVERGED + (POS_OFF if flags & L.F_POS_COMP_OFF_TRANS else ""))
-    return out

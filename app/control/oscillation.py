@@ -8,9 +8,10 @@ through a first-order average of ``WINDOW_S``, and raises one alert per episode 
 passes ``ALERT_RMS_DEG`` (several times an ordinary flight's 0.5–3°), once ``WINDOW_S`` of errors has
 been seen; it re-arms when the average falls below half of that.
 
-``OscillationMonitor`` runs tick by tick (the firmware's ``FlightController.update``, so the
-dashboard and ``gustguard vehicle`` see it like any fault); ``oscillation_alerts`` runs the same
-average over a recorded flight (``gustguard fly``'s compiled loop) with the same numbers.
+``OscillationMonitor`` runs tick by tick (the firmware's ``FlightController.update`` reports the
+onset as its ``Fault.OSCILLATION`` flag, so the dashboard and ``gustguard vehicle`` see it like any
+fault); ``oscillation_alerts`` runs the same average over a recorded flight (``gustguard fly``'s
+compiled loop) with the same numbers.
 """
 from __future__ import annotations
 
@@ -46,10 +47,10 @@ class OscillationMonitor:
     def rms_deg(self) -> float:
         return math.degrees(math.sqrt(self.mean_square_rad2))
 
-    def update(self, roll_error_rad: float, pitch_error_rad: float, dt_s: float) -> str | None:
-        """Feed one tick's errors; the alert text when an episode begins, else None."""
+    def update(self, roll_error_rad: float, pitch_error_rad: float, dt_s: float) -> bool:
+        """Feed one tick's errors; True on the tick an episode begins (``rms_deg`` then its RMS)."""
         if not (math.isfinite(roll_error_rad) and math.isfinite(pitch_error_rad)):
-            return None  # a bad measurement is the sensor fault's alert, not an oscillation
+            return False  # a bad measurement is the sensor fault's alert, not an oscillation
         a = 1.0 - math.exp(-dt_s / WINDOW_S)
         b = 1.0 - math.exp(-dt_s / HIGH_PASS_S)
         mean = self.mean_rad
@@ -63,11 +64,11 @@ class OscillationMonitor:
         limit2 = math.radians(ALERT_RMS_DEG) ** 2
         if self.active:
             self.active = self.mean_square_rad2 > 0.25 * limit2
-            return None
+            return False
         if self.seen_s >= WINDOW_S and self.mean_square_rad2 > limit2:
             self.active = True
-            return alert_text(self.rms_deg)
-        return None
+            return True
+        return False
 
 
 def _running_average(x: np.ndarray, a: float, y0: float = 0.0, block: int = 1024) -> np.ndarray:

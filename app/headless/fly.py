@@ -15,8 +15,9 @@ from sim.lanes import LANES
 from sim.simulator import SimConfig, Simulator, true_disturbance_series
 
 from app import metrics
+from app.control.faults import Fault, alert_text, record_events
 from app.control.firmware import Setpoint
-from app.control.oscillation import OSCILLATION, oscillation_alerts
+from app.control.oscillation import oscillation_alerts
 from app.control.params import updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
 from app.headless import hover_loop, lanes_loop
@@ -227,10 +228,8 @@ def _fly_lane_group(jobs: Sequence[_CompiledJob]) -> list[tuple]:
 def _finish_compiled(f: _Flight, result) -> None:
     """Take the compiled loop's result into ``f``."""
     j, alerts, x, wall = result
-    fc = f.vehicle.fc
-    fc.x[:] = x
-    for k in range(len(alerts)):
-        fc._alert(int(alerts[k, 1]))
+    f.vehicle.fc.x[:] = x  # its gains read the compensation switches from there
+    record_events(f.vehicle.alerts, alerts, f.vehicle.dt_s)
     f.wind = f.wind[:j]
     f.wall_s = wall
 
@@ -240,7 +239,7 @@ def _summary(f: _Flight) -> dict:
     rec = f.rec
     return {"attitude_rms_deg": metrics.attitude_rms_deg(rec[:, 0], rec[:, 1]),
             "position_rms_m": metrics.horizontal_rms(rec[:, 2], rec[:, 3], 0.0, 0.0),
-            "alerts": list(f.vehicle.fc.alerts), "wall_seconds": f.wall_s}
+            "alerts": f.vehicle.alert_texts(), "wall_seconds": f.wall_s}
 
 
 def _metrics(config: FlyConfig, f: _Flight, compensation: bool, position_compensation: bool,
@@ -263,8 +262,9 @@ def _metrics(config: FlyConfig, f: _Flight, compensation: bool, position_compens
         "tilt_rms_deg": math.degrees(metrics.rms(tilt)),
         "body_rate_rms_deg_s": math.degrees(metrics.rms(np.linalg.norm(rec[:, 9:12], axis=1))),
         "wind_estimate_error": wind_estimate_error(f.wind),
-        "alerts": [a for a in fc.alerts if not a.startswith(OSCILLATION)] + oscillation_alerts(
-            rec[:, 0] - truth[:, 0], rec[:, 1] - truth[:, 1], 1.0 / config.rate_hz, SETTLE_S),
+        # the oscillation from the record (a compiled flight has no monitor; a per-tick one's is the same)
+        "alerts": [alert_text(e) for e in f.vehicle.alerts.episodes if not e.flags & Fault.OSCILLATION]
+        + oscillation_alerts(rec[:, 0] - truth[:, 0], rec[:, 1] - truth[:, 1], 1.0 / config.rate_hz, SETTLE_S),
         "margins": run_margins(config, config.flight_controller(compensation).gains, compensation)
         if with_margins else None,
         "sim_seconds": config.duration_s,

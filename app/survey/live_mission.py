@@ -1,7 +1,9 @@
 """The survey plan flown by the built-in simulator's live loop, tick by tick.
 
-``SimFlightLoop`` (app/live/flight.py) owns one ``LiveMission`` while a survey is flown and, instead
-of ``SimVehicle.tick()``, calls ``LiveMission.tick(vehicle)`` every tick of its real-time loop.
+``SimFlightLoop`` (app/live/flight.py) owns one ``LiveMission`` while a survey is flown and, while it
+``steering``, flies every tick of its real-time loop with ``SimVehicle.tick`` given the mission's
+hooks (``reference`` for the setpoint, ``recorder`` for the camera and the track; the tick driver of
+app/control/tick_driver.py), then ``advance``.
 What it flies is the batch survey's: ``build_trajectory`` (the path, the speed profile, the
 run-ins and the turns of ``app/survey/mission.py``) and ``SurveyCamera`` (the distance trigger on
 the navigation solution and the shutter lag), with two live additions (``with_approach`` /
@@ -126,10 +128,8 @@ class LiveMission:
         return (self.state == "done" and self.end_action == "return" and not self._cut
                 and self.k * self.dt_s < self.trajectory.end_s)
 
-    def tick(self, vehicle) -> None:
-        """One tick of the live loop in place of ``vehicle.tick()``: setpoint from the trajectory,
-        measure, trigger/expose, control and physics."""
-        sim, fc = vehicle.sim, vehicle.fc
+    def reference(self) -> Setpoint:
+        """The setpoint of this tick from the trajectory (the tick driver's reference hook)."""
         t = self.k * self.dt_s
         segs = self.trajectory.segments
         if t >= self._seg_t1_s and self._si + 1 < len(segs):  # the batch loops' rule (mission.fly_mission)
@@ -137,30 +137,41 @@ class LiveMission:
         g = self._seg  # the active segment's numbers (t0, T, L, a, v_peak, t_acc, p0, u, yaw0, dyaw)
         if g is None:
             traj = self.trajectory
-            fc.setpoint = Setpoint("position", traj.start_ned, (0.0, 0.0, 0.0), traj.start_yaw_rad)
-        else:
-            t0, T, L, a, vp, ta, p0, u, yaw0, dyaw = g
-            pn, pe, pd, vn, ve, vd, yaw, self._ref_s = segment_reference(t - t0, T, L, a, vp, ta, p0[0], p0[1], p0[2],
-                                                                         u[0], u[1], u[2], yaw0, dyaw)
-            fc.setpoint = Setpoint("position", (pn, pe, pd), (vn, ve, vd), yaw)
-        si = self._si
+            return Setpoint("position", traj.start_ned, (0.0, 0.0, 0.0), traj.start_yaw_rad)
+        t0, T, L, a, vp, ta, p0, u, yaw0, dyaw = g
+        pn, pe, pd, vn, ve, vd, yaw, self._ref_s = segment_reference(t - t0, T, L, a, vp, ta, p0[0], p0[1], p0[2],
+                                                                     u[0], u[1], u[2], yaw0, dyaw)
+        return Setpoint("position", (pn, pe, pd), (vn, ve, vd), yaw)
 
-        m = sim.measure()
-        vehicle.measurement = m
-        cam = self.camera
-        if self.state == "flying":
-            if cam.s_next != math.inf:
-                cam.trigger(self.k, t, m)
-            if cam.pending and cam.pending[0][0] <= self.k:
-                comp = bool(fc.compensation)
-                for kw, _rec in cam.expose(self.k, t, sim.state.tolist()):
-                    self._add_photo(Photo(**kw), comp)
-        if self.k % SAMPLE_EVERY == 0:
-            self._sample(sim.state.tolist(), bool(fc.compensation), t, si)
-        sim.step(fc.update(m, self.dt_s))
+    def recorder(self, vehicle):
+        """The tick driver's recorder hook for ``vehicle``: the camera trigger on the measurement, the
+        exposures due and the track sample, from the true state of the measured instant."""
+        sim, fc = vehicle.sim, vehicle.fc
+
+        def record(m) -> None:
+            t = self.k * self.dt_s
+            cam = self.camera
+            if self.state == "flying":
+                if cam.s_next != math.inf:
+                    cam.trigger(self.k, t, m)
+                if cam.pending and cam.pending[0][0] <= self.k:
+                    comp = bool(fc.compensation)
+                    for kw, _rec in cam.expose(self.k, t, sim.state.tolist()):
+                        self._add_photo(Photo(**kw), comp)
+            if self.k % SAMPLE_EVERY == 0:
+                self._sample(sim.state.tolist(), bool(fc.compensation), t, self._si)
+        return record
+
+    def advance(self) -> None:
+        """After the tick: the mission clock, and the end of the survey once its last exposure is in."""
         self.k += 1
         if self.state == "flying" and self.k * self.dt_s >= self.survey_end_s:
             self._finish()
+
+    def tick(self, vehicle, override=None) -> None:
+        """One tick of the live loop flown by this mission (``override``: the tick driver's)."""
+        vehicle.tick(self.reference, override, self.recorder(vehicle))
+        self.advance()
 
     def _next_segment(self, t: float) -> None:
         """Advance to the segment active at ``t`` (its numbers cached for ``segment_reference``: the

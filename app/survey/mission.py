@@ -58,15 +58,14 @@ georeferencing: an attitude error δ moves every ray's ground point by about
 A lag of zero (``trigger_lag_min_s = trigger_lag_max_s = 0``) logs the pose of the
 exposure tick itself: what is left is the navigation error and the attitude noise.
 
-The per-tick loop follows ``app/headless/fly.py``: plain floats, no per-tick numpy, the steps
-of ``SimVehicle.tick()`` inlined so the true state of the measured instant is at hand
-(measure → trigger/exposure bookkeeping → ``fc.update`` → ``sim.step``; identical to
-``tick()`` otherwise).
+The flight runs in one compiled loop (``app/survey/mission_loop.py``) when it can, else tick by
+tick through ``SimVehicle.tick`` with the reference and the camera as its hooks
+(``app/survey/mission_ticks.py``): measure → trigger/exposure bookkeeping → ``fc.update`` →
+``sim.step``, the true state of the measured instant at hand in the recorder hook.
 """
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,6 +75,7 @@ from app.control.firmware import Setpoint
 from app.vehicles.sim_vehicle import SimVehicle
 
 from .camera import Photo
+from .mission_ticks import PerTickMission
 from .planner import SurveyPlan
 from .segment_profile import segment_reference, trapezoid
 
@@ -449,7 +449,7 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
     forces it: the same result, slower)."""
     config = config or MissionConfig()
     traj = trajectory or build_trajectory(plan, config)
-    sim, fc = vehicle.sim, vehicle.fc
+    fc = vehicle.fc
     dt = vehicle.dt_s
     rate = 1.0 / dt
     cam = SurveyCamera(plan, config, dt)
@@ -463,101 +463,11 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
         if flown is not None:
             return MissionResult(flown.photos, [ExposureRecord(*fields) for fields in flown.exposures], flown.missed,
                                  flown.track, traj, flown.ticks * dt, flown.wall_s, flown.ticks, rate,
-                                 list(fc.alerts))
+                                 vehicle.alert_texts())
 
-    segs = traj.segments
-    n_seg = len(segs)
-    end_s = traj.end_s + config.trigger_lag_max_s + config.motion_window_s + 2.0 * dt
-    n_ticks = int(math.ceil(end_s * rate - 1e-9))
-    track_every = max(1, int(round(rate / config.track_hz)))
-    track = np.empty((n_ticks // track_every + 2, len(TRACK_COLUMNS)))
-    n_track = 0
-
-    photos: list[Photo] = []
-    exposures: list[ExposureRecord] = []
-
-    # active segment state (plain floats)
-    si = -1
-    seg_t1 = traj.start_s
-    sp_pos, sp_yaw = traj.start_ned, traj.start_yaw_rad
-    hold = Setpoint(mode="position", position_ned_m=tuple(sp_pos), velocity_ned_m_s=(0.0, 0.0, 0.0),
-                    yaw_rad=sp_yaw)
-    fc.setpoint = hold
-    seg = None
-    p0n = p0e = p0d = un = ue = ud = 0.0
-    L = a_acc = v_pk = t_acc = T = t0 = yaw0 = dyaw = 0.0
-
-    measure, update, step = sim.measure, fc.update, sim.step
-    state = sim.state
-    # motion windows of exposures being recorded: [photo kwargs, samples, last tick]
-    n_window = int(math.ceil(config.motion_window_s * rate - 1e-9)) if config.motion_window_s > 0 else -1
-    recording: list[list] = []
-    g_roll = g_pitch = 0.0
-    g_decay = math.exp(-2.0 * math.pi * config.gimbal_bandwidth_hz * dt)
-    g_gain = (1.0 - g_decay) / (2.0 * math.pi * config.gimbal_bandwidth_hz)
-    wall0 = time.perf_counter()
-    for k in range(n_ticks):
-        t = k * dt
-        # --- the reference -------------------------------------------------------
-        if t >= seg_t1 and si + 1 < n_seg:
-            while si + 1 < n_seg and t >= segs[si + 1].t0_s:
-                si += 1
-            seg = segs[si]
-            seg_t1 = seg.t1_s
-            p0n, p0e, p0d = seg.start_ned
-            un, ue, ud = seg.unit_ned
-            L, a_acc, v_pk = seg.length_m, seg.accel_m_s2, seg.v_peak_m_s
-            t_acc, T, t0 = seg.t_acc_s, seg.duration_s, seg.t0_s
-            yaw0, dyaw = seg.yaw0_rad, seg.dyaw_rad
-            if seg.kind == "line":
-                cam.begin_line(seg.line_index)
-        if seg is not None:
-            pn, pe, pd, vn, ve, vd, yaw, _s = segment_reference(t - t0, T, L, a_acc, v_pk, t_acc, p0n, p0e, p0d,
-                                                                un, ue, ud, yaw0, dyaw)
-            fc.setpoint = Setpoint("position", (pn, pe, pd), (vn, ve, vd), yaw)
-
-        # --- measure; camera trigger on the navigation solution ------------------------
-        m = measure()
-        vehicle.measurement = m
-        if cam.s_next != math.inf:
-            cam.trigger(k, t, m)
-        # --- exposures due now: the TRUE state of this instant ---------------------------
-        if cam.pending and cam.pending[0][0] <= k:
-            for kw, rec in cam.expose(k, t, state.tolist()):
-                if n_window >= 0:
-                    recording.append([kw, [], k + n_window])
-                else:
-                    photos.append(Photo(**kw))
-                exposures.append(rec)
-        # --- the gimbal's residual tilt; motion windows ----------------------------------
-        if n_window >= 0:
-            g_roll = g_decay * g_roll + g_gain * state[10]
-            g_pitch = g_decay * g_pitch + g_gain * state[11]
-            if recording:
-                st = state.tolist()
-                row = (t, st[0], st[1], st[2], st[6], st[7], st[8], st[9], st[10], st[11], st[12], g_roll, g_pitch)
-                for rec in recording:
-                    rec[1].append(row)
-                while recording and recording[0][2] <= k:
-                    kw, rows, _ = recording.pop(0)
-                    photos.append(Photo(**kw, motion=np.array(rows)))
-        # --- track ---------------------------------------------------------------------
-        if k % track_every == 0:
-            st = state.tolist()
-            euler = quat_to_euler(st[6], st[7], st[8], st[9])
-            w = sim.wind_ned_m_s
-            spp = fc.setpoint.position_ned_m
-            track[n_track] = (t, st[0], st[1], st[2], m.pos_n_m, m.pos_e_m, m.pos_d_m,
-                              euler[0], euler[1], euler[2], st[10], st[11], st[12],
-                              w[0], w[1], w[2], spp[0], spp[1], spp[2], si)
-            n_track += 1
-        # --- control and physics --------------------------------------------------------
-        step(update(m, dt))
-    wall = time.perf_counter() - wall0
-    for kw, rows, _ in recording:          # windows cut short by the end of the flight
-        photos.append(Photo(**kw, motion=np.array(rows)))
-    return MissionResult(photos, exposures, cam.finish(), track[:n_track].copy(), traj,
-                         n_ticks * dt, wall, n_ticks, rate, list(fc.alerts))
+    f = PerTickMission(vehicle, config, traj, cam, len(TRACK_COLUMNS)).fly()
+    return MissionResult(f.photos, f.exposures, cam.finish(), f.track[:f.n_track].copy(), traj,
+                         f.n_ticks * dt, f.wall_s, f.n_ticks, rate, vehicle.alert_texts())
 
 
 # --- the live survey's additions: flying to the start from where the vehicle is, and back ----------

@@ -22,6 +22,7 @@ from sim import rigid_body as rb
 from sim.kernel import kernel
 from sim.sensors import sensors_measure
 
+from app.control.faults import record_events
 from app.control.kernels.layout import M_PD, M_PE, M_PITCH, M_PN, M_ROLL, M_YAW, N_M, S_MODE, S_POS, S_VEL, S_YAW
 from app.control.kernels.tick import tick
 from app.headless import hover_loop
@@ -253,10 +254,9 @@ def fly_compiled(lines, line_units, vehicle, config, traj, per_line, lags, track
         alerts = np.zeros((int(out[5]), 2), dtype=np.int64)
     wall = time.perf_counter() - wall0
     n_track, n_trig, n_exp, n_motion, n_missed, n_alerts, cam_line, cam_next, _full = (int(v) for v in out)
-    fc.x[:] = x
+    fc.x[:] = x  # its gains read the compensation switches from there
     fc.s[:] = s
-    for k in range(n_alerts):
-        fc._alert(int(alerts[k, 1]))
+    record_events(vehicle.alerts, alerts[:n_alerts], dt)
     photos, records = [], []
     mk = motion[:n_motion, 0]
     for e in range(n_exp):
