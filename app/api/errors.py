@@ -84,7 +84,7 @@ class SafeJSONResponse(JSONResponse):
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> Response:
-        headers = getattr(exc, "headers", None)
+        headers = exc.headers
         if not is_body_allowed_for_status_code(exc.status_code):
             return Response(status_code=exc.status_code, headers=headers)
         return SafeJSONResponse(status_code=exc.status_code, content={"detail": exc.detail}, headers=headers)

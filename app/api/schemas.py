@@ -22,6 +22,10 @@ class Health(BaseModel):
     speedup: float = Field(1.0, description="simulated seconds per real second (built-in simulator)")
     baseline: Optional[dict] = Field(None, description='the built-in simulator\'s PID baseline (compensation off): '
                                      '{"label", "file", "margin_floor_ms", "gains"}; null for a vehicle')
+    capabilities: list[str] = Field(default_factory=list, description=(
+        "what the live source can do beyond gains, compensation, reset and pause (a route needing one it lacks "
+        "answers 409 with the reason): simulated (wind, speed-up, fault drills), vehicle_actions (arm, mode, "
+        "takeoff, land, RTL), airframe, missions, loop_timing"))
 
 
 class SpeedupIn(BaseModel):
