@@ -8,6 +8,7 @@ import contextlib
 import gc
 import logging
 import os
+import threading
 from pathlib import Path
 
 from fastapi import FastAPI
@@ -75,6 +76,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
             if hooks is not None and not getattr(live, "ready", True):
                 hooks.append(freeze_heap)  # what it built while warming joins the frozen start-up heap
             source.start()
+            raise_loop_priority()
             hub_task = asyncio.create_task(app.state.hub.run(), name="gustguard-stream")
             yield
         finally:
@@ -144,10 +146,53 @@ def freeze_heap() -> None:
     log.info("gc: %d start-up objects frozen", gc.get_freeze_count())
 
 
+LOOP_THREADS = ("gustguard-loop", "gustguard-mavlink-io")  # the flight loop; the MAVLink link's I/O
+LOOP_NICE = -10  # ~9x the CPU share of a nice-0 thread when both want it
+
+
+def raise_loop_priority(nice: int | None = None, scope: str | None = None) -> list[str]:
+    """Give the flight loop a higher CPU priority than the machine's other processes: on a busy
+    2-core box it otherwise waits its turn behind them (tick lateness p99 of several ms).
+    ``scope="process"`` (default): every thread of the server's process, since a request's
+    thread that holds the GIL when it is descheduled holds up the loop too (the loop waits for
+    the GIL); the costly work runs in worker processes at their own lower priority
+    (app/api/costly.py). ``"loop"``: only ``LOOP_THREADS``. Needs CAP_SYS_NICE (root, or
+    ``docker run --cap-add SYS_NICE``); without it the process keeps the normal priority and a
+    log line says so. ``GUSTGUARD_LOOP_NICE`` (0: leave it) and ``GUSTGUARD_LOOP_PRIORITY_SCOPE``
+    override the defaults. Returns what was done, one line per thread."""
+    if nice is None:
+        try:
+            nice = int(os.environ.get("GUSTGUARD_LOOP_NICE", LOOP_NICE))
+        except ValueError:
+            log.warning("GUSTGUARD_LOOP_NICE=%r is not an integer: using %d", os.environ["GUSTGUARD_LOOP_NICE"], LOOP_NICE)
+            nice = LOOP_NICE
+    scope = scope or os.environ.get("GUSTGUARD_LOOP_PRIORITY_SCOPE", "process")
+    done: list[str] = []
+    if nice == 0 or not hasattr(os, "setpriority"):
+        return done
+    threads = [(t.name, t.native_id) for t in threading.enumerate()
+               if t.native_id is not None and (scope == "process" or t.name in LOOP_THREADS)]
+    if scope == "process":  # threads Python does not know (viser's, uvicorn's) too; new ones inherit it
+        known = {tid for _name, tid in threads}
+        try:
+            threads += [("thread", int(tid)) for tid in os.listdir("/proc/self/task") if int(tid) not in known]
+        except OSError:
+            pass
+    for name, tid in threads:
+        try:  # Linux: a thread's nice value is its own (PRIO_PROCESS with the thread id)
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+            done.append(f"{name}: nice {nice}")
+        except OSError as exc:
+            done.append(f"{name}: normal priority ({exc.strerror}; needs CAP_SYS_NICE)")
+            break
+    if done:
+        log.info("flight priority: %s", "; ".join(done[:3]) + (f" and {len(done) - 3} more" if len(done) > 3 else ""))
+    return done
+
+
 def _refusal_logger(holder: SourceHolder, every_s: float = 5.0):
     """Journal refused operator requests, at most one event per client address per ``every_s``
     (with the count), so a client hammering the API cannot fill the disk."""
-    import threading
     import time
 
     lock = threading.Lock()

@@ -1,16 +1,27 @@
 """Work a request causes that costs more than a millisecond of CPU (a survey plan's preview, a
-candidate gain set's margins, a recording's parse) runs here: in ONE spawned worker process at a
-lower CPU priority, never in the server's process. In a thread of the server it would hold the
-GIL for tens to hundreds of milliseconds at a time, and the flight loop, a thread of the same
-process, would wait for it (a 0.6 s plan refusal dropped the 1 kHz loop to ~200 Hz).
+candidate gain set's margins, a recording's parse, a mission's terrain) runs here: in spawned
+worker processes at a lower CPU priority, never in the server's process. In a thread of the
+server it would hold the GIL for tens to hundreds of milliseconds at a time, and the flight loop,
+a thread of the same process, would wait for it (a 0.6 s plan refusal dropped the 1 kHz loop to
+~200 Hz).
+
+Two lanes, one worker process each: the jobs anyone may cause (a viewer's plan preview) and the
+operator's (margins, replays, missions, the operator's plans). An operator's job never waits
+behind a viewer's: with one shared worker, margins (~50 ms of work) waited up to 2 s behind
+queued 10 000-photo previews.
 
 ``CostlyWork.run(fn, *args)`` submits ``fn(*args)`` (a module-level function; arguments and
 result pickled) and awaits it without blocking the event loop. At most ``max_pending`` jobs are
-queued or running, half of them for the jobs anyone may cause, the rest kept for the operator's;
-one more is refused with ``WorkBusy`` (HTTP 429 with Retry-After, errors.py).
+queued or running in the operator's lane and ``max_pending // 2`` in the viewers'; one more is
+refused with ``WorkBusy`` (HTTP 429 with Retry-After, errors.py).
 A job not done in ``timeout_s`` (queue time included) is answered with ``TimeoutError`` (HTTP 503);
 it is not killed, since every job is bounded before it starts (a plan's photo count, a file's
 size) and killing the worker would lose the other jobs in it. A worker that dies is replaced.
+
+Memory: a worker whose resident memory is over ``rss_limit_mb`` once its lane is idle is
+replaced by a fresh one (started and warmed first, so no job waits for its imports): Python
+gives little of a large job's heap back to the system, so without this a worker keeps the
+high-water mark of the largest job it ever ran.
 
 Results meant for an HTTP answer are best encoded to JSON bytes in the worker (``as_json``):
 FastAPI's encoder on a 10 000-photo plan is ~150 ms of the server's CPU.
@@ -26,15 +37,19 @@ import multiprocessing
 import os
 import signal
 import threading
+from pathlib import Path
 from typing import Any, Callable
 
 from app.api.admission import operator_request
 
 log = logging.getLogger(__name__)
-WORKER_NICE = 10  # the worker yields the CPU to the flight loop's process when both want it
+WORKER_NICE = {"viewer": 10, "operator": 0}  # a viewer's job yields the CPU to everything else; an
+# operator's (margins: ~50 ms of work) must not wait minutes behind the machine's other processes
 MAX_PENDING = 4
 TIMEOUT_S = 30.0
+WORKER_RSS_LIMIT_MB = 450.0  # a fresh worker with its modules loaded is ~150 MB
 PRELOADED = ("app.survey.dashboard", "app.recording.replay_frames", "app.control.margins_report")
+LANES = ("viewer", "operator")
 
 
 class WorkBusy(RuntimeError):
@@ -45,18 +60,18 @@ class WorkBusy(RuntimeError):
         self.retry_after_s = retry_after_s
 
 
-def _worker_init(parent_pid: int) -> None:
-    """In the worker: lower priority, leave Ctrl-C to the server (it ends the worker), and
-    exit when the server is gone."""
+def _worker_init(parent_pid: int, nice: int, preload: tuple[str, ...]) -> None:
+    """In the worker: ``nice`` (a lower priority), leave Ctrl-C to the server (it ends the
+    worker), exit when the server is gone, import ``preload``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        os.nice(WORKER_NICE)
-    except OSError:
+    try:  # absolute: the server's own priority may have been raised (app/server.py raise_loop_priority)
+        os.setpriority(os.PRIO_PROCESS, 0, max(nice, os.getpriority(os.PRIO_PROCESS, 0)))
+    except (OSError, AttributeError):
         pass
     from app.survey.dashboard import exit_with_parent
 
     exit_with_parent(parent_pid)
-    for module in PRELOADED:  # a request's first job does not wait for its imports
+    for module in preload:  # a request's first job does not wait for its imports
         importlib.import_module(module)
 
 
@@ -69,77 +84,145 @@ def as_json(fn: Callable[..., Any], *args: Any) -> bytes:
     return json.dumps(fn(*args), allow_nan=False, separators=(",", ":")).encode("utf-8")
 
 
+def rss_mb(pid: int) -> float:
+    """Resident memory of process ``pid`` (MB; 0 if unknown)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0.0
+
+
+def _new_pool(nice: int, preload: tuple[str, ...]) -> concurrent.futures.ProcessPoolExecutor:
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                                  initializer=_worker_init, initargs=(os.getpid(), nice, preload))
+    pool.submit(_ready)  # start the worker now (its imports take a second), so a job does not wait
+    return pool
+
+
+def worker_pids(pool: concurrent.futures.ProcessPoolExecutor | None) -> list[int]:
+    return [p.pid for p in list(getattr(pool, "_processes", {}).values()) if p.pid is not None]
+
+
+class _Lane:
+    """One worker process and the count of its jobs queued or running."""
+
+    def __init__(self, name: str, limit: int, rss_limit_mb: float, preload: tuple[str, ...]) -> None:
+        self.name, self.limit, self.rss_limit_mb, self.preload = name, limit, rss_limit_mb, preload
+        self.lock = threading.Lock()
+        self.pool: concurrent.futures.ProcessPoolExecutor | None = None
+        self.pending = 0
+        self.recycled = 0
+        self._recycling = False
+
+    def executor(self) -> concurrent.futures.ProcessPoolExecutor:
+        with self.lock:
+            if self.pool is None:
+                self.pool = _new_pool(WORKER_NICE[self.name], self.preload)
+            return self.pool
+
+    def finished(self, _future) -> None:
+        with self.lock:
+            self.pending -= 1
+            idle_and_big = (self.pending == 0 and not self._recycling and self.pool is not None
+                            and sum(rss_mb(p) for p in worker_pids(self.pool)) > self.rss_limit_mb)
+            if idle_and_big:
+                self._recycling = True
+        if idle_and_big:  # not in this thread: it is the pool's own manager
+            threading.Thread(target=self._recycle, name=f"costly-{self.name}-recycle", daemon=True).start()
+
+    def _recycle(self) -> None:
+        """A fresh, warm worker takes the jobs from now on; the old one ends once its jobs are done."""
+        try:
+            fresh = _new_pool(WORKER_NICE[self.name], self.preload)
+            try:
+                fresh.submit(_ready).result(timeout=120)
+            except Exception:
+                fresh.shutdown(wait=False, cancel_futures=True)
+                return
+            with self.lock:
+                old, self.pool = self.pool, fresh
+                self.recycled += 1
+            log.info("costly work (%s): worker over %.0f MB replaced by a fresh one", self.name, self.rss_limit_mb)
+            if old is not None:
+                old.shutdown(wait=True)
+        finally:
+            self._recycling = False
+
+    def replace(self, wait: bool = False) -> None:
+        """Kill the worker (a new one starts with the next job)."""
+        with self.lock:
+            pool, self.pool = self.pool, None
+        if pool is not None:
+            _kill_workers(pool)
+            pool.shutdown(wait=wait, cancel_futures=True)
+
+
 class CostlyWork:
-    def __init__(self, max_pending: int = MAX_PENDING, timeout_s: float = TIMEOUT_S) -> None:
+    def __init__(self, max_pending: int = MAX_PENDING, timeout_s: float = TIMEOUT_S,
+                 rss_limit_mb: float = WORKER_RSS_LIMIT_MB, preload: tuple[str, ...] = PRELOADED) -> None:
+        """``preload``: modules each worker imports when it starts."""
         self.max_pending = max_pending
         self.timeout_s = timeout_s
+        self.lanes = {"viewer": _Lane("viewer", max(1, max_pending // 2), rss_limit_mb, preload),
+                      "operator": _Lane("operator", max_pending, rss_limit_mb, preload)}
         self._lock = threading.Lock()
-        self._pool: concurrent.futures.ProcessPoolExecutor | None = None
-        self._pending = 0
         self.done = 0
         self.refused = 0
 
-    def _executor(self) -> concurrent.futures.ProcessPoolExecutor:
-        with self._lock:
-            if self._pool is None:
-                self._pool = concurrent.futures.ProcessPoolExecutor(
-                    max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_worker_init, initargs=(os.getpid(),))
-            return self._pool
-
     def warm(self) -> None:
-        """Start the worker now (its imports take a second), so the first request does not wait."""
-        self._executor().submit(_ready)
+        """Start both workers now (their imports take a second), so the first request does not wait."""
+        for lane in self.lanes.values():
+            lane.executor()
 
     @property
     def pending(self) -> int:
-        return self._pending
+        return sum(lane.pending for lane in self.lanes.values())
+
+    def worker_pids(self) -> dict[str, list[int]]:
+        return {name: worker_pids(lane.pool) for name, lane in self.lanes.items()}
 
     async def run(self, fn: Callable[..., Any], *args: Any, timeout_s: float | None = None,
                   operator: bool | None = None) -> Any:
-        """``fn(*args)`` in the worker; ``timeout_s``: this job's limit (default: the pool's).
-        ``operator``: an operator's job (a replay, margins) may also take the places kept free
-        of the jobs anyone can cause (a viewer's plan preview: at most ``max_pending // 2`` of
-        those); None: whether the request being handled carries the operator's token."""
+        """``fn(*args)`` in a worker; ``timeout_s``: this job's limit (default: the pool's).
+        ``operator``: an operator's job (a replay, margins) runs in the operator's lane, never
+        behind the jobs anyone can cause (a viewer's plan preview); None: whether the request
+        being handled carries the operator's token."""
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
         if operator is None:
             operator = operator_request.get()
-        limit = self.max_pending if operator else max(1, self.max_pending // 2)
-        with self._lock:
-            if self._pending >= limit:
-                self.refused += 1
-                raise WorkBusy(f"the server is busy with {self._pending} costly requests; try again shortly")
-            self._pending += 1
+        lane = self.lanes["operator" if operator else "viewer"]
+        with lane.lock:
+            if lane.pending >= lane.limit:
+                with self._lock:
+                    self.refused += 1
+                raise WorkBusy(f"the server is busy with {lane.pending} costly requests; try again shortly")
+            lane.pending += 1
         try:
-            future = self._executor().submit(fn, *args)
+            future = lane.executor().submit(fn, *args)
         except BaseException:
-            self._finished(None)
+            self._finished(lane, None)
             raise
-        future.add_done_callback(self._finished)  # a job given up on still holds its place until it ends
+        future.add_done_callback(lambda f: self._finished(lane, f))  # a job given up on holds its place until it ends
         try:
             return await asyncio.wait_for(asyncio.shield(asyncio.wrap_future(future)), timeout_s)
         except asyncio.TimeoutError:
             future.cancel()  # still queued: never run; running: it ends by itself (every job is bounded)
             raise TimeoutError(f"the request's computation took over {timeout_s:g} s (the server is busy)") from None
         except concurrent.futures.process.BrokenProcessPool:
-            self._replace()
+            lane.replace()
             raise TimeoutError("the worker computing the request stopped; try again") from None
 
-    def _finished(self, _future) -> None:
+    def _finished(self, lane: _Lane, future) -> None:
         with self._lock:
-            self._pending -= 1
             self.done += 1
-
-    def _replace(self, wait: bool = False) -> None:
-        """Kill the worker (a new one starts with the next job)."""
-        with self._lock:
-            pool, self._pool = self._pool, None
-        if pool is not None:
-            _kill_workers(pool)
-            pool.shutdown(wait=wait, cancel_futures=True)
+        lane.finished(future)
 
     def close(self) -> None:
-        self._replace(wait=True)
+        for lane in self.lanes.values():
+            lane.replace(wait=True)
 
 
 def _kill_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:

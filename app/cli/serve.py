@@ -22,7 +22,9 @@ SWEEP_DIR_ENV = "GUSTGUARD_SWEEP_DIR"
 DEFAULT_SWEEP_DIR = "gustguard-sweep"  # where `gustguard sweep --out gustguard-sweep` writes
 WS_PING_S = 5.0
 SWITCH_INTERVAL_ENV = "GUSTGUARD_SWITCH_INTERVAL_S"
-DEFAULT_SWITCH_INTERVAL_S: float | None = None  # None: Python's own (5 ms)
+# how long another thread may hold the GIL while the flight loop waits for it (Python's own: 5 ms);
+# bench/bench_load.py --switch-interval compares values
+DEFAULT_SWITCH_INTERVAL_S: float | None = 0.0005
 
 
 def add_serve_command(sub) -> None:
