@@ -15,7 +15,8 @@ import time
 import httpx
 import pytest
 
-from app.control.gain_change import GainChangeGovernor
+from app.control.gain_change import GainChangeGovernor, WallClockGainPacer, take_outcome
+from app.control.params import ParamError
 from app.control.params import PARAM_SPECS
 from app.recording.recorder import read_telemetry
 from dashboard_proc import ServerProcess, wait_for
@@ -48,6 +49,53 @@ def test_the_governor_merges_what_arrives_within_the_interval():
     g.restart()  # a reset: the flight time begins again, and the waiting change may apply at once
     assert g.due(0.0) is not None
     assert g.offer({"obs_h": 20.0}, 0.05)[0] == "queued" and g.offer({"obs_h": 20.0}, 0.5)[0] == "merged"
+
+
+def test_a_source_without_a_loop_of_its_own_is_paced_alike_on_the_wall_clock():
+    """A MAVLink vehicle's changes are sent from the callers' threads (WallClockGainPacer): 200
+    changes from 20 threads within ~1 s reach the vehicle at most once per interval, merged, the
+    last value of each gain wins, and every caller is answered with what the vehicle confirmed."""
+    interval_s = 0.1
+    sent: list[tuple[float, dict]] = []
+    vehicle: dict = {}
+
+    def send(changes: dict) -> dict:  # the PARAM_SETs and their confirmation take a while
+        sent.append((time.monotonic(), changes))
+        time.sleep(0.02)
+        vehicle.update(changes)
+        return dict(vehicle)
+
+    pacer = WallClockGainPacer(send, interval_s=interval_s)
+    answers, outcomes = [], []
+    lock = threading.Lock()
+
+    def caller(k: int) -> None:
+        for i in range(10):
+            change = {"obs_h": float(k * 10 + i + 1)}
+            got = pacer.set(change)
+            with lock:
+                answers.append(got)
+                outcomes.append(take_outcome()[0])
+            time.sleep(0.1 * ((k + i) % 3) / 3)
+
+    threads = [threading.Thread(target=caller, args=(k,)) for k in range(20)]
+    t0 = time.monotonic()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    wall = time.monotonic() - t0
+    gaps = [b[0] - a[0] for a, b in zip(sent, sent[1:])]
+    assert len(answers) == 200 and all("obs_h" in a for a in answers)
+    assert min(gaps) >= interval_s * 0.999, gaps  # never two sends within the interval
+    assert len(sent) <= wall / interval_s + 1, (len(sent), wall)
+    assert {"applied", "queued", "merged"} <= set(outcomes), set(outcomes)
+    assert sum(len(c) for _, c in sent) < 200  # merged: fewer changes reached the vehicle than were asked
+    # a refused merged set is every waiting caller's error; the pacer goes on afterwards
+    pacer2 = WallClockGainPacer(lambda c: (_ for _ in ()).throw(ParamError(["obs_h: refused"])), interval_s=0.05)
+    for _ in range(3):
+        with pytest.raises(ParamError):
+            pacer2.set({"obs_h": 1.0})
 
 
 @pytest.mark.slow

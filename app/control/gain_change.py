@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from typing import Mapping, Protocol, Sequence
 
 from app.control.kernels.loops import advance_fraction, lerp
@@ -147,6 +148,7 @@ class GainChangeBatch:
         self.changes = dict(changes)
         self.done = threading.Event()
         self.error: BaseException | None = None
+        self.result: object = None  # what applying it returned (WallClockGainPacer's callers get it)
         self.callers = 1
 
 
@@ -181,6 +183,58 @@ class GainChangeGovernor:
     def restart(self) -> None:
         """The flight time began again (a reset): the next change may apply at once."""
         self.applied_at_s = -math.inf
+
+
+class WallClockGainPacer:
+    """The GainChangeGovernor for a source whose changes are applied in the caller's thread, not
+    in a loop of its own (a MAVLink vehicle: each change is PARAM_SETs confirmed by the vehicle),
+    on the wall clock. ``set(changes)`` applies ``changes`` with ``apply`` at once, or waits for
+    its turn (merged with what else arrives meanwhile; the caller whose batch is due applies it
+    for all) and returns what ``apply`` returned, or raises what it raised. One change is sent
+    at a time. ``take_outcome()`` then says applied / queued / merged, as for the simulator."""
+
+    def __init__(self, apply, interval_s: float = GAIN_CHANGE_INTERVAL_S, clock=time.monotonic,
+                 timeout_s: float = 30.0) -> None:
+        self._apply = apply
+        self._clock = clock
+        self.timeout_s = timeout_s
+        self.governor = GainChangeGovernor(interval_s)
+        self._lock = threading.Lock()  # the governor's state
+        self._sending = threading.Lock()  # one change on its way at a time
+
+    def set(self, changes: Mapping[str, object]):
+        t0 = self._clock()
+        with self._lock:
+            kind, batch = self.governor.offer(changes, t0)
+        if batch is None:
+            with self._sending:
+                result = self._apply(dict(changes))
+            note_outcome(kind, self._clock() - t0)
+            return result
+        deadline = t0 + self.timeout_s
+        while not batch.done.is_set():
+            with self._lock:
+                due = self.governor.due(self._clock())
+            if due is not None:  # this caller applies the merged batch for everyone waiting on it
+                self._run(due)
+                continue
+            wait_s = self.governor.applied_at_s + self.governor.interval_s - self._clock()
+            if self._clock() > deadline:
+                raise TimeoutError("the gain change waited too long for its turn")
+            batch.done.wait(min(max(wait_s, 0.001), 0.05))
+        if batch.error is not None:
+            raise batch.error
+        note_outcome(kind, self._clock() - t0)
+        return batch.result
+
+    def _run(self, batch: GainChangeBatch) -> None:
+        try:
+            with self._sending:
+                batch.result = self._apply(dict(batch.changes))
+        except Exception as exc:  # the merged set refused (handed to every caller it holds)
+            batch.error = exc
+        finally:
+            batch.done.set()
 
 
 _outcome = threading.local()
