@@ -4,8 +4,8 @@ compiled kernel indexes a layout array by a number, and the lanes' common-path r
 The index rule, for every subscript ``a[...]`` of a variable inside a compiled function (``@kernel``,
 ``@njit``) of the kernel modules: no integer literal as an index or a slice bound (``m[7]``,
 ``x[0:3]``); a literal offset only in ``NAME + k`` with NAME a layout constant (or a local alias of
-one, ``g = X_GOOD``) whose field holds more than k slots and is not a record of another layout
-(``x[X_GOOD + 10]`` must be ``x[X_GOOD + M_VN]``); ``row + k`` with a lower-case variable is a row
+one, ``g = X_GOOD``) whose field holds more than k slots and whose slots have no names of their own
+(``x[X_GOOD + 10]`` must be ``x[X_GOOD + M_VN]``, ``m[M_POS + 1]`` must be ``m[M_PE]``); ``row + k`` with a lower-case variable is a row
 offset (``wind[k + 1, WIND_N]``), left to the code. A literal row index is allowed where another
 element of the same subscript is a name (``wind[0, WIND_N]``).
 """
@@ -26,8 +26,10 @@ from app.control.kernels import layout as L
 ROOT = Path(__file__).resolve().parents[1]
 # the modules whose compiled code reads layout arrays (sim/lane_math.py's c[k] are the coefficients of
 # z^k of a polynomial and sim/lanes.py builds the lane types: neither reads a layout array)
-KERNEL_MODULES = ("app.control.kernels.tick", "app.control.kernels.tick_lanes", "app.control.kernels.loops",
-                  "app.control.kernels.observer", "app.control.kernels.indi", "app.headless.hover_loop",
+CONTROL_KERNELS = ("app.control.kernels.tick", "app.control.kernels.tick_lanes", "app.control.kernels.loops",
+                   "app.control.kernels.observer", "app.control.kernels.indi", "app.control.kernels.euler",
+                   "app.control.kernels.mixing", "app.control.kernels.fades", "app.control.kernels.wind_force")
+KERNEL_MODULES = (*CONTROL_KERNELS, "app.headless.hover_loop",
                   "app.headless.lanes_loop", "sim.rigid_body", "sim.sensors", "sim.dryden", "sim.sines",
                   "sim.wind_series")
 # the modules that declare layouts, and the prefix of each table's constants in its module: every
@@ -51,13 +53,14 @@ def _layouts() -> list[tuple[str, str, Layout]]:
 
 
 def _names() -> tuple[dict[str, int], set[str]]:
-    """Every layout constant -> how many slots from it are its own; the names of record fields."""
+    """Every layout constant -> how many slots from it are its own; the fields whose slots have names of
+    their own (a record of another layout, or named parts)."""
     sizes: dict[str, int] = {}
     records: set[str] = set()
     for _, _, layout in _layouts():
         for name, size in layout.sizes().items():
             sizes[name] = max(size, sizes.get(name, 0))
-        records.update(f.name for f in layout.fields if f.record is not None)
+        records.update(f.name for f in layout.fields if f.record is not None or f.parts)
     return sizes, records
 
 
@@ -159,7 +162,7 @@ def _index_problems(element, named_elsewhere: bool, sizes, records, aliases) -> 
         base = aliases.get(element.left.id, element.left.id)
         k = element.right.value
         if base in records:
-            return [f"{base} + {k}: a slot of a record, to be named by the record's layout"]
+            return [f"{base} + {k}: a slot with a name of its own (a record's or a part's)"]
         if base in sizes:
             return [] if k < sizes[base] else [f"{base} + {k}: past the {sizes[base]} slots of {base}"]
         if base[:1].islower():
@@ -198,17 +201,16 @@ def f(x, m, rec, wind, k):
     g = X_GOOD
     a = m[7] + m[7 + k] + x[X_GOOD + 10] + x[g + 10] + x[X_EST + 3] + rec[k, 0] + x[0:3].sum()
     b = m[M_PN] + x[X_GOOD + M_VN] + x[X_EST + 2] + wind[k + 1, WIND_N] + wind[0, WIND_E] + x[X_OBS + k]
-    return a + b
+    return a + b + m[M_POS + 1]
 '''
     (tmp_path / "fake_kernels.py").write_text(src)
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
     found = [f.split(": ", 1)[1].split(" (")[0] for f in _raw_indexes("fake_kernels")]
-    assert found == ["m[7]", "m[7 + k]", "x[X_GOOD + 10]", "x[g + 10]", "x[X_EST + 3]", "rec[k, 0]", "x[0:3]"]
+    assert found == ["m[7]", "m[7 + k]", "x[X_GOOD + 10]", "x[g + 10]", "x[X_EST + 3]", "rec[k, 0]", "x[0:3]",
+                     "m[M_POS + 1]"]
 
 
 # -- the lanes' common path (app/control/kernels/tick.py's docstring, rules 1 and 3) ----------------
-COMMON_PATH_MODULES = ("app.control.kernels.tick", "app.control.kernels.tick_lanes", "app.control.kernels.loops",
-                       "app.control.kernels.observer", "app.control.kernels.indi")
 # what tick calls only on a branch on_common_path rules out (a fault, fresh observers or gains, a slew)
 OFF_THE_COMMON_PATH = {"fault_tick", "reset_observers", "axis_reset", "slew_step", "reset_translational"}
 TICK_LANES_OWN = {"on_common_path", "_keep", "_observer_slots"}
@@ -216,7 +218,7 @@ TICK_LANES_OWN = {"on_common_path", "_keep", "_observer_slots"}
 
 def _functions() -> dict[str, ast.FunctionDef]:
     out: dict[str, ast.FunctionDef] = {}
-    for module in COMMON_PATH_MODULES:
+    for module in CONTROL_KERNELS:
         for node in _source(module).body:
             if isinstance(node, ast.FunctionDef):
                 assert node.name not in out, f"two kernels named {node.name}: the call graph below needs one"

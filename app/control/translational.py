@@ -12,7 +12,7 @@ its own gains ``obs_hp`` / ``obs_cp``; δ̂_p is in m/s².
 """
 from __future__ import annotations
 
-from app.control.kernels.loops import applied_specific_force as _applied_specific_force
+from app.control.kernels.wind_force import applied_specific_force as _applied_specific_force
 from app.control.observer_registry import make_observer
 
 # boundary-layer width of the saturated DHGO on position (m). The nav solution's error moves by

@@ -6,7 +6,7 @@ nominal model's drag acts per body axis, F_i = −(k_lin + k_quad·|v_i|)·v_i o
 air-relative velocity v = Rᵀ(v_ground − w); the wind w (horizontal, no vertical wind
 assumed) is the one whose drag has that horizontal force, found by a few Newton steps
 (the drag is monotone in w, so the 2×2 Jacobian R·diag(k_lin + 2k_quad|v_i|)·Rᵀ is positive
-definite; the numba kernel ``kernels.loops.wind_from_air_force``). Never the simulator's drag or wind: this runs on a real vehicle too.
+definite; the numba kernel ``kernels.wind_force.wind_from_air_force``). Never the simulator's drag or wind: this runs on a real vehicle too.
 """
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import math
 from dataclasses import dataclass
 
 from app.control.kernels import tick as _tick
-from app.control.kernels.loops import NEWTON_STEPS  # noqa: F401  (re-exported)
-from app.control.kernels.loops import wind_from_air_force as _wind_from_air_force
+from app.control.kernels.wind_force import NEWTON_STEPS  # noqa: F401  (re-exported)
+from app.control.kernels.wind_force import wind_from_air_force as _wind_from_air_force
 from app.control.nominal import NominalModel
 
 # validity: the observer must have run this long (s) and the vehicle must not be accelerating

@@ -1,10 +1,12 @@
-"""The control loops as numba kernels over the controller state ``x`` (layout.py).
+"""The attitude and position loops as numba kernels over the controller state ``x`` (layout.py).
 
 Attitude (paper eq. 26–27, app/control/attitude.py), position (app/control/position.py), the
-mixer (app/control/mixer.py), the bumpless hand-over (app/control/handover.py), the compensation
-blend and the gain slew (app/control/gain_change.py), the applied specific force
-(app/control/translational.py) and the wind estimate's drag inversion
-(app/control/wind_estimate.py). Those modules document the maths; this is its one copy.
+bumpless hand-over between compensation and the PID baseline (app/control/handover.py), and the
+numbers a tick derives from dt, the motor lag and two gains, kept in x while they stay the same.
+Those modules document the maths; this is its one copy. The rest of a tick's maths has a module
+of its own: ``euler`` (the attitude's trigonometry), ``mixing`` (the mixer), ``fades`` (the
+compensation blend and the gain slew), ``wind_force`` (the applied specific force and the wind
+reading's drag inversion).
 """
 from __future__ import annotations
 
@@ -13,20 +15,20 @@ import math
 from sim import lane_math
 from sim.kernel import kernel
 from sim.lanes import select
-from sim.rigid_body import MOTOR_FL, MOTOR_FR, MOTOR_RL, MOTOR_RR
 
+# the callers that still name these loops.* (app/control/firmware.py, gain_change.py) find them here
+from app.control.kernels.euler import body_to_euler_accel, euler_rates  # noqa: F401
+from app.control.kernels.fades import advance_fraction, blend_cancel, blend_start, lerp, slew_start  # noqa: F401
 from app.control.kernels.layout import (G_ATT_KP, G_POS_KD, G_POS_KI, G_POS_KP, G_RATE_KD, G_RATE_KI, G_TILT,
-                                        G_YAW_KD, G_YAW_KI, G_YAW_KP, M_PN, M_VN, N_GAINS, P_ARM_AXIS, P_TMAX,
-                                        P_TMIN, P_YAW_K, S_POS, S_VEL, S_YAW, X_ACC_CMD, X_ALPHA_DT, X_ALPHA_TAU,
-                                        X_APPLIED, X_ATT_COMP, X_ATT_DECAY, X_ATT_ERR, X_ATT_INT, X_ATT_SAT,
-                                        X_ATT_TRANSFER, X_ATT_U, X_BLEND_DURATION, X_BLEND_FROM, X_BLEND_WEIGHT,
-                                        X_COS_YAW_SP, X_DECAY_DT, X_GAINS, X_MOTOR_ALPHA, X_POS_COMP, X_POS_DECAY,
-                                        X_POS_EST, X_POS_INT, X_POS_SAT, X_POS_TRANSFER, X_SIN_YAW_SP,
-                                        X_SLEW_DURATION, X_SLEW_FRACTION, X_SLEW_FROM, X_SLEW_TO, X_TAN_TILT,
-                                        X_TILT_KEY, X_YAW_SP_KEY, X_YAW_SP_OK)
+                                        G_YAW_KD, G_YAW_KI, G_YAW_KP, M_PN, M_VN, S_POS, S_VEL, S_YAW, X_ACC_CMD,
+                                        X_ALPHA_DT, X_ALPHA_TAU, X_APPLIED, X_ATT_COMP, X_ATT_DECAY, X_ATT_ERR,
+                                        X_ATT_INT, X_ATT_SAT, X_ATT_TRANSFER, X_ATT_U, X_COS_YAW_SP, X_DECAY_DT,
+                                        X_GAINS, X_MOTOR_ALPHA, X_POS_COMP, X_POS_DECAY, X_POS_EST, X_POS_INT,
+                                        X_POS_SAT, X_POS_TRANSFER, X_SIN_YAW_SP, X_TAN_TILT, X_TILT_KEY,
+                                        X_YAW_SP_KEY, X_YAW_SP_OK)
 from app.control.kernels.observer import wrap_pi
+from app.control.kernels.wind_force import GRAVITY_M_S2
 
-GRAVITY_M_S2 = 9.81
 # attitude loop (app/control/attitude.py)
 BUMPLESS_TAU_S = 0.3
 RATE_LIMIT_ROLL_PITCH_RAD_S = math.radians(220.0)
@@ -36,45 +38,7 @@ INTEGRATOR_LIMIT_YAW_RAD_S2 = 10.0
 # position loop (app/control/position.py)
 POS_INTEGRATOR_LIMIT_M_S2 = 3.0
 POS_BUMPLESS_TAU_S = 1.0
-# wind estimate (app/control/wind_estimate.py)
-NEWTON_STEPS = 6
 DEG_TO_RAD = math.pi / 180.0
-
-
-# -- the Euler angles' trigonometry, computed once a tick -------------------------------------
-@kernel
-def angle_trig(roll, pitch, yaw):
-    """(sin roll, cos roll, sin pitch, cos pitch, sin yaw, cos yaw, tan pitch): what every loop of a
-    tick needs of the attitude, computed once and handed down (``trig`` below)."""
-    sr, cr = lane_math.sin_cos(roll)
-    sp, cp = lane_math.sin_cos(pitch)
-    sy, cy = lane_math.sin_cos(yaw)
-    return sr, cr, sp, cp, sy, cy, sp / cp
-
-
-@kernel
-def w_inverse_t(trig, a0, a1, a2):
-    """W⁻¹·a (ZYX), ``trig`` = angle_trig(η): Euler-angle rates from the body rates ω, or the Euler-angle
-    space image of a body angular acceleration J⁻¹τ."""
-    sr, cr, _sp, cp, _sy, _cy, tp = trig
-    return (a0 + sr * tp * a1 + cr * tp * a2, cr * a1 - sr * a2, (sr * a1 + cr * a2) / cp)
-
-
-@kernel
-def euler_rates(roll, pitch, p, q, r):
-    """η̇ = W⁻¹ω (ZYX)."""
-    return w_inverse_t(angle_trig(roll, pitch, 0.0), p, q, r)
-
-
-@kernel
-def body_to_euler_accel(roll, pitch, a0, a1, a2):
-    """W⁻¹·a (maps a body angular acceleration J⁻¹τ into Euler-angle space)."""
-    return w_inverse_t(angle_trig(roll, pitch, 0.0), a0, a1, a2)
-
-
-@kernel
-def _integrator_limit(i):
-    return INTEGRATOR_LIMIT_YAW_RAD_S2 if i == 2 else INTEGRATOR_LIMIT_ROLL_PITCH_RAD_S2
 
 
 # -- what a tick derives from dt, the motor lag and two gains (kept in x: the same numbers) --------
@@ -264,157 +228,3 @@ def position_law(x, mass_kg, m, s, trig, dt_s, decay, tan_tilt_max, cos_yaw_sp, 
     return thrust, roll_ref, pitch_ref, s[S_YAW]
 
 
-# -- mixer ------------------------------------------------------------------------------------
-@kernel
-def _yaw_scale(scale, t, y, lo, hi):
-    """The yaw share ``scale`` after a motor at thrust t (N, roll/pitch and collective) gets yaw y:
-    no more than the room left to hi (y > 0) or lo (y < 0)."""
-    over = (y > 0.0) & (t + y > hi)
-    under = (y < 0.0) & (t + y < lo)
-    room = select(over, hi - t, lo - t) / select(over | under, y, 1.0)
-    return min(scale, select(over | under, room, scale))
-
-
-@kernel
-def mix(p, thrust_n, tx, ty, tz, cmd_out, at=0):
-    """Motor thrusts (N, sim.rigid_body's MOTORS: PX4 X order) into ``cmd_out[at:at + N_MOTORS]``; returns
-    the achieved (thrust, tx, ty, tz). Priority: roll/pitch, then collective thrust, then yaw."""
-    a, k = p[P_ARM_AXIS], p[P_YAW_K]
-    lo, hi = p[P_TMIN], p[P_TMAX]
-    rx, ry, rz = tx / (4.0 * a), ty / (4.0 * a), tz / (4.0 * k)
-    rp0, rp1, rp2, rp3 = -rx + ry, rx - ry, rx + ry, -rx - ry
-    span = max(rp0, rp1, rp2, rp3) - min(rp0, rp1, rp2, rp3)
-    too_wide = span > hi - lo  # not even roll/pitch fits: scale it down
-    s = select(too_wide, (hi - lo) / select(too_wide, span, 1.0), 1.0)
-    rp0, rp1, rp2, rp3 = rp0 * s, rp1 * s, rp2 * s, rp3 * s
-    base = min(max(thrust_n / 4.0, lo - min(rp0, rp1, rp2, rp3)), hi - max(rp0, rp1, rp2, rp3))
-    scale = _yaw_scale(1.0, base + rp0, rz, lo, hi)
-    scale = _yaw_scale(scale, base + rp1, rz, lo, hi)
-    scale = _yaw_scale(scale, base + rp2, -rz, lo, hi)
-    scale = _yaw_scale(scale, base + rp3, -rz, lo, hi)
-    scale = max(0.0, scale)
-    t0 = base + rp0 + scale * rz
-    t1 = base + rp1 + scale * rz
-    t2 = base + rp2 + scale * -rz
-    t3 = base + rp3 + scale * -rz
-    cmd_out[at + MOTOR_FR], cmd_out[at + MOTOR_RL], cmd_out[at + MOTOR_FL], cmd_out[at + MOTOR_RR] = t0, t1, t2, t3
-    return t0 + t1 + t2 + t3, a * (-t0 + t1 + t2 - t3), a * (t0 - t1 + t2 - t3), k * (t0 + t1 - t2 - t3)
-
-
-# -- blend and slew ---------------------------------------------------------------------------
-@kernel
-def lerp(start, end, fraction):
-    """start + fraction·(end − start): where a fade or slew is at ``fraction`` of the way."""
-    return start + fraction * (end - start)
-
-
-@kernel
-def advance_fraction(fraction, dt_s, duration_s):
-    """A fade's or slew's fraction after dt_s more of duration_s (at most 1)."""
-    return min(1.0, fraction + dt_s / duration_s)
-
-
-@kernel
-def blend_start(x, duration_s):
-    """Fade what is cancelled from its value now (x[X_APPLIED]) to the live δ̂ over duration_s."""
-    for i in range(3):
-        x[X_BLEND_FROM + i] = x[X_APPLIED + i]
-    x[X_BLEND_DURATION] = duration_s
-    x[X_BLEND_WEIGHT] = 0.0
-
-
-@kernel
-def blend_cancel(x):
-    x[X_BLEND_WEIGHT] = 1.0
-    x[X_BLEND_DURATION] = 0.0
-
-
-@kernel
-def blend_apply(x, e0, e1, e2, dt_s):
-    """Advance the fade by dt_s; the estimate to cancel this tick, into x[X_APPLIED:+3]."""
-    if x[X_BLEND_WEIGHT] < 1.0:
-        w = advance_fraction(x[X_BLEND_WEIGHT], dt_s, x[X_BLEND_DURATION])
-        x[X_BLEND_WEIGHT] = w
-        f = X_BLEND_FROM
-        e0 = lerp(x[f], e0, w)
-        e1 = lerp(x[f + 1], e1, w)
-        e2 = lerp(x[f + 2], e2, w)
-    x[X_APPLIED], x[X_APPLIED + 1], x[X_APPLIED + 2] = e0, e1, e2
-    return e0, e1, e2
-
-
-@kernel
-def slew_start(x, target, duration_s):
-    """Controller gains go linearly from their value now to ``target`` over duration_s."""
-    same = True
-    f = x[X_SLEW_FRACTION]
-    for i in range(N_GAINS):
-        cur = lerp(x[X_SLEW_FROM + i], x[X_SLEW_TO + i], f)
-        x[X_SLEW_FROM + i] = cur
-        x[X_SLEW_TO + i] = target[i]
-        if cur != target[i]:
-            same = False
-    x[X_SLEW_DURATION] = duration_s
-    x[X_SLEW_FRACTION] = 1.0 if same else 0.0
-
-
-@kernel
-def slew_step(x, dt_s):
-    """Advance a running slew by dt_s and put the gains of this tick in use (x[X_GAINS])."""
-    f = advance_fraction(x[X_SLEW_FRACTION], dt_s, x[X_SLEW_DURATION])
-    x[X_SLEW_FRACTION] = f
-    for i in range(N_GAINS):
-        x[X_GAINS + i] = lerp(x[X_SLEW_FROM + i], x[X_SLEW_TO + i], f)
-
-
-# -- translational helpers --------------------------------------------------------------------
-@kernel
-def applied_specific_force(thrust_n, mass_kg, roll, pitch, yaw):
-    """a = g·e₃ − (T/m)·R(η)·e₃ in NED (m/s²); R maps body FRD to NED (ZYX Euler)."""
-    return applied_specific_force_t(thrust_n, mass_kg, angle_trig(roll, pitch, yaw))
-
-
-@kernel
-def applied_specific_force_t(thrust_n, mass_kg, trig):
-    """applied_specific_force with ``trig`` = angle_trig(η)."""
-    sr, cr, sp, cp, sy, cy, _tp = trig
-    k = thrust_n / mass_kg
-    return (-k * (cr * sp * cy + sr * sy), -k * (cr * sp * sy - sr * cy), GRAVITY_M_S2 - k * cr * cp)
-
-
-@kernel
-def wind_from_air_force(kl0, kq0, kl2, kq2, fn_want, fe_want, vn, ve, vd, roll, pitch, yaw, wn, we):
-    """The horizontal wind (north, east; m/s) whose nominal drag gives this horizontal air force (N);
-    (wn, we) is the first guess (Newton from last tick's answer)."""
-    sr, cr = lane_math.sin_cos(roll)
-    sp, cp = lane_math.sin_cos(pitch)
-    sy, cy = lane_math.sin_cos(yaw)
-    r00, r01, r02 = cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy
-    r10, r11, r12 = cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy
-    r20, r21, r22 = -sp, sr * cp, cr * cp
-    kl1, kq1 = kl0, kq0
-    for _ in range(NEWTON_STEPS):
-        an, ae = vn - wn, ve - we
-        # air-relative velocity in body axes, v_b = Rᵀ v_rel
-        b0 = r00 * an + r10 * ae + r20 * vd
-        b1 = r01 * an + r11 * ae + r21 * vd
-        b2 = r02 * an + r12 * ae + r22 * vd
-        f0 = -(kl0 + kq0 * abs(b0)) * b0
-        f1 = -(kl1 + kq1 * abs(b1)) * b1
-        f2 = -(kl2 + kq2 * abs(b2)) * b2
-        s0, s1, s2 = kl0 + 2.0 * kq0 * abs(b0), kl1 + 2.0 * kq1 * abs(b1), kl2 + 2.0 * kq2 * abs(b2)
-        rn = r00 * f0 + r01 * f1 + r02 * f2 - fn_want
-        re = r10 * f0 + r11 * f1 + r12 * f2 - fe_want
-        # dF/dw = R·diag(s)·Rᵀ (its horizontal block): positive definite
-        a = r00 * r00 * s0 + r01 * r01 * s1 + r02 * r02 * s2
-        b = r00 * r10 * s0 + r01 * r11 * s1 + r02 * r12 * s2
-        d = r10 * r10 * s0 + r11 * r11 * s1 + r12 * r12 * s2
-        det = a * d - b * b
-        if det <= 1e-12:
-            break
-        dn, de = (d * rn - b * re) / det, (a * re - b * rn) / det
-        wn -= dn
-        we -= de
-        if abs(dn) + abs(de) < 1e-4:  # converged (from last tick's answer this takes 1–2 steps)
-            break
-    return wn, we

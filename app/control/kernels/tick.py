@@ -42,8 +42,8 @@ from sim.kernel import kernel
 from sim.lanes import select
 
 from app.control.kernels.layout import (F_ATT_COMP_OFF, F_ATT_DIVERGED, F_POS_COMP_OFF, F_POS_COMP_OFF_TRANS,
-                                        F_POS_DIVERGED, F_SENSOR, KIND_INDI, M_ETA, M_P, M_PD, M_PE, M_PITCH, M_PN,
-                                        M_POS, M_Q, M_R, M_RATE, M_ROLL, M_T, M_VD, M_VE, M_VEL, M_VN, M_YAW, N_M,
+                                        F_POS_DIVERGED, F_SENSOR, KIND_INDI, M_P, M_PD, M_PE, M_PITCH, M_PN,
+                                        M_POS, M_Q, M_R, M_ROLL, M_T, M_VD, M_VE, M_VEL, M_VN, M_YAW, N_M,
                                         OBS_N, O_EST, P_COMMANDED_INPUT, P_DRAG_LXY, P_DRAG_LZ, P_DRAG_QXY, P_DRAG_QZ,
                                         P_INDI_SYNC_TAU, P_INDI_W, P_JX, P_JY, P_JZ, P_LAG_MODEL_TAU, P_MASS,
                                         P_MOTOR_TAU, P_OBS_C, P_OBS_EPS, P_OBS_H, P_OBS_KIND, P_POS_C, P_POS_EPS,
@@ -55,10 +55,12 @@ from app.control.kernels.layout import (F_ATT_COMP_OFF, F_ATT_DIVERGED, F_POS_CO
                                         X_SLEW_FRACTION, X_THRUST, X_THRUST_LAG, X_TORQUE_LAG, X_TRANS_FRESH,
                                         X_TRANS_REINIT, X_WIND_CACHED, X_WIND_E, X_WIND_GUESS, X_WIND_N,
                                         X_WIND_VALID)
-from app.control.kernels.loops import (GRAVITY_M_S2, angle_trig, applied_specific_force_t, attitude_update,
-                                       blend_apply, blend_cancel, mix, motor_alpha, position_update,
-                                       set_attitude_compensation, set_position_compensation, slew_step,
-                                       w_inverse_t, wind_from_air_force)
+from app.control.kernels.euler import angle_trig, w_inverse_t
+from app.control.kernels.fades import blend_apply, blend_cancel, slew_step
+from app.control.kernels.loops import (attitude_update, motor_alpha, position_update, set_attitude_compensation,
+                                       set_position_compensation)
+from app.control.kernels.mixing import mix
+from app.control.kernels.wind_force import GRAVITY_M_S2, applied_specific_force_t, wind_from_air_force
 from app.control.kernels.indi import indi_update, sync_alpha
 from app.control.kernels.observer import axis_reset, axis_update
 
@@ -235,9 +237,9 @@ def take_measurement(x, m):
     for i in range(N_M):
         x[X_GOOD + i] = m[i]
     x[X_HAS_GOOD] = 1.0
-    eta0, eta1, eta2 = m[M_ETA], m[M_ETA + 1], m[M_ETA + 2]
+    eta0, eta1, eta2 = m[M_ROLL], m[M_PITCH], m[M_YAW]
     trig = angle_trig(eta0, eta1, eta2)
-    deta0, deta1, deta2 = w_inverse_t(trig, m[M_RATE], m[M_RATE + 1], m[M_RATE + 2])
+    deta0, deta1, deta2 = w_inverse_t(trig, m[M_P], m[M_Q], m[M_R])
     x[X_ETA], x[X_ETA + 1], x[X_ETA + 2] = eta0, eta1, eta2
     x[X_ETA_DOT], x[X_ETA_DOT + 1], x[X_ETA_DOT + 2] = deta0, deta1, deta2
     return eta0, eta1, eta2, deta0, deta1, deta2, trig

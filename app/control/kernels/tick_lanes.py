@@ -95,7 +95,7 @@ def tick_lanes(x, p, s, m, dt_s, att_kind, pos_kind, saved):
         x, p[P_MASS], m, s, trig, dt_s, select(x[X_POS_COMP] != 0.0, x[X_POS_DECAY], 1.0), x[X_TAN_TILT],
         x[X_COS_YAW_SP], x[X_SIN_YAW_SP])
     x[X_ETA_REF], x[X_ETA_REF + 1], x[X_ETA_REF + 2] = roll_ref, pitch_ref, yaw_ref
-    # no fade running: what is cancelled is δ̂ itself (loops.blend_apply)
+    # no fade running: what is cancelled is δ̂ itself (fades.blend_apply)
     x[X_APPLIED], x[X_APPLIED + 1], x[X_APPLIED + 2] = d0, d1, d2
     u0, u1, u2 = attitude_law(x, eta0, eta1, eta2, deta0, deta1, deta2, roll_ref, pitch_ref, yaw_ref, d0, d1, d2,
                               dt_s, select(x[X_ATT_COMP] != 0.0, x[X_ATT_DECAY], 1.0))
