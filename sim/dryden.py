@@ -219,7 +219,7 @@ DW_ALONG_N, DW_ALONG_E, DW_CROSS_N, DW_CROSS_E = DRYDEN.parts("DW_AXES")
 N_DW = DRYDEN.size
 # the five normals a step drives it with, from ``noise[i]`` on (advance)
 DRYDEN_NOISE = Layout("Dryden normals of a step")
-DN_U, DN_V1, DN_V2, DN_W1, DN_W2 = (DRYDEN_NOISE.slot(n) for n in ("DN_U", "DN_V1", "DN_V2", "DN_W1", "DN_W2"))
+DN_U, DN_V1, DN_V2, DN_W1, DN_W2 = DRYDEN_NOISE.slots("DN_U", "DN_V1", "DN_V2", "DN_W1", "DN_W2")
 N_DN = DRYDEN_NOISE.size
 
 

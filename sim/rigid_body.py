@@ -34,16 +34,15 @@ B_WX, B_WY, B_WZ = BODY.parts("B_RATE")
 N_STATE = BODY.size
 
 MOTORS = Layout("motor thrusts")
-MOTOR_FR, MOTOR_RL, MOTOR_FL, MOTOR_RR = (MOTORS.slot(n) for n in ("MOTOR_FR", "MOTOR_RL", "MOTOR_FL", "MOTOR_RR"))
+MOTOR_FR, MOTOR_RL, MOTOR_FL, MOTOR_RR = MOTORS.slots("MOTOR_FR", "MOTOR_RL", "MOTOR_FL", "MOTOR_RR")
 N_MOTORS = MOTORS.size
 
 # the packed parameter vector the compiled code reads
 AIRFRAME = Layout("airframe parameters")
-P_MASS, P_JXX, P_JYY, P_JZZ, P_ARM, P_YAW_K = (AIRFRAME.slot(n) for n in
-                                               ("P_MASS", "P_JXX", "P_JYY", "P_JZZ", "P_ARM", "P_YAW_K"))
-P_TAU, P_TMIN, P_TMAX = (AIRFRAME.slot(n) for n in ("P_TAU", "P_TMIN", "P_TMAX"))
-P_DLXY, P_DQXY, P_DLZ, P_DQZ = (AIRFRAME.slot(n) for n in ("P_DLXY", "P_DQXY", "P_DLZ", "P_DQZ"))
-P_COPX, P_COPY, P_COPZ, P_FLAP, P_G = (AIRFRAME.slot(n) for n in ("P_COPX", "P_COPY", "P_COPZ", "P_FLAP", "P_G"))
+P_MASS, P_JXX, P_JYY, P_JZZ, P_ARM, P_YAW_K = AIRFRAME.slots("P_MASS", "P_JXX", "P_JYY", "P_JZZ", "P_ARM", "P_YAW_K")
+P_TAU, P_TMIN, P_TMAX = AIRFRAME.slots("P_TAU", "P_TMIN", "P_TMAX")
+P_DLXY, P_DQXY, P_DLZ, P_DQZ = AIRFRAME.slots("P_DLXY", "P_DQXY", "P_DLZ", "P_DQZ")
+P_COPX, P_COPY, P_COPZ, P_FLAP, P_G = AIRFRAME.slots("P_COPX", "P_COPY", "P_COPZ", "P_FLAP", "P_G")
 N_PARAMS = AIRFRAME.size
 
 

@@ -83,22 +83,15 @@ SS_VEL = SENSOR_STATE.slot("SS_VEL", 3)
 # as in a zeroed state, matches no dt): the same numbers without 3 exp() and 2 sqrt() a step
 SS_KEY = SENSOR_STATE.slot("SS_KEY", parts=("SS_KEY_DT", "SS_KEY_NAV_TAU", "SS_KEY_SMOOTH_TAU", "SS_KEY_VEL_TAU"))
 SS_KEY_DT, SS_KEY_NAV_TAU, SS_KEY_SMOOTH_TAU, SS_KEY_VEL_TAU = SENSOR_STATE.parts("SS_KEY")
-SS_PHI_NAV = SENSOR_STATE.slot("SS_PHI_NAV")
-SS_SQ_NAV = SENSOR_STATE.slot("SS_SQ_NAV")
-SS_A_SMOOTH = SENSOR_STATE.slot("SS_A_SMOOTH")
-SS_PHI_VEL = SENSOR_STATE.slot("SS_PHI_VEL")
-SS_SQ_VEL = SENSOR_STATE.slot("SS_SQ_VEL")
+SS_PHI_NAV, SS_SQ_NAV, SS_A_SMOOTH, SS_PHI_VEL, SS_SQ_VEL = SENSOR_STATE.slots(
+    "SS_PHI_NAV", "SS_SQ_NAV", "SS_A_SMOOTH", "SS_PHI_VEL", "SS_SQ_VEL")
 N_SENSOR_STATE = SENSOR_STATE.size
 # the sensor configuration vector (pack_sensors)
 SENSOR_CONFIG = Layout("sensor configuration")
-SC_ATT = SENSOR_CONFIG.slot("SC_ATT")
-SC_RATE = SENSOR_CONFIG.slot("SC_RATE")
-SC_NAV_H = SENSOR_CONFIG.slot("SC_NAV_H")
-SC_NAV_V = SENSOR_CONFIG.slot("SC_NAV_V")
-SC_NAV_TAU = SENSOR_CONFIG.slot("SC_NAV_TAU")
-SC_SMOOTH_TAU = SENSOR_CONFIG.slot("SC_SMOOTH_TAU")
-SC_VEL_SIGMA = SENSOR_CONFIG.slot("SC_VEL_SIGMA")
-SC_VEL_TAU = SENSOR_CONFIG.slot("SC_VEL_TAU")
+(SC_ATT, SC_RATE, SC_NAV_H, SC_NAV_V,
+ SC_NAV_TAU, SC_SMOOTH_TAU, SC_VEL_SIGMA, SC_VEL_TAU) = SENSOR_CONFIG.slots(
+    "SC_ATT", "SC_RATE", "SC_NAV_H", "SC_NAV_V",
+    "SC_NAV_TAU", "SC_SMOOTH_TAU", "SC_VEL_SIGMA", "SC_VEL_TAU")
 N_SENSOR_CONFIG = SENSOR_CONFIG.size
 # a row of NOISE_WIDTH normals: the navigation stream's (reset, advance) and the measurement stream's
 NAV_NOISE = Layout("navigation noise row")

@@ -14,11 +14,10 @@ from sim.slots import Layout
 
 # a row of an axis's sum: amplitude (m/s), frequency ν (rad/s), phase φ (rad)
 SINE_ROW = Layout("sine row")
-SN_A, SN_NU, SN_PHI = (SINE_ROW.slot(n) for n in ("SN_A", "SN_NU", "SN_PHI"))
+SN_A, SN_NU, SN_PHI = SINE_ROW.slots("SN_A", "SN_NU", "SN_PHI")
 # ``axes``: the along and cross axes' north and east components
 AXES = Layout("wind axes")
-AX_ALONG_N, AX_ALONG_E, AX_CROSS_N, AX_CROSS_E = (AXES.slot(n) for n in
-                                                  ("AX_ALONG_N", "AX_ALONG_E", "AX_CROSS_N", "AX_CROSS_E"))
+AX_ALONG_N, AX_ALONG_E, AX_CROSS_N, AX_CROSS_E = AXES.slots("AX_ALONG_N", "AX_ALONG_E", "AX_CROSS_N", "AX_CROSS_E")
 
 
 @kernel

@@ -65,6 +65,10 @@ class Layout:
         self._size += size
         return offset
 
+    def slots(self, *names: str) -> tuple[int, ...]:
+        """Append one-slot fields ``names``, in order; their offsets."""
+        return tuple(self.slot(n) for n in names)
+
     def span(self, name: str, first: str, last: str) -> int:
         """Name the run of fields ``first`` .. ``last`` (already declared, in order) as one: a bank of
         records (three axis observers) addressed from its start; its offset."""

@@ -24,7 +24,7 @@ from sim.wind import DrydenWind, SinesWind
 CHECK_STEPS = 64  # a compiled series is checked against the model's own step over this many steps
 # a row of a series (and of the mean wind): north, east, down (m/s)
 WIND = Layout("wind row")
-WIND_N, WIND_E, WIND_D = (WIND.slot(n) for n in ("WIND_N", "WIND_E", "WIND_D"))
+WIND_N, WIND_E, WIND_D = WIND.slots("WIND_N", "WIND_E", "WIND_D")
 
 
 @njit(cache=True)

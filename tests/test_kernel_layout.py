@@ -5,9 +5,9 @@ The index rule, for every subscript ``a[...]`` of a variable inside a compiled f
 ``@njit``) of the kernel modules: no integer literal as an index or a slice bound (``m[7]``,
 ``x[0:3]``); a literal offset only in ``NAME + k`` with NAME a layout constant (or a local alias of
 one, ``g = X_GOOD``) whose field holds more than k slots and whose slots have no names of their own
-(``x[X_GOOD + 10]`` must be ``x[X_GOOD + M_VN]``, ``m[M_POS + 1]`` must be ``m[M_PE]``); ``row + k`` with a lower-case variable is a row
-offset (``wind[k + 1, WIND_N]``), left to the code. A literal row index is allowed where another
-element of the same subscript is a name (``wind[0, WIND_N]``).
+(``x[X_GOOD + 10]`` must be ``x[X_GOOD + M_VN]``, ``m[M_POS + 1]`` must be ``m[M_PE]``); ``row + k``
+with a lower-case variable is a row offset (``wind[k + 1, WIND_N]``), left to the code. A literal row
+index is allowed where another element of the same subscript is a name (``wind[0, WIND_N]``).
 """
 from __future__ import annotations
 
@@ -247,7 +247,8 @@ def _branch_tests(fn: ast.FunctionDef) -> list[ast.expr]:
 
 def _layout_names(node) -> set[str]:
     sizes, _ = _names()
-    return {n.id for n in ast.walk(node) if isinstance(n, ast.Name) and n.id in sizes and n.id[:2] in ("X_", "S_", "P_")}
+    return {n.id for n in ast.walk(node)
+            if isinstance(n, ast.Name) and n.id in sizes and n.id[:2] in ("X_", "S_", "P_")}
 
 
 def test_tick_lanes_calls_only_kernels_tick_calls():

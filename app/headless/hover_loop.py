@@ -56,8 +56,8 @@ L_NAV_N, L_NAV_E = LEAN.parts("L_NAV")
 LEAN_COLUMNS = LEAN.size
 # a wind sample row: the estimate (north, east; m/s), the true wind, whether the estimate was valid
 WIND_SAMPLE = Layout("wind sample row")
-WS_EST_N, WS_EST_E, WS_TRUE_N, WS_TRUE_E, WS_VALID = (WIND_SAMPLE.slot(n) for n in
-                                                      ("WS_EST_N", "WS_EST_E", "WS_TRUE_N", "WS_TRUE_E", "WS_VALID"))
+WS_EST_N, WS_EST_E, WS_TRUE_N, WS_TRUE_E, WS_VALID = WIND_SAMPLE.slots(
+    "WS_EST_N", "WS_EST_E", "WS_TRUE_N", "WS_TRUE_E", "WS_VALID")
 WIND_SAMPLE_COLUMNS = WIND_SAMPLE.size
 # an alert event row: the tick and its fault flags
 ALERT = Layout("alert event row")

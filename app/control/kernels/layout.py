@@ -53,9 +53,10 @@ KIND_CODES = {"dhgo": KIND_DHGO, "dhgo-sat": KIND_SAT, "eso": KIND_ESO, "dhgo-la
 # -- controller gains in use (slewed): N_GAINS values from X_GAINS, in this order ----------------
 SLEW_GAINS = ("att_kp", "rate_kd", "rate_ki", "yaw_kp", "yaw_kd", "yaw_ki", "pos_kp", "pos_kd", "pos_ki", "tilt_max")
 GAINS = Layout("controller gains")
-G_ATT_KP, G_RATE_KD, G_RATE_KI, G_YAW_KP, G_YAW_KD, G_YAW_KI, G_POS_KP, G_POS_KD, G_POS_KI, G_TILT = (
-    GAINS.slot(n) for n in ("G_ATT_KP", "G_RATE_KD", "G_RATE_KI", "G_YAW_KP", "G_YAW_KD", "G_YAW_KI", "G_POS_KP",
-                            "G_POS_KD", "G_POS_KI", "G_TILT"))  # G_TILT: the tilt limit, deg
+G_ATT_KP, G_RATE_KD, G_RATE_KI, G_YAW_KP, G_YAW_KD, G_YAW_KI = GAINS.slots(
+    "G_ATT_KP", "G_RATE_KD", "G_RATE_KI", "G_YAW_KP", "G_YAW_KD", "G_YAW_KI")
+G_POS_KP, G_POS_KD, G_POS_KI = GAINS.slots("G_POS_KP", "G_POS_KD", "G_POS_KI")
+G_TILT = GAINS.slot("G_TILT")  # the tilt limit, deg
 N_GAINS = GAINS.size
 
 # -- the controller state x -------------------------------------------------------------------
@@ -133,30 +134,19 @@ N_X = X.size
 
 # -- parameters p -----------------------------------------------------------------------------
 P = Layout("controller parameters")
-P_MASS = P.slot("P_MASS")
-P_JX = P.slot("P_JX")
-P_JY = P.slot("P_JY")
-P_JZ = P.slot("P_JZ")
-P_ARM_AXIS = P.slot("P_ARM_AXIS")
-P_YAW_K = P.slot("P_YAW_K")
-P_TMIN = P.slot("P_TMIN")
-P_TMAX = P.slot("P_TMAX")
-P_MOTOR_TAU = P.slot("P_MOTOR_TAU")
-P_OBS_KIND = P.slot("P_OBS_KIND")
-P_OBS_H = P.slot("P_OBS_H")
-P_OBS_C = P.slot("P_OBS_C")
-P_OBS_EPS = P.slot("P_OBS_EPS")
-P_POS_KIND = P.slot("P_POS_KIND")
-P_POS_H = P.slot("P_POS_H")
-P_POS_C = P.slot("P_POS_C")
-P_POS_EPS = P.slot("P_POS_EPS")
-P_RAW_INPUT = P.slot("P_RAW_INPUT")
-P_COMMANDED_INPUT = P.slot("P_COMMANDED_INPUT")
-P_LAG_MODEL_TAU = P.slot("P_LAG_MODEL_TAU")
-P_DRAG_LXY = P.slot("P_DRAG_LXY")
-P_DRAG_QXY = P.slot("P_DRAG_QXY")
-P_DRAG_LZ = P.slot("P_DRAG_LZ")
-P_DRAG_QZ = P.slot("P_DRAG_QZ")
+# the airframe as the controller models it
+P_MASS, P_JX, P_JY, P_JZ, P_ARM_AXIS, P_YAW_K, P_TMIN, P_TMAX, P_MOTOR_TAU = P.slots(
+    "P_MASS", "P_JX", "P_JY", "P_JZ", "P_ARM_AXIS", "P_YAW_K", "P_TMIN", "P_TMAX", "P_MOTOR_TAU")
+# the attitude observer
+P_OBS_KIND, P_OBS_H, P_OBS_C, P_OBS_EPS = P.slots(
+    "P_OBS_KIND", "P_OBS_H", "P_OBS_C", "P_OBS_EPS")
+# the translational observer
+P_POS_KIND, P_POS_H, P_POS_C, P_POS_EPS = P.slots(
+    "P_POS_KIND", "P_POS_H", "P_POS_C", "P_POS_EPS")
+P_RAW_INPUT, P_COMMANDED_INPUT, P_LAG_MODEL_TAU = P.slots("P_RAW_INPUT", "P_COMMANDED_INPUT", "P_LAG_MODEL_TAU")
+# the nominal drag (wind reading)
+P_DRAG_LXY, P_DRAG_QXY, P_DRAG_LZ, P_DRAG_QZ = P.slots(
+    "P_DRAG_LXY", "P_DRAG_QXY", "P_DRAG_LZ", "P_DRAG_QZ")
 P_INDI_W = P.slot("P_INDI_W")  # INDI's filter natural frequency, rad/s (2π × the cutoff)
 P_INDI_SYNC_TAU = P.slot("P_INDI_SYNC_TAU")  # INDI's synchronisation lag on its torque estimate, s (0: none)
 N_P = P.size
