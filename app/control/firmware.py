@@ -23,6 +23,8 @@ import numpy as np
 from app.control.gain_change import CONTROLLER_SLEW_S, settling_time_s
 from app.control.indi import DEFAULT_CUTOFF_HZ, DEFAULT_SYNC_MS, indi_omega_rad_s, indi_sync_tau_s
 from app.control.kernels import layout as L
+from app.control.kernels import euler as KE
+from app.control.kernels import fades as KF
 from app.control.kernels import loops as K
 from app.control.kernels import observer as KO
 from app.control.kernels import tick as KT
@@ -69,12 +71,12 @@ class Setpoint:
 
 def euler_rates(roll: float, pitch: float, p: float, q: float, r: float) -> tuple[float, float, float]:
     """η̇ = W⁻¹ω (ZYX)."""
-    return K.euler_rates(roll, pitch, p, q, r)
+    return KE.euler_rates(roll, pitch, p, q, r)
 
 
 def body_to_euler_accel(roll: float, pitch: float, a0: float, a1: float, a2: float) -> tuple[float, float, float]:
     """W⁻¹·a (maps a body angular acceleration J⁻¹τ into Euler-angle space)."""
-    return K.body_to_euler_accel(roll, pitch, a0, a1, a2)
+    return KE.body_to_euler_accel(roll, pitch, a0, a1, a2)
 
 
 assert set(L.SLEW_GAINS) == set(CONTROLLER_GAINS), "kernels/layout.py SLEW_GAINS must list CONTROLLER_GAINS"
@@ -311,14 +313,14 @@ class FlightController:
             x[L.X_SLEW_FROM:L.X_SLEW_FROM + L.N_GAINS] = target
             x[L.X_SLEW_TO:L.X_SLEW_TO + L.N_GAINS] = target
             x[L.X_SLEW_FRACTION], x[L.X_SLEW_DURATION] = 1.0, 1.0
-            K.blend_cancel(x)
+            KF.blend_cancel(x)
             return
         if any(g.get(k) != old.get(k) for k in OBSERVER_GAINS):
             x[L.X_REINIT] = 1.0
-            K.blend_start(x, settling_time_s(g["obs_h"]))
+            KF.blend_start(x, settling_time_s(g["obs_h"]))
         if any(g[k] != old[k] for k in TRANSLATIONAL_OBSERVER_GAINS):
             x[L.X_TRANS_REINIT] = 1.0
-        K.slew_start(x, target, CONTROLLER_SLEW_S)
+        KF.slew_start(x, target, CONTROLLER_SLEW_S)
         K.set_attitude_compensation(x, bool(g["comp_en"]))
         K.set_position_compensation(x, bool(g["comp_pos"]))
 

@@ -19,7 +19,7 @@ Controller gains (angle, rate, integral, position, tilt limit) do not step eithe
 takes them linearly to the new values over CONTROLLER_SLEW_S (a stiffer gain applied at once to
 the error a softer one left multiplies that error).
 
-The firmware runs the blend and the slew in its compiled tick (``app.control.kernels.loops``);
+The firmware runs the blend and the slew in its compiled tick (``app.control.kernels.fades``);
 ``CompensationBlend`` and ``GainSlew`` here are stand-alone handles on the same kernels' steps
 (``lerp``, ``advance_fraction``) for any number of named values.
 
@@ -32,7 +32,7 @@ import threading
 import time
 from typing import Mapping, Protocol, Sequence
 
-from app.control.kernels.loops import advance_fraction, lerp
+from app.control.kernels.fades import advance_fraction, lerp
 
 # the observer's error dynamics have their poles at about −h (double for the DHGO, triple for
 # the ESO): this many time constants 1/h let the new estimate settle before it is fully trusted

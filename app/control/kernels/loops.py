@@ -16,9 +16,6 @@ from sim import lane_math
 from sim.kernel import kernel
 from sim.lanes import select
 
-# the callers that still name these loops.* (app/control/firmware.py, gain_change.py) find them here
-from app.control.kernels.euler import body_to_euler_accel, euler_rates  # noqa: F401
-from app.control.kernels.fades import advance_fraction, blend_cancel, blend_start, lerp, slew_start  # noqa: F401
 from app.control.kernels.layout import (G_ATT_KP, G_POS_KD, G_POS_KI, G_POS_KP, G_RATE_KD, G_RATE_KI, G_TILT,
                                         G_YAW_KD, G_YAW_KI, G_YAW_KP, M_PN, M_VN, S_POS, S_VEL, S_YAW, X_ACC_CMD,
                                         X_ALPHA_DT, X_ALPHA_TAU, X_APPLIED, X_ATT_COMP, X_ATT_DECAY, X_ATT_ERR,
