@@ -80,6 +80,8 @@ class Simulated(Protocol):
     def set_wind(self, wind: WindSettings) -> None: ...  # ValueError on bad values
     def set_speedup(self, speedup: float) -> float: ...  # ValueError outside app.live.speedup.SPEEDUP
     def inject_sensor_fault(self, field: str, value: float, duration_s: float = 0.05) -> None: ...
+    # a survey's terrain and check points built elsewhere (app/survey/mission_ground.py): start_mission uses them
+    def use_mission_ground(self, config: object, plan: object, terrain: object, checks: object) -> None: ...
 
 
 class ActionOutcome(Protocol):
