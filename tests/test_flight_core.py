@@ -85,3 +85,36 @@ def test_diverging_observer_is_reset_and_compensation_dropped():
     assert not v.fc.compensation
     assert any("observer diverged" in a for a in v.alert_texts())
     assert abs(v.fc.estimate[0]) < 1e3
+
+
+# -- the gains' one owner: FlightController.set_gains writes every copy, gains reads the switches back --
+def test_the_gains_in_force_are_the_controllers_a_fault_turns_its_switches_off_in_them():
+    v = vehicle(comp=True)
+    fc = v.fc
+    fc.set_gains(updated_gains(fc.gains, {"comp_pos": 1.0}))
+    fly(v, 1.0)
+    before = fc.gains
+    assert before["comp_en"] == 1.0 and before["comp_pos"] == 1.0 and fc.gains is before  # read, not rebuilt
+    v.tick(override=lambda m: m._replace(pitch_rad=float("inf")))
+    after = fc.gains
+    assert after["comp_en"] == 0.0 and after["comp_pos"] == 0.0 and after is not before
+    assert {k: v for k, v in after.items() if k not in ("comp_en", "comp_pos")} == \
+        {k: v for k, v in before.items() if k not in ("comp_en", "comp_pos")}
+    # the switches back on through the seam: the kernel's state follows, and flies on
+    fc.set_gains(updated_gains(fc.gains, {"comp_en": 1.0, "comp_pos": 1.0}))
+    assert fc.compensation and fc.position_compensation
+    assert fly(v, 2.0) < 12.0 and fc.gains["comp_en"] == 1.0
+
+
+def test_gains_the_controller_cannot_fly_are_refused_and_change_nothing():
+    from app.control.kernels import layout as L
+
+    fc = vehicle(comp=True).fc
+    x, p, gains = fc.x.copy(), fc.p.copy(), fc.gains
+    for bad in ({**gains, "obs_h": 0.0}, {**gains, "obs_cp": -1.0}, {**gains, "att_kp": float("nan")},
+                {k: v for k, v in gains.items() if k != "rate_kd"}):
+        with pytest.raises(ValueError):
+            fc.set_gains(bad)
+        assert (fc.x == x).all() and (fc.p == p).all() and fc.gains is gains
+    fc.set_gains({**gains, "obs_h": 20.0, "att_kp": 9.0})  # a good one reaches the kernel's slots
+    assert fc.p[L.P_OBS_H] == 20.0 and fc.x[L.X_SLEW_TO + L.SLEW_GAINS.index("att_kp")] == 9.0
