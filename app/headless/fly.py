@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 from sim.plant_mismatch import PlantMismatch
-from sim.rigid_body import N_TRUTH
+from sim.rigid_body import B_PE, B_PN, B_RATE, N_TRUTH, T_EULER
 from sim.lanes import LANES
 from sim.simulator import SimConfig, Simulator, true_disturbance_series
 
@@ -21,6 +21,9 @@ from app.control.oscillation import oscillation_alerts
 from app.control.params import updated_gains
 from app.flight_options import RATE_HZ, FlightOptions
 from app.headless import hover_loop, lanes_loop
+from app.headless.hover_loop import (L_NAV_E, L_NAV_N, L_PITCH_ERR, L_ROLL_ERR, R_EST, R_NAV_E, R_NAV_N, R_PITCH_REF,
+                                     R_RATE, R_ROLL_REF, R_TRUE_E, R_TRUE_N, REC_COLUMNS, WIND_SAMPLE_COLUMNS,
+                                     WS_EST_E, WS_EST_N, WS_TRUE_E, WS_TRUE_N, WS_VALID)
 from app.limits import Limit
 from app.vehicles.sim_vehicle import SimVehicle
 
@@ -89,14 +92,15 @@ def build_vehicle(config: FlyConfig, compensation: bool, position_compensation: 
 def wind_estimate_error(samples: np.ndarray) -> dict:
     """Estimate against the true wind at the vehicle, over the samples flagged valid.
 
-    ``samples`` rows: (estimated north, east, true north, east, valid). Bearing errors are
+    ``samples`` rows: hover_loop.WIND_SAMPLE (estimated north, east, true north, east, valid). Bearing errors are
     wrapped to ±180°. The "final" figures are the mean over the last 5 s of samples."""
-    ok = samples[samples[:, 4] > 0.5]
+    ok = samples[samples[:, WS_VALID] > 0.5]
     if len(ok) == 0:
         return {"valid_fraction": 0.0, "speed_error_rms_m_s": None, "bearing_error_rms_deg": None,
                 "final_speed_error_m_s": None, "final_bearing_error_deg": None}
-    est_speed, true_speed = np.hypot(ok[:, 0], ok[:, 1]), np.hypot(ok[:, 2], ok[:, 3])
-    d_bearing = np.degrees(np.arctan2(ok[:, 1], ok[:, 0]) - np.arctan2(ok[:, 3], ok[:, 2]))
+    est_speed, true_speed = np.hypot(ok[:, WS_EST_N], ok[:, WS_EST_E]), np.hypot(ok[:, WS_TRUE_N], ok[:, WS_TRUE_E])
+    d_bearing = np.degrees(np.arctan2(ok[:, WS_EST_E], ok[:, WS_EST_N])
+                           - np.arctan2(ok[:, WS_TRUE_E], ok[:, WS_TRUE_N]))
     d_bearing = (d_bearing + 180.0) % 360.0 - 180.0
     last = max(1, int(5.0 * WIND_SAMPLE_HZ))
     return {"valid_fraction": len(ok) / len(samples),
@@ -111,9 +115,9 @@ class _Flight:
     """One hover flight's recording (the rows fly_hover's metrics are computed from)."""
 
     vehicle: SimVehicle
-    rec: np.ndarray  # (n, 12): η_ref roll/pitch, nav north/east, true north/east, δ̂, body rates
+    rec: np.ndarray  # (n, REC_COLUMNS), hover_loop.RECORD: η_ref roll/pitch, nav and true north/east, δ̂, body rates
     truth: np.ndarray  # (n, N_TRUTH)
-    wind: np.ndarray  # (samples, 5): estimated north/east, true north/east, valid
+    wind: np.ndarray  # (samples, WIND_SAMPLE_COLUMNS), hover_loop.WIND_SAMPLE: estimate and true wind, valid
     wall_s: float = 0.0
     lean: bool = False  # rec holds hover_loop.LEAN_COLUMNS only (no truth, no wind): the sweep's flight
 
@@ -125,10 +129,11 @@ def _start(config: FlyConfig, compensation: bool, position_compensation: bool, l
     steps = int(round(config.duration_s * config.rate_hz))
     n = steps - int(round(SETTLE_S * config.rate_hz))
     if lean:
-        return _Flight(vehicle, np.empty((n, hover_loop.LEAN_COLUMNS)), np.empty((1, N_TRUTH)), np.empty((1, 5)),
-                       lean=True)
+        return _Flight(vehicle, np.empty((n, hover_loop.LEAN_COLUMNS)), np.empty((1, N_TRUTH)),
+                       np.empty((1, WIND_SAMPLE_COLUMNS)), lean=True)
     every = max(1, int(round(config.rate_hz / WIND_SAMPLE_HZ)))
-    return _Flight(vehicle, np.empty((n, 12)), np.empty((n, N_TRUTH)), np.empty((n // every + 1, 5)))
+    return _Flight(vehicle, np.empty((n, REC_COLUMNS)), np.empty((n, N_TRUTH)),
+                   np.empty((n // every + 1, WIND_SAMPLE_COLUMNS)))
 
 
 def _fly_per_tick(config: FlyConfig, f: _Flight) -> None:
@@ -146,12 +151,16 @@ def _fly_per_tick(config: FlyConfig, f: _Flight) -> None:
         tick()
         m = vehicle.measurement
         est, ref = fc.estimate, fc.eta_ref
-        s = sim.state
-        rec[k] = (ref[0], ref[1], m.pos_n_m, m.pos_e_m, s[0], s[1], est[0], est[1], est[2], s[10], s[11], s[12])
+        s, row = sim.state, rec[k]
+        row[R_ROLL_REF], row[R_PITCH_REF], row[R_NAV_N], row[R_NAV_E] = ref[0], ref[1], m.pos_n_m, m.pos_e_m
+        row[R_TRUE_N], row[R_TRUE_E] = s[B_PN], s[B_PE]
+        row[R_EST:R_EST + 3] = est
+        row[R_RATE:R_RATE + 3] = s[B_RATE:B_RATE + 3]
         truth[k] = tv
         if k % every == 0:
-            w, tw = fc.wind_estimate(), sim.wind_ned_m_s
-            wind[j] = (w.north_m_s, w.east_m_s, tw[0], tw[1], float(w.valid))
+            w, tw, sample = fc.wind_estimate(), sim.wind_ned_m_s, wind[j]
+            sample[WS_EST_N], sample[WS_EST_E], sample[WS_VALID] = w.north_m_s, w.east_m_s, float(w.valid)
+            sample[WS_TRUE_N], sample[WS_TRUE_E] = tw[0], tw[1]
             j += 1
     f.wind = wind[:j]
     f.wall_s = time.perf_counter() - wall0
@@ -237,8 +246,8 @@ def _finish_compiled(f: _Flight, result) -> None:
 def _summary(f: _Flight) -> dict:
     """What the sweep keeps of a flight, from its lean record: the same numbers as ``_metrics``."""
     rec = f.rec
-    return {"attitude_rms_deg": metrics.attitude_rms_deg(rec[:, 0], rec[:, 1]),
-            "position_rms_m": metrics.horizontal_rms(rec[:, 2], rec[:, 3], 0.0, 0.0),
+    return {"attitude_rms_deg": metrics.attitude_rms_deg(rec[:, L_ROLL_ERR], rec[:, L_PITCH_ERR]),
+            "position_rms_m": metrics.horizontal_rms(rec[:, L_NAV_N], rec[:, L_NAV_E], 0.0, 0.0),
             "alerts": f.vehicle.alert_texts(), "wall_seconds": f.wall_s}
 
 
@@ -247,24 +256,26 @@ def _metrics(config: FlyConfig, f: _Flight, compensation: bool, position_compens
     rec, truth, fc = f.rec, f.truth, f.vehicle.fc
     # true position after the step is one step later than the nav sample: negligible at 1 kHz
     d = true_disturbance_series(truth, fc.model.inertia_kg_m2)
-    nav = metrics.horizontal_error(rec[:, 2], rec[:, 3], 0.0, 0.0)
-    true_pos = metrics.horizontal_error(rec[:, 4], rec[:, 5], 0.0, 0.0)
-    tilt = np.hypot(truth[:, 0] - np.mean(truth[:, 0]), truth[:, 1] - np.mean(truth[:, 1]))
+    nav = metrics.horizontal_error(rec[:, R_NAV_N], rec[:, R_NAV_E], 0.0, 0.0)
+    true_pos = metrics.horizontal_error(rec[:, R_TRUE_N], rec[:, R_TRUE_E], 0.0, 0.0)
+    roll, pitch = truth[:, T_EULER], truth[:, T_EULER + 1]
+    roll_err, pitch_err = rec[:, R_ROLL_REF] - roll, rec[:, R_PITCH_REF] - pitch
+    tilt = np.hypot(roll - np.mean(roll), pitch - np.mean(pitch))
     return {
         "compensation": compensation,
         "position_compensation": position_compensation,
-        "attitude_rms_deg": metrics.attitude_rms_deg(rec[:, 0] - truth[:, 0], rec[:, 1] - truth[:, 1]),
-        "position_rms_m": metrics.horizontal_rms(rec[:, 2], rec[:, 3], 0.0, 0.0),
+        "attitude_rms_deg": metrics.attitude_rms_deg(roll_err, pitch_err),
+        "position_rms_m": metrics.horizontal_rms(rec[:, R_NAV_N], rec[:, R_NAV_E], 0.0, 0.0),
         "position_max_m": float(np.max(nav)),
-        "true_position_rms_m": metrics.horizontal_rms(rec[:, 4], rec[:, 5], 0.0, 0.0),
+        "true_position_rms_m": metrics.horizontal_rms(rec[:, R_TRUE_N], rec[:, R_TRUE_E], 0.0, 0.0),
         "true_position_max_m": float(np.max(true_pos)),
-        "estimate_nrmse": {axis: metrics.nrmse(rec[:, 6 + i], d[:, i]) for i, axis in enumerate(metrics.AXES)},
+        "estimate_nrmse": {axis: metrics.nrmse(rec[:, R_EST + i], d[:, i]) for i, axis in enumerate(metrics.AXES)},
         "tilt_rms_deg": math.degrees(metrics.rms(tilt)),
-        "body_rate_rms_deg_s": math.degrees(metrics.rms(np.linalg.norm(rec[:, 9:12], axis=1))),
+        "body_rate_rms_deg_s": math.degrees(metrics.rms(np.linalg.norm(rec[:, R_RATE:R_RATE + 3], axis=1))),
         "wind_estimate_error": wind_estimate_error(f.wind),
         # the oscillation from the record (a compiled flight has no monitor; a per-tick one's is the same)
         "alerts": [alert_text(e) for e in f.vehicle.alerts.episodes if not e.flags & Fault.OSCILLATION]
-        + oscillation_alerts(rec[:, 0] - truth[:, 0], rec[:, 1] - truth[:, 1], 1.0 / config.rate_hz, SETTLE_S),
+        + oscillation_alerts(roll_err, pitch_err, 1.0 / config.rate_hz, SETTLE_S),
         "margins": run_margins(config, config.flight_controller(compensation).gains, compensation)
         if with_margins else None,
         "sim_seconds": config.duration_s,

@@ -29,8 +29,8 @@ from sim.wind_series import WIND, WIND_D, WIND_E, WIND_N
 from app.control.kernels.layout import M_PE, M_PN, N_M, N_X, P_OBS_KIND, P_POS_KIND, X_ETA_REF
 from app.control.kernels.tick import tick
 from app.control.kernels.tick_lanes import SAVED_ROWS, tick_lanes
-from app.headless.hover_loop import (ALERT_COLUMNS, MAX_ALERT_EVENTS, HoverInputs, fly, log_faults, motor_commands,
-                                     next_wind, record_lean)
+from app.headless.hover_loop import (ALERT_COLUMNS, MAX_ALERT_EVENTS, WIND_SAMPLE_COLUMNS, HoverInputs, fly,
+                                     log_faults, motor_commands, next_wind, record_lean)
 
 WIND_ROWS = WIND.size  # wind north/east/down (sim.wind_series.WIND): one row a quantity, a lane a flight
 NOISE_ROWS = NOISE_WIDTH  # a row of the sensors' normals (nav or measurement noise)
@@ -78,7 +78,7 @@ def fly_lanes(inputs: list[HoverInputs], xs: list[np.ndarray], ps: list[np.ndarr
     for v in range(LANES):
         if n_alerts[v] > alerts.shape[1]:
             _, events = fly(inputs[v], xs[v], ps[v], ss[v], settle, n, 1, recs[v], np.empty((1, rb.N_TRUTH)),
-                            np.empty((1, 5)), True)
+                            np.empty((1, WIND_SAMPLE_COLUMNS)), True)
             out.append(events)
             continue
         xs[v][:], ss[v][:], recs[v][:] = x_rows[:, v], s_cols[v], rec[v]
