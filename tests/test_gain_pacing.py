@@ -20,6 +20,7 @@ from app.control.params import ParamError
 from app.control.params import PARAM_SPECS
 from app.recording.recorder import read_telemetry
 from dashboard_proc import ServerProcess, wait_for
+from thread_support import run_in_threads
 
 TILT_BOUND_DEG = 30.0
 ALTITUDE_BOUND_M = 3.0
@@ -78,13 +79,7 @@ def test_a_source_without_a_loop_of_its_own_is_paced_alike_on_the_wall_clock():
                 outcomes.append(take_outcome()[0])
             time.sleep(0.1 * ((k + i) % 3) / 3)
 
-    threads = [threading.Thread(target=caller, args=(k,)) for k in range(20)]
-    t0 = time.monotonic()
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(60)
-    wall = time.monotonic() - t0
+    wall = run_in_threads(caller, 20)
     gaps = [b[0] - a[0] for a, b in zip(sent, sent[1:])]
     assert len(answers) == 200 and all("obs_h" in a for a in answers)
     assert min(gaps) >= interval_s * 0.999, gaps  # never two sends within the interval
