@@ -24,14 +24,19 @@ from sim.slots import Layout
 from app.control.kernels import layout as L
 
 ROOT = Path(__file__).resolve().parents[1]
-# the modules whose compiled code reads layout arrays (sim/lane_math.py's c[k] are the coefficients of
-# z^k of a polynomial and sim/lanes.py builds the lane types: neither reads a layout array)
+# the modules whose compiled code reads layout arrays
 CONTROL_KERNELS = ("app.control.kernels.tick", "app.control.kernels.tick_lanes", "app.control.kernels.loops",
                    "app.control.kernels.observer", "app.control.kernels.indi", "app.control.kernels.euler",
                    "app.control.kernels.mixing", "app.control.kernels.fades", "app.control.kernels.wind_force")
-KERNEL_MODULES = (*CONTROL_KERNELS, "app.headless.hover_loop",
-                  "app.headless.lanes_loop", "sim.rigid_body", "sim.sensors", "sim.dryden", "sim.sines",
-                  "sim.wind_series")
+KERNEL_MODULES = (*CONTROL_KERNELS, "app.headless.hover_loop", "app.headless.lanes_loop", "app.survey.segment_profile",
+                  "sim.rigid_body", "sim.sensors", "sim.dryden", "sim.sines", "sim.wind_series")
+# modules with compiled code this check leaves out, and why
+NOT_CHECKED = {
+    "sim.lane_math": "its c[k] are the coefficients of z^k of a polynomial, not a layout array",
+    "app.metrics": "its totals[0..3] are a sum's four running totals (sample i into total i mod 4)",
+    "app.survey.mission_loop": "still indexes the body state, its track and trigger rows and its result by number "
+                               "(state[6], row[0], tr[19], out[8]): to be named as hover_loop's are",
+}
 # the modules that declare layouts, and the prefix of each table's constants in its module: every
 # module-level int of that prefix must come from the table
 DECLARED = {
@@ -185,6 +190,22 @@ def _raw_indexes(module: str) -> list[str]:
                     found.append((node.lineno, node.col_offset,
                                   f"{module}:{node.lineno} {fn.name}: {ast.unparse(node)} ({why})"))
     return [text for _, _, text in sorted(found)]
+
+
+def test_every_module_with_compiled_code_or_a_layout_is_checked():
+    """A new kernel module, or a new table, is checked from the start (or left out here, with a reason)."""
+    compiled, tables = set(), {}
+    for path in sorted([*(ROOT / "app").rglob("*.py"), *(ROOT / "sim").rglob("*.py")]):
+        module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        tree = ast.parse(path.read_text())
+        if any(True for _ in _compiled_functions(tree)):
+            compiled.add(module)
+        found = {t.id for node in tree.body if isinstance(node, ast.Assign) and isinstance(node.value, ast.Call)
+                 and getattr(node.value.func, "id", None) == "Layout" for t in node.targets if isinstance(t, ast.Name)}
+        if found:
+            tables[module] = found
+    assert compiled == set(KERNEL_MODULES) | set(NOT_CHECKED), compiled ^ (set(KERNEL_MODULES) | set(NOT_CHECKED))
+    assert tables == {m: set(t) for m, t in DECLARED.items()}
 
 
 @pytest.mark.parametrize("module", KERNEL_MODULES)
