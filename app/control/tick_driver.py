@@ -30,7 +30,8 @@ class Controller(Protocol):
     """What the driver needs of a flight controller (app/control/firmware.py ``FlightController``)."""
 
     setpoint: object
-    faults: int
+    faults: int  # the last tick's Fault flags
+    oscillation: object  # its OscillationMonitor (``rms_deg``: an oscillation episode's figure)
 
     def update(self, m, dt_s: float): ...
 
