@@ -1,6 +1,6 @@
 """The costly-work workers (app/api/costly.py), real spawned processes: an operator's job is
-answered while the viewers' worker is busy (it never queues behind a viewer's job), the viewers'
-lane refuses what is over its limit with WorkBusy, and a worker over its memory limit is replaced
+answered while the viewers' worker is busy (it never queues behind a viewer's job), at a higher
+CPU priority than the viewers' worker, the viewers' lane refuses what is over its limit with WorkBusy, and a worker over its memory limit is replaced
 by a fresh one once idle, the next job answered by the new worker."""
 from __future__ import annotations
 
@@ -36,6 +36,9 @@ def test_operator_jobs_never_wait_behind_a_viewers_and_a_big_worker_is_replaced(
 
     async def scenario():
         await asyncio.gather(work.run(os.getpid, operator=False), work.run(os.getpid, operator=True))  # both warm
+        nice = {lane: os.getpriority(os.PRIO_PROCESS, pids[0]) for lane, pids in work.worker_pids().items()}
+        own = os.getpriority(os.PRIO_PROCESS, 0)
+        assert nice["viewer"] == min(19, own + 20) and nice["operator"] == min(19, own + 3), (own, nice)
         viewer = asyncio.ensure_future(work.run(time.sleep, 10.0, operator=False))
         await asyncio.sleep(0.5)  # the viewer's job is running
         with pytest.raises(WorkBusy):  # the viewers' lane holds max_pending // 2 = 1

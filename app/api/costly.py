@@ -43,8 +43,10 @@ from typing import Any, Callable
 from app.api.admission import operator_request
 
 log = logging.getLogger(__name__)
-WORKER_NICE = {"viewer": 10, "operator": 0}  # a viewer's job yields the CPU to everything else; an
-# operator's (margins: ~50 ms of work) must not wait minutes behind the machine's other processes
+# each worker's nice value above the server's (app/server.py raises the server's where it may): a viewer's
+# job yields the CPU to everything else; an operator's (margins: ~50 ms of work) yields to the flight loop
+# but not to the machine's other processes, or it waited seconds behind them on a busy box
+WORKER_NICE_ABOVE_SERVER = {"viewer": 20, "operator": 3}
 MAX_PENDING = 4
 TIMEOUT_S = 30.0
 WORKER_RSS_LIMIT_MB = 450.0  # a fresh worker with its modules loaded is ~150 MB
@@ -60,12 +62,13 @@ class WorkBusy(RuntimeError):
         self.retry_after_s = retry_after_s
 
 
-def _worker_init(parent_pid: int, nice: int, preload: tuple[str, ...]) -> None:
-    """In the worker: ``nice`` (a lower priority), leave Ctrl-C to the server (it ends the
-    worker), exit when the server is gone, import ``preload``."""
+def _worker_init(parent_pid: int, nice_above: int, preload: tuple[str, ...]) -> None:
+    """In the worker: a nice value ``nice_above`` the server's (a lower priority; at most 19),
+    leave Ctrl-C to the server (it ends the worker), exit when the server is gone, import
+    ``preload``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:  # absolute: the server's own priority may have been raised (app/server.py raise_loop_priority)
-        os.setpriority(os.PRIO_PROCESS, 0, max(nice, os.getpriority(os.PRIO_PROCESS, 0)))
+    try:  # a spawned process starts with the nice value of the server's thread that started it
+        os.setpriority(os.PRIO_PROCESS, 0, min(19, os.getpriority(os.PRIO_PROCESS, os.getppid()) + nice_above))
     except (OSError, AttributeError):
         pass
     from app.survey.dashboard import exit_with_parent
@@ -95,9 +98,9 @@ def rss_mb(pid: int) -> float:
     return 0.0
 
 
-def _new_pool(nice: int, preload: tuple[str, ...]) -> concurrent.futures.ProcessPoolExecutor:
+def _new_pool(nice_above: int, preload: tuple[str, ...]) -> concurrent.futures.ProcessPoolExecutor:
     pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                                                  initializer=_worker_init, initargs=(os.getpid(), nice, preload))
+                                                  initializer=_worker_init, initargs=(os.getpid(), nice_above, preload))
     pool.submit(_ready)  # start the worker now (its imports take a second), so a job does not wait
     return pool
 
@@ -120,7 +123,7 @@ class _Lane:
     def executor(self) -> concurrent.futures.ProcessPoolExecutor:
         with self.lock:
             if self.pool is None:
-                self.pool = _new_pool(WORKER_NICE[self.name], self.preload)
+                self.pool = _new_pool(WORKER_NICE_ABOVE_SERVER[self.name], self.preload)
             return self.pool
 
     def finished(self, _future) -> None:
@@ -136,7 +139,7 @@ class _Lane:
     def _recycle(self) -> None:
         """A fresh, warm worker takes the jobs from now on; the old one ends once its jobs are done."""
         try:
-            fresh = _new_pool(WORKER_NICE[self.name], self.preload)
+            fresh = _new_pool(WORKER_NICE_ABOVE_SERVER[self.name], self.preload)
             try:
                 fresh.submit(_ready).result(timeout=120)
             except Exception:
