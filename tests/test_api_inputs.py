@@ -1,4 +1,5 @@
-"""One validation for every JSON body, against a real ``gustguard serve``: NaN / ±Infinity
+"""One validation for every JSON body, on the dashboard's app in-process (TestClient: the same
+middleware and routes as ``gustguard serve --fault-injection``, no socket): NaN / ±Infinity
 literals, a bool for a number (or a number for a bool), and an unknown field are refused on every
 route with HTTP 422 naming the field — ``{"detail": [{"loc": ["body", field], "msg": "field: …"}]}``
 — and nothing changes. (Before: NaN on the wind, compensation, pause, recording and replay
@@ -8,10 +9,11 @@ from __future__ import annotations
 import json
 import time
 
-import httpx
 import pytest
+from fastapi.testclient import TestClient
 
-from dashboard_proc import ServerProcess, wait_for
+from dashboard_in_process import in_process_dashboard
+from dashboard_proc import wait_for
 
 WIND = {"speed_m_s": 3.0, "gust_m_s": 1.0, "from_deg": 90.0, "model": "constant"}
 SURVEY = {"area_north_m": 120.0, "area_east_m": 80.0, "altitude_m": 60.0}
@@ -30,9 +32,7 @@ ROUTES = {
     "POST /api/survey": (SURVEY, "altitude_m", None, "mount"),
     "POST /api/mission": ({**SURVEY, "end_action": "hold"}, "altitude_m", None, "end_action"),
     "POST /api/debug/inject": ({"sensor": "roll", "value": 1.0, "duration_s": 0.05}, "duration_s", None, "sensor"),
-    "POST /api/vehicle/arm": ({"armed": True}, None, "armed", None),
-    "PUT /api/vehicle/mode": ({"mode": "POSCTL"}, None, None, "mode"),
-}
+}  # the vehicle routes' bodies: on a MAVLink source (tests/test_api_capabilities.py); here they are 409 first
 
 
 def _cases():
@@ -52,10 +52,10 @@ def _cases():
 
 
 @pytest.fixture(scope="module")
-def server():
-    srv = ServerProcess("--fault-injection").start()
-    yield srv
-    srv.stop()
+def http(tmp_path_factory):
+    """The operator's client (its token) on an app that records from start-up and serves fault injection."""
+    with in_process_dashboard(log_dir=tmp_path_factory.mktemp("logs"), fault_injection=True) as client:
+        yield client
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +142,7 @@ def test_a_nested_non_finite_value_is_located(http):
     assert r.json()["detail"][0]["loc"] == ["body", "x", 1, "y"]
 
 
-def test_a_viewer_is_refused_for_the_token_before_the_body_is_looked_at(server):
-    r = httpx.put(server.base + "/api/wind", content='{"speed_m_s": NaN}', headers={"content-type": "application/json"},
-                  timeout=10)
+def test_a_viewer_is_refused_for_the_token_before_the_body_is_looked_at(http):
+    viewer = TestClient(http.app)  # the same app, no token
+    r = viewer.put("/api/wind", content='{"speed_m_s": NaN}', headers={"content-type": "application/json"})
     assert r.status_code == 401
