@@ -46,7 +46,8 @@ log = logging.getLogger(__name__)
 # each worker's nice value above the server's (app/server.py raises the server's where it may): a viewer's
 # job yields the CPU to everything else; an operator's (margins: ~50 ms of work) yields to the flight loop
 # but not to the machine's other processes, or it waited seconds behind them on a busy box
-WORKER_NICE_ABOVE_SERVER = {"viewer": 20, "operator": 3}
+WORKER_NICE_ABOVE_SERVER = {"viewer": 20, "operator": 3, "bulk": 5}
+BULK_IDLE_EXIT_S = 10.0  # the bulk worker (a replay's parse) ends once idle this long: its memory goes back
 MAX_PENDING = 4
 TIMEOUT_S = 30.0
 WORKER_RSS_LIMIT_MB = 450.0  # a fresh worker with its modules loaded is ~150 MB
@@ -112,8 +113,12 @@ def worker_pids(pool: concurrent.futures.ProcessPoolExecutor | None) -> list[int
 class _Lane:
     """One worker process and the count of its jobs queued or running."""
 
-    def __init__(self, name: str, limit: int, rss_limit_mb: float, preload: tuple[str, ...]) -> None:
+    def __init__(self, name: str, limit: int, rss_limit_mb: float, preload: tuple[str, ...],
+                 idle_exit_s: float | None = None) -> None:
+        """``idle_exit_s``: end the worker once idle this long (None: keep it, warm)."""
         self.name, self.limit, self.rss_limit_mb, self.preload = name, limit, rss_limit_mb, preload
+        self.idle_exit_s = idle_exit_s
+        self.exited = 0
         self.lock = threading.Lock()
         self.pool: concurrent.futures.ProcessPoolExecutor | None = None
         self.pending = 0
@@ -129,12 +134,25 @@ class _Lane:
     def finished(self, _future) -> None:
         with self.lock:
             self.pending -= 1
-            idle_and_big = (self.pending == 0 and not self._recycling and self.pool is not None
+            idle_and_big = (self.pending == 0 and self.idle_exit_s is None and not self._recycling and self.pool is not None
                             and sum(rss_mb(p) for p in worker_pids(self.pool)) > self.rss_limit_mb)
             if idle_and_big:
                 self._recycling = True
-        if idle_and_big:  # not in this thread: it is the pool's own manager
+            idle_pool = self.pool if self.pending == 0 and self.idle_exit_s is not None else None
+        if idle_pool is not None:
+            timer = threading.Timer(self.idle_exit_s, self._exit_if_idle, args=(idle_pool,))
+            timer.daemon = True
+            timer.start()
+        elif idle_and_big:  # not in this thread: it is the pool's own manager
             threading.Thread(target=self._recycle, name=f"costly-{self.name}-recycle", daemon=True).start()
+
+    def _exit_if_idle(self, pool) -> None:
+        with self.lock:
+            if self.pool is not pool or self.pending:
+                return  # busy again (or already replaced)
+            self.pool = None
+            self.exited += 1
+        pool.shutdown(wait=True)
 
     def _recycle(self) -> None:
         """A fresh, warm worker takes the jobs from now on; the old one ends once its jobs are done."""
@@ -170,15 +188,17 @@ class CostlyWork:
         self.max_pending = max_pending
         self.timeout_s = timeout_s
         self.lanes = {"viewer": _Lane("viewer", max(1, max_pending // 2), rss_limit_mb, preload),
-                      "operator": _Lane("operator", max_pending, rss_limit_mb, preload)}
+                      "operator": _Lane("operator", max_pending, rss_limit_mb, preload),
+                      "bulk": _Lane("bulk", max_pending, rss_limit_mb, preload, idle_exit_s=BULK_IDLE_EXIT_S)}
         self._lock = threading.Lock()
         self.done = 0
         self.refused = 0
 
     def warm(self) -> None:
-        """Start both workers now (their imports take a second), so the first request does not wait."""
+        """Start the kept workers now (their imports take a second), so the first request does not wait."""
         for lane in self.lanes.values():
-            lane.executor()
+            if lane.idle_exit_s is None:
+                lane.executor()
 
     @property
     def pending(self) -> int:
@@ -188,15 +208,17 @@ class CostlyWork:
         return {name: worker_pids(lane.pool) for name, lane in self.lanes.items()}
 
     async def run(self, fn: Callable[..., Any], *args: Any, timeout_s: float | None = None,
-                  operator: bool | None = None) -> Any:
+                  operator: bool | None = None, bulk: bool = False) -> Any:
         """``fn(*args)`` in a worker; ``timeout_s``: this job's limit (default: the pool's).
-        ``operator``: an operator's job (a replay, margins) runs in the operator's lane, never
-        behind the jobs anyone can cause (a viewer's plan preview); None: whether the request
-        being handled carries the operator's token."""
+        ``operator``: an operator's job (margins, a mission's ground) runs in the operator's lane,
+        never behind the jobs anyone can cause (a viewer's plan preview); None: whether the
+        request being handled carries the operator's token. ``bulk``: an operator's long job (a
+        replay's parse, seconds to minutes) runs in a worker of its own, started for it and ended
+        once idle for BULK_IDLE_EXIT_S, so the operator's short jobs do not queue behind it."""
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
         if operator is None:
             operator = operator_request.get()
-        lane = self.lanes["operator" if operator else "viewer"]
+        lane = self.lanes["bulk" if bulk else "operator" if operator else "viewer"]
         with lane.lock:
             if lane.pending >= lane.limit:
                 with self._lock:
