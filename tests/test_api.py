@@ -6,20 +6,17 @@ import dataclasses
 import json
 import math
 import socket
-import threading
 import time
 
 import httpx
 import pytest
-import uvicorn
 from websockets.sync.client import connect
 
-from app.auth import AccessPolicy
-from app.control.params import PARAM_SPECS, default_gains
-from app.server import create_app
+from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.live.snapshot import Snapshot
 from app.live.source import NotSupported, SourceUnavailable
-from dashboard_proc import ServerProcess, free_port, wait_for
+from dashboard_in_process import in_process_dashboard
+from dashboard_proc import ServerProcess, wait_for
 
 AXES = ("roll", "pitch", "yaw")
 
@@ -325,7 +322,8 @@ def test_busy_viser_port_is_an_error_not_a_silent_move():
 
 
 class _VehicleLikeSource:
-    """A stand-in for a MAVLink source: no wind to set, a vehicle that does not confirm parameters."""
+    """A stand-in for a MAVLink source: no wind to set, a vehicle that does not confirm parameters
+    (it validates a change first, as MavlinkSource does: the spec's refusal before the link's)."""
     source = "mavlink"
 
     def __init__(self) -> None:
@@ -335,7 +333,9 @@ class _VehicleLikeSource:
     def start(self) -> None: ...
     def stop(self) -> None: ...
     def snapshot(self) -> Snapshot: return self._snap
-    def set_gains(self, changes): raise SourceUnavailable("the vehicle did not confirm GG_OBS_H")
+    def set_gains(self, changes):
+        updated_gains(self._snap.gains, changes)
+        raise SourceUnavailable("the vehicle did not confirm GG_OBS_H")
     def set_compensation(self, enabled): raise SourceUnavailable("no link")
     def set_wind(self, wind): raise NotSupported("a real vehicle has real wind")
     def reset(self) -> None: ...
@@ -343,26 +343,18 @@ class _VehicleLikeSource:
 
 
 def test_non_simulator_source_maps_refusals_to_409_and_503():
-    port = free_port()
-    config = uvicorn.Config(create_app(_VehicleLikeSource(), viser_port=None, policy=AccessPolicy(token=None)),
-                            host="127.0.0.1", port=port,
-                            log_level="warning")
-    userver = uvicorn.Server(config)
-    thread = threading.Thread(target=userver.run, daemon=True)
-    thread.start()
-    try:
-        base = f"http://127.0.0.1:{port}"
-        wait_for(lambda: userver.started, timeout_s=10)
+    with in_process_dashboard(source=_VehicleLikeSource()) as client:
         wind = {"speed_m_s": 3.0, "gust_m_s": 1.0, "from_deg": 90.0, "model": "constant"}
-        assert httpx.put(base + "/api/wind", json=wind).status_code == 409
-        assert httpx.post(base + "/api/pause", json={"paused": True}).status_code == 409
-        assert httpx.put(base + "/api/gains", json={"obs_h": 20.0}).status_code == 503
-        assert httpx.put(base + "/api/gains", json={"obs_h": 200.0}).status_code == 422  # validated first
-        assert httpx.get(base + "/api/debug/loop").status_code == 409
-        s = httpx.get(base + "/api/state").json()
+        assert "cannot set the wind" in client.put("/api/wind", json=wind).json()["detail"]
+        assert client.put("/api/wind", json=wind).status_code == 409
+        assert client.post("/api/pause", json={"paused": True}).status_code == 409
+        assert client.put("/api/gains", json={"obs_h": 20.0}).status_code == 503
+        assert client.put("/api/gains", json={"obs_h": 200.0}).status_code == 422  # the source validated first
+        assert client.get("/api/debug/loop").status_code == 409
+        assert client.post("/api/mission", json={}).status_code == 409  # it flies no survey
+        assert client.get("/api/mission").json()["state"] == "idle"
+        s = client.get("/api/state").json()
         assert s["source"] == "mavlink" and s["disturbance"] is None
         assert s["attitude_deg"]["roll"] is None  # a NaN from the vehicle is null, not invalid JSON
-        assert httpx.get(base + "/api/health").json()["source"] == "mavlink"
-    finally:
-        userver.should_exit = True
-        thread.join(10)
+        h = client.get("/api/health").json()
+        assert h["source"] == "mavlink" and h["capabilities"] == []

@@ -16,8 +16,10 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
+from app.api.capabilities import holder
 from app.control.margins_indi import MARGIN_OBSERVERS
 from app.control.params import DEFAULT_OBSERVER, updated_gains
+from app.live.capabilities import SIMULATED
 
 router = APIRouter(prefix="/api")
 # the stated margin below which a gain change is warned about: the operator's range holds corners with
@@ -38,12 +40,10 @@ class MarginsIn(BaseModel):
 def _plant_and_observer(request: Request):
     from app.control.margins_report import nominal_plant_view, sim_plant_view
 
-    holder = request.app.state.source
-    live = getattr(holder, "live", holder)
-    config = getattr(live, "config", None)
-    plant = getattr(config, "plant", None)
-    if plant is not None:  # the built-in simulator: its airframe as flown
-        return sim_plant_view(plant, rate_hz=config.rate_hz), "simulator airframe", config.observer
+    sim = holder(request).live_capabilities.get(SIMULATED)
+    if sim is not None:  # the built-in simulator: its airframe as flown
+        config = sim.config
+        return sim_plant_view(config.plant, rate_hz=config.rate_hz), "simulator airframe", config.observer
     return nominal_plant_view(), "controller model", DEFAULT_OBSERVER
 
 
@@ -62,13 +62,13 @@ def _warning(report: dict) -> Optional[str]:
 async def post_margins(body: MarginsIn, request: Request) -> dict:
     from app.control.margins_report import margins_report
 
-    current = request.app.state.source.snapshot().gains
+    current = holder(request).snapshot().gains
     gains = updated_gains(current, body.gains)  # ParamError → 422 naming the field (errors.py)
     plant, plant_label, observer = _plant_and_observer(request)
     observer = body.observer or observer
     compensation = bool(gains["comp_en"]) if body.compensation is None else body.compensation
 
-    work = getattr(request.app.state, "costly", None)  # app/api/costly.py: in its worker process
+    work = request.app.state.costly  # app/api/costly.py: in its worker process (None: in a thread here)
     if work is not None:
         report = await work.run(margins_report, dict(gains), observer, compensation, plant, operator=True)
     else:

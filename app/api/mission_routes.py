@@ -18,11 +18,15 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, Body, HTTPException, Query, Request
+from fastapi import APIRouter, Body, Depends, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from pydantic import StrictBool, create_model
 
+from app.api.capabilities import holder, needs
+from app.live.capabilities import MISSIONS, SIMULATED
+from app.live.holder import SourceHolder
 from app.survey.dashboard import SurveySettings, config_from_mapping
+from app.survey.mission_ground import plan_and_ground
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionStatus
 from app.survey.run import SurveyConfig
 from app.vehicles.mavlink_link.camera import CameraNotConfirmed
@@ -34,8 +38,8 @@ MissionSettings = create_model("MissionSettings", __base__=SurveySettings,
                                without_photos=(StrictBool, False))
 
 
-def _holder(request: Request):
-    return request.app.state.source
+def _holder(request: Request) -> SourceHolder:
+    return holder(request)
 
 
 def _unprocessable(field: str | None, msg: str) -> HTTPException:
@@ -62,25 +66,21 @@ def config_from_body(fields: dict) -> SurveyConfig:
         raise _unprocessable(_culprit(fields), str(exc)) from None
 
 
-def _status_dict(holder) -> dict:
-    out = holder.mission_status().to_api()
-    detail = getattr(holder.live, "mission_detail", None)
-    if callable(detail):
-        out.update(detail())
-    else:
-        out.update({"lines_summary": [], "report": None})
-    return out
+def _status_dict(source: SourceHolder) -> dict:
+    return {**source.mission_status().to_api(), **source.mission_detail()}
 
 
-@router.post("", status_code=202, summary="Fly the planned survey live (409 while one is flying)")
+@router.post("", status_code=202, summary="Fly the planned survey live (409 while one is flying)",
+             dependencies=[Depends(needs(MISSIONS, "fly a survey"))])
 async def start(request: Request, body: MissionSettings | None = Body(default=None)) -> dict:  # type: ignore[valid-type]
     fields = body.model_dump(exclude_unset=True) if body is not None else {}
     end_action = fields.pop("end_action", "hold")
     without_photos = fields.pop("without_photos", False)
     config = config_from_body(fields)
     holder = _holder(request)
+    plan = await _plan_off_the_loop(request, holder, config)
     try:
-        await run_in_threadpool(holder.start_mission, config.plan(), end_action, config, without_photos)
+        await run_in_threadpool(holder.start_mission, plan, end_action, config, without_photos)
     except MissionBusy as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
     except CameraNotConfirmed as exc:  # no camera (or it did not say): the operator must confirm
@@ -89,6 +89,18 @@ async def start(request: Request, body: MissionSettings | None = Body(default=No
             "msg": f"{exc.check.text}: confirm a survey without photos (without_photos: true) or configure "
                    f"the camera"}]) from None
     return _status_dict(holder)
+
+
+async def _plan_off_the_loop(request: Request, source: SourceHolder, config: SurveyConfig):
+    """The plan (and the simulator's ground for it) built in the costly-work process (app/api/costly.py)."""
+    work = request.app.state.costly  # set once in app/server.py
+    sim = source.live_capabilities.get(SIMULATED)  # a vehicle flies over the real ground
+    if work is None:
+        return config.plan()
+    plan, ground = await work.run(plan_and_ground, config, sim is not None, operator=True)
+    if sim is not None and ground is not None:
+        sim.use_mission_ground(config, plan, *ground)
+    return plan
 
 
 @router.get("", summary="The live survey: progress, per-line summary, and the quality report once done")
@@ -102,7 +114,8 @@ def photos(request: Request, since: int = Query(0, ge=0, le=1_000_000)) -> dict:
     return {"photos": [p.to_api() for p in got], "next": since + len(got)}
 
 
-@router.post("/abort", summary="Abort the live survey: hold where it is")
+@router.post("/abort", summary="Abort the live survey: hold where it is",
+             dependencies=[Depends(needs(MISSIONS, "abort a survey"))])
 async def abort(request: Request) -> dict:
     holder = _holder(request)
     await run_in_threadpool(holder.abort_mission)

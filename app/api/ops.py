@@ -14,18 +14,20 @@ import time
 from pathlib import Path
 from typing import Literal, Optional, Union
 
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
+from app.api.capabilities import holder as source_holder, needs
 from app.api.log_download import log_download, telemetry_download
+from app.live.capabilities import SIMULATED
 from app.live.flight import FAULT_FIELDS
 from app.limits import Limit
 from app.recording.recorder import list_sessions, telemetry_parts
 from app.recording.replay import MAX_SPEED, ReplaySource
 from app.recording.replay_frames import load_part
-from app.live.source import NotSupported
+from app.live.source import Simulated
 
 router = APIRouter(prefix="/api")
 SESSION_NAME = re.compile(r"gustguard-\d{8}-\d{6}(-\d{1,4})?")
@@ -136,7 +138,7 @@ class StreamStats(BaseModel):
 
 # -- helpers ----------------------------------------------------------------------------------------
 def _recording(request: Request):
-    rec = getattr(request.app.state, "recording", None)
+    rec = request.app.state.recording  # set once in app/server.py (None: no recorder)
     if rec is None:
         raise HTTPException(404, "the flight recorder is not configured on this server")
     return rec
@@ -155,9 +157,9 @@ def _session_dir(request: Request, name: str) -> Path:
 
 
 def _replay_out(request: Request) -> dict:
-    holder = request.app.state.source
+    holder = source_holder(request)
     replay = holder.replay
-    load = getattr(request.app.state, "replay_load", None)
+    load = holder.replay_load
     loading = None if load is None else load.status()
     if replay is None:
         return {"active": False, "loading": loading}
@@ -199,7 +201,7 @@ def get_recording(request: Request) -> dict:
 @router.put("/recording", response_model=RecordingOut, summary="Start (a new session) or stop the flight recorder")
 def put_recording(body: RecordingIn, request: Request) -> dict:
     rec = _recording(request)
-    holder = request.app.state.source
+    holder = source_holder(request)
     before = rec.status()["session"]
     if body.enabled:
         rec.start()
@@ -222,10 +224,11 @@ def get_replay(request: Request) -> dict:
 async def start_replay(body: ReplayIn, request: Request):
     path = _session_dir(request, body.name)
     state = request.app.state
-    load = getattr(state, "replay_load", None)
+    holder = source_holder(request)
+    load = holder.replay_load
     if load is not None and load.running:
         raise HTTPException(409, f"{load.name} is being loaded; wait for it (GET /api/replay)")
-    load = state.replay_load = ReplayLoad(body.name, path)
+    load = holder.replay_load = ReplayLoad(body.name, path)
     task = asyncio.create_task(load.run(state, body.speed))
     task.add_done_callback(lambda t: t.cancelled() or t.exception())  # a failure is in the status, not the log
     if not body.wait:
@@ -239,13 +242,13 @@ async def start_replay(body: ReplayIn, request: Request):
 
 @router.put("/replay", response_model=ReplayOut, summary="Change the replay speed (409 when no replay runs)")
 def replay_speed(body: ReplaySpeedIn, request: Request) -> dict:
-    request.app.state.source.set_replay_speed(body.speed)  # NotSupported → 409
+    source_holder(request).set_replay_speed(body.speed)  # NotSupported → 409
     return _replay_out(request)
 
 
 @router.post("/replay/stop", response_model=ReplayOut, summary="Back to the live flight")
 def stop_replay(request: Request) -> dict:
-    request.app.state.source.stop_replay()
+    source_holder(request).stop_replay()
     return _replay_out(request)
 
 
@@ -272,11 +275,12 @@ class ReplayLoad:
 
     async def run(self, state, speed: float) -> None:
         try:
-            work = getattr(state, "costly", None)
+            work = state.costly
             parts = []
             for part, size in zip(self.parts, self.sizes):
                 if work is not None:
-                    parts.append(await work.run(load_part, part, timeout_s=REPLAY_PART_TIMEOUT_S, operator=True))
+                    parts.append(await work.run(load_part, part, timeout_s=REPLAY_PART_TIMEOUT_S, operator=True,
+                                                bulk=True))  # its own worker: margins never wait behind it
                 else:
                     parts.append(await run_in_threadpool(load_part, part))
                 self.done_bytes += size
@@ -309,11 +313,9 @@ inject_router = APIRouter(prefix="/api")
 
 
 @inject_router.post("/debug/inject", summary="Fault drill (serve --fault-injection only): break a sensor reading")
-def inject(body: InjectIn, request: Request) -> dict:
-    holder = request.app.state.source
-    live = holder.live
-    if holder.replay is not None or not hasattr(live, "inject_sensor_fault"):
-        raise NotSupported("faults can only be injected into the live built-in simulator")
+def inject(body: InjectIn, request: Request,
+           live: Simulated = Depends(needs(SIMULATED, "take an injected sensor fault"))) -> dict:
+    holder = source_holder(request)
     field = SENSOR_ALIASES.get(body.sensor, body.sensor)
     value = float(body.value)  # "nan" / "inf" / "-inf" parse as floats
     live.inject_sensor_fault(field, value, body.duration_s)

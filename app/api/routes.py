@@ -1,49 +1,56 @@
-"""HTTP routes: validate, call the FlightSource, return what it confirmed."""
+"""HTTP routes: call the FlightSource (through the SourceHolder), return what it confirmed.
+
+A command's answer is read from the source's snapshot after the command returns: every source
+returns once the snapshot carrying the change is published (app/live/source.py). Gain changes are
+validated by the source alone (the parameter spec: ParamError → 422). What only some sources can
+do comes through ``app.api.capabilities.needs`` (409 with the reason otherwise).
+"""
 from __future__ import annotations
 
 import dataclasses
 import json
-import time
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 
 from app import wind_spec
 from app.api.schemas import (CompensationIn, CompensationOut, GainsPatch, Health, LoopStats, ParamOut, PauseIn,
                              PauseOut, SpeedupIn, SpeedupOut, State, WindIn)
+from app.api.capabilities import holder, needs
 from app.api.state_json import state_dict
 from app.control.gain_change import take_outcome
-from app.control.params import PARAM_SPECS, ParamError, updated_gains
-from app.live.source import FlightSource, NotSupported, WindSettings
+from app.control.params import PARAM_SPECS, ParamError
+from app.live.capabilities import LOOP_TIMING, SIMULATED
+from app.live.holder import SourceHolder
+from app.live.source import LoopTiming, WindSettings
 
 router = APIRouter(prefix="/api")
 
 
-def _source(request: Request) -> FlightSource:
-    return request.app.state.source
+def _source(request: Request) -> SourceHolder:
+    return holder(request)
 
 
 @router.get("/health", response_model=Health,
             summary='Liveness, source and measured loop rate; "starting" (with the reason) until the loop runs')
 def health(request: Request) -> dict:
-    snap = _source(request).snapshot()
-    live = getattr(request.app.state, "live_source", None)
-    status_snap = live.snapshot() if live is not None else snap  # a replay shown: the live loop's state
+    source = _source(request)
+    snap = source.snapshot()
+    status_snap = source.live.snapshot()  # a replay shown: the live loop's state
     starting = status_snap.status == "starting"
     return {"status": "starting" if starting else "ok",
             "starting_reason": status_snap.starting_reason if starting else None,
             "source": snap.source, "loop_hz": snap.loop_hz, "speedup": status_snap.speedup,
-            "viser_port": getattr(request.app.state, "viser_port", None),
-            "baseline": _baseline(request)}
+            "viser_port": request.app.state.viser_port,
+            "baseline": _baseline(source), "capabilities": sorted(source.live_capabilities.names)}
 
 
-def _baseline(request: Request) -> dict | None:
+def _baseline(source: SourceHolder) -> dict | None:
     """What the compensation switch flies when off (app/live/baseline.py); None for a vehicle's own."""
-    live = getattr(request.app.state, "live_source", None) or _source(request)
-    baseline = getattr(live, "baseline", None)
-    return baseline.as_dict() if baseline is not None else None
+    sim = source.live_capabilities.get(SIMULATED)
+    return None if sim is None else sim.baseline.as_dict()
 
 
 @router.get("/state", response_model=State, summary="The latest flight state (deg, m, rad/s²)")
@@ -86,13 +93,11 @@ async def put_gains(request: Request) -> dict:
     if bools:  # (ParamSpec.check takes a bool as 0/1 for the 3D panel's switch; JSON true is not a number)
         raise ParamError(bools)
     source = _source(request)
-    updated_gains(source.snapshot().gains, changes)  # the spec decides, whatever the source: ParamError → 422
 
     def apply():
         take_outcome()  # noted per thread: nothing left from an earlier request in this one
         return source.set_gains(changes), take_outcome()
-    gains, outcome = await run_in_threadpool(apply)  # ParamError → 422 (errors.py)
-    await run_in_threadpool(fresh_snapshot, source)  # a GET /api/state after this answer shows the change
+    gains, outcome = await run_in_threadpool(apply)  # the source validates: ParamError → 422 (errors.py)
     headers = {}
     if outcome is not None:  # paced by the loop (app/control/gain_change.py GainChangeGovernor)
         headers = {"Gain-Change": outcome[0], "Gain-Change-Waited-Ms": f"{1e3 * outcome[1]:.0f}"}
@@ -102,8 +107,7 @@ async def put_gains(request: Request) -> dict:
 @router.put("/compensation", response_model=CompensationOut, summary="Disturbance compensation on/off")
 def put_compensation(body: CompensationIn, request: Request) -> dict:
     source = _source(request)
-    enabled = bool(source.set_compensation(body.enabled))
-    fresh_snapshot(source)  # a GET /api/state after this answer shows the change
+    enabled = bool(source.set_compensation(body.enabled))  # returns once the snapshot shows it
     return {"enabled": enabled}
 
 
@@ -113,64 +117,51 @@ def get_wind(request: Request) -> dict:
             "speed_max_m_s": wind_spec.WIND_SPEED_MAX_M_S, "gust_max_m_s": wind_spec.GUST_MAX_M_S}
 
 
-@router.put("/wind", summary="Simulator wind (409 for a real vehicle)")
+@router.put("/wind", summary="Simulator wind (409 for a real vehicle or a replay)",
+            dependencies=[Depends(needs(SIMULATED, "set the wind"))])
 def put_wind(body: WindIn, request: Request) -> dict:
     source = _source(request)
-    if source.source != "sim":
-        raise NotSupported(f"the wind of a {source.source} vehicle cannot be set")
     try:
         source.set_wind(WindSettings(speed_m_s=body.speed_m_s, gust_m_s=body.gust_m_s, from_deg=body.from_deg,
                                      model=body.model))
     except ValueError as exc:
         raise _body_error(str(exc), "value_error")
-    return fresh_snapshot(source).wind.to_api()
+    return source.snapshot().wind.to_api()
 
 
 @router.post("/reset", summary="Restart the flight (simulator: back to the hold point)")
 def reset(request: Request) -> dict:
     source = _source(request)
     source.reset()
-    return {"status": "reset", "t": fresh_snapshot(source).t_s}
+    return {"status": "reset", "t": source.snapshot().t_s}
 
 
 @router.post("/pause", response_model=PauseOut, summary="Pause or resume the simulation")
 def pause(body: PauseIn, request: Request) -> dict:
     source = _source(request)
     source.set_paused(body.paused)
-    return {"paused": fresh_snapshot(source).paused}
+    return {"paused": source.snapshot().paused}
 
 
 @router.put("/sim/speedup", response_model=SpeedupOut,
-            summary="The built-in simulator's pace: simulated seconds per real second, 1-10 (409 for a real vehicle)")
+            summary="The built-in simulator's pace: simulated seconds per real second, 1-10 (409 for a real vehicle)",
+            dependencies=[Depends(needs(SIMULATED, "fly faster than real time", live_only=False))])
 def put_speedup(body: SpeedupIn, request: Request) -> dict:
     source = _source(request)
-    speedup = source.set_speedup(body.speedup)  # NotSupported → 409
-    snap = fresh_snapshot(source)
+    speedup = source.set_speedup(body.speedup)
+    snap = source.live.snapshot()
     return {"speedup": speedup, "sim_time_s": snap.t_s, "real_time_s": snap.real_time_s}
 
 
 @router.get("/debug/loop", response_model=LoopStats, summary="Loop timing: rate, ticks, overruns, lateness percentiles")
-def debug_loop(request: Request, last: int = Query(5000, ge=10, le=1_000_000, description="ticks to use")) -> dict:
-    source = _source(request)
-    lateness = getattr(source, "lateness_s", None)
-    if lateness is None:
-        raise NotSupported(f"a {source.source} source has no loop timing")
-    samples = _copy_tail(lateness, last)
-    return {"source": source.source, "loop_hz": source.snapshot().loop_hz, "ticks": int(getattr(source, "ticks", 0)),
-            "overruns": int(getattr(source, "overruns", 0)), "samples": len(samples),
-            "lateness_ms": percentiles_ms(samples), "speedup": source.snapshot().speedup}
-
-
-def fresh_snapshot(source: FlightSource, timeout_s: float = 0.5):
-    """The first snapshot published after now: it reflects every command the source has confirmed."""
-    before = source.snapshot()
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        snap = source.snapshot()
-        if snap is not before:
-            return snap
-        time.sleep(0.002)
-    return source.snapshot()
+def debug_loop(timing: Annotated[LoopTiming, Depends(needs(LOOP_TIMING, "report its loop timing", live_only=False))],
+               request: Request, last: int = Query(5000, ge=10, le=1_000_000, description="ticks to use")) -> dict:
+    live = _source(request).live  # the live loop's timing, a replay shown or not
+    samples = _copy_tail(timing.lateness_s, last)
+    snap = live.snapshot()
+    return {"source": live.source, "loop_hz": snap.loop_hz, "ticks": int(timing.ticks),
+            "overruns": int(timing.overruns), "samples": len(samples),
+            "lateness_ms": percentiles_ms(samples), "speedup": snap.speedup}
 
 
 def _copy_tail(values, n: int) -> list[float]:
@@ -184,10 +175,14 @@ def _copy_tail(values, n: int) -> list[float]:
 
 
 def percentiles_ms(samples_s: list[float]) -> dict[str, float]:
+    """p50/p90/p99/p99.9/max (ms). numpy's sort lets go of the GIL (a sorted() of the loop's
+    20 000 samples held it ~2.5 ms: a late tick for every anonymous GET /api/debug/loop)."""
     if not samples_s:
         return {}
-    s = sorted(samples_s)
+    import numpy as np
+
+    s = np.sort(np.asarray(samples_s, dtype=float))
 
     def q(p: float) -> float:
-        return s[min(len(s) - 1, int(p * len(s)))] * 1000.0
-    return {"p50": q(0.50), "p90": q(0.90), "p99": q(0.99), "p999": q(0.999), "max": s[-1] * 1000.0}
+        return float(s[min(len(s) - 1, int(p * len(s)))]) * 1000.0
+    return {"p50": q(0.50), "p90": q(0.90), "p99": q(0.99), "p999": q(0.999), "max": float(s[-1]) * 1000.0}

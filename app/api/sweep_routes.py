@@ -20,7 +20,7 @@ router = APIRouter(prefix="/api")
 
 
 def _dir(request: Request) -> Path | None:
-    return getattr(request.app.state, "sweep_dir", None)
+    return request.app.state.sweep_dir  # set once in app/server.py (None: no folder)
 
 
 def sweep_summary(sweep_dir: Path | None) -> dict:

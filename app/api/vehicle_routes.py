@@ -1,7 +1,8 @@
 """Vehicle actions for a MAVLink vehicle: arm/disarm, flight mode, takeoff, land, return to launch,
 and the modes the vehicle's autopilot has.
 
-They exist only on a MAVLink link (the built-in simulator is always armed and flying → 409)
+They exist only on a MAVLink link (the built-in simulator is always armed and flying → 409, as
+while a replay is shown: the ``vehicle_actions`` / ``airframe`` capabilities, app/api/capabilities.py)
 and, like every mutating route, need the operator token (app/auth.py middleware). Each is done
 the way the followed autopilot (PX4 or ArduPilot, from its HEARTBEAT) needs it — see
 ``app.vehicles.mavlink_link.actions``. A bad request (unknown mode name, a NaN / negative /
@@ -19,14 +20,16 @@ QGroundControl does) and says so in ``note``.
 """
 from __future__ import annotations
 
-from typing import Optional
+from typing import Annotated, Optional
 
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
-from app.live.source import NotSupported
+from app.api.capabilities import holder, needs
+from app.live.capabilities import AIRFRAME, VEHICLE_ACTIONS
+from app.live.source import AirframeProfile, VehicleActions
 from app.vehicles import modes
 from app.vehicles.mavlink_link.actions import TAKEOFF_DEFAULT_M, TAKEOFF_MAX_M, TAKEOFF_MIN_M, Refused
 from app.vehicles.mavlink_link.airframe_profile import profile_model
@@ -69,28 +72,21 @@ class ModesOut(BaseModel):
     takeoff_mode: Optional[str] = Field(description="the mode a takeoff needs (ArduPilot GUIDED); null: any")
 
 
-def _vehicle(request: Request):
-    holder = request.app.state.source
-    if getattr(holder, "replay", None) is not None:
-        raise NotSupported("a replay is read-only: go back to live to command the vehicle")
-    vehicle = holder.live
-    if not hasattr(vehicle, "arm"):
-        raise NotSupported("the built-in simulator is always armed and flying; arm, mode, takeoff and land "
-                           "are actions of a MAVLink vehicle (serve --source mavlink)")
-    return holder, vehicle
+Vehicle = Annotated[VehicleActions, Depends(needs(VEHICLE_ACTIONS, "arm, change mode, take off or land"))]
+Airframe = Annotated[AirframeProfile, Depends(needs(AIRFRAME, "take an airframe profile"))]
 
 
-async def _act(request: Request, what: str, new, call, *args) -> dict:
-    holder, vehicle = _vehicle(request)
+async def _act(request: Request, vehicle: VehicleActions, what: str, new, call, *args) -> dict:
+    journal = holder(request)
     try:
         result = await run_in_threadpool(call, *args)  # SourceUnavailable → 503
     except ValueError as exc:  # e.g. an unknown mode name: nothing was sent
-        holder.note(what, None, {"requested": new, "accepted": False, "reason": str(exc)})
+        journal.note(what, None, {"requested": new, "accepted": False, "reason": str(exc)})
         raise HTTPException(422, str(exc)) from None
     except Refused as exc:
-        holder.note(what, None, {"requested": new, "accepted": False, "reason": str(exc)})
+        journal.note(what, None, {"requested": new, "accepted": False, "reason": str(exc)})
         raise HTTPException(409, str(exc)) from None
-    holder.note(what, None, {"requested": new, "accepted": True, "confirmed": result.confirmed,
+    journal.note(what, None, {"requested": new, "accepted": True, "confirmed": result.confirmed,
                              "acknowledged": result.acknowledged})
     after = vehicle.snapshot()
     body = {"accepted": True, "acknowledged": result.acknowledged, "confirmed": result.confirmed,
@@ -101,14 +97,12 @@ async def _act(request: Request, what: str, new, call, *args) -> dict:
 
 
 @router.post("/arm", response_model=ActionOut, summary="Arm or disarm the MAVLink vehicle")
-async def arm(body: ArmIn, request: Request) -> dict:
-    _, vehicle = _vehicle(request)
-    return await _act(request, "armed", body.armed, vehicle.arm if body.armed else vehicle.disarm, body.force)
+async def arm(body: ArmIn, request: Request, vehicle: Vehicle) -> dict:
+    return await _act(request, vehicle, "armed", body.armed, vehicle.arm if body.armed else vehicle.disarm, body.force)
 
 
 @router.get("/modes", response_model=ModesOut, summary="The flight modes of the vehicle's autopilot")
-def get_modes(request: Request) -> dict:
-    _, vehicle = _vehicle(request)
+def get_modes(vehicle: Vehicle) -> dict:
     kind = vehicle.autopilot_kind
     snap = vehicle.snapshot()
     return {"autopilot": kind, "modes": modes.mode_names(kind), "current": snap.mode if kind else None,
@@ -116,28 +110,24 @@ def get_modes(request: Request) -> dict:
 
 
 @router.put("/mode", response_model=ActionOut, summary="Set the flight mode (the autopilot's own names)")
-async def mode(body: ModeIn, request: Request) -> dict:
-    _, vehicle = _vehicle(request)
-    return await _act(request, "mode", body.mode, vehicle.set_mode, body.mode)
+async def mode(body: ModeIn, request: Request, vehicle: Vehicle) -> dict:
+    return await _act(request, vehicle, "mode", body.mode, vehicle.set_mode, body.mode)
 
 
 @router.post("/takeoff", response_model=ActionOut, summary="Take off to altitude_m above home (default 10 m)")
-async def takeoff(request: Request, body: Optional[TakeoffIn] = None) -> dict:
-    _, vehicle = _vehicle(request)
+async def takeoff(request: Request, vehicle: Vehicle, body: Optional[TakeoffIn] = None) -> dict:
     alt = (body or TakeoffIn()).altitude_m
-    return await _act(request, "takeoff", alt, vehicle.takeoff, alt)
+    return await _act(request, vehicle, "takeoff", alt, vehicle.takeoff, alt)
 
 
 @router.post("/land", response_model=ActionOut, summary="Land where the vehicle is")
-async def land(request: Request) -> dict:
-    _, vehicle = _vehicle(request)
-    return await _act(request, "land", True, vehicle.land)
+async def land(request: Request, vehicle: Vehicle) -> dict:
+    return await _act(request, vehicle, "land", True, vehicle.land)
 
 
 @router.post("/rtl", response_model=ActionOut, summary="Return to launch (home) and land there")
-async def rtl(request: Request) -> dict:
-    _, vehicle = _vehicle(request)
-    return await _act(request, "rtl", True, vehicle.return_to_launch)
+async def rtl(request: Request, vehicle: Vehicle) -> dict:
+    return await _act(request, vehicle, "rtl", True, vehicle.return_to_launch)
 
 
 class AirframeIn(BaseModel):
@@ -151,16 +141,8 @@ class AirframeIn(BaseModel):
     drag_scale: Optional[float] = Field(None, allow_inf_nan=False, description="every drag coefficient × this")
 
 
-def _airframe_source(request: Request):
-    _, vehicle = _vehicle(request)
-    if not hasattr(vehicle, "set_airframe"):
-        raise NotSupported("this source has no ground-side wind estimate to give an airframe to")
-    return vehicle
-
-
 @router.put("/airframe", summary="The flown airframe's mass and drag, for the ground-side wind estimate")
-def put_airframe(body: AirframeIn, request: Request) -> dict:
-    vehicle = _airframe_source(request)
+def put_airframe(body: AirframeIn, vehicle: Airframe) -> dict:
     try:
         model = profile_model({k: v for k, v in body.model_dump().items() if v is not None})
     except ValueError as exc:
@@ -170,7 +152,6 @@ def put_airframe(body: AirframeIn, request: Request) -> dict:
 
 
 @router.delete("/airframe", summary="Forget the airframe profile: the drag is identified in flight again")
-def delete_airframe(request: Request) -> dict:
-    vehicle = _airframe_source(request)
+def delete_airframe(vehicle: Airframe) -> dict:
     vehicle.set_airframe(None)
     return {"calibration": vehicle.ground_wind.calibration.to_api()}

@@ -7,20 +7,25 @@ source (simulator or MAVLink) or, while a recorded flight is replayed, to a read
 (the flight recorder's events) with who did it and the old → new value, whether it came from
 the HTTP API or the viser panel. *Who* is taken from ``actor``, a context variable the caller
 sets (``with acting_as("operator@10.0.0.7"):``); FastAPI copies it into its worker threads.
+
+What the live source can do beyond ``FlightSource`` is resolved once, when it is installed here
+(``live_capabilities``, app/live/capabilities.py); ``need`` hands a capability out or refuses with
+the reason (a replay being shown refuses every live-only one: it is read-only).
 """
 from __future__ import annotations
 
 import contextlib
 import contextvars
 import dataclasses
-import inspect
 import logging
 import threading
 from typing import Any, Callable, Iterator, Mapping, Optional
 
 from app.control.params import Gains
+from app.live.capabilities import MISSIONS, SIMULATED, Capabilities, Capability, T, refusal
 from app.live.snapshot import Snapshot
 from app.live.source import FlightSource, NotSupported, WindSettings
+from app.survey.live_status import MissionPhoto, MissionStatus
 
 log = logging.getLogger(__name__)
 actor: contextvars.ContextVar[str] = contextvars.ContextVar("gustguard_actor", default="operator@local")
@@ -47,8 +52,10 @@ class SourceHolder:
 
     def __init__(self, live: FlightSource, journal: Journal | None = None) -> None:
         self.live = live
+        self.live_capabilities = Capabilities.of(live)  # resolved once, here
         self.replay = None  # a ReplaySource while one is shown
         self.replay_name: Optional[str] = None
+        self.replay_load: Any = None  # the latest load of a recording to show (app/api/ops.py ReplayLoad), if any
         self._journal = journal
         self._lock = threading.Lock()
 
@@ -62,11 +69,12 @@ class SourceHolder:
     def source(self) -> str:
         return self.active.source
 
-    def __getattr__(self, name: str):
-        # loop timing (lateness_s, ticks, overruns), add_listener, vehicle actions: the live source's
-        if name in ("live", "replay", "replay_name", "_journal", "_lock"):
-            raise AttributeError(name)
-        return getattr(self.live, name)
+    def need(self, cap: Capability[T], action: str, live_only: bool = True) -> T:
+        """The live source as ``cap``'s Protocol; NotSupported with the reason when it lacks it or,
+        for a ``live_only`` action, while a replay is shown."""
+        if live_only and self.replay is not None:
+            raise refusal(action, "replay")
+        return self.live_capabilities.need(cap, action)
 
     def start_replay(self, replay, name: str) -> None:
         """Show ``replay`` (a started ReplaySource) instead of the live flight."""
@@ -132,9 +140,10 @@ class SourceHolder:
         return confirmed
 
     def set_wind(self, wind: WindSettings) -> None:
-        src = self.active
-        before = _wind_dict(src.snapshot())
-        src.set_wind(wind)
+        """The built-in simulator's wind (ValueError on bad values)."""
+        sim = self.need(SIMULATED, "set the wind")
+        before = _wind_dict(sim.snapshot())
+        sim.set_wind(wind)
         self.note("wind", before, dataclasses.asdict(wind))
 
     def reset(self) -> None:
@@ -152,57 +161,53 @@ class SourceHolder:
     def set_speedup(self, speedup: float) -> float:
         """The built-in simulator's pace (simulated seconds per real second; ValueError out of
         range); NotSupported for a source that flies in real time only (a MAVLink vehicle)."""
-        fn = getattr(self.live, "set_speedup", None)
-        if not callable(fn):
-            raise NotSupported(f"a {self.live.source} source flies in real time: only the built-in "
-                               f"simulator has a speed-up")
-        before = self.live.snapshot().speedup
-        now = fn(speedup)
+        sim = self.need(SIMULATED, "fly faster than real time", live_only=False)
+        before = sim.snapshot().speedup
+        now = sim.set_speedup(speedup)
         self.note("speedup", before, now)
         return now
 
     # -- the live survey (app/survey/live_status.py) ------------------------------------------
-    def _mission_source(self, action: str) -> FlightSource:
-        if self.replay is not None:
-            raise NotSupported(f"a replay is read-only: stop it to {action} a live survey")
-        if not callable(getattr(self.live, "start_mission", None)):
-            raise NotSupported(f"this flight source ({self.live.source}) cannot fly a survey")
-        return self.live
-
-    def start_mission(self, plan, end_action: str = "hold", config=None, without_photos: bool = False):
-        """Start the live survey on the live source (MissionBusy while one is active);
-        ``config`` (the plan's SurveyConfig) and ``without_photos`` (the operator confirmed a survey
-        without a camera) go to a source that takes them."""
-        src = self._mission_source("start")
+    def start_mission(self, plan, end_action: str = "hold", config=None, without_photos: bool = False) -> MissionStatus:
+        """Start the live survey on the live source (MissionBusy while one is active); ``config``
+        is the plan's SurveyConfig (the simulator flies from it), ``without_photos`` the operator's
+        confirmation of a survey without a camera."""
+        src = self.need(MISSIONS, "fly a survey")
+        sim = self.live_capabilities.get(SIMULATED)
         before = self.mission_status().to_api()["state"]
-        kwargs = {}
-        takes = inspect.signature(src.start_mission).parameters
-        if config is not None and "config" in takes:
-            kwargs["config"] = config
-        if without_photos and "without_photos" in takes:
-            kwargs["without_photos"] = True
-        status = src.start_mission(plan, end_action, **kwargs)
+        if sim is not None:
+            status = sim.start_mission(plan, end_action, config, without_photos)
+        else:
+            status = src.start_mission(plan, end_action, without_photos)
         self.note("mission_start", {"state": before},
                   {"state": status.state, "lines": status.lines, "photos_planned": status.photos_planned,
                    "end_action": status.end_action})
         return status
 
-    def abort_mission(self):
-        src = self._mission_source("abort")
+    def abort_mission(self) -> MissionStatus:
+        src = self.need(MISSIONS, "abort a survey")
         before = self.mission_status()
         status = src.abort_mission()
         self.note("mission_abort", before.to_api(), status.to_api())
         return status
 
-    def mission_photos(self, since_index: int = 0):
-        fn = getattr(self.live, "mission_photos", None)
-        return [] if fn is None else fn(since_index)
+    def mission_photos(self, since_index: int = 0) -> list[MissionPhoto]:
+        src = self.live_capabilities.get(MISSIONS)
+        return [] if src is None else src.mission_photos(since_index)
 
-    def mission_status(self):
-        """The live source's mission (now where it can tell, else its snapshot's; idle if it never flew one)."""
-        from app.survey.live_status import MissionStatus
-        now = getattr(self.live, "mission_status", None)
-        if callable(now):
-            return now()
-        m = self.live.snapshot().mission
-        return MissionStatus() if m is None else m
+    def mission_status(self) -> MissionStatus:
+        """The live source's mission now (idle for a source that flies none)."""
+        src = self.live_capabilities.get(MISSIONS)
+        return MissionStatus() if src is None else src.mission_status()
+
+    def mission_detail(self) -> dict:
+        """The simulated survey's per-line summary and quality report (empty for a vehicle, which flies
+        its mission on board, and for a source that flies none)."""
+        sim = self.live_capabilities.get(SIMULATED)
+        return {"lines_summary": [], "report": None} if sim is None else sim.mission_detail()
+
+    @property
+    def live_mission(self):
+        """The built-in simulator's LiveMission flown last (the 3D view draws its track and photos); None else."""
+        sim = self.live_capabilities.get(SIMULATED)
+        return None if sim is None else sim.live_mission

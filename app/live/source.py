@@ -82,6 +82,11 @@ class Simulated(Protocol):
     def inject_sensor_fault(self, field: str, value: float, duration_s: float = 0.05) -> None: ...
     # a survey's terrain and check points built elsewhere (app/survey/mission_ground.py): start_mission uses them
     def use_mission_ground(self, config: object, plan: object, terrain: object, checks: object) -> None: ...
+    # the simulated survey (with Missions): flown from its SurveyConfig (shutter lag, seed, pixel noise, check
+    # points); its per-line summary and quality report (None until done), its time flown and planned
+    def start_mission(self, plan: object, end_action: str = "hold", config: object = None,
+                      without_photos: bool = False) -> MissionStatus: ...
+    def mission_detail(self) -> dict: ...
 
 
 class ActionOutcome(Protocol):
@@ -130,15 +135,14 @@ class AirframeProfile(Protocol):
 @runtime_checkable
 class Missions(Protocol):
     """The live survey (app/survey/live_status.py): MissionBusy while one is active; ``plan`` is an
-    ``app.survey.planner.SurveyPlan``, ``config`` the SurveyConfig it was planned from, ``without_photos``
-    the operator's confirmation of a survey without a camera (a source that always has one ignores it)."""
+    ``app.survey.planner.SurveyPlan``, ``without_photos`` the operator's confirmation of a survey without a
+    camera (the simulator, which always has one, ignores it). The simulator also takes the plan's
+    SurveyConfig and reports a per-line summary (``Simulated``); a vehicle flies the mission on board."""
 
-    def start_mission(self, plan: object, end_action: str = "hold", *, config: object = None,
-                      without_photos: bool = False) -> MissionStatus: ...
+    def start_mission(self, plan: object, end_action: str = "hold", without_photos: bool = False) -> MissionStatus: ...
     def abort_mission(self) -> MissionStatus: ...  # hold where it is
     def mission_status(self) -> MissionStatus: ...  # now, not the last snapshot's
     def mission_photos(self, since_index: int = 0) -> list[MissionPhoto]: ...
-    def mission_detail(self) -> dict: ...  # lines_summary, report (None until done), and what else it knows
 
 
 @runtime_checkable
