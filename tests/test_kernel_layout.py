@@ -29,13 +29,12 @@ CONTROL_KERNELS = ("app.control.kernels.tick", "app.control.kernels.tick_lanes",
                    "app.control.kernels.observer", "app.control.kernels.indi", "app.control.kernels.euler",
                    "app.control.kernels.mixing", "app.control.kernels.fades", "app.control.kernels.wind_force")
 KERNEL_MODULES = (*CONTROL_KERNELS, "app.headless.hover_loop", "app.headless.lanes_loop", "app.survey.segment_profile",
-                  "sim.rigid_body", "sim.sensors", "sim.dryden", "sim.sines", "sim.wind_series")
+                  "app.survey.mission_loop", "sim.rigid_body", "sim.sensors", "sim.dryden", "sim.sines",
+                  "sim.wind_series")
 # modules with compiled code this check leaves out, and why
 NOT_CHECKED = {
     "sim.lane_math": "its c[k] are the coefficients of z^k of a polynomial, not a layout array",
     "app.metrics": "its totals[0..3] are a sum's four running totals (sample i into total i mod 4)",
-    "app.survey.mission_loop": "still indexes the body state, its track and trigger rows and its result by number "
-                               "(state[6], row[0], tr[19], out[8]): to be named as hover_loop's are",
 }
 # the modules that declare layouts, and the prefix of each table's constants in its module: every
 # module-level int of that prefix must come from the table
@@ -48,6 +47,8 @@ DECLARED = {
     "sim.sines": {"SINE_ROW": "SN_", "AXES": "AX_"},
     "sim.wind_series": {"WIND": "WIND_"},
     "app.headless.hover_loop": {"RECORD": "R_", "LEAN": "L_", "WIND_SAMPLE": "WS_", "ALERT": "A_"},
+    "app.survey.mission_loop": {"SEGMENT": "SG_", "LINE": "LN_", "TRIGGER": "TR_", "EXPOSURE": "EX_", "MOTION": "MO_",
+                                "TRACK": "TK_", "COUNTS": "OUT_"},
 }
 COMPILED_DECORATORS = {"kernel", "njit", "jit", "compiled"}
 
@@ -306,3 +307,13 @@ def test_every_slot_tick_branches_on_is_a_condition_of_the_common_path():
             assert guarded or not inside & OFF_THE_COMMON_PATH, ast.unparse(node.test)
     top_level = set().union(*(_calls(s) for s in tick.body if not isinstance(s, ast.If)))
     assert not top_level & OFF_THE_COMMON_PATH, top_level & OFF_THE_COMMON_PATH
+
+
+def test_the_survey_loops_rows_have_the_column_names_their_readers_use():
+    """The compiled survey loop writes its track and motion rows by its TRACK and MOTION tables; the
+    flight's result is read by column name (MissionResult.track_column, rolling_shutter.MOTION_COLUMNS)."""
+    from app.survey import mission, mission_loop, rolling_shutter
+
+    assert mission.TRACK_COLUMNS is mission_loop.TRACK_COLUMNS and len(mission.TRACK_COLUMNS) == mission_loop.N_TK
+    assert mission_loop.PHOTO_MOTION_COLUMNS == rolling_shutter.MOTION_COLUMNS
+    assert mission_loop.TRACK_COLUMNS[mission_loop.TK_P_RAD_S] == "p_rad_s"

@@ -42,6 +42,7 @@ from app.vehicles.sim_vehicle import SimVehicle
 
 from .camera import Photo
 from .camera_trigger import ExposureRecord, SurveyCamera, line_unit
+from .mission_loop import TRACK_COLUMNS
 from .mission_ticks import PerTickMission
 from .planner import SurveyPlan
 from .segment_profile import segment_reference, trapezoid
@@ -51,10 +52,8 @@ __all__ = ["MissionConfig", "Segment", "Trajectory", "build_trajectory", "Exposu
 
 TWO_PI = 2.0 * math.pi
 
-#: Columns of ``MissionResult.track`` (one row per track sample).
-TRACK_COLUMNS = ("t_s", "true_n_m", "true_e_m", "true_d_m", "nav_n_m", "nav_e_m", "nav_d_m",
-                 "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
-                 "wind_n_m_s", "wind_e_m_s", "wind_d_m_s", "sp_n_m", "sp_e_m", "sp_d_m", "segment")
+# TRACK_COLUMNS (imported above): the columns of ``MissionResult.track`` (one row per track sample), the
+# names of the compiled loop's TRACK table (app/survey/mission_loop.py), by which both loops write a row
 
 
 def _check(name: str, value: float, lo: float, hi: float = math.inf, lo_open: bool = False) -> float:
@@ -309,7 +308,7 @@ def fly_mission(plan: SurveyPlan, vehicle: SimVehicle, config: MissionConfig | N
         fc.setpoint = Setpoint(mode="position", position_ned_m=tuple(traj.start_ned),
                                velocity_ned_m_s=(0.0, 0.0, 0.0), yaw_rad=traj.start_yaw_rad)
         flown = fly_compiled(plan.lines, [line_unit(plan, k) for k in range(len(plan.lines))], vehicle, config,
-                             traj, cam.per_line, cam.lags, len(TRACK_COLUMNS))
+                             traj, cam.per_line, cam.lags)
         if flown is not None:
             return MissionResult(flown.photos, [ExposureRecord(*fields) for fields in flown.exposures], flown.missed,
                                  flown.track, traj, flown.ticks * dt, flown.wall_s, flown.ticks, rate,

@@ -9,6 +9,11 @@ noise drawn beforehand; the Photos, the exposure records and the missed triggers
 from what the loop records (``CompiledMission``, which ``fly_mission`` makes its result of: this
 module does not import ``mission``). ``fly_compiled`` returns None when the plant or the wind needs
 the per-tick loop (sensor delay, a wind model the loop does not know).
+
+Every array the loop reads or writes is addressed by name: the body state and the measurement by
+``sim``'s and the controller's tables, its own rows (segments, lines, trigger and exposure records,
+motion and track rows, the counts it returns) by the tables below (``sim.slots.Layout``); the track's
+and Photo.motion's column names come from the same tables (``TRACK_COLUMNS``, ``PHOTO_MOTION_COLUMNS``).
 """
 from __future__ import annotations
 
@@ -20,7 +25,11 @@ import numpy as np
 from numba import njit
 from sim import rigid_body as rb
 from sim.kernel import kernel
+from sim.rigid_body import (B_PD, B_PE, B_PN, B_QW, B_QX, B_QY, B_QZ, B_VD, B_VE, B_VN, B_WX, B_WY, B_WZ, N_MOTORS,
+                            N_STATE)
 from sim.sensors import sensors_measure
+from sim.slots import Layout
+from sim.wind_series import WIND_D, WIND_E, WIND_N
 
 from app.control.faults import record_events
 from app.control.kernels.layout import M_PD, M_PE, M_PITCH, M_PN, M_ROLL, M_YAW, N_M, S_MODE, S_POS, S_VEL, S_YAW
@@ -28,16 +37,86 @@ from app.control.kernels.tick import tick
 from app.headless import hover_loop
 from app.survey.segment_profile import segment_reference
 
-# segment columns
-(SG_T0, SG_T1, SG_P0N, SG_P0E, SG_P0D, SG_UN, SG_UE, SG_UD, SG_L, SG_ACC, SG_VPK, SG_TACC, SG_T, SG_YAW0, SG_DYAW,
- SG_IS_LINE, SG_LINE) = range(17)
-N_SG = 17
-# trigger record columns: tick, trigger index, line, t, s_nav, nav pos (3), nav att (3), due tick
-TR_K, TR_IDX, TR_LINE, TR_T, TR_SNAV, TR_POS, TR_ATT, TR_DUE = 0, 1, 2, 3, 4, 5, 8, 11
-N_TR = 12
-# exposure record columns: trigger record row, tick, t, state (13)
-EX_TRIGGER, EX_K, EX_T, EX_STATE = 0, 1, 2, 3
-N_EX = 16
+
+def _columns(layout: Layout, prefix: str) -> tuple[str, ...]:
+    """The name of every slot of ``layout`` in order (a field's parts, else the field), lower case,
+    without ``prefix``: a table's column names for the code that reads its rows by name."""
+    names = [n for f in layout.fields for n in (f.parts or (f.name,))]
+    return tuple(n[len(prefix):].lower() for n in names)
+
+
+# a segment row: one of Trajectory.segments as the loop reads it
+SEGMENT = Layout("survey segment row")
+SG_T0, SG_T1 = SEGMENT.slots("SG_T0", "SG_T1")  # start, end (s)
+SG_P0 = SEGMENT.slot("SG_P0", parts=("SG_P0N", "SG_P0E", "SG_P0D"))  # start point NED (m)
+SG_U = SEGMENT.slot("SG_U", parts=("SG_UN", "SG_UE", "SG_UD"))  # unit direction NED
+# length (m), acceleration (m/s²), peak speed (m/s), time accelerating (s), duration (s), start yaw and
+# yaw turn (rad), 1.0 on a survey line, the line's index
+SG_L, SG_ACC, SG_VPK, SG_TACC, SG_T, SG_YAW0, SG_DYAW, SG_IS_LINE, SG_LINE = SEGMENT.slots(
+    "SG_L", "SG_ACC", "SG_VPK", "SG_TACC", "SG_T", "SG_YAW0", "SG_DYAW", "SG_IS_LINE", "SG_LINE")
+SG_P0N, SG_P0E, SG_P0D = SEGMENT.parts("SG_P0")
+SG_UN, SG_UE, SG_UD = SEGMENT.parts("SG_U")
+N_SG = SEGMENT.size
+# a line row (the line's start, its unit direction): north, east
+LINE = Layout("survey line row")
+LN_N, LN_E = LINE.slots("LN_N", "LN_E")
+N_LN = LINE.size
+# a trigger record: tick, trigger index, line, t (s), along-line distance of the navigation solution (m),
+# the logged pose (navigation position NED, m; attitude, rad), the tick its exposure is due
+TRIGGER = Layout("trigger record row")
+TR_K, TR_IDX, TR_LINE, TR_T, TR_SNAV = TRIGGER.slots("TR_K", "TR_IDX", "TR_LINE", "TR_T", "TR_SNAV")
+TR_POS = TRIGGER.slot("TR_POS", parts=("TR_PN", "TR_PE", "TR_PD"))
+TR_ATT = TRIGGER.slot("TR_ATT", parts=("TR_ROLL", "TR_PITCH", "TR_YAW"))
+TR_DUE = TRIGGER.slot("TR_DUE")
+TR_PN, TR_PE, TR_PD = TRIGGER.parts("TR_POS")
+TR_ROLL, TR_PITCH, TR_YAW = TRIGGER.parts("TR_ATT")
+N_TR = TRIGGER.size
+# an exposure record: its trigger record's row, tick, t (s), the TRUE rigid-body state of that instant
+EXPOSURE = Layout("exposure record row")
+EX_TRIGGER, EX_K, EX_T = EXPOSURE.slots("EX_TRIGGER", "EX_K", "EX_T")
+EX_STATE = EXPOSURE.slot("EX_STATE", record=rb.BODY)
+N_EX = EXPOSURE.size
+# a motion row: the tick, then a row of Photo.motion (rolling_shutter.MOTION_COLUMNS: time, TRUE position,
+# quaternion, body rates, the gimbal's residual tilt)
+MOTION = Layout("motion row")
+MO_K, MO_T_S = MOTION.slots("MO_K", "MO_T_S")
+MO_POS = MOTION.slot("MO_POS", parts=("MO_N_M", "MO_E_M", "MO_D_M"))
+MO_QUAT = MOTION.slot("MO_QUAT", parts=("MO_QW", "MO_QX", "MO_QY", "MO_QZ"))
+MO_RATE = MOTION.slot("MO_RATE", parts=("MO_P_RAD_S", "MO_Q_RAD_S", "MO_R_RAD_S"))
+MO_GIMBAL = MOTION.slot("MO_GIMBAL", parts=("MO_GIMBAL_ROLL_RAD", "MO_GIMBAL_PITCH_RAD"))
+MO_N_M, MO_E_M, MO_D_M = MOTION.parts("MO_POS")
+MO_QW, MO_QX, MO_QY, MO_QZ = MOTION.parts("MO_QUAT")
+MO_P_RAD_S, MO_Q_RAD_S, MO_R_RAD_S = MOTION.parts("MO_RATE")
+MO_GIMBAL_ROLL_RAD, MO_GIMBAL_PITCH_RAD = MOTION.parts("MO_GIMBAL")
+N_MO = MOTION.size
+PHOTO_MOTION_COLUMNS = _columns(MOTION, "MO_")[MO_T_S:]  # Photo.motion's columns, as the loop writes them
+# a track row (MissionResult.track, its column names TRACK_COLUMNS): t (s), TRUE and navigation position
+# NED (m), TRUE attitude (rad) and body rates (rad/s), the wind (m/s), the setpoint's position (m), the segment
+TRACK = Layout("survey track row")
+TK_T_S = TRACK.slot("TK_T_S")
+TK_TRUE = TRACK.slot("TK_TRUE", parts=("TK_TRUE_N_M", "TK_TRUE_E_M", "TK_TRUE_D_M"))
+TK_NAV = TRACK.slot("TK_NAV", parts=("TK_NAV_N_M", "TK_NAV_E_M", "TK_NAV_D_M"))
+TK_EULER = TRACK.slot("TK_EULER", parts=("TK_ROLL_RAD", "TK_PITCH_RAD", "TK_YAW_RAD"))
+TK_RATE = TRACK.slot("TK_RATE", parts=("TK_P_RAD_S", "TK_Q_RAD_S", "TK_R_RAD_S"))
+TK_WIND = TRACK.slot("TK_WIND", parts=("TK_WIND_N_M_S", "TK_WIND_E_M_S", "TK_WIND_D_M_S"))
+TK_SP = TRACK.slot("TK_SP", parts=("TK_SP_N_M", "TK_SP_E_M", "TK_SP_D_M"))
+TK_SEGMENT = TRACK.slot("TK_SEGMENT")
+TK_TRUE_N_M, TK_TRUE_E_M, TK_TRUE_D_M = TRACK.parts("TK_TRUE")
+TK_NAV_N_M, TK_NAV_E_M, TK_NAV_D_M = TRACK.parts("TK_NAV")
+TK_ROLL_RAD, TK_PITCH_RAD, TK_YAW_RAD = TRACK.parts("TK_EULER")
+TK_P_RAD_S, TK_Q_RAD_S, TK_R_RAD_S = TRACK.parts("TK_RATE")
+TK_WIND_N_M_S, TK_WIND_E_M_S, TK_WIND_D_M_S = TRACK.parts("TK_WIND")
+TK_SP_N_M, TK_SP_E_M, TK_SP_D_M = TRACK.parts("TK_SP")
+N_TK = TRACK.size
+TRACK_COLUMNS = _columns(TRACK, "TK_")
+# what the loop returns in ``out``: the counts of tracks, triggers, exposures, motion rows, missed triggers
+# and alert events (all of them, even past the room in ``alerts``), the last camera line and its next
+# trigger, 1 if the triggers or the missed ones found no room (the flight stopped there)
+COUNTS = Layout("survey loop counts")
+OUT_TRACK, OUT_TRIGGERS, OUT_EXPOSURES, OUT_MOTION, OUT_MISSED, OUT_ALERTS = COUNTS.slots(
+    "OUT_TRACK", "OUT_TRIGGERS", "OUT_EXPOSURES", "OUT_MOTION", "OUT_MISSED", "OUT_ALERTS")
+OUT_CAM_LINE, OUT_CAM_NEXT, OUT_FULL = COUNTS.slots("OUT_CAM_LINE", "OUT_CAM_NEXT", "OUT_FULL")
+N_OUT = COUNTS.size
 TRIGGER_ROOM_VISITS = 4  # the trigger records have room for this many visits of every line
 
 
@@ -45,14 +124,13 @@ TRIGGER_ROOM_VISITS = 4  # the trigger records have room for this many visits of
 def mission_loop(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
                  wind_noise, dryden, thrust_gain, dt, n_ticks, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
                  track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out):
-    """Fly n_ticks (see the module docstring). ``out`` receives the counts: tracks, triggers,
-    exposures, motion rows, missed, alert events (all of them, even past the room in ``alerts``), the
-    last camera line and its next trigger, and 1 if the triggers or the missed ones found no room (the
-    flight stopped there)."""
+    """Fly n_ticks (see the module docstring); rows of ``segs``, ``line_a``/``line_u``, ``triggers``,
+    ``exposures``, ``motion`` and ``track`` are the SEGMENT, LINE, TRIGGER, EXPOSURE, MOTION and TRACK
+    tables above; ``out`` receives the COUNTS."""
     _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state, nav_noise, meas_noise, wind,
                    wind_noise, dryden, thrust_gain, dt, n_ticks, segs, start_s, cam_off, cam_s, cam_idx, cam_lag, line_a, line_u,
                    track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed, alerts, out,
-                   np.empty(N_M), np.empty(4), np.empty(rb.N_TRUTH))
+                   np.empty(N_M), np.empty(N_MOTORS), np.empty(rb.N_TRUTH))
 
 
 @kernel(nogil=True)
@@ -65,11 +143,12 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
     t_sim = 0.0
     n_alerts = 0
     sensor_repeat = False
-    wn, we, wd = wind[0, 0], wind[0, 1], wind[0, 2]
+    wn, we, wd = wind[0, WIND_N], wind[0, WIND_E], wind[0, WIND_D]
     si = -1
     seg_t1 = start_s
     have_seg = False
-    sg = segs[0]
+    last_seg = n_seg - 1
+    sg = segs[last_seg]  # not read before the first segment begins (have_seg)
     cam_line = -1
     cam_next = 0
     cam_n = 0
@@ -85,7 +164,7 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
         if t >= seg_t1 and si + 1 < n_seg:
             while si + 1 < n_seg and t >= segs[si + 1, SG_T0]:
                 si += 1
-            sg = segs[si] if si >= 0 else segs[n_seg - 1]
+            sg = segs[si] if si >= 0 else segs[last_seg]
             have_seg = True
             seg_t1 = sg[SG_T1]
             line = int(sg[SG_LINE])
@@ -108,12 +187,13 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
                                       sg[SG_P0N], sg[SG_P0E], sg[SG_P0D], sg[SG_UN], sg[SG_UE], sg[SG_UD],
                                       sg[SG_YAW0], sg[SG_DYAW])
         # --- measure; camera trigger on the navigation solution ----------------------------
-        roll, pitch, yw = rb.quat_to_euler(state[6], state[7], state[8], state[9])
-        sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t_sim, roll, pitch, yw, state[10], state[11],
-                        state[12], state[0], state[1], state[2], state[3], state[4], state[5], m)
+        roll, pitch, yw = rb.quat_to_euler(state[B_QW], state[B_QX], state[B_QY], state[B_QZ])
+        sensors_measure(sensor_state, sensor_config, meas_noise[k + 1], t_sim, roll, pitch, yw, state[B_WX],
+                        state[B_WY], state[B_WZ], state[B_PN], state[B_PE], state[B_PD], state[B_VN], state[B_VE],
+                        state[B_VD], m)
         if cam_s_next != math.inf:
-            s_nav = (m[M_PN] - line_a[cam_line, 0]) * line_u[cam_line, 0] + (m[M_PE] - line_a[cam_line, 1]) * \
-                line_u[cam_line, 1]
+            s_nav = (m[M_PN] - line_a[cam_line, LN_N]) * line_u[cam_line, LN_N] + \
+                (m[M_PE] - line_a[cam_line, LN_E]) * line_u[cam_line, LN_E]
             if s_nav >= cam_s_next:
                 if n_trig == triggers.shape[0]:
                     full = True
@@ -121,8 +201,8 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
                 j = cam_off[cam_line] + cam_next
                 tr = triggers[n_trig]
                 tr[TR_K], tr[TR_IDX], tr[TR_LINE], tr[TR_T], tr[TR_SNAV] = k, cam_idx[j], cam_line, t, s_nav
-                tr[TR_POS], tr[TR_POS + 1], tr[TR_POS + 2] = m[M_PN], m[M_PE], m[M_PD]
-                tr[TR_ATT], tr[TR_ATT + 1], tr[TR_ATT + 2] = m[M_ROLL], m[M_PITCH], m[M_YAW]
+                tr[TR_PN], tr[TR_PE], tr[TR_PD] = m[M_PN], m[M_PE], m[M_PD]
+                tr[TR_ROLL], tr[TR_PITCH], tr[TR_YAW] = m[M_ROLL], m[M_PITCH], m[M_YAW]
                 tr[TR_DUE] = k + cam_lag[j]
                 n_trig += 1
                 cam_next += 1
@@ -131,7 +211,7 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
         while pend_head < n_trig and triggers[pend_head, TR_DUE] <= k:
             ex = exposures[n_exp]
             ex[EX_TRIGGER], ex[EX_K], ex[EX_T] = pend_head, k, t
-            for i in range(13):
+            for i in range(N_STATE):
                 ex[EX_STATE + i] = state[i]
             n_exp += 1
             pend_head += 1
@@ -139,36 +219,38 @@ def _mission_ticks(x, p, s, state, motors, airframe, sensor_config, sensor_state
                 recording_until = k + n_window
         # --- the gimbal's residual tilt; motion windows ------------------------------------
         if n_window >= 0:
-            g_roll = g_decay * g_roll + g_gain * state[10]
-            g_pitch = g_decay * g_pitch + g_gain * state[11]
+            g_roll = g_decay * g_roll + g_gain * state[B_WX]
+            g_pitch = g_decay * g_pitch + g_gain * state[B_WY]
             if k <= recording_until:
                 row = motion[n_motion]
-                row[0], row[1] = k, t
-                row[2], row[3], row[4] = state[0], state[1], state[2]
-                for i in range(7):
-                    row[5 + i] = state[6 + i]
-                row[12], row[13] = g_roll, g_pitch
+                row[MO_K], row[MO_T_S] = k, t
+                row[MO_N_M], row[MO_E_M], row[MO_D_M] = state[B_PN], state[B_PE], state[B_PD]
+                row[MO_QW], row[MO_QX], row[MO_QY], row[MO_QZ] = state[B_QW], state[B_QX], state[B_QY], state[B_QZ]
+                row[MO_P_RAD_S], row[MO_Q_RAD_S], row[MO_R_RAD_S] = state[B_WX], state[B_WY], state[B_WZ]
+                row[MO_GIMBAL_ROLL_RAD], row[MO_GIMBAL_PITCH_RAD] = g_roll, g_pitch
                 n_motion += 1
         # --- track -------------------------------------------------------------------------
         if k % track_every == 0:
-            tr = track[n_track]
-            tr[0], tr[1], tr[2], tr[3] = t, state[0], state[1], state[2]
-            tr[4], tr[5], tr[6] = m[M_PN], m[M_PE], m[M_PD]
-            tr[7], tr[8], tr[9] = roll, pitch, yw
-            tr[10], tr[11], tr[12] = state[10], state[11], state[12]
-            tr[13], tr[14], tr[15] = wn, we, wd
-            tr[16], tr[17], tr[18] = s[S_POS], s[S_POS + 1], s[S_POS + 2]
-            tr[19] = si
+            tk = track[n_track]
+            tk[TK_T_S] = t
+            tk[TK_TRUE_N_M], tk[TK_TRUE_E_M], tk[TK_TRUE_D_M] = state[B_PN], state[B_PE], state[B_PD]
+            tk[TK_NAV_N_M], tk[TK_NAV_E_M], tk[TK_NAV_D_M] = m[M_PN], m[M_PE], m[M_PD]
+            tk[TK_ROLL_RAD], tk[TK_PITCH_RAD], tk[TK_YAW_RAD] = roll, pitch, yw
+            tk[TK_P_RAD_S], tk[TK_Q_RAD_S], tk[TK_R_RAD_S] = state[B_WX], state[B_WY], state[B_WZ]
+            tk[TK_WIND_N_M_S], tk[TK_WIND_E_M_S], tk[TK_WIND_D_M_S] = wn, we, wd
+            tk[TK_SP_N_M], tk[TK_SP_E_M], tk[TK_SP_D_M] = s[S_POS], s[S_POS + 1], s[S_POS + 2]
+            tk[TK_SEGMENT] = si
             n_track += 1
         # --- control and physics -----------------------------------------------------------
         flags = tick(x, p, s, m, dt, sensor_repeat)
         sensor_repeat, n_alerts = hover_loop.log_faults(flags, k, sensor_repeat, alerts, n_alerts)
         hover_loop.plant_step(x, thrust_gain, state, motors, wn, we, wd, dt, airframe, sensor_state, sensor_config,
                               nav_noise[k + 1], True, cmd, tv)
-        wn, we, wd = hover_loop.next_wind(wind, wind_noise, dryden, k, -state[2])
+        wn, we, wd = hover_loop.next_wind(wind, wind_noise, dryden, k, -state[B_PD])
         t_sim += dt
-    out[0], out[1], out[2], out[3], out[4], out[5] = n_track, n_trig, n_exp, n_motion, n_missed, n_alerts
-    out[6], out[7], out[8] = cam_line, cam_next, 1 if full else 0
+    out[OUT_TRACK], out[OUT_TRIGGERS], out[OUT_EXPOSURES], out[OUT_MOTION] = n_track, n_trig, n_exp, n_motion
+    out[OUT_MISSED], out[OUT_ALERTS] = n_missed, n_alerts
+    out[OUT_CAM_LINE], out[OUT_CAM_NEXT], out[OUT_FULL] = cam_line, cam_next, 1 if full else 0
 
 
 @dataclass
@@ -183,13 +265,13 @@ class CompiledMission:
     wall_s: float
 
 
-def fly_compiled(lines, line_units, vehicle, config, traj, per_line, lags, track_columns: int):
+def fly_compiled(lines, line_units, vehicle, config, traj, per_line, lags):
     """``fly_mission``'s flight in the compiled loop (a CompiledMission), or None (fly it per tick).
 
     ``lines``: the plan's lines ((start, end) NED points); ``line_units``: each one's unit vector
     (north, east, down); ``per_line``: the planned triggers of each line, sorted along it ((index,
-    along distance, planned point)); ``lags``: the shutter lag of each trigger index (s);
-    ``track_columns``: the track's width."""
+    along distance, planned point)); ``lags``: the shutter lag of each trigger index (s). The track's
+    rows are TRACK's (columns TRACK_COLUMNS)."""
     from app.survey.camera import Photo
 
     sim, fc = vehicle.sim, vehicle.fc
@@ -207,9 +289,14 @@ def fly_compiled(lines, line_units, vehicle, config, traj, per_line, lags, track
     n_window = int(math.ceil(config.motion_window_s * rate - 1e-9)) if config.motion_window_s > 0 else -1
     g_decay = math.exp(-2.0 * math.pi * config.gimbal_bandwidth_hz * dt)
     g_gain = (1.0 - g_decay) / (2.0 * math.pi * config.gimbal_bandwidth_hz)
-    seg_rows = np.array([(sg.t0_s, sg.t1_s, *sg.start_ned, *sg.unit_ned, sg.length_m, sg.accel_m_s2, sg.v_peak_m_s,
-                          sg.t_acc_s, sg.duration_s, sg.yaw0_rad, sg.dyaw_rad, float(sg.kind == "line"),
-                          float(sg.line_index)) for sg in segs])
+    seg_rows = np.empty((len(segs), N_SG))
+    for row, sg in zip(seg_rows, segs):
+        row[SG_T0], row[SG_T1] = sg.t0_s, sg.t1_s
+        row[SG_P0N], row[SG_P0E], row[SG_P0D] = sg.start_ned
+        row[SG_UN], row[SG_UE], row[SG_UD] = sg.unit_ned
+        row[SG_L], row[SG_ACC], row[SG_VPK], row[SG_TACC] = sg.length_m, sg.accel_m_s2, sg.v_peak_m_s, sg.t_acc_s
+        row[SG_T], row[SG_YAW0], row[SG_DYAW] = sg.duration_s, sg.yaw0_rad, sg.dyaw_rad
+        row[SG_IS_LINE], row[SG_LINE] = float(sg.kind == "line"), float(sg.line_index)
     n_lines = len(lines)
     cam_off = np.zeros(n_lines + 1, dtype=np.int64)
     cam_s, cam_idx, cam_lag = [], [], []
@@ -221,17 +308,19 @@ def fly_compiled(lines, line_units, vehicle, config, traj, per_line, lags, track
             cam_lag.append(int(round(lag / dt)))
         cam_off[li + 1] = len(cam_s)
     n_cam = len(cam_s)
-    line_a = np.array([(a[0], a[1]) for a, _b in lines]).reshape(-1, 2)
-    line_u = np.array([u[:2] for u in line_units]).reshape(-1, 2)
-    track = np.empty((n_ticks // track_every + 2, track_columns))
+    line_a, line_u = np.empty((n_lines, N_LN)), np.empty((n_lines, N_LN))
+    for li, ((a, _b), u) in enumerate(zip(lines, line_units)):
+        line_a[li, LN_N], line_a[li, LN_E] = a[0], a[1]
+        line_u[li, LN_N], line_u[li, LN_E] = u[0], u[1]
+    track = np.empty((n_ticks // track_every + 2, N_TK))
     # a line visited twice fires its triggers again: room for a few visits
     cap = TRIGGER_ROOM_VISITS * n_cam + 4
     triggers = np.empty((cap, N_TR))
     exposures = np.empty((cap, N_EX))
-    motion = np.empty((cap * (n_window + 1) + 1 if n_window >= 0 else 1, 14))
+    motion = np.empty((cap * (n_window + 1) + 1 if n_window >= 0 else 1, N_MO))
     missed = np.empty(cap, dtype=np.int64)
-    alerts = np.zeros((hover_loop.MAX_ALERT_EVENTS, 2), dtype=np.int64)
-    out = np.zeros(9, dtype=np.int64)
+    alerts = np.zeros((hover_loop.MAX_ALERT_EVENTS, hover_loop.ALERT_COLUMNS), dtype=np.int64)
+    out = np.zeros(N_OUT, dtype=np.int64)
     x = fc.x.copy()
     s = fc.s.copy()
     flown = (x, s, inputs.state, inputs.motors, inputs.sensor_state, inputs.dryden)
@@ -244,41 +333,43 @@ def fly_compiled(lines, line_units, vehicle, config, traj, per_line, lags, track
                      np.array(cam_s, dtype=float), np.array(cam_idx, dtype=np.int64), np.array(cam_lag, dtype=np.int64),
                      line_a, line_u, track_every, n_window, g_decay, g_gain, track, triggers, exposures, motion, missed,
                      alerts, out)
-        if out[8]:
+        if out[OUT_FULL]:
             return None  # more triggers than room: the per-tick loop flies it
-        if out[5] <= len(alerts):
+        if out[OUT_ALERTS] <= len(alerts):
             break
         # more alert events than room (a diverging flight logs one a tick): the same flight again, with room
         for arr, arr0 in zip(flown, start):
             arr[:] = arr0
-        alerts = np.zeros((int(out[5]), 2), dtype=np.int64)
+        alerts = np.zeros((int(out[OUT_ALERTS]), hover_loop.ALERT_COLUMNS), dtype=np.int64)
     wall = time.perf_counter() - wall0
-    n_track, n_trig, n_exp, n_motion, n_missed, n_alerts, cam_line, cam_next, _full = (int(v) for v in out)
+    n_track, n_exp, n_motion = int(out[OUT_TRACK]), int(out[OUT_EXPOSURES]), int(out[OUT_MOTION])
+    n_missed, n_alerts = int(out[OUT_MISSED]), int(out[OUT_ALERTS])
+    cam_line, cam_next = int(out[OUT_CAM_LINE]), int(out[OUT_CAM_NEXT])
     fc.x[:] = x  # its gains read the compensation switches from there
     fc.s[:] = s
     record_events(vehicle.alerts, alerts[:n_alerts], dt)
     photos, records = [], []
-    mk = motion[:n_motion, 0]
+    mk = motion[:n_motion, MO_K]
     for e in range(n_exp):
         ex = exposures[e]
         tr = triggers[int(ex[EX_TRIGGER])]
         idx, li, k_exp, t = int(tr[TR_IDX]), int(tr[TR_LINE]), int(ex[EX_K]), float(ex[EX_T])
-        st = ex[EX_STATE:EX_STATE + 13].tolist()
-        euler = rb.quat_to_euler(st[6], st[7], st[8], st[9])
-        kw = dict(true_position_ned=(st[0], st[1], st[2]),
-                  true_euler_rad=(float(euler[0]), float(euler[1]), float(euler[2])),
-                  logged_position_ned=tuple(tr[TR_POS:TR_POS + 3].tolist()),
-                  logged_euler_rad=tuple(tr[TR_ATT:TR_ATT + 3].tolist()),
-                  body_rate_rad_s=(st[10], st[11], st[12]), time_s=t,
-                  velocity_ned_m_s=(st[3], st[4], st[5]), line_index=li, index=idx)
+        st = ex[EX_STATE:EX_STATE + N_STATE].tolist()
+        roll, pitch, yaw = rb.quat_to_euler(st[B_QW], st[B_QX], st[B_QY], st[B_QZ])
+        kw = dict(true_position_ned=(st[B_PN], st[B_PE], st[B_PD]),
+                  true_euler_rad=(float(roll), float(pitch), float(yaw)),
+                  logged_position_ned=(float(tr[TR_PN]), float(tr[TR_PE]), float(tr[TR_PD])),
+                  logged_euler_rad=(float(tr[TR_ROLL]), float(tr[TR_PITCH]), float(tr[TR_YAW])),
+                  body_rate_rad_s=(st[B_WX], st[B_WY], st[B_WZ]), time_s=t,
+                  velocity_ned_m_s=(st[B_VN], st[B_VE], st[B_VD]), line_index=li, index=idx)
         if n_window >= 0:
             lo, hi = np.searchsorted(mk, k_exp), np.searchsorted(mk, k_exp + n_window, side="right")
-            photos.append(Photo(**kw, motion=motion[lo:hi, 1:].copy()))
+            photos.append(Photo(**kw, motion=motion[lo:hi, MO_T_S:].copy()))
         else:
             photos.append(Photo(**kw))
         p_plan = next(pp for i, _s, pp in per_line[li] if i == idx)
-        u2 = tuple(line_u[li].tolist())
-        dn, de = st[0] - p_plan[0], st[1] - p_plan[1]
+        u2 = (float(line_u[li, LN_N]), float(line_u[li, LN_E]))
+        dn, de = st[B_PN] - p_plan[0], st[B_PE] - p_plan[1]
         t_trig = float(tr[TR_T])
         records.append((idx, li, tuple(p_plan), t_trig, t, t - t_trig, float(tr[TR_SNAV]),
                         dn * u2[0] + de * u2[1], -dn * u2[1] + de * u2[0]))

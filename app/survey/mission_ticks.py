@@ -19,6 +19,7 @@ from sim.rigid_body import quat_to_euler
 
 from app.control.firmware import Setpoint
 
+from . import mission_loop as tk
 from .camera import Photo
 from .segment_profile import segment_reference
 
@@ -116,7 +117,13 @@ class PerTickMission:
             euler = quat_to_euler(st[6], st[7], st[8], st[9])
             w = sim.wind_ned_m_s
             spp = self.vehicle.fc.setpoint.position_ned_m
-            self.track[self.n_track] = (t, st[0], st[1], st[2], m.pos_n_m, m.pos_e_m, m.pos_d_m,
-                                        euler[0], euler[1], euler[2], st[10], st[11], st[12],
-                                        w[0], w[1], w[2], spp[0], spp[1], spp[2], self.si)
+            row = self.track[self.n_track]  # by the compiled loop's TRACK names
+            row[tk.TK_T_S] = t
+            row[tk.TK_TRUE_N_M], row[tk.TK_TRUE_E_M], row[tk.TK_TRUE_D_M] = st[0], st[1], st[2]
+            row[tk.TK_NAV_N_M], row[tk.TK_NAV_E_M], row[tk.TK_NAV_D_M] = m.pos_n_m, m.pos_e_m, m.pos_d_m
+            row[tk.TK_ROLL_RAD], row[tk.TK_PITCH_RAD], row[tk.TK_YAW_RAD] = euler
+            row[tk.TK_P_RAD_S], row[tk.TK_Q_RAD_S], row[tk.TK_R_RAD_S] = st[10], st[11], st[12]
+            row[tk.TK_WIND_N_M_S], row[tk.TK_WIND_E_M_S], row[tk.TK_WIND_D_M_S] = w[0], w[1], w[2]
+            row[tk.TK_SP_N_M], row[tk.TK_SP_E_M], row[tk.TK_SP_D_M] = spp
+            row[tk.TK_SEGMENT] = self.si
             self.n_track += 1
