@@ -113,7 +113,7 @@ from app.flight_options import FlightOptions, finite_number
 from app.vehicles.sim_vehicle import SimVehicle
 
 from .camera import MOUNTS, Camera, Photo, footprint_corners
-from .mission import MissionConfig, MissionResult, build_trajectory, fly_mission, planned_time_s
+from .mission import TRACK_COLUMNS, MissionConfig, MissionResult, build_trajectory, fly_mission, planned_time_s
 from .dem import DemConfig, apply_similarity, plane_removed_rmse, similarity_fit
 from .pipeline import SfmOptions, assess_sfm, camera_motion_fields, photo_motions
 from .planner import SurveyArea, SurveyPlan, plan_survey, planned_photo_count
@@ -135,6 +135,8 @@ TERRAIN_MARGIN_M = 150.0
 LOST_CROSS_TRACK_M = 10.0
 #: ... or tilted beyond this at any time of the flight
 LOST_TILT_DEG = 45.0
+# the track columns a run's detail carries (run_detail): time, the TRUE and the navigation position
+DETAIL_TRACK_COLUMNS = ("t_s", "true_n_m", "true_e_m", "true_d_m", "nav_n_m", "nav_e_m", "nav_d_m")
 
 
 MAX_PHOTOS = 20000  # the largest plan a survey flies (and the dashboard previews)
@@ -416,7 +418,7 @@ def fly_survey(config: SurveyConfig, compensation: bool, plan: SurveyPlan | None
     # the whole flight (track samples): did the vehicle stay in control?
     if len(mission.track):
         ph, th = mission.track_column("roll_rad"), mission.track_column("pitch_rad")
-        rates = mission.track[:, 10:13]
+        rates = np.column_stack([mission.track_column(c) for c in ("p_rad_s", "q_rad_s", "r_rad_s")])
         fields["flight_tilt_max_deg"] = float(np.degrees(np.max(np.arccos(np.clip(np.cos(ph) * np.cos(th), -1, 1)))))
         fields["flight_rate_max_deg_s"] = float(np.degrees(np.max(np.linalg.norm(rates, axis=1))))
     xt = fields.get("cross_track_max_m")
@@ -646,6 +648,6 @@ def run_detail(run: SurveyRun, plan: SurveyPlan, terrain: Terrain, track_stride:
                            "vertical_error_m": float(d.vertical_error_m[i]) if d.valid[i] else None,
                            "horizontal_error_m": float(d.horizontal_error_m[i]) if d.valid[i] else None})
     return {"compensation": run.compensation,
-            "track": {"columns": ["t_s", "true_n_m", "true_e_m", "true_d_m", "nav_n_m", "nav_e_m", "nav_d_m"],
-                      "rows": tr[:, :7].tolist()},
+            "track": {"columns": list(DETAIL_TRACK_COLUMNS),
+                      "rows": tr[:, [TRACK_COLUMNS.index(c) for c in DETAIL_TRACK_COLUMNS]].tolist()},
             "photos": photos, "check_points": checks}
