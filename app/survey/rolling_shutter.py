@@ -209,9 +209,11 @@ def photo_motion(photo: Photo, camera: Camera, residual_rad: tuple[float, float]
         dur = camera.readout_s + camera.exposure_s if duration_s is None else duration_s
         return constant_rate_motion(photo, camera, dur, residual_rad=res)
     m = np.asarray(m, dtype=float)
-    R_wb = quat_to_matrix(m[:, 4:8])
+    col = MOTION_COLUMNS.index  # the samples' columns by name
+    t, pos, quat, tilt = col("t_s"), col("n_m"), col("qw"), col("gimbal_roll_rad")
+    R_wb = quat_to_matrix(m[:, quat:quat + 4])
     yaw = np.arctan2(R_wb[:, 1, 0], R_wb[:, 0, 0])
-    return CameraMotion(m[:, 0], m[:, 1:4], _mount_rotation(R_wb, yaw, m[:, 11:13], camera.mount, res))
+    return CameraMotion(m[:, t], m[:, pos:pos + 3], _mount_rotation(R_wb, yaw, m[:, tilt:tilt + 2], camera.mount, res))
 
 
 def constant_rate_motion(photo: Photo, camera: Camera, duration_s: float, samples: int = 9,
