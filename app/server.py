@@ -23,6 +23,7 @@ from app.api.costly import CostlyWork
 from app.api.errors import install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
+from app.live.capabilities import SIMULATED
 from app.live.holder import SourceHolder
 from app.recording.service import RecordingService
 from app.live.source import FlightSource
@@ -72,9 +73,9 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
                 await run_in_threadpool(recording.open)
             costly.warm()
             freeze_heap()
-            hooks = getattr(live, "ready_hooks", None)  # a loop that warms up in its thread (first start)
-            if hooks is not None and not getattr(live, "ready", True):
-                hooks.append(freeze_heap)  # what it built while warming joins the frozen start-up heap
+            sim = source.live_capabilities.get(SIMULATED)  # a loop that warms up in its thread (first start)
+            if sim is not None and not sim.ready:
+                sim.ready_hooks.append(freeze_heap)  # what it built while warming joins the frozen start-up heap
             source.start()
             raise_loop_priority()
             hub_task = asyncio.create_task(app.state.hub.run(), name="gustguard-stream")
