@@ -15,7 +15,7 @@ import math
 import time
 
 import numpy as np
-from sim.rigid_body import quat_to_euler
+from sim.rigid_body import B_PD, B_PE, B_PN, B_QW, B_QX, B_QY, B_QZ, B_WX, B_WY, B_WZ, quat_to_euler
 
 from app.control.firmware import Setpoint
 
@@ -114,15 +114,15 @@ class PerTickMission:
                     self.photos.append(Photo(**kw, motion=np.array(rows)))
         if k % self.track_every == 0:
             st = state.tolist()
-            euler = quat_to_euler(st[6], st[7], st[8], st[9])
+            euler = quat_to_euler(st[B_QW], st[B_QX], st[B_QY], st[B_QZ])
             w = sim.wind_ned_m_s
             spp = self.vehicle.fc.setpoint.position_ned_m
             row = self.track[self.n_track]  # by the compiled loop's TRACK names
             row[tk.TK_T_S] = t
-            row[tk.TK_TRUE_N_M], row[tk.TK_TRUE_E_M], row[tk.TK_TRUE_D_M] = st[0], st[1], st[2]
+            row[tk.TK_TRUE_N_M], row[tk.TK_TRUE_E_M], row[tk.TK_TRUE_D_M] = st[B_PN], st[B_PE], st[B_PD]
             row[tk.TK_NAV_N_M], row[tk.TK_NAV_E_M], row[tk.TK_NAV_D_M] = m.pos_n_m, m.pos_e_m, m.pos_d_m
             row[tk.TK_ROLL_RAD], row[tk.TK_PITCH_RAD], row[tk.TK_YAW_RAD] = euler
-            row[tk.TK_P_RAD_S], row[tk.TK_Q_RAD_S], row[tk.TK_R_RAD_S] = st[10], st[11], st[12]
+            row[tk.TK_P_RAD_S], row[tk.TK_Q_RAD_S], row[tk.TK_R_RAD_S] = st[B_WX], st[B_WY], st[B_WZ]
             row[tk.TK_WIND_N_M_S], row[tk.TK_WIND_E_M_S], row[tk.TK_WIND_D_M_S] = w[0], w[1], w[2]
             row[tk.TK_SP_N_M], row[tk.TK_SP_E_M], row[tk.TK_SP_D_M] = spp
             row[tk.TK_SEGMENT] = self.si
