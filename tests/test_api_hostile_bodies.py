@@ -1,19 +1,20 @@
-"""Every route that takes a body refuses the same hostile bodies the same way, against a real
-``gustguard serve``: nesting thousands of levels deep (arrays and objects), a 5000-digit integer,
+"""Every route that takes a body refuses the same hostile bodies the same way, on the dashboard's
+app in-process (TestClient: the same middleware and routes as ``gustguard serve``, no socket): nesting thousands of levels deep (arrays and objects), a 5000-digit integer,
 a huge exponent, lone surrogates (as a key, nested, as a value), a duplicate key, NaN, malformed
 text → HTTP 422 in the documented shape, its item naming where (``loc``) and why (``type``, and
 ``msg`` starting with the field); a body over the size limit → 413. Before, the gains route
 answered the first three with HTTP 500 (RecursionError, ValueError) and a lone surrogate key
 with a 500 from the error handler itself; other routes answered 400 "There was an error parsing
-the body". Nothing changes: the flight goes on with the same gains, wind and time. (``server``
-and ``http``, the operator's client, come from conftest.py.)"""
+the body". Nothing changes: the flight goes on with the same gains, wind and time."""
 from __future__ import annotations
 
-import httpx
 import pytest
+from fastapi.testclient import TestClient
 
+from app.api.admission import AdmissionLimits, Budget
 from app.api.body_guard import MAX_BODY_BYTES, MAX_DEPTH
 from app.auth import is_operator_route
+from dashboard_in_process import in_process_dashboard
 
 # name -> (body text, the 422 item's type, its loc after "body", a word its msg holds)
 HOSTILE = {
@@ -30,6 +31,22 @@ HOSTILE = {
     "-Infinity nested": ('{"gains": {"obs_h": -Infinity}}', "finite_number", ["gains", "obs_h"], "-Infinity"),
     "malformed": ('{"obs_h": 20,', "json_invalid", [], "malformed JSON"),
 }
+
+
+@pytest.fixture(scope="module")
+def http():
+    """The operator's client (its token) on the app, in-process; the viewers' budget for costly routes
+    is raised so that the plan preview answers each hostile body instead of 429 (tests/test_api_admission.py
+    tests the budget)."""
+    roomy = Budget(100.0, 100.0)
+    with in_process_dashboard(limits=AdmissionLimits(costly_per_client=roomy, costly_total=roomy)) as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def viewer(http) -> TestClient:
+    """A caller without the token on the same app."""
+    return TestClient(http.app)
 
 
 @pytest.fixture(scope="module")
@@ -71,16 +88,15 @@ def test_every_body_route_refuses_a_hostile_body_with_422_naming_it(http, body_r
     print(f"{kind}: {len(answers)} routes, all 422")
 
 
-def test_the_anonymous_plan_preview_refuses_them_too(server):
+def test_the_anonymous_plan_preview_refuses_them_too(viewer):
     """The one body route open to viewers answers the same (the access control lets it through)."""
-    with httpx.Client(base_url=server.base, timeout=60.0) as viewer:
-        for kind, (text, expected_type, loc, _) in HOSTILE.items():
+    for kind, (text, expected_type, loc, _) in HOSTILE.items():
+        r = viewer.post("/api/survey/plan", content=text.encode(), headers={"content-type": "application/json"})
+        if r.status_code == 429:  # the viewers' budget for costly routes: wait as told
+            import time
+            time.sleep(float(r.headers["retry-after"]))
             r = viewer.post("/api/survey/plan", content=text.encode(), headers={"content-type": "application/json"})
-            if r.status_code == 429:  # the viewers' budget for costly routes: wait as told
-                import time
-                time.sleep(float(r.headers["retry-after"]))
-                r = viewer.post("/api/survey/plan", content=text.encode(), headers={"content-type": "application/json"})
-            assert r.status_code == 422 and r.json()["detail"][0]["type"] == expected_type, (kind, r.text[:200])
+        assert r.status_code == 422 and r.json()["detail"][0]["type"] == expected_type, (kind, r.text[:200])
 
 
 def test_an_oversized_body_is_413_on_every_body_route(http, body_routes):
@@ -91,10 +107,9 @@ def test_an_oversized_body_is_413_on_every_body_route(http, body_routes):
         assert str(MAX_BODY_BYTES) in r.json()["detail"]
 
 
-def test_a_viewer_is_refused_for_the_token_before_the_body_is_read(server, body_routes):
+def test_a_viewer_is_refused_for_the_token_before_the_body_is_read(viewer, body_routes):
     text = HOSTILE["deep arrays"][0]
     for method, path in body_routes:
         if is_operator_route(method, path):
-            r = httpx.request(method, server.base + path, content=text, headers={"content-type": "application/json"},
-                              timeout=30)
+            r = viewer.request(method, path, content=text, headers={"content-type": "application/json"})
             assert r.status_code in (401, 429), (method, path, r.status_code)
