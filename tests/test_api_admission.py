@@ -1,5 +1,5 @@
-"""Anonymous callers are rate-limited before any work is done; the operator never is. Against a real
-``gustguard serve``: twelve viewers' plan previews sent at once get a few answers and the rest
+"""Anonymous callers are rate-limited before any work is done; the operator never is. On the
+dashboard's app in-process (TestClient: the same middleware and routes as ``gustguard serve``): twelve viewers' plan previews sent at once get a few answers and the rest
 HTTP 429 with Retry-After (whole seconds) and a one-line reason; the same burst with the operator's
 token is answered in full. (The budgets: app/api/admission.py ``AdmissionLimits``.)"""
 from __future__ import annotations
@@ -7,22 +7,32 @@ from __future__ import annotations
 import concurrent.futures
 
 import httpx
+import pytest
+from fastapi.testclient import TestClient
 
 from app.api.admission import AdmissionLimits
+from dashboard_in_process import in_process_dashboard
 
 REFUSED_PLAN = {"altitude_m": 2.0}  # 229887 photos: refused (422) in closed form, still a costly route
 
 
-def burst(base: str, headers: dict, n: int) -> list[httpx.Response]:
+@pytest.fixture(scope="module")
+def operator():
+    """The operator's client (its token) on the app with the server's default budgets."""
+    with in_process_dashboard() as client:
+        yield client
+
+
+def burst(client: TestClient, n: int) -> list[httpx.Response]:
     def one(_):
-        return httpx.post(base + "/api/survey/plan", json=REFUSED_PLAN, headers=headers, timeout=60)
+        return client.post("/api/survey/plan", json=REFUSED_PLAN)
     with concurrent.futures.ThreadPoolExecutor(n) as pool:
         return list(pool.map(one, range(n)))
 
 
-def test_a_burst_of_viewer_plans_is_cut_to_the_budget_with_retry_after(server):
+def test_a_burst_of_viewer_plans_is_cut_to_the_budget_with_retry_after(operator):
     limits = AdmissionLimits()
-    answers = burst(server.base, {}, 12)
+    answers = burst(TestClient(operator.app), 12)  # the same app, no token
     codes = sorted(r.status_code for r in answers)
     refused = [r for r in answers if r.status_code == 429]
     assert set(codes) <= {422, 429}, codes
@@ -34,6 +44,6 @@ def test_a_burst_of_viewer_plans_is_cut_to_the_budget_with_retry_after(server):
     assert ok and "229887 photos" in ok[0].json()["detail"][0]["msg"]
 
 
-def test_the_operator_is_never_rate_limited(server):
-    answers = burst(server.base, server.auth, 12)
+def test_the_operator_is_never_rate_limited(operator):
+    answers = burst(operator, 12)
     assert [r.status_code for r in answers] == [422] * 12
