@@ -31,6 +31,7 @@ def _gone(pid: int) -> bool:
         return True
 
 
+@pytest.mark.slow  # 10 s jobs in spawned workers, a worker replaced and one left to end idle: ~20-35 s
 def test_operator_jobs_never_wait_behind_a_viewers_and_a_big_worker_is_replaced():
     work = CostlyWork(max_pending=2, timeout_s=300.0, preload=())  # workers without the product's imports
     work.warm()
