@@ -51,7 +51,7 @@ def run_once(args, switch_interval: str | None, gc_freeze: str | None = None) ->
     env = {"GUSTGUARD_SWITCH_INTERVAL_S": switch_interval} if switch_interval else {}
     if gc_freeze is not None:
         env["GUSTGUARD_GC_FREEZE"] = "0" if gc_freeze == "off" else "1"
-    srv = ServerProcess(env=env).start()
+    srv = ServerProcess(env=env).start(timeout_s=args.start_timeout)
     results: dict = {}
     try:
         time.sleep(3.0)  # past start-up and the loop's rate window
@@ -149,6 +149,8 @@ def main() -> int:
     ap.add_argument("--anonymous", type=int, default=0, help="anonymous hostile clients in phase D (0: no phase D)")
     ap.add_argument("--anonymous-duration", type=float, default=60.0, help="seconds of phase D")
     ap.add_argument("--only-anonymous", action="store_true", help="phases A and D only")
+    ap.add_argument("--start-timeout", type=float, default=180.0,
+                    help="s to wait for the server (the first start after a flight-code change compiles it)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
 
