@@ -259,6 +259,7 @@ def test_stream_rate_with_a_stalled_client_alongside(server, http):
         stalled.close()
 
 
+@pytest.mark.slow  # two 4.5 s real-time flights watched on the stream: ~11 s
 def test_compensation_reduces_attitude_error(server, http):
     """Same wind (reset replays it), same window: |attitude − reference| is smaller with compensation on."""
     def attitude_rms_deg(enabled: bool) -> float:
