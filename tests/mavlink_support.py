@@ -138,6 +138,28 @@ class Gcs:
             pass
 
 
+def item_msg(it, target=(1, 1)):
+    """MISSION_ITEM_INT of a ``mission_items.MissionItem``."""
+    return mavlink.MAVLink_mission_item_int_message(target[0], target[1], it.seq, it.frame, it.command, 0,
+                                                    it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                                    it.x, it.y, it.z, 0)
+
+
+def upload(gcs: Gcs, items, timeout_s: float = 10.0):
+    """The ground side of an upload: MISSION_COUNT, then each requested item; the vehicle's MISSION_ACK."""
+    items = list(items)
+    gcs.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        m = gcs.pump(t_end - time.monotonic(), until=lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK"))
+        if m is None:
+            break
+        if m.get_type() == "MISSION_ACK":
+            return m
+        gcs.send(item_msg(items[m.seq]))
+    return None
+
+
 NAN = math.nan
 
 

@@ -21,7 +21,8 @@ from app.vehicles.mavlink_vehicle import host as vehicle_host
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE_COMPONENTS = [ROOT / "app/vehicles/mavlink_vehicle" / f"{m}.py" for m in
-                      ("guidance", "params", "failsafe", "telemetry", "mission", "commands", "flavour", "inbound")]
+                      ("guidance", "params", "failsafe", "telemetry", "mission", "mission_protocol", "commands", "flavour",
+                       "inbound")]
 LINK_COMPONENTS = [ROOT / "app/vehicles/mavlink_link" / f"{m}.py" for m in ("actions", "mission", "mission_transfer", "snapshot", "camera")]
 
 

@@ -16,7 +16,8 @@ from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import ne_from_latlon
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle.config import HOME_ALT_AMSL_M, HOME_LAT_DEG, HOME_LON_DEG
-from tests.mavlink_support import Gcs, VehicleProcess, free_udp_port
+from app.vehicles.mavlink_vehicle.mission import PX4_MISSION_CHECK_S
+from tests.mavlink_support import Gcs, VehicleProcess, free_udp_port, upload
 
 pytestmark = [pytest.mark.slow]
 
@@ -28,27 +29,6 @@ PLAN = plan_survey(SurveyArea(-10.0, 10.0, -2.5, 2.5), altitude_m=10.0, speed_m_
 
 def f32(x: float) -> float:
     return struct.unpack("<f", struct.pack("<f", x))[0]
-
-
-def item_msg(it: mi.MissionItem, target=(1, 1)):
-    return mavlink.MAVLink_mission_item_int_message(target[0], target[1], it.seq, it.frame, it.command, 0,
-                                                    it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                                                    it.x, it.y, it.z, 0)
-
-
-def upload(gcs: Gcs, items, timeout_s: float = 10.0):
-    """The ground side of an upload: MISSION_COUNT, then each requested item; the vehicle's MISSION_ACK."""
-    items = list(items)
-    gcs.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        m = gcs.pump(t_end - time.monotonic(), until=lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK"))
-        if m is None:
-            break
-        if m.get_type() == "MISSION_ACK":
-            return m
-        gcs.send(item_msg(items[m.seq]))
-    return None
 
 
 def download(gcs: Gcs, timeout_s: float = 10.0) -> list:
@@ -151,18 +131,22 @@ def test_the_mission_is_flown_with_photos_and_goes_on_without_the_gcs(link):
     items = mi.survey_mission(PLAN, "hold", HOME, "px4")
     layout = mi.mission_layout(items, HOME)
     assert upload(gcs, items).type == mavlink.MAV_MISSION_ACCEPTED
+    uploaded_at = time.monotonic()
     gcs.drain()
-    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout=10.0).result == mavlink.MAV_RESULT_ACCEPTED
     # as a real PX4: right after the upload the switch is ACKed but not done ("Switching to Mission is
     # currently not available"), a repeat is temporarily rejected; asked again a little later, it is done
-    ack = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION)
+    ack = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION, timeout=10.0)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.wait("STATUSTEXT", lambda m: "currently not available" in m.text, 2.0) is not None \
         or any("currently not available" in t for t in gcs.statustexts)
-    again = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION)
-    assert again.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    again = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION, timeout=10.0)
+    assert again is not None
+    if time.monotonic() - uploaded_at < PX4_MISSION_CHECK_S:  # (on a starved machine the check may be over)
+        assert again.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     time.sleep(1.6)
-    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION).result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION,
+                       timeout=10.0).result == mavlink.MAV_RESULT_ACCEPTED
     reached, photos, triggers, gcs_lost = [], [], [], []
     state = {"silenced": False}
 

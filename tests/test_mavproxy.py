@@ -123,7 +123,7 @@ def test_mavproxy_uploads_a_mission_file_and_flies_it(tmp_path):
     wpl = tmp_path / "survey.txt"
     wpl.write_text(mi.to_qgc_wpl(items))
     port = free_udp_port()
-    # ready for missions at once: the NO_SPACE a real ArduCopter answers in its first seconds (emulated, 8 s by
+    # ready for missions at once: the NO_SPACE a real ArduCopter answers in its first seconds (emulated, 2 s by
     # default) is the dashboard's to retry (tests/test_mavlink_link_firmware.py), not MAVProxy's `wp load`
     vehicle = VehicleProcess(port, "--autopilot", "ardupilot", "--prearm-delay", "0", "--mission-ready-delay", "0",
                              "--seed", "6", log_dir=tmp_path).start()
@@ -136,7 +136,7 @@ def test_mavproxy_uploads_a_mission_file_and_flies_it(tmp_path):
         mp.command("wp list", rf"Saved {len(items)} waypoints", 20.0)  # downloaded (and written to way.txt)
         mp.command("mode auto", r"AUTO>", 10.0)
         mp.command("arm throttle", r"ARMED", 10.0)
-        mp.expect(r"mission complete", 90.0)
+        mp.expect(r"Mission: \d+ LoitUnlim", 90.0)  # the last item (a real ArduCopter never calls a loiter done)
         m = mp.command("status CAMERA_FEEDBACK", r"img_idx : (\d+)", 5.0)
         assert abs(int(m.group(1)) - plan.photo_count) <= 1, (m.group(0), plan.photo_count)
     finally:

@@ -1,4 +1,4 @@
-"""A survey plan as a standard MAVLink mission (pure: no pymavlink, no I/O).
+"""A survey plan as a standard MAVLink mission (pure: no I/O).
 
 ``survey_mission(plan, end_action, home)`` turns an ``app.survey.planner.SurveyPlan`` (NED metres
 about home) into MISSION_ITEM_INT items, frame GLOBAL_RELATIVE_ALT_INT (lat/lon in degE7, altitude in
@@ -38,13 +38,17 @@ from typing import Iterable, Optional
 
 from app.survey.live_status import END_ACTIONS
 from app.vehicles.coordinates import latlon_from_ne, ne_from_latlon
+from app.vehicles.mavlink_common import mavlink
 
-# MAV_CMD / MAV_FRAME numbers (common.xml), repeated so this module stays free of pymavlink
-NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF = 16, 17, 20, 21, 22
-DO_CHANGE_SPEED, DO_SET_CAM_TRIGG_DIST = 178, 206
+# the MAV_CMD / MAV_FRAME numbers a survey uses (pymavlink's names, common.xml)
+NAV_WAYPOINT, NAV_LOITER_UNLIM = mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM
+NAV_RETURN_TO_LAUNCH, NAV_LAND = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_NAV_LAND
+NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+DO_CHANGE_SPEED, DO_SET_CAM_TRIGG_DIST = mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST
 NAV_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF)
-FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT = 0, 2, 3
-FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT = 5, 6
+FRAME_GLOBAL, FRAME_MISSION = mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_MISSION
+FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_INT
+FRAME_GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 GLOBAL_FRAMES = (FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT)
 RELATIVE_FRAMES = (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT)
 

@@ -21,8 +21,9 @@ FRAME_CLASS/FRAME_TYPE or PX4 CA_ROTOR*, ``app.vehicles.frames``; an unknown fra
 from ATTITUDE_TARGET through a nominal attitude loop.
 
 Modules:
-- ``source``: ``MavlinkSource`` — the FlightSource API (what callers call) and the I/O
-  thread's handling of each message, the reconnect handshake and the publishing
+- ``source``: ``MavlinkSource`` — its state, the FlightSource API (what callers call) and the publishing
+- ``inbound``: the I/O thread's handling of each message (a handler per message id)
+- ``upkeep``: the I/O thread's periodic work: heartbeat, link loss, the reconnect handshake, telemetry requests
 - ``host``: ``SourceHost``, the source as ``actions``, ``mission`` and ``snapshot`` see it (a Protocol: they
   never import ``source``)
 - ``link_state``: which vehicle is followed, lost/reconnecting/connected, packet loss and rates
@@ -30,7 +31,9 @@ Modules:
 - ``replies``: callers waiting for PARAM_VALUE / COMMAND_ACK
 - ``actions``: arm, mode, takeoff, land, RTL done the way the followed autopilot (PX4 / ArduPilot,
   ``app.vehicles.modes``) needs them, each confirmed by the vehicle's heartbeat
-- ``mission``: the live survey as a MAVLink mission (start_mission / abort_mission / mission_photos)
+- ``mission``: the live survey as a MAVLink mission (start_mission / abort_mission / mission_photos);
+  ``mission_transfer`` its protocol, ``mission_readback`` the read-back check, ``mission_photos`` where each
+  photo was taken
 - ``ground_estimator``: the ground-side DHGO for stock vehicles
 - ``telemetry``: message fields → values (estimator inputs, texts, STATUSTEXT chunks)
 - ``snapshot``: the ``Snapshot`` assembled from all of the above

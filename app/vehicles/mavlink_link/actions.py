@@ -36,8 +36,10 @@ CONFIRM_TIMEOUT_S = 2.5  # how long an accepted action waits to see the new stat
 REASON_GRACE_S = 0.3  # a refusal's STATUSTEXT may follow its COMMAND_ACK
 TAKEOFF_DEFAULT_M = 10.0
 TAKEOFF_MIN_M, TAKEOFF_MAX_M = 1.0, 500.0
-MAV_RESULT_NAMES = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed",
-                    5: "in progress", 6: "cancelled"}
+MAV_RESULT_NAMES = {mavlink.MAV_RESULT_ACCEPTED: "accepted", mavlink.MAV_RESULT_TEMPORARILY_REJECTED: "temporarily rejected",
+                    mavlink.MAV_RESULT_DENIED: "denied", mavlink.MAV_RESULT_UNSUPPORTED: "unsupported",
+                    mavlink.MAV_RESULT_FAILED: "failed", mavlink.MAV_RESULT_IN_PROGRESS: "in progress",
+                    6: "cancelled"}  # (6: common.xml's MAV_RESULT_CANCELLED, which pymavlink's dialect lacks)
 
 CMD_ARM, CMD_SET_MODE = mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_SET_MODE
 CMD_TAKEOFF, CMD_LAND, CMD_RTL = mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH

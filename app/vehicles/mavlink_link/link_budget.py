@@ -24,8 +24,8 @@ FULL_INTERVALS_US = {_ID.MAVLINK_MSG_ID_ATTITUDE: 20000, _ID.MAVLINK_MSG_ID_ATTI
                      _ID.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100000, _ID.MAVLINK_MSG_ID_GPS_RAW_INT: 200000,
                      _ID.MAVLINK_MSG_ID_SYS_STATUS: 1000000, _ID.MAVLINK_MSG_ID_SYSTEM_TIME: 1000000,
                      _ID.MAVLINK_MSG_ID_BATTERY_STATUS: 1000000, _ID.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1000000,
-                     _ID.MAVLINK_MSG_ID_WIND_COV: 500000,  # the wind estimates: standard
-                     _ID.MAVLINK_MSG_ID_WIND: 500000}  # and ArduPilot's
+                     _ID.MAVLINK_MSG_ID_MISSION_CURRENT: 1000000}  # (a real ArduCopter sends it only when asked)
+WIND_INTERVAL_US = 500000
 LINK_BUDGET_B_S: dict[str, Optional[float]] = {"network": None, "radio": 4500.0}
 TELEMETRY_SHARE = 0.6
 MIN_FAST_HZ = 5.0
@@ -45,10 +45,22 @@ def telemetry_b_s(intervals_us: Mapping[int, float], signed: bool = False) -> fl
     return sum(frame_bytes(i, signed) * 1e6 / us for i, us in intervals_us.items() if us > 0)
 
 
-def fitted_intervals(kind: str, signed: bool = False, onboard_debug: bool = False) -> dict[int, int]:
-    """The intervals (µs) to request on a link of this kind. ``onboard_debug``: the vehicle runs gustguard and
-    streams its GG_ DEBUG_VECTs (following ATTITUDE): on a budget they are asked for at the fitted rate too."""
+def wind_message(autopilot: Optional[str], onboard: bool) -> int:
+    """The wind estimate to ask for: gustguard's on board and PX4's EKF send WIND_COV; a stock ArduPilot has
+    none (asked for one, a real ArduCopter answered DENIED and "No ap_message for mavlink id (231)") and
+    sends its own WIND (ardupilotmega dialect)."""
+    if autopilot == "ardupilot" and not onboard:
+        return _ID.MAVLINK_MSG_ID_WIND
+    return _ID.MAVLINK_MSG_ID_WIND_COV
+
+
+def fitted_intervals(kind: str, signed: bool = False, onboard_debug: bool = False,
+                     autopilot: Optional[str] = None) -> dict[int, int]:
+    """The intervals (µs) to request on a link of this kind from this autopilot (``px4`` / ``ardupilot``).
+    ``onboard_debug``: the vehicle runs gustguard and streams its GG_ DEBUG_VECTs (following ATTITUDE): on a
+    budget they are asked for at the fitted rate too."""
     wanted = dict(FULL_INTERVALS_US)
+    wanted[wind_message(autopilot, onboard_debug)] = WIND_INTERVAL_US
     budget = LINK_BUDGET_B_S.get(kind)
     if budget is None:
         return {k: int(v) for k, v in wanted.items()}

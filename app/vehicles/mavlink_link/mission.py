@@ -25,7 +25,8 @@ one that refuses an item, does not answer, reads back something else or refuses 
 SourceUnavailable with the reason (the vehicle's STATUSTEXT when it gave one); the state goes back to
 what it was.
 
-Following (the I/O thread): MISSION_CURRENT → the current item → line k of n (``MissionLayout``),
+Following (the I/O thread): MISSION_CURRENT (asked for at 1 Hz: a real ArduCopter sends none unasked) or
+MISSION_ITEM_REACHED (then the next NAV item is current) → the current item → line k of n (``MissionLayout``),
 time left = path left / the plan's speed, progress = path flown / path length; MISSION_ITEM_REACHED of
 the last item, or MISSION_CURRENT saying COMPLETE → ``done``; CAMERA_FEEDBACK (ArduPilot; PX4 sends
 CAMERA_TRIGGER only, counted by its seq, the photo placed where the vehicle is) → one ``MissionPhoto``
@@ -52,19 +53,17 @@ from app.live.source import NotSupported, SourceUnavailable
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionPhoto, MissionStatus
 from app.vehicles import mission_items as mi
 from app.vehicles import modes
-from app.vehicles.coordinates import ne_from_latlon
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_link import actions
 from app.vehicles.mavlink_link.camera import CameraNotConfirmed, camera_check
 from app.vehicles.mavlink_link.host import SourceHost
-from app.vehicles.mavlink_link.mission_transfer import PROTOCOL_MESSAGES, MissionTransfer
+from app.vehicles.mavlink_link.mission_photos import feedback_photo, triggered_photo
+from app.vehicles.mavlink_link.mission_transfer import PROTOCOL_MESSAGE_IDS, MissionTransfer
 
 LEFT_MODE_S = 2.0
 MODE_RETRY_S = 0.5  # PX4's mission mode, refused while it checks a new mission: asked again this often
 MODE_RETRY_FOR_S = 10.0  # for up to this long (a real PX4 took < 2 s)
 MODE_TRY_CONFIRM_S = 1.5  # each try waits this long for the heartbeat (1 Hz) to show the mode
-FOLLOWED_MESSAGES = PROTOCOL_MESSAGES + ("MISSION_CURRENT", "MISSION_ITEM_REACHED", "CAMERA_FEEDBACK",
-                                          "CAMERA_TRIGGER", "CAMERA_IMAGE_CAPTURED")
 LOITER_DONE_M = 2.0  # at the final NAV_LOITER_UNLIM, within this (horizontally) ...
 LOITER_DONE_S = 3.0  # ... for this long: done (PX4 never reports a loiter-unlimited item reached)
 MISSION_MODE = {modes.PX4: "AUTO.MISSION", modes.ARDUPILOT: "AUTO"}
@@ -149,28 +148,42 @@ class MissionClient(MissionTransfer):
 
     # -- the I/O thread ----------------------------------------------------------------------
     def on_message(self, msg, now: float) -> None:
-        t = msg.get_type()
-        if t in PROTOCOL_MESSAGES:
-            with self._cond:
-                self._inbox.append(msg)
-                self._cond.notify_all()
+        """One of the FOLLOWED_MESSAGE_IDS, by its handler in ``HANDLERS``."""
+        HANDLERS[msg.get_msgId()](self, msg, now)
+
+    def _to_inbox(self, msg, now: float) -> None:
+        """A protocol message: for the upload or download waiting for it (``mission_transfer``)."""
+        with self._cond:
+            self._inbox.append(msg)
+            self._cond.notify_all()
+
+    def _on_current(self, msg, now: float) -> None:
+        if self._state == "flying":
+            self.current_seq = msg.seq
+            if self.layout is not None and (getattr(msg, "mission_state", 0) == mavlink.MISSION_STATE_COMPLETE
+                                            and msg.seq == self.layout.final_seq):
+                self._finish("the vehicle reports the mission complete")
+
+    def _on_item_reached(self, msg, now: float) -> None:
+        if self._state != "flying" or self.layout is None:
             return
-        if t == "MISSION_CURRENT":
-            if self._state == "flying":
-                self.current_seq = msg.seq
-                if self.layout is not None and (getattr(msg, "mission_state", 0) == mavlink.MISSION_STATE_COMPLETE
-                                                and msg.seq == self.layout.final_seq):
-                    self._finish("the vehicle reports the mission complete")
-        elif t == "MISSION_ITEM_REACHED":
-            if self._state == "flying" and self.layout is not None and msg.seq == self.layout.final_seq:
-                self.current_seq = msg.seq
-                self._finish("the last item reached")
-        elif t == "CAMERA_FEEDBACK":
-            self._feedback_seen = True
-            if self._state in ("flying", "uploading") or (self._state == "done" and msg.img_idx > self._img_max):
-                self._photo(msg)
-        elif t in ("CAMERA_TRIGGER", "CAMERA_IMAGE_CAPTURED") and not self._feedback_seen \
-                and self._state in ("flying", "done"):
+        if msg.seq == self.layout.final_seq:
+            self.current_seq = msg.seq
+            self._finish("the last item reached")
+            return
+        # the vehicle flies on to the next NAV item (the DO items between run at once): its current item even
+        # before (or without) a MISSION_CURRENT saying so
+        following = [it.seq for it in self.items[msg.seq + 1:] if it.command in mi.NAV_COMMANDS]
+        if following and (self.current_seq is None or following[0] > self.current_seq):
+            self.current_seq = following[0]
+
+    def _on_feedback(self, msg, now: float) -> None:
+        self._feedback_seen = True
+        if self._state in ("flying", "uploading") or (self._state == "done" and msg.img_idx > self._img_max):
+            self._photo(msg)
+
+    def _on_trigger(self, msg, now: float) -> None:
+        if not self._feedback_seen and self._state in ("flying", "done"):
             self._triggered(msg)  # PX4: CAMERA_IMAGE_CAPTURED on its GCS link, CAMERA_TRIGGER on others
 
     def tick(self, now: float) -> None:
@@ -227,24 +240,8 @@ class MissionClient(MissionTransfer):
             return  # the vehicle reports both: count one kind only
         self._trig_seen.add(key)
         self._img_max = self._img_base + len(self._trig_seen)
-        snap = self.src.snapshot()
-        roll, pitch, yaw = snap.attitude_rad
-        position = tuple(snap.position_ned_m)
-        if captured and self.home is not None and (trig.lat or trig.lon):
-            n, e = ne_from_latlon(trig.lat * 1e-7, trig.lon * 1e-7, self.home.lat_deg, self.home.lon_deg)
-            position = (n, e, -trig.relative_alt * 1e-3)
-            w, x, y, z = trig.q
-            roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-            pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-            yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch)))))
-        line = 0
-        if self.layout is not None and self.current_seq is not None and self.current_seq < len(self.layout.line_of_item):
-            line = self.layout.line_of_item[self.current_seq]
-        t_s = trig.time_boot_ms * 1e-3 if captured else trig.time_usec * 1e-6
-        self.photos.append(MissionPhoto(index=len(self._trig_seen) - 1, line=line, t_s=t_s,
-                                        position_ned_m=position, attitude_rad=(roll, pitch, yaw),
-                                        tilt_deg=tilt, rotation_deg=None, compensation=bool(snap.compensation)))
+        self.photos.append(triggered_photo(trig, self.home, self.src.snapshot(), len(self._trig_seen) - 1,
+                                           self._line_now()))
 
     def _photo(self, fb) -> None:
         idx = int(fb.img_idx)
@@ -254,19 +251,13 @@ class MissionClient(MissionTransfer):
             return
         self._img_seen.add(idx)
         self._img_max = max(self._img_max, idx)
-        home = self.home
-        if home is None:
-            return
-        n, e = ne_from_latlon(fb.lat * 1e-7, fb.lng * 1e-7, home.lat_deg, home.lon_deg)
-        roll, pitch, yaw = (math.radians(fb.roll), math.radians(fb.pitch), math.radians(fb.yaw))
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch)))))
-        line = 0
-        if self.layout is not None and self.current_seq is not None and self.current_seq < len(self.layout.line_of_item):
-            line = self.layout.line_of_item[self.current_seq]
-        snap = self.src.snapshot()
-        self.photos.append(MissionPhoto(index=idx - self._img_base - 1, line=line, t_s=fb.time_usec * 1e-6,
-                                        position_ned_m=(n, e, -float(fb.alt_rel)), attitude_rad=(roll, pitch, yaw),
-                                        tilt_deg=tilt, rotation_deg=None, compensation=bool(snap.compensation)))
+        if self.home is not None:
+            self.photos.append(feedback_photo(fb, self.home, idx - self._img_base - 1, self._line_now(),
+                                              bool(self.src.snapshot().compensation)))
+
+    def _line_now(self) -> int:
+        lay, seq = self.layout, self.current_seq
+        return lay.line_of_item[seq] if lay is not None and seq is not None and seq < len(lay.line_of_item) else 0
 
     # -- the protocol (caller's thread) -------------------------------------------------------
     # -- start / abort ---------------------------------------------------------------------------
@@ -396,3 +387,15 @@ class MissionClient(MissionTransfer):
         finally:
             self._resyncing = False
 
+
+_M = mavlink
+# message id -> handler(client, msg, now): what the source hands the live mission (``FOLLOWED_MESSAGE_IDS``)
+HANDLERS = {
+    _M.MAVLINK_MSG_ID_MISSION_CURRENT: MissionClient._on_current,
+    _M.MAVLINK_MSG_ID_MISSION_ITEM_REACHED: MissionClient._on_item_reached,
+    _M.MAVLINK_MSG_ID_CAMERA_FEEDBACK: MissionClient._on_feedback,
+    _M.MAVLINK_MSG_ID_CAMERA_TRIGGER: MissionClient._on_trigger,
+    _M.MAVLINK_MSG_ID_CAMERA_IMAGE_CAPTURED: MissionClient._on_trigger,
+    **{msg_id: MissionClient._to_inbox for msg_id in PROTOCOL_MESSAGE_IDS},
+}
+FOLLOWED_MESSAGE_IDS = frozenset(HANDLERS)

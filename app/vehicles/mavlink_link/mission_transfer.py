@@ -30,11 +30,19 @@ RETRIES = 5
 NOT_READY_BOOT_S = 120.0  # a NO_SPACE / unanswered upload this soon after boot: not ready yet, try again
 NOT_READY_WAIT_S = 30.0  # for up to this long (a real ArduCopter took ~15 s)
 NOT_READY_RETRY_S = 2.0
-PROTOCOL_MESSAGES = ("MISSION_COUNT", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ITEM_INT", "MISSION_ACK")
-MISSION_RESULT_NAMES = {0: "accepted", 1: "error", 2: "unsupported frame", 3: "unsupported", 4: "no space",
-                        5: "invalid", 6: "invalid param1", 7: "invalid param2", 8: "invalid param3",
-                        9: "invalid param4", 10: "invalid x / latitude", 11: "invalid y / longitude",
-                        12: "invalid z / altitude", 13: "invalid sequence", 14: "denied", 15: "cancelled"}
+PROTOCOL_MESSAGE_IDS = (mavlink.MAVLINK_MSG_ID_MISSION_COUNT, mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
+                        mavlink.MAVLINK_MSG_ID_MISSION_REQUEST, mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT,
+                        mavlink.MAVLINK_MSG_ID_MISSION_ACK)  # what the source puts in the inbox
+PLAN = mavlink.MAV_MISSION_TYPE_MISSION
+MISSION_RESULT_NAMES = {
+    mavlink.MAV_MISSION_ACCEPTED: "accepted", mavlink.MAV_MISSION_ERROR: "error",
+    mavlink.MAV_MISSION_UNSUPPORTED_FRAME: "unsupported frame", mavlink.MAV_MISSION_UNSUPPORTED: "unsupported",
+    mavlink.MAV_MISSION_NO_SPACE: "no space", mavlink.MAV_MISSION_INVALID: "invalid",
+    mavlink.MAV_MISSION_INVALID_PARAM1: "invalid param1", mavlink.MAV_MISSION_INVALID_PARAM2: "invalid param2",
+    mavlink.MAV_MISSION_INVALID_PARAM3: "invalid param3", mavlink.MAV_MISSION_INVALID_PARAM4: "invalid param4",
+    mavlink.MAV_MISSION_INVALID_PARAM5_X: "invalid x / latitude", mavlink.MAV_MISSION_INVALID_PARAM6_Y: "invalid y / longitude",
+    mavlink.MAV_MISSION_INVALID_PARAM7: "invalid z / altitude", mavlink.MAV_MISSION_INVALID_SEQUENCE: "invalid sequence",
+    mavlink.MAV_MISSION_DENIED: "denied", mavlink.MAV_MISSION_OPERATION_CANCELLED: "cancelled"}
 
 
 def item_from_message(m) -> mi.MissionItem:
@@ -76,7 +84,7 @@ class MissionTransfer:
         with self._cond:
             while True:
                 for m in list(self._inbox):
-                    if m.get_type() in types and getattr(m, "mission_type", 0) == 0 and pred(m):
+                    if m.get_type() in types and getattr(m, "mission_type", PLAN) == PLAN and pred(m):
                         self._inbox.remove(m)
                         return m
                 left = t_end - time.monotonic()
@@ -92,7 +100,7 @@ class MissionTransfer:
         sys_, comp = self._target()
         self._clear_inbox()
         mark = self.src.alert_mark()
-        last = mavlink.MAVLink_mission_count_message(sys_, comp, len(items), 0)
+        last = mavlink.MAVLink_mission_count_message(sys_, comp, len(items), PLAN)
         self._send(last)
         requested = False
         misses = 0
@@ -126,7 +134,7 @@ class MissionTransfer:
             it = items[m.seq]
             last = mavlink.MAVLink_mission_item_int_message(sys_, comp, it.seq, it.frame, it.command, 0,
                                                             it.autocontinue, it.param1, it.param2, it.param3,
-                                                            it.param4, it.x, it.y, it.z, 0)
+                                                            it.param4, it.x, it.y, it.z, PLAN)
             self._send(last)
 
     def download(self) -> list[mi.MissionItem]:
@@ -134,7 +142,7 @@ class MissionTransfer:
         self._clear_inbox()
         count = None
         for _ in range(RETRIES + 1):
-            self._send(mavlink.MAVLink_mission_request_list_message(sys_, comp, 0))
+            self._send(mavlink.MAVLink_mission_request_list_message(sys_, comp, PLAN))
             count = self._wait(("MISSION_COUNT",), REPLY_TIMEOUT_S)
             if count is not None:
                 break
@@ -143,14 +151,14 @@ class MissionTransfer:
         out = []
         for seq in range(count.count):
             for _ in range(RETRIES + 1):
-                self._send(mavlink.MAVLink_mission_request_int_message(sys_, comp, seq, 0))
+                self._send(mavlink.MAVLink_mission_request_int_message(sys_, comp, seq, PLAN))
                 m = self._wait(("MISSION_ITEM_INT",), REPLY_TIMEOUT_S, lambda m, s=seq: m.seq == s)
                 if m is not None:
                     out.append(item_from_message(m))
                     break
             else:
                 raise SourceUnavailable(f"the vehicle did not send mission item {seq} of {count.count}")
-        self._send(mavlink.MAVLink_mission_ack_message(sys_, comp, mavlink.MAV_MISSION_ACCEPTED, 0))
+        self._send(mavlink.MAVLink_mission_ack_message(sys_, comp, mavlink.MAV_MISSION_ACCEPTED, PLAN))
         return out
 
     def verify(self, back: list[mi.MissionItem]) -> None:

@@ -4,48 +4,44 @@ One I/O thread (``MavlinkIO``) owns the connection: it parses telemetry, keeps t
 state and publishes an immutable ``Snapshot`` after every batch of messages. Callers only
 read that snapshot (never blocking) or queue requests. ``set_gains``/``set_compensation``
 send PARAM_SET and return only what the vehicle *confirmed* with PARAM_VALUE.
+
+This module holds the source's state and what callers call; the I/O thread's two jobs are its
+parts: the incoming messages (``inbound.SourceInbound``, a handler per message id) and the
+periodic housekeeping (``upkeep.SourceUpkeep``: heartbeat, sync, telemetry requests).
 """
 from __future__ import annotations
 
 import collections
-import math
-import struct
 import threading
 import time
 from types import MappingProxyType
 from typing import Callable, Mapping, Optional
 
+from app.control.gain_change import WallClockGainPacer
 from app.control.nominal import NominalModel
-from app.control.params import DEFAULT_OBSERVER, PARAM_SPECS, SPEC_BY_NAME, Gains, ParamError, updated_gains
+from app.control.params import DEFAULT_OBSERVER, SPEC_BY_NAME, Gains, ParamError, updated_gains
 from app.live.snapshot import Snapshot
 from app.live.source import NotSupported, SourceUnavailable, WindSettings
 from app.survey.live_status import MissionPhoto, MissionStatus
 from app.vehicles import frames, modes
 from app.vehicles.mavlink_common import MavlinkIO, mavlink
-from app.vehicles.mavlink_signing import SigningPolicy, setup_signing_message
+from app.vehicles.mavlink_signing import SigningPolicy
 from app.vehicles.mavlink_link import actions
-from app.vehicles.mavlink_link.camera import CameraCheck, camera_check, camera_params
+from app.vehicles.mavlink_link.camera import CameraCheck, camera_check
 from app.vehicles.mavlink_link.ground_estimator import GROUND_OBSERVER_GAINS, GroundEstimator
 from app.vehicles.mavlink_link.ground_wind import GroundWindEstimator
-from app.vehicles.mavlink_link.link_budget import fitted_intervals, is_serial
+from app.vehicles.mavlink_link.inbound import SourceInbound
 from app.vehicles.mavlink_link.link_state import LinkState, PacketStats
-from app.vehicles.mavlink_link.mission import FOLLOWED_MESSAGES, MissionClient
-from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, decode_param_value, f32
+from app.vehicles.mavlink_link.mission import MissionClient
+from app.vehicles.mavlink_link.params import PARAM_TIMEOUT_S, NotConfirmed, VehicleParams, f32
 from app.vehicles.mavlink_link.replies import Replies
 from app.vehicles.mavlink_link.snapshot import make_snapshot
-from app.vehicles.mavlink_link.telemetry import (SEVERITY_NAMES, StatusTextAssembler, attitude_ref_rad, mavlink_text,
-                                                 motor_thrust_n)
+from app.vehicles.mavlink_link.telemetry import StatusTextAssembler
+from app.vehicles.mavlink_link.upkeep import SourceUpkeep
 
 LOST_AFTER_S = 3.0
-SYNC_TIMEOUT_S = 1.5  # no GG_COMP_EN answer within this after the first heartbeat: a stock vehicle
 COMMAND_ACK_TIMEOUT_S = 3.0  # per try (QGroundControl's _mavCommandAckTimeoutMSecs)
 COMMAND_TRIES = 3  # QGroundControl's _mavCommandMaxRetryCount
-FRAME_TIMEOUT_S = 6.0  # the frame parameters not reported within this after the first heartbeat: unknown
-HOME_REQUEST_S = 5.0  # ask for HOME_POSITION again this often until it comes (ArduPilot sets home late)
-SNAPSHOT_IDLE_S = 0.1
-
-RATE_REQUEST_REPEATS, RATE_REQUEST_EVERY_S = 3, 1.5  # the telemetry requests, sent this many times this far apart
-RADIO_STATUS_FRESH_S = 5.0  # a RADIO_STATUS this recent: the link is a telemetry radio
 
 
 def _command_name(command: int) -> str:
@@ -53,7 +49,7 @@ def _command_name(command: int) -> str:
     return f"{entry.name} ({command})" if entry is not None else f"command {command}"
 
 
-class MavlinkSource:
+class MavlinkSource(SourceInbound, SourceUpkeep):
     """FlightSource over a pymavlink connection (default ``udpin:127.0.0.1:14550``)."""
 
     source = "mavlink"
@@ -83,6 +79,9 @@ class MavlinkSource:
                             on_status=self._on_io_status, name="gustguard-mavlink-io", udp_timeout_s=5.0,
                             signing_key=signing_key, allow_unsigned=SigningPolicy(ground=True) if signing_key else None)
         self._cond = threading.Condition()
+        self._gain_pacer = WallClockGainPacer(self._send_gains)  # how often gain changes reach the vehicle
+        self._published = threading.Condition()  # notified at every snapshot published (``_publish_count``)
+        self._publish_count = 0
         self._acks = Replies(self._cond)  # COMMAND_ACK by command
         self.ground_estimator = GroundEstimator(observer=observer)
         # a stock vehicle's wind, ground-side: with an airframe profile (mass, drag) its speed holds at once,
@@ -145,9 +144,16 @@ class MavlinkSource:
         return self._snapshot
 
     def set_gains(self, changes: Mapping[str, object]) -> Gains:
-        """Apply gain changes on the vehicle; the gains it confirmed (ParamError if it refused one)."""
+        """Apply gain changes on the vehicle; the gains it confirmed (ParamError if it refused one).
+        Paced as the simulator's are (gain_change.WallClockGainPacer): at most one change per
+        GAIN_CHANGE_INTERVAL_S reaches the vehicle, what arrives meanwhile waits, merged."""
         if self.gustguard_onboard is False:
             return self._set_ground_gains(changes)
+        updated_gains(self.params.confirmed_gains(fill_defaults=True), changes)  # ParamError before it waits
+        return self._gain_pacer.set(changes)
+
+    def _send_gains(self, changes: Mapping[str, object]) -> Gains:
+        """PARAM_SETs for ``changes``, confirmed by the vehicle (set_gains paces the calls)."""
         current = self.params.confirmed_gains(fill_defaults=True)
         new = updated_gains(current, changes)  # ParamError before anything is sent
         if self.link.state == "lost" or self.link.target is None:
@@ -163,9 +169,16 @@ class MavlinkSource:
                                     f"{self.param_timeout_s:g} s (link {self.link.state})") from None
         refused = [f"{pid}: vehicle kept {confirmed[pid]:g} (asked {wanted[pid]:g})" + self._reason_for(pid)
                    for pid in wanted if f32(confirmed[pid]) != wanted[pid]]
+        self._wait_next_snapshot()  # the answer, and snapshot() after it, show what the vehicle confirmed
         if refused:
             raise ParamError(refused)
         return self.params.confirmed_gains(fill_defaults=False)
+
+    def _wait_next_snapshot(self, timeout_s: float = 0.5) -> None:
+        """Until the I/O thread publishes its next snapshot (made after everything it has handled so far)."""
+        with self._published:
+            seen = self._publish_count
+            self._published.wait_for(lambda: self._publish_count > seen or not self._started, timeout_s)
 
     def set_compensation(self, enabled: bool) -> bool:
         if self.gustguard_onboard is False:
@@ -317,11 +330,11 @@ class MavlinkSource:
 
     # -- parameters -----------------------------------------------------------------------------------
     def _set_ground_gains(self, changes: Mapping[str, object]) -> Gains:
+        new = updated_gains(self.ground_estimator.gains, changes)  # ParamError (422) before anything else
         other = [name for name in changes if name not in GROUND_OBSERVER_GAINS]
         if other:
             raise NotSupported(f"the vehicle does not run gustguard on board: {', '.join(other)} cannot be set; "
                                f"only the ground-side observer's {', '.join(GROUND_OBSERVER_GAINS)}")
-        new = updated_gains(self.ground_estimator.gains, changes)
         self._pending_ground_gains = new
         t_end = time.monotonic() + 1.0  # applied by the I/O thread between samples
         while self._pending_ground_gains is not None and self._started and time.monotonic() < t_end:
@@ -351,280 +364,6 @@ class MavlinkSource:
         self.alerts.append(text)
         self._alert_count += 1
 
-    def _on_messages(self, batch: list, now: float) -> None:
-        received = lost = att = 0
-        for msg in batch:
-            try:
-                r, l_, a = self._handle(msg, now)
-            except Exception as exc:  # a malformed message must never take the link down
-                self._alert(f"ignored malformed {msg.get_type()}: {exc!r}")
-                continue
-            received += r
-            lost += l_
-            att += a
-        if received:
-            self.packets.add_batch(now, received, lost, att)
-        self._publish(now)
-
-    def _on_tick(self, now: float) -> None:
-        if self._pending_ground_gains is not None:
-            self.ground_estimator.set_gains(self._pending_ground_gains)
-            self._publish(now)
-            self._pending_ground_gains = None  # the caller waits for this, after the snapshot shows it
-        if now - self._last_gcs_hb >= 1.0:
-            self._last_gcs_hb = now
-            self.io.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                           mavlink.MAV_STATE_ACTIVE, 3))
-        if self.link.check_lost(now, self.lost_after_s):
-            self._alert(f"link lost: no heartbeat from vehicle {self.link.target[0]}:{self.link.target[1]} "
-                        f"for {self.lost_after_s:g} s")
-            self.ground_estimator.reset()
-            self.ground_wind.reset()
-            with self._cond:
-                self._cond.notify_all()
-        if self.link.state == "reconnecting":
-            self._sync(now)
-        if self.link.state != "lost" and self.link.target is not None:
-            self._read_frame(now)
-            if self.request_rates and self.link.state != "lost":
-                self._request_rates(self.link.target)  # (a radio found, gustguard found on board: refit)
-            if self.request_rates and not self.home_from_vehicle and now - self._home_requested >= HOME_REQUEST_S:
-                self._home_requested = now
-                sys_, comp = self.link.target
-                self.io.send(mavlink.MAVLink_command_long_message(sys_, comp, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
-                                                                  mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0))
-        self.mission.tick(now)
-        if now - self._last_snapshot >= SNAPSHOT_IDLE_S:
-            self._publish(now)
-
-    def _sync(self, now: float) -> None:
-        """Read the GG_ parameters back; decide whether gustguard runs on board."""
-        if self.gustguard_onboard is None:
-            if now - self._param_reads_sent >= 0.5:
-                self._param_reads_sent = now
-                sys_, comp = self.link.target
-                missing = [p.mavlink_id for p in PARAM_SPECS if p.mavlink_id not in self.params.reported]
-                for pid in missing:
-                    self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, pid.encode(), -1))
-            if now - self.link.first_heartbeat_at > SYNC_TIMEOUT_S:
-                self.gustguard_onboard = False
-        if self.gustguard_onboard is not None:
-            if self.gustguard_onboard and len(self.params.reported) < len(PARAM_SPECS) \
-                    and now - self.link.first_heartbeat_at < 3.0 * SYNC_TIMEOUT_S:
-                if now - self._param_reads_sent >= 0.5:  # keep asking for the rest, briefly
-                    self._param_reads_sent = now
-                    sys_, comp = self.link.target
-                    for p in PARAM_SPECS:
-                        if p.mavlink_id not in self.params.reported:
-                            self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, p.mavlink_id.encode(), -1))
-                return
-            down = self.link.connected(now)
-            sys_, comp = self.link.target
-            if down is not None:
-                self._alert(f"link reconnected to vehicle {sys_}:{comp} after {down:.1f} s")
-            else:
-                self._alert(f"connected to vehicle {sys_}:{comp} "
-                            f"({'gustguard on board' if self.gustguard_onboard else 'stock autopilot: ground-side estimate'})")
-
-    def _read_frame(self, now: float) -> None:
-        """Ask for the frame parameters (every 0.5 s) until the frame is known; unknown after FRAME_TIMEOUT_S."""
-        if self.frame is not None:
-            return
-        kind = self.autopilot_kind
-        frame = frames.frame_from_params(kind, self.frame_values)
-        if frame is None and now - self.link.first_heartbeat_at > FRAME_TIMEOUT_S:
-            frame = frames.UnknownFrame(f"the vehicle did not report {', '.join(frames.frame_params(kind))} "
-                                        f"within {FRAME_TIMEOUT_S:g} s")
-        if frame is not None:
-            self.frame = frame
-            self.ground_estimator.set_frame(frame)
-            if isinstance(frame, frames.UnknownFrame):
-                self._alert(f"frame {frame.label}: no ground-side estimate")
-            return
-        if now - self._frame_reads_sent >= 0.5:
-            self._frame_reads_sent = now
-            sys_, comp = self.link.target
-            for pid in frames.frame_params(kind):
-                if pid not in self.frame_values:
-                    self.io.send(mavlink.MAVLink_param_request_read_message(sys_, comp, pid.encode(), -1))
-
-    def _vehicle_heartbeat(self, msg, now: float) -> None:
-        src = (msg.get_srcSystem(), msg.get_srcComponent())
-        link = self.link
-        if link.state == "lost" or link.target is None:
-            if link.target != src and link.target is not None:
-                self._alert(f"a different vehicle {src[0]}:{src[1]} replaces {link.target[0]}:{link.target[1]}")
-            link.begin(src, now)
-            self._param_reads_sent = 0.0
-            self.params.clear()
-            self.gustguard_onboard = None
-            self.packets.restart_sequences()
-            self.ground_estimator.reset()
-            self.ground_wind.forget_airframe()  # another vehicle (or a reboot): its drag is identified anew
-            self.last_boot_ms = None
-            self.frame_values = {}
-            self.camera_values = {}
-            self.frame = None
-            self.ground_estimator.set_frame(None)
-            self._frame_reads_sent = 0.0
-            self._home_requested = now
-            self.home_from_vehicle = False
-            if self.signing_setup:  # in the clear: only over a trusted link (serve --mavlink-signing-setup)
-                self.io.send(setup_signing_message(src, self.signing_key))
-                self._alert(f"gave vehicle {src[0]}:{src[1]} the signing key (SETUP_SIGNING)")
-            if self.request_rates:
-                self._requested_for = None
-                self._request_rates(src)
-                self.io.send(mavlink.MAVLink_command_long_message(src[0], src[1], mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
-                                                                  mavlink.MAVLINK_MSG_ID_HOME_POSITION,
-                                                                  0, 0, 0, 0, 0, 0))
-            self._sync(now)
-        link.heard(msg, now)
-
-    @property
-    def link_kind(self) -> str:
-        """``radio`` (a serial device, a RADIO_STATUS lately, or forced) or ``network``: the telemetry budget."""
-        if self.link_kind_setting != "auto":
-            return self.link_kind_setting
-        if is_serial(self.connection) or (self.radio_status is not None
-                                          and time.monotonic() - self.radio_status_time < RADIO_STATUS_FRESH_S):
-            return "radio"
-        return "network"
-
-    def _request_rates(self, target: tuple[int, int]) -> None:
-        """Ask for the telemetry fitted to this link (``link_budget``); again when the link kind or what the
-        vehicle runs changes."""
-        key = (self.link_kind, bool(self.gustguard_onboard))
-        now = time.monotonic()
-        if key != self._requested_for:
-            self._requested_for = key
-            self.requested_intervals_us = fitted_intervals(key[0], self.signing_key is not None, key[1])
-            self._rate_requests_left, self._rate_request_at = RATE_REQUEST_REPEATS, now
-        if self._rate_requests_left <= 0 or now < self._rate_request_at:
-            return
-        # sent a few times over: on a lossy radio one request in twenty is lost, and a stream left at its
-        # default rate would eat the budget
-        self._rate_requests_left -= 1
-        self._rate_request_at = now + RATE_REQUEST_EVERY_S
-        off = {mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: -1}  # what ATTITUDE says already
-        if key[0] == "radio":
-            off[mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED] = 500000
-        for msg_id, interval in {**self.requested_intervals_us, **off}.items():
-            self.io.send(mavlink.MAVLink_command_long_message(target[0], target[1], mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-                                                              0, msg_id, interval, 0, 0, 0, 0, 0))
-
-    def _handle(self, msg, now: float) -> tuple[int, int, int]:
-        t = msg.get_type()
-        src = (msg.get_srcSystem(), msg.get_srcComponent())
-        if t == "RADIO_STATUS":  # the radio's own (SiK: system 51), whichever system it carries
-            self.radio_status, self.radio_status_time = msg, now
-            return 0, 0, 0
-        if t == "HEARTBEAT":
-            if msg.type != mavlink.MAV_TYPE_GCS and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
-                    and self.link.follows(src):
-                self._vehicle_heartbeat(msg, now)
-        if self.link.target is None or src[0] != self.link.target[0]:
-            return 0, 0, 0
-        lost = self.packets.packet(src, msg.get_seq())  # from the sequence numbers of this vehicle's components
-        if src != self.link.target:
-            return 1, lost, 0
-        self.msg[t] = msg
-        self.msg_time[t] = now
-        att = 0
-        if t == "ATTITUDE":
-            att = 1
-            boot_ms = msg.time_boot_ms
-            if self.last_boot_ms is not None and boot_ms + 5000 < self.last_boot_ms:
-                self._alert("vehicle rebooted (its clock went back)")
-                self.ground_estimator.reset()
-                self.ground_wind.reset()
-            self.last_boot_ms = boot_ms
-            self._ground_update(msg, now)
-        elif t == "LOCAL_POSITION_NED" or (t == "GLOBAL_POSITION_INT" and not self._local_position_fresh(now)):
-            self._ground_wind_update(msg, now)
-        elif t == "DEBUG_VECT":
-            name = mavlink_text(msg.name)
-            if name == "GG_DHAT":
-                self.dhat, self.dhat_time = (msg.x, msg.y, msg.z), now
-            elif name == "GG_DTRUE":
-                self.dtrue, self.dtrue_time = (msg.x, msg.y, msg.z), now
-        elif t == "PARAM_VALUE":
-            self._param_value(msg)
-        elif t == "COMMAND_ACK":
-            self._acks.resolve(msg.command, msg.result)
-        elif t == "STATUSTEXT":
-            self._statustext(msg)
-        elif t == "SYSTEM_TIME":
-            if msg.time_unix_usec > 0:
-                self.epoch_unix_s = msg.time_unix_usec * 1e-6 - msg.time_boot_ms * 1e-3
-        elif t in FOLLOWED_MESSAGES:
-            self.mission.on_message(msg, now)
-        elif t == "HOME_POSITION":
-            self.home_latlon = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
-            self.home_from_vehicle = True
-        return 1, lost, att
-
-    def _param_value(self, msg) -> None:
-        pid = mavlink_text(msg.param_id)
-        if pid in frames.frame_params(self.autopilot_kind) or pid in camera_params():
-            value = float(msg.param_value)
-            if self.autopilot_kind == modes.PX4 and msg.param_type in (mavlink.MAV_PARAM_TYPE_INT32,
-                                                                     mavlink.MAV_PARAM_TYPE_UINT32):
-                value = float(struct.unpack("<i", struct.pack("<f", value))[0])  # PX4 bytewise int encoding
-            (self.camera_values if pid in camera_params() else self.frame_values)[pid] = value
-            return
-        decoded = decode_param_value(msg, getattr(self.link.heartbeat, "autopilot", None))
-        if decoded is None:
-            return
-        pid, spec, value = decoded
-        self.params.received(pid, value)
-        if self.gustguard_onboard is None:
-            self.gustguard_onboard = True
-        if spec.name in GROUND_OBSERVER_GAINS:
-            self.ground_estimator.set_gains({**self.ground_estimator.gains, spec.name: value})
-
-    def _statustext(self, msg) -> None:
-        text = self._statustexts.add(msg)
-        if text is not None:
-            self._alert(f"vehicle {SEVERITY_NAMES.get(msg.severity, msg.severity)}: {text}")
-
-    def _ground_update(self, att, now: float) -> None:
-        eta = (att.roll, att.pitch, att.yaw)
-        rates = (att.rollspeed, att.pitchspeed, att.yawspeed)
-        if not all(math.isfinite(x) for x in eta + rates):
-            self.ground_estimator.reset()
-            return
-        if self.link.heartbeat is not None and not self.link.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
-            self.ground_estimator.reset()  # on the ground, disarmed: nothing to estimate
-            return
-        thrust = motor_thrust_n(self.msg, self.msg_time, now, self.ground_estimator.model.motor_thrust_max_n)
-        ref = attitude_ref_rad(self.msg, self.msg_time, now)
-        self.ground_estimator.update(att.time_boot_ms * 1e-3, eta, rates, thrust, ref)
-
-    def _local_position_fresh(self, now: float) -> bool:
-        return "LOCAL_POSITION_NED" in self.msg and now - self.msg_time["LOCAL_POSITION_NED"] < 1.0
-
-    def _ground_wind_update(self, pos, now: float) -> None:
-        """One velocity sample (LOCAL_POSITION_NED, else GLOBAL_POSITION_INT) into the ground-side wind
-        estimate, with the latest attitude; in the air only (armed, and not landed where the vehicle says)."""
-        att = self.msg.get("ATTITUDE")
-        if att is None or now - self.msg_time["ATTITUDE"] > 0.5:
-            self.ground_wind.reset()
-            return
-        if pos.get_type() == "LOCAL_POSITION_NED":
-            vel = (pos.vx, pos.vy, pos.vz)
-        else:
-            vel = (pos.vx * 0.01, pos.vy * 0.01, pos.vz * 0.01)
-        hb = self.link.heartbeat
-        armed = hb is not None and bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        ext = self.msg.get("EXTENDED_SYS_STATE")
-        landed = ext is not None and now - self.msg_time["EXTENDED_SYS_STATE"] < 3.0 and ext.landed_state in (
-            mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_TAKEOFF)
-        thrust = motor_thrust_n(self.msg, self.msg_time, now, self.ground_wind.model.motor_thrust_max_n)
-        self.ground_wind.update(pos.time_boot_ms * 1e-3, (att.roll, att.pitch, att.yaw), vel,
-                                in_air=armed and not landed, motor_thrust_n=thrust)
-        self.ground_wind_time = now
-
     # -- snapshot ----------------------------------------------------------------------------------
     def _publish(self, now: float) -> None:
         try:
@@ -632,3 +371,6 @@ class MavlinkSource:
         except Exception as exc:  # never let a bad field stop publishing
             self._alert(f"snapshot error: {exc!r}")
         self._last_snapshot = now
+        with self._published:
+            self._publish_count += 1
+            self._published.notify_all()

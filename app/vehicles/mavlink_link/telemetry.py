@@ -77,9 +77,11 @@ def wind_cov_reading(msgs: dict, received_at: dict, now: float) -> Optional[tupl
 
 
 def ardupilot_wind_reading(msgs: dict, received_at: dict, now: float) -> Optional[tuple[float, float, bool]]:
-    """(speed m/s, from °, valid) of a recent ArduPilot WIND (its direction is where the wind comes from)."""
+    """(speed m/s, from °, valid) of a recent ArduPilot WIND (its direction is where the wind comes from).
+    Exactly zero wind (speed and speed_z 0) is an ArduCopter that does not estimate the wind (no airspeed
+    sensor, no drag fusion: a real one sent nothing else in a 6 m/s SITL wind): no reading (None)."""
     m = msgs.get("WIND")
-    if m is None or now - received_at["WIND"] > WIND_FRESH_S:
+    if m is None or now - received_at["WIND"] > WIND_FRESH_S or (m.speed == 0.0 and m.speed_z == 0.0):
         return None
     ok = math.isfinite(m.speed) and math.isfinite(m.direction)
     return (m.speed, m.direction % 360.0, True) if ok else (0.0, 0.0, False)

@@ -69,7 +69,7 @@ def add_vehicle_command(subparsers) -> None:
                    help="no camera configured (CAM1_TYPE 0 / TRIG_MODE 0, a stock autopilot's default): the "
                         "mission's distance trigger takes no photos")
     p.add_argument("--mission-ready-delay", type=PREARM_DELAY.arg_type(), default=None, metavar="S",
-                   help="answer mission uploads NO_SPACE for S s after boot (default 8 for ardupilot, as a real "
+                   help="answer mission uploads NO_SPACE for S s after boot (default 2 for ardupilot, as a real "
                         "ArduCopter in its first seconds; 0 for px4)")
     p.add_argument("--ack-delay", type=ACK_DELAY.arg_type(), default=0.0, metavar="S",
                    help="send every COMMAND_ACK S s late, the command carried out at once (a loaded machine or "

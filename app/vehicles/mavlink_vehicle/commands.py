@@ -23,7 +23,8 @@ from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.params import param_value_message
 from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_DENIED, RESULT_TEMP_REJECTED, RESULT_UNSUPPORTED
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
-from app.vehicles.mavlink_vehicle.streams import AUTOPILOT_VERSION, HEARTBEAT, HOME_POSITION, MESSAGE_INTERVAL, STREAMS
+from app.vehicles.mavlink_vehicle.streams import (AUTOPILOT_VERSION, HEARTBEAT, HOME_POSITION, MESSAGE_INTERVAL, PARAM_VALUE,
+                                                  STREAMS)
 from app.vehicles.mavlink_vehicle.telemetry import autopilot_version, heartbeat, stream_messages
 
 FORCE_MAGIC = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: force (PX4/ArduPilot convention)
@@ -176,7 +177,10 @@ def _cmd_set_interval(v: VehicleHost, p, frame):
     if not finite(msg_id, interval):
         return RESULT_DENIED, "set message interval: non-finite parameters"
     msg_id = int(msg_id)
-    if msg_id not in STREAMS:
+    if msg_id not in STREAMS or flavour.stream_unavailable(v, msg_id):
+        if flavour.is_ardupilot(v):  # what a real ArduCopter answers (DENIED) and says, at INFO
+            v.statustext(f"No ap_message for mavlink id ({msg_id})", SEV_INFO)
+            return RESULT_DENIED, None
         return RESULT_DENIED, f"set message interval: message {msg_id} is not streamed by this vehicle"
     if not (interval == -1 or interval >= 0):
         return RESULT_DENIED, f"set message interval: bad interval {interval:g} us (-1 off, 0 default, >0 us)"
@@ -203,7 +207,7 @@ def _cmd_request_message(v: VehicleHost, p, frame):
         v.queue_out([heartbeat(v)])
     elif msg_id == MESSAGE_INTERVAL:
         return _cmd_get_interval(v, (p[1],) + tuple(p[1:]), frame)
-    elif msg_id == 22:  # PARAM_VALUE, param2 = index
+    elif msg_id == PARAM_VALUE:  # param2 = index
         idx = int(p[1]) if finite(p[1]) else -1
         if not 0 <= idx < len(PARAM_SPECS):
             return RESULT_DENIED, f"request PARAM_VALUE: no parameter index {p[1]!r}"
@@ -235,7 +239,7 @@ def _cmd_mission_start(v: VehicleHost, p, frame):
 
 
 def _cmd_get_home(v: VehicleHost, p, frame):
-    """MAV_CMD_GET_HOME_POSITION (deprecated for REQUEST_MESSAGE 242, still sent by MAVProxy)."""
+    """MAV_CMD_GET_HOME_POSITION (deprecated for REQUEST_MESSAGE HOME_POSITION, still sent by MAVProxy)."""
     msgs = stream_messages(v, HOME_POSITION)
     if not msgs:
         return RESULT_TEMP_REJECTED, "home position not set yet"
@@ -245,6 +249,8 @@ def _cmd_get_home(v: VehicleHost, p, frame):
 
 def _cmd_set_mission_current(v: VehicleHost, p, frame):
     ok, reason = v.mission.set_current(v, p[0])
+    if ok and flavour.is_ardupilot(v):  # ArduPilot volunteers the new current item (GCS_Common.cpp)
+        v.queue_out([v.mission.current_message(v)])
     return (RESULT_ACCEPTED, None) if ok else (RESULT_DENIED, reason)
 
 

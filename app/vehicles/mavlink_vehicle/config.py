@@ -19,7 +19,9 @@ HOME_ALT_AMSL_M = 55.0  # the paper gives no height; about the river plain near 
 AUTOPILOTS = ("px4", "ardupilot")
 FRAMES = ("x", "plus", "h", "y4")
 ARDUPILOT_PREARM_DEFAULT_S = 20.0  # ArduCopter SITL refused arming ~25-45 s after boot (EKF settling)
-ARDUPILOT_MISSION_READY_S = 8.0  # ArduCopter SITL answered an upload NO_SPACE in its first seconds after boot
+# a real ArduCopter answered an upload NO_SPACE in its first seconds after boot; two later runs of the same
+# firmware accepted the first upload at 2.5 s and 10.4 s after boot: NO_SPACE only in the first ~2 s
+ARDUPILOT_MISSION_READY_S = 2.0
 
 POSITION_SETPOINT_LIMIT_M = 5000.0  # north and east of home: reposition and position setpoints
 ALTITUDE_LIMIT_M = 500.0  # above home: takeoff, reposition and position setpoints

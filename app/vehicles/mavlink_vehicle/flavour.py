@@ -15,7 +15,10 @@ and accepts on top of them (as seen on ArduCopter 4.7-dev SITL, /work/shared/not
   home (NaN / 0 / out of range is refused, never obeyed);
 - arming refused ("PreArm: Need Position Estimate") and no LOCAL_POSITION_NED / HOME_POSITION until
   the pre-arm delay (``VehicleConfig.prearm_delay_s``, its EKF settling) has passed;
-- no telemetry streams until asked (SET_MESSAGE_INTERVAL); the ground auto-disarm is the vehicle's own.
+- no telemetry streams until asked (SET_MESSAGE_INTERVAL); the ground auto-disarm is the vehicle's own;
+- as a real ArduCopter 4.7 (stock parameters) did: no WIND_COV (asked for it: DENIED and the STATUSTEXT "No
+  ap_message for mavlink id (231)"), its own WIND instead (all zero: it does not estimate the wind without
+  an airspeed sensor or drag fusion); SETUP_SIGNING refused while armed (``inbound``).
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, finite
 from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED
+from app.vehicles.mavlink_vehicle.streams import WIND, WIND_COV
 
 AP = modes.ARDUCOPTER_MODES
 # ArduCopter mode number -> the behaviour the simulated vehicle flies in it
@@ -118,3 +122,10 @@ def prearm_refusal(v: VehicleHost) -> Optional[str]:
     if is_ardupilot(v) and v.ap_mode in ARMING_REFUSED:
         return f"Arm: mode {mode_label(v)} not armable"
     return None
+
+
+def stream_unavailable(v: VehicleHost, msg_id: int) -> bool:
+    """Streams this autopilot does not have: ArduPilot's WIND on PX4, WIND_COV on a stock ArduPilot."""
+    if is_ardupilot(v):
+        return msg_id == WIND_COV and v.config.stock
+    return msg_id == WIND

@@ -75,6 +75,10 @@ class MissionState(Protocol):
         """Fly from item ``seq`` on: (done, reason when not)."""
         ...
 
+    def current_message(self, v: VehicleHost) -> Any:
+        """MISSION_CURRENT now (the stream's)."""
+        ...
+
     def switch_refusal(self, v: VehicleHost) -> Optional[tuple[int, str]]:
         """(MAV_RESULT, reason) while the mission mode is not available yet after an upload (PX4); else None."""
         ...

@@ -1,26 +1,16 @@
 """Missions on the simulated vehicle: the MAVLink mission protocol, flying the mission in the
 mission mode (PX4 AUTO.MISSION, ArduCopter AUTO) and the distance-triggered camera.
 
-Protocol (https://mavlink.io/en/services/mission.html), plan missions only (fence and rally: none):
+The mission protocol (upload, download, clear, set current; ArduPilot's stored frames and its NO_SPACE
+after boot) is ``mission_protocol``'s, the base of ``VehicleMission``; here: MAV_CMD_MISSION_START and
+MAV_CMD_DO_SET_MISSION_CURRENT (``commands``) and, as a real PX4 does, its mission mode not available for
+PX4_MISSION_CHECK_S after an upload (``switch_refusal``).
 
-- upload: MISSION_COUNT → the vehicle asks MISSION_REQUEST_INT 0, 1, … → MISSION_ITEM_INT (MISSION_ITEM
-  too) → MISSION_ACK. A request is repeated every REQUEST_TIMEOUT_S up to REQUEST_RETRIES times, then
-  the upload is cancelled (MISSION_ACK OPERATION_CANCELLED) and the old mission stays. An item the vehicle
-  cannot fly ends the upload with the matching MISSION_ACK error (UNSUPPORTED, UNSUPPORTED_FRAME,
-  INVALID_PARAMn, NO_SPACE) and a STATUSTEXT saying why; an item out of order is answered with a new
-  request for the one expected. A vehicle started with ``missions=False`` (``--no-missions``) answers
-  every upload with MISSION_ACK UNSUPPORTED, as an autopilot without mission support.
-- download: MISSION_REQUEST_LIST → MISSION_COUNT; MISSION_REQUEST_INT / MISSION_REQUEST n → the item.
-- MISSION_CLEAR_ALL (a flying mission stops: position hold), MISSION_SET_CURRENT,
-  MAV_CMD_MISSION_START, MAV_CMD_DO_SET_MISSION_CURRENT (``commands``).
-- item 0: on ArduPilot it is home (whatever is uploaded there is replaced by the vehicle's home, and the
-  mission starts at 1); on PX4 it is the first item flown.
-- as a real ArduCopter 4.7 does: items are read back with the frames it stores (``ardupilot_stored``:
-  NAV 6 -> 3, DO_* -> 0), and an upload in the first ``VehicleConfig.mission_ready_s`` after boot is
-  answered NO_SPACE; as a real PX4 does: for PX4_MISSION_CHECK_S after an upload its mission mode is not
-  available yet (``switch_refusal``).
-- MISSION_CURRENT at 1 Hz (ArduPilot flavour: only with a mission loaded) and on every change (mission_state ACTIVE while items are left, COMPLETE once
-  the last is reached), MISSION_ITEM_REACHED for every item completed.
+- PX4: MISSION_CURRENT at 1 Hz and on every change (mission_state ACTIVE while items are left, COMPLETE
+  once the last is reached), MISSION_ITEM_REACHED for every item completed. ArduPilot, as a real
+  ArduCopter 4.7 did: MISSION_CURRENT only as a stream asked for (SET_MESSAGE_INTERVAL; ``current_message``),
+  never on a change, MISSION_ITEM_REACHED for all but the camera's items, and STATUSTEXTs "Mission: N name"
+  as each item starts and "Reached command #N" for each waypoint.
 
 Flying (``guide``, every physics tick in the mission mode): NAV_TAKEOFF climbs where the vehicle is;
 NAV_WAYPOINT flies the straight leg from the previous waypoint at the mission's speed
@@ -36,10 +26,10 @@ YAW_RATE_RAD_S.
 
 Camera (only with one configured, ``VehicleConfig.camera``): DO_SET_CAM_TRIGG_DIST d (param3 = 1: one photo at once) fires a photo whenever the vehicle's
 horizontal position is d from the last photo's, in any mode while in the air, until d = 0 (ArduPilot's
-behaviour). Each photo sends CAMERA_TRIGGER and CAMERA_FEEDBACK (ArduPilot; position, attitude estimate,
-img_idx counted from 1 since the mission was uploaded) or CAMERA_IMAGE_CAPTURED (PX4, image_index from 0),
-as the real firmware's GCS link does. A final NAV_LOITER_UNLIM is reported reached (and the mission
-complete) on ArduPilot only: a real PX4 just holds there.
+behaviour). Each photo sends CAMERA_FEEDBACK (ArduPilot; position, attitude estimate, img_idx counted
+from 1 since the mission was uploaded, no CAMERA_TRIGGER) or CAMERA_IMAGE_CAPTURED (PX4, image_index from
+0), as the real firmware's GCS link does. A final NAV_LOITER_UNLIM is never reported reached (nor the
+mission complete): a real PX4 and a real ArduCopter ("Mission: 11 LoitUnlim", then nothing) just hold there.
 
 Link loss: the mission goes on (``failsafe``: the GCS-loss hold applies to the manual/guided modes
 only), as ArduPilot with its default FS_GCS_ENABLE = 0 (and with 2, "continue in AUTO") and PX4 with
@@ -49,7 +39,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
 from typing import Optional
 
 from sim.sensors import Measurement
@@ -61,17 +50,14 @@ from app.vehicles import px4_modes as px4
 from app.vehicles.coordinates import euler_to_quat, latlon_from_ne
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle import flavour
-from app.vehicles.mavlink_vehicle.config import ALTITUDE_LIMIT_M, POSITION_SETPOINT_LIMIT_M, finite
+from app.vehicles.mavlink_vehicle.config import finite
 from app.vehicles.mavlink_vehicle.host import VehicleHost
+from app.vehicles.mavlink_vehicle.mission_protocol import SPEED_LIMITS_M_S, MissionProtocol
 from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_TEMP_REJECTED
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
 
-MAX_ITEMS = 1000
-REQUEST_TIMEOUT_S = 0.5
-REQUEST_RETRIES = 6
 CURRENT_PERIOD_S = 1.0
 DEFAULT_SPEED_M_S = 5.0  # PX4 MPC_XY_CRUISE
-SPEED_LIMITS_M_S = (0.5, 15.0)
 TAKEOFF_CLIMB_M_S = 1.5
 TAKEOFF_ACCEPT_M = 0.3
 LOITER_RADIUS_M = 1.0
@@ -81,36 +67,17 @@ CORNER_SPEED_M_S = 0.5
 YAW_RATE_RAD_S = math.radians(60.0)
 MAX_DO_ITEMS_PER_TICK = 20
 PX4_MISSION_CHECK_S = 1.5  # a real PX4 refused AUTO.MISSION right after an upload, took it 2 s after
-SUPPORTED_COMMANDS = (mi.NAV_WAYPOINT, mi.NAV_LOITER_UNLIM, mi.NAV_RETURN_TO_LAUNCH, mi.NAV_LAND, mi.NAV_TAKEOFF,
-                      mi.DO_CHANGE_SPEED, mi.DO_SET_CAM_TRIGG_DIST)
-POSITION_COMMANDS = (mi.NAV_WAYPOINT, mi.NAV_LOITER_UNLIM)
-PLAN = 0  # MAV_MISSION_TYPE_MISSION
-MISSION_TYPE_ALL = 255
 MODE_MISSION = px4.Px4Mode(px4.AUTO, px4.AUTO_MISSION)
+AP_ITEM_NAMES = {mi.NAV_WAYPOINT: "WP", mi.NAV_LOITER_UNLIM: "LoitUnlim", mi.NAV_RETURN_TO_LAUNCH: "RTL",
+                 mi.NAV_LAND: "Land", mi.NAV_TAKEOFF: "Takeoff", mi.DO_CHANGE_SPEED: "ChangeSpeed",
+                 mi.DO_SET_CAM_TRIGG_DIST: "SetCamTrigDst"}  # ArduPilot's names in its "Mission: N name" texts
 
 
-class ItemRefused(ValueError):
-    def __init__(self, result: int, reason: str) -> None:
-        super().__init__(reason)
-        self.result = result
-
-
-class _Upload:
-    def __init__(self, partner: tuple[int, int], count: int, now: float) -> None:
-        self.partner = partner
-        self.items: list[mi.MissionItem] = []
-        self.count = count
-        self.requested_at = now
-        self.retries = 0
-
-
-class VehicleMission:
-    """The vehicle's mission, its upload in progress, the executor's progress and the camera."""
+class VehicleMission(MissionProtocol):
+    """The vehicle's mission (its protocol: ``MissionProtocol``), the executor's progress and the camera."""
 
     def __init__(self) -> None:
-        self.items: tuple[mi.MissionItem, ...] = ()
-        self.upload: Optional[_Upload] = None
-        self.current = 0
+        super().__init__()
         self.finished = False
         self.leg_start: Optional[tuple[float, float, float]] = None
         self.speed_m_s = DEFAULT_SPEED_M_S
@@ -152,140 +119,51 @@ class VehicleMission:
         self.loiter_reached = False
         self.yaw_sp = None
 
+    def accepted(self, v: VehicleHost) -> None:
+        """A new mission was uploaded: no photos yet, its mission mode checked first (PX4), flown from its start."""
+        self.img_idx = 0
+        self.trigger_distance_m = 0.0
+        self.accepted_at = time.monotonic()
+        self.unavailable_said = False
+        self.restart(v)
+
     def enter(self, v: VehicleHost) -> None:
         """The vehicle switched into the mission mode: continue from the current item, from here."""
         if self.current < self.first(v) or self.current >= len(self.items):
             self.current = self.first(v)
         self.finished = not self.has_mission(v)
         self._leg_from_here(v)
+        self._announce(v)
         self.send_current(v)
 
-    # -- protocol ---------------------------------------------------------------------------
-    def handle(self, v: VehicleHost, msg, src: tuple[int, int]) -> None:
-        t = msg.get_type()
-        mission_type = getattr(msg, "mission_type", PLAN)
-        if t == "MISSION_REQUEST_LIST":
-            count = len(self.items) if mission_type == PLAN else 0
-            v.queue_out([mavlink.MAVLink_mission_count_message(src[0], src[1], count, mission_type)])
-        elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            if mission_type != PLAN or not 0 <= msg.seq < len(self.items):
-                self._ack(v, src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
-                return
-            v.queue_out([item_message(self.items[msg.seq], src, t == "MISSION_REQUEST_INT",
-                                      current=msg.seq == self.current)])
-        elif t == "MISSION_COUNT":
-            self._count(v, msg, src, mission_type)
-        elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            self._item(v, msg, src, mission_type)
-        elif t == "MISSION_CLEAR_ALL":
-            if mission_type in (PLAN, MISSION_TYPE_ALL):
-                self.clear(v)
-            self._ack(v, src, mavlink.MAV_MISSION_ACCEPTED, mission_type)
-        elif t == "MISSION_SET_CURRENT":
-            ok, reason = self.set_current(v, msg.seq)
-            if not ok:
-                v.statustext(reason, SEV_WARNING, key="mission:setcurrent")
-                self.send_current(v, force=True)
-        # MISSION_ACK from a ground station (end of a download): nothing to do
-
-    def _ack(self, v: VehicleHost, dst: tuple[int, int], result: int, mission_type: int = PLAN) -> None:
-        v.queue_out([mavlink.MAVLink_mission_ack_message(dst[0], dst[1], result, mission_type)])
-
-    def _count(self, v: VehicleHost, msg, src: tuple[int, int], mission_type: int) -> None:
-        now = time.monotonic()
-        if mission_type != PLAN:
-            self._ack(v, src, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
-            return
-        if not v.config.missions:
-            self._ack(v, src, mavlink.MAV_MISSION_UNSUPPORTED)
-            v.statustext("mission upload refused: this vehicle flies no missions", SEV_WARNING, key="mission")
-            return
-        if self.upload is not None and self.upload.partner != src:
-            self._ack(v, src, mavlink.MAV_MISSION_DENIED)
-            v.statustext("mission upload refused: another upload is in progress", SEV_WARNING, key="mission:busy")
-            return
-        if v.time_boot_ms < v.config.mission_ready_s * 1000.0:
-            self._ack(v, src, mavlink.MAV_MISSION_NO_SPACE)  # its mission storage not ready yet (real ArduCopter)
-            return
-        if msg.count > MAX_ITEMS:
-            self._ack(v, src, mavlink.MAV_MISSION_NO_SPACE)
-            v.statustext(f"mission upload refused: {msg.count} items, at most {MAX_ITEMS}", SEV_WARNING, key="mission")
-            return
-        if msg.count == 0:
-            self.upload = None
-            self.clear(v)
-            self._ack(v, src, mavlink.MAV_MISSION_ACCEPTED)
-            return
-        self.upload = _Upload(src, msg.count, now)
-        self._request(v)
-
-    def _request(self, v: VehicleHost) -> None:
-        up = self.upload
-        up.requested_at = time.monotonic()
-        v.queue_out([mavlink.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], len(up.items), PLAN)])
-
-    def _item(self, v: VehicleHost, msg, src: tuple[int, int], mission_type: int) -> None:
-        up = self.upload
-        if up is None or src != up.partner or mission_type != PLAN:
-            return  # not asked for (a late duplicate): ignored, as the protocol says
-        expected = len(up.items)
-        if msg.seq != expected:
-            if msg.seq > expected:
-                self._request(v)  # ask again for the one expected
-            return
-        try:
-            item = checked_item(v, msg)
-            if flavour.is_ardupilot(v):
-                item = ardupilot_stored(item)
-        except ItemRefused as exc:
-            self.upload = None
-            self._ack(v, src, exc.result)
-            v.statustext(f"mission item {msg.seq} refused: {exc}", SEV_WARNING, key=f"mission:item:{exc}"[:60])
-            return
-        up.items.append(item)
-        up.retries = 0
-        if len(up.items) < up.count:
-            self._request(v)
-            return
-        self.upload = None
-        items = up.items
-        if flavour.is_ardupilot(v):
-            items[0] = home_item(v)
-        self.items = tuple(items)
-        self.img_idx = 0
-        self.trigger_distance_m = 0.0
-        self._ack(v, src, mavlink.MAV_MISSION_ACCEPTED)
-        v.log(f"mission of {len(self.items)} items accepted")
-        self.accepted_at = time.monotonic()
-        self.unavailable_said = False
-        self.restart(v)
-
     def supervise(self, v: VehicleHost, now: float) -> None:
-        """Every 10 ms: upload time-outs, MISSION_CURRENT at 1 Hz."""
-        up = self.upload
-        if up is not None and now - up.requested_at > REQUEST_TIMEOUT_S:
-            up.retries += 1
-            if up.retries > REQUEST_RETRIES:
-                self.upload = None
-                self._ack(v, up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED)
-                v.statustext(f"mission upload timed out at item {len(up.items)} of {up.count}", SEV_WARNING,
-                             key="mission:timeout")
-            else:
-                self._request(v)
-        # ArduPilot streams nothing unasked (flavour.py): its MISSION_CURRENT at 1 Hz only with a mission loaded
-        periodic = not flavour.is_ardupilot(v) or self.has_mission(v)
-        if periodic and now - self.current_sent_at >= CURRENT_PERIOD_S:
+        """Every 10 ms: upload time-outs, MISSION_CURRENT at 1 Hz (PX4)."""
+        self.upload_timeouts(v, now)
+        if now - self.current_sent_at >= CURRENT_PERIOD_S:
             self.send_current(v, force=True)
 
     def send_current(self, v: VehicleHost, force: bool = False) -> None:
+        """MISSION_CURRENT on a change (or ``force``d) — PX4's way; an ArduPilot sends it only as a stream."""
+        if flavour.is_ardupilot(v):
+            return
         state = self.mission_state(v)
         key = (self.current, state)
         if not force and key == self.current_sent:
             return
         self.current_sent = key
         self.current_sent_at = time.monotonic()
-        v.queue_out([mavlink.MAVLink_mission_current_message(self.current, len(self.items), state,
-                                                             1 if v.mode == MODE_MISSION else 2)])
+        v.queue_out([self.current_message(v)])
+
+    def current_message(self, v: VehicleHost):
+        """MISSION_CURRENT now (the stream's, asked for by SET_MESSAGE_INTERVAL). As a real ArduCopter sends it:
+        seq 0 until the mission is started, total = the last item's seq (home not counted), mission_mode 0
+        outside AUTO."""
+        state = self.mission_state(v)
+        in_mission = v.mode == MODE_MISSION
+        if flavour.is_ardupilot(v):
+            seq = 0 if state == mavlink.MISSION_STATE_NOT_STARTED else self.current
+            return mavlink.MAVLink_mission_current_message(seq, max(0, len(self.items) - 1), state, int(in_mission))
+        return mavlink.MAVLink_mission_current_message(self.current, len(self.items), state, 1 if in_mission else 2)
 
     def mission_state(self, v: VehicleHost) -> int:
         if not self.has_mission(v):
@@ -326,14 +204,29 @@ class VehicleMission:
         return True, ""
 
     # -- flying -----------------------------------------------------------------------------
-    def _reached(self, v: VehicleHost) -> None:
-        v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
+    def _reached(self, v: VehicleHost, report: bool = True) -> None:
+        """The current item done: MISSION_ITEM_REACHED (``report``; on ArduPilot not for the camera's items,
+        which its mission library runs itself, as a real ArduCopter did), then the next one."""
+        cmd = self.items[self.current].command
+        ardupilot = flavour.is_ardupilot(v)
+        if report and not (ardupilot and cmd == mi.DO_SET_CAM_TRIGG_DIST):
+            v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
+        if report and ardupilot and cmd == mi.NAV_WAYPOINT:
+            v.statustext(f"Reached command #{self.current}", SEV_INFO, key=f"mission:reached:{self.current}")
         self.current += 1
         if self.current >= len(self.items):
             self.current = len(self.items) - 1
             self.finished = True
             v.statustext("mission complete: holding position", SEV_INFO)
+        else:
+            self._announce(v)
         self.send_current(v)
+
+    def _announce(self, v: VehicleHost) -> None:
+        """ArduPilot says which item it starts: "Mission: 3 WP" (as a real ArduCopter does)."""
+        if flavour.is_ardupilot(v) and self.first(v) <= self.current < len(self.items):
+            name = AP_ITEM_NAMES.get(self.items[self.current].command, str(self.items[self.current].command))
+            v.statustext(f"Mission: {self.current} {name}", SEV_INFO, key=f"mission:item:{self.current}")
 
     def guide(self, v: VehicleHost, m: Measurement) -> None:
         """The firmware's setpoint for this tick in the mission mode."""
@@ -390,10 +283,10 @@ class VehicleMission:
         if self.takeoff_sp_d is None:
             self.takeoff_sp_d = m.pos_d_m
             self.leg_start = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
-            if m.pos_d_m <= target_d + TAKEOFF_ACCEPT_M:  # already up there
+            if m.pos_d_m <= target_d + TAKEOFF_ACCEPT_M:  # already up there (ArduPilot: not reported)
                 self.leg_start = (m.pos_n_m, m.pos_e_m, m.pos_d_m)
                 self.takeoff_sp_d = None
-                self._reached(v)
+                self._reached(v, report=not flavour.is_ardupilot(v))
                 return
         step = TAKEOFF_CLIMB_M_S * v.dt_s
         vd = 0.0
@@ -413,12 +306,7 @@ class VehicleMission:
         if loiter and self.hold_ned is not None:  # at the loiter point: hold there (for ever)
             self._setpoint(v, self.hold_ned, (0.0, 0.0, 0.0), None)
             if not self.loiter_reached and math.dist(pos, self.hold_ned) < LOITER_RADIUS_M:
-                self.loiter_reached = True
-                if flavour.is_ardupilot(v):  # (a real PX4 never reports a loiter-unlimited item reached)
-                    v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
-                    self.finished = True  # a NAV_LOITER_UNLIM never completes: the mission ends here
-                    v.statustext("mission complete: loitering", SEV_INFO)
-                    self.send_current(v)
+                self.loiter_reached = True  # (never reported: a loiter-unlimited item is never done)
             return
         start = self.leg_start or pos
         vec = (target[0] - start[0], target[1] - start[1], target[2] - start[2])
@@ -486,84 +374,9 @@ class VehicleMission:
                 int(round((c.home_alt_amsl_m - m.pos_d_m) * 1000)), int(round(-m.pos_d_m * 1000)), list(q),
                 self.img_idx - 1, 1, b"")])
             return
-        v.queue_out([
-            mavlink.MAVLink_camera_trigger_message(us, self.img_idx),
+        v.queue_out([  # (as a real ArduCopter: no CAMERA_TRIGGER, completed_captures 0)
             mavlink.MAVLink_camera_feedback_message(
                 us, 0, 0, self.img_idx, int(round(lat * 1e7)), int(round(lon * 1e7)),
                 c.home_alt_amsl_m - m.pos_d_m, -m.pos_d_m, math.degrees(m.roll_rad), math.degrees(m.pitch_rad),
-                math.degrees(m.yaw_rad), 0.0, mavlink.CAMERA_FEEDBACK_PHOTO, self.img_idx),
+                math.degrees(m.yaw_rad) % 360.0, 0.0, mavlink.CAMERA_FEEDBACK_PHOTO, 0),
         ])
-
-
-def ardupilot_stored(item: mi.MissionItem) -> mi.MissionItem:
-    """The item as ArduCopter stores and reads it back (seen on a real one): a NAV item's integer frame as
-    its float variant (GLOBAL_RELATIVE_ALT_INT 6 -> GLOBAL_RELATIVE_ALT 3, GLOBAL_INT 5 -> GLOBAL 0), a
-    DO_* item's frame 0; parameters and position unchanged."""
-    if item.command not in mi.NAV_COMMANDS:
-        return replace(item, frame=mavlink.MAV_FRAME_GLOBAL)
-    float_frame = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                   mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL}
-    return replace(item, frame=float_frame.get(item.frame, item.frame))
-
-
-def home_item(v: VehicleHost) -> mi.MissionItem:
-    c = v.config
-    return mi.MissionItem(0, mi.NAV_WAYPOINT, mi.FRAME_GLOBAL, x=int(round(c.home_lat_deg * 1e7)),
-                          y=int(round(c.home_lon_deg * 1e7)), z=float(c.home_alt_amsl_m))
-
-
-def item_message(it: mi.MissionItem, dst: tuple[int, int], as_int: bool = True, current: bool = False):
-    if as_int:
-        return mavlink.MAVLink_mission_item_int_message(dst[0], dst[1], it.seq, it.frame, it.command, int(current),
-                                                        it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                                                        it.x, it.y, it.z, PLAN)
-    return mavlink.MAVLink_mission_item_message(dst[0], dst[1], it.seq, it.frame, it.command, int(current),
-                                                it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                                                it.x * 1e-7, it.y * 1e-7, it.z, PLAN)
-
-
-def checked_item(v: VehicleHost, msg) -> mi.MissionItem:
-    """The uploaded item as the vehicle stores it; ItemRefused (MAV_MISSION_RESULT, reason) if it cannot fly it."""
-    cmd = msg.command
-    if cmd not in SUPPORTED_COMMANDS:
-        entry = mavlink.enums["MAV_CMD"].get(cmd)
-        name = entry.name if entry is not None else str(cmd)
-        raise ItemRefused(mavlink.MAV_MISSION_UNSUPPORTED, f"command {name} ({cmd}) not supported")
-    if msg.get_type() == "MISSION_ITEM":
-        if not finite(msg.x, msg.y):
-            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM5_X, "latitude/longitude not finite")
-        x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
-    else:
-        x, y = int(msg.x), int(msg.y)
-    frame = msg.frame
-    item = mi.MissionItem(msg.seq, cmd, frame, msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z,
-                          0, msg.autocontinue)
-    ardupilot_home = flavour.is_ardupilot(v) and msg.seq == 0
-    if cmd in mi.NAV_COMMANDS and cmd not in (mi.NAV_LAND, mi.NAV_RETURN_TO_LAUNCH):
-        if frame not in mi.GLOBAL_FRAMES:
-            raise ItemRefused(mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
-                              f"frame {frame} (use GLOBAL_RELATIVE_ALT_INT, GLOBAL_INT or their float variants)")
-        if not finite(msg.z):
-            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM7, "altitude not finite")
-        if ardupilot_home:
-            return item
-        if not (abs(x) <= 900_000_000 and abs(y) <= 1_800_000_000):
-            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM5_X, "latitude/longitude out of range")
-        home = mi.Home(v.config.home_lat_deg, v.config.home_lon_deg, v.config.home_alt_amsl_m)
-        ned = mi.item_ned(item, home)
-        if ned is not None and math.hypot(ned[0], ned[1]) > POSITION_SETPOINT_LIMIT_M:
-            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM5_X,
-                              f"position {math.hypot(ned[0], ned[1]):.0f} m from home (at most {POSITION_SETPOINT_LIMIT_M:g} m)")
-        alt = msg.z if frame in mi.RELATIVE_FRAMES else msg.z - v.config.home_alt_amsl_m
-        low = 1.0 if cmd == mi.NAV_TAKEOFF else 0.5
-        if not low <= alt <= ALTITUDE_LIMIT_M:
-            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM7,
-                              f"altitude {alt:g} m above home (need {low:g}..{ALTITUDE_LIMIT_M:g} m)")
-    elif cmd == mi.DO_SET_CAM_TRIGG_DIST:
-        if not (finite(msg.param1) and 0.0 <= msg.param1 <= 1000.0):
-            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM1, f"trigger distance {msg.param1!r} m (need 0..1000 m)")
-    elif cmd == mi.DO_CHANGE_SPEED:
-        if not (finite(msg.param2) and (msg.param2 == -1.0 or SPEED_LIMITS_M_S[0] <= msg.param2 <= SPEED_LIMITS_M_S[1])):
-            raise ItemRefused(mavlink.MAV_MISSION_INVALID_PARAM2,
-                              f"speed {msg.param2!r} m/s (need {SPEED_LIMITS_M_S[0]:g}..{SPEED_LIMITS_M_S[1]:g}, -1 = unchanged)")
-    return replace(item, current=0)

@@ -13,8 +13,9 @@ from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.streams import (ACTUATOR_OUTPUT_STATUS, ATTITUDE, ATTITUDE_QUATERNION,
                                                   ATTITUDE_TARGET, BATTERY_STATUS, DEBUG_VECT, EXTENDED_SYS_STATE,
                                                   GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION,
-                                                  LOCAL_POSITION_NED, POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW,
-                                                  STREAM_ORDER, SYS_STATUS, SYSTEM_TIME, VFR_HUD, WIND_COV)
+                                                  LOCAL_POSITION_NED, MISSION_CURRENT, POSITION_TARGET_LOCAL_NED,
+                                                  SERVO_OUTPUT_RAW, STREAM_ORDER, SYS_STATUS, SYSTEM_TIME, VFR_HUD,
+                                                  WIND, WIND_COV)
 
 HEARTBEAT_PERIOD_S = 1.0
 VERSION = (0, 1, 0)  # reported in AUTOPILOT_VERSION
@@ -191,6 +192,10 @@ def stream_messages(v: VehicleHost, msg_id: int) -> list:
         return [mavlink.MAVLink_system_time_message(v.epoch_unix_us(), tb)]
     if msg_id == WIND_COV:
         return wind_cov(v)
+    if msg_id == WIND:
+        return [ardupilot_wind(v)]
+    if msg_id == MISSION_CURRENT:
+        return [v.mission.current_message(v)]
     if msg_id == HOME_POSITION:
         c = v.config
         return [mavlink.MAVLink_home_position_message(
@@ -209,6 +214,16 @@ def wind_cov(v: VehicleHost) -> list:
     north, east = (w.north_m_s, w.east_m_s) if v.flying and w.valid else (nan, nan)
     alt = v.config.home_alt_amsl_m - v.measurement.pos_d_m
     return [mavlink.MAVLink_wind_cov_message(v.time_usec, north, east, nan, nan, nan, alt, 0.0, 0.0)]
+
+
+def ardupilot_wind(v: VehicleHost):
+    """WIND (ArduPilot): where the wind comes from (deg), its speed; a stock ArduCopter estimates none (a real
+    one sent direction -180, speed 0 throughout a flight in a 6 m/s SITL wind), gustguard's is its firmware's."""
+    w = None if v.config.stock else v.fc.wind_estimate()
+    if w is None or not (v.flying and w.valid):
+        return mavlink.MAVLink_wind_message(-180.0, 0.0, 0.0)
+    return mavlink.MAVLink_wind_message(math.degrees(math.atan2(-w.east_m_s, -w.north_m_s)),
+                                        math.hypot(w.north_m_s, w.east_m_s), 0.0)
 
 
 def _cm_s(speed_m_s: float) -> int:

@@ -21,6 +21,7 @@ from typing import Optional
 from sim.ground import GroundContact
 from sim.simulator import SimConfig, true_disturbance
 
+from app.control.faults import LIVE, alert_text
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
 from app.vehicles import px4_modes as px4
@@ -36,7 +37,8 @@ from app.vehicles.mavlink_vehicle.guidance import guide
 from app.vehicles.mavlink_vehicle.inbound import handle_message
 from app.vehicles.mavlink_vehicle.mission import VehicleMission
 from app.vehicles.mavlink_vehicle.params import ParamList, param_value_message
-from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING, StatusTexts
+from app.vehicles.mavlink_vehicle.output import VehicleOutput
+from app.vehicles.mavlink_vehicle.statustext import SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_WARNING
 from app.vehicles.mavlink_vehicle.streams import StreamSchedule
 from app.vehicles.mavlink_vehicle.telemetry import messages_for_tick
 from app.vehicles.sim_vehicle import SimVehicle
@@ -51,7 +53,7 @@ AUTO_DISARM_PREFLIGHT_S = 10.0  # PX4 COM_DISARM_PRFLT
 AUTO_DISARM_LAND_S = 2.0  # PX4 COM_DISARM_LAND
 
 
-class MavlinkVehicle:
+class MavlinkVehicle(VehicleOutput):
     """The simulated flight controller: ``start()`` runs it in two threads, ``stop()`` ends them.
 
     All else runs on the flight thread. The protocol modules of this package read the
@@ -78,9 +80,7 @@ class MavlinkVehicle:
         self.overruns = 0
         self.handler_errors = 0
         self.streams = StreamSchedule(c.rate_hz, on_request_only=c.autopilot == "ardupilot")
-        self._statustexts = StatusTexts()
-        self._held_out: Optional[list] = None  # see hold_output
-        self._late_out: collections.deque = collections.deque()  # (monotonic s due, messages): queue_late
+        self._init_output()
         self.param_list = ParamList()
         self.mission = VehicleMission()  # kept across a simulation rebuild
         self.heartbeat_sent_s = -1e9  # monotonic s (telemetry.messages_for_tick)
@@ -95,7 +95,7 @@ class MavlinkVehicle:
         self.gains = updated_gains(default_gains(), {"comp_en": 0.0}) if c.stock else default_gains()
         fc = FlightController(gains=self.gains, observer=c.observer)
         fc.setpoint = Setpoint(position_ned_m=start)
-        self.vehicle = SimVehicle(sim_config, fc)
+        self.vehicle = SimVehicle(sim_config, fc, episodes=LIVE)  # its alert episodes: the operator's rule
         self.fc = fc
         self.sim = self.vehicle.sim
         self.t_max_n = fc.model.motor_thrust_max_n
@@ -242,6 +242,12 @@ class MavlinkVehicle:
             guide(self, m)
             self.mission.camera_tick(self, m)
             cmd = fc.update(m, self.dt_s)
+            if fc.faults:  # the firmware's faults as flags: the episodes they open, as STATUSTEXT
+                log = self.vehicle.alerts
+                for episode in log.feed(fc.faults, t, fc.oscillation.rms_deg):
+                    text = alert_text(episode)
+                    self.statustext(text, SEV_CRITICAL, key="fc:" + text[:20])
+                log.take()
         elif self.armed:
             idle = IDLE_THRUST_FRACTION * self.t_max_n
             cmd = (idle, idle, idle, idle)
@@ -256,10 +262,6 @@ class MavlinkVehicle:
             self.disturbance = (0.0, 0.0, 0.0)  # the ground reacts; nothing to estimate
         else:
             self.disturbance = true_disturbance(sim.truth, fc.model.inertia_kg_m2)
-        if fc.alerts:
-            for alert in fc.alerts:
-                self.statustext(alert, SEV_CRITICAL, key="fc:" + alert[:20])
-            fc.alerts.clear()
         if fc.gains is not self.gains:  # the firmware changed a gain itself (fault fallback)
             changed = [p for p in PARAM_SPECS if fc.gains[p.name] != self.gains[p.name]]
             self.gains = fc.gains
@@ -291,8 +293,7 @@ class MavlinkVehicle:
                 self.disarm(f"auto-disarmed: no takeoff within {AUTO_DISARM_PREFLIGHT_S:g} s")
         check_link_losses(self, now)
         self.mission.supervise(self, now)
-        while self._late_out and self._late_out[0][0] <= now:
-            self.queue_out(self._late_out.popleft()[1])
+        self._send_late(now)
 
     def _discharge_battery(self, dt: float) -> None:
         warning = self.battery.discharge(self.sim.motor_thrust_n, dt)
@@ -405,41 +406,3 @@ class MavlinkVehicle:
         self.fc.reset()
         self.statustext(reason, SEV_CRITICAL if force else SEV_INFO, force=True)
         return RESULT_ACCEPTED, None
-
-    # -- outgoing -------------------------------------------------------------------------------------
-    def queue_out(self, msgs) -> None:
-        if self._held_out is not None:
-            self._held_out.extend(msgs)
-        else:
-            self.io.send_many(msgs)
-
-    def queue_late(self, msgs, delay_s: float) -> None:
-        """Send these messages ``delay_s`` from now (``VehicleConfig.ack_delay_s``: late COMMAND_ACKs)."""
-        self._late_out.append((time.monotonic() + delay_s, list(msgs)))
-
-    def hold_output(self) -> None:
-        """Keep what queue_out is given until release_output() (a command's replies follow its COMMAND_ACK)."""
-        self._held_out = []
-
-    def release_output(self) -> list:
-        held, self._held_out = self._held_out, None
-        return held
-
-    def statustext(self, text: str, severity: int, key: Optional[str] = None, force: bool = False) -> None:
-        """STATUSTEXT (split into chunks of 50 characters); repeats of ``key`` at most every 5 s."""
-        if not self._statustexts.allow(key or text, time.monotonic(), force):
-            return
-        self.log(text)
-        self.queue_out(self._statustexts.messages(text, severity))
-
-    @property
-    def time_boot_ms(self) -> int:
-        return int(round(self.ticks * self.dt_s * 1000.0))
-
-    @property
-    def time_usec(self) -> int:
-        return int(round(self.ticks * self.dt_s * 1e6))
-
-    def epoch_unix_us(self) -> int:
-        """Unix time of this tick on the vehicle's clock (boot epoch + simulated time), µs."""
-        return int(round((self.epoch_unix + self.ticks * self.dt_s) * 1e6))
