@@ -1,7 +1,7 @@
 """Vehicle actions through the dashboard API on a real MAVLink link (server and a PX4-flavoured
 ``gustguard vehicle`` are separate processes over UDP on loopback): operator-only, confirmed by
-the vehicle, a bad altitude refused before anything is sent, 409 on the built-in simulator.
-(The ArduPilot flavour: tests/test_vehicle_routes_ardupilot.py.)"""
+the vehicle, a bad altitude refused before anything is sent. (The ArduPilot flavour:
+tests/test_vehicle_routes_ardupilot.py; the 409 on the built-in simulator: tests/test_api_capabilities.py, in-process.)"""
 import time
 
 import httpx
@@ -112,14 +112,3 @@ def test_rtl_then_land(link):
     assert r.status_code == 200 and r.json()["mode"] == "AUTO.LAND", r.text
     s = wait_state(link, lambda s: not s["armed"], 120)  # descent + auto-disarm; slow on a loaded box
     assert not s["armed"] and s["link"]["landed_state"] == "on_ground"
-
-
-def test_vehicle_actions_are_409_on_the_simulator():
-    server = ServerProcess().start()
-    try:
-        r = httpx.post(server.base + "/api/vehicle/arm", json={"armed": False}, headers=server.auth, timeout=10)
-        assert r.status_code == 409 and "MAVLink vehicle" in r.text
-        r = httpx.get(server.base + "/api/vehicle/modes", timeout=10)
-        assert r.status_code == 409
-    finally:
-        server.stop()
