@@ -11,7 +11,8 @@ from app.survey.planner import ideal_photos, plan_survey
 from app.survey.quality import (RUN_FIELDS, assess_survey, footprint_shift_m, photo_quality,
                                 survey_quality, tilt_deg)
 from app.survey.triangulate import PixelNoise, check_points
-from sim.terrain import Terrain, TerrainConfig
+from sim.terrain import Terrain
+from sim.terrain_config import TerrainConfig
 
 CAM = Camera()
 FLAT = Terrain.flat(0.0)

@@ -4,7 +4,8 @@ import time
 import numpy as np
 import pytest
 
-from sim.terrain import Terrain, TerrainConfig
+from sim.terrain import Terrain
+from sim.terrain_config import TerrainConfig
 
 
 @pytest.fixture(scope="module")

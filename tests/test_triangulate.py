@@ -9,7 +9,8 @@ from app.survey.camera import (Camera, Photo, Pose, camera_rotation, euler_to_ma
                                project)
 from app.survey.planner import SurveyArea, ideal_photos, plan_survey
 from app.survey.triangulate import PixelNoise, check_points, dem_check, triangulate_rays
-from sim.terrain import Terrain, TerrainConfig
+from sim.terrain import Terrain
+from sim.terrain_config import TerrainConfig
 
 CAM = Camera()
 NO_NOISE = PixelNoise(base_px=0.0, blur_gain=0.0)
