@@ -11,7 +11,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from sim.terrain import Terrain, TerrainConfig
+from sim.terrain import Terrain
+from sim.terrain_config import TerrainConfig
 
 from app.survey.camera import Camera, Photo
 from app.survey.dem import DemConfig, sfm_dem_check
@@ -192,10 +193,16 @@ def test_bad_sfm_options_are_refused():
 
 # --- the CLI ---------------------------------------------------------------------------------
 
-def _gustguard(*args, timeout=300):
-    import subprocess
-    import sys
-    return subprocess.run([sys.executable, "-m", "app.cli.main", *args], capture_output=True, text=True, timeout=timeout)
+def _gustguard(capsys, *args) -> tuple[int, str, str]:
+    """``gustguard ARGS`` in this process (its compiled code already loaded): exit code, stdout, stderr."""
+    from app.cli.main import main
+    capsys.readouterr()
+    try:
+        rc = main(list(args))
+    except SystemExit as exc:      # argparse's refusals
+        rc = exc.code
+    out, err = capsys.readouterr()
+    return rc, out, err
 
 
 @pytest.mark.parametrize("args", [
@@ -214,20 +221,20 @@ def test_cli_bad_sfm_options_one_line(args, capsys):
     assert "Traceback" not in err
 
 
-def test_cli_overlap_in_percent_is_planned_as_percent():
+def test_cli_overlap_in_percent_is_planned_as_percent(capsys):
     import json
-    r = _gustguard("survey", "--overlap", "80/70", "--plan-only", "--json")
-    assert r.returncode == 0, r.stderr
-    cfg = json.loads(r.stdout)["config"]
+    rc, out, err = _gustguard(capsys, "survey", "--overlap", "80/70", "--plan-only", "--json")
+    assert rc == 0, err
+    cfg = json.loads(out)["config"]
     assert cfg["front_overlap"] == pytest.approx(0.80) and cfg["side_overlap"] == pytest.approx(0.70)
 
 
-def test_cli_sfm_run_reports_the_issue_keys():
+def test_cli_sfm_run_reports_the_issue_keys(capsys):
     import json
-    r = _gustguard("survey", "--area", "60x40", "--altitude", "60", "--check-points", "40", "--seed", "1",
-                   "--compensation", "on", "--json", timeout=600)
-    assert r.returncode == 0, r.stderr
-    run = json.loads(r.stdout)["runs"][0]
+    rc, out, err = _gustguard(capsys, "survey", "--area", "60x40", "--altitude", "60", "--check-points", "40",
+                              "--seed", "1", "--compensation", "on", "--json")
+    assert rc == 0, err
+    run = json.loads(out)["runs"][0]
     assert run["pipeline"] == "sfm"
     for key in ("dem_vertical_rmse_m", "dem_rmse_m", "dem_relative_vertical_rmse_m", "reprojection_px",
                 "camera_rate_rms_deg_s", "rs_distortion_px_p95", "focal_error_pct", "photo_tilt_rms_deg", "gaps"):
@@ -342,7 +349,7 @@ def test_ctrl_c_during_survey_exits_cleanly():
 @pytest.mark.parametrize("when, delay_s", [
     ("tracker", 0.0),   # just before the pool: its resource tracker has started
     ("held", 0.0),      # while the parent spawns the workers (the tracker runs and its main thread blocks SIGINT:
-                        # run.py _sigint_held)
+                        # pool.py _sigint_held)
     ("worker", 0.0),    # as soon as the first worker exists
     ("worker", 0.1),    # ... and while the workers start (imports, unpickling) before their initializer
     ("worker", 0.5),
@@ -401,7 +408,8 @@ def test_flight_records_the_readout_motion_and_the_gimbal_attenuates_it():
     (It follows yaw, so rotation about the optical axis passes: not compared here.)"""
     from app.survey.mission import build_trajectory, fly_mission
     from app.survey.rolling_shutter import MOTION_COLUMNS
-    from app.survey.run import SurveyConfig, _build_vehicle
+    from app.survey.config import SurveyConfig
+    from app.survey.fly import build_vehicle
 
     def tilt_rate_rms(photos, cam, gimbal):
         w = np.array([m.mean_rate_rad_s(cam.readout_s + cam.exposure_s) for m in photo_motions(photos, cam, gimbal)])
@@ -414,7 +422,7 @@ def test_flight_records_the_readout_motion_and_the_gimbal_attenuates_it():
         plan = cfg.plan()
         mcfg = cfg.mission()
         traj = build_trajectory(plan, mcfg)
-        mission = fly_mission(plan, _build_vehicle(cfg, False, traj.start_ned), mcfg, traj)
+        mission = fly_mission(plan, build_vehicle(cfg, False, traj.start_ned), mcfg, traj)
         photos = mission.photos
         assert photos and all(p.motion is not None for p in photos)
         m = photos[0].motion
