@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import pytest
 
+from cli_in_process import run_cli
 from dashboard_proc import ServerProcess
 
 from app.view.panel import switch_label
@@ -24,8 +25,8 @@ def _gustguard(*args: str, timeout_s: float = 600.0) -> subprocess.CompletedProc
                           timeout=timeout_s)
 
 
-def test_margins_of_indi_report_the_quantities_of_the_others():
-    out = _gustguard("margins", "--observer", "indi", "--json")
+def test_margins_of_indi_report_the_quantities_of_the_others(capsys):
+    out = run_cli(capsys, "margins", "--observer", "indi", "--json")
     assert out.returncode == 0, out.stderr
     runs = {r["compensation"]: r for r in json.loads(out.stdout)["runs"]}
     indi, pid = runs[True]["margins"], runs[False]["margins"]
@@ -34,14 +35,14 @@ def test_margins_of_indi_report_the_quantities_of_the_others():
         assert indi[axis]["delay_margin_s"] > 0.005 and indi[axis]["motor_lag_limit_s"] > 0.04
     assert indi["worst_roll_pitch"]["delay_margin_s"] != pid["worst_roll_pitch"]["delay_margin_s"]
     # a lower cutoff changes INDI's loop (and nothing of the PID's)
-    low = json.loads(_gustguard("margins", "--observer", "indi", "--json", "--gain", "indi_fc_hz=10").stdout)
+    low = json.loads(run_cli(capsys, "margins", "--observer", "indi", "--json", "--gain", "indi_fc_hz=10").stdout)
     low_runs = {r["compensation"]: r["margins"] for r in low["runs"]}
     assert low_runs[True]["roll"]["delay_margin_s"] != indi["roll"]["delay_margin_s"]
     assert low_runs[False]["roll"] == pid["roll"]
 
 
-def test_margins_refuse_a_bad_cutoff_in_one_line():
-    out = _gustguard("margins", "--observer", "indi", "--gain", "indi_fc_hz=-5")
+def test_margins_refuse_a_bad_cutoff_in_one_line(capsys):
+    out = run_cli(capsys, "margins", "--observer", "indi", "--gain", "indi_fc_hz=-5")
     assert out.returncode == 2 and "indi_fc_hz" in out.stderr and "Traceback" not in out.stderr
 
 

@@ -14,6 +14,8 @@ import pytest
 from sim.terrain import Terrain
 from sim.terrain_config import TerrainConfig
 
+from cli_in_process import run_cli
+
 from app.survey.camera import Camera, Photo
 from app.survey.dem import DemConfig, sfm_dem_check
 from app.survey.pipeline import photo_motions
@@ -193,18 +195,6 @@ def test_bad_sfm_options_are_refused():
 
 # --- the CLI ---------------------------------------------------------------------------------
 
-def _gustguard(capsys, *args) -> tuple[int, str, str]:
-    """``gustguard ARGS`` in this process (its compiled code already loaded): exit code, stdout, stderr."""
-    from app.cli.main import main
-    capsys.readouterr()
-    try:
-        rc = main(list(args))
-    except SystemExit as exc:      # argparse's refusals
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
 @pytest.mark.parametrize("args", [
     ["--readout-ms", "-1"], ["--readout-ms", "nan"], ["--pipeline", "odm"], ["--rs-correction", "rotation"],
     ["--overlap", "0.75/0.65"], ["--overlap", "75/0.65"], ["--tie-points-per-m2", "0"],
@@ -223,18 +213,18 @@ def test_cli_bad_sfm_options_one_line(args, capsys):
 
 def test_cli_overlap_in_percent_is_planned_as_percent(capsys):
     import json
-    rc, out, err = _gustguard(capsys, "survey", "--overlap", "80/70", "--plan-only", "--json")
-    assert rc == 0, err
-    cfg = json.loads(out)["config"]
+    r = run_cli(capsys, "survey", "--overlap", "80/70", "--plan-only", "--json")
+    assert r.returncode == 0, r.stderr
+    cfg = json.loads(r.stdout)["config"]
     assert cfg["front_overlap"] == pytest.approx(0.80) and cfg["side_overlap"] == pytest.approx(0.70)
 
 
 def test_cli_sfm_run_reports_the_issue_keys(capsys):
     import json
-    rc, out, err = _gustguard(capsys, "survey", "--area", "60x40", "--altitude", "60", "--check-points", "40",
-                              "--seed", "1", "--compensation", "on", "--json")
-    assert rc == 0, err
-    run = json.loads(out)["runs"][0]
+    r = run_cli(capsys, "survey", "--area", "60x40", "--altitude", "60", "--check-points", "40", "--seed", "1",
+                "--compensation", "on", "--json")
+    assert r.returncode == 0, r.stderr
+    run = json.loads(r.stdout)["runs"][0]
     assert run["pipeline"] == "sfm"
     for key in ("dem_vertical_rmse_m", "dem_rmse_m", "dem_relative_vertical_rmse_m", "reprojection_px",
                 "camera_rate_rms_deg_s", "rs_distortion_px_p95", "focal_error_pct", "photo_tilt_rms_deg", "gaps"):
