@@ -12,7 +12,7 @@ import statistics
 import time
 
 from app.live.flight import SimFlightLoop
-from app.survey.run import SurveyConfig
+from app.survey.config import SurveyConfig
 
 SMALL = SurveyConfig(altitude_m=30.0, area_north_m=40.0, area_east_m=20.0)
 

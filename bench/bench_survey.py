@@ -23,7 +23,9 @@ import argparse
 import time
 
 from app.headless.fly import FlyConfig, build_vehicle
-from app.survey.run import SurveyConfig, fly_survey, run_survey
+from app.survey.config import SurveyConfig
+from app.survey.fly import fly_survey
+from app.survey.run import run_survey
 
 
 def bare_tick_us(rate_hz: float, ticks: int = 20000) -> float:
@@ -56,7 +58,8 @@ def bench_sfm(seed: int) -> None:
     from app.survey.mission import build_trajectory, fly_mission
     from app.survey.pipeline import photo_motions
     from app.survey.quality import assess_survey
-    from app.survey.run import _build_vehicle, survey_terrain
+    from app.survey.config import survey_terrain
+    from app.survey.fly import build_vehicle
     from app.survey.dem import sfm_dem_check
     from app.survey.sfm import adjust_block
     from app.survey.tie_points import make_tie_points
@@ -72,7 +75,7 @@ def bench_sfm(seed: int) -> None:
     mcfg = cfg.mission()
     traj = build_trajectory(plan, mcfg)
     mission = _stage(f"flight (simulator + controller, {cfg.rate_hz:g} Hz)",
-                     lambda: fly_mission(plan, _build_vehicle(cfg, True, traj.start_ned), mcfg, traj), rows)
+                     lambda: fly_mission(plan, build_vehicle(cfg, True, traj.start_ned), mcfg, traj), rows)
     photos, cam, opt = mission.photos, plan.camera, cfg.sfm_options()
     _stage("photo quality + direct DEM", lambda: assess_survey(photos, terrain, cam, checks, seed=seed,
                                                                noise=cfg.pixel_noise()), rows)

@@ -163,7 +163,7 @@ def dem_section(n_seeds: int, workers: int | None, quick: bool, cache_path: Path
     flight's result is appended to ``cache_path`` as it finishes, and flights found there are not flown
     again; ``from_cache``: fly nothing, use the seeds whose two runs are both there."""
     from app.flight_options import FlightOptions
-    from app.survey.run import SurveyConfig
+    from app.survey.config import SurveyConfig
     from app.survey.seeds import survey_seed_report
 
     d = FlightOptions()

@@ -30,7 +30,8 @@ from dataclasses import replace
 from app.survey.camera import Camera
 from app.survey.mission import build_trajectory, fly_mission
 from app.survey.pipeline import assess_sfm
-from app.survey.run import SurveyConfig, _build_vehicle, _direct_relative_rmse, survey_terrain
+from app.survey.config import SurveyConfig, survey_terrain
+from app.survey.fly import build_vehicle, direct_relative_rmse
 from app.survey.triangulate import check_points, dem_check
 
 #: (mount, readout ms, fixed camera parameters, rs correction), in the order they are run
@@ -61,7 +62,7 @@ def fly(seed: int, comp: bool, cache: str | None = None, area_m: tuple[float, fl
     mcfg = replace(base.mission(), motion_window_s=0.080)
     t0 = time.perf_counter()
     traj = build_trajectory(plan, mcfg)
-    mission = fly_mission(plan, _build_vehicle(base, comp, traj.start_ned), mcfg, traj)
+    mission = fly_mission(plan, build_vehicle(base, comp, traj.start_ned), mcfg, traj)
     out = (mission.photos, time.perf_counter() - t0)
     if cache:
         with open(cache, "wb") as f:
@@ -101,7 +102,7 @@ def run(seed: int, out: str, comps=(False, True), cache_dir: str | None = None,
                     _write(out, {**common, "pipeline": "direct", "mount": m, "readout_ms": None,
                                  "dem_vertical_rmse_m": d.vertical_rmse_m, "dem_horizontal_rmse_m": d.horizontal_rmse_m,
                                  "dem_vertical_bias_m": d.vertical_bias_m,
-                                 "dem_relative_vertical_rmse_m": _direct_relative_rmse(d, checks)})
+                                 "dem_relative_vertical_rmse_m": direct_relative_rmse(d, checks)})
 
 
 def _write(path: str, row: dict) -> None:

@@ -9,11 +9,11 @@ import time
 import numpy as np
 import pytest
 
-import app.survey.run as survey_run
+import app.survey.config as survey_config
 from app.survey.dashboard import config_from_mapping
 from app.live.flight import SimFlightLoop
 from app.survey.mission_ground import plan_and_ground
-from app.survey.run import survey_terrain
+from app.survey.config import survey_terrain
 from app.survey.triangulate import check_points
 
 SMALL = {"altitude_m": 30.0, "area_north_m": 20.0, "area_east_m": 10.0}
@@ -43,7 +43,7 @@ def test_a_simulator_handed_the_ground_builds_none_in_the_callers_thread(monkeyp
 
         def refuse(*_a, **_k):
             raise AssertionError("the terrain was built in the server's process")
-        monkeypatch.setattr(survey_run, "survey_terrain", refuse)
+        monkeypatch.setattr(survey_config, "survey_terrain", refuse)
         with pytest.raises(AssertionError, match="server's process"):  # the guard bites without the ground
             loop.start_mission(plan, "hold", config)
         loop.use_mission_ground(config, plan, *ground)

@@ -158,7 +158,7 @@ def test_closing_the_survey_pool_frees_its_semaphores(tmp_path):
     script.write_text(textwrap.dedent("""
         import os, signal, time
         from app.survey.dashboard import SurveyService
-        from app.survey.run import SurveyConfig
+        from app.survey.config import SurveyConfig
         if __name__ == "__main__":
             service = SurveyService()
             service.start(SurveyConfig(area_north_m=120.0, area_east_m=80.0, altitude_m=60.0, check_points=40,

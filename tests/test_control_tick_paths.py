@@ -11,7 +11,7 @@ import numpy as np
 from app.control.firmware import FlightController
 from app.live.flight import LoopConfig, SimFlightLoop
 from app.survey.mission import fly_mission
-from app.survey.run import SurveyConfig
+from app.survey.config import SurveyConfig
 from app.vehicles.sim_vehicle import SimVehicle
 
 

@@ -6,7 +6,7 @@ import pytest
 from app.cli.main import build_parser
 from app.flight_options import FlightOptions, flight_options_from
 from app.headless.fly import FlyConfig
-from app.survey.run import SurveyConfig
+from app.survey.config import SurveyConfig
 
 BAD = [({"h": float("nan")}, "h must be finite"), ({"c": 9.0}, "obs_c"), ({"observer": "kalman"}, "unknown observer"),
        ({"compensation": "maybe"}, "on, off or both"), ({"seed": -1}, "seed"), ({"seed": True}, "seed"),

@@ -10,7 +10,7 @@ from app.live.flight import SimFlightLoop
 from app.recording.recorder import COLUMNS, MISSION_GETTERS, Recorder, read_telemetry
 from app.recording.replay import ReplaySource
 from app.live.source import NotSupported
-from app.survey.run import SurveyConfig
+from app.survey.config import SurveyConfig
 
 SMALL = SurveyConfig(altitude_m=30.0, area_north_m=20.0, area_east_m=10.0)
 

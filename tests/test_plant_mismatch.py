@@ -99,7 +99,7 @@ def test_every_simulating_command_takes_the_plant_options(command):
 def test_the_plant_options_reach_the_plant_and_never_the_nominal_model():
     from app.live.flight import LoopConfig, SimFlightLoop
     from app.headless.fly import FlyConfig, build_vehicle
-    from app.survey.run import SurveyConfig
+    from app.survey.config import SurveyConfig
     from app.vehicles.mavlink_vehicle.config import VehicleConfig
     from app.vehicles.mavlink_vehicle.vehicle import MavlinkVehicle
 

@@ -75,7 +75,8 @@ def test_viser_layer_draws_both_runs(flown):
 def test_result_shows_both_pipelines_on_the_same_flights(flown):
     """The sfm job also reports direct georeferencing of the same photos: its numbers are
     those of ``--pipeline direct`` on the same seed (the same flights), not the sfm ones."""
-    from app.survey.run import SurveyConfig, run_survey
+    from app.survey.config import SurveyConfig
+    from app.survey.run import run_survey
     _service, client = flown
     res = client.get("/api/survey").json()["result"]
     pl = res["pipelines"]

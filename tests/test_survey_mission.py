@@ -16,7 +16,8 @@ from app.control.firmware import FlightController
 from app.control.params import default_gains, updated_gains
 from app.survey.mission import MissionConfig, build_trajectory, fly_mission
 from app.survey.planner import SurveyArea, plan_survey
-from app.survey.run import SurveyConfig, improvement_pct, run_survey
+from app.survey.config import SurveyConfig
+from app.survey.run import improvement_pct, run_survey
 from app.vehicles.sim_vehicle import SimVehicle
 
 RATE = 500.0

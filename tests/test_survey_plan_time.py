@@ -10,7 +10,9 @@ import pytest
 from app.survey.cli import print_table
 from app.survey.live_mission import LiveMission
 from app.survey.mission import start_position_ned
-from app.survey.run import LIVE_START_NED, SurveyConfig, fly_survey, plan_summary, summarize
+from app.survey.config import SurveyConfig
+from app.survey.fly import fly_survey
+from app.survey.run import LIVE_START_NED, plan_summary, summarize
 
 
 @pytest.mark.parametrize("area", [(20.0, 10.0, 30.0), (160.0, 120.0, 80.0)])

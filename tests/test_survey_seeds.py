@@ -9,7 +9,8 @@ import pytest
 from app.cli.main import main
 from app.survey.advice import processing_advice
 from app.survey.dem import plane_removed_rmse
-from app.survey.run import SurveyConfig, fly_survey
+from app.survey.config import SurveyConfig
+from app.survey.fly import fly_survey
 from app.survey.seeds import verdict
 
 

@@ -19,7 +19,7 @@ from sim.simulator import SimConfig
 from app.control.firmware import FlightController
 from app.survey.live_mission import LiveMission
 from app.survey.mission import _segment, build_trajectory, fly_mission
-from app.survey.run import SurveyConfig
+from app.survey.config import SurveyConfig
 from app.survey.segment_profile import trapezoid
 from app.vehicles.sim_vehicle import SimVehicle
 

@@ -28,7 +28,7 @@ from app.live.holder import SourceHolder
 from app.survey.dashboard import SurveySettings, config_from_mapping
 from app.survey.mission_ground import plan_and_ground
 from app.survey.live_status import END_ACTIONS, MissionBusy, MissionStatus
-from app.survey.run import SurveyConfig
+from app.survey.config import SurveyConfig
 from app.vehicles.mavlink_link.camera import CameraNotConfirmed
 
 router = APIRouter(prefix="/api/mission", tags=["mission"])

@@ -18,7 +18,7 @@ class LiveSurveyCommands:
         default: SurveyConfig's defaults). The flight's wind and gains stay the dashboard's.
         MissionBusy while one flies. ``without_photos`` is ignored: the simulated camera is always there."""
         from app.survey.live_mission import LiveMission
-        from app.survey.run import SurveyConfig, survey_terrain
+        from app.survey.config import SurveyConfig, survey_terrain
         from app.survey.triangulate import check_points
         if end_action not in END_ACTIONS:
             raise ValueError(f"end_action must be one of {', '.join(END_ACTIONS)}, got {end_action!r}")

@@ -137,7 +137,7 @@ def add_survey_command(sub) -> None:
 def config_from_args(args):
     from app.flight_options import FlightOptions, flight_options_from
     from app.cli.plant_options import plant_from_args
-    from app.survey.run import SurveyConfig
+    from app.survey.config import SurveyConfig
 
     options = flight_options_from(args)
     options["observer"] = args.observer or FlightOptions.__dataclass_fields__["observer"].default

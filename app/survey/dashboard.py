@@ -64,7 +64,9 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import ConfigDict, create_model
 
-from .run import SurveyConfig, _direct_relative_rmse, fly_runs, improvement_pct, plan_summary, run_detail, summarize
+from .config import SurveyConfig
+from .fly import direct_relative_rmse
+from .run import fly_runs, improvement_pct, plan_summary, run_detail, summarize
 
 __all__ = ["SurveyBusy", "SurveyService", "survey_router", "SurveyLayer", "survey_job", "plan_preview",
            "config_from_mapping", "pipeline_numbers", "compare_pipelines", "adjusted_cloud"]
@@ -135,7 +137,7 @@ def pipeline_numbers(run, checks: np.ndarray) -> dict[str, dict | None]:
     d = run.dem
     direct = None if d is None else {
         "dem_vertical_rmse_m": d.vertical_rmse_m, "dem_horizontal_rmse_m": d.horizontal_rmse_m,
-        "dem_relative_vertical_rmse_m": _direct_relative_rmse(d, checks), "dem_vertical_bias_m": d.vertical_bias_m,
+        "dem_relative_vertical_rmse_m": direct_relative_rmse(d, checks), "dem_vertical_bias_m": d.vertical_bias_m,
         "dem_rmse_m": d.rmse_m}
     return {"sfm": sfm, "direct": direct}
 

@@ -4,7 +4,7 @@ the simulator, the terrain and check points (~1 s of numpy). ``POST /api/mission
 simulator (``use_mission_ground``) before it starts the survey."""
 from __future__ import annotations
 
-from app.survey.run import SurveyConfig, survey_terrain
+from app.survey.config import SurveyConfig, survey_terrain
 from app.survey.triangulate import check_points
 
 

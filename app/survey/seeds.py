@@ -20,7 +20,9 @@ from typing import Callable, Mapping, Sequence
 
 from app.paired_stats import json_safe, paired_comparison
 
-from .run import SurveyConfig, fly_survey, pool_map
+from .config import SurveyConfig
+from .fly import fly_survey
+from .pool import pool_map
 
 # (run key, label): compared seed by seed, lower is better
 METRICS = (("dem_vertical_rmse_m", "absolute vertical RMSE m"),
