@@ -3,7 +3,8 @@ import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
-from app.survey.dashboard import SurveyLayer, SurveyService, config_from_mapping, survey_router
+from app.survey.dashboard import SurveyService, config_from_mapping, survey_router
+from app.survey.survey_layer import SurveyLayer
 
 TINY = {"area_north_m": 20, "area_east_m": 10, "altitude_m": 40, "check_points": 30, "seed": 2}
 

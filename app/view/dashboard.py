@@ -90,7 +90,7 @@ class DashboardView:
         with server.gui.add_folder("Charts (last 10 s)", order=1):
             self.charts = LiveCharts(server.gui)
         if self.survey is not None:
-            from app.survey.dashboard import SurveyLayer
+            from app.survey.survey_layer import SurveyLayer
             self.survey_layer = SurveyLayer(server)
         from app.view.mission_layer import MissionLayer
         self.mission_layer = MissionLayer(server, self.survey_layer)  # the live survey (issue 12)
