@@ -19,7 +19,7 @@ FUNCTIONS = ("sin", "cos", "tan", "atan2", "asin", "hypot")
 ULP_BOUND = {"sin": 1, "cos": 1, "tan": 3, "atan2": 2, "asin": 2, "hypot": 1}
 
 
-@njit
+@njit(cache=True)
 def _ours(xs, ys, out):
     for i in range(xs.size):
         out[0, i], out[1, i] = lane_math.sin_cos(xs[i])
@@ -29,7 +29,7 @@ def _ours(xs, ys, out):
         out[5, i] = lane_math.hypot(xs[i], ys[i])
 
 
-@njit
+@njit(cache=True)
 def _ours_in_lanes(xs, ys, out):
     for i in range(0, xs.size, 4):
         x = lanes(xs[i], xs[i + 1], xs[i + 2], xs[i + 3])
@@ -41,7 +41,7 @@ def _ours_in_lanes(xs, ys, out):
                 out[k, i + j] = lane(results[k], j)
 
 
-@njit(error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _libm(xs, ys, out):
     for i in range(xs.size):
         out[0, i], out[1, i] = math.sin(xs[i]), math.cos(xs[i])

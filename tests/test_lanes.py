@@ -15,7 +15,8 @@ from numba.core.errors import TypingError
 
 from sim import rigid_body as rb
 from sim.airframe import Airframe
-from sim.lanes import all_lanes, any_lane, lane, lane_count, lane_set, lanes, rows_of, select
+from sim.lane_rows import rows_of
+from sim.lanes import all_lanes, any_lane, lane, lane_count, lane_set, lanes, select
 
 from app.control.kernels.layout import (F_ATT_DIVERGED, F_SENSOR, N_M, O_EST, P_OBS_KIND, P_POS_KIND, X_EST, X_OBS,
                                         X_REINIT)
@@ -35,7 +36,7 @@ def _assert_same_bits(got: np.ndarray, want: np.ndarray) -> None:
 
 
 # -- the lane type ---------------------------------------------------------------------------------
-@njit
+@njit(cache=True)
 def _lane_ops(a, b, out):
     """Row k of ``out``: operation k of a (4,) against b (4,), in lanes."""
     x, y = lanes(a[0], a[1], a[2], a[3]), lanes(b[0], b[1], b[2], b[3])
@@ -47,7 +48,7 @@ def _lane_ops(a, b, out):
             out[k, j] = lane(results[k], j)
 
 
-@njit(error_model="numpy")  # IEEE division by zero (inf, NaN), as in lanes; numba's default raises
+@njit(cache=True, error_model="numpy")  # IEEE division by zero (inf, NaN), as in lanes; numba's default raises
 def _scalar_ops(a, b, out):
     for j in range(4):
         x, y = a[j], b[j]
@@ -96,7 +97,7 @@ def test_rows_of_refuses_an_array_without_four_columns():
 
 
 # -- the rigid body in lanes ---------------------------------------------------------------------------
-@njit
+@njit(cache=True)
 def _rk4_in_lanes(rows, total, tx, ty, tz, wn, we, wd, dt, p, n):
     s = rows_of(rows)
     t4, x4 = lanes(total[0], total[1], total[2], total[3]), lanes(tx[0], tx[1], tx[2], tx[3])
@@ -206,7 +207,7 @@ def test_only_flights_of_one_airframe_and_length_fly_in_lanes():
 
 
 # -- masks, select, min/max and the other branch-free operations --------------------------------------
-@njit
+@njit(cache=True)
 def _mask_ops_lanes(a, b, out):
     """Row k of ``out``: branch-free operation k of a (4,) against b (4,), in lanes."""
     x, y = lanes(a[0], a[1], a[2], a[3]), lanes(b[0], b[1], b[2], b[3])
@@ -220,7 +221,7 @@ def _mask_ops_lanes(a, b, out):
             out[k, j] = lane(results[k], j)
 
 
-@njit
+@njit(cache=True)
 def _mask_ops_scalar(a, b, out):
     for j in range(4):
         x, y = a[j], b[j]
@@ -248,7 +249,7 @@ def test_selects_masks_and_min_max_in_lanes_are_the_scalar_branches_lane_by_lane
     _assert_same_bits(got, want)
 
 
-@njit
+@njit(cache=True)
 def _lane_reads(a, b):
     x, y = lanes(a[0], a[1], a[2], a[3]), lanes(b[0], b[1], b[2], b[3])
     m = x < y
@@ -290,7 +291,7 @@ def _measurements(dt: float) -> np.ndarray:
     return m
 
 
-@njit
+@njit(cache=True)
 def _ticks_in_lanes(x_rows, p_cols, s_cols, m_seq, dt, att_kind, pos_kind, flags_out):
     """The lanes loop's firmware flow (app/headless/lanes_loop.py) over a measurement sequence; how
     many ticks tick_lanes took."""
@@ -318,7 +319,7 @@ def _ticks_in_lanes(x_rows, p_cols, s_cols, m_seq, dt, att_kind, pos_kind, flags
     return taken
 
 
-@njit
+@njit(cache=True)
 def _ticks_alone(x, p, s, m_seq, dt, v, flags_out):
     for k in range(m_seq.shape[0]):
         if k == DIVERGE_TICK and v == 2:
