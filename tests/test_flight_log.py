@@ -16,7 +16,8 @@ import pytest
 from websockets.sync.client import connect
 
 from app.api.state_json import state_dict
-from app.recording.recorder import COLUMNS, read_events, read_telemetry
+from app.recording.columns import COLUMNS
+from app.recording.reader import read_events, read_telemetry
 from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 from viser_client import RawViserClient
 

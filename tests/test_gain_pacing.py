@@ -18,7 +18,7 @@ import pytest
 from app.control.gain_change import GainChangeGovernor, WallClockGainPacer, take_outcome
 from app.control.params import ParamError
 from app.control.params import PARAM_SPECS
-from app.recording.recorder import read_telemetry
+from app.recording.reader import read_telemetry
 from dashboard_proc import ServerProcess, wait_for
 from thread_support import run_in_threads
 

@@ -7,7 +7,9 @@ import csv
 import time
 
 from app.live.flight import SimFlightLoop
-from app.recording.recorder import COLUMNS, MISSION_GETTERS, Recorder, read_telemetry
+from app.recording.columns import COLUMNS, MISSION_GETTERS
+from app.recording.reader import read_telemetry
+from app.recording.recorder import Recorder
 from app.recording.replay import ReplaySource
 from app.live.source import NotSupported
 from app.survey.config import SurveyConfig

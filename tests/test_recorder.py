@@ -10,8 +10,10 @@ from app.live.flight import SimFlightLoop
 from app.api.schemas import State
 from app.api.state_json import state_dict
 from app.control.params import default_gains
-from app.recording.recorder import (COLUMNS, FORMAT_VERSION, Recorder, changed_gains, list_sessions, read_events, read_telemetry,
-                          snapshot_row)
+from app.recording.columns import COLUMNS, snapshot_row
+from app.recording.reader import list_sessions, read_events, read_telemetry
+from app.recording.recorder import FORMAT_VERSION, Recorder
+from app.recording.session_rules import changed_gains
 from app.recording.replay import ALERTS_KEPT, RecordedSettings, ReplaySource
 from app.live.snapshot import Snapshot
 from app.live.source import NotSupported

@@ -12,7 +12,9 @@ import pytest
 
 from app.api.log_download import telemetry_snapshot
 from app.live.flight import SimFlightLoop
-from app.recording.recorder import COLUMNS, Recorder, list_sessions, read_telemetry, telemetry_parts
+from app.recording.columns import COLUMNS
+from app.recording.reader import list_sessions, read_telemetry, telemetry_parts
+from app.recording.recorder import Recorder
 from app.recording.replay import ReplaySource
 from dashboard_in_process import in_process_dashboard
 from dashboard_proc import wait_for

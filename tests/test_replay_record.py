@@ -21,7 +21,7 @@ import pytest
 
 from app.control.observer_registry import OBSERVER_LABELS
 from app.control.params import DEFAULT_OBSERVER, default_gains
-from app.recording.recorder import read_events
+from app.recording.reader import read_events
 from dashboard_proc import CHROMIUM_ARGS, ServerProcess, wait_for
 from viser_client import RawViserClient
 

@@ -14,7 +14,9 @@ import json
 import pytest
 
 import app.recording.replay
-from app.recording.recorder import COLUMN_GETTERS, Recorder, read_events, snapshot_row
+from app.recording.columns import COLUMN_GETTERS, snapshot_row
+from app.recording.reader import read_events
+from app.recording.recorder import Recorder
 from app.recording.replay import ReplaySource
 from app.live.snapshot import Snapshot
 

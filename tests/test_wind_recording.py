@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from app.recording.recorder import Recorder, read_telemetry
+from app.recording.reader import read_telemetry
+from app.recording.recorder import Recorder
 from app.recording.replay import ReplaySource
 from app.live.snapshot import Snapshot, WindEstimateInfo
 

@@ -65,7 +65,7 @@ def _gzip_size(f) -> int:
 def _open_parts(session_dir: Path) -> list[tuple[Path, object]]:
     """Every telemetry part opened (an open file survives the recorder renaming or removing it);
     listed again until the listing did not change while they were opened (a rotation meanwhile)."""
-    from app.recording.recorder import telemetry_parts
+    from app.recording.reader import telemetry_parts
 
     for _ in range(10):
         parts = telemetry_parts(session_dir)

@@ -24,7 +24,7 @@ from app.api.log_download import log_download, telemetry_download
 from app.live.capabilities import SIMULATED
 from app.live.flight import FAULT_FIELDS
 from app.limits import Limit
-from app.recording.recorder import list_sessions, telemetry_parts
+from app.recording.reader import list_sessions, telemetry_parts
 from app.recording.replay import MAX_SPEED, ReplaySource
 from app.recording.replay_frames import load_part
 from app.live.source import Simulated

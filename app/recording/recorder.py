@@ -2,14 +2,14 @@
 
 One folder per session under the log directory (``gustguard-YYYYmmdd-HHMMSS/``):
 - ``telemetry.csv`` — one row per published snapshot (UTF-8 CSV with a header; SI units,
-  angles in rad, disturbances in rad/s²; empty cell = unknown). Columns: ``COLUMNS``.
+  angles in rad, disturbances in rad/s²; empty cell = unknown). Columns: ``app.recording.columns.COLUMNS``.
   The gains are not columns: they are events (below). ``t_s`` is the flight time, as the
   source reports it: it goes back to 0 when the flight is reset (``POST /api/reset`` on the
   simulator) and to the vehicle's boot time when a MAVLink vehicle reboots. ``session_t_s``
   (format 3 on; the last column, so a reader that picks its columns by name or takes the
   first ones reads a format-3 file as before) is the session time: the flight time made to
   increase across those restarts — ``t_s`` itself until the first one, then on from the time
-  already recorded (``SessionClock`` has the rule). It orders the session's rows and events.
+  already recorded (``app.recording.session_rules.SessionClock`` has the rule). It orders the session's rows and events.
   After it, the wind estimates: ``wind_estimate_*`` (ours: on board or ground-side) and
   ``vehicle_wind_*`` (the autopilot's own), each speed (m/s), ``from_deg``, ``valid`` (0/1) and
   ``origin``; all empty when there is none. Sessions recorded before these columns replay
@@ -60,196 +60,33 @@ reaches ``segment_bytes`` (default ``SEGMENT_BYTES``) the writer closes it as se
 ``telemetry-000N.csv``, gzips that to ``telemetry-000N.csv.gz`` (through a ``.part`` file, then
 the plain one is removed) and starts a new ``telemetry.csv`` with the header. Every segment is
 a whole CSV with its header; the session's telemetry is the segments in order, then
-``telemetry.csv`` (``telemetry_parts``; ``read_telemetry(session_dir)`` reads them all, as the
+``telemetry.csv`` (``app.recording.reader.telemetry_parts``; ``read_telemetry(session_dir)`` reads them all, as the
 replay and the download do). ``session_disk_bytes`` is what a session takes on disk.
 """
 from __future__ import annotations
 
 import csv
 import gzip
-import io
 import json
-import math
 import os
 import queue
-import re
 import shutil
 import threading
 import time
 from pathlib import Path
-from typing import Callable, Iterator, Mapping
+from typing import Mapping
 
-from app.live.snapshot import Snapshot, WindEstimateInfo, WindInfo
-from app.survey.live_status import MissionStatus
+from app.live.snapshot import Snapshot
+from app.recording.columns import COLUMNS, snapshot_row
+from app.recording.reader import TELEMETRY, segment_name
+from app.recording.session_rules import SessionClock, alerts_cleared, changed_gains, new_alerts
+
+__all__ = ["Recorder", "FORMAT_VERSION", "SEGMENT_BYTES"]
 
 FORMAT_VERSION = 3  # 2: session_start and gains_in_force events; 3: session time, flight_restart, alerts_cleared
 FLUSH_INTERVAL_S = 0.25
 QUEUE_LIMIT = 10000
-EVENT_AHEAD_S = 1.0  # an event's flight time this far past the latest recorded snapshot's is that far on (see above)
 SEGMENT_BYTES = 32 * 2**20  # ~7 min of telemetry at the simulator's rate; a segment gzips to ~1/6 of it
-TELEMETRY = "telemetry.csv"
-_SEGMENT = re.compile(r"telemetry-(\d{4,})\.csv(\.gz)?")
-
-
-def _vec(name: str, n: int, get: Callable[[Snapshot], object]) -> list[tuple[str, Callable[[Snapshot], object]]]:
-    def item(i: int):
-        return lambda s: None if get(s) is None else get(s)[i]
-    return [(f"{name}_{i}", item(i)) for i in range(n)]
-
-
-COLUMN_GETTERS: list[tuple[str, Callable[[Snapshot], object]]] = [
-    ("t_s", lambda s: s.t_s),
-    ("compensation", lambda s: int(s.compensation)),
-    ("armed", lambda s: int(s.armed)),
-    ("mode", lambda s: s.mode),
-    ("loop_hz", lambda s: s.loop_hz),
-    *_vec("attitude_rad", 3, lambda s: s.attitude_rad),
-    *_vec("attitude_ref_rad", 3, lambda s: s.attitude_ref_rad),
-    *_vec("q_wxyz", 4, lambda s: s.q_wxyz),
-    *_vec("position_ned_m", 3, lambda s: s.position_ned_m),
-    *_vec("setpoint_ned_m", 3, lambda s: s.setpoint_ned_m),
-    *_vec("true_position_ned_m", 3, lambda s: s.true_position_ned_m),
-    *_vec("velocity_ned_m_s", 3, lambda s: s.velocity_ned_m_s),
-    *_vec("disturbance_rad_s2", 3, lambda s: s.disturbance),
-    *_vec("estimate_rad_s2", 3, lambda s: s.estimate),
-    ("estimate_origin", lambda s: s.estimate_origin),
-    *_vec("wind_true_ned_m_s", 3, lambda s: s.wind.true_ned_m_s),
-    ("wind_model", lambda s: s.wind.model),
-    ("wind_speed_m_s", lambda s: s.wind.speed_m_s),
-    ("wind_gust_m_s", lambda s: s.wind.gust_m_s),
-    ("wind_from_deg", lambda s: s.wind.from_deg),
-    *_vec("motor_thrust_n", 4, lambda s: s.motor_thrust_n if len(s.motor_thrust_n) == 4 else None),
-]
-
-
-def _wind_estimate_columns(name: str, get: Callable[[Snapshot], object]) -> list[tuple[str, Callable[[Snapshot], object]]]:
-    """A WindEstimateInfo as four cells (speed m/s, bearing FROM °, valid 0/1, origin); all empty when None."""
-    def field(attr: str, conv=lambda v: v):
-        return lambda s: None if get(s) is None else conv(getattr(get(s), attr))
-    return [(f"{name}_speed_m_s", field("speed_m_s")), (f"{name}_from_deg", field("from_deg")),
-            (f"{name}_valid", field("valid", int)), (f"{name}_origin", field("origin"))]
-
-
-# after session_t_s (so a reader taking the first columns reads the file as before); absent in older
-# sessions, whose replay has no wind estimate
-WIND_ESTIMATE_COLUMN_GETTERS: list[tuple[str, Callable[[Snapshot], object]]] = [
-    *_wind_estimate_columns("wind_estimate", lambda s: s.wind_estimate),
-    *_wind_estimate_columns("vehicle_wind", lambda s: s.vehicle_wind),
-]
-# the live survey (issue 12): appended after session_t_s; a recording without them replays with no mission
-MISSION_GETTERS: list[tuple[str, Callable[[Snapshot], object]]] = [
-    ("mission_state", lambda s: None if s.mission is None else s.mission.state),
-    ("mission_line", lambda s: None if s.mission is None else s.mission.line),
-    ("mission_lines", lambda s: None if s.mission is None else s.mission.lines),
-    ("mission_photos_taken", lambda s: None if s.mission is None else s.mission.photos_taken),
-    ("mission_photos_planned", lambda s: None if s.mission is None else s.mission.photos_planned),
-    ("mission_eta_s", lambda s: None if s.mission is None else s.mission.eta_s),
-    ("mission_progress", lambda s: None if s.mission is None else s.mission.progress),
-    ("mission_distance_flown_m", lambda s: None if s.mission is None else s.mission.distance_flown_m),
-    ("mission_end_action", lambda s: None if s.mission is None else s.mission.end_action),
-]
-COLUMNS = ([name for name, _ in COLUMN_GETTERS] + ["session_t_s"]  # format 3 appended session_t_s
-           + [name for name, _ in WIND_ESTIMATE_COLUMN_GETTERS] + [name for name, _ in MISSION_GETTERS])
-
-
-def _cell(v: object) -> object:
-    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
-
-
-def snapshot_row(s: Snapshot, session_t_s: float | None = None) -> list[object]:
-    """The CSV row of a snapshot (``COLUMNS``); ``session_t_s`` from the recorder's SessionClock."""
-    return ([_cell(get(s)) for _, get in COLUMN_GETTERS] + [_cell(session_t_s)]
-            + [_cell(get(s)) for _, get in WIND_ESTIMATE_COLUMN_GETTERS]
-            + [_cell(get(s)) for _, get in MISSION_GETTERS])
-
-
-class SessionClock:
-    """The session time: the flight time made to increase across the restarts of a session.
-
-    Within one run of the flight (no reset) it is the flight time plus a constant offset, 0 in the
-    first run: a session without a restart has ``session_t_s == t_s``. Where the flight time goes
-    back (the simulator's reset, a vehicle's reboot, an ATTITUDE received out of order on a UDP
-    link) the session time goes on from the last one by the new flight time — the time the
-    restarted flight has run — but by no more than the last forward step of the flight time
-    (one publish period): a restart costs no dead time in a replay, and a reordered or
-    rebooted vehicle's clock is not a jump. The same rule infers the session time of an older
-    record (``app/recording/replay.py``)."""
-
-    def __init__(self) -> None:
-        self.t_s: float | None = None  # the latest flight time
-        self.session_t_s: float | None = None
-        self.offset_s = 0.0  # session time − flight time, in the current run
-        self.step_s = 0.0  # the latest forward step of the flight time
-        self.restarts = 0
-
-    def advance(self, t_s: float) -> tuple[float | None, bool]:
-        """The session time of the next snapshot, of flight time ``t_s``, and whether the flight
-        time went back there (a restart). A non-finite ``t_s`` leaves the clock as it is (and has
-        the latest session time, None before any)."""
-        if not math.isfinite(t_s):
-            return self.session_t_s, False
-        if self.t_s is None:
-            self.t_s = self.session_t_s = t_s
-            return t_s, False
-        restarted = t_s < self.t_s
-        if restarted:
-            session = self.session_t_s + min(max(t_s, 0.0), self.step_s)
-            self.offset_s = session - t_s
-            self.restarts += 1
-        else:
-            if t_s > self.t_s:
-                self.step_s = t_s - self.t_s
-            session = self.offset_s + t_s
-        self.t_s, self.session_t_s = t_s, session
-        return session, restarted
-
-    def event_time(self, t_s: object) -> float | None:
-        """The session time of an event journalled now with flight time ``t_s`` (the flight time
-        of the snapshot its caller read, which may be a snapshot or two away from the latest one
-        recorded, on either side of a restart): the latest recorded snapshot's session time,
-        plus how far ``t_s`` is past that snapshot's flight time, if it is (by at most
-        ``EVENT_AHEAD_S``: a snapshot published but not yet recorded). None: no flight time."""
-        if isinstance(t_s, bool) or not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
-            return None
-        if self.t_s is None:
-            return float(t_s)
-        ahead = t_s - self.t_s
-        return self.session_t_s + (ahead if 0.0 <= ahead <= EVENT_AHEAD_S else 0.0)
-
-
-def _retains(prev: tuple[str, ...], cur: tuple[str, ...]) -> int:
-    """How many of ``prev``'s last alerts ``cur`` begins with (0: none)."""
-    for k in range(min(len(prev), len(cur)), 0, -1):
-        if prev[-k:] == cur[:k]:
-            return k
-    return 0
-
-
-def alerts_cleared(prev: tuple[str, ...], cur: tuple[str, ...]) -> bool:
-    """The source's alert list was emptied between two snapshots (a reset): ``cur`` keeps none
-    of ``prev``. (Indistinguishable, and equivalent for a reader of the list: every earlier alert
-    pushed out by new ones at once.)"""
-    return bool(prev) and cur != prev and _retains(prev, cur) == 0
-
-
-def new_alerts(prev: tuple[str, ...], cur: tuple[str, ...]) -> tuple[str, ...]:
-    """The alerts in ``cur`` that were not in ``prev``: sources keep their latest alerts in a
-    bounded list (oldest dropped first, cleared on reset), so ``cur`` is some tail of ``prev``
-    followed by the new ones. A repeated alert text is a new alert, not a duplicate."""
-    if cur == prev:
-        return ()
-    return cur[_retains(prev, cur):]
-
-
-def _same(a: object, b: object) -> bool:
-    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
-
-
-def changed_gains(prev: Mapping[str, object], cur: Mapping[str, object]) -> tuple[dict, dict]:
-    """``(old, new)``: the gains that differ between two snapshots, by name (None = not reported);
-    both empty when nothing changed."""
-    names = [k for k in cur if k not in prev or not _same(prev[k], cur[k])] + [k for k in prev if k not in cur]
-    return {k: prev.get(k) for k in names}, {k: cur.get(k) for k in names}
 
 
 class _Counting:
@@ -327,7 +164,7 @@ class Recorder:
         """Close telemetry.csv as the next segment, gzip it, start a new telemetry.csv."""
         self._tf.close()
         n = self.segments + 1
-        plain = self.session_dir / f"telemetry-{n:04d}.csv"
+        plain = self.session_dir / segment_name(n)
         os.replace(self.session_dir / TELEMETRY, plain)
         tf = self._open_segment()
         self.segments = n
@@ -404,146 +241,3 @@ class Recorder:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5.0)
-
-
-# -- reading logs back ------------------------------------------------------------
-def telemetry_parts(session_dir: Path | str) -> list[Path]:
-    """A session's telemetry files in order: its closed segments (``telemetry-000N.csv.gz``,
-    or the plain ``.csv`` while that one is being compressed), then ``telemetry.csv``."""
-    d = Path(session_dir)
-    segments: dict[int, Path] = {}
-    try:
-        names = os.listdir(d)
-    except OSError:
-        return []
-    for name in names:
-        m = _SEGMENT.fullmatch(name)
-        if m is not None:
-            n = int(m.group(1))
-            if m.group(2) is None or n not in segments:  # the plain one, while both exist
-                segments[n] = d / name
-    parts = [segments[n] for n in sorted(segments)]
-    if TELEMETRY in names:
-        parts.append(d / TELEMETRY)
-    return parts
-
-
-def _size(path: Path) -> int:
-    try:
-        return path.stat().st_size
-    except OSError:  # a segment compressed and removed meanwhile
-        return 0
-
-
-def session_disk_bytes(session_dir: Path | str) -> int:
-    """Bytes the session's files take (telemetry segments, events, tlog, session.json)."""
-    d = Path(session_dir)
-    try:
-        return sum(_size(d / name) for name in os.listdir(d))
-    except OSError:
-        return 0
-
-
-def list_sessions(log_dir: Path | str) -> list[dict]:
-    out = []
-    for d in sorted(Path(log_dir).glob("gustguard-*")):
-        parts = telemetry_parts(d) if d.is_dir() else []
-        if parts:
-            out.append({"name": d.name, "telemetry_bytes": sum(_size(p) for p in parts),
-                        "events_bytes": _size(d / "events.jsonl"),
-                        "segments": sum(1 for p in parts if p.name != TELEMETRY),
-                        "disk_bytes": session_disk_bytes(d)})
-    return out
-
-
-def open_part(path: Path):
-    """A telemetry file as text (a ``.gz`` segment decompressed)."""
-    if path.name.endswith(".gz"):
-        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8", newline="")
-    return open(path, newline="", encoding="utf-8")
-
-
-def _num(text: str) -> float | None:
-    return None if text == "" else float(text)
-
-
-def read_telemetry(path: Path | str) -> Iterator[Snapshot]:
-    """Snapshots back from a telemetry file (``telemetry.csv`` or a ``.gz`` segment), or from a
-    whole session when ``path`` is its folder: every segment in order (``telemetry_parts``).
-    A torn last line from a killed writer is skipped."""
-    path = Path(path)
-    for part in (telemetry_parts(path) if path.is_dir() else [path]):
-        with open_part(part) as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            if header is None:
-                continue
-            for row in reader:
-                if len(row) != len(header):
-                    continue
-                try:
-                    yield _snapshot_from(dict(zip(header, row)))
-                except ValueError:
-                    continue
-
-
-def _snapshot_from(r: dict[str, str]) -> Snapshot:
-    def vec(name: str, n: int, optional: bool = True):
-        # an empty cell is a non-finite value (a NaN sensor reading, as live): NaN in its place;
-        # an optional vector with every cell empty was not reported (None, as live)
-        vals = [_num(r[f"{name}_{i}"]) for i in range(n)]
-        if optional and all(v is None for v in vals):
-            return None
-        return tuple(math.nan if v is None else v for v in vals)
-    return Snapshot(
-        t_s=float(r["t_s"]), source="replay", loop_hz=_num(r["loop_hz"]) or 0.0, compensation=r["compensation"] == "1",
-        armed=r["armed"] == "1", mode=r["mode"], attitude_rad=vec("attitude_rad", 3, False),
-        attitude_ref_rad=vec("attitude_ref_rad", 3, False), q_wxyz=vec("q_wxyz", 4, False),
-        position_ned_m=vec("position_ned_m", 3, False), setpoint_ned_m=vec("setpoint_ned_m", 3, False),
-        true_position_ned_m=vec("true_position_ned_m", 3), velocity_ned_m_s=vec("velocity_ned_m_s", 3, False),
-        disturbance=vec("disturbance_rad_s2", 3), estimate=vec("estimate_rad_s2", 3), estimate_origin=r["estimate_origin"],
-        wind=WindInfo(model=r["wind_model"] or None, speed_m_s=_num(r["wind_speed_m_s"]), gust_m_s=_num(r["wind_gust_m_s"]),
-                      from_deg=_num(r["wind_from_deg"]), true_ned_m_s=vec("wind_true_ned_m_s", 3)),
-        motor_thrust_n=vec("motor_thrust_n", 4) or (),
-        session_t_s=_num(r.get("session_t_s") or ""),  # None before format 3 (no such column)
-        wind_estimate=_wind_estimate_from(r, "wind_estimate"),
-        vehicle_wind=_wind_estimate_from(r, "vehicle_wind"),
-        mission=_mission_from(r),
-    )
-
-
-def _wind_estimate_from(r: dict[str, str], name: str) -> WindEstimateInfo | None:
-    """The WindEstimateInfo of a row's four cells; None when not recorded (empty, or an older session)."""
-    speed, from_deg = r.get(f"{name}_speed_m_s") or "", r.get(f"{name}_from_deg") or ""
-    if speed == "" or from_deg == "":
-        return None
-    return WindEstimateInfo(float(speed), float(from_deg), r.get(f"{name}_valid") == "1",
-                            origin=r.get(f"{name}_origin") or "onboard")
-
-
-def _mission_from(r: dict[str, str]) -> "MissionStatus | None":
-    """The recorded mission status; None where there was none (or the recording predates it)."""
-    state = r.get("mission_state") or ""
-    if not state:
-        return None
-    try:
-        return MissionStatus(state=state, line=int(float(r["mission_line"])), lines=int(float(r["mission_lines"])),
-                             photos_taken=int(float(r["mission_photos_taken"])),
-                             photos_planned=int(float(r["mission_photos_planned"])),
-                             eta_s=_num(r["mission_eta_s"]), progress=_num(r["mission_progress"]) or 0.0,
-                             distance_flown_m=_num(r["mission_distance_flown_m"]) or 0.0,
-                             end_action=r["mission_end_action"] or "hold")
-    except (KeyError, ValueError):
-        return None
-
-
-def read_events(path: Path | str) -> list[dict]:
-    out = []
-    for line in Path(path).read_text(encoding="utf-8").splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return out
-
-

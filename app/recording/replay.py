@@ -37,7 +37,8 @@ from typing import Iterable, Mapping, Optional, Sequence
 import numpy as np
 
 from app.control.params import Gains
-from app.recording.recorder import SessionClock, read_events
+from app.recording.reader import read_events
+from app.recording.session_rules import SessionClock
 from app.recording.replay_frames import FrameStore, TelemetryPart, concat_times, load_parts, recorded_times_usable
 from app.live.snapshot import Snapshot
 from app.live.source import NotSupported, WindSettings

@@ -25,7 +25,8 @@ from typing import Sequence
 import numpy as np
 
 from app.live.snapshot import Snapshot
-from app.recording.recorder import _snapshot_from, open_part, telemetry_parts
+from app.recording.columns import snapshot_from
+from app.recording.reader import open_part, telemetry_parts
 
 CHUNK_ROWS = 1000
 CACHED_CHUNKS = 2  # the frame shown and the one the replay moves into next
@@ -65,7 +66,7 @@ def load_part(path: Path | str) -> TelemetryPart:
             if len(row) != len(header):
                 continue  # a torn last line from a killed writer
             try:
-                snap = _snapshot_from(dict(zip(header, row)))
+                snap = snapshot_from(dict(zip(header, row)))
             except ValueError:
                 continue
             rows.append(row)
@@ -126,7 +127,7 @@ class FrameStore(Sequence[Snapshot]):
         part = int(np.searchsorted(self._starts, i, side="right")) - 1
         j = i - int(self._starts[part])
         row = self._rows(part, j // CHUNK_ROWS)[j % CHUNK_ROWS]
-        snap = _snapshot_from(dict(zip(self._parts[part].header, row)))
+        snap = snapshot_from(dict(zip(self._parts[part].header, row)))
         return dataclasses.replace(snap, session_t_s=float(self.session_t_s[i]))
 
     def __getitem__(self, i):

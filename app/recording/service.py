@@ -13,7 +13,8 @@ import threading
 from pathlib import Path
 from typing import Any, Optional
 
-from app.recording.recorder import SEGMENT_BYTES, Recorder, session_disk_bytes
+from app.recording.reader import session_disk_bytes
+from app.recording.recorder import SEGMENT_BYTES, Recorder
 from app.live.snapshot import Snapshot
 
 log = logging.getLogger(__name__)
