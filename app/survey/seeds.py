@@ -2,7 +2,7 @@
 ``gustguard survey --seeds N``.
 
 Every seed S..S+N−1 is flown with compensation off and on (the same terrain, wind, noise and check
-points for both: ``run.fly_survey``), each flight in its own spawned worker process. A flight can be
+points for both: ``fly.fly_survey``), each flight in its own spawned worker process. A flight can be
 assessed with more than one camera model (``camera_variants``: focal + k1 self-calibrated and/or fixed):
 the photos are the same, only the bundle adjustment differs, so the flight is flown once.
 
