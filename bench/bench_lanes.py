@@ -30,7 +30,8 @@ from numba.extending import intrinsic
 from sim import lane_math
 from sim import rigid_body as rb
 from sim.airframe import Airframe
-from sim.lanes import lane, lane4, lanes, rows_of
+from sim.lane_rows import rows_of
+from sim.lanes import lane, lane4, lanes
 
 _V4 = ir.VectorType(ir.DoubleType(), 4)
 

@@ -3,11 +3,8 @@ compile unchanged (the sweep's batch of flights flies four at a time in them).
 
 ``Lane4`` is four float64 values held as an LLVM ``<4 x double>``: ``+ - * /``, unary ``-``,
 ``abs`` and ``math.sqrt`` on it are one vector instruction each, with a float64 on either side
-broadcast to the four lanes. ``LaneRows`` wraps a C-contiguous ``(n, 4)`` float64 array — row i
-is one quantity of four vehicles — so that ``rows[i]`` loads a ``Lane4`` and ``rows[i] = v``
-stores one. A kernel written for a state array ``s`` (``s[6] * s[7]``, ``s[i] /= norm``) therefore
-compiles for ``LaneRows`` as it is: ``sim.rigid_body.rates`` and ``body_step`` step four vehicles
-at once (``tests/test_lanes.py``).
+broadcast to the four lanes. ``sim.lane_rows.LaneRows`` holds four vehicles' state as
+rows of ``Lane4``, so that a kernel written for a state array compiles for lanes as it is.
 
 Every operation is the IEEE one of the scalar kernel, lane by lane, in the same order (numba
 allows no reassociation or fused multiply-add), so four vehicles stepped in lanes are the four
@@ -37,13 +34,12 @@ import operator
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
-from numba.core.imputils import impl_ret_borrowed
 from numba.core.typing import signature
 from numba.core.typing.templates import ConcreteTemplate, infer_global
 from numba.extending import intrinsic, lower_builtin, models, register_model
 
 LANES = 4
-_V4 = ir.VectorType(ir.DoubleType(), LANES)
+V4 = ir.VectorType(ir.DoubleType(), LANES)  # the LLVM type a Lane4 is held in
 _F = types.float64
 
 
@@ -60,32 +56,16 @@ lane4 = Lane4Type()
 @register_model(Lane4Type)
 class _Lane4Model(models.PrimitiveModel):
     def __init__(self, dmm, fe_type):
-        super().__init__(dmm, fe_type, _V4)
-
-
-class LaneRowsType(types.Type):
-    """A C-contiguous (n, 4) float64 array read and written a row (a Lane4) at a time."""
-
-    def __init__(self) -> None:
-        self.array = types.Array(types.float64, 2, "C")
-        super().__init__(name="LaneRows")
-
-
-lane_rows_type = LaneRowsType()
-
-
-@register_model(LaneRowsType)
-class _LaneRowsModel(models.StructModel):
-    def __init__(self, dmm, fe_type):
-        super().__init__(dmm, fe_type, [("array", fe_type.array)])
+        super().__init__(dmm, fe_type, V4)
 
 
 def _index(i: int) -> ir.Constant:
     return ir.Constant(ir.IntType(32), i)
 
 
-def _splat(builder, value):
-    v = ir.Constant(_V4, ir.Undefined)
+def splat(builder, value):
+    """A float64 value broadcast to the four lanes (LLVM IR)."""
+    v = ir.Constant(V4, ir.Undefined)
     for i in range(LANES):
         v = builder.insert_element(v, value, _index(i))
     return v
@@ -104,10 +84,10 @@ def _register_binary(op, instruction: str) -> None:
         return getattr(builder, instruction)(args[0], args[1])
 
     def left_scalar(context, builder, sig, args):
-        return getattr(builder, instruction)(_splat(builder, args[0]), args[1])
+        return getattr(builder, instruction)(splat(builder, args[0]), args[1])
 
     def right_scalar(context, builder, sig, args):
-        return getattr(builder, instruction)(args[0], _splat(builder, args[1]))
+        return getattr(builder, instruction)(args[0], splat(builder, args[1]))
 
     lower_builtin(op, lane4, lane4)(both)
     lower_builtin(op, _F, lane4)(left_scalar)
@@ -129,7 +109,7 @@ def _neg(context, builder, sig, args):
 
 
 def _vector_intrinsic(builder, name: str, *args):
-    fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_V4, [_V4] * len(args)), name)
+    fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(V4, [V4] * len(args)), name)
     return builder.call(fn, list(args))
 
 
@@ -174,7 +154,7 @@ def _register_per_lane(fn, n_args: int) -> None:
 
     def per_lane(context, builder, sig, args):
         scalar = context.get_function(fn, signature(_F, *([_F] * n_args)))
-        out = ir.Constant(_V4, ir.Undefined)
+        out = ir.Constant(V4, ir.Undefined)
         for i in range(LANES):
             value = scalar(builder, [builder.extract_element(a, _index(i)) for a in args])
             out = builder.insert_element(out, value, _index(i))
@@ -197,7 +177,7 @@ def lanes(typingctx, a, b, c, d):
         return None
 
     def codegen(context, builder, sig, args):
-        v = ir.Constant(_V4, ir.Undefined)
+        v = ir.Constant(V4, ir.Undefined)
         for i, (value, ty) in enumerate(zip(args, sig.args)):
             v = builder.insert_element(v, context.cast(builder, value, ty, _F), _index(i))
         return v
@@ -215,56 +195,6 @@ def lane(typingctx, v, i):
         return builder.extract_element(args[0], builder.trunc(args[1], ir.IntType(32)))
 
     return signature(_F, lane4, i), codegen
-
-
-@intrinsic
-def rows_of(typingctx, array):
-    """The LaneRows view of a C-contiguous (n, 4) float64 array, in compiled code; ValueError if it has
-    not 4 columns. Row indices are not checked (numba checks no array's)."""
-    if array != lane_rows_type.array:
-        return None
-
-    def codegen(context, builder, sig, args):
-        ary = context.make_array(sig.args[0])(context, builder, args[0])
-        columns = cgutils.unpack_tuple(builder, ary.shape, 2)[1]
-        wrong = builder.icmp_signed("!=", columns, context.get_constant(types.intp, LANES))
-        with cgutils.if_unlikely(builder, wrong):
-            context.call_conv.return_user_exc(builder, ValueError,
-                                              ("LaneRows needs an array of 4 columns, one a vehicle",))
-        rows = cgutils.create_struct_proxy(lane_rows_type)(context, builder)
-        rows.array = args[0]
-        return impl_ret_borrowed(context, builder, lane_rows_type, rows._getvalue())
-
-    return signature(lane_rows_type, array), codegen
-
-
-def _row_pointer(context, builder, rows_value, index):
-    rows = cgutils.create_struct_proxy(lane_rows_type)(context, builder, value=rows_value)
-    ary = context.make_array(lane_rows_type.array)(context, builder, rows.array)
-    ptr = cgutils.get_item_pointer(context, builder, lane_rows_type.array, ary,
-                                   [index, context.get_constant(types.intp, 0)])
-    return builder.bitcast(ptr, _V4.as_pointer())
-
-
-@infer_global(operator.getitem)
-class _RowsGetitem(ConcreteTemplate):
-    cases = [signature(lane4, lane_rows_type, types.intp)]
-
-
-@lower_builtin(operator.getitem, lane_rows_type, types.intp)
-def _rows_getitem(context, builder, sig, args):
-    return builder.load(_row_pointer(context, builder, args[0], args[1]), align=8)
-
-
-@infer_global(operator.setitem)
-class _RowsSetitem(ConcreteTemplate):
-    cases = [signature(types.none, lane_rows_type, types.intp, lane4)]
-
-
-@lower_builtin(operator.setitem, lane_rows_type, types.intp, lane4)
-def _rows_setitem(context, builder, sig, args):
-    builder.store(args[2], _row_pointer(context, builder, args[0], args[1]), align=8)
-    return context.get_dummy_value()
 
 
 # -- masks: four booleans, what a comparison of lanes gives ------------------------------------------
@@ -291,7 +221,7 @@ def _as_lanes(context, builder, value, ty):
     """A Lane4 of ``value``: itself, or a float or integer broadcast to the four lanes."""
     if ty == lane4:
         return value
-    return _splat(builder, context.cast(builder, value, ty, _F))
+    return splat(builder, context.cast(builder, value, ty, _F))
 
 
 _NUMBER = (_F, types.int64, types.intp)
@@ -330,7 +260,7 @@ class _Lane4Isfinite(ConcreteTemplate):
 
 @lower_builtin(math.isfinite, lane4)
 def _isfinite(context, builder, sig, args):  # |v| < inf: false for ±inf and NaN, as the scalar isfinite
-    inf = _splat(builder, ir.Constant(ir.DoubleType(), math.inf))
+    inf = splat(builder, ir.Constant(ir.DoubleType(), math.inf))
     return builder.fcmp_ordered("<", _vector_intrinsic(builder, "llvm.fabs.v4f64", args[0]), inf)
 
 
@@ -352,7 +282,7 @@ class _Lane4Mod(ConcreteTemplate):
 @lower_builtin(operator.mod, lane4, _F)
 def _mod(context, builder, sig, args):  # Python's float %, numba's own, lane by lane
     scalar = context.get_function(operator.mod, signature(_F, _F, _F))
-    out = ir.Constant(_V4, ir.Undefined)
+    out = ir.Constant(V4, ir.Undefined)
     for i in range(LANES):
         out = builder.insert_element(out, scalar(builder, [builder.extract_element(args[0], _index(i)), args[1]]),
                                      _index(i))
@@ -462,12 +392,3 @@ def lane_set(typingctx, condition, i):
         return builder.extract_element(args[0], builder.trunc(args[1], ir.IntType(32)))
 
     return signature(types.boolean, condition, i), codegen
-
-
-@lower_builtin(operator.setitem, lane_rows_type, types.intp, _F)
-def _rows_setitem_float(context, builder, sig, args):  # a float stored to the four lanes of a row
-    builder.store(_splat(builder, args[2]), _row_pointer(context, builder, args[0], args[1]), align=8)
-    return context.get_dummy_value()
-
-
-_RowsSetitem.cases = _RowsSetitem.cases + [signature(types.none, lane_rows_type, types.intp, _F)]

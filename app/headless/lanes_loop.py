@@ -21,7 +21,8 @@ from numba import njit
 
 from sim import rigid_body as rb
 from sim.kernel import kernel
-from sim.lanes import LANES, lane, rows_of
+from sim.lane_rows import rows_of
+from sim.lanes import LANES, lane
 from sim.rigid_body import B_PD, B_PE, B_PN, B_QW, B_QX, B_QY, B_QZ, B_VD, B_VE, B_VN, B_WX, B_WY, B_WZ, N_MOTORS
 from sim.sensors import NOISE_WIDTH, sensors_advance, sensors_measure
 from sim.wind_series import WIND, WIND_D, WIND_E, WIND_N
