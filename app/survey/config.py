@@ -52,13 +52,14 @@ class SurveyConfig(FlightOptions):
     altitude_m: float = 80.0
     area_north_m: float = 400.0
     area_east_m: float = 300.0
-    sensor_width_mm: float = 13.2
-    sensor_height_mm: float = 8.8
-    focal_mm: float = 8.8
-    image_width_px: int = 5472
-    image_height_px: int = 3648
-    exposure_s: float = 1.0 / 1000.0
-    mount: str = "fixed"
+    # the camera's defaults are Camera's own
+    sensor_width_mm: float = Camera.sensor_width_mm
+    sensor_height_mm: float = Camera.sensor_height_mm
+    focal_mm: float = Camera.focal_mm
+    image_width_px: int = Camera.image_width_px
+    image_height_px: int = Camera.image_height_px
+    exposure_s: float = Camera.exposure_s
+    mount: str = Camera.mount
     front_overlap: float = 0.75
     side_overlap: float = 0.65
     speed_m_s: float = 5.0
