@@ -137,6 +137,15 @@ class Gcs:
         while self.conn.recv_match(blocking=False) is not None:
             pass
 
+    def discard(self) -> None:
+        """Drop what has arrived unread, unparsed (a backlog a loaded machine's parser would take seconds
+        to get through: a command's answer is then read as it comes)."""
+        try:
+            while self.conn.port.recv(65536):
+                pass
+        except (BlockingIOError, OSError):
+            pass
+
 
 def item_msg(it, target=(1, 1)):
     """MISSION_ITEM_INT of a ``mission_items.MissionItem``."""

@@ -145,6 +145,7 @@ def test_the_mission_is_flown_with_photos_and_goes_on_without_the_gcs(link):
     if time.monotonic() - uploaded_at < PX4_MISSION_CHECK_S:  # (on a starved machine the check may be over)
         assert again.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     time.sleep(1.6)
+    gcs.discard()  # (the telemetry of 1.6 s: its answer is not queued behind it)
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, px4.AUTO, px4.AUTO_MISSION,
                        timeout=10.0).result == mavlink.MAV_RESULT_ACCEPTED
     reached, photos, triggers, gcs_lost = [], [], [], []
