@@ -2,7 +2,7 @@
 
 Measures, in one run:
   0. each stream's rate (Hz) at a plain pymavlink ground station, at the vehicle's default rates: the
-     absolute rates that tests/test_mavlink_vehicle.py judges only against a twin stream;
+     absolute rates that tests/vehicles/test_mavlink_vehicle.py judges only against a twin stream;
   1. telemetry messages/s and ATTITUDE rate at the ground (``MavlinkSource``), at the vehicle's
      default rates and with ATTITUDE (and the GG_ DEBUG_VECTs that follow it) raised to 200 Hz;
   2. latency vehicle → snapshot: the vehicle stamps each sample with its boot time; SYSTEM_TIME gives
@@ -45,7 +45,7 @@ def summary_ms(lat_s):
 
 def measure_streams(seconds: float) -> dict:
     """Messages/s of each type (DEBUG_VECT by name) over ``seconds`` at a pymavlink GCS, from a vehicle
-    of its own on the ground, as in tests/test_mavlink_vehicle.py."""
+    of its own on the ground, as in tests/vehicles/test_mavlink_vehicle.py."""
     import collections
 
     port = free_udp_port()

@@ -1,5 +1,5 @@
 """Real-time figures of ``gustguard vehicle`` under a MAVLink message flood (moved here from
-tests/test_mavlink_vehicle.py: they depend on how busy the machine is, so they are printed, not
+tests/vehicles/test_mavlink_vehicle.py: they depend on how busy the machine is, so they are printed, not
 asserted).
 
 A pymavlink ground station on loopback sends ``--requests`` PARAM_REQUEST_LIST messages (each

@@ -1,4 +1,4 @@
-"""Study: random walks of in-range gains on the closed loop (what tests/test_gain_safety.py
+"""Study: random walks of in-range gains on the closed loop (what tests/control/test_gain_safety.py
 checks with a few examples, here with as many as you like, printed).
 
 Each walk: random in-range start gains, 2 s to settle, then 3–5 steps of one to three random

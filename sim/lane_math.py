@@ -7,7 +7,7 @@ instructions for four lanes instead (~5× faster, ``bench/bench_lanes.py``), and
 the truth's Euler angles call them for one vehicle too (``fly``, the live loop, the MAVLink vehicle, the
 survey), four vehicles in lanes remain the four scalar flights to the bit. They are not libm's bits:
 sin, cos and hypot are within 1 ulp of ``math.*``, atan2 within 2, asin and tan (sin/cos) within 3
-(tests/test_lane_math.py counts the ulp over dense samples). An argument they are not written for —
+(tests/sim/test_lane_math.py counts the ulp over dense samples). An argument they are not written for —
 not finite, or past the range their reduction is exact on — goes to ``math.*`` (lane by lane in
 lanes), so the result there is libm's.
 

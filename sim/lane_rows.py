@@ -2,7 +2,7 @@
 row i is one quantity of four vehicles — so that ``rows[i]`` loads a ``Lane4`` and ``rows[i] = v``
 stores one (a float ``v`` is stored to the four lanes). A kernel written for a state array ``s``
 (``s[6] * s[7]``, ``s[i] /= norm``) therefore compiles for ``LaneRows`` as it is:
-``sim.rigid_body.rates`` and ``body_step`` step four vehicles at once (``tests/test_lanes.py``).
+``sim.rigid_body.rates`` and ``body_step`` step four vehicles at once (``tests/headless/test_lanes.py``).
 ``rows_of(array)`` makes the view in compiled code.
 """
 from __future__ import annotations

@@ -15,7 +15,7 @@ code. ``parts`` names a field's components (``B_PN, B_PE, B_PD = BODY.parts("B_P
 ``record`` says that a field holds one row of another layout (its slots are named by that
 layout's names: ``x[X_GOOD + M_VN]``); ``span`` names a run of fields as one (a bank of records).
 Two layouts may describe the same slots (a union: INDI reads an observer's slots its own way).
-``tests/test_kernel_layout.py`` checks every module constant against its table.
+``tests/control/test_kernel_layout.py`` checks every module constant against its table.
 """
 from __future__ import annotations
 

@@ -32,7 +32,7 @@ def _numba_cache_warm() -> None:
 def server():
     """A real ``gustguard serve`` (built-in simulator, free ports) for the test module that asks for it;
     a module with other needs defines its own ``server``."""
-    from dashboard_proc import ServerProcess
+    from tests.support.dashboard_proc import ServerProcess
 
     srv = ServerProcess().start()
     yield srv

@@ -65,7 +65,7 @@ INDI_SYNC_MAX_MS = 30.0
 # (undamped: 29°), pos_ki 2 > pos_kp·pos_kd (position loop unstable, altitude lost) and att_kp
 # 0.5–3 (with rate_ki 0 and compensation off the soft PD drifts 9–11 m; stiffening it then flew the
 # vehicle back at 26–36° of tilt). The box below: every corner < 25° and altitude within 1.5 m
-# (tests/test_gain_safety.py and bench/study_gain_walk.py walk it).
+# (tests/control/test_gain_safety.py and bench/study_gain_walk.py walk it).
 PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("comp_en", "GG_COMP_EN", 1, 0, 1, "", "Disturbance compensation on (1) or PID baseline (0)",
               integer=True, step=1),

@@ -11,7 +11,7 @@ four are on the tick's common path, else each flight's scalar tick; the motors a
 (``sim.rigid_body.motors_step``, ``rates``, ``body_step``) step in lanes; each flight's wind is
 stepped on its own (``hover_loop.next_wind``: a series row, or its Dryden filter). Every lane
 operation is the scalar IEEE one, so each flight is its ``fly_loop`` flight to the bit
-(``tests/test_lanes.py``). The controller state of the four is kept as rows (a slot a row, a flight
+(``tests/headless/test_lanes.py``). The controller state of the four is kept as rows (a slot a row, a flight
 a lane). Only the lean record (hover_loop.LEAN_COLUMNS) is kept.
 """
 from __future__ import annotations

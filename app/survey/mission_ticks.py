@@ -2,7 +2,7 @@
 with the survey's reference and camera as its hooks.
 
 For what the compiled loop (app/survey/mission_loop.py) cannot fly (a sensor delay, a wind model it
-does not know), and as the reference it is held to (tests/test_mission_loop.py). Each tick:
+does not know), and as the reference it is held to (tests/survey/test_mission_loop.py). Each tick:
 ``reference`` advances the active segment (the camera's line with it) and gives the setpoint of
 ``segment_profile.segment_reference``; ``record`` fires the distance trigger on the navigation
 solution, takes the exposures due from the TRUE state of the measured instant, integrates the

@@ -5,7 +5,7 @@ the measurement ``m`` (sim/sensors.py, Measurement's order), ``OBS`` one axis ob
 its base in ``x`` (and ``INDI`` the same slots as INDI reads them), ``GAINS`` the controller gains
 from ``X_GAINS``. Every offset is derived from its table and bound to a module constant of the
 field's name, which numba folds into the compiled code; no kernel indexes these arrays by a number
-(``tests/test_kernel_layout.py``). Booleans are stored as 0.0 / 1.0.
+(``tests/control/test_kernel_layout.py``). Booleans are stored as 0.0 / 1.0.
 """
 from __future__ import annotations
 

@@ -29,9 +29,9 @@ its vehicle's ``tick`` to the bit. That holds while these rules do:
    (a lane off the path, or an observer diverging) it leaves x as the scalar ticks will find it
    (the observers' slots, X_OBS .. X_POS_RUNNING, put back from its ``saved``).
 
-tests/test_kernel_layout.py checks rules 1 and 3 on the source (every kernel tick_lanes calls is
+tests/control/test_kernel_layout.py checks rules 1 and 3 on the source (every kernel tick_lanes calls is
 one this tick calls; every slot this tick branches on is read by on_common_path);
-tests/test_lanes.py and tests/test_indi_lanes.py fly both and compare the bits.
+tests/headless/test_lanes.py and tests/control/test_indi_lanes.py fly both and compare the bits.
 """
 from __future__ import annotations
 

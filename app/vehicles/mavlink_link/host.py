@@ -4,7 +4,7 @@
 Snapshot) take the source as an argument and annotate it with this Protocol, not with the concrete
 ``source.MavlinkSource`` (which imports them): they depend on an interface, and the import graph
 has no cycle (``tests/test_import_graph.py``). ``MavlinkSource`` satisfies it structurally (it does not
-subclass it); ``tests/test_mavlink_hosts.py`` checks that the components use exactly the members
+subclass it); ``tests/vehicles/test_mavlink_hosts.py`` checks that the components use exactly the members
 declared here and that a real source has each of them, with the declared type or parameters.
 
 This module imports only leaf modules (none of them imports ``source`` or a component). The source's

@@ -4,7 +4,7 @@ The component modules (``guidance``, ``params``, ``failsafe``, ``telemetry``, ``
 ``commands``, ``flavour``, ``inbound``) take the vehicle as an argument and annotate it with this
 Protocol, not with the concrete ``vehicle.MavlinkVehicle`` (which imports them): so they depend on
 an interface, and the import graph has no cycle (``tests/test_import_graph.py``).
-``MavlinkVehicle`` satisfies it structurally (it does not subclass it); ``tests/test_mavlink_hosts.py``
+``MavlinkVehicle`` satisfies it structurally (it does not subclass it); ``tests/vehicles/test_mavlink_hosts.py``
 checks that the components use exactly the members declared here and that a real vehicle has each
 of them, with the declared type or parameters.
 
