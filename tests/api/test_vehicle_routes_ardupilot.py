@@ -6,26 +6,13 @@ import time
 import httpx
 import pytest
 
-from tests.support.dashboard_proc import ServerProcess
+from tests.support.dashboard_proc import ServerProcess, state, wait_state
 from tests.support.mavlink_support import VehicleProcess, free_udp_port
 
 pytestmark = [pytest.mark.slow]
 
 PREARM_S = 3.0
 TAKEOFF_ALT_M = 5.0
-
-
-def state(server) -> dict:
-    return httpx.get(server.base + "/api/state", timeout=10).json()
-
-
-def wait_state(server, pred, timeout_s: float) -> dict:
-    deadline = time.monotonic() + timeout_s
-    s = state(server)
-    while time.monotonic() < deadline and not pred(s):
-        time.sleep(0.2)
-        s = state(server)
-    return s
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.support.dashboard_proc import REPO, ServerProcess, launched_chromium
+from tests.support.dashboard_proc import REPO, ServerProcess, launched_chromium, state
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = [pytest.mark.browser, pytest.mark.slow,
@@ -59,10 +59,6 @@ def page(server, browser):
     pg = open_page(browser, server, 1280)
     yield pg
     pg.close()
-
-
-def state(server) -> dict:
-    return httpx.get(server.base + "/api/state", timeout=10).json()
 
 
 def wait_text(page, selector: str, needle: str, timeout_ms: int = 30_000) -> str:

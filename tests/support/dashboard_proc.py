@@ -149,6 +149,21 @@ class ServerProcess:
         return self.proc.returncode
 
 
+def state(server: "ServerProcess") -> dict:
+    """The server's GET /api/state, as anyone sees it."""
+    return httpx.get(server.base + "/api/state", timeout=10).json()
+
+
+def wait_state(server: "ServerProcess", pred, timeout_s: float) -> dict:
+    """GET /api/state every 0.2 s until ``pred(state)`` holds or ``timeout_s`` passes; the last state."""
+    deadline = time.monotonic() + timeout_s
+    s = state(server)
+    while time.monotonic() < deadline and not pred(s):
+        time.sleep(0.2)
+        s = state(server)
+    return s
+
+
 def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.05):
     """Poll ``predicate`` until it returns something truthy (returned) or ``timeout_s`` passes (AssertionError)."""
     deadline = time.monotonic() + timeout_s

@@ -8,28 +8,13 @@ than QGroundControl's 3 s per try) and that has no camera:
   flown; confirmed (``without_photos``), it flies."""
 from __future__ import annotations
 
-import time
-
 import httpx
 import pytest
 
-from tests.support.dashboard_proc import ServerProcess
+from tests.support.dashboard_proc import ServerProcess, state, wait_state
 from tests.support.mavlink_support import VehicleProcess, free_udp_port
 
 PLAN_BODY = {"altitude_m": 10.0, "area_north_m": 20.0, "area_east_m": 5.0, "speed_m_s": 4.0}
-
-
-def _state(server) -> dict:
-    return httpx.get(server.base + "/api/state", timeout=10).json()
-
-
-def _wait(server, pred, timeout_s: float) -> dict:
-    deadline = time.monotonic() + timeout_s
-    s = _state(server)
-    while time.monotonic() < deadline and not pred(s):
-        time.sleep(0.2)
-        s = _state(server)
-    return s
 
 
 @pytest.mark.slow
@@ -38,7 +23,7 @@ def test_late_acks_are_answered_as_what_the_vehicle_does_and_a_camera_less_surve
     vehicle = VehicleProcess(port, "--ack-delay", "3.5", "--no-camera", "--seed", "31").start()
     server = ServerProcess("--source", "mavlink", "--mavlink", f"udpin:127.0.0.1:{port}").start(timeout_s=120.0)
     try:
-        s = _wait(server, lambda s: (s["link"] or {}).get("state") == "connected", 60)
+        s = wait_state(server, lambda s: (s["link"] or {}).get("state") == "connected", 60)
         assert s["link"]["state"] == "connected", s["link"]
         # the airframe profile routes, with the token (tests/api/test_auth.py checks them without it)
         r = httpx.put(server.base + "/api/vehicle/airframe", json={"drag_scale": 2.0}, headers=server.auth, timeout=30)
@@ -52,8 +37,8 @@ def test_late_acks_are_answered_as_what_the_vehicle_does_and_a_camera_less_surve
         d = r.json()["detail"][0]
         assert d["type"] == "confirmation_required" and d["camera"]["present"] is False, d
         assert "no camera configured (TRIG_MODE = 0)" in d["msg"] and "without_photos" in d["msg"]
-        assert _state(server)["armed"] is False and (_state(server)["mission"] is None
-                                                     or _state(server)["mission"]["state"] == "idle")
+        assert state(server)["armed"] is False and (state(server)["mission"] is None
+                                                     or state(server)["mission"]["state"] == "idle")
         r = httpx.post(server.base + "/api/vehicle/arm", json={"armed": True}, headers=server.auth, timeout=30)
         assert r.status_code == 202, r.text
         body = r.json()
@@ -62,13 +47,13 @@ def test_late_acks_are_answered_as_what_the_vehicle_does_and_a_camera_less_surve
         r = httpx.post(server.base + "/api/vehicle/takeoff", json={"altitude_m": 8}, headers=server.auth, timeout=30)
         assert r.status_code == 202, r.text
         assert r.json()["note"].endswith("sent, not acknowledged yet; climbing"), r.json()
-        s = _wait(server, lambda s: -s["position_m"]["d"] > 6.0, 30)
+        s = wait_state(server, lambda s: -s["position_m"]["d"] > 6.0, 30)
         assert -s["position_m"]["d"] > 6.0, s["position_m"]
         r = httpx.post(server.base + "/api/mission", json={**PLAN_BODY, "without_photos": True}, headers=server.auth,
                        timeout=120)
         assert r.status_code == 202, r.text
         assert r.json()["state"] == "flying"
-        s = _wait(server, lambda s: (s["mission"] or {}).get("line", 0) >= 1, 60)
+        s = wait_state(server, lambda s: (s["mission"] or {}).get("line", 0) >= 1, 60)
         assert s["mission"]["photos_taken"] == 0
         assert any("no photos" in a for a in s["alerts"]), s["alerts"]
     finally:
