@@ -40,10 +40,10 @@ from pathlib import Path
 import httpx
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 from bench_dashboard import RawViserClient, StreamClients, measure  # noqa: E402
-from dashboard_proc import ServerProcess  # noqa: E402
+from tests.support.dashboard_proc import ServerProcess  # noqa: E402
 from hostile_clients import HostileClients, Operator, percentile  # noqa: E402
 
 

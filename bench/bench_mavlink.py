@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from app.vehicles.mavlink_link.source import MavlinkSource  # noqa: E402
-from tests.mavlink_support import Gcs, VehicleProcess, free_udp_port  # noqa: E402
+from tests.support.mavlink_support import Gcs, VehicleProcess, free_udp_port  # noqa: E402
 
 
 def pct(values, q):
@@ -149,8 +149,7 @@ def main() -> int:
         src.stop()
     if not args.no_server:
         try:
-            sys.path.insert(0, str(ROOT / "tests"))
-            from dashboard_proc import ServerProcess
+            from tests.support.dashboard_proc import ServerProcess
         except ImportError:
             ServerProcess = None
         if ServerProcess is not None:

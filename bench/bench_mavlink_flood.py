@@ -21,7 +21,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from tests.mavlink_support import Gcs, VehicleProcess, free_udp_port  # noqa: E402
+from tests.support.mavlink_support import Gcs, VehicleProcess, free_udp_port  # noqa: E402
 
 
 def flood_round(gcs: Gcs, requests: int) -> dict:

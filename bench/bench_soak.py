@@ -30,10 +30,10 @@ from pathlib import Path
 import httpx
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 from bench_dashboard import StreamClients  # noqa: E402
-from dashboard_proc import ServerProcess, wait_for  # noqa: E402
+from tests.support.dashboard_proc import ServerProcess, wait_for  # noqa: E402
 from hostile_clients import HostileClients, percentile  # noqa: E402
 
 SURVEY = {"area_north_m": 120.0, "area_east_m": 80.0, "altitude_m": 60.0, "check_points": 40, "pipeline": "direct"}
