@@ -53,6 +53,7 @@ from app.vehicles.mavlink_common import mavlink  # noqa: E402
 from app.vehicles.mavlink_link.source import MavlinkSource  # noqa: E402
 from app.vehicles.mavlink_link.telemetry import mavlink_text  # noqa: E402
 from app.vehicles.mavlink_signing import setup_signing_message  # noqa: E402
+from tests.support.mavlink_support import poll  # noqa: E402
 
 DEFAULT_ARDUCOPTER = "/work/sitl/ardupilot/build/sitl/bin/arducopter"
 DEFAULT_PX4_BUILD = "/work/sitl/px4/build/px4_sitl_default"
@@ -62,16 +63,6 @@ TAKEOFF_M = 10.0
 
 def say(text: str) -> None:
     print(text, flush=True)
-
-
-def poll(pred, timeout_s: float, step_s: float = 0.2):
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step_s)
-    return pred()
 
 
 class Sitl:
