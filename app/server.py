@@ -78,6 +78,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
                 sim.ready_hooks.append(freeze_heap)  # what it built while warming joins the frozen start-up heap
             source.start()
             raise_loop_priority()
+            raise_loop_policy()
             hub_task = asyncio.create_task(app.state.hub.run(), name="gustguard-stream")
             yield
         finally:
@@ -149,6 +150,8 @@ def freeze_heap() -> None:
 
 LOOP_THREADS = ("gustguard-loop", "gustguard-mavlink-io")  # the flight loop; the MAVLink link's I/O
 LOOP_NICE = -10  # ~9x the CPU share of a nice-0 thread when both want it
+LOOP_POLICY = "fifo"  # the loop's threads: real-time, above every normal thread (raise_loop_policy)
+LOOP_RT_PRIORITY = 1  # the lowest real-time priority: above all normal threads, below the kernel's own
 
 
 def raise_loop_priority(nice: int | None = None, scope: str | None = None) -> list[str]:
@@ -188,6 +191,35 @@ def raise_loop_priority(nice: int | None = None, scope: str | None = None) -> li
             break
     if done:
         log.info("flight priority: %s", "; ".join(done[:3]) + (f" and {len(done) - 3} more" if len(done) > 3 else ""))
+    return done
+
+
+def raise_loop_policy(policy: str | None = None) -> list[str]:
+    """Put the loop's threads (``LOOP_THREADS``) under the real-time policy SCHED_FIFO, priority
+    ``LOOP_RT_PRIORITY``: woken from its sleep, the loop then runs at once instead of waiting
+    for the scheduler to give its core back (bench/bench_load.py with 20 hostile clients: tick
+    lateness p99 ~2.0 ms with nice −10 alone, ~1.1 ms with it). The loop sleeps between ticks and
+    shares the GIL, so it takes ~a third of one core, never the whole. Needs CAP_SYS_NICE (or an
+    RLIMIT_RTPRIO); without it the threads keep the normal policy and a line says so.
+    ``GUSTGUARD_LOOP_POLICY=normal`` (or ``policy="normal"``) leaves them under the normal one."""
+    policy = policy or os.environ.get("GUSTGUARD_LOOP_POLICY", LOOP_POLICY)
+    if policy not in ("fifo", "normal"):
+        log.warning("GUSTGUARD_LOOP_POLICY=%r is neither fifo nor normal: using %s", policy, LOOP_POLICY)
+        policy = LOOP_POLICY
+    if policy == "normal" or not hasattr(os, "sched_setscheduler"):
+        return []
+    done = []
+    for t in threading.enumerate():
+        if t.name in LOOP_THREADS and t.native_id is not None:
+            try:
+                # RESET_ON_FORK: a thread the loop starts (a survey's report) is a normal one again
+                os.sched_setscheduler(t.native_id, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK,
+                                      os.sched_param(LOOP_RT_PRIORITY))
+                done.append(f"{t.name}: SCHED_FIFO {LOOP_RT_PRIORITY}")
+            except OSError as exc:
+                done.append(f"{t.name}: normal policy ({exc.strerror}; SCHED_FIFO needs CAP_SYS_NICE)")
+    if done:
+        log.info("flight scheduling: %s", "; ".join(done))
     return done
 
 
