@@ -85,6 +85,8 @@ __all__ = ["Recorder", "FORMAT_VERSION", "SEGMENT_BYTES"]
 
 FORMAT_VERSION = 3  # 2: session_start and gains_in_force events; 3: session time, flight_restart, alerts_cleared
 FLUSH_INTERVAL_S = 0.25
+WAKE_INTERVAL_S = 0.1  # the writer drains the queue this often, not at every put (each wake-up takes the GIL
+# from the flight loop in the middle of its ticks)
 QUEUE_LIMIT = 10000
 SEGMENT_BYTES = 32 * 2**20  # ~7 min of telemetry at the simulator's rate; a segment gzips to ~1/6 of it
 
@@ -178,60 +180,26 @@ class Recorder:
 
     def _write(self, tf) -> None:
         with open(self.session_dir / "events.jsonl", "w", encoding="utf-8") as ef:
-            counter = _Counting(tf)  # (a text file's tell() would flush it at every row)
-            writer = csv.writer(counter)
+            session = _SessionRows(self, tf, ef)
             last_flush = time.monotonic()
-            prev_alerts: tuple[str, ...] = ()
-            prev_gains: Mapping[str, object] | None = None  # None: no snapshot yet
-            clock = SessionClock()
             while not (self._stop.is_set() and self._queue.empty()):
-                try:
-                    kind, item = self._queue.get(timeout=FLUSH_INTERVAL_S / 2)
-                except queue.Empty:
-                    kind = None
-                if kind == "t":
-                    if counter.chars >= self.segment_bytes:
-                        ef.flush()
-                        tf = self._rotate()
-                        counter = _Counting(tf)
-                        writer = csv.writer(counter)
-                    before = (clock.t_s, clock.session_t_s)
-                    session_t, restarted = clock.advance(item.t_s)
-                    writer.writerow(snapshot_row(item, session_t))
-
-                    def system(what: str, old: object, new: object) -> None:
-                        self._system_event(ef, item.t_s, session_t, what, old, new)
-                    if restarted:
-                        system("flight_restart", {"t_s": before[0], "session_t_s": before[1]},
-                               {"t_s": item.t_s, "session_t_s": session_t})
-                    gains = dict(item.gains)
-                    if prev_gains is None:  # the first snapshot: what is in force at the start
-                        system("session_start", None, {
-                            "format_version": FORMAT_VERSION, "source": self.source, "gains": gains,
-                            "compensation": bool(item.compensation)})
+                self._stop.wait(WAKE_INTERVAL_S)  # the loop's puts wake nobody: one wake-up per batch
+                for kind, item in self._drain():
+                    if kind == "t":
+                        session.snapshot(item)
                     else:
-                        old, new = changed_gains(prev_gains, gains)
-                        if new:
-                            system("gains_in_force", old, new)
-                    prev_gains = gains
-                    alerts = tuple(item.alerts)
-                    if alerts_cleared(prev_alerts, alerts):
-                        system("alerts_cleared", list(prev_alerts), [])
-                        fresh = alerts
-                    else:
-                        fresh = new_alerts(prev_alerts, alerts)
-                    for alert in fresh:  # each alert becomes one event
-                        system("alert", None, alert)
-                    prev_alerts = alerts
-                elif kind == "e":
-                    event = {"wall_time": item["wall_time"], "t_s": item["t_s"],
-                             "session_t_s": clock.event_time(item["t_s"]),
-                             **{k: v for k, v in item.items() if k not in ("wall_time", "t_s")}}
-                    ef.write(json.dumps(event, default=str) + "\n")
+                        session.event(item)
                 if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
-                    tf.flush()
-                    ef.flush()
+                    session.flush()
                     last_flush = time.monotonic()
+
+    def _drain(self):
+        """Everything queued now, in order."""
+        while True:
+            try:
+                yield self._queue.get_nowait()
+            except queue.Empty:
+                return
 
     @staticmethod
     def _system_event(ef, t_s: float, session_t_s: float, what: str, old: object, new: object) -> None:
@@ -241,3 +209,65 @@ class Recorder:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5.0)
+
+
+class _SessionRows:
+    """The writer thread's state while it writes one session: the telemetry segment and its CSV
+    writer, the session clock, and the gains and alerts of the last snapshot (for the events
+    that say what changed)."""
+
+    def __init__(self, recorder: Recorder, tf, ef) -> None:
+        self.recorder, self.ef = recorder, ef
+        self._use_segment(tf)
+        self.prev_alerts: tuple[str, ...] = ()
+        self.prev_gains: Mapping[str, object] | None = None  # None: no snapshot yet
+        self.clock = SessionClock()
+
+    def _use_segment(self, tf) -> None:
+        self.tf = tf
+        self.counter = _Counting(tf)  # (a text file's tell() would flush it at every row)
+        self.writer = csv.writer(self.counter)
+
+    def flush(self) -> None:
+        self.tf.flush()
+        self.ef.flush()
+
+    def snapshot(self, item: Snapshot) -> None:
+        if self.counter.chars >= self.recorder.segment_bytes:
+            self.ef.flush()
+            self._use_segment(self.recorder._rotate())
+        clock = self.clock
+        before = (clock.t_s, clock.session_t_s)
+        session_t, restarted = clock.advance(item.t_s)
+        self.writer.writerow(snapshot_row(item, session_t))
+
+        def system(what: str, old: object, new: object) -> None:
+            Recorder._system_event(self.ef, item.t_s, session_t, what, old, new)
+        if restarted:
+            system("flight_restart", {"t_s": before[0], "session_t_s": before[1]},
+                   {"t_s": item.t_s, "session_t_s": session_t})
+        gains = dict(item.gains)
+        if self.prev_gains is None:  # the first snapshot: what is in force at the start
+            system("session_start", None, {
+                "format_version": FORMAT_VERSION, "source": self.recorder.source, "gains": gains,
+                "compensation": bool(item.compensation)})
+        else:
+            old, new = changed_gains(self.prev_gains, gains)
+            if new:
+                system("gains_in_force", old, new)
+        self.prev_gains = gains
+        alerts = tuple(item.alerts)
+        if alerts_cleared(self.prev_alerts, alerts):
+            system("alerts_cleared", list(self.prev_alerts), [])
+            fresh = alerts
+        else:
+            fresh = new_alerts(self.prev_alerts, alerts)
+        for alert in fresh:  # each alert becomes one event
+            system("alert", None, alert)
+        self.prev_alerts = alerts
+
+    def event(self, item: dict) -> None:
+        event = {"wall_time": item["wall_time"], "t_s": item["t_s"],
+                 "session_t_s": self.clock.event_time(item["t_s"]),
+                 **{k: v for k, v in item.items() if k not in ("wall_time", "t_s")}}
+        self.ef.write(json.dumps(event, default=str) + "\n")
