@@ -23,7 +23,8 @@ ROOT = Path(__file__).resolve().parents[2]
 VEHICLE_COMPONENTS = [ROOT / "app/vehicles/mavlink_vehicle" / f"{m}.py" for m in
                       ("guidance", "params", "failsafe", "telemetry", "mission", "mission_protocol", "commands", "flavour",
                        "inbound")]
-LINK_COMPONENTS = [ROOT / "app/vehicles/mavlink_link" / f"{m}.py" for m in ("actions", "mission", "mission_transfer", "snapshot", "camera")]
+LINK_COMPONENTS = [ROOT / "app/vehicles/mavlink_link" / f"{m}.py" for m in
+                   ("actions", "mission", "mission_progress", "mission_transfer", "snapshot", "camera")]
 
 
 def members(proto: type) -> set[str]:

@@ -32,6 +32,7 @@ Modules:
 - ``actions``: arm, mode, takeoff, land, RTL done the way the followed autopilot (PX4 / ArduPilot,
   ``app.vehicles.modes``) needs them, each confirmed by the vehicle's heartbeat
 - ``mission``: the live survey as a MAVLink mission (start_mission / abort_mission / mission_photos);
+  ``mission_progress`` following it (status, photos, done, the read-back after a reconnection),
   ``mission_transfer`` its protocol, ``mission_readback`` the read-back check, ``mission_photos`` where each
   photo was taken
 - ``ground_estimator``: the ground-side DHGO for stock vehicles

@@ -1,6 +1,6 @@
 """The mission protocol of the live survey, ground side (``MissionTransfer``, the base of
-``mission.MissionClient``): upload, download and the read-back check, on the caller's thread, fed by the
-I/O thread's protocol messages (``_inbox``).
+``mission_progress.MissionProgress`` and ``mission.MissionClient``): upload, download and the read-back
+check, on the caller's thread, fed by the I/O thread's protocol messages (``_to_inbox``).
 
 - upload: MISSION_COUNT → MISSION_REQUEST_INT n → MISSION_ITEM_INT n … → MISSION_ACK; a missing answer is
   sent again up to RETRIES times. A NO_SPACE, or no answer at all, soon after the vehicle booted
@@ -55,8 +55,8 @@ class NotReady(Exception):
 
 
 class MissionTransfer:
-    """The protocol for one source ``src``; ``MissionClient`` keeps ``items`` and ``kind`` (what was
-    uploaded, to whom) and ``_abort_requested`` up to date."""
+    """The protocol for one source ``src``; ``MissionProgress`` and ``MissionClient`` keep ``items`` and
+    ``kind`` (what was uploaded, to whom) and ``_abort_requested`` up to date."""
 
     def __init__(self, src: SourceHost) -> None:
         self.src = src
@@ -74,6 +74,12 @@ class MissionTransfer:
 
     def _send(self, msg) -> None:
         self.src.io.send(msg)
+
+    def _to_inbox(self, msg, now: float) -> None:
+        """A protocol message, from the I/O thread: for the upload or download waiting for it."""
+        with self._cond:
+            self._inbox.append(msg)
+            self._cond.notify_all()
 
     def _clear_inbox(self) -> None:
         with self._cond:
@@ -204,7 +210,3 @@ class MissionTransfer:
                     raise SourceUnavailable(f"vehicle not ready for missions: {exc} (tried again for "
                                             f"{NOT_READY_WAIT_S:g} s); try again when it has settled") from None
                 time.sleep(NOT_READY_RETRY_S)
-
-    def _check_abort(self) -> None:
-        if self._abort_requested:
-            raise SourceUnavailable("mission start cancelled by an abort")

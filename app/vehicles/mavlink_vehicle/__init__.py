@@ -11,8 +11,11 @@ messages, errors_count1 physics ticks skipped (overruns), errors_count2 messages
 handling failed.
 
 Modules:
-- ``vehicle``: ``MavlinkVehicle`` — the flight and I/O threads, one control tick, flight
-  modes, arming, the land detector and auto-disarm
+- ``vehicle``: ``MavlinkVehicle`` — the flight and I/O threads, one control tick, the land
+  detector, auto-disarm and the battery's warnings
+- ``flight_modes``: its flight modes and arming (``FlightModes``, a part of ``MavlinkVehicle``)
+- ``output``: what it sends (queued, held back, sent late), its STATUSTEXTs and clocks (``VehicleOutput``, a part
+  of ``MavlinkVehicle``)
 - ``host``: ``VehicleHost``, the vehicle as the modules below see it (a Protocol: they never import ``vehicle``)
 - ``config``: ``VehicleConfig``; home and the envelope (altitude and range limits)
 - ``flavour``: what it shows and accepts as an ArduPilot (ArduCopter) vehicle rather than PX4
