@@ -1,7 +1,8 @@
 """Which optional capabilities a flight source has, resolved once when it is installed.
 
 ``Capabilities.of(source)`` checks the source against each capability's Protocol
-(``app.live.source``) and keeps the answer; ``need`` then hands back the source typed as that
+(``app.live.source``; ``ALL``, what the API's routes need, or another set such as the flight
+recorder's ``RECORDER``) and keeps the answer; ``need`` then hands back the source typed as that
 Protocol, or raises ``NotSupported`` (409 in the API) with a one-line reason naming what was asked,
 what the source is and which source can do it.
 """
@@ -11,7 +12,7 @@ from dataclasses import dataclass
 from typing import Generic, Optional, TypeVar
 
 from app.live.source import (AirframeProfile, FlightSource, LoopTiming, Missions, NotSupported, Simulated,
-                             VehicleActions)
+                             SnapshotListeners, TelemetryLog, VehicleActions)
 
 T = TypeVar("T")
 
@@ -38,6 +39,14 @@ LOOP_TIMING: Capability[LoopTiming] = Capability("loop_timing", LoopTiming,
                                                  "only the built-in simulator's fixed-rate loop has one")
 ALL = (SIMULATED, VEHICLE_ACTIONS, AIRFRAME, MISSIONS, LOOP_TIMING)
 
+# what the flight recorder uses of its source (app/recording/service.py resolves these itself: no route
+# needs them, so GET /api/health does not list them)
+SNAPSHOT_LISTENERS: Capability[SnapshotListeners] = Capability(
+    "snapshot_listeners", SnapshotListeners, "only the built-in simulator's loop hands its snapshots over")
+TELEMETRY_LOG: Capability[TelemetryLog] = Capability("telemetry_log", TelemetryLog,
+                                                     "only a MAVLink link logs its raw telemetry")
+RECORDER = (SNAPSHOT_LISTENERS, TELEMETRY_LOG)
+
 
 def describe(source: str) -> str:
     return SOURCE_WORDS.get(source, f"a {source} source")
@@ -56,8 +65,9 @@ class Capabilities:
     names: frozenset[str]
 
     @classmethod
-    def of(cls, source: FlightSource) -> "Capabilities":
-        return cls(source, frozenset(c.name for c in ALL if isinstance(source, c.protocol)))
+    def of(cls, source: FlightSource, capabilities: tuple[Capability, ...] = ALL) -> "Capabilities":
+        """Which of ``capabilities`` (default: those the API's routes need) ``source`` has."""
+        return cls(source, frozenset(c.name for c in capabilities if isinstance(source, c.protocol)))
 
     def has(self, cap: Capability) -> bool:
         return cap.name in self.names

@@ -133,7 +133,8 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
         return self._snapshot
 
     def add_listener(self, callback: Callable[[Snapshot], None]) -> None:
-        """Called from the loop thread at publish rate; it must return quickly (e.g. a recorder queue put)."""
+        """Called from the loop thread at publish rate; it must return quickly (e.g. a recorder queue put).
+        (``SnapshotListeners``, app/live/source.py: the flight recorder listens.)"""
         self._listeners.append(callback)
 
     def set_gains(self, changes: Mapping[str, object]) -> Gains:

@@ -14,6 +14,7 @@ the source is installed (``app.live.capabilities.Capabilities.of``), by checking
 from __future__ import annotations
 
 from dataclasses import dataclass
+from os import PathLike
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Protocol, Sequence, runtime_checkable
 
 from app.control.params import Gains
@@ -152,3 +153,19 @@ class LoopTiming(Protocol):
     ticks: int
     overruns: int
     lateness_s: Sequence[float]  # the loop thread appends to it: copy before use
+
+
+@runtime_checkable
+class SnapshotListeners(Protocol):
+    """A source that hands every snapshot it publishes to its listeners, from its own thread (the
+    simulator's loop); the flight recorder listens instead of polling."""
+
+    def add_listener(self, callback: Callable[[Snapshot], None]) -> None: ...  # must return quickly
+
+
+@runtime_checkable
+class TelemetryLog(Protocol):
+    """A source that can log its raw link traffic (a MAVLink link's .tlog); the flight recorder writes
+    it beside its session."""
+
+    def set_tlog(self, path: Optional[str | PathLike]) -> None: ...  # None: stop logging

@@ -1,9 +1,12 @@
 """The dashboard's flight recorder service: which session is being written, start/stop, and
 how snapshots reach it.
 
-A source with ``add_listener`` (the simulator loop) hands every published snapshot to the
-recorder from its own thread (a non-blocking queue put). A source without it (a MAVLink link)
-is polled at ``POLL_HZ`` by a small thread, which records each new snapshot once.
+What the service uses of its source is resolved once (``RECORDER`` capabilities,
+app/live/capabilities.py): a source with snapshot listeners (the simulator loop) hands every
+published snapshot to the recorder from its own thread (a non-blocking queue put); a source
+without (a MAVLink link) is polled at ``POLL_HZ`` by a small thread, which records each new
+snapshot once. A source with a telemetry log of its own (a MAVLink link's .tlog) writes it into
+the session too.
 The format is documented in ``app/recording/recorder.py``; logs are listed and served by ``app/api/ops.py``.
 """
 from __future__ import annotations
@@ -13,9 +16,10 @@ import threading
 from pathlib import Path
 from typing import Any, Optional
 
+from app.live.capabilities import RECORDER, SNAPSHOT_LISTENERS, TELEMETRY_LOG, Capabilities
+from app.live.snapshot import Snapshot
 from app.recording.reader import session_disk_bytes
 from app.recording.recorder import SEGMENT_BYTES, Recorder
-from app.live.snapshot import Snapshot
 
 log = logging.getLogger(__name__)
 POLL_HZ = 50.0
@@ -26,6 +30,7 @@ class RecordingService:
         self.log_dir = Path(log_dir)
         self.segment_bytes = segment_bytes  # telemetry.csv is rotated and gzipped at this size (app/recording/recorder.py)
         self.source = source  # the LIVE source (a replay is never recorded)
+        self.capabilities = Capabilities.of(source, RECORDER)
         self.enabled_at_start = enabled
         self.recorder: Optional[Recorder] = None
         self._lock = threading.Lock()
@@ -37,8 +42,9 @@ class RecordingService:
     def open(self) -> None:
         """Called once at server start: attach to the source; start a session if enabled."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        if hasattr(self.source, "add_listener"):
-            self.source.add_listener(self._on_snapshot)
+        listeners = self.capabilities.get(SNAPSHOT_LISTENERS)
+        if listeners is not None:
+            listeners.add_listener(self._on_snapshot)
         else:
             self._poll_stop.clear()
             self._poll_thread = threading.Thread(target=self._poll, name="gustguard-recorder-poll", daemon=True)
@@ -62,8 +68,9 @@ class RecordingService:
                 self.recorder = Recorder(self.log_dir, getattr(self.source, "source", "unknown"),
                                          segment_bytes=self.segment_bytes)
                 log.info("flight recorder: writing %s", self.recorder.session_dir)
-                if hasattr(self.source, "set_tlog"):  # a MAVLink link: its raw telemetry too
-                    self.source.set_tlog(self.recorder.session_dir / "mavlink.tlog")
+                tlog = self.capabilities.get(TELEMETRY_LOG)
+                if tlog is not None:  # a MAVLink link: its raw telemetry too
+                    tlog.set_tlog(self.recorder.session_dir / "mavlink.tlog")
             return self.recorder.session_dir.name
 
     def stop(self) -> Optional[str]:
@@ -71,8 +78,9 @@ class RecordingService:
             rec, self.recorder = self.recorder, None
         if rec is None:
             return None
-        if hasattr(self.source, "set_tlog"):
-            self.source.set_tlog(None)
+        tlog = self.capabilities.get(TELEMETRY_LOG)
+        if tlog is not None:
+            tlog.set_tlog(None)
         rec.close()
         log.info("flight recorder: closed %s", rec.session_dir)
         return rec.session_dir.name

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import viser
 
-from app.live.source import FlightSource
+from app.live.holder import SourceHolder
 from app.view.camera import MODES, CameraDirector, camera_reported
 from app.view.charts import SAMPLE_HZ, LiveCharts
 from app.view.frames import ned_to_viser
@@ -43,7 +43,7 @@ class ViserPortBusy(RuntimeError):
 
 
 class DashboardView:
-    def __init__(self, source: FlightSource, host: str = "127.0.0.1", port: int = 8080, policy=None,
+    def __init__(self, source: SourceHolder, host: str = "127.0.0.1", port: int = 8080, policy=None,
                  survey=None) -> None:
         self.source = source
         self.survey = survey  # app.survey.dashboard.SurveyService, drawn by a SurveyLayer when given

@@ -1,4 +1,4 @@
-"""The live survey in the 3D view (issue 12): plan, flown track, photo footprints as they are
+"""The live survey in the 3D view: plan, flown track, photo footprints as they are
 taken, check points and terrain, each a layer the operator switches with a checkbox.
 
 Under ``/mission`` in the viser scene:
@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from app.live.holder import SourceHolder
 from app.view.frames import ned_to_viser
 
 log = logging.getLogger(__name__)
@@ -134,8 +135,8 @@ class MissionLayer:
         return {k: [h.name for h in v] for k, v in self.nodes.items()}
 
     # -- drawing ------------------------------------------------------------------------
-    def sync(self, source) -> None:
-        mission = getattr(source, "live_mission", None)
+    def sync(self, source: SourceHolder) -> None:
+        mission = source.live_mission  # the built-in simulator's (SIMULATED); None for another source
         if mission is None:
             return
         if mission is not self.mission:

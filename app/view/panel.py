@@ -1,5 +1,5 @@
 """The viser tuning panel: compensation switch, gain sliders built from PARAM_SPECS, simulator
-wind controls, pause and reset. Every change goes through the FlightSource; changes made
+wind controls, pause and reset. Every change goes through the SourceHolder (its journal); changes made
 elsewhere (the HTTP API) are copied back into the controls by ``sync``.
 
 Access control: one panel per browser tab (``client.gui``, built when the tab connects). With a
@@ -26,9 +26,10 @@ import viser
 from app import wind_spec
 from app.control.observer_registry import OBSERVER_LABELS
 from app.control.params import PARAM_SPECS, ParamSpec
-from app.live.holder import acting_as
+from app.live.capabilities import SIMULATED
+from app.live.holder import SourceHolder, acting_as
 from app.live.snapshot import Snapshot
-from app.live.source import FlightSource, NotSupported, SourceUnavailable, WindSettings
+from app.live.source import NotSupported, SourceUnavailable, WindSettings
 from app.view.units import kmh
 
 log = logging.getLogger(__name__)
@@ -37,13 +38,17 @@ UNLOCK_RETRY_S = 1.0  # a tab may try one token per second
 SWITCH_LABELS = {"comp_en": "Compensation (DHGO)", "comp_pos": "Position compensation"}
 
 
-def switch_label(name: str, source) -> str:
-    """A switch's label; the compensation switch names what it flies when the source says (its
-    config's observer: a DHGO kind, the ESO or INDI)."""
-    if name == "comp_en":
-        kind = getattr(getattr(getattr(source, "live", source), "config", None), "observer", None)
-        if kind in OBSERVER_LABELS:
-            return f"Compensation ({OBSERVER_LABELS[kind]})"
+def observer_flown(source: SourceHolder) -> Optional[str]:
+    """The observer the live built-in simulator flies (its config's: a DHGO kind, the ESO or INDI);
+    None for a source that does not say (a vehicle's ground-side DHGO)."""
+    sim = source.live_capabilities.get(SIMULATED)
+    return None if sim is None else sim.config.observer
+
+
+def switch_label(name: str, observer: Optional[str] = None) -> str:
+    """A switch's label; the compensation switch names the ``observer`` it flies when known."""
+    if name == "comp_en" and observer in OBSERVER_LABELS:
+        return f"Compensation ({OBSERVER_LABELS[observer]})"
     return SWITCH_LABELS.get(name, name)
 
 
@@ -56,7 +61,7 @@ def slider_label(spec: ParamSpec) -> str:
 
 
 class ControlPanel:
-    def __init__(self, gui, source: FlightSource, *, check_token: Optional[Callable[[str], bool]] = None,
+    def __init__(self, gui, source: SourceHolder, *, check_token: Optional[Callable[[str], bool]] = None,
                  who: str = "operator@viser", logged_in: bool = False) -> None:
         """``gui``: a tab's ``client.gui`` (or ``server.gui`` for a shared panel). ``check_token``:
         the access policy's token check; None = no access control (every tab may act).
@@ -90,7 +95,7 @@ class ControlPanel:
             self.status = gui.add_markdown(self._status_text(snap))
             for spec in PARAM_SPECS:
                 if is_switch(spec):
-                    h = gui.add_checkbox(switch_label(spec.name, source),
+                    h = gui.add_checkbox(switch_label(spec.name, observer_flown(source)),
                                          initial_value=bool(snap.gains.get(spec.name, spec.default)),
                                          hint=spec.description, disabled=not self.unlocked)
                     self._watch_gain(h, spec)
@@ -134,9 +139,7 @@ class ControlPanel:
         self._status_seen = ""
         if self.logged_in:
             self._set_unlocked(True)  # hides the token field; the role line says why
-            note = getattr(source, "note", None)  # the SourceHolder's journal
-            if note is not None:
-                note("viser_unlock", None, {"by": "page login"}, who=self.who)
+            source.note("viser_unlock", None, {"by": "page login"}, who=self.who)
 
     # -- operator / viewer -----------------------------------------------------------
     def _role_text(self) -> str:
@@ -166,9 +169,7 @@ class ControlPanel:
         if self._check_token(token):
             self._set_unlocked(True)
             self.token_field.value = ""  # echo: client None, ignored
-            note = getattr(self.source, "note", None)  # the SourceHolder's journal
-            if note is not None:
-                note("viser_unlock", None, None, who=self.who)
+            self.source.note("viser_unlock", None, None, who=self.who)
         elif event.client is not None:
             event.client.add_notification(title="Wrong operator token", body="the controls stay read-only",
                                           auto_close_seconds=6.0, color="red")
@@ -192,10 +193,10 @@ class ControlPanel:
     def _refuse_viewer(self, event: viser.GuiEvent, what: str) -> None:
         log.warning("viser: a viewer tab (%s) tried to change %s: refused", self.who, what)
         now = time.monotonic()
-        note = getattr(self.source, "note", None)
-        if note is not None and now - self._last_refusal_noted >= 5.0:  # journal, at most every 5 s per tab
+        if now - self._last_refusal_noted >= 5.0:  # journal, at most every 5 s per tab
             self._last_refusal_noted = now
-            note("refused", None, {"request": f"viser {what}"}, who=self.who.replace("operator@", "viewer@", 1))
+            self.source.note("refused", None, {"request": f"viser {what}"},
+                             who=self.who.replace("operator@", "viewer@", 1))
         if event.client is not None:
             event.client.add_notification(title=f"Read-only: {what}", body="enter the operator token to act",
                                           auto_close_seconds=6.0, color="yellow")

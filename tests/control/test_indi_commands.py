@@ -7,14 +7,13 @@ import json
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
 from tests.support.cli_in_process import run_cli
 from tests.support.dashboard_proc import ServerProcess
 
-from app.view.panel import switch_label
+from app.view.panel import observer_flown, switch_label
 
 REPO = Path(__file__).resolve().parents[2]
 MARGIN_KEYS = ("gain_margin_db", "phase_margin_deg", "delay_margin_s", "motor_lag_limit_s", "disk_alpha")
@@ -65,11 +64,20 @@ def test_fly_and_sweep_fly_indi_and_report_its_margins():
 
 
 def test_the_compensation_switch_names_what_it_flies():
-    assert switch_label("comp_en", SimpleNamespace(config=SimpleNamespace(observer="indi"))) == "Compensation (INDI)"
-    live = SimpleNamespace(config=SimpleNamespace(observer="dhgo-lag"))
-    assert "DHGO" in switch_label("comp_en", SimpleNamespace(live=live))
-    assert switch_label("comp_en", object()) == "Compensation (DHGO)"  # a vehicle's ground-side DHGO
-    assert switch_label("comp_pos", object()) == "Position compensation"
+    from app.live.flight import LoopConfig, SimFlightLoop
+    from app.live.holder import SourceHolder
+    from app.vehicles.mavlink_link.source import MavlinkSource
+
+    sim = SourceHolder(SimFlightLoop(LoopConfig(observer="indi"), build_now=False))  # not started
+    assert switch_label("comp_en", observer_flown(sim)) == "Compensation (INDI)"
+    assert "DHGO" in switch_label("comp_en", "dhgo-lag")
+    vehicle = MavlinkSource("udpin:127.0.0.1:14550")  # not started: no socket, no thread
+    try:
+        assert observer_flown(SourceHolder(vehicle)) is None
+    finally:
+        vehicle.io.close()
+    assert switch_label("comp_en", None) == "Compensation (DHGO)"  # a vehicle's ground-side DHGO
+    assert switch_label("comp_pos", "indi") == "Position compensation"
 
 
 @pytest.fixture(scope="module")

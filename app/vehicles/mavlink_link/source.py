@@ -125,7 +125,8 @@ class MavlinkSource(SourceInbound, SourceUpkeep):
     # -- FlightSource ---------------------------------------------------------------------------
     def set_tlog(self, path) -> None:
         """Log the link as a MAVLink .tlog at ``path`` (None stops): the flight recorder calls
-        this with ``<session>/mavlink.tlog`` when a session starts on a MAVLink link."""
+        this with ``<session>/mavlink.tlog`` when a session starts on a MAVLink link
+        (``TelemetryLog``, app/live/source.py)."""
         self.io.set_tlog(None if path is None else str(path))
 
     def start(self) -> None:
