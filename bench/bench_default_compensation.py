@@ -5,7 +5,7 @@ A candidate qualifies when its worst roll/pitch airframe delay margin is >= 25 m
 limit is >= 100 ms and its phase margin >= 45° (DESIGN's field practice) (``app/control/margins.py``
 on the simulator's airframe as flown, 22 ms motors);
 among those the one with the lowest median attitude RMS is the default (``app/control/params.py``
-obs_h/obs_c and ``observer_registry.DEFAULT_OBSERVER``). References that do not qualify (the paper's
+obs_h/obs_c and DEFAULT_OBSERVER). References that do not qualify (the paper's
 DHGO h 30, the PID) are flown beside them.
 
 Usage: python bench/bench_default_compensation.py [--seeds 4] [--duration 20] [--json out.json]

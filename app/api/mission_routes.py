@@ -1,4 +1,4 @@
-"""The live survey's HTTP routes (issue 12): fly the planned survey on the live source.
+"""The live survey's HTTP routes: fly the planned survey on the live source.
 
 * ``POST /api/mission``  body: the body of ``POST /api/survey/plan`` (``SurveyConfig`` fields)
   plus ``"end_action": "hold" | "return"`` and ``"without_photos": false`` → 202 and the mission

@@ -4,7 +4,7 @@ Why a plain ``set_gains`` is not safe: an observer's state was shaped by its *ol
 h = 1 the DHGO hardly tracks (its angle error e₁ is several radians in wind); switch to h = 30
 with that state and the correction (2h, h²)·e₁ and Ω = c·h²·|e| act on an innovation that is
 huge for the new gain: δ̂ swings by hundreds of rad/s² and the compensation (−δ̂) flips the
-vehicle (issue 9: obs_h 1 → 30 gave roll −82°).
+vehicle (measured: obs_h 1 → 30 in flight gave roll −82°).
 
 The remedy for observer gains, in two generic pieces any observer can use:
 

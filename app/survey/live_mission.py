@@ -66,9 +66,9 @@ class _LineStats:
 
 
 class LiveMission:
-    """One live survey: ``config`` an ``app.survey.run.SurveyConfig``; ``start_ned`` / ``start_yaw_rad``
+    """One live survey: ``config`` an ``app.survey.config.SurveyConfig``; ``start_ned`` / ``start_yaw_rad``
     where the vehicle is when it starts; ``terrain`` / ``check_points`` for the report and the
-    footprints (``app.survey.run.survey_terrain``, ``triangulate.check_points``)."""
+    footprints (``app.survey.config.survey_terrain``, ``triangulate.check_points``)."""
 
     def __init__(self, config, plan, end_action: str, start_ned: tuple[float, float, float], start_yaw_rad: float,
                  dt_s: float, terrain=None, check_points=None) -> None:

@@ -81,7 +81,7 @@ def sweep_runs(options: SweepOptions) -> SweepRuns:
 def share_order(runs: Sequence[Run]) -> tuple[list[int], list[tuple]]:
     """(the runs' indices in flying order, each one's group key there): seed by seed in the order the
     seeds first come, and within a seed wind by wind, so the runs that share drawn inputs
-    (``headless.input_keys``) are next to each other; the grid's order otherwise."""
+    (``app.headless.fly.input_keys``) are next to each other; the grid's order otherwise."""
     by_noise: dict[tuple, dict[tuple, list[int]]] = {}
     for i, (config, _, _) in enumerate(runs):
         noise, wind = input_keys(config)

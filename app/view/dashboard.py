@@ -93,7 +93,7 @@ class DashboardView:
             from app.survey.survey_layer import SurveyLayer
             self.survey_layer = SurveyLayer(server)
         from app.view.mission_layer import MissionLayer
-        self.mission_layer = MissionLayer(server, self.survey_layer)  # the live survey (issue 12)
+        self.mission_layer = MissionLayer(server, self.survey_layer)  # the live survey
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="gustguard-view", daemon=True)
         self._thread.start()

@@ -1,7 +1,8 @@
 """``SourceHost``: what the link's component modules need of the MAVLink source they serve.
 
-``actions`` (vehicle actions), ``mission`` (the live survey) and ``snapshot`` (the dashboard's
-Snapshot) take the source as an argument and annotate it with this Protocol, not with the concrete
+``actions`` (vehicle actions), ``mission`` and its bases ``mission_progress`` and ``mission_transfer``
+(the live survey), ``camera`` (the camera check) and ``snapshot`` (the dashboard's Snapshot) take
+the source as an argument and annotate it with this Protocol, not with the concrete
 ``source.MavlinkSource`` (which imports them): they depend on an interface, and the import graph
 has no cycle (``tests/test_import_graph.py``). ``MavlinkSource`` satisfies it structurally (it does not
 subclass it); ``tests/vehicles/test_mavlink_hosts.py`` checks that the components use exactly the members
@@ -11,9 +12,10 @@ This module imports only leaf modules (none of them imports ``source`` or a comp
 mission client belongs to the component ``mission``: it is declared here as a small Protocol of what
 ``snapshot`` uses of it.
 
-Threads: the attributes are written by the source's I/O thread (``snapshot`` and ``mission``'s
-following run there); ``actions`` and ``mission``'s start/abort run on a caller's thread and only read
-them or call the thread-safe methods (``command_long``, ``alert_mark``, ``alerts_since``, ``io.send``).
+Threads: the attributes are written by the source's I/O thread (``snapshot`` and the mission's
+following, ``mission_progress``, run there); ``actions`` and ``mission``'s start/abort run on a
+caller's thread and only read them or call the thread-safe methods (``command_long``, ``alert_mark``,
+``alerts_since``, ``io.send``).
 """
 from __future__ import annotations
 
