@@ -20,19 +20,26 @@ nesting, 5000-digit integers, lone surrogates, duplicate keys, NaN, a 229887-pho
 rate, its tick lateness (the worst and the median p99 of 10 s windows) and the operator's answer
 latency p99 are printed. ``--only-anonymous`` skips phases B and C.
 
+``--repeat N`` runs everything N times, each in a fresh server, and ends with the distribution of
+phase D over the runs (median and range of the worst 10 s window's lateness p99, the lowest loop
+rate, the operator's p99), with the machine's load average. ``--loop-policy fifo,normal`` compares
+the loop thread's real-time policy (the default where allowed) with the normal one
+(``GUSTGUARD_LOOP_POLICY``, app/server.py).
+
 ``--switch-interval 0.005,0.0005`` runs the phases once per value of ``sys.setswitchinterval``
 (the GIL hand-off interval; Python's default is 5 ms), each in its own server process;
 ``--gc-freeze on,off`` likewise with and without the server's start-up ``gc.freeze()``.
 
     python bench/bench_load.py [--duration 10] [--clients 20] [--viser 3] [--switch-interval S,...]
                                [--gc-freeze on,off] [--anonymous 20 [--anonymous-duration 60] [--only-anonymous]]
-                               [--json]
+                               [--repeat N] [--loop-policy fifo,normal] [--json]
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -47,10 +54,12 @@ from tests.support.dashboard_proc import ServerProcess  # noqa: E402
 from hostile_clients import HostileClients, Operator, percentile  # noqa: E402
 
 
-def run_once(args, switch_interval: str | None, gc_freeze: str | None = None) -> dict:
+def run_once(args, switch_interval: str | None, gc_freeze: str | None = None, loop_policy: str | None = None) -> dict:
     env = {"GUSTGUARD_SWITCH_INTERVAL_S": switch_interval} if switch_interval else {}
     if gc_freeze is not None:
         env["GUSTGUARD_GC_FREEZE"] = "0" if gc_freeze == "off" else "1"
+    if loop_policy is not None:
+        env["GUSTGUARD_LOOP_POLICY"] = loop_policy
     srv = ServerProcess(env=env).start(timeout_s=args.start_timeout)
     results: dict = {}
     try:
@@ -93,6 +102,7 @@ def anonymous_phase(srv: ServerProcess, args) -> dict:
     time.sleep(2.0)  # every client is sending
     hostile.reset_counts()
     windows = []
+    load0 = os.getloadavg()[0]
     t_end = time.monotonic() + args.anonymous_duration
     while time.monotonic() < t_end - 1.0:
         windows.append(measure(srv, min(10.0, t_end - time.monotonic())))
@@ -107,7 +117,7 @@ def anonymous_phase(srv: ServerProcess, args) -> dict:
                lateness_p99_median_ms=p99s[len(p99s) // 2], windows=len(windows),
                server_cpu_pct=sum(w["server_cpu_pct"] * w["wall_s"] for w in windows) / wall,
                machine_busy_pct=sum(w["machine_busy_pct"] * w["wall_s"] for w in windows) / wall,
-               requests_per_s=hostile.requests / wall, codes=dict(sorted(hostile.codes.items())),
+               load_avg_1min=(load0, os.getloadavg()[0]), requests_per_s=hostile.requests / wall, codes=dict(sorted(hostile.codes.items())),
                client_errors=hostile.errors, operator_p99_ms=1e3 * percentile(operator.latencies, 0.99),
                operator_max_ms=1e3 * max(operator.latencies, default=float("nan")),
                operator_actions=len(operator.latencies), operator_failures=operator.failures[:5],
@@ -128,7 +138,8 @@ def print_table(title: str, results: dict, duration: float) -> None:
         if "codes" in r:
             print(f"{'':<22} {r['windows']} windows of 10 s: lateness p99 worst {lat['p99']:.2f} ms, median "
                   f"{r['lateness_p99_median_ms']:.2f} ms; {r['requests_per_s']:.0f} anonymous requests/s answered "
-                  f"{r['codes']} ({r['client_errors']} failed)")
+                  f"{r['codes']} ({r['client_errors']} failed); load average "
+                  f"{r['load_avg_1min'][0]:.1f} → {r['load_avg_1min'][1]:.1f}")
             print(f"{'':<22} operator: {r['operator_actions']} actions, answer p99 {r['operator_p99_ms']:.1f} ms, max "
                   f"{r['operator_max_ms']:.1f} ms; failures {r['operator_failures'] or 'none'}")
             print(f"{'':<22} operator p99 by action: " + ", ".join(
@@ -151,22 +162,45 @@ def main() -> int:
     ap.add_argument("--only-anonymous", action="store_true", help="phases A and D only")
     ap.add_argument("--start-timeout", type=float, default=180.0,
                     help="s to wait for the server (the first start after a flight-code change compiles it)")
+    ap.add_argument("--repeat", type=int, default=1, help="runs of everything, each in a fresh server")
+    ap.add_argument("--loop-policy", default="", help="fifo,normal: compare the loop thread's scheduling policies")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error(f"--repeat must be at least 1, got {args.repeat}")
 
-    values = [v.strip() for v in args.switch_interval.split(",") if v.strip()] or [None]
-    freezes = [v.strip() for v in args.gc_freeze.split(",") if v.strip()] or [None]
-    all_results = {}
-    for f in freezes:
-        for v in values:
-            title = ", ".join(x for x in (f"switchinterval {v} s" if v else "", f"gc.freeze {f}" if f else "") if x)
-            all_results[title or "server defaults"] = run_once(args, v, f)
+    def listed(text: str) -> list:
+        return [v.strip() for v in text.split(",") if v.strip()] or [None]
+    all_results: dict[str, list[dict]] = {}
+    for run in range(args.repeat):
+        for f in listed(args.gc_freeze):
+            for v in listed(args.switch_interval):
+                for policy in listed(args.loop_policy):
+                    title = ", ".join(x for x in (f"switchinterval {v} s" if v else "", f"gc.freeze {f}" if f else "",
+                                                  f"loop policy {policy}" if policy else "") if x)
+                    all_results.setdefault(title or "server defaults", []).append(run_once(args, v, f, policy))
     if args.json:
         print(json.dumps(all_results))
         return 0
-    for title, results in all_results.items():
-        print_table(title, results, args.duration)
+    for title, runs in all_results.items():
+        for i, results in enumerate(runs):
+            print_table(title + (f" (run {i + 1} of {len(runs)})" if len(runs) > 1 else ""), results, args.duration)
+    if args.anonymous and args.repeat > 1:
+        print_distribution(all_results, args.anonymous)
     return 0
+
+
+def print_distribution(all_results: dict[str, list[dict]], anonymous: int) -> None:
+    """Phase D over the runs: median [min, max]."""
+    def spread(values: list[float]) -> str:
+        return f"{statistics.median(values):.2f} [{min(values):.2f}, {max(values):.2f}]"
+    print(f"\nphase D ({anonymous} anonymous + operator) over the runs, median [min, max]:")
+    for title, runs in all_results.items():
+        d = [r[f"{anonymous} anonymous + operator"] for r in runs]
+        print(f"  {title} ({len(d)} runs): worst-window lateness p99 {spread([r['lateness_ms']['p99'] for r in d])} ms; "
+              f"p99.9 {spread([r['lateness_ms']['p999'] for r in d])} ms; lowest loop rate "
+              f"{spread([r['loop_hz'] for r in d])} Hz; operator p99 {spread([r['operator_p99_ms'] for r in d])} ms; "
+              f"load average {spread([r['load_avg_1min'][1] for r in d])}")
 
 
 if __name__ == "__main__":
