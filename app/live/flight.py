@@ -1,13 +1,10 @@
-"""The real-time loop on the built-in simulator: the vehicle's tick (app/control/tick_driver.py:
-measure → control → physics, the live survey's hooks while one flies, an injected sensor fault as
-the measurement override) at a fixed rate in its own thread, publishing an immutable Snapshot
-(app/live/sim_snapshot.py) with the alert episodes the controller's faults opened (app/live/alerts.py).
-
-Commands from the API or the 3D view are queued and applied by the loop between ticks
-(the only place gains change); the loop publishes a snapshot right after applying one and the
-caller waits for that, so ``snapshot()`` after a command shows it (the answer is the state the
-loop really has). Nothing here blocks on network, browser or disk.
-"""
+"""The real-time loop on the built-in simulator: the vehicle's tick (app/control/tick_driver.py; the
+live survey's hooks while one flies, an injected sensor fault as the measurement override) at a
+fixed rate in its own thread, publishing an immutable Snapshot (app/live/sim_snapshot.py) with the
+alert episodes the controller's faults opened (app/live/alerts.py). Commands from the API or the
+3D view are queued and applied by the loop between ticks (the only place gains change), then a
+snapshot is published and the caller waits for it: ``snapshot()`` after a command shows it.
+Nothing here blocks on network, browser or disk."""
 from __future__ import annotations
 
 import collections
@@ -39,6 +36,8 @@ from app.vehicles.sim_vehicle import SimVehicle
 log = logging.getLogger(__name__)
 
 MAX_CATCH_UP_S = 0.1  # real seconds: further behind than this, the loop slips time instead of racing
+MAX_BUSY_S, BUSY_REST_S = 0.05, 0.001  # behind this long without a sleep (a speedup the box cannot keep up
+# with), the loop rests BUSY_REST_S anyway: under the real-time policy it never keeps a core from the rest
 STARTING_REASON = "compiling the flight code, first start only (up to a minute)"
 COMMAND_TIMEOUT_S = 2.0
 __all__ = ["FAULT_FIELDS", "LoopConfig", "SimFlightLoop"]
@@ -279,9 +278,8 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
             fn()
 
     def _warm_up(self) -> None:
-        """Build the vehicle if it is not yet, and run every compiled path the loop and its
-        commands use once on a spare vehicle (a tick, the snapshot's reads, a gain change), so
-        the first real tick and the first command do not stall on numba compiling or loading."""
+        """Build the vehicle, then run every compiled path the loop and its commands use (a tick, the
+        snapshot's reads, a gain change) on a spare one: the first real tick never waits for numba."""
         if self.vehicle is None:
             self.vehicle = self._build_vehicle()
         spare = self._build_vehicle()
@@ -307,10 +305,9 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
                 except Exception:
                     log.exception("a loop-ready hook failed")
         rate = self.config.rate_hz
-        dt = 1.0 / rate
         publish_every = max(1, int(round(rate / self.config.publish_hz)))  # in simulated time
         speedup = self._speedup
-        t0 = last_wall = time.perf_counter()  # the schedule: tick k0 + j is due at t0 + j·dt/speedup
+        t0 = last_wall = rested = time.perf_counter()  # the schedule: tick k0 + j is due at t0 + j·dt/speedup
         k = k0 = 0  # ticks scheduled since the start; since the schedule's base
         while not self._stop.is_set():
             self._drain_commands()
@@ -345,9 +342,14 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
                 self._tick_times.append(time.perf_counter())
                 if k % publish_every == 0:
                     self._publish()
+                if time.perf_counter() - rested > MAX_BUSY_S:
+                    break  # the rest are still due: after the rest below
             sleep = t0 + (k - k0 + 1) / pace_hz - time.perf_counter()
+            if sleep <= 0 and time.perf_counter() - rested > MAX_BUSY_S:
+                sleep = BUSY_REST_S
             if sleep > 0:
                 time.sleep(min(sleep, 0.002))
+                rested = time.perf_counter()
 
     def _tick(self) -> None:
         """One tick of the vehicle (app/control/tick_driver.py): the live survey's hooks while it

@@ -5,6 +5,7 @@ the operator alone may change it, out-of-range values are refused, and a MAVLink
 flies in real time) answers 409."""
 from __future__ import annotations
 
+import threading
 import time
 
 import httpx
@@ -82,3 +83,41 @@ def test_the_speedup_route_is_for_the_operator_and_checks_its_value(server, http
         assert http.get("/api/debug/loop").json()["speedup"] == 5.0
     finally:
         assert http.put("/api/sim/speedup", json={"speedup": 1}).status_code == 200
+
+
+def test_a_loop_that_cannot_keep_up_still_rests_so_it_never_holds_a_core(monkeypatch):
+    """At a pace the box cannot fly (each tick made to take 2 ms at 10× = 10 000 ticks a second due),
+    the loop is always behind; it still sleeps at least every MAX_BUSY_S (it runs real-time where
+    allowed, app/server.py raise_loop_policy, and would otherwise keep its core from every normal
+    thread and process)."""
+    import app.live.flight as flight
+
+    loop = SimFlightLoop(LoopConfig(speedup=10.0))
+    slow_tick = loop._tick
+
+    def tick_taking_2_ms() -> None:
+        slow_tick()
+        end = time.perf_counter() + 0.002
+        while time.perf_counter() < end:
+            pass
+    loop._tick = tick_taking_2_ms
+    rests = []
+    real_sleep = time.sleep
+
+    def counting_sleep(s: float) -> None:
+        if threading.current_thread().name == "gustguard-loop" and loop.ready:
+            rests.append(s)
+        real_sleep(s)
+    monkeypatch.setattr(flight.time, "sleep", counting_sleep)
+    loop.start()
+    try:
+        deadline = time.monotonic() + 120
+        while not loop.ready and time.monotonic() < deadline:
+            real_sleep(0.1)
+        assert loop.ready
+        real_sleep(2.0)
+        assert loop.overruns > 0  # it really is behind
+        assert rests.count(flight.BUSY_REST_S) >= 10, rests  # ~40 in 2 s; without the rest: none (a
+        # 2 s burst of due ticks, then a slip of the schedule and a short wait for the next tick)
+    finally:
+        loop.stop()
