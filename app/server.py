@@ -150,7 +150,8 @@ def freeze_heap() -> None:
 
 LOOP_THREADS = ("gustguard-loop", "gustguard-mavlink-io")  # the flight loop; the MAVLink link's I/O
 LOOP_NICE = -10  # ~9x the CPU share of a nice-0 thread when both want it
-LOOP_POLICY = "fifo"  # the loop's threads: real-time, above every normal thread (raise_loop_policy)
+LOOP_POLICY = "fifo"  # the simulator's loop thread: real-time, above every normal thread (raise_loop_policy)
+REALTIME_THREADS = ("gustguard-loop",)  # not the MAVLink I/O thread: a flood of datagrams would keep it busy
 LOOP_RT_PRIORITY = 1  # the lowest real-time priority: above all normal threads, below the kernel's own
 
 
@@ -195,11 +196,12 @@ def raise_loop_priority(nice: int | None = None, scope: str | None = None) -> li
 
 
 def raise_loop_policy(policy: str | None = None) -> list[str]:
-    """Put the loop's threads (``LOOP_THREADS``) under the real-time policy SCHED_FIFO, priority
+    """Put the simulator's loop thread (``REALTIME_THREADS``) under the real-time policy SCHED_FIFO, priority
     ``LOOP_RT_PRIORITY``: woken from its sleep, the loop then runs at once instead of waiting
     for the scheduler to give its core back (bench/bench_load.py with 20 hostile clients: tick
     lateness p99 ~2.0 ms with nice −10 alone, ~1.1 ms with it). The loop sleeps between ticks and
-    shares the GIL, so it takes ~a third of one core, never the whole. Needs CAP_SYS_NICE (or an
+    shares the GIL, so it takes ~a third of one core; behind, it still rests (app/live/flight.py
+    MAX_BUSY_S), so it never keeps a core from the rest. Needs CAP_SYS_NICE (or an
     RLIMIT_RTPRIO); without it the threads keep the normal policy and a line says so.
     ``GUSTGUARD_LOOP_POLICY=normal`` (or ``policy="normal"``) leaves them under the normal one."""
     policy = policy or os.environ.get("GUSTGUARD_LOOP_POLICY", LOOP_POLICY)
@@ -210,7 +212,7 @@ def raise_loop_policy(policy: str | None = None) -> list[str]:
         return []
     done = []
     for t in threading.enumerate():
-        if t.name in LOOP_THREADS and t.native_id is not None:
+        if t.name in REALTIME_THREADS and t.native_id is not None:
             try:
                 # RESET_ON_FORK: a thread the loop starts (a survey's report) is a normal one again
                 os.sched_setscheduler(t.native_id, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK,
