@@ -5,7 +5,9 @@ setpoint from a reference hook first and the controller's faults fed into the fl
 (app/control/faults.py) after the step, stamped with the simulated time. ``SimVehicle.tick``
 (app/vehicles/sim_vehicle.py) calls it, and through it the dashboard's loop (app/live/flight.py,
 with a sensor-fault override), the live survey and the batch survey's per-tick loop (their
-reference and camera as hooks) and ``gustguard fly``'s per-tick flight. The compiled loops
+reference and camera as hooks) and ``gustguard fly``'s per-tick flight; the MAVLink vehicle
+emulator calls it itself for its ticks in the air (app/vehicles/mavlink_vehicle/vehicle.py: its
+frame's mixer in the plant, its guidance and camera as the recorder hook). The compiled loops
 (app/headless/hover_loop.py, lanes_loop.py, app/survey/mission_loop.py) fly the same sequence in
 numba; the tests hold them to this one.
 """
@@ -40,7 +42,8 @@ class Controller(Protocol):
 Reference = Callable[[], Optional[object]]
 #: the measurement the controller is given instead of the sensors' (a broken sensor)
 Override = Callable[[object], object]
-#: sees the measurement before the controller does, with the plant still at the measured instant
+#: sees the measurement before the controller does, with the plant still at the measured instant (a
+#: recorder, a camera; guidance that sets the setpoint from it)
 Recorder = Callable[[object], None]
 
 

@@ -19,11 +19,13 @@ import time
 from typing import Optional
 
 from sim.ground import GroundContact
+from sim.sensors import Measurement
 from sim.simulator import SimConfig, true_disturbance
 
 from app.control.faults import LIVE, alert_text
 from app.control.firmware import FlightController, Setpoint
 from app.control.params import PARAM_SPECS, default_gains, updated_gains
+from app.control.tick_driver import drive_tick
 from app.vehicles import px4_modes as px4
 from app.vehicles.mavlink_common import MavlinkIO
 from app.vehicles.mavlink_signing import SigningPolicy
@@ -50,6 +52,27 @@ INBOUND_BUDGET_S = 0.0005  # time spent on incoming messages between two physics
 IDLE_THRUST_FRACTION = 0.05  # armed on the ground, motors spin at idle
 AUTO_DISARM_PREFLIGHT_S = 10.0  # PX4 COM_DISARM_PRFLT
 AUTO_DISARM_LAND_S = 2.0  # PX4 COM_DISARM_LAND
+
+
+class FramePlant:
+    """The simulator behind the vehicle's motors, as ``drive_tick``'s Plant: ``step`` mixes the
+    firmware's command onto this frame's motors (``motor_cmd``: what SERVO_OUTPUT_RAW shows) and
+    steps the simulator with them; ``t_s`` is the vehicle's clock (its alert episodes' time)."""
+
+    def __init__(self, vehicle: "MavlinkVehicle") -> None:
+        self._v = vehicle
+
+    @property
+    def t_s(self) -> float:
+        return self._v.t_s
+
+    def measure(self) -> Measurement:
+        return self._v.sim.measure()
+
+    def step(self, thrust_cmd_n) -> None:
+        v = self._v
+        v.motor_cmd = v.mixer.frame_thrusts(thrust_cmd_n)
+        v.sim.step(v.mixer.plant_thrusts(v.motor_cmd))
 
 
 class MavlinkVehicle(FlightModes, VehicleOutput):
@@ -83,6 +106,7 @@ class MavlinkVehicle(FlightModes, VehicleOutput):
         self.param_list = ParamList()
         self.mission = VehicleMission()  # kept across a simulation rebuild
         self.heartbeat_sent_s = -1e9  # monotonic s (telemetry.messages_for_tick)
+        self._plant = FramePlant(self)  # reads the simulator and mixer in force (a rebuild replaces them)
         self._build()
 
     # -- construction ------------------------------------------------------------
@@ -233,28 +257,22 @@ class MavlinkVehicle(FlightModes, VehicleOutput):
 
     # -- one control tick ---------------------------------------------------------------
     def _tick(self) -> None:
+        """In the air, the firmware flies the tick through ``drive_tick`` (app/control/tick_driver.py)
+        on the simulator behind this frame's mixer (``FramePlant``), guidance and the camera seeing the
+        measurement first; the alert episodes its faults open go out as STATUSTEXT. On the ground the
+        motors idle (armed) or stand."""
         sim, fc = self.sim, self.fc
-        m = sim.measure()
-        self.measurement = m
         t = self.t_s
         if self.armed and self.flying:
-            guide(self, m)
-            self.mission.camera_tick(self, m)
-            cmd = fc.update(m, self.dt_s)
-            if fc.faults:  # the firmware's faults as flags: the episodes they open, as STATUSTEXT
-                log = self.vehicle.alerts
-                for episode in log.feed(fc.faults, t, fc.oscillation.rms_deg):
-                    text = alert_text(episode)
-                    self.statustext(text, SEV_CRITICAL, key="fc:" + text[:20])
-                log.take()
-        elif self.armed:
-            idle = IDLE_THRUST_FRACTION * self.t_max_n
-            cmd = (idle, idle, idle, idle)
+            alerts = self.vehicle.alerts
+            drive_tick(self._plant, fc, self.dt_s, alerts, recorder=self._guide)
+            for episode in alerts.take():
+                text = alert_text(episode)
+                self.statustext(text, SEV_CRITICAL, key="fc:" + text[:20])
         else:
-            cmd = (0.0, 0.0, 0.0, 0.0)
-        cmd = self.mixer.frame_thrusts(cmd)  # this frame's motors (what SERVO_OUTPUT_RAW shows)
-        self.motor_cmd = cmd
-        sim.step(self.mixer.plant_thrusts(cmd))
+            self.measurement = sim.measure()
+            idle = IDLE_THRUST_FRACTION * self.t_max_n if self.armed else 0.0
+            self._plant.step((idle, idle, idle, idle))
         on_ground = self.ground.apply(sim)
         self.ticks += 1
         if on_ground or not self.flying:
@@ -270,6 +288,13 @@ class MavlinkVehicle(FlightModes, VehicleOutput):
             batch = self.param_list.take_batch()  # the parameter list, PARAMS_PER_10MS at a time
             if batch:
                 self.queue_out([param_value_message(p, self.gains) for p in batch])
+
+    def _guide(self, m: Measurement) -> None:
+        """The tick's measurement, before the firmware sees it: the mode's setpoint (``guidance``) and
+        the distance-triggered camera."""
+        self.measurement = m
+        guide(self, m)
+        self.mission.camera_tick(self, m)
 
     def _supervise(self, t: float, on_ground: bool) -> None:
         """10 ms housekeeping: land detector, failsafes, battery, auto-disarm."""
