@@ -9,7 +9,8 @@ cannot carry out now or ever with ``NotSupported`` (409) or ``SourceUnavailable`
 The other Protocols are optional capabilities. Which of them a source has is resolved once, when
 the source is installed (``app.live.capabilities.Capabilities.of``), by checking it against each
 ``runtime_checkable`` Protocol here; the API asks for one through a FastAPI dependency that answers
-409 with the reason when the source lacks it (``app/api/capabilities.py``).
+409 with the reason when the source lacks it (``app/api/capabilities.py``). The flight recorder
+resolves the two it uses (``SnapshotListeners``, ``TelemetryLog``) for itself (app/recording/service.py).
 """
 from __future__ import annotations
 
