@@ -176,7 +176,8 @@ def main() -> int:
         stream = StreamClients(srv.ws_base + "/api/stream", args.stream) if args.stream else None
         if stream:
             stream.start()
-        loop0 = srv.get("/api/debug/loop?last=10")
+        # the bench reads as the operator: the anonymous clients share its address and use up the viewer budget
+        loop0 = op.get("/api/debug/loop?last=10").json()
         start = time.monotonic()
         events = sorted([(args.duration * (i + 0.5) / args.replays, "replay", i) for i in range(args.replays)]
                         + [(args.duration * (i + 0.5) / args.plans, "plan", i) for i in range(args.plans)]
@@ -211,10 +212,12 @@ def main() -> int:
                 time.sleep(5.0)  # it plays
                 op.post("/api/replay/stop")
             elapsed = time.monotonic() - start
+            said = (f"; start answered in {replay_start_ms[-1]:.0f} ms, loaded in {replay_load_s[-1]:.1f} s"
+                    if kind == "replay" else "")
             print(f"{elapsed:7.0f} s {kind} {i}: RSS {sampler.samples[-1][1]:.0f} MB (with workers "
-                  f"{sampler.samples[-1][2]:.0f} MB)", file=sys.stderr, flush=True)
+                  f"{sampler.samples[-1][2]:.0f} MB){said}", file=sys.stderr, flush=True)
         time.sleep(max(0.0, start + args.duration - time.monotonic()))
-        loop1 = srv.get("/api/debug/loop?last=20000")
+        loop1 = op.get("/api/debug/loop?last=20000").json()
         wall = time.monotonic() - start
         hostile.stop()
         if stream:
