@@ -55,7 +55,8 @@ class MissionProgress(MissionTransfer):
         self.current_seq: Optional[int] = None
         self.photos: list[MissionPhoto] = []
         self._img_seen: set[int] = set()
-        self._trig_seen: set[int] = set()  # CAMERA_TRIGGER seq numbers of this mission
+        self._trig_seen: set[tuple[str, int]] = set()  # (message, image_index or seq) of this mission's photos
+        self._trig_span: tuple[int, int] | None = None  # the lowest and highest index of them
         self._feedback_seen = False  # the vehicle sends CAMERA_FEEDBACK (ArduPilot): CAMERA_TRIGGER not counted
         self._at_end_since: Optional[float] = None  # monotonic s: holding at the final NAV_LOITER_UNLIM since
         self._img_max = 0
@@ -76,6 +77,7 @@ class MissionProgress(MissionTransfer):
         self.photos = []
         self._img_seen = set()
         self._trig_seen = set()
+        self._trig_span = None
         self._img_base = self._img_max
         self._flown_m = 0.0
         self._eta_s = None
@@ -209,7 +211,8 @@ class MissionProgress(MissionTransfer):
 
     def _triggered(self, trig) -> None:
         """A photo from PX4's CAMERA_IMAGE_CAPTURED (where and how it was taken) or CAMERA_TRIGGER (no
-        position of its own: where the vehicle is now), counted once by its index."""
+        position of its own: where the vehicle is now), counted once by its index; photos_taken spans
+        the indices from the mission's first photo seen to its last."""
         captured = trig.get_type() == "CAMERA_IMAGE_CAPTURED"
         key = (trig.get_type(), int(trig.image_index if captured else trig.seq))
         if key in self._trig_seen or (captured and trig.capture_result != 1):
@@ -217,7 +220,9 @@ class MissionProgress(MissionTransfer):
         if any(k[0] != key[0] for k in self._trig_seen):
             return  # the vehicle reports both: count one kind only
         self._trig_seen.add(key)
-        self._img_max = self._img_base + len(self._trig_seen)
+        low, high = self._trig_span or (key[1], key[1])
+        self._trig_span = low, high = min(low, key[1]), max(high, key[1])
+        self._img_max = self._img_base + high - low + 1  # by index: a photo whose message the link lost counts
         self.photos.append(triggered_photo(trig, self.home, self.src.snapshot(), len(self._trig_seen) - 1,
                                            self._line_now()))
 
