@@ -210,8 +210,10 @@ def prepare(sim: Simulator, steps: int, cache: InputCache | None = None) -> Hove
 
 @kernel(nogil=True)
 def log_faults(flags, k, sensor_repeat, alerts, n_alerts):
-    """Log tick ``k``'s fault flags as the Python firmware alerts them: one event per episode of bad
-    sensor data, every divergence. Returns (sensor_repeat, n_alerts) for the next tick."""
+    """Log tick ``k``'s fault flags into ``alerts`` (rows of tick, flags) where they may open an alert
+    episode of a recorded flight (``app.control.faults.RECORD``, applied to the rows by
+    ``faults.record_events``): the first tick of a run of bad sensor data (a divergence ends the run),
+    every divergence. Returns (sensor_repeat, n_alerts) for the next tick."""
     if flags & F_SENSOR:
         if sensor_repeat:
             return True, n_alerts
