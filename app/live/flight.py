@@ -337,9 +337,9 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
                     self._collect_alerts()
                 k += 1
                 self.ticks += 1
-                late = time.perf_counter() - (t0 + (k - k0) / pace_hz)
-                self.lateness_s.append(late)
-                self._tick_times.append(time.perf_counter())
+                done_at = time.perf_counter()
+                self.lateness_s.append(done_at - (t0 + (k - k0) / pace_hz))
+                self._tick_times.append(done_at)
                 if k % publish_every == 0:
                     self._publish()
                 if time.perf_counter() - rested > MAX_BUSY_S:
