@@ -24,6 +24,7 @@ from app.api.errors import install_error_handlers
 from app.api.stream import STREAM_HZ, StreamHub
 from app.auth import AccessPolicy, OperatorOnly, document_security
 from app.live.capabilities import SIMULATED
+from app.live.cpu_latency import hold_cpu_latency
 from app.live.holder import SourceHolder
 from app.recording.service import RecordingService
 from app.live.source import FlightSource
@@ -63,6 +64,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     async def lifespan(app: FastAPI):
         view = None
         hub_task = None
+        cpu_latency = None
         try:
             if view_cls is not None:  # before the loop starts: building the scene would make it stumble
                 view = view_cls(source, host=viser_host, port=viser_port, policy=policy, survey=survey)
@@ -77,8 +79,11 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
             if sim is not None and not sim.ready:
                 sim.ready_hooks.append(freeze_heap)  # what it built while warming joins the frozen start-up heap
             source.start()
-            raise_loop_priority()
-            raise_loop_policy()
+            scheduling = threads_by_setting(raise_loop_priority()) + raise_loop_policy()
+            if sim is not None:  # the simulator's 1 kHz loop: idle CPUs must wake it on time (app/live/cpu_latency.py)
+                cpu_latency, line = hold_cpu_latency()
+                scheduling.append(line)
+            app.state.loop_scheduling = scheduling  # GET /api/debug/loop says it
             hub_task = asyncio.create_task(app.state.hub.run(), name="gustguard-stream")
             yield
         finally:
@@ -89,6 +94,8 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
             if view is not None:
                 await run_in_threadpool(view.stop)
             await run_in_threadpool(source.stop)
+            if cpu_latency is not None:
+                cpu_latency.release()
             if recording is not None:
                 await run_in_threadpool(recording.close)
             survey.close()
@@ -103,6 +110,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.state.policy = policy
     app.state.recording = recording
     app.state.viser_port = None
+    app.state.loop_scheduling = []
     app.state.sweep_dir = sweep_dir
     app.state.hub = StreamHub(source, stream_hz)
     app.state.costly = costly
@@ -193,6 +201,15 @@ def raise_loop_priority(nice: int | None = None, scope: str | None = None) -> li
     if done:
         log.info("flight priority: %s", "; ".join(done[:3]) + (f" and {len(done) - 3} more" if len(done) > 3 else ""))
     return done
+
+
+def threads_by_setting(lines: list[str]) -> list[str]:
+    """``["name: setting", ...]`` (one per thread) as one line per setting, with its threads' count."""
+    counts: dict[str, int] = {}
+    for line in lines:
+        setting = line.split(": ", 1)[-1]
+        counts[setting] = counts.get(setting, 0) + 1
+    return [f"{setting} ({n} thread{'s' if n > 1 else ''})" for setting, n in counts.items()]
 
 
 def raise_loop_policy(policy: str | None = None) -> list[str]:

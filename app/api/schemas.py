@@ -86,6 +86,9 @@ class LoopStats(BaseModel):
     samples: int = Field(description="ticks the lateness figures are computed from")
     lateness_ms: dict[str, float] = Field(description="tick lateness behind schedule: p50, p90, p99, p999, max (ms)")
     speedup: float = Field(1.0, description="the pace asked (the schedule lateness is measured against)")
+    scheduling: list[str] = Field(default_factory=list,
+                                  description="how the server keeps the loop on time, as set at start-up: the "
+                                              "threads' nice values and policy, the CPU wake-up latency asked")
 
 
 class State(BaseModel):
