@@ -24,7 +24,10 @@ latency p99 are printed. ``--only-anonymous`` skips phases B and C.
 phase D over the runs (median and range of the worst 10 s window's lateness p99, the lowest loop
 rate, the operator's p99), with the machine's load average. ``--loop-policy fifo,normal`` compares
 the loop thread's real-time policy (the default where allowed) with the normal one
-(``GUSTGUARD_LOOP_POLICY``, app/server.py).
+(``GUSTGUARD_LOOP_POLICY``, app/live/realtime.py); ``--cpu-latency default,off`` the server's CPU wake-up
+latency request (0 µs, app/live/cpu_latency.py) with none (``GUSTGUARD_CPU_LATENCY_US``). Each run
+prints how the server scheduled its loop (GET /api/debug/loop ``scheduling``); a request another
+process holds on /dev/cpu_dma_latency is said first, since it makes "off" runs look like "default" ones.
 
 ``--switch-interval 0.005,0.0005`` runs the phases once per value of ``sys.setswitchinterval``
 (the GIL hand-off interval; Python's default is 5 ms), each in its own server process;
@@ -32,7 +35,7 @@ the loop thread's real-time policy (the default where allowed) with the normal o
 
     python bench/bench_load.py [--duration 10] [--clients 20] [--viser 3] [--switch-interval S,...]
                                [--gc-freeze on,off] [--anonymous 20 [--anonymous-duration 60] [--only-anonymous]]
-                               [--repeat N] [--loop-policy fifo,normal] [--json]
+                               [--repeat N] [--loop-policy fifo,normal] [--cpu-latency default,off] [--json]
 """
 from __future__ import annotations
 
@@ -52,14 +55,18 @@ sys.path.insert(0, str(HERE))
 from bench_dashboard import RawViserClient, StreamClients, measure  # noqa: E402
 from tests.support.dashboard_proc import ServerProcess  # noqa: E402
 from hostile_clients import HostileClients, Operator, percentile  # noqa: E402
+from app.live.cpu_latency import MAX_CPU_LATENCY_US, current_cpu_latency_us  # noqa: E402
 
 
-def run_once(args, switch_interval: str | None, gc_freeze: str | None = None, loop_policy: str | None = None) -> dict:
+def run_once(args, switch_interval: str | None, gc_freeze: str | None = None, loop_policy: str | None = None,
+             cpu_latency: str | None = None) -> dict:
     env = {"GUSTGUARD_SWITCH_INTERVAL_S": switch_interval} if switch_interval else {}
     if gc_freeze is not None:
         env["GUSTGUARD_GC_FREEZE"] = "0" if gc_freeze == "off" else "1"
     if loop_policy is not None:
         env["GUSTGUARD_LOOP_POLICY"] = loop_policy
+    if cpu_latency not in (None, "default"):
+        env["GUSTGUARD_CPU_LATENCY_US"] = cpu_latency
     srv = ServerProcess(env=env).start(timeout_s=args.start_timeout)
     results: dict = {}
     try:
@@ -102,6 +109,7 @@ def anonymous_phase(srv: ServerProcess, args) -> dict:
     time.sleep(2.0)  # every client is sending
     hostile.reset_counts()
     windows = []
+    scheduling = srv.get("/api/debug/loop")["scheduling"]
     load0 = os.getloadavg()[0]
     t_end = time.monotonic() + args.anonymous_duration
     while time.monotonic() < t_end - 1.0:
@@ -120,7 +128,7 @@ def anonymous_phase(srv: ServerProcess, args) -> dict:
                load_avg_1min=(load0, os.getloadavg()[0]), requests_per_s=hostile.requests / wall, codes=dict(sorted(hostile.codes.items())),
                client_errors=hostile.errors, operator_p99_ms=1e3 * percentile(operator.latencies, 0.99),
                operator_max_ms=1e3 * max(operator.latencies, default=float("nan")),
-               operator_actions=len(operator.latencies), operator_failures=operator.failures[:5],
+               operator_actions=len(operator.latencies), operator_failures=operator.failures[:5], scheduling=scheduling,
                operator_p99_by_action_ms={k: 1e3 * percentile(v, 0.99) for k, v in operator.by_action.items()})
     return out
 
@@ -144,6 +152,7 @@ def print_table(title: str, results: dict, duration: float) -> None:
                   f"{r['operator_max_ms']:.1f} ms; failures {r['operator_failures'] or 'none'}")
             print(f"{'':<22} operator p99 by action: " + ", ".join(
                 f"{k} {v:.0f} ms" for k, v in r["operator_p99_by_action_ms"].items()))
+            print(f"{'':<22} loop scheduling: {'; '.join(r['scheduling']) or 'not said'}")
         if "viser_kib_s" in r:
             print(f"{'':<22} viser clients receiving {', '.join(f'{k:.0f}' for k in r['viser_kib_s'])} KiB/s; "
                   f"{r['stream_clients_connected']} stream clients connected")
@@ -164,6 +173,8 @@ def main() -> int:
                     help="s to wait for the server (the first start after a flight-code change compiles it)")
     ap.add_argument("--repeat", type=int, default=1, help="runs of everything, each in a fresh server")
     ap.add_argument("--loop-policy", default="", help="fifo,normal: compare the loop thread's scheduling policies")
+    ap.add_argument("--cpu-latency", default="",
+                    help="default,off: compare the server's CPU wake-up latency request with none (or µs values)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
     if args.repeat < 1:
@@ -171,14 +182,20 @@ def main() -> int:
 
     def listed(text: str) -> list:
         return [v.strip() for v in text.split(",") if v.strip()] or [None]
+    held = current_cpu_latency_us()
+    if held is not None and held < MAX_CPU_LATENCY_US and not args.json:
+        print(f"note: another process holds a CPU wake-up latency request of {held} µs on this machine")
     all_results: dict[str, list[dict]] = {}
     for run in range(args.repeat):
         for f in listed(args.gc_freeze):
             for v in listed(args.switch_interval):
                 for policy in listed(args.loop_policy):
-                    title = ", ".join(x for x in (f"switchinterval {v} s" if v else "", f"gc.freeze {f}" if f else "",
-                                                  f"loop policy {policy}" if policy else "") if x)
-                    all_results.setdefault(title or "server defaults", []).append(run_once(args, v, f, policy))
+                    for cpu in listed(args.cpu_latency):
+                        title = ", ".join(x for x in (f"switchinterval {v} s" if v else "", f"gc.freeze {f}" if f else "",
+                                                      f"loop policy {policy}" if policy else "",
+                                                      f"CPU latency {cpu}" if cpu else "") if x)
+                        all_results.setdefault(title or "server defaults", []).append(
+                            run_once(args, v, f, policy, cpu))
     if args.json:
         print(json.dumps(all_results))
         return 0

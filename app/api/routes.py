@@ -162,7 +162,7 @@ def debug_loop(timing: Annotated[LoopTiming, Depends(needs(LOOP_TIMING, "report 
     return {"source": live.source, "loop_hz": snap.loop_hz, "ticks": int(timing.ticks),
             "overruns": int(timing.overruns), "samples": len(samples),
             "lateness_ms": percentiles_ms(samples), "speedup": snap.speedup,
-            "scheduling": list(request.app.state.loop_scheduling)}
+            "scheduling": [*request.app.state.loop_scheduling, *timing.scheduling]}
 
 
 def _copy_tail(values, n: int) -> list[float]:

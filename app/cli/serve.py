@@ -22,6 +22,7 @@ SWEEP_DIR_ENV = "GUSTGUARD_SWEEP_DIR"
 DEFAULT_SWEEP_DIR = "gustguard-sweep"  # where `gustguard sweep --out gustguard-sweep` writes
 WS_PING_S = 5.0
 SWITCH_INTERVAL_ENV = "GUSTGUARD_SWITCH_INTERVAL_S"
+LOOP_PROCESS_ENV = "GUSTGUARD_LOOP_PROCESS"  # 0: the simulator's loop in the server's own process
 # how long another thread may hold the GIL while the flight loop waits for it (Python's own: 5 ms);
 # bench/bench_load.py --switch-interval compares values
 DEFAULT_SWITCH_INTERVAL_S: float | None = 0.0005
@@ -136,11 +137,16 @@ def build_source(args: argparse.Namespace, sim_config=None):
             raise ValueError("--mavlink-signing-setup needs --mavlink-signing-key FILE")
         return MavlinkSource(args.mavlink, airframe=airframe, signing_key=key,
                              signing_setup=bool(getattr(args, "mavlink_signing_setup", False)))
+    config = sim_config or sim_loop_config(args)
+    if os.environ.get(LOOP_PROCESS_ENV, "1") != "0":  # its own process, its own GIL (app/live/loop_process.py)
+        from app.live.loop_process import ProcessFlightLoop
+
+        return ProcessFlightLoop(config)
     from app.live.flight import SimFlightLoop
 
     # the vehicle is built in the loop thread: on a first start that compiles the flight code for
     # tens of seconds, while the server already answers ("starting", GET /api/health)
-    return SimFlightLoop(sim_config or sim_loop_config(args), build_now=False)
+    return SimFlightLoop(config, build_now=False)
 
 
 def _hand_over(server, early, poll_s: float = 0.05) -> None:

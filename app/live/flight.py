@@ -99,6 +99,7 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
         self.lateness_s: collections.deque[float] = collections.deque(maxlen=20000)  # per tick, for benchmarks
         self.ticks = 0
         self.overruns = 0
+        self.scheduling: list[str] = []  # how its process schedules it, beyond the server's (LoopTiming)
         self._listeners: list[Callable[[Snapshot], None]] = []
         self._fault: tuple[str, float, int] | None = None  # test hook: (measurement field, value, ticks left)
         self._mission = None  # app.survey.live_mission.LiveMission: the live survey, the latest one flown

@@ -25,7 +25,7 @@ class LiveSurveyCommands:
         if self._mission is not None and self._mission.state == "flying":
             raise MissionBusy("a survey is being flown; abort it first")
         config = config or SurveyConfig()
-        key = _ground_key(config, plan)
+        key = mission_ground_key(config, plan)
         if self._mission_ground is None or self._mission_ground[0] != key:  # the demo repeats its plan
             terrain = survey_terrain(config, plan)  # outside the loop thread: ~0.7 s (use_mission_ground: elsewhere)
             checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
@@ -45,7 +45,7 @@ class LiveSurveyCommands:
         """The terrain and check points of ``plan`` (planned from ``config``) built elsewhere (the
         server's costly-work process): start_mission with the same plan flies over them instead
         of building them in the caller's thread."""
-        self._mission_ground = (_ground_key(config, plan), terrain, checks)
+        self._mission_ground = (mission_ground_key(config, plan), terrain, checks)
 
     def abort_mission(self) -> MissionStatus:
         """Hold where it is; a mission that is not flying is left as it is."""
@@ -79,6 +79,6 @@ class LiveSurveyCommands:
         return self._mission
 
 
-def _ground_key(config, plan) -> tuple:
+def mission_ground_key(config, plan) -> tuple:
     """What the terrain and check points of a plan depend on."""
     return (config.seed, config.check_points, plan.area, plan.footprint_across_m, plan.footprint_along_m)

@@ -149,11 +149,12 @@ class Missions(Protocol):
 
 @runtime_checkable
 class LoopTiming(Protocol):
-    """A source with its own fixed-rate loop: ticks flown, ticks slipped, and each recent tick's lateness."""
+    """A source with its own fixed-rate loop: ticks flown, ticks slipped, each recent tick's lateness."""
 
     ticks: int
     overruns: int
     lateness_s: Sequence[float]  # the loop thread appends to it: copy before use
+    scheduling: Sequence[str]  # how a flight process of its own scheduled the loop (empty in the server's)
 
 
 @runtime_checkable

@@ -1,4 +1,4 @@
-"""The flight loop's CPU priority (app/server.py raise_loop_priority, raise_loop_policy): with scope "loop" the loop's
+"""The flight loop's CPU priority (app/live/realtime.py raise_loop_priority, raise_loop_policy): with scope "loop" the loop's
 thread gets the nice value asked for and the other threads keep theirs; a bad setting is a log
 line and the default. Raising a nice value needs no privilege, so the test asks for +5 (the
 product asks for -10)."""
@@ -10,7 +10,7 @@ import subprocess
 import sys
 import threading
 
-from app.server import raise_loop_priority
+from app.live.realtime import raise_loop_priority
 
 
 def _nice(tid: int) -> int:
@@ -35,7 +35,7 @@ def test_the_loop_thread_alone_gets_the_priority_asked_for():
 
 
 def test_bad_settings_are_a_log_line_not_a_crash():
-    code = ("import os; os.environ['GUSTGUARD_LOOP_NICE'] = 'high'; from app.server import raise_loop_priority; "
+    code = ("import os; os.environ['GUSTGUARD_LOOP_NICE'] = 'high'; from app.live.realtime import raise_loop_priority; "
             "import threading; e = threading.Event(); "
             "t = threading.Thread(target=e.wait, name='gustguard-loop'); t.start(); "
             "print(raise_loop_priority(scope='loop')); e.set()")
@@ -46,7 +46,7 @@ def test_bad_settings_are_a_log_line_not_a_crash():
 
 _POLICY_CODE = """
 import os, sys, threading
-from app.server import raise_loop_policy
+from app.live.realtime import raise_loop_policy
 policy_set, born = threading.Event(), {}
 def child():
     born["policy"] = os.sched_getscheduler(threading.get_native_id())

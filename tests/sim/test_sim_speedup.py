@@ -88,7 +88,7 @@ def test_the_speedup_route_is_for_the_operator_and_checks_its_value(server, http
 def test_a_loop_that_cannot_keep_up_still_rests_so_it_never_holds_a_core(monkeypatch):
     """At a pace the box cannot fly (each tick made to take 2 ms at 10× = 10 000 ticks a second due),
     the loop is always behind; it still sleeps at least every MAX_BUSY_S (it runs real-time where
-    allowed, app/server.py raise_loop_policy, and would otherwise keep its core from every normal
+    allowed, app/live/realtime.py raise_loop_policy, and would otherwise keep its core from every normal
     thread and process)."""
     import app.live.flight as flight
 
