@@ -25,7 +25,10 @@ phase D over the runs (median and range of the worst 10 s window's lateness p99,
 rate, the operator's p99), with the machine's load average. ``--loop-policy fifo,normal`` compares
 the loop thread's real-time policy (the default where allowed) with the normal one
 (``GUSTGUARD_LOOP_POLICY``, app/live/realtime.py); ``--cpu-latency default,off`` the server's CPU wake-up
-latency request (0 µs, app/live/cpu_latency.py) with none (``GUSTGUARD_CPU_LATENCY_US``). Each run
+latency request (0 µs, app/live/cpu_latency.py) with none (``GUSTGUARD_CPU_LATENCY_US``);
+``--loop-process on,off`` the loop in its own process (the default, app/live/loop_process.py) with the
+loop in the server's (``GUSTGUARD_LOOP_PROCESS=0``). ``--outside-load N`` runs N busy processes (nice 0,
+a loop of pure Python each) beside every run, as another program on the machine would. Each run
 prints how the server scheduled its loop (GET /api/debug/loop ``scheduling``); a request another
 process holds on /dev/cpu_dma_latency is said first, since it makes "off" runs look like "default" ones.
 
@@ -35,7 +38,8 @@ process holds on /dev/cpu_dma_latency is said first, since it makes "off" runs l
 
     python bench/bench_load.py [--duration 10] [--clients 20] [--viser 3] [--switch-interval S,...]
                                [--gc-freeze on,off] [--anonymous 20 [--anonymous-duration 60] [--only-anonymous]]
-                               [--repeat N] [--loop-policy fifo,normal] [--cpu-latency default,off] [--json]
+                               [--repeat N] [--loop-policy fifo,normal] [--cpu-latency default,off]
+                               [--loop-process on,off] [--outside-load N] [--json]
 """
 from __future__ import annotations
 
@@ -43,6 +47,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -59,7 +64,7 @@ from app.live.cpu_latency import MAX_CPU_LATENCY_US, current_cpu_latency_us  # n
 
 
 def run_once(args, switch_interval: str | None, gc_freeze: str | None = None, loop_policy: str | None = None,
-             cpu_latency: str | None = None) -> dict:
+             cpu_latency: str | None = None, loop_process: str | None = None) -> dict:
     env = {"GUSTGUARD_SWITCH_INTERVAL_S": switch_interval} if switch_interval else {}
     if gc_freeze is not None:
         env["GUSTGUARD_GC_FREEZE"] = "0" if gc_freeze == "off" else "1"
@@ -67,8 +72,11 @@ def run_once(args, switch_interval: str | None, gc_freeze: str | None = None, lo
         env["GUSTGUARD_LOOP_POLICY"] = loop_policy
     if cpu_latency not in (None, "default"):
         env["GUSTGUARD_CPU_LATENCY_US"] = cpu_latency
+    if loop_process is not None:
+        env["GUSTGUARD_LOOP_PROCESS"] = "0" if loop_process == "off" else "1"
     srv = ServerProcess(env=env).start(timeout_s=args.start_timeout)
     results: dict = {}
+    spinners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.outside_load)]
     try:
         time.sleep(3.0)  # past start-up and the loop's rate window
         results["0 clients"] = measure(srv, args.duration)
@@ -94,6 +102,9 @@ def run_once(args, switch_interval: str | None, gc_freeze: str | None = None, lo
         time.sleep(2.0)
         results["0 clients (after)"] = measure(srv, args.duration)
     finally:
+        for p in spinners:
+            p.kill()
+            p.wait()
         srv.stop()
     return results
 
@@ -175,6 +186,8 @@ def main() -> int:
     ap.add_argument("--loop-policy", default="", help="fifo,normal: compare the loop thread's scheduling policies")
     ap.add_argument("--cpu-latency", default="",
                     help="default,off: compare the server's CPU wake-up latency request with none (or µs values)")
+    ap.add_argument("--loop-process", default="", help="on,off: compare the loop in its own process with in the server's")
+    ap.add_argument("--outside-load", type=int, default=0, help="busy processes beside each run (another program)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
     if args.repeat < 1:
@@ -191,11 +204,13 @@ def main() -> int:
             for v in listed(args.switch_interval):
                 for policy in listed(args.loop_policy):
                     for cpu in listed(args.cpu_latency):
-                        title = ", ".join(x for x in (f"switchinterval {v} s" if v else "", f"gc.freeze {f}" if f else "",
-                                                      f"loop policy {policy}" if policy else "",
-                                                      f"CPU latency {cpu}" if cpu else "") if x)
-                        all_results.setdefault(title or "server defaults", []).append(
-                            run_once(args, v, f, policy, cpu))
+                        for proc in listed(args.loop_process):
+                            title = ", ".join(x for x in (
+                                f"switchinterval {v} s" if v else "", f"gc.freeze {f}" if f else "",
+                                f"loop policy {policy}" if policy else "", f"CPU latency {cpu}" if cpu else "",
+                                f"loop process {proc}" if proc else "") if x)
+                            all_results.setdefault(title or "server defaults", []).append(
+                                run_once(args, v, f, policy, cpu, proc))
     if args.json:
         print(json.dumps(all_results))
         return 0

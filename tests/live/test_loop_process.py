@@ -142,3 +142,16 @@ def test_a_live_survey_reaches_the_servers_mirror(loop):
     assert len(m.track) > 100 and m.track[-1][0] > m.track[0][0]
     wait_for(lambda: loop.mission_detail()["report"] is not None, 120.0)
     assert len(loop.mission_detail()["lines_summary"]) == plan.line_count
+
+
+@pytest.mark.parametrize("setting, own_process", [(None, True), ("0", False)])
+def test_serve_flies_the_simulator_in_its_own_process_unless_told_not_to(setting, own_process):
+    from tests.support.dashboard_proc import ServerProcess
+
+    srv = ServerProcess(env={} if setting is None else {"GUSTGUARD_LOOP_PROCESS": setting}).start(timeout_s=240)
+    try:
+        loop = srv.get("/api/debug/loop")
+        assert loop["loop_hz"] > 0 and loop["samples"] > 0
+        assert any(line.startswith("flight process: ") for line in loop["scheduling"]) is own_process, loop
+    finally:
+        srv.stop()
