@@ -9,7 +9,8 @@ Starts a real ``gustguard serve`` and, for ``--duration`` seconds (default 3600)
     session's rows), each started with ``wait: false`` and stopped once it plays;
   * ``--plans`` survey plan previews (default 100; operator, so never rate-limited), ``--surveys``
     survey jobs (default 5, small and direct, one at a time).
-Every 5 s the resident memory (RSS) of the server process and of its worker processes is sampled.
+Every 5 s the resident memory (RSS) of the server process and of its worker processes is sampled (the
+flight process, where the loop flies in its own, is one of them and is also printed alone).
 Printed: RSS at start, ceiling, final (server, and server + workers); each replay start's answer
 time; the slowest GET /api/state answered while a replay was loading; loop rate and lateness.
 
@@ -83,15 +84,17 @@ def write_big_session(log_dir: Path, source_session: str, rows: int) -> str:
 
 
 class Sampler:
-    def __init__(self, pid: int, period_s: float = 5.0) -> None:
+    def __init__(self, pid: int, period_s: float = 5.0, flight_pid: int | None = None) -> None:
         self.pid, self.period_s = pid, period_s
-        self.samples: list[tuple[float, float, float]] = []  # (t, server MB, server + workers MB)
+        self.flight_pid = flight_pid if flight_pid != pid else None  # the loop's own process (a child), if any
+        self.samples: list[tuple[float, float, float, float]] = []  # (t, server, server + workers, flight) MB
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def sample(self) -> None:
         own = rss_mb(self.pid)
-        self.samples.append((time.monotonic(), own, own + sum(rss_mb(c) for c in children(self.pid))))
+        flight = rss_mb(self.flight_pid) if self.flight_pid else 0.0
+        self.samples.append((time.monotonic(), own, own + sum(rss_mb(c) for c in children(self.pid)), flight))
 
     def _run(self) -> None:
         while not self._stop.wait(self.period_s):
@@ -167,7 +170,7 @@ def main() -> int:
         out["big_session_mb"] = (srv.log_dir / big / "telemetry.csv").stat().st_size / 2**20
         print(f"long session: {args.big_rows} rows, {out['big_session_mb']:.0f} MB "
               f"(written in {time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-        sampler = Sampler(srv.proc.pid)
+        sampler = Sampler(srv.proc.pid, flight_pid=op.get("/api/debug/loop?last=10").json().get("process_id"))
         sampler.start()
         probe = StateProbe(srv.base)
         probe.start()
@@ -228,6 +231,7 @@ def main() -> int:
         out.update(
             ran_s=wall, rss_start_mb=s[0][1], rss_ceiling_mb=max(x[1] for x in s), rss_final_mb=s[-1][1],
             rss_with_workers_ceiling_mb=max(x[2] for x in s), rss_with_workers_final_mb=s[-1][2],
+            rss_flight_start_mb=s[0][3], rss_flight_ceiling_mb=max(x[3] for x in s), rss_flight_final_mb=s[-1][3],
             replay_start_ms=replay_start_ms, replay_start_max_ms=max(replay_start_ms, default=float("nan")),
             replay_load_s=replay_load_s, plan_p50_ms=percentile(plan_ms, 0.5), plan_max_ms=max(plan_ms, default=0),
             surveys=surveys, plan_codes=plan_codes, state_during_load_max_ms=1e3 * max(probe.during_load, default=float("nan")),
@@ -246,6 +250,9 @@ def main() -> int:
     print(f"server RSS: start {out['rss_start_mb']:.0f} MB, ceiling {out['rss_ceiling_mb']:.0f} MB, final "
           f"{out['rss_final_mb']:.0f} MB; with its workers: ceiling {out['rss_with_workers_ceiling_mb']:.0f} MB, final "
           f"{out['rss_with_workers_final_mb']:.0f} MB")
+    if out["rss_flight_ceiling_mb"]:
+        print(f"flight process RSS (one of the workers above): start {out['rss_flight_start_mb']:.0f} MB, ceiling "
+              f"{out['rss_flight_ceiling_mb']:.0f} MB, final {out['rss_flight_final_mb']:.0f} MB")
     print(f"replay start answered in {', '.join(f'{x:.0f}' for x in out['replay_start_ms'])} ms (max "
           f"{out['replay_start_max_ms']:.0f}); loaded in {', '.join(f'{x:.1f}' for x in out['replay_load_s'])} s")
     print(f"GET /api/state while a replay loaded: p99 {out['state_during_load_p99_ms']:.0f} ms, max "

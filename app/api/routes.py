@@ -162,7 +162,8 @@ def debug_loop(timing: Annotated[LoopTiming, Depends(needs(LOOP_TIMING, "report 
     return {"source": live.source, "loop_hz": snap.loop_hz, "ticks": int(timing.ticks),
             "overruns": int(timing.overruns), "samples": len(samples),
             "lateness_ms": percentiles_ms(samples), "speedup": snap.speedup,
-            "scheduling": [*request.app.state.loop_scheduling, *timing.scheduling]}
+            "scheduling": [*request.app.state.loop_scheduling, *timing.scheduling],
+            "process_id": timing.process_id}
 
 
 def _copy_tail(values, n: int) -> list[float]:

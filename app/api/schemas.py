@@ -89,6 +89,8 @@ class LoopStats(BaseModel):
     scheduling: list[str] = Field(default_factory=list,
                                   description="how the server keeps the loop on time, as set at start-up: the "
                                               "threads' nice values and policy, the CPU wake-up latency asked")
+    process_id: Optional[int] = Field(None, description="the process the loop flies in: the server's, or its flight "
+                                                        "process (serve's default)")
 
 
 class State(BaseModel):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import logging
+import os
 import queue
 import threading
 import time
@@ -100,6 +101,7 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
         self.ticks = 0
         self.overruns = 0
         self.scheduling: list[str] = []  # how its process schedules it, beyond the server's (LoopTiming)
+        self.process_id = os.getpid()  # the process it flies in: this one
         self._listeners: list[Callable[[Snapshot], None]] = []
         self._fault: tuple[str, float, int] | None = None  # test hook: (measurement field, value, ticks left)
         self._mission = None  # app.survey.live_mission.LiveMission: the live survey, the latest one flown

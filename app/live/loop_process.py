@@ -84,7 +84,7 @@ class ProcessFlightLoop:
         self._stopping = False
         self._mission: MissionMirror | None = None
         self._ground = None  # (key, terrain, check points) of the latest plan, as sent to the flight process
-        self.child_pid: int | None = None
+        self.child_pid: int | None = None  # the flight process (LoopTiming's process_id)
 
     # -- FlightSource -----------------------------------------------------------------
     def start(self) -> None:
@@ -164,6 +164,10 @@ class ProcessFlightLoop:
     @property
     def speedup(self) -> float:
         return self._speedup
+
+    @property
+    def process_id(self) -> int | None:
+        return self.child_pid
 
     @property
     def ready(self) -> bool:

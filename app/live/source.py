@@ -155,6 +155,7 @@ class LoopTiming(Protocol):
     overruns: int
     lateness_s: Sequence[float]  # the loop thread appends to it: copy before use
     scheduling: Sequence[str]  # how a flight process of its own scheduled the loop (empty in the server's)
+    process_id: Optional[int]  # the process the loop flies in (the server's own, or its flight process)
 
 
 @runtime_checkable

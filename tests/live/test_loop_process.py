@@ -153,5 +153,9 @@ def test_serve_flies_the_simulator_in_its_own_process_unless_told_not_to(setting
         loop = srv.get("/api/debug/loop")
         assert loop["loop_hz"] > 0 and loop["samples"] > 0
         assert any(line.startswith("flight process: ") for line in loop["scheduling"]) is own_process, loop
+        assert (loop["process_id"] != srv.proc.pid) is own_process, loop
+        with open(f"/proc/{loop['process_id']}/stat") as f:  # the server's child, or the server itself
+            ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+        assert (ppid == srv.proc.pid) if own_process else (loop["process_id"] == srv.proc.pid)
     finally:
         srv.stop()
