@@ -88,12 +88,16 @@ class ProcessFlightLoop:
 
     # -- FlightSource -----------------------------------------------------------------
     def start(self) -> None:
-        if self._proc is not None:
+        """Start the flight process (again, after ``stop``: a fresh vehicle at the pace asked last)."""
+        if self._proc is not None and self._ended is None:
             return
+        self._ended, self._stopping = None, False
+        self._ready.clear()
         ctx = multiprocessing.get_context("spawn")  # never fork a process with threads
         ours, theirs = ctx.Pipe(duplex=True)
         stream_in, stream_out = ctx.Pipe(duplex=False)
-        proc = ctx.Process(target=child_main, args=(theirs, stream_out, self.config, self._gains, os.getpid()),
+        config = dataclasses.replace(self.config, speedup=self._speedup)  # set_speedup before start
+        proc = ctx.Process(target=child_main, args=(theirs, stream_out, config, self._gains, os.getpid()),
                            name="gustguard-flight", daemon=True)
         # the process starts with SIGINT blocked (it ignores it once running): a Ctrl-C while it imports
         # is the server's alone, never a traceback from here
@@ -106,8 +110,9 @@ class ProcessFlightLoop:
         stream_out.close()
         self._proc, self._commands = proc, ours
         self.child_pid = proc.pid
-        threading.Thread(target=self._read_replies, name="gustguard-loop-replies", daemon=True).start()
-        threading.Thread(target=self._read_stream, args=(stream_in,), name="gustguard-loop-stream",
+        threading.Thread(target=self._read_replies, args=(ours, proc), name="gustguard-loop-replies",
+                         daemon=True).start()
+        threading.Thread(target=self._read_stream, args=(stream_in, proc), name="gustguard-loop-stream",
                          daemon=True).start()
 
     def stop(self) -> None:
@@ -124,7 +129,7 @@ class ProcessFlightLoop:
         if proc.is_alive():
             proc.kill()
             proc.join(STOP_TIMEOUT_S)
-        self._end(f"the flight process was stopped (exit code {proc.exitcode})")
+        self._end(proc, f"the flight process was stopped (exit code {proc.exitcode})")
         self._commands.close()
 
     def snapshot(self) -> Snapshot:
@@ -242,12 +247,12 @@ class ProcessFlightLoop:
             raise rebuilt_error(*value)
         return value
 
-    def _read_replies(self) -> None:
+    def _read_replies(self, commands, proc) -> None:
         while True:
             try:
-                reply = self._commands.recv()
+                reply = commands.recv()
             except (EOFError, OSError, ValueError):
-                self._end(None)
+                self._end(proc, None)
                 return
             call_id, _ok, _value, seq, snap = reply
             self._accept(seq, snap)  # before the caller wakes: snapshot() shows the command's effect
@@ -257,12 +262,12 @@ class ProcessFlightLoop:
                 slot[1] = reply
                 slot[0].set()
 
-    def _read_stream(self, stream) -> None:
+    def _read_stream(self, stream, proc) -> None:
         while True:
             try:
                 msg = stream.recv()
             except (EOFError, OSError, ValueError):
-                self._end(None)
+                self._end(proc, None)
                 return
             kind = msg[0]
             if kind == STREAM:
@@ -302,12 +307,12 @@ class ProcessFlightLoop:
             self._seq, self._snapshot = seq, snap
             return True
 
-    def _end(self, why: str | None) -> None:
-        """The flight process is gone (stopped, or ended on its own): refuse commands, say so."""
+    def _end(self, proc, why: str | None) -> None:
+        """The flight process ``proc`` is gone (stopped, or ended on its own): refuse commands, say so
+        (nothing, if a newer one flies already)."""
         with self._lock:
-            if self._ended is not None:
+            if self._ended is not None or proc is not self._proc:
                 return
-            proc = self._proc
             if why is None and self._stopping:
                 why = "the flight process was stopped"
             elif why is None:

@@ -159,3 +159,22 @@ def test_serve_flies_the_simulator_in_its_own_process_unless_told_not_to(setting
         assert (ppid == srv.proc.pid) if own_process else (loop["process_id"] == srv.proc.pid)
     finally:
         srv.stop()
+
+
+def test_it_starts_at_the_pace_asked_before_and_again_after_a_stop():
+    lp = ProcessFlightLoop()
+    assert lp.set_speedup(3.0) == 3.0  # before it runs: kept for the start
+    lp.start()
+    try:
+        wait_for(lambda: lp.ready and lp.snapshot().t_s > 0.2, START_TIMEOUT_S)
+        assert lp.snapshot().speedup == 3.0
+        first = lp.child_pid
+        lp.stop()
+        with pytest.raises(SourceUnavailable, match="stopped"):
+            lp.reset()
+        lp.start()
+        wait_for(lambda: lp.ready and lp.snapshot().loop_hz > 0 and lp.child_pid != first, START_TIMEOUT_S)
+        lp.reset()  # it takes commands again
+        assert lp.snapshot().t_s < 0.05
+    finally:
+        lp.stop()
