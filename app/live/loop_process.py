@@ -196,14 +196,12 @@ class ProcessFlightLoop:
         self._ground = (mission_ground_key(config, plan), terrain, checks)
 
     def start_mission(self, plan, end_action: str = "hold", config=None, without_photos: bool = False) -> MissionStatus:
-        from app.survey.config import SurveyConfig, survey_terrain
-        from app.survey.triangulate import check_points
+        from app.survey.config import SurveyConfig
+        from app.survey.mission_ground import mission_ground
 
         config = config or SurveyConfig()
         if self._ground is None or self._ground[0] != mission_ground_key(config, plan):  # built here, not there
-            terrain = survey_terrain(config, plan)
-            self.use_mission_ground(config, plan, terrain, check_points(terrain, plan.area, n=config.check_points,
-                                                                        seed=config.seed))
+            self.use_mission_ground(config, plan, *mission_ground(config, plan))
         return self._call("start_mission", plan, end_action, config, without_photos)
 
     def abort_mission(self) -> MissionStatus:

@@ -18,8 +18,8 @@ class LiveSurveyCommands:
         default: SurveyConfig's defaults). The flight's wind and gains stay the dashboard's.
         MissionBusy while one flies. ``without_photos`` is ignored: the simulated camera is always there."""
         from app.survey.live_mission import LiveMission
-        from app.survey.config import SurveyConfig, survey_terrain
-        from app.survey.triangulate import check_points
+        from app.survey.config import SurveyConfig
+        from app.survey.mission_ground import mission_ground
         if end_action not in END_ACTIONS:
             raise ValueError(f"end_action must be one of {', '.join(END_ACTIONS)}, got {end_action!r}")
         if self._mission is not None and self._mission.state == "flying":
@@ -27,9 +27,8 @@ class LiveSurveyCommands:
         config = config or SurveyConfig()
         key = mission_ground_key(config, plan)
         if self._mission_ground is None or self._mission_ground[0] != key:  # the demo repeats its plan
-            terrain = survey_terrain(config, plan)  # outside the loop thread: ~0.7 s (use_mission_ground: elsewhere)
-            checks = check_points(terrain, plan.area, n=config.check_points, seed=config.seed)
-            self._mission_ground = (key, terrain, checks)
+            # outside the loop thread: ~0.7 s (use_mission_ground: built elsewhere)
+            self._mission_ground = (key, *mission_ground(config, plan))
         _key, terrain, checks = self._mission_ground
 
         def apply() -> None:
