@@ -245,13 +245,17 @@ class ProcessFlightLoop:
             raise rebuilt_error(*value)
         return value
 
-    def _read_replies(self, commands, proc) -> None:
+    def _received(self, conn, proc):
+        """What ``conn`` brings from the flight process ``proc``, until it closes (then: ``_end``)."""
         while True:
             try:
-                reply = commands.recv()
+                yield conn.recv()
             except (EOFError, OSError, ValueError):
                 self._end(proc, None)
                 return
+
+    def _read_replies(self, commands, proc) -> None:
+        for reply in self._received(commands, proc):
             call_id, _ok, _value, seq, snap = reply
             self._accept(seq, snap)  # before the caller wakes: snapshot() shows the command's effect
             with self._lock:
@@ -261,12 +265,7 @@ class ProcessFlightLoop:
                 slot[0].set()
 
     def _read_stream(self, stream, proc) -> None:
-        while True:
-            try:
-                msg = stream.recv()
-            except (EOFError, OSError, ValueError):
-                self._end(proc, None)
-                return
+        for msg in self._received(stream, proc):
             kind = msg[0]
             if kind == STREAM:
                 self._on_stream(*msg[1:])
