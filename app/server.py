@@ -92,6 +92,8 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
                     await hub_task
             if view is not None:
                 await run_in_threadpool(view.stop)
+            for job in app.state.background:  # e.g. the demo survey: it asks the source, so it ends first
+                await run_in_threadpool(job.stop)
             await run_in_threadpool(source.stop)
             if cpu_latency is not None:
                 cpu_latency.release()
@@ -110,6 +112,7 @@ def create_app(source: FlightSource, viser_port: int | None = 8080, viser_host: 
     app.state.recording = recording
     app.state.viser_port = None
     app.state.loop_scheduling = []
+    app.state.background = []  # things with a stop() that use the source: stopped before it (lifespan)
     app.state.sweep_dir = sweep_dir
     app.state.hub = StreamHub(source, stream_hz)
     app.state.costly = costly

@@ -271,7 +271,7 @@ def _serve(args: argparse.Namespace, http_socket, policy, sim_config, log_dir, e
         print("gustguard: FAULT INJECTION ENABLED (POST /api/debug/inject)", file=sys.stderr, flush=True)
     if getattr(args, "demo_survey", False):
         from app.live.demo_survey import DemoSurvey
-        DemoSurvey(app.state.source).start()
+        app.state.background.append(DemoSurvey(app.state.source).start())
         print("gustguard: demo survey: a small survey is flown over and over (an abort ends it)",
               file=sys.stderr, flush=True)
     # ws ping every 5 s, 5 s to answer: a stream client that stopped reading (its kernel buffers

@@ -12,6 +12,7 @@ import logging
 import threading
 
 from app.live.holder import acting_as
+from app.live.source import SourceUnavailable
 
 log = logging.getLogger(__name__)
 
@@ -36,15 +37,25 @@ class DemoSurvey:
         self._thread.start()
         return self
 
-    def stop(self) -> None:
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Ends the demo and waits up to ``timeout_s`` for its thread: the server calls it before it stops
+        the flight source, so no round is asked of a source that is gone."""
         self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout_s)
 
     def _run(self) -> None:
         while not self._stop.wait(POLL_S):  # until the loop flies
             if self.holder.live.snapshot().loop_hz > 0:
                 break
         while not self._stop.is_set():
-            state = self.holder.mission_status().state
+            try:
+                state = self.holder.mission_status().state
+            except (SourceUnavailable, TimeoutError) as exc:  # the flight process ended (or is ending with the server)
+                if not self._stop.is_set():
+                    log.info("demo survey: the source is unavailable (%s); trying again", exc)
+                self._stop.wait(self.pause_s)
+                continue
             if state == "aborted" and self.rounds:
                 log.info("demo survey: aborted by the operator; the demo stops")
                 return
