@@ -37,7 +37,9 @@ def test_fly_it_live_from_the_page(server):
         end = page.get_by_role("combobox", name="what the live survey does at the end")
         bar = page.get_by_role("progressbar", name="live survey progress")
         assert fly.count() == abort.count() == end.count() == bar.count() == 1
-        assert abort.is_disabled()  # nothing to abort yet
+        # the mission card has rendered the state (every 200 ms): nothing to abort yet
+        page.wait_for_function("() => document.getElementById('ms-state').textContent === 'no live survey yet'")
+        assert abort.is_disabled()
 
         page.fill("#sv-alt", "30")
         page.fill("#sv-n", "20")
