@@ -335,6 +335,8 @@ def run_px4(build: Path, camera: bool, args) -> dict:
         sitl = Sitl([str(build / "bin/px4"), "-d", "-i", str(inst), "-w", tmp, str(build / "etc")], tmp, env,
                     "px4-out.txt")
         src = MavlinkSource("udpin:127.0.0.1:14550")
+        if args.tlog_dir:
+            src.set_tlog(Path(args.tlog_dir) / f"px4-{'cam' if camera else 'nocam'}.tlog")
         try:
             src.start()
             if not src.wait_connected(90.0):
@@ -369,7 +371,7 @@ def main() -> int:
     p.add_argument("--wind-from", type=float, default=60.0)
     p.add_argument("--no-signing", dest="signing", action="store_false",
                    help="ArduCopter's first run without MAVLink signing (by default it is flown signed)")
-    p.add_argument("--tlog-dir", help="keep the dashboard's MAVLink log of each ArduCopter run here")
+    p.add_argument("--tlog-dir", help="keep the dashboard's MAVLink log of each SITL run here")
     args = p.parse_args()
     cams = {"both": (True, False), "with": (True,), "without": (False,)}[args.camera]
     ran = 0

@@ -74,6 +74,8 @@ def link():
 def test_survey_mission_uploads_and_reads_back_identical(link):
     gcs, _ = link
     items = mi.survey_mission(PLAN, "hold", HOME, "px4")
+    before = gcs.wait("MISSION_CURRENT", timeout=3.0)  # no mission yet: as a real PX4, total 65535
+    assert before is not None and (before.total, before.mission_state) == (65535, mavlink.MISSION_STATE_NO_MISSION)
     ack = upload(gcs, items)
     assert ack is not None and ack.type == mavlink.MAV_MISSION_ACCEPTED, ack
     back = download(gcs)
@@ -155,7 +157,7 @@ def test_the_mission_is_flown_with_photos_and_goes_on_without_the_gcs(link):
         t = m.get_type()
         if t == "MISSION_ITEM_REACHED":
             reached.append(m.seq)
-            if m.seq == 4 and not state["silenced"]:  # the end of line 1: the ground station goes quiet
+            if m.seq >= 4 and not state["silenced"]:  # the end of line 1: the ground station goes quiet
                 state["silenced"] = True
                 gcs.heartbeats = False
         elif t == "CAMERA_IMAGE_CAPTURED":  # what a real PX4's GCS link carries (no CAMERA_FEEDBACK)
@@ -169,11 +171,15 @@ def test_the_mission_is_flown_with_photos_and_goes_on_without_the_gcs(link):
         return t == "MISSION_ITEM_REACHED" and m.seq == layout.final_seq - 1
     done = gcs.pump(90.0, until=watch)
     assert done is not None, (reached, len(photos), vehicle.log()[-2000:])
-    assert reached == list(range(len(items) - 1)), reached  # every item, in order
+    # as a real PX4 SITL: the item reached last once a NAV item is flown again (a waypoint's DO items run at
+    # once, so each waypoint shows as the camera item after it), said once and then with the 1 Hz MISSION_CURRENTs
+    said = [s for i, s in enumerate(reached) if i == 0 or reached[i - 1] != s]
+    assert said == [s for s in range(len(items) - 1) if items[s + 1].command in mi.NAV_COMMANDS], reached
+    assert len(reached) > len(said), reached  # (repeated)
     assert gcs_lost and "mission continues" in gcs_lost[0], gcs_lost
     assert abs(len(photos) - PLAN.photo_count) <= 1, (len(photos), PLAN.photo_count)
     assert [p.image_index for p in photos] == list(range(len(photos))) and not triggers
-    assert all(p.capture_result == 1 for p in photos)
+    assert all(p.capture_result == 1 and p.camera_id == 1 for p in photos)
     planned = PLAN.trigger_positions_ned()
     for p in photos:  # each photo near a planned trigger point, at the survey altitude
         n, e = ne_from_latlon(p.lat * 1e-7, p.lon * 1e-7, HOME_LAT_DEG, HOME_LON_DEG)

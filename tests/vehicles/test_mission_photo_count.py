@@ -48,3 +48,17 @@ def test_a_new_mission_counts_from_its_own_first_photo():
     for index in (3, 5):  # the camera's index goes on from the last mission's
         progress._on_trigger(_captured(index), 0.0)
     assert progress.status().photos_taken == 3  # 3..5
+
+
+def test_the_photo_taken_as_the_mission_starts_counts():
+    """A real PX4 SITL took its first photo (the camera item's "one at once") 0.9 s after MISSION_START, while
+    the dashboard was still checking the start: that photo was lost from the count (60 of 61 heard)."""
+    progress = _following()
+    plan = SimpleNamespace(speed_m_s=5.0, photo_count=10)
+    progress._begin(plan, "hold", (), None, "px4")  # uploading, starting: not "flying" yet
+    progress._on_trigger(_captured(0), 0.0)
+    progress._state = "flying"
+    for index in (1, 2):
+        progress._on_trigger(_captured(index), 0.0)
+    assert progress.status().photos_taken == 3
+    assert [p.index for p in progress.photos] == [0, 1, 2]

@@ -163,8 +163,10 @@ class MissionProgress(MissionTransfer):
             self._photo(msg)
 
     def _on_trigger(self, msg, now: float) -> None:
-        if not self._feedback_seen and self._state in ("flying", "done"):
-            self._triggered(msg)  # PX4: CAMERA_IMAGE_CAPTURED on its GCS link, CAMERA_TRIGGER on others
+        # PX4: CAMERA_IMAGE_CAPTURED on its GCS link, CAMERA_TRIGGER on others; the first photo can come
+        # while the start is still being checked ("uploading"), as on a real PX4 SITL
+        if not self._feedback_seen and self._state in ("uploading", "flying", "done"):
+            self._triggered(msg)
 
     def tick(self, now: float) -> None:
         """From the source's I/O tick: the vehicle leaving the mission mode; a reconnection to pick up."""

@@ -7,7 +7,10 @@ MAV_CMD_DO_SET_MISSION_CURRENT (``commands``) and, as a real PX4 does, its missi
 PX4_MISSION_CHECK_S after an upload (``switch_refusal``).
 
 - PX4: MISSION_CURRENT at 1 Hz and on every change (mission_state ACTIVE while items are left, COMPLETE
-  once the last is reached), MISSION_ITEM_REACHED for every item completed. ArduPilot, as a real
+  once the last is reached; total 65535 without a mission). MISSION_ITEM_REACHED as a real PX4 SITL sent
+  it (bench/bench_sitl.py; its mavlink_mission.cpp): the item reached last once the vehicle flies a NAV
+  item again — a waypoint's DO items run at once, so a survey's waypoints show as the camera item after
+  them — once on a change, then with the next PX4_REACHED_REPEATS 1 Hz MISSION_CURRENTs. ArduPilot, as a real
   ArduCopter 4.7 did: MISSION_CURRENT only as a stream asked for (SET_MESSAGE_INTERVAL; ``current_message``),
   never on a change, MISSION_ITEM_REACHED for all but the camera's items, and STATUSTEXTs "Mission: N name"
   as each item starts and "Reached command #N" for each waypoint.
@@ -28,7 +31,7 @@ Camera (only with one configured, ``VehicleConfig.camera``): DO_SET_CAM_TRIGG_DI
 horizontal position is d from the last photo's, in any mode while in the air, until d = 0 (ArduPilot's
 behaviour). Each photo sends CAMERA_FEEDBACK (ArduPilot; position, attitude estimate, img_idx counted
 from 1 since the mission was uploaded, no CAMERA_TRIGGER) or CAMERA_IMAGE_CAPTURED (PX4, image_index from
-0), as the real firmware's GCS link does. A final NAV_LOITER_UNLIM is never reported reached (nor the
+0 at boot and on through later missions, camera_id 1), as the real firmware's GCS link does. A final NAV_LOITER_UNLIM is never reported reached (nor the
 mission complete): a real PX4 and a real ArduCopter ("Mission: 11 LoitUnlim", then nothing) just hold there.
 
 Link loss: the mission goes on (``failsafe``: the GCS-loss hold applies to the manual/guided modes
@@ -47,9 +50,9 @@ from app.control.firmware import Setpoint
 from app.control.observers import wrap_pi
 from app.vehicles import mission_items as mi
 from app.vehicles import px4_modes as px4
-from app.vehicles.coordinates import euler_to_quat, latlon_from_ne
 from app.vehicles.mavlink_common import mavlink
 from app.vehicles.mavlink_vehicle import flavour
+from app.vehicles.mavlink_vehicle.camera import photo_message
 from app.vehicles.mavlink_vehicle.config import finite
 from app.vehicles.mavlink_vehicle.host import VehicleHost
 from app.vehicles.mavlink_vehicle.mission_protocol import SPEED_LIMITS_M_S, MissionProtocol
@@ -57,6 +60,7 @@ from app.vehicles.mavlink_vehicle.results import RESULT_ACCEPTED, RESULT_TEMP_RE
 from app.vehicles.mavlink_vehicle.statustext import SEV_INFO, SEV_WARNING
 
 CURRENT_PERIOD_S = 1.0
+PX4_REACHED_REPEATS = 10  # a real PX4 says an item reached once, then again with 10 of its 1 Hz MISSION_CURRENTs
 DEFAULT_SPEED_M_S = 5.0  # PX4 MPC_XY_CRUISE
 TAKEOFF_CLIMB_M_S = 1.5
 TAKEOFF_ACCEPT_M = 0.3
@@ -90,6 +94,9 @@ class VehicleMission(MissionProtocol):
         self.img_idx = 0
         self.current_sent_at = -1e9
         self.current_sent: Optional[tuple[int, int]] = None
+        self.reached_pending: Optional[int] = None  # PX4: the item reached last, not yet said
+        self.reached_said: Optional[int] = None  # PX4: the item said reached last, and how often it was repeated
+        self.reached_repeats = 0
         self.accepted_at = -1e9  # monotonic s the last upload was accepted
         self.unavailable_said = False  # PX4: "Switching to Mission is currently not available" said for it
 
@@ -120,8 +127,11 @@ class VehicleMission(MissionProtocol):
         self.yaw_sp = None
 
     def accepted(self, v: VehicleHost) -> None:
-        """A new mission was uploaded: no photos yet, its mission mode checked first (PX4), flown from its start."""
-        self.img_idx = 0
+        """A new mission was uploaded: its mission mode checked first (PX4), flown from its start. ArduPilot
+        counts its photos from 1 again; PX4's image_index counts on since boot (camera_trigger's sequence)."""
+        if flavour.is_ardupilot(v):
+            self.img_idx = 0
+        self.reached_pending = self.reached_said = None
         self.trigger_distance_m = 0.0
         self.accepted_at = time.monotonic()
         self.unavailable_said = False
@@ -141,6 +151,9 @@ class VehicleMission(MissionProtocol):
         self.upload_timeouts(v, now)
         if now - self.current_sent_at >= CURRENT_PERIOD_S:
             self.send_current(v, force=True)
+            if self.reached_said is not None and self.reached_repeats < PX4_REACHED_REPEATS:
+                self.reached_repeats += 1
+                v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.reached_said)])
 
     def send_current(self, v: VehicleHost, force: bool = False) -> None:
         """MISSION_CURRENT on a change (or ``force``d) — PX4's way; an ArduPilot sends it only as a stream."""
@@ -163,7 +176,8 @@ class VehicleMission(MissionProtocol):
         if flavour.is_ardupilot(v):
             seq = 0 if state == mavlink.MISSION_STATE_NOT_STARTED else self.current
             return mavlink.MAVLink_mission_current_message(seq, max(0, len(self.items) - 1), state, int(in_mission))
-        return mavlink.MAVLink_mission_current_message(self.current, len(self.items), state, 1 if in_mission else 2)
+        return mavlink.MAVLink_mission_current_message(self.current, len(self.items) or 65535, state,
+                                                       1 if in_mission else 2)
 
     def mission_state(self, v: VehicleHost) -> int:
         if not self.has_mission(v):
@@ -209,7 +223,9 @@ class VehicleMission(MissionProtocol):
         which its mission library runs itself, as a real ArduCopter did), then the next one."""
         cmd = self.items[self.current].command
         ardupilot = flavour.is_ardupilot(v)
-        if report and not (ardupilot and cmd == mi.DO_SET_CAM_TRIGG_DIST):
+        if report and not ardupilot:
+            self.reached_pending = self.current  # said once the vehicle flies a NAV item (``_say_reached``)
+        elif report and cmd != mi.DO_SET_CAM_TRIGG_DIST:
             v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.current)])
         if report and ardupilot and cmd == mi.NAV_WAYPOINT:
             v.statustext(f"Reached command #{self.current}", SEV_INFO, key=f"mission:reached:{self.current}")
@@ -221,6 +237,13 @@ class VehicleMission(MissionProtocol):
         else:
             self._announce(v)
         self.send_current(v)
+
+    def _say_reached(self, v: VehicleHost) -> None:
+        """PX4: MISSION_ITEM_REACHED for the item reached last, now that the DO items after it have run."""
+        if self.reached_pending is not None and self.reached_pending != self.reached_said:
+            self.reached_said, self.reached_repeats = self.reached_pending, 0
+            v.queue_out([mavlink.MAVLink_mission_item_reached_message(self.reached_said)])
+        self.reached_pending = None
 
     def _announce(self, v: VehicleHost) -> None:
         """ArduPilot says which item it starts: "Mission: 3 WP" (as a real ArduCopter does)."""
@@ -239,6 +262,7 @@ class VehicleMission(MissionProtocol):
                 break
             self._do(v, it, pos)
             self._reached(v)
+        self._say_reached(v)
         if self.finished or self.current >= len(self.items):
             self._hold(v, m)
             return
@@ -254,9 +278,11 @@ class VehicleMission(MissionProtocol):
             self._leg(v, m, pos, target, loiter=True)
         elif it.command == mi.NAV_LAND:
             self._reached(v)
+            self._say_reached(v)
             v.set_mode(px4.MODE_LAND, announce=False)
         elif it.command == mi.NAV_RETURN_TO_LAUNCH:
             self._reached(v)
+            self._say_reached(v)
             v.set_mode(px4.MODE_RTL, announce=False)
 
     def _do(self, v: VehicleHost, it: mi.MissionItem, pos) -> None:
@@ -364,19 +390,4 @@ class VehicleMission(MissionProtocol):
     def photo(self, v: VehicleHost, m: Measurement) -> None:
         self.img_idx += 1
         self.last_photo_ne = (m.pos_n_m, m.pos_e_m)
-        c = v.config
-        lat, lon = latlon_from_ne(m.pos_n_m, m.pos_e_m, c.home_lat_deg, c.home_lon_deg)
-        us = v.time_usec
-        if not flavour.is_ardupilot(v):  # a real PX4's GCS link carries CAMERA_IMAGE_CAPTURED, not the others
-            q = euler_to_quat(m.roll_rad, m.pitch_rad, m.yaw_rad)
-            v.queue_out([mavlink.MAVLink_camera_image_captured_message(
-                v.time_boot_ms, v.epoch_unix_us(), 0, int(round(lat * 1e7)), int(round(lon * 1e7)),
-                int(round((c.home_alt_amsl_m - m.pos_d_m) * 1000)), int(round(-m.pos_d_m * 1000)), list(q),
-                self.img_idx - 1, 1, b"")])
-            return
-        v.queue_out([  # (as a real ArduCopter: no CAMERA_TRIGGER, completed_captures 0)
-            mavlink.MAVLink_camera_feedback_message(
-                us, 0, 0, self.img_idx, int(round(lat * 1e7)), int(round(lon * 1e7)),
-                c.home_alt_amsl_m - m.pos_d_m, -m.pos_d_m, math.degrees(m.roll_rad), math.degrees(m.pitch_rad),
-                math.degrees(m.yaw_rad) % 360.0, 0.0, mavlink.CAMERA_FEEDBACK_PHOTO, 0),
-        ])
+        v.queue_out([photo_message(v, m, self.img_idx)])
