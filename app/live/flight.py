@@ -135,8 +135,8 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
         return self._snapshot
 
     def add_listener(self, callback: Callable[[Snapshot], None]) -> None:
-        """Called from the loop thread at publish rate; it must return quickly (e.g. a recorder queue put).
-        (``SnapshotListeners``, app/live/source.py: the flight recorder listens.)"""
+        """Called from the loop thread at publish rate and after each command; it must return quickly (a queue
+        put: the flight recorder listens; ``SnapshotListeners``, app/live/source.py)."""
         self._listeners.append(callback)
 
     def set_gains(self, changes: Mapping[str, object]) -> Gains:
@@ -232,7 +232,7 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
         except Exception as exc:  # the merged set refused (handed to every caller it holds)
             batch.error = exc
         finally:
-            self._snapshot = self._make_snapshot(self._snapshot.loop_hz)  # what the callers then read
+            self._publish(self._snapshot.loop_hz)  # what the callers then read
             batch.done.set()
 
     @property
@@ -261,7 +261,7 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
         def run() -> None:
             try:
                 fn()
-                self._snapshot = self._make_snapshot(self._snapshot.loop_hz)  # the caller's answer shows it
+                self._publish(self._snapshot.loop_hz)  # the caller's answer shows it
             except BaseException as exc:  # handed back to the caller
                 box.append(exc)
             finally:
@@ -386,8 +386,9 @@ class SimFlightLoop(LiveSurveyCommands, SensorFaultDrill):
         whenever the loop keeps up, at 1× or faster (below it: the simulation lags the pace)."""
         return self._ticks_per_real_s() / self._speedup
 
-    def _publish(self) -> None:
-        snap = self._make_snapshot(self._measured_rate_hz())
+    def _publish(self, loop_hz: float | None = None) -> None:
+        """Each period, and at once after a command (the recorder then holds all an operator was shown)."""
+        snap = self._make_snapshot(self._measured_rate_hz() if loop_hz is None else loop_hz)
         self._snapshot = snap
         for cb in self._listeners:
             try:

@@ -72,6 +72,25 @@ def test_the_session_starts_with_the_gains_in_force_and_every_change_is_an_event
     assert sum(e["what"] == "session_start" for e in events) == 1
 
 
+def test_the_snapshot_a_command_returns_with_is_recorded_too():
+    """What an operator is shown right after a command (its effect, at that tick's time) is a snapshot the
+    recorder gets as well, so the replay of that moment shows the same (a real server's replay test once saw
+    the new gains live at t = 1.19 s and the old ones replayed there)."""
+    loop = SimFlightLoop()
+    published = []
+    loop.add_listener(published.append)
+    loop.start()
+    try:
+        shown = []
+        for h in (20.0, 22.0, 18.0):  # the 2nd and 3rd wait for their turn (the gain-change pacing)
+            loop.set_gains({"obs_h": h})
+            shown.append(loop.snapshot())
+    finally:
+        loop.stop()
+    for snap, h in zip(shown, (20.0, 22.0, 18.0)):
+        assert snap.gains["obs_h"] == h and any(p is snap for p in published), snap.t_s
+
+
 def test_changed_gains_names_what_differs_appeared_or_went():
     assert changed_gains({"a": 1.0, "b": 2.0}, {"a": 1.0, "b": 2.0}) == ({}, {})
     assert changed_gains({"a": 1.0, "b": 2.0}, {"a": 1.5, "c": 3.0}) == (
