@@ -42,9 +42,9 @@ def test_a_flown_mission_is_recorded_and_replayed(tmp_path):
     flying = [f.mission for f in frames if f.mission and f.mission.state == "flying"]
     assert flying[-1].progress > 0.01 and flying[-1].lines == SMALL.plan().line_count
     assert flying[-1].end_action == "return" and flying[-1].photos_planned == SMALL.plan().photo_count
-    # the recorded status is the published one, frame for frame
-    by_t = {round(s.t_s, 6): s.mission for s in published}
-    assert all(f.mission == by_t[round(f.t_s, 6)] for f in frames if round(f.t_s, 6) in by_t)
+    # the recorded status is the published one, frame for frame (a command's snapshot shares its tick's time)
+    assert len(frames) == len(published)
+    assert all(f.mission == s.mission and abs(f.t_s - s.t_s) < 1e-6 for f, s in zip(frames, published))
     replay = ReplaySource(rec.session_dir)
     replay.start()
     assert replay.snapshot().source == "replay"
