@@ -31,8 +31,9 @@ Camera (only with one configured, ``VehicleConfig.camera``): DO_SET_CAM_TRIGG_DI
 horizontal position is d from the last photo's, in any mode while in the air, until d = 0 (ArduPilot's
 behaviour). Each photo sends CAMERA_FEEDBACK (ArduPilot; position, attitude estimate, img_idx counted
 from 1 since the mission was uploaded, no CAMERA_TRIGGER) or CAMERA_IMAGE_CAPTURED (PX4, image_index from
-0 at boot and on through later missions, camera_id 1), as the real firmware's GCS link does. A final NAV_LOITER_UNLIM is never reported reached (nor the
-mission complete): a real PX4 and a real ArduCopter ("Mission: 11 LoitUnlim", then nothing) just hold there.
+0 at boot and on through later missions, camera_id 1), as the real firmware's GCS link does
+(``camera.photo_message``). A final NAV_LOITER_UNLIM is never reported reached (nor the mission complete):
+a real PX4 and a real ArduCopter ("Mission: 11 LoitUnlim", then nothing) just hold there.
 
 Link loss: the mission goes on (``failsafe``: the GCS-loss hold applies to the manual/guided modes
 only), as ArduPilot with its default FS_GCS_ENABLE = 0 (and with 2, "continue in AUTO") and PX4 with
